@@ -1,0 +1,180 @@
+"""The planar ballbot's equations of motion (paper Eq. 1-5, 8 and 14),
+written once for every scalar type.
+
+Every function here works on floats, numpy float (or complex) arrays,
+AutoDiffXd and symbolic Expression (scalars or object arrays): it uses only
+arithmetic and the sin, cos and tanh below, which send numbers to numpy and
+Drake scalars to pydrake.math.  The plant, the planners, the feedforward
+torque and the analysis all call these.
+
+Coordinates (SI units):
+    q = [theta, phi]     theta: ball angle relative to the body, phi: body
+                         lean from vertical (rad); the ball's absolute
+                         rotation is theta + phi, so x = r (theta + phi).
+    v = [thetadot, phidot]  (rad/s)
+
+``p`` is any object with the fields of BallbotParameters (the dataclass
+itself, or the plant's numeric-parameter view of AutoDiffXd/Expression).
+
+    M(q) qddot + C(q, v) + G(q) + D(v) = [tau, 0]                   (Eq. 1)
+"""
+
+import numpy as np
+
+import pydrake.math as drake_math
+
+from ballbot_drake.parameters import inertia_coefficients
+
+FRICTION_MODELS = ("none", "viscous", "coulomb")
+
+# Default velocity scale of the smoothed Coulomb friction: sgn(v) is
+# replaced by tanh(v / v_s).  See friction_torque().
+DEFAULT_FRICTION_VELOCITY_SCALE = 0.01  # rad/s
+
+
+def _elementwise(numpy_function, drake_function):
+    # numpy's ufuncs on Drake's object scalars work but can raise spurious
+    # floating-point-status warnings; pydrake.math has the scalar overloads.
+    def function(x):
+        if isinstance(x, np.ndarray):
+            if x.dtype == object:
+                return np.array([drake_function(e) for e in x.flat],
+                                dtype=object).reshape(x.shape)
+            return numpy_function(x)
+        if isinstance(x, (float, int, complex, np.number)):
+            return numpy_function(x)
+        return drake_function(x)
+    function.__name__ = numpy_function.__name__
+    return function
+
+
+sin = _elementwise(np.sin, drake_math.sin)
+cos = _elementwise(np.cos, drake_math.cos)
+tanh = _elementwise(np.tanh, drake_math.tanh)
+
+
+def check_friction_model(friction: str) -> str:
+    if friction not in FRICTION_MODELS:
+        raise ValueError(
+            f"unknown friction model {friction!r}; expected one of "
+            f"{FRICTION_MODELS}")
+    return friction
+
+
+def mass_matrix(p, phi):
+    """M(q) of Eq. 2 as a 2x2 numpy array [kg m^2]."""
+    alpha, beta, gamma = inertia_coefficients(p)
+    c = cos(phi)
+    m11 = alpha + 0.0 * c  # broadcasts when phi is an array
+    m12 = alpha + beta * c
+    return np.array([[m11, m12], [m12, alpha + gamma + 2 * beta * c]])
+
+
+def coriolis_vector(p, phi, phidot):
+    """C(q, qdot) of Eq. 3 [N m]."""
+    _, beta, _ = inertia_coefficients(p)
+    c = -beta * sin(phi) * phidot**2
+    return np.array([c, c])
+
+
+def gravity_vector(p, phi):
+    """G(q) of Eq. 4 [N m]: dV/dq with V the potential energy."""
+    _, beta, _ = inertia_coefficients(p)
+    return np.array([0.0 * phi, -beta * p.g * sin(phi) / p.r])
+
+
+def friction_torque(p, thetadot, friction="coulomb",
+                    velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+    """The first element of D(qdot) of Eq. 5 [N m].
+
+    friction="none": 0;  "viscous": D_v thetadot;
+    "coulomb": D_c tanh(thetadot / velocity_scale) + D_v thetadot.
+
+    The paper's D_c sgn(thetadot) is smoothed to tanh(thetadot / v_s): for
+    |thetadot| >> v_s the two agree to exp(-2|thetadot|/v_s); inside the band
+    the friction acts as a stiff damper of slope D_c / v_s, so a torque
+    below D_c lets the ball creep at v_s atanh(tau / D_c) instead of sticking
+    exactly.  With the default v_s = 0.01 rad/s that creep is at most about
+    1 mm/s of ball surface speed for |tau| < 0.76 D_c.
+    """
+    check_friction_model(friction)
+    if friction == "none":
+        return 0.0 * thetadot
+    viscous = p.D_v * thetadot
+    if friction == "viscous":
+        return viscous
+    return p.D_c * tanh(thetadot / velocity_scale) + viscous
+
+
+def friction_vector(p, thetadot, friction="coulomb",
+                    velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+    """D(qdot) of Eq. 5 [N m]."""
+    d = friction_torque(p, thetadot, friction, velocity_scale)
+    return np.array([d, 0.0 * d])
+
+
+def generalized_acceleration(p, q, v, tau, friction="coulomb",
+                             velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+    """qddot = M(q)^-1 ([tau, 0] - C - G - D), as a length-2 array
+    [rad/s^2]; the 2x2 inverse is written out so every scalar type works."""
+    _, phi = q
+    thetadot, phidot = v
+    M = mass_matrix(p, phi)
+    # Element by element: no numpy arithmetic on object arrays (which can
+    # raise spurious floating-point-status warnings on Drake's scalars).
+    c = coriolis_vector(p, phi, phidot)
+    g = gravity_vector(p, phi)
+    rhs0 = tau - c[0] - g[0] - friction_torque(p, thetadot, friction,
+                                               velocity_scale)
+    rhs1 = -c[1] - g[1]
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    return np.array([
+        (M[1, 1] * rhs0 - M[0, 1] * rhs1) / det,
+        (M[0, 0] * rhs1 - M[1, 0] * rhs0) / det,
+    ])
+
+
+def state_derivative(p, x, tau, friction="coulomb",
+                     velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+    """xdot for x = [theta, phi, thetadot, phidot]."""
+    qdd = generalized_acceleration(p, x[:2], x[2:], tau, friction,
+                                   velocity_scale)
+    return np.array([x[2], x[3], qdd[0], qdd[1]])
+
+
+def kinetic_energy(p, q, v):
+    """1/2 v^T M(q) v [J]."""
+    M = mass_matrix(p, q[1])
+    return 0.5 * (M[0, 0] * v[0]**2 + 2 * M[0, 1] * v[0] * v[1]
+                  + M[1, 1] * v[1]**2)
+
+
+def potential_energy(p, q):
+    """m_body g l cos(phi) [J], zero reference at the ball centre height."""
+    _, beta, _ = inertia_coefficients(p)
+    return beta * p.g / p.r * cos(q[1])
+
+
+def ball_acceleration(p, phi, phidot, phiddot):
+    """Eq. 8: the thetaddot that the unactuated row of Eq. 1 (Eq. 7) forces
+    for a body trajectory (phi, phidot, phiddot) [rad/s^2].  Vectorizes over
+    numpy arrays.
+
+        thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
+    """
+    M = mass_matrix(p, phi)
+    C_u = coriolis_vector(p, phi, phidot)[1]
+    G_u = gravity_vector(p, phi)[1]
+    return -(M[1, 1] * phiddot + C_u + G_u) / M[1, 0]
+
+
+def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
+                       friction="coulomb",
+                       velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+    """Eq. 14: tau = M_a qddot + C_a + G_a + D_a along a planned motion
+    [N m].  Vectorizes over numpy arrays."""
+    M = mass_matrix(p, phi)
+    return (M[0, 0] * thetaddot + M[0, 1] * phiddot
+            + coriolis_vector(p, phi, phidot)[0]
+            + gravity_vector(p, phi)[0]
+            + friction_torque(p, thetadot, friction, velocity_scale))

@@ -1,0 +1,140 @@
+"""Physical parameters of the planar ballbot (paper Table I).
+
+All quantities are SI: kg, m, kg m^2, N m, N m s/rad, m/s^2.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+# The order of the fields in the plant's numeric-parameter vector.
+PARAMETER_NAMES = (
+    "m_body", "m_ball", "r", "l", "I_body", "I_ball", "D_c", "D_v", "g")
+
+_STRICTLY_POSITIVE = ("m_body", "m_ball", "r", "l", "I_body", "I_ball", "g")
+_NON_NEGATIVE = ("D_c", "D_v")
+
+
+def inertia_coefficients(p):
+    """Returns (alpha, beta, gamma) of Eq. 2 for any object with the fields
+    of BallbotParameters (floats, AutoDiffXd or symbolic Expressions).
+
+    alpha = I_ball + (m_ball + m_body) r^2,  beta = m_body r l,
+    gamma = I_body + m_body l^2   (all kg m^2).
+    """
+    alpha = p.I_ball + (p.m_ball + p.m_body) * p.r**2
+    beta = p.m_body * p.r * p.l
+    gamma = p.I_body + p.m_body * p.l**2
+    return alpha, beta, gamma
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class BallbotParameters:
+    """The robot of Table I of Nagarajan, Kantor and Hollis (2009).
+
+    Fields: m_body, m_ball [kg]; r (ball radius), l (height of the body's
+    centre of mass above the ball centre) [m]; I_body, I_ball [kg m^2]
+    (about the body's centre of mass and the ball's centre); D_c (Coulomb
+    friction torque) [N m]; D_v (viscous friction) [N m s/rad]; g [m/s^2].
+
+    Raises:
+        ValueError: naming the field and the value, for a non-finite, zero
+            or negative mass, length, radius, inertia or gravity, or a
+            negative or non-finite friction coefficient.
+    """
+
+    m_body: float = 51.663
+    m_ball: float = 2.437
+    r: float = 0.1058
+    l: float = 0.69
+    I_body: float = 37.1873
+    I_ball: float = 0.0174
+    D_c: float = 4.39
+    D_v: float = 0.1772
+    g: float = 9.81
+
+    def __post_init__(self):
+        for name in PARAMETER_NAMES:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(
+                    value, (int, float)):
+                raise ValueError(
+                    f"BallbotParameters.{name} must be a real number, got "
+                    f"{value!r}")
+            if not math.isfinite(value):
+                raise ValueError(
+                    f"BallbotParameters.{name} must be finite, got {value!r}")
+            if name in _STRICTLY_POSITIVE and value <= 0.0:
+                raise ValueError(
+                    f"BallbotParameters.{name} must be > 0, got {value!r}")
+            if name in _NON_NEGATIVE and value < 0.0:
+                raise ValueError(
+                    f"BallbotParameters.{name} must be >= 0, got {value!r}")
+            object.__setattr__(self, name, float(value))
+
+    @property
+    def alpha(self) -> float:
+        """I_ball + (m_ball + m_body) r^2 [kg m^2]."""
+        return inertia_coefficients(self)[0]
+
+    @property
+    def beta(self) -> float:
+        """m_body r l [kg m^2]."""
+        return inertia_coefficients(self)[1]
+
+    @property
+    def gamma(self) -> float:
+        """I_body + m_body l^2 [kg m^2]."""
+        return inertia_coefficients(self)[2]
+
+    def to_vector(self) -> list[float]:
+        """The values in PARAMETER_NAMES order."""
+        return [getattr(self, name) for name in PARAMETER_NAMES]
+
+    @classmethod
+    def from_vector(cls, values) -> "BallbotParameters":
+        """The inverse of to_vector(); validates like the constructor."""
+        values = [float(v) for v in values]
+        if len(values) != len(PARAMETER_NAMES):
+            raise ValueError(
+                f"expected {len(PARAMETER_NAMES)} parameter values "
+                f"{PARAMETER_NAMES}, got {len(values)}")
+        return cls(**dict(zip(PARAMETER_NAMES, values)))
+
+    def replace(self, **changes) -> "BallbotParameters":
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def scaled(self, **factors) -> "BallbotParameters":
+        """A copy with fields multiplied by factors, e.g. scaled(m_body=1.2)."""
+        return self.replace(**{name: getattr(self, name) * factor
+                               for name, factor in factors.items()})
+
+    def save_yaml(self, filename) -> None:
+        Path(filename).write_text(yaml_dump_typed(self), encoding="utf-8")
+
+    @classmethod
+    def load_yaml(cls, filename=None, *, data=None) -> "BallbotParameters":
+        """Loads from a YAML file (or string `data`); missing keys keep the
+        Table I defaults; unknown keys and bad values raise ValueError."""
+        source = "<string>" if data is not None else filename
+        kwargs = dict(data=data) if data is not None else dict(
+            filename=str(filename))
+        try:
+            loaded = yaml_load_typed(
+                schema=_MutableParameters, allow_schema_with_no_yaml=True,
+                **kwargs)
+        except Exception as e:
+            raise ValueError(
+                f"cannot read BallbotParameters from {source}: {e}") from e
+        return cls(**dataclasses.asdict(loaded))
+
+
+# yaml_load_typed assigns fields one by one, which a frozen dataclass forbids;
+# it loads into this mutable mirror (same fields, same defaults) instead.
+_MutableParameters = dataclasses.make_dataclass(
+    "_MutableParameters",
+    [(f.name, float, dataclasses.field(default=f.default))
+     for f in dataclasses.fields(BallbotParameters)])

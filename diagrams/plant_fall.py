@@ -1,0 +1,62 @@
+"""Open-loop fall of the planar ballbot from a small lean (no controller):
+the upright equilibrium is unstable, so the body falls and the ball rolls
+back under it. Writes a plot of lean angle and ball position."""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from ballbot_drake import BallbotParameters, BallbotPlant
+
+
+def simulate_fall(*, initial_lean_deg=2.0, t_final=1.5, friction="coulomb",
+                  parameters=None):
+    """Returns (times [s], phi [rad], x [m]) of the unactuated fall."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem(
+        "plant", BallbotPlant(parameters=parameters or BallbotParameters(),
+                              friction=friction))
+    state_log = LogVectorOutput(plant.get_state_output_port(), builder)
+    position_log = LogVectorOutput(plant.get_position_output_port(), builder)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant.set_state(plant.GetMyMutableContextFromRoot(context),
+                    [0.0, np.radians(initial_lean_deg), 0.0, 0.0])
+    simulator.AdvanceTo(t_final)
+    states = state_log.FindLog(context)
+    positions = position_log.FindLog(context)
+    return states.sample_times(), states.data()[1], positions.data()[0]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--lean-deg", type=float, default=2.0)
+    parser.add_argument("--t-final", type=float, default=1.5)
+    parser.add_argument("--out", type=Path, default=Path("out/plant_fall.png"))
+    args = parser.parse_args()
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t, phi, x = simulate_fall(initial_lean_deg=args.lean_deg,
+                              t_final=args.t_final)
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
+    axes[0].plot(t, np.degrees(phi))
+    axes[0].set_ylabel("body lean phi [deg]")
+    axes[1].plot(t, x)
+    axes[1].set_ylabel("ball position x [m]")
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle("Unactuated ballbot falling from a "
+                 f"{args.lean_deg:g} deg lean")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=120)
+    print(f"final lean {np.degrees(phi[-1]):.1f} deg; wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,253 @@
+import numpy as np
+import pytest
+
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.symbolic import Evaluate, Expression, Variable
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import (
+    PidController)  # noqa: F401  (import check: controllers available)
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource, IsControllable, Linearize)
+
+from ballbot_drake import (
+    BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_, dynamics)
+
+STATES = np.random.default_rng(7).uniform(
+    [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))
+
+
+def _derivatives(plant, x, tau):
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(x)
+    plant.get_torque_input_port().FixValue(context, [tau])
+    return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+@pytest.mark.parametrize("friction", ["none", "viscous", "coulomb"])
+@pytest.mark.parametrize("x", STATES)
+def test_derivatives_match_equation_one(friction, x):
+    p = BallbotParameters()
+    plant = BallbotPlant(parameters=p, friction=friction)
+    tau = 1.3
+    xdot = _derivatives(plant, x, tau)
+    np.testing.assert_allclose(xdot[:2], x[2:], rtol=0, atol=0)
+    # Residual of Eq. 1 with the written-out D of Eq. 5.
+    d = {"none": 0.0, "viscous": p.D_v * x[2],
+         "coulomb": p.D_c * np.tanh(x[2] / 0.01) + p.D_v * x[2]}[friction]
+    residual = (dynamics.mass_matrix(p, x[1]) @ xdot[2:]
+                + dynamics.coriolis_vector(p, x[1], x[3])
+                + dynamics.gravity_vector(p, x[1]) + [d, 0.0] - [tau, 0.0])
+    np.testing.assert_allclose(residual, 0.0, atol=1e-10)
+
+
+def test_unconnected_torque_is_zero():
+    plant = BallbotPlant()
+    context = plant.CreateDefaultContext()
+    x = STATES[0]
+    context.SetContinuousState(x)
+    np.testing.assert_allclose(
+        plant.EvalTimeDerivatives(context).CopyToVector(),
+        _derivatives(plant, x, 0.0), rtol=1e-15)
+
+
+def test_ports_and_state_structure():
+    plant = BallbotPlant()
+    assert plant.get_input_port(0).get_name() == "torque"
+    assert plant.GetOutputPort("state").size() == 4
+    assert plant.GetOutputPort("position").size() == 2
+    context = plant.CreateDefaultContext()
+    xc = context.get_continuous_state()
+    assert (xc.num_q(), xc.num_v(), xc.num_z()) == (2, 2, 0)
+
+
+@pytest.mark.parametrize("x", STATES[:4])
+def test_position_port(x):
+    p = BallbotParameters(r=0.2)
+    plant = BallbotPlant(parameters=p)
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(x)
+    np.testing.assert_allclose(
+        plant.get_position_output_port().Eval(context),
+        [0.2 * (x[0] + x[1]), 0.2 * (x[2] + x[3])], rtol=1e-15)
+    np.testing.assert_array_equal(
+        plant.get_state_output_port().Eval(context), x)
+
+
+def test_parameters_live_in_the_context():
+    plant = BallbotPlant()
+    context = plant.CreateDefaultContext()
+    x = STATES[1]
+    context.SetContinuousState(x)
+    heavy = BallbotParameters(m_body=70.0, l=0.5)
+    plant.set_parameters(context, heavy)
+    assert plant.get_parameters(context).m_body == 70.0
+    np.testing.assert_allclose(
+        plant.EvalTimeDerivatives(context).CopyToVector(),
+        _derivatives(BallbotPlant(parameters=heavy), x, 0.0), rtol=1e-14)
+    with pytest.raises(TypeError, match="BallbotParameters"):
+        plant.set_parameters(context, [1.0] * 9)
+
+
+def test_upright_is_an_equilibrium():
+    for friction in ("none", "viscous", "coulomb"):
+        np.testing.assert_array_equal(
+            _derivatives(BallbotPlant(friction=friction),
+                         [3.0, 0.0, 0.0, 0.0], 0.0), 0.0)
+
+
+def test_linearization_at_upright():
+    p = BallbotParameters()
+    plant = BallbotPlant(parameters=p, friction="none")
+    context = plant.CreateDefaultContext()
+    plant.get_torque_input_port().FixValue(context, [0.0])
+    linear = Linearize(
+        plant, context,
+        input_port_index=plant.get_torque_input_port().get_index(),
+        output_port_index=plant.get_state_output_port().get_index())
+    eig = np.sort_complex(np.linalg.eigvals(linear.A()))
+    # Linearized Eq. 1: M(0) qdd = [tau, 0] + [0, beta g / r phi], so
+    # phidd = alpha beta g / (r det M(0)) phi + ..., lambda^2 that factor.
+    det = p.alpha * p.gamma - p.beta**2
+    lam = np.sqrt(p.alpha * p.beta * p.g / (p.r * det))
+    np.testing.assert_allclose(lam, 2.9963, atol=5e-5)
+    np.testing.assert_allclose(eig, [-lam, 0.0, 0.0, lam], atol=1e-9)
+    assert IsControllable(linear)
+    # B by hand: M(0)^-1 [1, 0].
+    M0 = dynamics.mass_matrix(p, 0.0)
+    np.testing.assert_allclose(linear.B()[2:, 0],
+                               np.linalg.solve(M0, [1.0, 0.0]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("friction", ["none", "coulomb"])
+def test_scalar_conversion_agrees(friction):
+    plant = BallbotPlant(parameters=BallbotParameters(m_body=45.0),
+                         friction=friction, friction_velocity_scale=0.03)
+    x = STATES[2]
+    expected = _derivatives(plant, x, 0.7)
+
+    ad = plant.ToAutoDiffXd()
+    assert ad.default_parameters == plant.default_parameters
+    assert ad.friction_velocity_scale == 0.03
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetContinuousState([AutoDiffXd(xi) for xi in x])
+    ad.get_torque_input_port().FixValue(ad_context, [AutoDiffXd(0.7)])
+    ad_xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector()
+    np.testing.assert_allclose([v.value() for v in ad_xdot], expected,
+                               rtol=1e-14)
+
+    sym = plant.ToSymbolic()
+    assert sym.friction == friction
+    sym_context = sym.CreateDefaultContext()
+    xs = [Variable(f"x{i}") for i in range(4)]
+    sym_context.SetContinuousState([Expression(v) for v in xs])
+    sym.get_torque_input_port().FixValue(sym_context, [Expression(0.7)])
+    sym_xdot = sym.EvalTimeDerivatives(sym_context).CopyToVector()
+    np.testing.assert_allclose(
+        Evaluate(sym_xdot, dict(zip(xs, x))).ravel(), expected, rtol=1e-12)
+
+
+def test_autodiff_jacobian_matches_finite_differences():
+    plant = BallbotPlant(friction="coulomb")
+    ad = plant.ToAutoDiffXd()
+    x = np.array([0.3, 0.1, 0.05, -0.2])
+    context = ad.CreateDefaultContext()
+    context.SetContinuousState(
+        [AutoDiffXd(xi, np.eye(4)[i]) for i, xi in enumerate(x)])
+    J = np.array([v.derivatives() for v in
+                  ad.EvalTimeDerivatives(context).CopyToVector()])
+    h = 1e-6
+    J_fd = np.column_stack([
+        (_derivatives(plant, x + h * e, 0.0)
+         - _derivatives(plant, x - h * e, 0.0)) / (2 * h)
+        for e in np.eye(4)])
+    np.testing.assert_allclose(J, J_fd, rtol=1e-6, atol=1e-6)
+
+
+def _simulate(plant, x0, t_final, accuracy=1e-10):
+    simulator = Simulator(plant)
+    context = simulator.get_mutable_context()
+    context.SetContinuousState(x0)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_target_accuracy(accuracy)
+    energies = [plant.total_energy(context)]
+    leans = [x0[1]]
+    t = 0.0
+    while t < t_final:
+        t += 0.1
+        simulator.AdvanceTo(t)
+        energies.append(plant.total_energy(context))
+        leans.append(context.get_continuous_state_vector()[1])
+    return np.array(energies), np.array(leans)
+
+
+def test_energy_conserved_without_friction():
+    plant = BallbotPlant(friction="none")
+    # A tilted start: the unstable upright falls through a full swing.
+    energies, leans = _simulate(plant, [0.0, 0.3, 0.0, 0.0], 10.0)
+    assert np.max(np.abs(leans)) > 3.0  # it swung through the bottom
+    drift = np.max(np.abs(energies - energies[0])) / abs(energies[0])
+    assert drift < 1e-6
+
+
+@pytest.mark.parametrize("friction", ["viscous", "coulomb"])
+def test_energy_non_increasing_with_friction(friction):
+    plant = BallbotPlant(friction=friction)
+    energies, _ = _simulate(plant, [0.0, 0.3, 2.0, 0.0], 4.0, accuracy=1e-8)
+    assert np.all(np.diff(energies) <= 1e-7 * abs(energies[0]))
+    assert energies[-1] < energies[0] - 1e-3  # friction dissipated
+
+
+def test_constructor_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="'dry'"):
+        BallbotPlant(friction="dry")
+    with pytest.raises(ValueError, match="friction_velocity_scale.*-0.1"):
+        BallbotPlant(friction_velocity_scale=-0.1)
+    with pytest.raises(ValueError, match="friction_velocity_scale.*nan"):
+        BallbotPlant(friction_velocity_scale=float("nan"))
+    with pytest.raises(TypeError, match="BallbotParameters"):
+        BallbotPlant(parameters={"m_body": 3.0})
+    with pytest.raises(ValueError, match="shape"):
+        plant = BallbotPlant()
+        plant.set_state(plant.CreateDefaultContext(), [0.0, 1.0])
+
+
+def test_3d_plant_is_two_decoupled_planes():
+    diagram = BallbotPlant3D(friction="viscous")
+    assert diagram.get_name() == "ballbot_3d"
+    context = diagram.CreateDefaultContext()
+    plant_x = diagram.GetSubsystemByName("plant_x")
+    plant_y = diagram.GetSubsystemByName("plant_y")
+    xx, xy = STATES[3], STATES[4]
+    plant_x.set_state(plant_x.GetMyMutableContextFromRoot(context), xx)
+    plant_y.set_state(plant_y.GetMyMutableContextFromRoot(context), xy)
+    diagram.GetInputPort("torque_x").FixValue(context, [0.4])
+    diagram.GetInputPort("torque_y").FixValue(context, [-1.1])
+    np.testing.assert_array_equal(
+        diagram.GetOutputPort("state_x").Eval(context), xx)
+    np.testing.assert_array_equal(
+        diagram.GetOutputPort("state_y").Eval(context), xy)
+    r = BallbotParameters().r
+    np.testing.assert_allclose(
+        diagram.GetOutputPort("position").Eval(context),
+        [r * (xx[0] + xx[1]), r * (xy[0] + xy[1]),
+         r * (xx[2] + xx[3]), r * (xy[2] + xy[3])], rtol=1e-15)
+    xdot = diagram.EvalTimeDerivatives(context)
+    plane_x = plant_x.GetMyContextFromRoot(context)
+    np.testing.assert_allclose(
+        xdot.get_vector().CopyToVector()[:4],
+        _derivatives(BallbotPlant(friction="viscous"), xx, 0.4), rtol=1e-14)
+    del plane_x
+    # Torque in y does not move the x plane.
+    np.testing.assert_allclose(
+        xdot.get_vector().CopyToVector()[4:],
+        _derivatives(BallbotPlant(friction="viscous"), xy, -1.1), rtol=1e-14)
+
+
+def test_3d_plant_converts_to_autodiff():
+    assert BallbotPlant3D().ToAutoDiffXd() is not None
+
+
+def test_template_instantiations():
+    assert BallbotPlant_[float] is BallbotPlant
+    assert BallbotPlant_[AutoDiffXd] is not None
