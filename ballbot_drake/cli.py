@@ -1,0 +1,134 @@
+"""The ballbot-drake command line: plan and simulate moves of the ballbot.
+
+Errors in the input are reported as one line on stderr with exit code 2.
+"""
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from ballbot_drake.parameters import BallbotParameters
+
+
+class CommandError(Exception):
+    """A user error: printed as one line, exit code 2."""
+
+
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}")
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _positive(text):
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _load_parameters(filename):
+    if filename is None:
+        return BallbotParameters()
+    try:
+        return BallbotParameters.load_yaml(filename)
+    except (OSError, ValueError) as e:
+        raise CommandError(str(e)) from e
+
+
+def _plan(args):
+    from ballbot_drake import planning
+    p = _load_parameters(args.params)
+    if args.x == 0.0 and args.y == 0.0:
+        raise CommandError("the target (--x, --y) is the start (0, 0): "
+                           "nothing to plan")
+    max_lean = None if args.max_lean_deg is None else np.radians(
+        args.max_lean_deg)
+    distance = float(np.hypot(args.x, args.y))
+    if args.tf is not None:
+        planar = planning.plan_static_move(
+            p, 0.0, distance / p.r, tf=args.tf, method=args.method)
+    else:
+        if max_lean is None and args.max_torque is None:
+            max_lean = np.radians(0.41)
+        planar = planning.plan_static_move(
+            p, 0.0, distance / p.r, max_lean=max_lean,
+            max_torque=args.max_torque, method=args.method)
+    direction = np.arctan2(args.y, args.x)
+    result = planar.to_dict()
+    result.update({
+        "target_m": [args.x, args.y],
+        "distance_m": distance,
+        "direction_deg": float(np.degrees(direction)),
+        "a1_x_deg": result["a1_deg"] * np.cos(direction),
+        "a1_y_deg": result["a1_deg"] * np.sin(direction),
+        "terminal_position_error_m": p.r * planar.terminal_position_error,
+        "terminal_velocity_error_m_per_s": (
+            p.r * planar.terminal_velocity_error),
+    })
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"move of {distance:.3f} m towards {result['direction_deg']:.1f}"
+              f" deg: a1 = {result['a1_deg']:.4f} deg, a2 = "
+              f"{result['a2_deg']:.4f} deg, tf = {result['tf_s']:.3f} s")
+        print(f"terminal errors {result['terminal_position_error_rad']:.2e}"
+              f" rad, {result['terminal_velocity_error_rad_per_s']:.2e} "
+              f"rad/s; peak lean {result['peak_lean_deg']:.4f} deg, peak "
+              f"torque {result['peak_torque_Nm']:.3f} N m; "
+              f"{args.method} {1e3 * result['solve_time_s']:.1f} ms")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (exit code 2)."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def build_parser():
+    parser = _Parser(prog="ballbot-drake", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True,
+                                parser_class=_Parser)
+    plan = sub.add_parser(
+        "plan", help="plan a static-to-static move (paper Sec. IV)",
+        description="Plans a static-to-static move from (0, 0) to (x, y) "
+        "with Eq. 9 in the plane of motion. Without --tf it is the "
+        "shortest move under --max-lean-deg (default 0.41 deg, about the "
+        "paper's plan) and --max-torque.")
+    plan.add_argument("--x", type=_finite, default=1.0, help="m")
+    plan.add_argument("--y", type=_finite, default=0.0, help="m")
+    plan.add_argument("--tf", type=_positive, help="fixed duration, s")
+    plan.add_argument("--max-lean-deg", type=_positive)
+    plan.add_argument("--max-torque", type=_positive, help="N m")
+    plan.add_argument("--method", choices=("snopt", "ipopt", "nelder-mead"),
+                      default="snopt")
+    plan.add_argument("--params", help="YAML file of BallbotParameters")
+    plan.add_argument("--json", action="store_true")
+    plan.set_defaults(run=_plan)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from ballbot_drake.planning import PlanningError
+    try:
+        return args.run(args)
+    except (CommandError, PlanningError, ValueError) as e:
+        message = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"ballbot-drake {args.command}: error: {message}",
+              file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

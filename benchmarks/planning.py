@@ -1,0 +1,124 @@
+"""Planning benchmark: the paper's 1 m static move (0.41 deg lean limit,
+shortest time) with the MathematicalProgram planner, with the paper's
+Nelder-Mead + ODE procedure, and with Drake's DirectCollocation on the
+full plant; and the circular-arc waypoint plan.  Median wall time of
+repeated runs in one process; prints a table and the speed ratios.
+
+    python benchmarks/planning.py [--repeats N]
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from pydrake.planning import DirectCollocation
+from pydrake.solvers import SnoptSolver
+
+from ballbot_drake import BallbotParameters, BallbotPlant
+from ballbot_drake.planning import (
+    circular_arc_waypoints, plan_static_move, plan_waypoints)
+
+DEG = np.pi / 180
+MAX_LEAN = 0.41 * DEG
+
+
+def _median_time(function, repeats):
+    times, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), result
+
+
+def direct_collocation(p, num_knots=41):
+    """Min-time 1 m move on the full plant (viscous friction: with the
+    smoothed Coulomb term SNOPT hit its iteration limit), |phi| <=
+    0.41 deg at the knots, rest to rest; returns (tf, end error, peak
+    lean at the knots)."""
+    plant = BallbotPlant(parameters=p, friction="viscous")
+    context = plant.CreateDefaultContext()
+    dircol = DirectCollocation(
+        plant, context, num_time_samples=num_knots, minimum_time_step=0.05,
+        maximum_time_step=1.5,
+        input_port_index=plant.get_torque_input_port().get_index())
+    prog = dircol.prog()
+    goal = np.array([1 / p.r, 0.0, 0.0, 0.0])
+    prog.AddBoundingBoxConstraint(np.zeros(4), np.zeros(4),
+                                  dircol.initial_state())
+    prog.AddBoundingBoxConstraint(goal, goal, dircol.final_state())
+    for i in range(num_knots):
+        prog.AddBoundingBoxConstraint(-MAX_LEAN, MAX_LEAN,
+                                      dircol.state(i)[1])
+    dircol.AddEqualTimeIntervalsConstraints()
+    dircol.AddFinalCost(dircol.time())
+    # Initial guess: a straight line in theta over 20 s.
+    for i in range(num_knots):
+        prog.SetInitialGuess(dircol.state(i),
+                             [goal[0] * i / (num_knots - 1), 0, 0, 0])
+    prog.SetInitialGuess(dircol.time_step(0), [20.0 / (num_knots - 1)])
+    result = SnoptSolver().Solve(prog)
+    if not result.is_success():
+        raise RuntimeError(f"DirectCollocation failed: "
+                           f"{result.get_solution_result()}")
+    x = dircol.ReconstructStateTrajectory(result)
+    end = x.value(x.end_time()).ravel()
+    knots = np.array([result.GetSolution(dircol.state(i))
+                      for i in range(num_knots)])
+    return (x.end_time(), max(abs(end[0] - goal[0]), abs(end[2])),
+            np.max(np.abs(knots[:, 1])))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    p = BallbotParameters()
+    target = 1 / p.r
+    rows = []
+
+    t_mp, plan = _median_time(lambda: plan_static_move(
+        p, 0.0, target, max_lean=MAX_LEAN), args.repeats)
+    rows.append(("MathematicalProgram (SNOPT, Eq. 9)", t_mp, plan.tf,
+                 abs(plan.terminal_position_error),
+                 abs(plan.terminal_velocity_error), plan.peak_lean))
+    t_ip, plan = _median_time(lambda: plan_static_move(
+        p, 0.0, target, max_lean=MAX_LEAN, method="ipopt"), args.repeats)
+    rows.append(("MathematicalProgram (IPOPT, Eq. 9)", t_ip, plan.tf,
+                 abs(plan.terminal_position_error),
+                 abs(plan.terminal_velocity_error), plan.peak_lean))
+    nm_repeats = max(1, min(args.repeats, 3))
+    t_nm, plan = _median_time(lambda: plan_static_move(
+        p, 0.0, target, max_lean=MAX_LEAN, method="nelder-mead",
+        weights=(1e2, 1e2, 1e-3, 0.0)), nm_repeats)
+    rows.append(("Nelder-Mead + RK45 (paper)", t_nm, plan.tf,
+                 abs(plan.terminal_position_error),
+                 abs(plan.terminal_velocity_error), plan.peak_lean))
+    t_dc, (tf_dc, err_dc, lean_dc) = _median_time(
+        lambda: direct_collocation(p), nm_repeats)
+    rows.append(("DirectCollocation, full plant", t_dc, tf_dc, err_dc,
+                 float("nan"), lean_dc))
+
+    print(f"{'method':38s} {'time [s]':>10s} {'tf [s]':>8s} "
+          f"{'|theta err|':>12s} {'|thetadot err|':>14s} "
+          f"{'peak lean [deg]':>15s}")
+    for name, t, tf, e_pos, e_vel, lean in rows:
+        print(f"{name:38s} {t:10.4f} {tf:8.3f} {e_pos:12.2e} "
+              f"{e_vel:14.2e} {np.degrees(lean):15.4f}")
+    print(f"ratio Nelder-Mead / MathematicalProgram: {t_nm / t_mp:8.0f}x")
+    print(f"ratio DirectCollocation / MathematicalProgram: "
+          f"{t_dc / t_mp:8.1f}x")
+
+    t_arc, arc = _median_time(lambda: plan_waypoints(
+        p, circular_arc_waypoints()), max(1, min(args.repeats, 3)))
+    print(f"circular arc (2 segments, 14 parameters, 1 deg lean): "
+          f"{t_arc:.3f} s, {arc.info.iterations} evaluations")
+    t_one, _ = _median_time(lambda: plan_waypoints(
+        p, circular_arc_waypoints()[:1]), max(1, min(args.repeats, 3)))
+    print(f"arc first segment alone (9 parameters): {t_one:.3f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,47 @@
+"""Plans the paper's 1 m move (Sec. VII-A) and its circular arc (Sec.
+VII-B) and writes Fig. 6 and Fig. 11-12 style PNGs; prints the plans."""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ballbot_drake import BallbotParameters
+from ballbot_drake.planning import (
+    circular_arc_waypoints, plan_static_move, plan_waypoints)
+from ballbot_drake.plotting import (
+    plot_static_plan, plot_waypoint_plan, save_figure)
+
+
+def plan_paper_moves(*, parameters=None, max_lean_deg=0.41,
+                     arc_max_lean_deg=1.0):
+    """Returns (the 1 m min-time plan under the paper's 0.41 deg peak
+    lean, the 1 m plan at the paper's tf = 19.54 s, the arc plan)."""
+    p = parameters or BallbotParameters()
+    min_time = plan_static_move(p, 0.0, 1.0 / p.r,
+                                max_lean=np.radians(max_lean_deg))
+    fixed = plan_static_move(p, 0.0, 1.0 / p.r, tf=19.54)
+    arc = plan_waypoints(p, circular_arc_waypoints(),
+                         max_lean=np.radians(arc_max_lean_deg))
+    return min_time, fixed, arc
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("out"))
+    args = parser.parse_args()
+    min_time, fixed, arc = plan_paper_moves()
+    save_figure(plot_static_plan(fixed, "1 m move, tf = 19.54 s "
+                                 "(paper Fig. 6)"), args.out / "fig6_plan.png")
+    save_figure(plot_waypoint_plan(arc, circular_arc_waypoints()),
+                args.out / "fig11_12_arc_plan.png")
+    print(json.dumps({"min_time_0.41deg": min_time.to_dict(),
+                      "fixed_tf_19.54s": fixed.to_dict(),
+                      "arc_segment_durations_s": [
+                          s.tf - s.t0 for s in arc.segments],
+                      "arc_solve_time_s": arc.info.solve_time}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,228 @@
+"""The planners (paper Sec. IV-V) against the paper's numbers, the
+dynamics, and each other."""
+
+import numpy as np
+import pytest
+
+from scipy.integrate import solve_ivp
+
+from ballbot_drake import BallbotParameters, dynamics
+from ballbot_drake.planning import (
+    PlaneState, PlanningError, QuadratureGrid, Waypoint,
+    circular_arc_waypoints, plan_general_move, plan_static_move,
+    plan_static_move_3d, plan_waypoints, solve_ball_trajectory)
+from ballbot_drake.trajectories import SechBodyTrajectory
+
+DEG = np.pi / 180
+P = BallbotParameters()
+ONE_METRE = 1 / P.r  # 9.45 rad
+
+
+def test_paper_target_is_9_45_rad():
+    np.testing.assert_allclose(ONE_METRE, 9.45, atol=0.005)
+
+
+def test_quadrature_is_exact_for_polynomials():
+    grid = QuadratureGrid(3, 4)
+    s = grid.s
+    np.testing.assert_allclose(grid.integral(s**7), 1 / 8, rtol=1e-14)
+    np.testing.assert_allclose(grid.cumulative(s**3), s**4 / 4, rtol=0,
+                               atol=1e-16)
+
+
+def test_ball_trajectory_matches_a_tight_ode_solve():
+    body = SechBodyTrajectory(0.4062 * DEG, -0.4087 * DEG, 19.54)
+    ball = solve_ball_trajectory(P, body)
+
+    def rhs(t, y):
+        phi, phidot, phiddot = body.evaluate(t)
+        return [y[1], dynamics.ball_acceleration(P, phi, phidot, phiddot)]
+    reference = solve_ivp(rhs, (0, 19.54), [0.0, 0.0], method="DOP853",
+                          rtol=1e-13, atol=1e-13, dense_output=True)
+    for t in (3.0, 9.77, 15.2, 19.54):
+        np.testing.assert_allclose(ball.value(t).ravel(),
+                                   reference.sol(t), rtol=0, atol=2e-10)
+
+
+def test_ball_trajectory_converges_to_round_off():
+    body = SechBodyTrajectory(0.4062 * DEG, -0.4087 * DEG, 19.54)
+    default = solve_ball_trajectory(P, body).value(19.54).ravel()
+    fine = solve_ball_trajectory(P, body, num_segments=1600).value(
+        19.54).ravel()
+    np.testing.assert_allclose(default, fine, rtol=0, atol=1e-11)
+
+
+def test_ball_trajectory_satisfies_equation_eight():
+    body = SechBodyTrajectory(0.5 * DEG, -0.5 * DEG, 10.0)
+    ball = solve_ball_trajectory(P, body, theta0=1.0, thetadot0=0.2)
+    np.testing.assert_allclose(ball.value(0.0).ravel(), [1.0, 0.2],
+                               atol=1e-15)
+    # At the breaks the interpolant's second derivative is f exactly.
+    t = np.array(ball.get_segment_times())
+    thetaddot = ball.MakeDerivative(1).vector_values(t)[1]
+    phi, phidot, phiddot = body.evaluate(t)
+    np.testing.assert_allclose(
+        thetaddot, dynamics.ball_acceleration(P, phi, phidot, phiddot),
+        rtol=1e-9, atol=1e-12)
+
+
+def test_paper_parameters_replayed():
+    """The paper's printed (rounded) plan lands 0.08 rad (8.7 mm) short of
+    9.45 rad and not quite at rest: its a1 != -a2 breaks the symmetry that
+    makes thetadot(tf) vanish."""
+    body = SechBodyTrajectory(0.4062 * DEG, -0.4087 * DEG, 19.54)
+    end = solve_ball_trajectory(P, body).value(19.54).ravel()
+    np.testing.assert_allclose(end[0] - ONE_METRE, -0.0823, atol=5e-4)
+    np.testing.assert_allclose(end[1], -0.00592, atol=5e-5)
+
+
+def test_fixed_tf_reproduces_the_papers_amplitudes():
+    plan = plan_static_move(P, 0.0, ONE_METRE, tf=19.54)
+    # Antisymmetric optimum, within the paper's rounding of 0.4062/-0.4087.
+    np.testing.assert_allclose(plan.a1, -plan.a2, rtol=1e-12)
+    np.testing.assert_allclose(np.degrees(plan.a1), 0.4075, atol=0.0015)
+    assert abs(plan.terminal_position_error) < 1e-9
+    assert abs(plan.terminal_velocity_error) < 1e-9
+
+
+@pytest.mark.parametrize("method", ["snopt", "ipopt"])
+def test_min_time_under_the_papers_lean(method):
+    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=0.41 * DEG,
+                            method=method)
+    # The paper's 19.54 s is (to its rounding) the shortest sech move whose
+    # lean stays under its 0.41 deg peak.
+    np.testing.assert_allclose(plan.tf, 19.50, atol=0.01)
+    np.testing.assert_allclose(plan.a1, -plan.a2, rtol=1e-8)
+    assert plan.peak_lean <= 0.41 * DEG * (1 + 1e-7)
+    assert abs(plan.terminal_position_error) < 1e-9
+    assert abs(plan.terminal_velocity_error) < 1e-9
+    assert plan.info.solver == method
+
+
+def test_plan_replayed_hits_its_terminal_conditions():
+    plan = plan_static_move(P, 2.0, 2.0 - 5.0, max_lean=1.0 * DEG)
+    end = solve_ball_trajectory(P, plan.body, 2.0, 0.0).value(
+        plan.tf).ravel()
+    np.testing.assert_allclose(end, [-3.0, 0.0], atol=1e-9)
+    assert plan.a1 < 0 < plan.a2  # a backwards move leans back first
+
+
+def test_torque_limit_is_respected():
+    plan = plan_static_move(P, 0.0, ONE_METRE, max_torque=5.0,
+                            max_lean=2 * DEG)
+    t = np.linspace(plan.t0, plan.tf, 20001)
+    assert np.max(np.abs(plan.plane.torque(t))) <= 5.0 * (1 + 1e-6)
+    assert plan.tf < 19.50  # faster than under the 0.41 deg lean bound
+
+
+def test_penalty_objective_eq10():
+    plan = plan_static_move(P, 0.0, ONE_METRE, objective="penalty",
+                            max_lean=0.41 * DEG,
+                            weights=(1e4, 1e4, 1e-3, 0.0))
+    assert abs(plan.terminal_position_error) < 1e-3
+    np.testing.assert_allclose(plan.tf, 19.50, atol=0.05)
+
+
+def test_nelder_mead_reference():
+    plan = plan_static_move(P, 0.0, ONE_METRE, tf=19.54,
+                            method="nelder-mead")
+    np.testing.assert_allclose(np.degrees(plan.a1), 0.40851, atol=2e-4)
+    np.testing.assert_allclose(np.degrees(plan.a2), -0.40851, atol=2e-4)
+    assert abs(plan.terminal_position_error) < 1e-3
+    assert plan.info.iterations > 20
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(theta_target=np.nan), ValueError, "theta_target must be finite"),
+    (dict(theta_target=np.inf), ValueError, "theta_target must be finite"),
+    (dict(theta_target=1.0, tf=0.0), ValueError, "tf must be > 0"),
+    (dict(theta_target=1.0, tf=-2.0), ValueError, "tf must be > 0"),
+    (dict(theta_target=1.0, max_lean=0.0), ValueError, "max_lean must be"),
+    (dict(theta_target=1.0, max_torque=-1.0), ValueError, "max_torque"),
+    (dict(theta_target=1.0), ValueError, "needs max_lean or max_torque"),
+    (dict(theta_target=1.0, method="bfgs"), ValueError, "'bfgs'"),
+    (dict(theta_target=1.0, objective="fast"), ValueError, "'fast'"),
+    (dict(theta_target=1.0, friction="dry", tf=3.0), ValueError, "'dry'"),
+    (dict(theta_target=0.0, max_lean=0.01), ValueError, "nothing to plan"),
+    (dict(theta_target=ONE_METRE, max_lean=0.01 * DEG,
+          tf_bounds=(1.0, 30.0)), PlanningError, "max_lean = 0.01 deg"),
+])
+def test_bad_input(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        plan_static_move(P, 0.0, **kwargs)
+
+
+def test_rotated_and_joint_3d_plans_agree():
+    rotated = plan_static_move_3d(P, (0.0, 0.0), (1.0, 1.0),
+                                  approach="rotate")
+    joint = plan_static_move_3d(P, (0.0, 0.0), (1.0, 1.0), approach="joint")
+    np.testing.assert_allclose(rotated.tf, joint.tf, rtol=1e-5)
+    for plane in ("x", "y"):
+        np.testing.assert_allclose(
+            rotated.planes[plane].body.a1, joint.planes[plane].body.a1,
+            rtol=1e-4)
+        # The rotation is exact only for small angles: it misses by ~5 um.
+        assert abs(P.r * rotated.planes[plane].terminal_position_error) \
+            < 1e-5
+        assert abs(joint.planes[plane].terminal_position_error) < 1e-9
+    assert joint.peak_lean <= 0.41 * DEG * (1 + 1e-6)
+
+
+def test_general_move_from_a_moving_start():
+    start = {"x": PlaneState(theta=0.5, thetadot=0.3, phi=0.2 * DEG,
+                             phidot=0.1 * DEG),
+             "y": PlaneState()}
+    plan = plan_general_move(P, start=start, target_position=(0.6, -0.3),
+                             target_velocity=(0.05, 0.0))
+    for plane, goal_x, goal_v in (("x", 0.6, 0.05), ("y", -0.3, 0.0)):
+        end = plan.end_state(plane)
+        np.testing.assert_allclose(end.floor(P.r), (goal_x, goal_v),
+                                   atol=1e-9)
+        phi0, phidot0, _ = plan.planes[plane].body.evaluate(np.array(0.0))
+        np.testing.assert_allclose([phi0, phidot0],
+                                   [start[plane].phi, start[plane].phidot],
+                                   atol=1e-15)
+    assert plan.peak_lean <= 1.0 * DEG * (1 + 1e-5)
+
+
+def test_circular_arc_waypoints_are_continuous():
+    plan = plan_waypoints(P, circular_arc_waypoints(), max_lean=0.5 * DEG)
+    assert len(plan.segments) == 2
+    first, second = plan.segments
+    np.testing.assert_allclose(first.tf, second.t0)
+    for plane in ("x", "y"):
+        end = first.planes[plane].body.evaluate(np.array(first.tf))
+        begin = second.planes[plane].body.evaluate(np.array(second.t0))
+        np.testing.assert_allclose(end[:2], begin[:2], atol=1e-15)
+        np.testing.assert_allclose(
+            first.planes[plane].ball.value(first.tf),
+            second.planes[plane].ball.value(second.t0), atol=1e-12)
+    middle = circular_arc_waypoints()[0]
+    np.testing.assert_allclose(first.floor_path(np.array([first.tf]))[:, 0],
+                               middle.position, atol=1e-9)
+    np.testing.assert_allclose(
+        plan.floor_path(np.array([plan.tf]))[:, 0], (1.0, 1.0), atol=1e-9)
+    # The middle point lies on the quarter circle about (1, 0).
+    np.testing.assert_allclose(np.hypot(middle.position[0] - 1.0,
+                                        middle.position[1]), 1.0)
+    assert plan.peak_lean <= 0.5 * DEG * (1 + 1e-5)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(waypoints=[]), "at least one waypoint"),
+    (dict(waypoints=[(1.0, 1.0)]), "must be a Waypoint"),
+    (dict(waypoints=[Waypoint((1.0, 0.0))], max_lean=-1.0), "max_lean"),
+    (dict(waypoints=[Waypoint((1.0, 0.0))], weights={"W9": 1.0}), "W9"),
+    (dict(waypoints=[Waypoint((1.0, 0.0))], start={"x": PlaneState()}),
+     "start must be"),
+])
+def test_waypoint_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        plan_waypoints(P, **kwargs)
+
+
+def test_waypoint_rejects_non_finite_positions():
+    with pytest.raises(ValueError, match="position"):
+        Waypoint((np.nan, 0.0))
+    with pytest.raises(ValueError, match="theta must be finite"):
+        PlaneState(theta=np.inf)
