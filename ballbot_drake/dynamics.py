@@ -113,10 +113,20 @@ def friction_vector(p, thetadot, friction="coulomb",
     return np.array([d, 0.0 * d])
 
 
+def body_force_generalized(p, phi, force):
+    """Generalized force [N m] of a horizontal force ``force`` [N] at the
+    body's centre of mass, x_c = r (theta + phi) + l sin(phi):
+    J^T F = [r F, (r + l cos(phi)) F]."""
+    return np.array([p.r * force, (p.r + p.l * cos(phi)) * force])
+
+
 def generalized_acceleration(p, q, v, tau, friction="coulomb",
-                             velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
-    """qddot = M(q)^-1 ([tau, 0] - C - G - D), as a length-2 array
-    [rad/s^2]; the 2x2 inverse is written out so every scalar type works."""
+                             velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE,
+                             body_force=0.0):
+    """qddot = M(q)^-1 ([tau, 0] + Q_F - C - G - D), as a length-2 array
+    [rad/s^2], with Q_F the generalized force of a horizontal ``body_force``
+    [N] at the body's centre of mass; the 2x2 inverse is written out so
+    every scalar type works."""
     _, phi = q
     thetadot, phidot = v
     M = mass_matrix(p, phi)
@@ -124,9 +134,10 @@ def generalized_acceleration(p, q, v, tau, friction="coulomb",
     # raise spurious floating-point-status warnings on Drake's scalars).
     c = coriolis_vector(p, phi, phidot)
     g = gravity_vector(p, phi)
-    rhs0 = tau - c[0] - g[0] - friction_torque(p, thetadot, friction,
-                                               velocity_scale)
-    rhs1 = -c[1] - g[1]
+    push = body_force_generalized(p, phi, body_force)
+    rhs0 = tau + push[0] - c[0] - g[0] - friction_torque(
+        p, thetadot, friction, velocity_scale)
+    rhs1 = push[1] - c[1] - g[1]
     det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
     return np.array([
         (M[1, 1] * rhs0 - M[0, 1] * rhs1) / det,
@@ -135,10 +146,11 @@ def generalized_acceleration(p, q, v, tau, friction="coulomb",
 
 
 def state_derivative(p, x, tau, friction="coulomb",
-                     velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+                     velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE,
+                     body_force=0.0):
     """xdot for x = [theta, phi, thetadot, phidot]."""
     qdd = generalized_acceleration(p, x[:2], x[2:], tau, friction,
-                                   velocity_scale)
+                                   velocity_scale, body_force)
     return np.array([x[2], x[3], qdd[0], qdd[1]])
 
 

@@ -6,7 +6,9 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import (
     BasicVector_, DiagramBuilder, LeafSystem_, NumericParameterIndex)
-from pydrake.systems.primitives import MatrixGain, Multiplexer
+from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.systems.primitives import (
+    ConstantVectorSource, MatrixGain, Multiplexer, SymbolicVectorSystem)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ballbot_drake import dynamics
@@ -38,11 +40,14 @@ def BallbotPlant_(T):
             name: BallbotPlant
             input_ports:
             - torque
+            - body_force
             output_ports:
             - state
             - position
 
         - ``torque``: [tau] (N m); unconnected means zero.
+        - ``body_force``: [F] (N), a horizontal push at the body's centre
+          of mass (a disturbance); unconnected means zero.
         - ``state``: x = [theta, phi, thetadot, phidot] (rad, rad/s),
           declared as 2 positions and 2 velocities.
         - ``position``: [x, xdot] of the ball centre on the floor, with
@@ -85,6 +90,7 @@ def BallbotPlant_(T):
             self._parameter_index = self.DeclareNumericParameter(
                 BasicVector_[T](parameters.to_vector()))
             self._torque_port = self.DeclareVectorInputPort("torque", 1)
+            self._force_port = self.DeclareVectorInputPort("body_force", 1)
             self._state_port = self.DeclareStateOutputPort(
                 "state", state_index)
             self._position_port = self.DeclareVectorOutputPort(
@@ -114,6 +120,9 @@ def BallbotPlant_(T):
 
         def get_torque_input_port(self):
             return self._torque_port
+
+        def get_body_force_input_port(self):
+            return self._force_port
 
         def get_state_output_port(self):
             return self._state_port
@@ -163,17 +172,19 @@ def BallbotPlant_(T):
                 context)
 
         # ---- computations ---------------------------------------------
-        def _torque(self, context):
-            if self._torque_port.HasValue(context):
-                return self._torque_port.Eval(context)[0]
+        @staticmethod
+        def _input(port, context):
+            if port.HasValue(context):
+                return port.Eval(context)[0]
             return T(0.0)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
             p = self.get_parameters(context)
             xdot = dynamics.state_derivative(
-                p, x, self._torque(context), self._friction,
-                self._velocity_scale)
+                p, x, self._input(self._torque_port, context),
+                self._friction, self._velocity_scale,
+                self._input(self._force_port, context))
             derivatives.get_mutable_vector().SetFromVector(xdot)
 
         def _calc_position(self, context, output):
@@ -187,6 +198,94 @@ def BallbotPlant_(T):
 
 #: The default (float) instantiation.
 BallbotPlant = BallbotPlant_[None]
+
+def BallbotPlantSymbolic(parameters=None, friction="coulomb",
+                         friction_velocity_scale=(
+                             dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
+    """The same planar plant, evaluated in C++: a Diagram named
+    "ballbot_plant_symbolic" around a Drake SymbolicVectorSystem whose
+    dynamics are ballbot_drake.dynamics.state_derivative evaluated once on
+    symbolic state, input and parameter variables (so it is the very same
+    equation as BallbotPlant, and tests check they agree).  About 4 times
+    cheaper per evaluation than the Python LeafSystem, and its AutoDiff
+    Jacobians (for implicit integrators and Linearize) run in C++.
+
+    Ports as BallbotPlant: inputs "torque", "body_force" (both must be
+    connected), outputs "state" and "position".  The parameters are the
+    value of the ConstantVectorSource "parameters" inside it, a numeric
+    parameter of the context (see set_plant_parameters); the "position"
+    output uses the ball radius the plant was built with, so
+    set_plant_parameters refuses to change r.
+    """
+    if parameters is None:
+        parameters = BallbotParameters()
+    if not isinstance(parameters, BallbotParameters):
+        raise TypeError(f"parameters must be BallbotParameters, got "
+                        f"{type(parameters).__name__}")
+    dynamics.check_friction_model(friction)
+    v_s = float(friction_velocity_scale)
+    if not (np.isfinite(v_s) and v_s > 0.0):
+        raise ValueError(f"friction_velocity_scale must be finite and > 0, "
+                         f"got {friction_velocity_scale!r}")
+    x = MakeVectorVariable(4, "x")
+    u = MakeVectorVariable(2, "u")
+    pv = MakeVectorVariable(len(PARAMETER_NAMES), "p")
+    view = ParameterView([Expression(v) for v in pv])
+    xe = [Expression(v) for v in x]
+    xdot = dynamics.state_derivative(view, xe, Expression(u[0]), friction,
+                                     v_s, Expression(u[1]))
+    builder = DiagramBuilder()
+    core = builder.AddNamedSystem("dynamics", SymbolicVectorSystem(
+        state=x, input=np.concatenate([u, pv]), dynamics=xdot, output=x))
+    # x = r (theta + phi) with the radius the plant is built with.
+    r = parameters.r
+    position = builder.AddNamedSystem("position", MatrixGain(
+        r * np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]])))
+    source = builder.AddNamedSystem(
+        "parameters", ConstantVectorSource(parameters.to_vector()))
+    mux = builder.AddNamedSystem("input_mux",
+                                 Multiplexer([1, 1, len(PARAMETER_NAMES)]))
+    builder.Connect(source.get_output_port(), mux.get_input_port(2))
+    builder.Connect(mux.get_output_port(), core.get_input_port())
+    builder.Connect(core.get_output_port(), position.get_input_port())
+    builder.ExportInput(mux.get_input_port(0), "torque")
+    builder.ExportInput(mux.get_input_port(1), "body_force")
+    builder.ExportOutput(core.get_output_port(), "state")
+    builder.ExportOutput(position.get_output_port(), "position")
+    diagram = builder.Build()
+    diagram.set_name("ballbot_plant_symbolic")
+    return diagram
+
+
+def set_plant_parameters(plant, context, parameters):
+    """Writes BallbotParameters into the context of either plant
+    (BallbotPlant or BallbotPlantSymbolic); ``context`` is the plant's."""
+    if not isinstance(parameters, BallbotParameters):
+        raise TypeError(f"parameters must be BallbotParameters, got "
+                        f"{type(parameters).__name__}")
+    if hasattr(plant, "set_parameters"):
+        plant.set_parameters(context, parameters)
+        return
+    source = plant.GetSubsystemByName("parameters")
+    built = get_plant_parameters(plant, context)
+    if parameters.r != built.r:
+        raise ValueError(
+            f"the symbolic plant's position output is built for r = "
+            f"{built.r}; build a new plant for r = {parameters.r}")
+    source.get_mutable_source_value(
+        source.GetMyMutableContextFromRoot(context)).SetFromVector(
+            parameters.to_vector())
+
+
+def get_plant_parameters(plant, context) -> BallbotParameters:
+    """The BallbotParameters in a plant's context (either plant)."""
+    if hasattr(plant, "get_parameters"):
+        return BallbotParameters.from_vector(
+            np.asarray(plant.get_parameters(context)[:], dtype=float))
+    source = plant.GetSubsystemByName("parameters")
+    return BallbotParameters.from_vector(source.get_source_value(
+        source.GetMyContextFromRoot(context)).CopyToVector())
+
 
 #: Plane names of the 3D robot, in order.
 PLANES = ("x", "y")

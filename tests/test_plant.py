@@ -41,6 +41,24 @@ def test_derivatives_match_equation_one(friction, x):
     np.testing.assert_allclose(residual, 0.0, atol=1e-10)
 
 
+def test_body_force_is_a_horizontal_push_at_the_centre_of_mass():
+    """Virtual work: the push's generalized force is J^T F with J the
+    Jacobian of the body COM's x = r (theta + phi) + l sin(phi)."""
+    p = BallbotParameters()
+    plant = BallbotPlant(parameters=p, friction="none")
+    x = STATES[5]
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(x)
+    plant.get_torque_input_port().FixValue(context, [0.0])
+    plant.get_body_force_input_port().FixValue(context, [12.0])
+    qdd = plant.EvalTimeDerivatives(context).CopyToVector()[2:]
+    J = np.array([p.r, p.r + p.l * np.cos(x[1])])
+    residual = (dynamics.mass_matrix(p, x[1]) @ qdd
+                + dynamics.coriolis_vector(p, x[1], x[3])
+                + dynamics.gravity_vector(p, x[1]) - J * 12.0)
+    np.testing.assert_allclose(residual, 0.0, atol=1e-10)
+
+
 def test_unconnected_torque_is_zero():
     plant = BallbotPlant()
     context = plant.CreateDefaultContext()
@@ -54,6 +72,7 @@ def test_unconnected_torque_is_zero():
 def test_ports_and_state_structure():
     plant = BallbotPlant()
     assert plant.get_input_port(0).get_name() == "torque"
+    assert plant.get_input_port(1).get_name() == "body_force"
     assert plant.GetOutputPort("state").size() == 4
     assert plant.GetOutputPort("position").size() == 2
     context = plant.CreateDefaultContext()
