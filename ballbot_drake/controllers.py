@@ -83,20 +83,38 @@ class ControllerGains:
                              f"got {self.lqr_q!r}")
 
     def save_yaml(self, filename):
-        Path(filename).write_text(yaml_dump_typed(self), encoding="utf-8")
+        mirror = _GainsYaml(**{**dataclasses.asdict(self),
+                               "lqr_q": list(self.lqr_q)})
+        Path(filename).write_text(yaml_dump_typed(mirror), encoding="utf-8")
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None):
+        """Loads (missing keys keep the defaults) and validates."""
         kwargs = dict(data=data) if data is not None else dict(
             filename=str(filename))
         source = "<string>" if data is not None else filename
         try:
-            return yaml_load_typed(schema=cls, **kwargs)
-        except ValueError:
-            raise
+            loaded = yaml_load_typed(schema=_GainsYaml, **kwargs)
         except Exception as e:
             raise ValueError(f"cannot read ControllerGains from {source}: "
                              f"{e}") from e
+        return cls(**dataclasses.asdict(loaded))
+
+
+@dataclasses.dataclass
+class _GainsYaml:
+    """The YAML schema of ControllerGains (lists instead of tuples; loaded
+    field by field, then validated by ControllerGains)."""
+    balance_kp: float = ControllerGains.balance_kp
+    balance_ki: float = ControllerGains.balance_ki
+    balance_kd: float = ControllerGains.balance_kd
+    track_kp: float = ControllerGains.track_kp
+    track_ki: float = ControllerGains.track_ki
+    track_kd: float = ControllerGains.track_kd
+    compensation_limit: float = ControllerGains.compensation_limit
+    lqr_q: list[float] = dataclasses.field(
+        default_factory=lambda: list(ControllerGains.lqr_q))
+    lqr_r: float = ControllerGains.lqr_r
 
 
 # ---------------------------------------------------------------------------

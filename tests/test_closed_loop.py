@@ -1,0 +1,147 @@
+"""The verified closed-loop runs of the paper's Sec. VI-VII (friction on,
+Table I), at the tolerances the package promises."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ballbot_drake import BallbotParameters
+from ballbot_drake.closed_loop import build_closed_loop, simulate
+from ballbot_drake.planning import plan_static_move
+from ballbot_drake.scenarios import (
+    run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop)
+
+REQUIRED_KEYS = {"final_position", "final_velocity", "final_lean_deg",
+                 "peak_lean_deg", "peak_torque", "peak_compensation_deg",
+                 "fell", "sim_time_s", "wall_time_s"}
+
+
+@pytest.fixture(scope="module")
+def move_1m():
+    return run_move_1m()
+
+
+def test_balancing_from_a_two_degree_lean():
+    metrics, result, _ = run_balance(initial_lean_deg=2.0, t_final=10.0)
+    assert not metrics["fell"]
+    assert metrics["settle_time_s"] < 5.0
+    assert abs(metrics["final_lean_deg"][0]) < 0.1
+    assert abs(metrics["final_position"][0]) < 0.01
+    np.testing.assert_allclose(metrics["peak_lean_deg"], 2.0, rtol=1e-6)
+
+
+def test_balancing_after_a_push():
+    metrics, result, _ = run_balance(initial_lean_deg=0.0,
+                                     push=(1.0, 0.1, 100.0), t_final=10.0)
+    assert not metrics["fell"]
+    assert metrics["peak_lean_deg"] > 1.0  # the 10 N s push did something
+    assert metrics["settle_time_s"] < 7.0
+    assert abs(metrics["final_lean_deg"][0]) < 0.1
+
+
+def test_one_metre_move_with_tracking(move_1m):
+    metrics, result, plan = move_1m
+    assert REQUIRED_KEYS <= set(metrics)
+    assert not metrics["fell"]
+    assert abs(metrics["final_position"][0] - 1.0) < 0.01
+    assert abs(metrics["final_velocity"][0]) < 0.01
+    assert abs(metrics["final_lean_deg"][0]) < 0.1
+    json.dumps(metrics)  # serializable
+
+
+def test_one_metre_move_feedforward_tracking_only_misses():
+    """The paper: the balancing loop alone 'may not reach the desired
+    configuration'. With Coulomb friction it overshoots by ~18 cm."""
+    metrics, _, _ = run_move_1m(tracking=False)
+    assert not metrics["fell"]
+    assert metrics["final_error_m"] > 0.05
+
+
+def test_lqr_move():
+    metrics, _, _ = run_move_1m(controller="lqr")
+    assert abs(metrics["final_position"][0] - 1.0) < 0.01
+    assert abs(metrics["final_velocity"][0]) < 0.01
+
+
+def test_move_to_one_one_in_3d():
+    metrics, result, plan = run_move_3d(target=(1.0, 1.0))
+    assert not metrics["fell"]
+    for i in range(2):
+        assert abs(metrics["final_position"][i] - 1.0) < 0.01
+        assert abs(metrics["final_velocity"][i]) < 0.01
+    # Both planes share the plan's tf.
+    assert plan.x.tf == plan.y.tf
+
+
+def test_circular_arc_in_closed_loop():
+    metrics, result, plan = run_arc()
+    assert not metrics["fell"]
+    assert metrics["final_error_m"] < 0.01
+    assert metrics["max_path_deviation_m"] < 0.02
+
+
+def test_open_loop_feedforward_falls():
+    metrics, result, _ = run_open_loop()
+    assert metrics["fell"]
+    assert metrics["fell_at_s"] < 10.0
+    assert metrics["peak_lean_deg"] >= 30.0
+    assert result.times["x"][-1] < 10.0  # stopped at the fall
+
+
+def test_python_and_symbolic_plants_agree():
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=np.radians(0.41))
+    runs = [simulate(build_closed_loop(plan, plant=plant), settle_time=2.0,
+                     accuracy=1e-8) for plant in ("python", "symbolic")]
+    np.testing.assert_allclose(runs[0].states["x"][:, -1],
+                               runs[1].states["x"][:, -1], atol=1e-6)
+
+
+def test_friction_smoothing_converges():
+    """Halving the smoothing velocity v_s moves the 1 m closed-loop run
+    less each time (first-order convergence towards sgn)."""
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(0.41))
+    times = np.linspace(0.0, plan.tf, 300)
+    paths = {}
+    for v_s in (0.02, 0.01, 0.005, 0.0025):
+        result = simulate(build_closed_loop(
+            plan, friction_velocity_scale=v_s), t_final=plan.tf,
+            integrator="radau3", accuracy=1e-6)
+        x, _ = result.floor_position("x")
+        paths[v_s] = np.interp(times, result.times["x"], x)
+    errors = [np.max(np.abs(paths[v] - paths[0.0025]))
+              for v in (0.02, 0.01, 0.005)]
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.005
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(controller="mpc"), "'mpc'"),
+    (dict(controller="lqr", tracking=False), "tracking=False"),
+    (dict(torque_limit=-1.0), "torque_limit must be > 0"),
+    (dict(friction="dry"), "'dry'"),
+    (dict(plant="c++"), "'c\\+\\+'"),
+    (dict(controller="none"), "needs a plan"),
+    (dict(push={"x": (1.0, -0.1, 5.0)}), "push must be"),
+    (dict(planes=("z",)), "'z'"),
+])
+def test_builder_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        build_closed_loop(None, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(t_final=0.0), "t_final must be > 0"),
+    (dict(t_final=np.nan), "t_final must be > 0"),
+    (dict(t_final=1.0, fall_limit_deg=-5.0), "fall_limit_deg"),
+    (dict(t_final=1.0, integrator="euler"), "'euler'"),
+    (dict(t_final=1.0, initial_states={"x": [0.0, np.nan, 0, 0]}),
+     "4 finite numbers"),
+    (dict(t_final=1.0, initial_states={"y": [0.0, 0.0, 0, 0]}),
+     "unknown plane 'y'"),
+])
+def test_simulate_rejects_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        simulate(build_closed_loop(None), **kwargs)
