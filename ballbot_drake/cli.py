@@ -94,6 +94,75 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
+def _simulate(args):
+    from ballbot_drake.closed_loop import build_closed_loop, simulate
+    from ballbot_drake.controllers import ControllerGains
+    from ballbot_drake.planning import plan_static_move_3d
+    p = _load_parameters(args.params)
+    plant_p = _load_parameters(args.plant_params) if args.plant_params \
+        else p
+    gains = ControllerGains()
+    if args.gains:
+        try:
+            gains = ControllerGains.load_yaml(args.gains)
+        except (OSError, ValueError) as e:
+            raise CommandError(str(e)) from e
+    if args.x == 0.0 and args.y == 0.0:
+        raise CommandError("the target (--x, --y) is the start (0, 0): "
+                           "nothing to plan")
+    if args.controller == "lqr" and args.no_tracking:
+        raise CommandError("--no-tracking applies to --controller pid")
+    plan = plan_static_move_3d(p, (0.0, 0.0), (args.x, args.y),
+                               max_lean=np.radians(args.max_lean_deg))
+    loop = build_closed_loop(
+        plan, controller=args.controller, tracking=not args.no_tracking,
+        feedforward=args.feedforward, gains=gains, plant_parameters=plant_p,
+        controller_parameters=p, torque_limit=args.torque_limit)
+    result = simulate(loop, settle_time=args.settle,
+                      fall_limit_deg=args.fall_limit_deg)
+    metrics = dict(result.metrics)
+    metrics["target_position"] = [args.x, args.y]
+    metrics["plan_tf_s"] = plan.tf
+    metrics["final_error_m"] = float(np.hypot(
+        metrics["final_position"][0] - args.x,
+        metrics["final_position"][1] - args.y))
+    written = []
+    if args.plots:
+        from ballbot_drake.plotting import (
+            plot_static_plan, save_figure, write_closed_loop_figures)
+        from pathlib import Path
+        written += write_closed_loop_figures(result, plan, args.plots)
+        written.append(save_figure(plot_static_plan(
+            plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
+            Path(args.plots) / "fig6_plan.png"))
+    if args.html:
+        from ballbot_drake.animation import write_html_animation
+        written.append(write_html_animation(result, args.html, plan=plan))
+    metrics["files"] = [str(f) for f in written]
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        status = (f"FELL at t = {metrics['fell_at_s']:.2f} s"
+                  if metrics["fell"] else "balanced throughout")
+        print(f"move (0, 0) -> ({args.x:g}, {args.y:g}) m, plan tf = "
+              f"{plan.tf:.2f} s, {args.controller}"
+              f"{'' if not args.no_tracking else ' (no tracking)'}"
+              f"{' + feedforward' if args.feedforward else ''}: {status}")
+        print(f"final position ({metrics['final_position'][0]:.4f}, "
+              f"{metrics['final_position'][1]:.4f}) m, error "
+              f"{100 * metrics['final_error_m']:.2f} cm; final velocity "
+              f"({metrics['final_velocity'][0]:.4f}, "
+              f"{metrics['final_velocity'][1]:.4f}) m/s")
+        print(f"peak lean {metrics['peak_lean_deg']:.3f} deg, peak torque "
+              f"{metrics['peak_torque']:.2f} N m, peak compensation "
+              f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
+              f"{metrics['sim_time_s']:.1f} s in "
+              f"{metrics['wall_time_s']:.2f} s")
+        for f in written:
+            print(f"wrote {f}")
+    return 1 if metrics["fell"] else 0
+
+
 def build_parser():
     parser = _Parser(prog="ballbot-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True,
@@ -114,6 +183,33 @@ def build_parser():
     plan.add_argument("--params", help="YAML file of BallbotParameters")
     plan.add_argument("--json", action="store_true")
     plan.set_defaults(run=_plan)
+
+    sim = sub.add_parser(
+        "simulate", help="plan a move and run it in closed loop",
+        description="Plans a static-to-static move of the 3D robot from "
+        "(0, 0) to (x, y) and simulates it in closed loop with Coulomb "
+        "friction (exit code 1 if the robot falls).")
+    sim.add_argument("--x", type=_finite, default=1.0, help="m")
+    sim.add_argument("--y", type=_finite, default=1.0, help="m")
+    sim.add_argument("--controller", choices=("pid", "lqr"), default="pid")
+    sim.add_argument("--no-tracking", action="store_true",
+                     help="balancing loop only (feedforward tracking)")
+    sim.add_argument("--feedforward", action="store_true",
+                     help="add the Eq. 14 torque")
+    sim.add_argument("--max-lean-deg", type=_positive, default=0.41)
+    sim.add_argument("--torque-limit", type=_positive, help="N m")
+    sim.add_argument("--settle", type=_positive, default=8.0,
+                     help="s simulated after the plan ends")
+    sim.add_argument("--fall-limit-deg", type=_positive, default=30.0)
+    sim.add_argument("--params", help="YAML BallbotParameters of the model "
+                     "the planner and controllers use")
+    sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
+                     "simulated robot (default: --params)")
+    sim.add_argument("--gains", help="YAML ControllerGains")
+    sim.add_argument("--plots", help="directory for the figures")
+    sim.add_argument("--html", help="file for the Meshcat animation")
+    sim.add_argument("--json", action="store_true")
+    sim.set_defaults(run=_simulate)
     return parser
 
 

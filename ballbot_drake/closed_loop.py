@@ -214,9 +214,12 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
         part = {"plant": model, "trajectory_source": source}
         state = model.GetOutputPort("state")
         torques = []
-        log = {"state": _log(state, builder, log_period),
-               "phi_plan": _log(source.GetOutputPort("phi_plan"), builder, log_period),
-               "theta_plan": _log(source.GetOutputPort("theta_plan"), builder, log_period)}
+        log = {"state": _log(state, builder, log_period, name("log_state")),
+               "phi_plan": _log(source.GetOutputPort("phi_plan"), builder,
+                                log_period, name("log_phi_plan")),
+               "theta_plan": _log(source.GetOutputPort("theta_plan"),
+                                  builder, log_period,
+                                  name("log_theta_plan"))}
         if controller == "pid":
             balancing = builder.AddNamedSystem(
                 name("balancing_controller"), BalancingController(gains))
@@ -232,12 +235,15 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
                                 track.GetInputPort("phi_plan"))
                 builder.Connect(state, track.GetInputPort("state"))
                 phi_desired = track.GetOutputPort("phi_desired")
-                log["phi_compensation"] = _log(track.GetOutputPort("phi_compensation"), builder, log_period)
+                log["phi_compensation"] = _log(
+                    track.GetOutputPort("phi_compensation"), builder,
+                    log_period, name("log_phi_compensation"))
             else:
                 phi_desired = source.GetOutputPort("phi_plan")
             builder.Connect(phi_desired,
                             balancing.GetInputPort("phi_desired"))
-            log["phi_desired"] = _log(phi_desired, builder, log_period)
+            log["phi_desired"] = _log(phi_desired, builder, log_period,
+                                      name("log_phi_desired"))
             torques.append(balancing.GetOutputPort("torque"))
         elif controller == "lqr":
             lqr = builder.AddNamedSystem(name("lqr_controller"),
@@ -265,7 +271,8 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
             builder.Connect(torque, saturation.get_input_port())
             torque = saturation.get_output_port()
         builder.Connect(torque, model.GetInputPort("torque"))
-        log["torque"] = _log(torque, builder, log_period)
+        log["torque"] = _log(torque, builder, log_period,
+                             name("log_torque"))
         if plane in push:
             t0, duration, force = push[plane]
             pulse = PiecewisePolynomial.ZeroOrderHold(
@@ -289,10 +296,13 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
                       parameters=plant_parameters)
 
 
-def _log(port, builder, period):
+def _log(port, builder, period, name):
     if period:
-        return LogVectorOutput(port, builder, publish_period=period)
-    return LogVectorOutput(port, builder)
+        logger = LogVectorOutput(port, builder, publish_period=period)
+    else:
+        logger = LogVectorOutput(port, builder)
+    logger.set_name(name)
+    return logger
 
 
 # ---------------------------------------------------------------------------
@@ -306,7 +316,11 @@ class SimulationResult:
     torques: dict     # plane -> (n,) applied torque (N m)
     logs: dict        # plane -> {name: (times, data)}
     metrics: dict     # the JSON summary
-    r: float
+    parameters: BallbotParameters  # the simulated robot
+
+    @property
+    def r(self):
+        return self.parameters.r
 
     def floor_position(self, plane):
         x = self.states[plane]
@@ -381,7 +395,6 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     start = time.perf_counter()
     simulator.AdvanceTo(t_final)
     wall = time.perf_counter() - start
-    r = closed_loop.parameters.r
     times, states, torques, logs = {}, {}, {}, {}
     for plane, log in closed_loop.loggers.items():
         found = {name: logger.FindLog(context)
@@ -392,7 +405,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         states[plane] = found["state"].data()
         torques[plane] = found["torque"].data()[0]
     result = SimulationResult(times=times, states=states, torques=torques,
-                              logs=logs, metrics={}, r=r)
+                              logs=logs, metrics={},
+                              parameters=closed_loop.parameters)
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    context.get_time(),
                                    integrator.get_num_steps_taken()))

@@ -79,3 +79,127 @@ def plot_waypoint_plan(plan, waypoints=None,
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
     return fig
+
+
+_PLANE_LABEL = {"x": "x (pitch plane)", "y": "y (roll plane)"}
+
+
+def _plane_axes(plt, result, title):
+    planes = list(result.states)
+    fig, axes = plt.subplots(1, len(planes), figsize=(6 * len(planes), 3.8),
+                             squeeze=False)
+    fig.suptitle(title)
+    return fig, dict(zip(planes, axes[0]))
+
+
+def plot_compensation(result):
+    """Fig. 7: the desired body angle phi_d = phi_p + phi_c and the
+    feedback compensation phi_c, per plane."""
+    plt = _pyplot()
+    fig, axes = _plane_axes(plt, result, "Desired body angle with feedback "
+                            "compensation (paper Fig. 7)")
+    for plane, ax in axes.items():
+        logs = result.logs[plane]
+        t, plan = logs["phi_plan"]
+        ax.plot(t, np.degrees(plan[0]), label="planned phi_p")
+        if "phi_desired" in logs:
+            t, desired = logs["phi_desired"]
+            ax.plot(t, np.degrees(desired[0]), label="desired phi_d")
+        if "phi_compensation" in logs:
+            t, comp = logs["phi_compensation"]
+            ax.plot(t, np.degrees(comp[0]), label="compensation phi_c")
+        ax.set_title(_PLANE_LABEL[plane])
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("angle [deg]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    return fig
+
+
+def plot_body_tracking(result):
+    """Fig. 8: the balancing controller tracking the desired body angle."""
+    plt = _pyplot()
+    fig, axes = _plane_axes(plt, result, "Body-angle tracking (paper Fig. 8)")
+    for plane, ax in axes.items():
+        logs = result.logs[plane]
+        key = "phi_desired" if "phi_desired" in logs else "phi_plan"
+        t, desired = logs[key]
+        ax.plot(t, np.degrees(desired[0]), "--", label="desired")
+        ax.plot(result.times[plane], np.degrees(result.states[plane][1]),
+                label="actual phi")
+        ax.set_title(_PLANE_LABEL[plane])
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("body angle [deg]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    return fig
+
+
+def plot_ball_tracking(result):
+    """Fig. 9: the ball angle against the planned theta_p."""
+    plt = _pyplot()
+    fig, axes = _plane_axes(plt, result, "Ball-angle tracking (paper Fig. 9)")
+    for plane, ax in axes.items():
+        t, plan = result.logs[plane]["theta_plan"]
+        ax.plot(t, plan[0], "--", label="planned theta_p")
+        ax.plot(result.times[plane], result.states[plane][0],
+                label="actual theta")
+        ax.set_title(_PLANE_LABEL[plane])
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("ball angle [rad]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    return fig
+
+
+def plot_floor_path(result, plan=None):
+    """Fig. 10: the ball's path on the floor, planned and actual."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    x, _ = result.floor_position("x") if "x" in result.states else (
+        None, None)
+    if "y" in result.states:
+        y, _ = result.floor_position("y")
+    else:
+        y = np.zeros_like(x)
+    if plan is not None and hasattr(plan, "floor_path"):
+        t = np.linspace(plan.t0, plan.tf, 1000)
+        planned = plan.floor_path(t)
+        ax.plot(planned[0], planned[1], "--", label="planned")
+    ax.plot(x, y, label="actual")
+    ax.plot([x[0]], [y[0]], "o", label="start")
+    ax.plot([x[-1]], [y[-1]], "x", label="end")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title("Trajectory on the floor (paper Fig. 10)")
+    return fig
+
+
+def plot_torque(result):
+    """The motor torque per plane."""
+    plt = _pyplot()
+    fig, axes = _plane_axes(plt, result, "Motor torque")
+    for plane, ax in axes.items():
+        ax.plot(result.times[plane], result.torques[plane])
+        ax.set_title(_PLANE_LABEL[plane])
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("torque [N m]")
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def write_closed_loop_figures(result, plan, directory, prefix=""):
+    """Writes Fig. 7-10 (and the torque) as PNGs; returns the paths."""
+    directory = Path(directory)
+    figures = {
+        "fig7_compensation": plot_compensation(result),
+        "fig8_body_tracking": plot_body_tracking(result),
+        "fig9_ball_tracking": plot_ball_tracking(result),
+        "fig10_floor_path": plot_floor_path(result, plan),
+        "torque": plot_torque(result),
+    }
+    return [save_figure(fig, directory / f"{prefix}{name}.png")
+            for name, fig in figures.items()]

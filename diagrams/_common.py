@@ -1,0 +1,30 @@
+"""Shared argument handling of the diagram scripts."""
+
+import json
+from pathlib import Path
+
+
+def report(name, metrics, *, as_json=False):
+    """Prints one run's summary (or its JSON)."""
+    if as_json:
+        print(json.dumps({"run": name, **metrics}))
+        return
+    keys = ("final_position", "final_velocity", "final_lean_deg",
+            "peak_lean_deg", "peak_torque", "peak_compensation_deg", "fell",
+            "settle_time_s", "final_error_m", "max_path_deviation_m",
+            "sim_time_s", "wall_time_s")
+    print(f"== {name}")
+    for key in keys:
+        if key in metrics:
+            value = metrics[key]
+            if isinstance(value, list):
+                value = "[" + ", ".join(f"{v:.5g}" for v in value) + "]"
+            elif isinstance(value, float):
+                value = f"{value:.5g}"
+            print(f"  {key:24s} {value}")
+
+
+def out_dir(path):
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
