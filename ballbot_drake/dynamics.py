@@ -61,26 +61,28 @@ def check_friction_model(friction: str) -> str:
     return friction
 
 
-def mass_matrix(p, phi):
-    """M(q) of Eq. 2 as a 2x2 numpy array [kg m^2]."""
+def mass_matrix(p, phi, cos_phi=None):
+    """M(q) of Eq. 2 as a 2x2 numpy array [kg m^2] (cos_phi: cos(phi) if
+    already computed)."""
     alpha, beta, gamma = inertia_coefficients(p)
-    c = cos(phi)
+    c = cos(phi) if cos_phi is None else cos_phi
     m11 = alpha + 0.0 * c  # broadcasts when phi is an array
     m12 = alpha + beta * c
     return np.array([[m11, m12], [m12, alpha + gamma + 2 * beta * c]])
 
 
-def coriolis_vector(p, phi, phidot):
+def coriolis_vector(p, phi, phidot, sin_phi=None):
     """C(q, qdot) of Eq. 3 [N m]."""
     _, beta, _ = inertia_coefficients(p)
-    c = -beta * sin(phi) * phidot**2
+    c = -beta * (sin(phi) if sin_phi is None else sin_phi) * phidot**2
     return np.array([c, c])
 
 
-def gravity_vector(p, phi):
+def gravity_vector(p, phi, sin_phi=None):
     """G(q) of Eq. 4 [N m]: dV/dq with V the potential energy."""
     _, beta, _ = inertia_coefficients(p)
-    return np.array([0.0 * phi, -beta * p.g * sin(phi) / p.r])
+    s = sin(phi) if sin_phi is None else sin_phi
+    return np.array([0.0 * phi, -beta * p.g * s / p.r])
 
 
 def friction_torque(p, thetadot, friction="coulomb",
@@ -167,26 +169,29 @@ def potential_energy(p, q):
     return beta * p.g / p.r * cos(q[1])
 
 
-def ball_acceleration(p, phi, phidot, phiddot):
+def ball_acceleration(p, phi, phidot, phiddot, trig=None):
     """Eq. 8: the thetaddot that the unactuated row of Eq. 1 (Eq. 7) forces
     for a body trajectory (phi, phidot, phiddot) [rad/s^2].  Vectorizes over
-    numpy arrays.
+    numpy arrays; ``trig`` = (sin(phi), cos(phi)) if already computed.
 
         thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
     """
-    M = mass_matrix(p, phi)
-    C_u = coriolis_vector(p, phi, phidot)[1]
-    G_u = gravity_vector(p, phi)[1]
+    s, c = (sin(phi), cos(phi)) if trig is None else trig
+    M = mass_matrix(p, phi, c)
+    C_u = coriolis_vector(p, phi, phidot, s)[1]
+    G_u = gravity_vector(p, phi, s)[1]
     return -(M[1, 1] * phiddot + C_u + G_u) / M[1, 0]
 
 
 def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
                        friction="coulomb",
-                       velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
+                       velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE,
+                       trig=None):
     """Eq. 14: tau = M_a qddot + C_a + G_a + D_a along a planned motion
-    [N m].  Vectorizes over numpy arrays."""
-    M = mass_matrix(p, phi)
+    [N m].  Vectorizes over numpy arrays; ``trig`` as ball_acceleration."""
+    s, c = (sin(phi), cos(phi)) if trig is None else trig
+    M = mass_matrix(p, phi, c)
     return (M[0, 0] * thetaddot + M[0, 1] * phiddot
-            + coriolis_vector(p, phi, phidot)[0]
-            + gravity_vector(p, phi)[0]
+            + coriolis_vector(p, phi, phidot, s)[0]
+            + gravity_vector(p, phi, s)[0]
             + friction_torque(p, thetadot, friction, velocity_scale))

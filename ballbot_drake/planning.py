@@ -360,35 +360,57 @@ def make_planar_plan(parameters, body, theta_start, thetadot_start,
 # parameters given as (possibly complex) numbers.
 
 class _ShapeBasis:
-    """Eq. 9 / Eq. 12 on fixed points s: the sech and cubic-Hermite bases
-    precomputed, so a shape is a few broadcasts (parameters scalars or
-    (m, 1) columns, possibly complex)."""
+    """Eq. 9 / Eq. 12 on fixed points s as matrix products: both are
+    linear in c = [a1, a2, phi0, T phidot0, phif, T phidotf], so
+    phi^(d) = c @ B_d with B_d precomputed (parameters scalars or (m, 1)
+    columns, possibly complex)."""
 
     def __init__(self, s, k):
         self.s = s
-        self.g = sech_basis(s, k)
-        self.h = hermite_cubic_basis(s)
+        g = sech_basis(s, k)
+        h = hermite_cubic_basis(s)
         g_end, dg_end, _ = sech_basis(np.array([0.0, 1.0]), k)
-        self.g_end, self.dg_end = g_end, dg_end
+        self.sech_basis = [np.asarray(g[d]) for d in range(3)]
+        self.spline_basis = []
+        for d in range(3):
+            rows = [g[d][j] - h[d][0] * g_end[j, 0] - h[d][1] * dg_end[j, 0]
+                    - h[d][2] * g_end[j, 1] - h[d][3] * dg_end[j, 1]
+                    for j in range(2)]
+            self.spline_basis.append(np.vstack(rows + [h[d][i]
+                                                       for i in range(4)]))
+
+    @staticmethod
+    def _coefficients(values):
+        arrays = [np.asarray(v) for v in values]
+        batched = any(a.ndim == 2 for a in arrays)
+        m = max((a.shape[0] for a in arrays if a.ndim == 2), default=1)
+        dtype = np.result_type(*arrays, float)
+        c = np.empty((m, len(arrays)), dtype=dtype)
+        for i, a in enumerate(arrays):
+            c[:, i] = a.reshape(-1) if a.ndim == 2 else a
+        return c, batched
+
+    def _apply(self, c, batched, basis):
+        out = tuple(c @ B for B in basis)
+        return out if batched else tuple(o[0] for o in out)
 
     def sech(self, a1, a2):
-        g, dg, ddg = self.g
-        return (a1 * g[0] + a2 * g[1], a1 * dg[0] + a2 * dg[1],
-                a1 * ddg[0] + a2 * ddg[1])
+        c, batched = self._coefficients([a1, a2])
+        return self._apply(c, batched, self.sech_basis)
 
     def spline(self, a1, a2, T, phi0, phidot0, phif, phidotf):
         """Eq. 12 (see trajectories.spline_sech_shape)."""
-        S, dS, ddS = self.sech(a1, a2)
-        ge, dge = self.g_end, self.dg_end
-        p0 = phi0 - (a1 * ge[0, 0] + a2 * ge[1, 0])
-        m0 = phidot0 * T - (a1 * dge[0, 0] + a2 * dge[1, 0])
-        p1 = phif - (a1 * ge[0, 1] + a2 * ge[1, 1])
-        m1 = phidotf * T - (a1 * dge[0, 1] + a2 * dge[1, 1])
-        h, dh, ddh = self.h
-        return (S + h[0] * p0 + h[1] * m0 + h[2] * p1 + h[3] * m1,
-                dS + dh[0] * p0 + dh[1] * m0 + dh[2] * p1 + dh[3] * m1,
-                ddS + ddh[0] * p0 + ddh[1] * m0 + ddh[2] * p1
-                + ddh[3] * m1)
+        c, batched = self._coefficients(
+            [a1, a2, phi0, _times(phidot0, T), phif, _times(phidotf, T)])
+        return self._apply(c, batched, self.spline_basis)
+
+    def value(self, basis_kind, c, batched):
+        return (c @ basis_kind[0]) if batched else (c @ basis_kind[0])[0]
+
+
+def _times(a, b):
+    """a * b for scalars or (m, 1) columns (the product stays a column)."""
+    return np.asarray(a) * np.asarray(b)
 
 
 class _PlaneModel:
@@ -425,7 +447,8 @@ class _PlaneModel:
                              else (start[0], start[1]))
         phi, dphi, ddphi = self.shape(a1, a2, T, phif, phidotf, start=start)
         phidot, phiddot = dphi / T, ddphi / T**2
-        f = dynamics.ball_acceleration(self.p, phi, phidot, phiddot)
+        trig = (np.sin(phi), np.cos(phi))
+        f = dynamics.ball_acceleration(self.p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         out = {
             "phi": phi,
@@ -436,7 +459,8 @@ class _PlaneModel:
         if torque:
             thetadot = _as_column(thetadot0) + T * grid.cumulative(f)
             tau = dynamics.feedforward_torque(
-                self.p, phi, phidot, phiddot, thetadot, f, self.friction)
+                self.p, phi, phidot, phiddot, thetadot, f, self.friction,
+                trig=trig)
             out["tau"] = tau
             out["effort"] = Tr * grid.integral(tau**2)
         return out
@@ -533,7 +557,7 @@ def _solve(prog, method, guess, tolerance=1e-12):
         options = SolverOptions()
         sid = solver.solver_id()
         options.SetOption(sid, "Major feasibility tolerance", tolerance)
-        options.SetOption(sid, "Major optimality tolerance", 1e-7)
+        options.SetOption(sid, "Major optimality tolerance", 1e-6)
         options.SetOption(sid, "Minor feasibility tolerance", tolerance)
         # SNOPT's derivative line search stalls (info 41) once the
         # terminal residual is at round-off; the non-derivative one does not.
