@@ -7,18 +7,21 @@ import time
 
 import numpy as np
 
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import DiagramBuilder, EventStatus
+from pydrake.common import RandomDistribution
 from pydrake.systems.primitives import (
     Adder, ConstantVectorSource, LogVectorOutput, MatrixGain, Multiplexer,
-    Saturation, TrajectorySource)
+    RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake import dynamics
 from ballbot_drake.controllers import (
     BalancingController, ControllerGains, LqrController, TrackingController)
 from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.plant import BallbotPlant, BallbotPlantSymbolic
+from ballbot_drake.plant import (
+    BallbotPlant, BallbotPlantSymbolic, set_plant_parameters)
 
 CONTROLLERS = ("pid", "lqr", "none")
 PLANT_MODELS = ("symbolic", "python")
@@ -134,7 +137,8 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
                       friction_velocity_scale=(
                           dynamics.DEFAULT_FRICTION_VELOCITY_SCALE),
                       torque_limit=None, push=None, plant="symbolic",
-                      log_period=0.0):
+                      log_period=0.0, control_period=None,
+                      sensor_noise=None):
     """Builds the closed loop of the paper's Fig. 5 (per plane):
 
         trajectory_source -> tracking_controller -> phi_desired ->
@@ -163,6 +167,14 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
             equations.
         log_period: the loggers' sampling period (s); 0 logs every
             integrator step.
+        control_period: if given (s), the controllers see the state through
+            a zero-order hold sampled at this period and their torque is
+            held likewise (a sample-and-hold digital loop around the
+            continuous controllers).
+        sensor_noise: (sigma_theta, sigma_phi) (rad): white Gaussian noise,
+            resampled every 10 ms (Drake RandomSource), added to the
+            measured theta and phi; the noise is drawn from the context's
+            random state (diagram.SetRandomContext).
     Returns a ClosedLoop.
     """
     if plant not in PLANT_MODELS:
@@ -193,6 +205,14 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
     if controller == "none" and plan is None:
         raise ValueError("controller='none' plays the plan's feedforward "
                          "torque and needs a plan")
+    if control_period is not None and not (np.isfinite(control_period)
+                                           and control_period > 0):
+        raise ValueError(f"control_period must be > 0, got "
+                         f"{control_period!r}")
+    if sensor_noise is not None and (len(sensor_noise) != 2 or not all(
+            np.isfinite(v) and v >= 0 for v in sensor_noise)):
+        raise ValueError(f"sensor_noise must be (sigma_theta, sigma_phi) "
+                         f">= 0, got {sensor_noise!r}")
     push = push or {}
     for plane, value in push.items():
         if plane not in planes or len(value) != 3 or not all(
@@ -213,8 +233,29 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
             name("trajectory_source"), PlanSource(sources.get(plane)))
         part = {"plant": model, "trajectory_source": source}
         state = model.GetOutputPort("state")
+        true_state = state
+        if sensor_noise is not None:
+            noise = builder.AddNamedSystem(name("sensor_noise"), RandomSource(
+                RandomDistribution.kGaussian, 2, 0.01))
+            scale = builder.AddNamedSystem(name("sensor_noise_scale"),
+                                           MatrixGain(np.array(
+                [[sensor_noise[0], 0.0], [0.0, sensor_noise[1]],
+                 [0.0, 0.0], [0.0, 0.0]])))
+            measured = builder.AddNamedSystem(name("measured_state"),
+                                              Adder(2, 4))
+            builder.Connect(noise.get_output_port(), scale.get_input_port())
+            builder.Connect(scale.get_output_port(),
+                            measured.get_input_port(0))
+            builder.Connect(state, measured.get_input_port(1))
+            state = measured.get_output_port()
+        if control_period is not None:
+            sampler = builder.AddNamedSystem(
+                name("state_sample_hold"), ZeroOrderHold(control_period, 4))
+            builder.Connect(state, sampler.get_input_port())
+            state = sampler.get_output_port()
         torques = []
-        log = {"state": _log(state, builder, log_period, name("log_state")),
+        log = {"state": _log(true_state, builder, log_period,
+                             name("log_state")),
                "phi_plan": _log(source.GetOutputPort("phi_plan"), builder,
                                 log_period, name("log_phi_plan")),
                "theta_plan": _log(source.GetOutputPort("theta_plan"),
@@ -264,6 +305,11 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
             torque = total.get_output_port()
         else:
             torque = torques[0]
+        if control_period is not None:
+            hold = builder.AddNamedSystem(
+                name("torque_sample_hold"), ZeroOrderHold(control_period, 1))
+            builder.Connect(torque, hold.get_input_port())
+            torque = hold.get_output_port()
         if torque_limit is not None:
             saturation = builder.AddNamedSystem(
                 name("torque_limit"),
@@ -332,7 +378,8 @@ INTEGRATORS = ("radau3", "runge_kutta3", "runge_kutta5", "implicit_euler")
 
 def simulate(closed_loop, *, t_final=None, settle_time=8.0,
              initial_states=None, fall_limit_deg=30.0, accuracy=1e-5,
-             max_step=0.1, integrator="radau3"):
+             max_step=0.1, integrator="radau3", seed=None,
+             plant_parameters=None):
     """Runs a ClosedLoop in Drake's Simulator.
 
     The default integrator is Drake's error-controlled implicit Radau3:
@@ -346,6 +393,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         fall_limit_deg: the run stops, with fell = True, once any |phi|
             exceeds this.
         accuracy: the integrator's target accuracy.
+        seed: seeds the context's random state (sensor noise).
+        plant_parameters: BallbotParameters written into this run's
+            context (the diagram is not rebuilt).
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
     peak_lean_deg, peak_torque (N m), peak_compensation_deg, fell,
@@ -367,6 +417,15 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     context = simulator.get_mutable_context()
     integrator = ResetIntegratorFromFlags(simulator, integrator, max_step)
     integrator.set_target_accuracy(accuracy)
+    if seed is not None:
+        diagram.SetRandomContext(context, RandomGenerator(int(seed)))
+    run_parameters = closed_loop.parameters
+    if plant_parameters is not None:
+        run_parameters = plant_parameters
+        for part in closed_loop.planes.values():
+            plant = part["plant"]
+            set_plant_parameters(plant, plant.GetMyMutableContextFromRoot(
+                context), plant_parameters)
     planes = closed_loop.planes
     for plane, x0 in (initial_states or {}).items():
         if plane not in planes:
@@ -406,7 +465,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         torques[plane] = found["torque"].data()[0]
     result = SimulationResult(times=times, states=states, torques=torques,
                               logs=logs, metrics={},
-                              parameters=closed_loop.parameters)
+                              parameters=run_parameters)
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    context.get_time(),
                                    integrator.get_num_steps_taken()))

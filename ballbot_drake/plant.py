@@ -273,7 +273,7 @@ def set_plant_parameters(plant, context, parameters):
             f"the symbolic plant's position output is built for r = "
             f"{built.r}; build a new plant for r = {parameters.r}")
     source.get_mutable_source_value(
-        source.GetMyMutableContextFromRoot(context)).SetFromVector(
+        plant.GetMutableSubsystemContext(source, context)).SetFromVector(
             parameters.to_vector())
 
 
@@ -284,7 +284,7 @@ def get_plant_parameters(plant, context) -> BallbotParameters:
             np.asarray(plant.get_parameters(context)[:], dtype=float))
     source = plant.GetSubsystemByName("parameters")
     return BallbotParameters.from_vector(source.get_source_value(
-        source.GetMyContextFromRoot(context)).CopyToVector())
+        plant.GetSubsystemContext(source, context)).CopyToVector())
 
 
 #: Plane names of the 3D robot, in order.

@@ -203,3 +203,78 @@ def write_closed_loop_figures(result, plan, directory, prefix=""):
     }
     return [save_figure(fig, directory / f"{prefix}{name}.png")
             for name, fig in figures.items()]
+
+
+def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
+    """Bode plot of loop gains L = -G of broken loops:
+    models = {label: LinearModel}."""
+    from ballbot_drake.analysis import loop_gain
+    plt = _pyplot()
+    omega = np.logspace(-2, 3, 2000) if omega is None else omega
+    fig, (mag, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for label, model in models.items():
+        L = loop_gain(model, omega)
+        mag.semilogx(omega, 20 * np.log10(np.abs(L)), label=label)
+        phase.semilogx(omega, np.degrees(np.unwrap(np.angle(L))),
+                       label=label)
+    mag.axhline(0.0, color="grey", lw=0.5)
+    phase.axhline(-180.0, color="grey", lw=0.5)
+    mag.set_ylabel("|L| [dB]")
+    phase.set_ylabel("phase of L [deg]")
+    phase.set_xlabel("frequency [rad/s]")
+    mag.legend()
+    for ax in (mag, phase):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(title)
+    return fig
+
+
+def plot_root_locus(model, gains=None, title="Root locus of the loop gain"):
+    """Closed-loop eigenvalues as the loop gain is scaled by k."""
+    from ballbot_drake.analysis import closed_loop_with_gain
+    plt = _pyplot()
+    gains = np.logspace(-2, 1, 400) if gains is None else gains
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    eig = np.array([np.linalg.eigvals(closed_loop_with_gain(model, k))
+                    for k in gains])
+    for column in eig.T:
+        ax.scatter(column.real, column.imag, c=np.log10(gains), s=3,
+                   cmap="viridis")
+    nominal = np.linalg.eigvals(closed_loop_with_gain(model, 1.0))
+    ax.plot(nominal.real, nominal.imag, "rx", label="k = 1")
+    ax.axvline(0.0, color="grey", lw=0.5)
+    ax.set_xlabel("Re [1/s]")
+    ax.set_ylabel("Im [1/s]")
+    ax.set_xlim(-60, 10)
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title + " (colour: log10 k)")
+    return fig
+
+
+def plot_region_of_attraction(phi_deg, phidot_deg_s, recovered,
+                              certificate=None,
+                              title="Region of attraction of balancing"):
+    """The simulated grid (recovered or not) and, if given, the (phi,
+    phidot) slice of a LyapunovCertificate's sublevel set."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    P, R = np.meshgrid(phi_deg, phidot_deg_s, indexing="ij")
+    ax.scatter(P[recovered], R[recovered], c="tab:green", s=14,
+               label="recovered (simulation)")
+    ax.scatter(P[~recovered], R[~recovered], c="tab:red", s=14, marker="x",
+               label="fell or not settled")
+    if certificate is not None:
+        S = certificate.S[np.ix_([1, 3], [1, 3])]
+        angles = np.linspace(0, 2 * np.pi, 400)
+        circle = np.vstack([np.cos(angles), np.sin(angles)])
+        L = np.linalg.cholesky(S)
+        ellipse = np.linalg.solve(L.T, circle) * np.sqrt(certificate.rho)
+        ax.plot(np.degrees(ellipse[0]), np.degrees(ellipse[1]), "b-",
+                label="certified V <= rho (LQR, sampled)")
+    ax.set_xlabel("initial lean phi [deg]")
+    ax.set_ylabel("initial lean rate [deg/s]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title)
+    return fig

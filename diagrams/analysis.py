@@ -1,0 +1,104 @@
+"""Controller analysis: margins of the balancing and tracking loops (Bode
+and root-locus plots), the Coulomb-friction describing function against
+simulation, and the region of attraction of balancing (simulated grid and
+the LQR cost-to-go certificate) with the torque saturated at a stated
+motor limit."""
+
+import argparse
+import json
+
+import numpy as np
+
+from ballbot_drake.analysis import (
+    broken_loop, lqr_lyapunov_certificate, margins, measure_limit_cycle,
+    plant_linearization, predict_friction_limit_cycle, roa_grid)
+from ballbot_drake.plotting import (
+    plot_bode, plot_region_of_attraction, plot_root_locus, save_figure)
+from ballbot_drake.scenarios import run_balance
+
+from _common import out_dir
+
+
+def analyse(*, torque_limit=50.0, grid=15, samples=20000):
+    """Returns the JSON-ready analysis summary and the figures."""
+    summary, figures = {}, {}
+    plant = plant_linearization()
+    summary["plant_eigenvalues"] = [str(e) for e in plant["eigenvalues"]]
+    summary["plant_controllable"] = plant["controllable"]
+    models = {
+        "balancing PID (break at torque)": broken_loop(loop="balancing"),
+        "tracking PID (break at phi_c)": broken_loop(loop="tracking"),
+        "LQR (break at torque)": broken_loop(loop="balancing",
+                                             controller="lqr"),
+    }
+    for name, model in models.items():
+        m = margins(model)
+        summary[name] = {
+            "gain_margins [(omega, k)]": m.gain_margins,
+            "lower_gain_margin": m.lower_gain_margin,
+            "upper_gain_margin": m.upper_gain_margin,
+            "phase_margins_deg [(omega_c, pm)]": m.phase_margins_deg,
+            "delay_margin_s": m.delay_margin_s,
+        }
+    figures["bode"] = plot_bode(models)
+    figures["root_locus_balancing"] = plot_root_locus(
+        models["balancing PID (break at torque)"],
+        title="Balancing loop root locus")
+    figures["root_locus_tracking"] = plot_root_locus(
+        models["tracking PID (break at phi_c)"],
+        title="Tracking loop root locus")
+    for controller in ("pid", "lqr"):
+        predicted = predict_friction_limit_cycle(controller=controller)[0]
+        _, result, _ = run_balance(initial_lean_deg=0.5, t_final=50.0,
+                                   controller=controller)
+        period, rate, position = measure_limit_cycle(result, after=20.0)
+        summary[f"stick-slip cycle, {controller}"] = {
+            "describing function": {
+                "period_s": predicted.period_s,
+                "thetadot_amplitude_rad_s": predicted.thetadot_amplitude,
+                "position_amplitude_m": predicted.position_amplitude_m},
+            "simulation": {"period_s": period,
+                           "thetadot_amplitude_rad_s": rate,
+                           "position_amplitude_m": position}}
+    phi = np.linspace(-16, 16, grid)
+    rate = np.linspace(-60, 60, grid)
+    certificate = lqr_lyapunov_certificate(torque_limit=torque_limit,
+                                           samples=samples)
+    for controller in ("pid", "lqr"):
+        ok = roa_grid(phi, rate, controller=controller,
+                      torque_limit=torque_limit)
+        summary[f"region of attraction, {controller}"] = {
+            "torque_limit_Nm": torque_limit,
+            "recovered_fraction_of_grid": float(ok.mean()),
+            "largest_recovered_lean_at_rest_deg": float(
+                max(abs(p) for p, row in zip(phi, ok) if row[grid // 2])
+                if ok[:, grid // 2].any() else 0.0)}
+        figures[f"roa_{controller}"] = plot_region_of_attraction(
+            phi, rate, ok, certificate if controller == "lqr" else None,
+            title=f"Region of attraction, {controller}, |tau| <= "
+                  f"{torque_limit:g} N m")
+    S = certificate.S
+    summary["LQR certificate"] = {
+        "rho": certificate.rho, "samples": certificate.samples_checked,
+        "lean_at_rest_deg": float(np.degrees(np.sqrt(certificate.rho
+                                                     / S[1, 1])))}
+    return summary, figures
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--torque-limit", type=float, default=50.0,
+                        help="motor limit, N m")
+    parser.add_argument("--grid", type=int, default=15)
+    parser.add_argument("--out", default="out/analysis")
+    args = parser.parse_args()
+    out = out_dir(args.out)
+    summary, figures = analyse(torque_limit=args.torque_limit,
+                               grid=args.grid)
+    for name, fig in figures.items():
+        save_figure(fig, out / f"{name}.png")
+    print(json.dumps(summary, indent=1, default=str))
+
+
+if __name__ == "__main__":
+    main()
