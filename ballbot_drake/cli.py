@@ -163,6 +163,56 @@ def _simulate(args):
     return 1 if metrics["fell"] else 0
 
 
+def _montecarlo(args):
+    from ballbot_drake.robustness import (
+        MonteCarloSpec, montecarlo, terminal_progress)
+    if args.samples < 1:
+        raise CommandError(f"--samples must be >= 1, got {args.samples}")
+    if args.workers < 1:
+        raise CommandError(f"--workers must be >= 1, got {args.workers}")
+    spec = MonteCarloSpec()
+    result = montecarlo(samples=args.samples, seed=args.seed,
+                        workers=args.workers, target=(args.x, args.y),
+                        spec=spec, progress=terminal_progress,
+                        scheduler=args.scheduler)
+    errors = result["errors"]
+    summary = {
+        "samples": result["samples"], "seed": args.seed,
+        "success_rate": result["success_rate"],
+        "fell": int(result["fell"].sum()),
+        "final_error_m": {
+            "mean": float(errors.mean()), "median": float(np.median(errors)),
+            "p95": float(np.percentile(errors, 95)),
+            "max": float(errors.max())},
+        "wall_time_s": result["wall_time_s"],
+        "samples_per_s": result["samples"] / result["wall_time_s"],
+    }
+    if args.histogram:
+        from ballbot_drake.plotting import _pyplot, save_figure
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.hist(100 * errors, bins=min(40, max(5, args.samples // 5)))
+        ax.axvline(100 * spec.success_radius_m, color="r", lw=1,
+                   label="success radius")
+        ax.set_xlabel("final position error [cm]")
+        ax.set_ylabel("samples")
+        ax.set_title(f"Monte Carlo, {args.samples} samples, success "
+                     f"{100 * result['success_rate']:.1f} %")
+        ax.legend()
+        summary["histogram"] = str(save_figure(fig, args.histogram))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{summary['samples']} samples (seed {args.seed}): success "
+              f"{100 * summary['success_rate']:.1f} % (within "
+              f"{100 * spec.success_radius_m:g} cm, never fell), "
+              f"{summary['fell']} fell; final error median "
+              f"{100 * summary['final_error_m']['median']:.2f} cm, 95th "
+              f"percentile {100 * summary['final_error_m']['p95']:.2f} cm; "
+              f"{summary['samples_per_s']:.2f} samples/s")
+    return 0
+
+
 def build_parser():
     parser = _Parser(prog="ballbot-drake", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True,
@@ -210,6 +260,22 @@ def build_parser():
     sim.add_argument("--html", help="file for the Meshcat animation")
     sim.add_argument("--json", action="store_true")
     sim.set_defaults(run=_simulate)
+
+    mc = sub.add_parser(
+        "montecarlo", help="Monte Carlo of the 3D move under model error",
+        description="Runs the (0, 0) -> (x, y) move with sampled plant "
+        "parameters, initial lean and sensor noise (distributions: "
+        "ballbot_drake.robustness.MonteCarloSpec) and reports the success "
+        "rate and the final errors.")
+    mc.add_argument("--samples", type=int, default=20)
+    mc.add_argument("--seed", type=int, default=0)
+    mc.add_argument("--workers", type=int, default=1)
+    mc.add_argument("--scheduler", help="Dask scheduler address tcp://...")
+    mc.add_argument("--x", type=_finite, default=1.0)
+    mc.add_argument("--y", type=_finite, default=1.0)
+    mc.add_argument("--histogram", help="PNG of the final errors")
+    mc.add_argument("--json", action="store_true")
+    mc.set_defaults(run=_montecarlo)
     return parser
 
 

@@ -745,13 +745,26 @@ def plan_static_move(parameters=None, theta_start=0.0, theta_target=None, *,
                            np.full(_PEAKS, float(max_torque)**2), z)
 
     if initial_guess is None:
-        a1, a2, T = static_guess(p, distance, max_lean, tf, k)
-        if not fixed_tf:
-            T = float(np.clip(T, tf_min, tf_max))
+        # Multi-start: the guess from the lean bound, then gentler leans
+        # (a torque bound can make the large-lean start far from feasible).
+        leans = [max_lean] if max_lean is not None else []
+        leans += [lean for lean in (np.radians(0.4), np.radians(0.2))
+                  if max_lean is None or lean < max_lean]
+        guesses = []
+        for lean in leans:
+            a1, a2, T = static_guess(p, distance, lean, tf, k)
+            if not fixed_tf:
+                T = float(np.clip(T, tf_min, tf_max))
+            guesses.append(np.array([a1 / deg, a2 / deg, T][:n]))
     else:
         a1, a2, T = initial_guess
-    guess = np.array([a1 / deg, a2 / deg, T][:n])
-    result, elapsed, status = _solve(prog, method, guess)
+        guesses = [np.array([a1 / deg, a2 / deg, T][:n])]
+    elapsed = 0.0
+    for guess in guesses:
+        result, spent, status = _solve(prog, method, guess)
+        elapsed += spent
+        if result.is_success():
+            break
     if not result.is_success():
         raise PlanningError(
             f"no static plan from theta = {theta_start:g} to "

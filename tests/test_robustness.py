@@ -1,0 +1,127 @@
+"""Robustness studies, Monte Carlo (local processes and Dask), and bad
+input properties."""
+
+import numpy as np
+import pytest
+
+from hypothesis import given, settings, strategies as st
+
+from ballbot_drake import BallbotParameters, dynamics
+from ballbot_drake.closed_loop import build_closed_loop, simulate
+from ballbot_drake.planning import PlanningError, plan_static_move
+from ballbot_drake.robustness import (
+    MonteCarloSpec, max_push, mismatch_study, montecarlo)
+
+
+def test_mismatch_of_body_mass():
+    rows = mismatch_study(fields=("m_body",), fractions=(0.2,))
+    assert len(rows) == 2
+    for field, fraction, run, error, fell, _ in rows:
+        assert not fell
+        assert error < 0.02
+
+
+def test_plant_parameters_per_context_equal_a_rebuilt_plant():
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 0.5 / p.r, max_lean=np.radians(0.41))
+    heavy = p.scaled(m_body=1.2, D_c=0.7)
+    per_context = simulate(build_closed_loop(plan), plant_parameters=heavy,
+                           settle_time=2.0)
+    rebuilt = simulate(build_closed_loop(plan, plant_parameters=heavy),
+                       settle_time=2.0)
+    np.testing.assert_allclose(per_context.states["x"][:, -1],
+                               rebuilt.states["x"][:, -1], atol=1e-12)
+
+
+def test_largest_push_at_rest_is_bracketed():
+    impulse = max_push(tolerance=20.0)
+    # 10 N s (100 N for 0.1 s) is survived in test_closed_loop; a much
+    # larger one is not.
+    assert 10.0 < impulse < 200.0
+
+
+def test_sample_and_hold_beyond_the_delay_margin_fails():
+    """The balancing loop's delay margin is 24.5 ms; a 25 Hz sample and
+    hold (about 1.5 periods = 60 ms of delay) loses the robot, 200 Hz
+    does not."""
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=np.radians(0.41))
+    fast = simulate(build_closed_loop(plan, control_period=0.005),
+                    integrator="runge_kutta3", accuracy=1e-4).metrics
+    slow = simulate(build_closed_loop(plan, control_period=0.04),
+                    integrator="runge_kutta3", accuracy=1e-4).metrics
+    assert not fast["fell"] and abs(fast["final_position"][0] - 0.3) < 0.01
+    assert slow["fell"]
+
+
+def test_montecarlo_is_reproducible_and_worker_independent():
+    spec = MonteCarloSpec(sigma_phi_deg=0.0, sigma_theta=0.0)
+    one = montecarlo(samples=2, seed=5, workers=1, target=(0.3, 0.2),
+                     spec=spec)
+    two = montecarlo(samples=2, seed=5, workers=2, target=(0.3, 0.2),
+                     spec=spec)
+    np.testing.assert_array_equal(one["errors"], two["errors"])
+    assert one["success_rate"] == 1.0
+    other = montecarlo(samples=2, seed=6, workers=1, target=(0.3, 0.2),
+                       spec=spec)
+    assert not np.array_equal(one["errors"], other["errors"])
+
+
+def test_montecarlo_on_a_dask_local_cluster():
+    distributed = pytest.importorskip("distributed")
+    spec = MonteCarloSpec(sigma_phi_deg=0.0, sigma_theta=0.0)
+    local = montecarlo(samples=2, seed=5, workers=1, target=(0.3, 0.2),
+                       spec=spec)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  processes=True, dashboard_address=None
+                                  ) as cluster:
+        with distributed.Client(cluster) as client:
+            remote = montecarlo(samples=2, seed=5, target=(0.3, 0.2),
+                                spec=spec, scheduler=client)
+    np.testing.assert_allclose(remote["errors"], local["errors"],
+                               rtol=1e-12)
+
+
+def test_montecarlo_bad_input():
+    with pytest.raises(ValueError, match="samples >= 1"):
+        montecarlo(samples=0)
+
+
+# Property-based: no input makes the model return NaN silently.
+
+finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+positive = st.floats(1e-3, 1e3, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(m_body=positive, l=positive, I_body=positive, r=positive,
+       phi=st.floats(-3.0, 3.0), rates=st.tuples(finite, finite),
+       tau=finite)
+def test_dynamics_finite_for_valid_parameters(m_body, l, I_body, r, phi,
+                                             rates, tau):
+    p = BallbotParameters(m_body=m_body, l=l, I_body=I_body, r=r)
+    xdot = dynamics.state_derivative(p, np.array([0.0, phi, *rates]), tau)
+    assert np.all(np.isfinite(xdot))
+
+
+@settings(max_examples=40, deadline=None)
+@given(name=st.sampled_from(["m_body", "m_ball", "r", "l", "I_body",
+                             "I_ball", "D_c", "D_v", "g"]),
+       value=st.one_of(st.just(float("nan")), st.just(float("inf")),
+                       st.floats(-1e6, -1e-9)))
+def test_every_bad_parameter_raises(name, value):
+    with pytest.raises(ValueError, match=name):
+        BallbotParameters(**{name: value})
+
+
+@settings(max_examples=25, deadline=None)
+@given(target=st.one_of(st.just(float("nan")), st.just(float("inf")),
+                        st.just(float("-inf")), finite))
+def test_planner_never_returns_nan(target):
+    p = BallbotParameters()
+    try:
+        plan = plan_static_move(p, 0.0, target, max_lean=np.radians(1.0))
+    except (ValueError, PlanningError):
+        return
+    assert np.isfinite(plan.tf) and np.isfinite(plan.a1)
+    assert abs(plan.terminal_position_error) < 1e-6
