@@ -61,28 +61,44 @@ def check_friction_model(friction: str) -> str:
     return friction
 
 
+def _mass_entries(p, cos_phi):
+    """(M11, M12, M22) of Eq. 2 for cos(phi) (scalars or arrays)."""
+    alpha, beta, gamma = inertia_coefficients(p)
+    return (alpha + 0.0 * cos_phi,  # broadcasts when phi is an array
+            alpha + beta * cos_phi,
+            alpha + gamma + 2 * beta * cos_phi)
+
+
+def _coriolis_entry(p, sin_phi, phidot):
+    """Both entries of C of Eq. 3 (they are equal)."""
+    _, beta, _ = inertia_coefficients(p)
+    return -beta * sin_phi * phidot**2
+
+
+def _gravity_entry(p, sin_phi):
+    """G_u of Eq. 4 (G_a = 0)."""
+    _, beta, _ = inertia_coefficients(p)
+    return -beta * p.g * sin_phi / p.r
+
+
 def mass_matrix(p, phi, cos_phi=None):
     """M(q) of Eq. 2 as a 2x2 numpy array [kg m^2] (cos_phi: cos(phi) if
     already computed)."""
-    alpha, beta, gamma = inertia_coefficients(p)
-    c = cos(phi) if cos_phi is None else cos_phi
-    m11 = alpha + 0.0 * c  # broadcasts when phi is an array
-    m12 = alpha + beta * c
-    return np.array([[m11, m12], [m12, alpha + gamma + 2 * beta * c]])
+    m11, m12, m22 = _mass_entries(p, cos(phi) if cos_phi is None
+                                  else cos_phi)
+    return np.array([[m11, m12], [m12, m22]])
 
 
 def coriolis_vector(p, phi, phidot, sin_phi=None):
     """C(q, qdot) of Eq. 3 [N m]."""
-    _, beta, _ = inertia_coefficients(p)
-    c = -beta * (sin(phi) if sin_phi is None else sin_phi) * phidot**2
+    c = _coriolis_entry(p, sin(phi) if sin_phi is None else sin_phi, phidot)
     return np.array([c, c])
 
 
 def gravity_vector(p, phi, sin_phi=None):
     """G(q) of Eq. 4 [N m]: dV/dq with V the potential energy."""
-    _, beta, _ = inertia_coefficients(p)
-    s = sin(phi) if sin_phi is None else sin_phi
-    return np.array([0.0 * phi, -beta * p.g * s / p.r])
+    g = _gravity_entry(p, sin(phi) if sin_phi is None else sin_phi)
+    return np.array([0.0 * g, g])
 
 
 def friction_torque(p, thetadot, friction="coulomb",
@@ -177,10 +193,9 @@ def ball_acceleration(p, phi, phidot, phiddot, trig=None):
         thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
     """
     s, c = (sin(phi), cos(phi)) if trig is None else trig
-    M = mass_matrix(p, phi, c)
-    C_u = coriolis_vector(p, phi, phidot, s)[1]
-    G_u = gravity_vector(p, phi, s)[1]
-    return -(M[1, 1] * phiddot + C_u + G_u) / M[1, 0]
+    _, m12, m22 = _mass_entries(p, c)
+    return -(m22 * phiddot + _coriolis_entry(p, s, phidot)
+             + _gravity_entry(p, s)) / m12
 
 
 def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
@@ -190,8 +205,7 @@ def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
     """Eq. 14: tau = M_a qddot + C_a + G_a + D_a along a planned motion
     [N m].  Vectorizes over numpy arrays; ``trig`` as ball_acceleration."""
     s, c = (sin(phi), cos(phi)) if trig is None else trig
-    M = mass_matrix(p, phi, c)
-    return (M[0, 0] * thetaddot + M[0, 1] * phiddot
-            + coriolis_vector(p, phi, phidot, s)[0]
-            + gravity_vector(p, phi, s)[0]
+    m11, m12, _ = _mass_entries(p, c)
+    # G_a = 0 (Eq. 4).
+    return (m11 * thetaddot + m12 * phiddot + _coriolis_entry(p, s, phidot)
             + friction_torque(p, thetadot, friction, velocity_scale))
