@@ -44,6 +44,9 @@ def _load_parameters(filename):
 
 def _plan(args):
     from ballbot_drake import planning
+    args.method_given = args.method is not None
+    if args.method is None:
+        args.method = "snopt"
     p = _load_parameters(args.params)
     if args.x == 0.0 and args.y == 0.0:
         raise CommandError("the target (--x, --y) is the start (0, 0): "
@@ -51,6 +54,36 @@ def _plan(args):
     max_lean = None if args.max_lean_deg is None else np.radians(
         args.max_lean_deg)
     distance = float(np.hypot(args.x, args.y))
+    if args.profile == "free":
+        from ballbot_drake.freeform import plan_freeform_move
+        if args.tf is not None:
+            raise CommandError("--tf applies to --profile sech")
+        method = "ipopt" if args.method == "nelder-mead" else args.method
+        if args.method == "nelder-mead":
+            raise CommandError("--method nelder-mead applies to --profile "
+                               "sech")
+        planar = plan_freeform_move(
+            p, 0.0, distance / p.r, max_lean=np.radians(
+                args.max_lean_deg or 0.41),
+            max_torque=args.max_torque, method=method
+            if args.method_given else "ipopt")
+        result = planar.to_dict()
+        result.update({"target_m": [args.x, args.y],
+                       "distance_m": distance,
+                       "direction_deg": float(np.degrees(
+                           np.arctan2(args.y, args.x))),
+                       "terminal_position_error_m":
+                           p.r * planar.terminal_position_error})
+        if args.json:
+            print(json.dumps(result))
+        else:
+            print(f"free-form move of {distance:.3f} m: tf = "
+                  f"{result['tf_s']:.3f} s, peak lean "
+                  f"{result['peak_lean_deg']:.4f} deg, peak torque "
+                  f"{result['peak_torque_Nm']:.3f} N m, terminal errors "
+                  f"{result['terminal_position_error_rad']:.2e} rad; "
+                  f"{1e3 * result['solve_time_s']:.0f} ms")
+        return 0
     if args.tf is not None:
         planar = planning.plan_static_move(
             p, 0.0, distance / p.r, tf=args.tf, method=args.method)
@@ -63,6 +96,7 @@ def _plan(args):
     direction = np.arctan2(args.y, args.x)
     result = planar.to_dict()
     result.update({
+        "profile": "sech",
         "target_m": [args.x, args.y],
         "distance_m": distance,
         "direction_deg": float(np.degrees(direction)),
@@ -112,8 +146,13 @@ def _simulate(args):
                            "nothing to plan")
     if args.controller == "lqr" and args.no_tracking:
         raise CommandError("--no-tracking applies to --controller pid")
-    plan = plan_static_move_3d(p, (0.0, 0.0), (args.x, args.y),
-                               max_lean=np.radians(args.max_lean_deg))
+    if args.profile == "free":
+        from ballbot_drake.freeform import plan_freeform_move_3d
+        plan = plan_freeform_move_3d(p, (0.0, 0.0), (args.x, args.y),
+                                     max_lean=np.radians(args.max_lean_deg))
+    else:
+        plan = plan_static_move_3d(p, (0.0, 0.0), (args.x, args.y),
+                                   max_lean=np.radians(args.max_lean_deg))
     loop = build_closed_loop(
         plan, controller=args.controller, tracking=not args.no_tracking,
         feedforward=args.feedforward, gains=gains, plant_parameters=plant_p,
@@ -123,6 +162,7 @@ def _simulate(args):
     metrics = dict(result.metrics)
     metrics["target_position"] = [args.x, args.y]
     metrics["plan_tf_s"] = plan.tf
+    metrics["profile"] = args.profile
     metrics["final_error_m"] = float(np.hypot(
         metrics["final_position"][0] - args.x,
         metrics["final_position"][1] - args.y))
@@ -229,7 +269,11 @@ def build_parser():
     plan.add_argument("--max-lean-deg", type=_positive)
     plan.add_argument("--max-torque", type=_positive, help="N m")
     plan.add_argument("--method", choices=("snopt", "ipopt", "nelder-mead"),
-                      default="snopt")
+                      default=None, help="default snopt (sech), ipopt "
+                      "(free)")
+    plan.add_argument("--profile", choices=("sech", "free"), default="sech",
+                      help="Eq. 9 (the paper's) or a free-form minimum-time "
+                      "lean profile")
     plan.add_argument("--params", help="YAML file of BallbotParameters")
     plan.add_argument("--json", action="store_true")
     plan.set_defaults(run=_plan)
@@ -247,6 +291,7 @@ def build_parser():
     sim.add_argument("--feedforward", action="store_true",
                      help="add the Eq. 14 torque")
     sim.add_argument("--max-lean-deg", type=_positive, default=0.41)
+    sim.add_argument("--profile", choices=("sech", "free"), default="sech")
     sim.add_argument("--torque-limit", type=_positive, help="N m")
     sim.add_argument("--settle", type=_positive, default=8.0,
                      help="s simulated after the plan ends")

@@ -44,7 +44,7 @@ def plane_plans(plan):
     """{plane: PlanePlan} of a StaticPlan / PlanarPlan (plane "x"), a
     Plan3D or a WaypointPlan."""
     from ballbot_drake import planning
-    if isinstance(plan, planning.StaticPlan):
+    if isinstance(plan, planning.StaticPlan) or hasattr(plan, "plane"):
         plan = plan.plane
     if isinstance(plan, planning.PlanarPlan):
         return {"x": PlanePlan(plan.body_trajectory(), plan.ball,

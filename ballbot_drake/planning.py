@@ -139,6 +139,10 @@ def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
     k = getattr(body_trajectory, "k", DEFAULT_K)
     if num_segments is None:
         num_segments = default_segment_count(k)
+        pieces = getattr(body_trajectory, "num_segments", None)
+        if pieces:
+            # Align the quadrature with the trajectory's own breaks.
+            num_segments = pieces * int(np.ceil(num_segments / pieces))
     grid = QuadratureGrid(num_segments, nodes_per_segment)
     T = body_trajectory.duration
     phi, dphi, ddphi = body_trajectory.shape(grid.s)

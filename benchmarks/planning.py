@@ -81,6 +81,7 @@ def main():
 
     t_mp, plan = _median_time(lambda: plan_static_move(
         p, 0.0, target, max_lean=MAX_LEAN), args.repeats)
+    plan_sech_tf = plan.tf
     rows.append(("MathematicalProgram (SNOPT, Eq. 9)", t_mp, plan.tf,
                  abs(plan.terminal_position_error),
                  abs(plan.terminal_velocity_error), plan.peak_lean))
@@ -110,6 +111,14 @@ def main():
     print(f"ratio Nelder-Mead / MathematicalProgram: {t_nm / t_mp:8.0f}x")
     print(f"ratio DirectCollocation / MathematicalProgram: "
           f"{t_dc / t_mp:8.1f}x")
+
+    from ballbot_drake.freeform import plan_freeform_move
+    t_free, free = _median_time(lambda: plan_freeform_move(
+        p, 0.0, target, max_lean=MAX_LEAN), max(1, min(args.repeats, 3)))
+    print(f"free-form 1 m plan (IPOPT, 24 segments, |phi| <= 0.41 deg, "
+          f"|phidot| <= 2 deg/s, |phiddot| <= 5 deg/s^2): {t_free:.3f} s, "
+          f"move time {free.tf:.3f} s (sech: {t_mp:.4f} s, move time "
+          f"{plan_sech_tf:.3f} s)")
 
     t_arc, arc = _median_time(lambda: plan_waypoints(
         p, circular_arc_waypoints()), max(1, min(args.repeats, 3)))

@@ -1,0 +1,57 @@
+"""Sech vs free-form lean profiles for 0.5, 1, 2 and 4 m at lean limits of
+0.5, 1, 2 and 5 deg (the free-form plan also bounded by the sech plan's
+own peak lean rate and acceleration, or 2 deg/s and 5 deg/s^2 if larger):
+move time, peak lean, peak torque and the closed-loop final error with
+Coulomb friction.  Prints a Markdown table and writes a figure."""
+
+import argparse
+
+import numpy as np
+
+from ballbot_drake.plotting import _pyplot, save_figure
+from ballbot_drake.profiles import compare
+
+from _common import out_dir
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default="out/profiles")
+    args = parser.parse_args()
+    out = out_dir(args.out)
+    rows = [compare(d, np.radians(lean)) for d in (0.5, 1.0, 2.0, 4.0)
+            for lean in (0.5, 1.0, 2.0, 5.0)]
+    print("| distance [m] | lean limit [deg] | sech tf [s] | free tf [s] | "
+          "sech / free | peak lean sech, free [deg] | peak torque sech, "
+          "free [N m] | final error sech, free [mm] |")
+    print("| ---: | ---: | ---: | ---: | ---: | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['distance_m']:g} | {r['max_lean_deg']:g} | "
+              f"{r['sech_tf_s']:.2f} | {r['free_tf_s']:.2f} | "
+              f"{r['sech_tf_s'] / r['free_tf_s']:.2f} | "
+              f"{r['sech_peak_lean_deg']:.3f}, {r['free_peak_lean_deg']:.3f}"
+              f" | {r['sech_peak_torque_Nm']:.2f}, "
+              f"{r['free_peak_torque_Nm']:.2f} | "
+              f"{1e3 * r['sech_final_error_m']:.1f}"
+              f"{' (fell)' if r['sech_fell'] else ''}, "
+              f"{1e3 * r['free_final_error_m']:.1f}"
+              f"{' (fell)' if r['free_fell'] else ''} |")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for lean in (0.5, 1.0, 2.0, 5.0):
+        sel = [r for r in rows if r["max_lean_deg"] == lean]
+        d = [r["distance_m"] for r in sel]
+        ax.plot(d, [r["sech_tf_s"] for r in sel], "o--",
+                label=f"sech, {lean:g} deg")
+        ax.plot(d, [r["free_tf_s"] for r in sel], "s-",
+                label=f"free, {lean:g} deg")
+    ax.set_xlabel("distance [m]")
+    ax.set_ylabel("move time [s]")
+    ax.set_title("Move time: sech (Eq. 9) vs free-form lean profile")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    save_figure(fig, out / "move_time.png")
+
+
+if __name__ == "__main__":
+    main()

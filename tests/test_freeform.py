@@ -1,0 +1,94 @@
+"""Free-form minimum-time lean profiles (beyond the sech class)."""
+
+import numpy as np
+import pytest
+
+from ballbot_drake import BallbotParameters, dynamics
+from ballbot_drake.closed_loop import build_closed_loop, simulate
+from ballbot_drake.freeform import (
+    FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
+from ballbot_drake.planning import (
+    PlanningError, plan_static_move, planned_torque, solve_ball_trajectory)
+from ballbot_drake.profiles import matched_limits
+
+DEG = np.pi / 180
+P = BallbotParameters()
+
+
+@pytest.fixture(scope="module")
+def one_metre():
+    sech = plan_static_move(P, 0.0, 1 / P.r, max_lean=0.41 * DEG)
+    rate, accel = matched_limits(sech)
+    free = plan_freeform_move(P, 0.0, 1 / P.r, max_lean=0.41 * DEG,
+                              max_lean_rate=rate, max_lean_accel=accel,
+                              max_torque=6.0)
+    return sech, free, (rate, accel)
+
+
+def test_piecewise_cubic_body_is_exact():
+    body = FreeformBodyTrajectory([1.0, -2.0, 0.5, 3.0], 4.0, t0=1.0,
+                                  phi0=0.1, phidot0=0.2)
+    t = np.linspace(1.05, 3.95, 31)
+    h = 1e-6
+    np.testing.assert_allclose(body.derivative(t, 1),
+                               (body.value(t + h) - body.value(t - h)) /
+                               (2 * h), rtol=1e-7, atol=1e-9)
+    # phi'' is the piecewise-linear interpolant of the knot accelerations.
+    np.testing.assert_allclose(body.derivative(np.array([1.0, 2.0, 3.0, 4.0]), 2),
+                               [1.0, -2.0, 0.5, 3.0], atol=1e-12)
+    pp = body.to_piecewise_polynomial()
+    np.testing.assert_allclose(pp.vector_values(t)[0], body.value(t),
+                               atol=1e-14)
+    np.testing.assert_allclose(body.evaluate(np.array(1.0))[:2], [0.1, 0.2])
+
+
+def test_free_form_limits_hold_on_a_dense_grid(one_metre):
+    _, free, (rate, accel) = one_metre
+    t = np.linspace(free.t0, free.tf, 100001)
+    phi, phidot, phiddot = free.body.evaluate(t)
+    assert np.max(np.abs(phi)) <= 0.41 * DEG * (1 + 1e-6)
+    assert np.max(np.abs(phidot)) <= rate * (1 + 1e-6)
+    assert np.max(np.abs(phiddot)) <= accel * (1 + 1e-9)
+    tau = planned_torque(P, free.body, free.ball, t)
+    assert np.max(np.abs(tau)) <= 6.0 * (1 + 1e-5)
+    assert all(v == 0.0 for v in free.worst_violation.values())
+
+
+def test_free_form_terminal_conditions_exact(one_metre):
+    _, free, _ = one_metre
+    end = solve_ball_trajectory(P, free.body).value(free.tf).ravel()
+    np.testing.assert_allclose(end, [1 / P.r, 0.0], atol=1e-9)
+    phi, phidot, _ = free.body.evaluate(np.array(free.tf))
+    np.testing.assert_allclose([phi, phidot], 0.0, atol=1e-12)
+
+
+def test_free_form_is_never_slower_than_sech(one_metre):
+    sech, free, _ = one_metre
+    assert free.tf <= sech.tf
+    # Measured here: 8.9 s against the sech plan's 19.5 s.
+    assert free.tf < 0.6 * sech.tf
+
+
+def test_free_form_in_closed_loop():
+    plan = plan_freeform_move_3d(P, (0.0, 0.0), (1.0, 1.0))
+    m = simulate(build_closed_loop(plan)).metrics
+    assert not m["fell"]
+    for i in range(2):
+        assert abs(m["final_position"][i] - 1.0) < 0.01
+
+
+def test_free_form_bad_input():
+    with pytest.raises(ValueError, match="theta_target must be finite"):
+        plan_freeform_move(P, 0.0, np.nan)
+    with pytest.raises(ValueError, match="max_lean must be > 0"):
+        plan_freeform_move(P, 0.0, 1.0, max_lean=-1.0)
+    with pytest.raises(ValueError, match="max_lean_rate"):
+        plan_freeform_move(P, 0.0, 1.0, max_lean_rate=None)
+    with pytest.raises(ValueError, match="num_segments must be >= 4"):
+        plan_freeform_move(P, 0.0, 1.0, num_segments=2)
+    with pytest.raises(PlanningError, match="no free-form plan"):
+        plan_freeform_move(P, 0.0, 10 / P.r, max_lean=0.01 * DEG,
+                           tf_bounds=(0.5, 5.0))
+    with pytest.raises(ValueError, match="accelerations must be finite"):
+        FreeformBodyTrajectory([0.0, np.inf], 1.0)
+    assert dynamics is not None
