@@ -44,6 +44,9 @@ def plane_plans(plan):
     """{plane: PlanePlan} of a StaticPlan / PlanarPlan (plane "x"), a
     Plan3D or a WaypointPlan."""
     from ballbot_drake import planning
+    if isinstance(plan, dict) and all(isinstance(v, PlanePlan)
+                                      for v in plan.values()):
+        return dict(plan)
     if isinstance(plan, planning.StaticPlan) or hasattr(plan, "plane"):
         plan = plan.plane
     if isinstance(plan, planning.PlanarPlan):

@@ -120,6 +120,15 @@ def main():
           f"move time {free.tf:.3f} s (sech: {t_mp:.4f} s, move time "
           f"{plan_sech_tf:.3f} s)")
 
+    from ballbot_drake.primitives import generate_library
+    for workers in (1, 2):
+        library, seconds = generate_library(
+            distances=(0.5, 1.0, 2.0, 3.0), leans_deg=(0.5, 1.0),
+            workers=workers)
+        print(f"primitive library, {len(library.primitives)} plans on "
+              f"{workers} worker(s): {seconds:.2f} s, "
+              f"{len(library.primitives) / seconds:.2f} plans/s")
+
     t_arc, arc = _median_time(lambda: plan_waypoints(
         p, circular_arc_waypoints()), max(1, min(args.repeats, 3)))
     print(f"circular arc (2 segments, 14 parameters, 1 deg lean): "

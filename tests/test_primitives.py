@@ -1,0 +1,85 @@
+import json
+
+import numpy as np
+import pytest
+
+from ballbot_drake import BallbotParameters
+from ballbot_drake.closed_loop import build_closed_loop, simulate
+from ballbot_drake.primitives import (
+    PrimitiveLibrary, compose, composed_plane_trajectories,
+    generate_library)
+
+DEG = np.pi / 180
+
+
+@pytest.fixture(scope="module")
+def library():
+    lib, _ = generate_library(distances=(2.0, 3.0), leans_deg=(1.0,))
+    return lib
+
+
+def test_library_round_trip(library, tmp_path):
+    filename = tmp_path / "library.json"
+    library.save(filename)
+    loaded = PrimitiveLibrary.load(filename)
+    assert loaded == library
+    primitive = loaded.lookup(-3.0, 1.0 * DEG)
+    assert primitive.distance == 3.0 and primitive.duration > 0
+    with pytest.raises(KeyError, match="no primitive for 5 m"):
+        loaded.lookup(5.0, 1.0 * DEG)
+
+
+def test_stale_and_corrupted_libraries_are_rejected(library, tmp_path):
+    filename = tmp_path / "library.json"
+    library.save(filename)
+    with pytest.raises(ValueError, match="stale.*m_body"):
+        PrimitiveLibrary.load(filename, BallbotParameters(m_body=60.0))
+    payload = json.loads(filename.read_text())
+    payload["primitives"][0]["duration"] *= 0.9
+    filename.write_text(json.dumps(payload))
+    with pytest.raises(ValueError, match="corrupted"):
+        PrimitiveLibrary.load(filename)
+    filename.write_text("{not json")
+    with pytest.raises(ValueError, match="cannot read"):
+        PrimitiveLibrary.load(filename)
+
+
+def test_parallel_generation_matches_serial(library):
+    parallel, _ = generate_library(distances=(2.0, 3.0), leans_deg=(1.0,),
+                                   workers=2)
+    assert parallel == library
+
+
+def test_hallway_with_a_corner_without_stopping(library):
+    """(0, 0) -> (3, 0) -> (3, 2): the y leg starts while the x leg is
+    still braking, so the robot rounds the corner without stopping."""
+    stop = compose(library, [(3.0, 0.0), (3.0, 2.0)], max_lean=1.0 * DEG,
+                   overlap=0.0)
+    through = compose(library, [(3.0, 0.0), (3.0, 2.0)], max_lean=1.0 * DEG,
+                      overlap=0.5)
+    assert through.tf < stop.tf - 3.0
+    plans = composed_plane_trajectories(through)
+    # Each plane's body angle and rate are continuous (C1 Hermite through
+    # exact samples) and the composed plan ends at the goal.
+    for plane, goal in (("x", 3.0), ("y", 2.0)):
+        ball = plans[plane].ball
+        np.testing.assert_allclose(
+            BallbotParameters().r * ball.value(through.tf)[0, 0], goal,
+            atol=1e-9)
+        body = plans[plane].body
+        t = np.array(body.get_segment_times()[1:-1])
+        left = body.MakeDerivative(1).vector_values(t - 1e-9)[0]
+        right = body.MakeDerivative(1).vector_values(t + 1e-9)[0]
+        np.testing.assert_allclose(left, right, atol=1e-8)
+    m = simulate(build_closed_loop(plans)).metrics
+    assert not m["fell"]
+    np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
+
+
+def test_compose_bad_input(library):
+    with pytest.raises(ValueError, match="overlap"):
+        compose(library, [(3.0, 0.0)], overlap=1.5)
+    with pytest.raises(ValueError, match="waypoint 0"):
+        compose(library, [(np.nan, 0.0)])
+    with pytest.raises(ValueError, match="repeats"):
+        compose(library, [(0.0, 0.0)])
