@@ -177,8 +177,9 @@ class ComposedPath:
 def compose(library, waypoints, *, max_lean=np.radians(1.0), overlap=1.0,
             start=(0.0, 0.0)):
     """Follows floor waypoints [(x, y), ...] leg by leg with library
-    primitives: the x plane plays the x-component of each leg, the y plane
-    the y-component (legs along an axis move one plane).  With overlap
+    primitives: a leg along an axis moves one plane with the primitive for
+    its length; a diagonal leg plays the primitive for its length rotated
+    into both planes.  With overlap
     in (0, 1], a leg starts when the previous one is (1 - overlap) done in
     its plane; overlap = 0 stops at every waypoint.  Returns a
     ComposedPath."""
@@ -197,12 +198,20 @@ def compose(library, waypoints, *, max_lean=np.radians(1.0), overlap=1.0,
         delta = target - position
         leg_start = t
         leg_end = t
-        for j, plane in enumerate(("x", "y")):
-            if abs(delta[j]) < 1e-12:
-                continue
-            primitive = library.lookup(delta[j], max_lean)
-            sign = np.sign(delta[j])
-            body = primitive.body(t0=leg_start, sign=sign)
+        moving = [j for j in range(2) if abs(delta[j]) >= 1e-12]
+        if len(moving) == 2:
+            # A diagonal leg: the primitive for its length, rotated into
+            # the planes (phi_j = (delta_j / |delta|) phi; exact for small
+            # angles, each plane's miss is in its PlanarPlan).
+            length = float(np.hypot(*delta))
+            primitive = library.lookup(length, max_lean)
+            factors = delta / length
+        elif moving:
+            primitive = library.lookup(delta[moving[0]], max_lean)
+            factors = np.sign(delta)
+        for j in moving:
+            plane = ("x", "y")[j]
+            body = primitive.body(t0=leg_start, sign=factors[j])
             theta0 = position[j] / p.r
             plan = make_planar_plan(p, body, theta0, 0.0, theta0 +
                                     delta[j] / p.r, 0.0)

@@ -76,6 +76,31 @@ def test_hallway_with_a_corner_without_stopping(library):
     np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
 
 
+def test_diagonal_leg_uses_the_rotated_primitive(library):
+    # A 3-4-5 triangle: a 5 m leg is not in this library, a (1.2, 1.6) m
+    # leg of length 2 m is.
+    path = compose(library, [(1.2, 1.6)], max_lean=1.0 * DEG)
+    planes = {leg[0]: leg[2] for leg in path.legs}
+    assert set(planes) == {"x", "y"}
+    r = BallbotParameters().r
+    for plane, goal in (("x", 1.2), ("y", 1.6)):
+        assert abs(r * planes[plane].terminal_position_error) < 1e-4
+        np.testing.assert_allclose(planes[plane].tf,
+                                   library.lookup(2.0, 1.0 * DEG).duration)
+    assert goal == 1.6
+
+
+def test_dask_generation_matches_serial(library):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                  processes=True, dashboard_address=None
+                                  ) as cluster:
+        with distributed.Client(cluster) as client:
+            remote, _ = generate_library(distances=(2.0, 3.0),
+                                         leans_deg=(1.0,), scheduler=client)
+    assert remote == library
+
+
 def test_compose_bad_input(library):
     with pytest.raises(ValueError, match="overlap"):
         compose(library, [(3.0, 0.0)], overlap=1.5)
