@@ -12,7 +12,8 @@ import numpy as np
 
 from pydrake.systems.framework import (
     DiagramBuilder, InputPortSelection, OutputPortSelection)
-from pydrake.systems.primitives import Linearize
+from pydrake.systems.primitives import (
+    Adder, ConstantVectorSource, Linearize, MatrixGain, Multiplexer)
 
 from ballbot_drake.closed_loop import build_closed_loop, simulate
 from ballbot_drake.controllers import (
@@ -122,8 +123,6 @@ def broken_loop(*, loop="balancing", controller="pid", tracking=True,
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
                                                          friction=friction))
-    from pydrake.systems.primitives import (
-        Adder, ConstantVectorSource, Multiplexer)
     zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
     builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
     state = plant.get_state_output_port()
@@ -180,7 +179,6 @@ def broken_loop(*, loop="balancing", controller="pid", tracking=True,
             builder.ExportInput(mux.get_input_port(0), "break_in")
             builder.ExportOutput(track.GetOutputPort("phi_compensation"),
                                  "break_out")
-            del Adder
         else:
             raise ValueError(f"unknown loop {loop!r}; expected 'balancing' "
                              f"or 'tracking'")
@@ -279,8 +277,6 @@ def friction_loop(gains=None, parameters=None, controller="pid"):
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
                                                          friction="viscous"))
-    from pydrake.systems.primitives import (
-        Adder, ConstantVectorSource, MatrixGain)
     zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
     builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
     total = builder.AddNamedSystem("torque_sum", Adder(2, 1))

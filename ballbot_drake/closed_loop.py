@@ -228,7 +228,8 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
     builder = DiagramBuilder()
     parts, loggers = {}, {}
     for plane in planes:
-        name = (lambda base: f"{base}_{plane}")
+        def name(base, plane=plane):
+            return f"{base}_{plane}"
         model = builder.AddNamedSystem(name("plant"), make_plant(
             parameters=plant_parameters, friction=friction,
             friction_velocity_scale=friction_velocity_scale))

@@ -25,7 +25,6 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     Adder, Integrator, Linearize, MatrixGain, Multiplexer, Saturation)
 
-from ballbot_drake import dynamics
 from ballbot_drake.parameters import BallbotParameters
 
 # Plant state x = [theta, phi, thetadot, phidot].
@@ -408,7 +407,3 @@ def LqrController(parameters=None, gains=None):
     diagram = builder.Build()
     diagram.set_name("lqr_controller")
     return diagram
-
-
-def friction_check(friction):
-    return dynamics.check_friction_model(friction)

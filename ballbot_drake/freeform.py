@@ -11,7 +11,6 @@ local maxima on a dense grid and checked afterwards on a denser one.
 """
 
 import dataclasses
-import time
 
 import numpy as np
 

@@ -408,9 +408,6 @@ class _ShapeBasis:
             [a1, a2, phi0, _times(phidot0, T), phif, _times(phidotf, T)])
         return self._apply(c, batched, self.spline_basis)
 
-    def value(self, basis_kind, c, batched):
-        return (c @ basis_kind[0]) if batched else (c @ basis_kind[0])[0]
-
 
 def _times(a, b):
     """a * b for scalars or (m, 1) columns (the product stays a column)."""

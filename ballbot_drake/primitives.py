@@ -21,7 +21,7 @@ import numpy as np
 
 from ballbot_drake.freeform import FreeformBodyTrajectory, plan_freeform_move
 from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.planning import PlanningError, make_planar_plan
+from ballbot_drake.planning import make_planar_plan
 
 FORMAT = "ballbot_drake.primitives/1"
 
@@ -274,4 +274,4 @@ def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
 
 
 __all__ = ["Primitive", "PrimitiveLibrary", "generate_library", "compose",
-           "ComposedPath", "composed_plane_trajectories", "PlanningError"]
+           "ComposedPath", "composed_plane_trajectories"]

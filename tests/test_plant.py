@@ -6,9 +6,8 @@ from pydrake.symbolic import Evaluate, Expression, Variable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import (
     PidController)  # noqa: F401  (import check: controllers available)
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    ConstantVectorSource, IsControllable, Linearize)
+    IsControllable, Linearize)
 
 from ballbot_drake import (
     BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_, dynamics)
