@@ -26,15 +26,30 @@ from ballbot_drake.planning import make_planar_plan
 FORMAT = "ballbot_drake.primitives/1"
 
 
+KINDS = ("static", "accelerate", "decelerate")
+
+
 @dataclasses.dataclass(frozen=True)
 class Primitive:
-    """A static-to-static move of ``distance`` (m, >= 0, in the direction
-    of motion) under ``max_lean`` (rad): phi'' knot values (rad/s^2) over
-    ``duration`` (s)."""
+    """A move of ``distance`` (m, > 0, in the direction of motion) under
+    ``max_lean`` (rad): phi'' knot values (rad/s^2) over ``duration`` (s),
+    upright at both ends.  kind "static": rest to rest; "accelerate": rest
+    to ``speed`` (m/s); "decelerate": ``speed`` to rest (the non-static
+    "through" primitives)."""
     distance: float
     max_lean: float
     duration: float
     accelerations: tuple
+    kind: str = "static"
+    speed: float = 0.0
+
+    @property
+    def start_speed(self):
+        return self.speed if self.kind == "decelerate" else 0.0
+
+    @property
+    def end_speed(self):
+        return self.speed if self.kind == "accelerate" else 0.0
 
     def body(self, t0=0.0, sign=1.0):
         return FreeformBodyTrajectory(sign * np.asarray(self.accelerations),
@@ -42,13 +57,23 @@ class Primitive:
 
 
 def _plan_primitive(args):
-    distance, max_lean, values = args
+    distance, max_lean, values = args[:3]
+    kind, speed = (args[3], args[4]) if len(args) > 3 else ("static", 0.0)
     p = BallbotParameters.from_vector(values)
-    plan = plan_freeform_move(p, 0.0, distance / p.r, max_lean=max_lean)
+    from ballbot_drake.planning import PlaneState
+    if kind == "decelerate":
+        plan = plan_freeform_move(
+            p, start=PlaneState(thetadot=speed / p.r),
+            theta_target=distance / p.r, max_lean=max_lean)
+    else:
+        plan = plan_freeform_move(
+            p, 0.0, distance / p.r, max_lean=max_lean,
+            thetadot_target=speed / p.r if kind == "accelerate" else 0.0)
     return Primitive(distance=distance, max_lean=max_lean,
                      duration=float(plan.tf - plan.t0),
                      accelerations=tuple(float(a) for a in
-                                         plan.body.accelerations))
+                                         plan.body.accelerations),
+                     kind=kind, speed=float(speed))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,11 +81,14 @@ class PrimitiveLibrary:
     parameters: BallbotParameters
     primitives: tuple
 
-    def lookup(self, distance, max_lean):
-        """The primitive for |distance| (m) under max_lean (rad); raises
-        KeyError naming what is available."""
+    def lookup(self, distance, max_lean, kind="static", speed=0.0):
+        """The primitive for |distance| (m) under max_lean (rad) (and, for
+        the through kinds, speed m/s); raises KeyError naming what is
+        available."""
         for primitive in self.primitives:
-            if np.isclose(primitive.distance, abs(distance), atol=1e-9) and \
+            if primitive.kind == kind and np.isclose(
+                    primitive.speed, speed, atol=1e-12) and np.isclose(
+                    primitive.distance, abs(distance), atol=1e-9) and \
                     np.isclose(primitive.max_lean, max_lean, atol=1e-12):
                 return primitive
         available = sorted({(pr.distance, round(np.degrees(pr.max_lean), 6))
@@ -116,16 +144,28 @@ class PrimitiveLibrary:
 
 
 def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
-                     leans_deg=(0.5, 1.0, 2.0), parameters=None, workers=1,
+                     leans_deg=(0.5, 1.0, 2.0), through_distances=(),
+                     through_speeds=(), parameters=None, workers=1,
                      scheduler=None, progress=None):
-    """Plans every (distance, lean limit) primitive, on ``workers`` local
-    processes or a Dask cluster (``scheduler``: address or Client).
+    """Plans every static (distance, lean limit) primitive and every
+    through (accelerate and decelerate) primitive over through_distances x
+    through_speeds (m/s) x lean limits, on ``workers`` local processes or
+    a Dask cluster (``scheduler``: address or Client).
     Returns (PrimitiveLibrary, seconds)."""
     p = parameters or BallbotParameters()
-    jobs = [(float(d), float(np.radians(lean)), tuple(p.to_vector()))
+    values = tuple(p.to_vector())
+    jobs = [(float(d), float(np.radians(lean)), values)
             for d in distances for lean in leans_deg]
-    for d, lean, _ in jobs:
-        if not (np.isfinite(d) and d > 0 and np.isfinite(lean) and lean > 0):
+    jobs += [(float(d), float(np.radians(lean)), values, kind, float(v))
+             for kind in ("accelerate", "decelerate")
+             for d in through_distances for v in through_speeds
+             for lean in leans_deg]
+    for job in jobs:
+        d, lean = job[0], job[1]
+        if len(job) > 3 and not (np.isfinite(job[4]) and job[4] > 0):
+            raise ValueError(f"through speeds must be > 0, got {job[4]!r}")
+        if not (np.isfinite(d) and d > 0 and np.isfinite(lean) and
+                lean > 0):
             raise ValueError(f"distances and leans must be > 0, got "
                              f"{d!r} m, {np.degrees(lean)!r} deg")
     start = time.perf_counter()
@@ -174,57 +214,132 @@ class ComposedPath:
         return [leg for leg in self.legs if leg[0] == plane]
 
 
+def _leg_plan(p, body, theta0, thetadot0, distance, thetadot_end):
+    return make_planar_plan(p, body, theta0, thetadot0,
+                            theta0 + distance / p.r, thetadot_end)
+
+
 def compose(library, waypoints, *, max_lean=np.radians(1.0), overlap=1.0,
-            start=(0.0, 0.0)):
-    """Follows floor waypoints [(x, y), ...] leg by leg with library
-    primitives: a leg along an axis moves one plane with the primitive for
-    its length; a diagonal leg plays the primitive for its length rotated
-    into both planes.  With overlap
-    in (0, 1], a leg starts when the previous one is (1 - overlap) done in
-    its plane; overlap = 0 stops at every waypoint.  Returns a
-    ComposedPath."""
+            start=(0.0, 0.0), through_speed=None):
+    """Follows floor waypoints [(x, y), ...] with library primitives.
+
+    A leg along an axis moves one plane with the primitive for its length;
+    a diagonal leg plays the rotated primitive for its length in both
+    planes.  With ``through_speed`` (m/s), consecutive legs along the same
+    axis in the same direction are one run that passes its inner waypoints
+    without stopping: an "accelerate" primitive, a cruise at the speed
+    (upright, constant ball rate) and a "decelerate" primitive, the
+    longest ones in the library that fit.  With ``overlap`` in (0, 1], a
+    run starts, in the other plane, when the previous run's last (braking)
+    primitive is (1 - overlap) done, so corners are rounded without
+    stopping; overlap = 0 stops at every corner.  A plane plays one leg at
+    a time.  Returns a ComposedPath.
+    """
     if not 0.0 <= overlap <= 1.0:
         raise ValueError(f"overlap must be in [0, 1], got {overlap!r}")
+    if through_speed is not None and not (np.isfinite(through_speed)
+                                          and through_speed > 0):
+        raise ValueError(f"through_speed must be > 0, got "
+                         f"{through_speed!r}")
     p = library.parameters
-    legs = []
-    position = np.array(start, dtype=float)
-    t = 0.0
-    previous_end = 0.0
+    points = [np.asarray(start, dtype=float)]
     for i, waypoint in enumerate(waypoints):
         target = np.asarray(waypoint, dtype=float)
         if target.shape != (2,) or not np.all(np.isfinite(target)):
             raise ValueError(f"waypoint {i} must be a finite (x, y), got "
                              f"{waypoint!r}")
-        delta = target - position
-        leg_start = t
-        leg_end = t
-        moving = [j for j in range(2) if abs(delta[j]) >= 1e-12]
-        if len(moving) == 2:
-            # A diagonal leg: the primitive for its length, rotated into
-            # the planes (phi_j = (delta_j / |delta|) phi; exact for small
-            # angles, each plane's miss is in its PlanarPlan).
-            length = float(np.hypot(*delta))
-            primitive = library.lookup(length, max_lean)
-            factors = delta / length
-        elif moving:
-            primitive = library.lookup(delta[moving[0]], max_lean)
-            factors = np.sign(delta)
-        for j in moving:
-            plane = ("x", "y")[j]
-            body = primitive.body(t0=leg_start, sign=factors[j])
-            theta0 = position[j] / p.r
-            plan = make_planar_plan(p, body, theta0, 0.0, theta0 +
-                                    delta[j] / p.r, 0.0)
-            legs.append((plane, leg_start, plan))
-            leg_end = max(leg_end, leg_start + primitive.duration)
-        if leg_end == leg_start:
+        if np.allclose(target, points[-1], atol=1e-12):
             raise ValueError(f"waypoint {i} repeats the previous one")
-        previous_end = leg_end
-        t = leg_start + (1.0 - overlap) * (leg_end - leg_start) \
-            if overlap > 0 else leg_end
-        position = target
-    return ComposedPath(legs=legs, waypoints=list(waypoints),
-                        tf=previous_end)
+        points.append(target)
+    deltas = [b - a for a, b in zip(points[:-1], points[1:])]
+    # Runs of collinear axis-aligned legs (only with through_speed).
+    runs = []
+    for delta in deltas:
+        axis = [j for j in range(2) if abs(delta[j]) >= 1e-12]
+        key = (axis[0], np.sign(delta[axis[0]])) if len(axis) == 1 else None
+        if through_speed is not None and key is not None and runs and \
+                runs[-1][0] == key:
+            runs[-1][1].append(delta)
+        else:
+            runs.append((key, [delta]))
+    legs = []
+    position = points[0].copy()
+    t = 0.0
+    end = 0.0
+    busy = {0: 0.0, 1: 0.0}  # when each plane finishes its last leg
+    for key, run in runs:
+        total = np.sum(run, axis=0)
+        planes_used = [j for j in range(2) if abs(total[j]) >= 1e-12]
+        # A plane plays one leg at a time: overlap only across planes.
+        run_start = max([t] + [busy[j] for j in planes_used])
+        if key is not None and len(run) > 1:
+            legs_run, duration = _through_run(
+                library, p, key, total, position, run_start, max_lean,
+                through_speed)
+            legs += legs_run
+            run_end = run_start + duration
+        else:
+            moving = [j for j in range(2) if abs(total[j]) >= 1e-12]
+            if len(moving) == 2:
+                length = float(np.hypot(*total))
+                primitive = library.lookup(length, max_lean)
+                factors = total / length
+            else:
+                primitive = library.lookup(total[moving[0]], max_lean)
+                factors = np.sign(total)
+            for j in moving:
+                body = primitive.body(t0=run_start, sign=factors[j])
+                legs.append((("x", "y")[j], run_start, _leg_plan(
+                    p, body, position[j] / p.r, 0.0, total[j], 0.0)))
+            run_end = run_start + primitive.duration
+        end = max(end, run_end)
+        for j in planes_used:
+            busy[j] = run_end
+        # The next run may start once the last (braking) primitive of
+        # this one is (1 - overlap) done.
+        last_start = max(leg[1] for leg in legs)
+        t = last_start + (1.0 - overlap) * (run_end - last_start)
+        position = position + total
+    return ComposedPath(legs=legs, waypoints=list(waypoints), tf=end)
+
+
+def _through_run(library, p, key, total, position, t0, max_lean, speed):
+    """accelerate + cruise + decelerate along one axis for a run."""
+    j, sign = key
+    length = abs(total[j])
+    fits = sorted({pr.distance for pr in library.primitives
+                   if pr.kind == "accelerate" and np.isclose(pr.speed, speed)
+                   and np.isclose(pr.max_lean, max_lean)
+                   and 2 * pr.distance <= length + 1e-12})
+    if not fits:
+        raise KeyError(f"no through primitives at {speed:g} m/s and "
+                       f"{np.degrees(max_lean):g} deg short enough for a "
+                       f"{length:g} m run")
+    d = fits[-1]
+    accelerate = library.lookup(d, max_lean, "accelerate", speed)
+    decelerate = library.lookup(d, max_lean, "decelerate", speed)
+    plane = ("x", "y")[j]
+    r = p.r
+    rate = sign * speed / r
+    theta = position[j] / r
+    legs = []
+    t = t0
+    body = accelerate.body(t0=t, sign=sign)
+    legs.append((plane, t, _leg_plan(p, body, theta, 0.0, sign * d, rate)))
+    t += accelerate.duration
+    theta += sign * d / r
+    cruise = length - 2 * d
+    if cruise > 1e-9:
+        duration = cruise / speed
+        body = FreeformBodyTrajectory(np.zeros(4), t + duration, t0=t)
+        legs.append((plane, t, _leg_plan(p, body, theta, rate,
+                                         sign * cruise, rate)))
+        t += duration
+        theta += sign * cruise / r
+    body = decelerate.body(t0=t, sign=sign)
+    legs.append((plane, t, _leg_plan(p, body, theta, rate, sign * d, 0.0)))
+    t += decelerate.duration
+    return legs, t - t0
 
 
 def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
@@ -260,7 +375,7 @@ def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
             ball = plan.ball.vector_values(times[inside])
             theta[inside], thetadot[inside] = ball[0], ball[1]
             theta[times > plan.tf] = plan.theta_target
-            thetadot[times > plan.tf] = 0.0
+            thetadot[times > plan.tf] = plan.thetadot_target
             tau[inside] = plan.torque(times[inside])
         thetaddot = dynamics.ball_acceleration(p, phi, phidot, phiddot)
         body = PiecewisePolynomial.CubicHermite(times, phi[None],

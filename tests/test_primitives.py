@@ -101,6 +101,40 @@ def test_dask_generation_matches_serial(library):
     assert remote == library
 
 
+def test_through_primitives_pass_a_waypoint_without_stopping():
+    lib, _ = generate_library(distances=(2.0,), leans_deg=(1.0,),
+                              through_distances=(0.5, 1.0),
+                              through_speeds=(0.2,))
+    kinds = sorted({pr.kind for pr in lib.primitives})
+    assert kinds == ["accelerate", "decelerate", "static"]
+    path = compose(lib, [(1.5, 0.0), (3.0, 0.0), (3.0, 2.0)],
+                   max_lean=1.0 * DEG, overlap=0.5, through_speed=0.2)
+    x_legs = sorted((leg for leg in path.legs if leg[0] == "x"),
+                    key=lambda leg: leg[1])
+    # accelerate 1 m, cruise 1 m at 0.2 m/s through (1.5, 0), decelerate.
+    assert len(x_legs) == 3
+    r = BallbotParameters().r
+    for a, b in zip(x_legs[:-1], x_legs[1:]):
+        np.testing.assert_allclose(a[2].tf, b[2].t0)
+        end = a[2].ball.value(a[2].tf).ravel()
+        begin = b[2].ball.value(b[2].t0).ravel()
+        np.testing.assert_allclose(end, begin, atol=1e-9)
+        phi_a = a[2].body.evaluate(np.array(a[2].tf))[:2]
+        phi_b = b[2].body.evaluate(np.array(b[2].t0))[:2]
+        np.testing.assert_allclose(phi_a, phi_b, atol=1e-12)
+    cruise = x_legs[1][2]
+    np.testing.assert_allclose(r * cruise.thetadot_start, 0.2, rtol=1e-12)
+    middle = cruise.t0 + (cruise.tf - cruise.t0) / 4
+    assert r * cruise.ball.value(middle)[1, 0] > 0.19  # moving at (1.5, 0)
+    m = simulate(build_closed_loop(composed_plane_trajectories(path))
+                 ).metrics
+    assert not m["fell"]
+    np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
+    with pytest.raises(KeyError, match="no through primitives"):
+        compose(lib, [(0.5, 0.0), (0.8, 0.0)], max_lean=1.0 * DEG,
+                through_speed=0.2)
+
+
 def test_compose_bad_input(library):
     with pytest.raises(ValueError, match="overlap"):
         compose(library, [(3.0, 0.0)], overlap=1.5)
