@@ -13,13 +13,13 @@ rounds a corner without stopping at it.
 import dataclasses
 import hashlib
 import json
-import multiprocessing
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ballbot_drake.freeform import FreeformBodyTrajectory, plan_freeform_move
+from ballbot_drake.parallel import process_pool
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import make_planar_plan
 
@@ -191,8 +191,7 @@ def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
             if progress:
                 progress(n, len(jobs))
     else:
-        context = multiprocessing.get_context("spawn")
-        with context.Pool(workers) as pool:
+        with process_pool(workers) as pool:
             for n, result in enumerate(pool.imap(_plan_primitive, jobs),
                                        start=1):
                 results.append(result)

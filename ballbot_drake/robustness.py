@@ -5,7 +5,6 @@ BallbotParameters; the simulated plant's parameters are set per run in its
 context (the diagram is built once)."""
 
 import dataclasses
-import multiprocessing
 import sys
 import time
 
@@ -13,6 +12,7 @@ import numpy as np
 
 from ballbot_drake.analysis import broken_loop, margins
 from ballbot_drake.closed_loop import build_closed_loop, simulate
+from ballbot_drake.parallel import process_pool
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import plan_static_move, plan_static_move_3d
 from ballbot_drake.scenarios import PAPER_MAX_LEAN
@@ -195,8 +195,7 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
             if progress:
                 progress(i + 1, samples)
     else:
-        context = multiprocessing.get_context("spawn")
-        with context.Pool(workers, initializer=_init_worker,
+        with process_pool(workers, initializer=_init_worker,
                           initargs=(spec, tuple(target))) as pool:
             for i, result in enumerate(pool.imap(_run_sample, inputs)):
                 results.append(result)

@@ -123,7 +123,7 @@ def main():
     from ballbot_drake.primitives import generate_library
     for workers in (1, 2):
         library, seconds = generate_library(
-            distances=(0.5, 1.0, 2.0, 3.0), leans_deg=(0.5, 1.0),
+            distances=(0.5, 1.0, 2.0, 3.0, 4.0), leans_deg=(0.5, 1.0, 2.0),
             workers=workers)
         print(f"primitive library, {len(library.primitives)} plans on "
               f"{workers} worker(s): {seconds:.2f} s, "
