@@ -68,7 +68,7 @@ def _plan(args):
             max_torque=args.max_torque, method=method
             if args.method_given else "ipopt")
         result = planar.to_dict()
-        result.update({"target_m": [args.x, args.y],
+        result.update({"tf": result["tf_s"], "target_m": [args.x, args.y],
                        "distance_m": distance,
                        "direction_deg": float(np.degrees(
                            np.arctan2(args.y, args.x))),
@@ -97,6 +97,7 @@ def _plan(args):
     result = planar.to_dict()
     result.update({
         "profile": "sech",
+        "tf": result["tf_s"],
         "target_m": [args.x, args.y],
         "distance_m": distance,
         "direction_deg": float(np.degrees(direction)),

@@ -24,6 +24,17 @@ def test_plan_json(capsys):
         assert key in result
 
 
+def test_plan_free_profile_json(capsys):
+    code, out, _ = _run(capsys, "plan", "--x", "1.0", "--profile", "free",
+                        "--json")
+    assert code == 0
+    result = json.loads(out)
+    assert result["profile"] == "free"
+    assert result["tf"] < 10.0  # the sech plan needs 19.5 s
+    assert result["peak_lean_deg"] <= 0.41 * (1 + 1e-6)
+    assert abs(result["terminal_position_error_rad"]) < 1e-9
+
+
 def test_plan_fixed_tf_text(capsys):
     code, out, _ = _run(capsys, "plan", "--x", "1", "--tf", "19.54",
                         "--method", "ipopt")
