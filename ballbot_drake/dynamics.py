@@ -32,6 +32,30 @@ FRICTION_MODELS = ("none", "viscous", "coulomb")
 DEFAULT_FRICTION_VELOCITY_SCALE = 0.01  # rad/s
 
 
+def _complex_step(numpy_function, x):
+    """f(x + i y) for complex arrays whose imaginary parts are complex-step
+    sized (|y| < 1e-20, where f(x + i y) = f(x) + i y f'(x) to double
+    precision) and whose rows share their real part, as in the planners'
+    batches: the transcendental function is evaluated on one row only.
+    Returns None when x is not such a batch."""
+    if x.ndim < 2 or x.shape[0] < 2:
+        return None
+    real, imag = x.real, x.imag
+    if np.max(np.abs(imag)) >= 1e-20 or not np.array_equal(
+            real, np.broadcast_to(real[:1], real.shape)):
+        return None
+    x0 = real[:1]
+    if numpy_function is np.sin:
+        value, slope = np.sin(x0), np.cos(x0)
+    elif numpy_function is np.cos:
+        value, slope = np.cos(x0), -np.sin(x0)
+    else:  # tanh; sech^2 without cancellation or overflow
+        value = np.tanh(x0)
+        e = np.exp(-2.0 * np.abs(x0))
+        slope = 4.0 * e / (1.0 + e)**2
+    return value + 1j * imag * slope
+
+
 def _elementwise(numpy_function, drake_function):
     # numpy's ufuncs on Drake's object scalars work but can raise spurious
     # floating-point-status warnings; pydrake.math has the scalar overloads.
@@ -40,6 +64,10 @@ def _elementwise(numpy_function, drake_function):
             if x.dtype == object:
                 return np.array([drake_function(e) for e in x.flat],
                                 dtype=object).reshape(x.shape)
+            if np.iscomplexobj(x):
+                fast = _complex_step(numpy_function, x)
+                if fast is not None:
+                    return fast
             return numpy_function(x)
         if isinstance(x, (float, int, complex, np.number)):
             return numpy_function(x)

@@ -248,7 +248,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
         T = Z[:, N + 1:N + 2]
         phi, dphi, ddphi = profile(U, T, grid.s)
         phidot, phiddot = dphi / T, ddphi / T**2
-        trig = (np.sin(phi), np.cos(phi))
+        trig = (dynamics.sin(phi), dynamics.cos(phi))
         f = dynamics.ball_acceleration(p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         thetadot_f = start.thetadot + Tr * grid.integral(f)

@@ -448,7 +448,7 @@ class _PlaneModel:
                              else (start[0], start[1]))
         phi, dphi, ddphi = self.shape(a1, a2, T, phif, phidotf, start=start)
         phidot, phiddot = dphi / T, ddphi / T**2
-        trig = (np.sin(phi), np.cos(phi))
+        trig = (dynamics.sin(phi), dynamics.cos(phi))
         f = dynamics.ball_acceleration(self.p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         out = {

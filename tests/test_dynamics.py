@@ -135,3 +135,22 @@ def test_smoothed_coulomb_approaches_sign():
 def test_unknown_friction_rejected():
     with pytest.raises(ValueError, match="'stribeck'"):
         dynamics.friction_torque(BallbotParameters(), 1.0, "stribeck")
+
+
+@pytest.mark.parametrize("name", ["sin", "cos", "tanh"])
+def test_complex_step_fast_path_matches_numpy(name):
+    """The planners' complex-step batches (rows sharing a real part, tiny
+    imaginary parts) take a fast path; it must equal numpy's."""
+    rng = np.random.default_rng(3)
+    x = np.tile(rng.uniform(-40, 40, 50), (4, 1)).astype(complex)
+    x[np.arange(4), np.arange(4)] += 1e-30j
+    ours = getattr(dynamics, name)(x)
+    exact = getattr(np, name)(x)
+    np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
+                               atol=1e-300)
+    np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
+                               atol=1e-300)
+    # Not a batch (rows differ): the general path.
+    y = x + np.arange(4)[:, None]
+    np.testing.assert_array_equal(getattr(dynamics, name)(y),
+                                  getattr(np, name)(y))
