@@ -137,6 +137,19 @@ def _simulate(args):
     plant_p = _load_parameters(args.plant_params) if args.plant_params \
         else p
     gains = ControllerGains()
+    if args.scenario:
+        from ballbot_drake.scenario_files import find_scenario
+        name, scenario = find_scenario(args.scenario)
+        args.x, args.y = scenario.target_x, scenario.target_y
+        args.controller = scenario.controller
+        args.no_tracking = not scenario.tracking
+        args.feedforward = scenario.feedforward
+        args.profile = scenario.profile
+        args.max_lean_deg = scenario.max_lean_deg
+        args.settle = scenario.settle_s
+        if not args.plant_params:
+            plant_p = scenario.plant_parameters(p)
+        gains = scenario.controller_gains()
     if args.gains:
         try:
             gains = ControllerGains.load_yaml(args.gains)
@@ -164,6 +177,8 @@ def _simulate(args):
     metrics["target_position"] = [args.x, args.y]
     metrics["plan_tf_s"] = plan.tf
     metrics["profile"] = args.profile
+    if args.scenario:
+        metrics["scenario"] = args.scenario
     metrics["final_error_m"] = float(np.hypot(
         metrics["final_position"][0] - args.x,
         metrics["final_position"][1] - args.y))
@@ -302,6 +317,10 @@ def build_parser():
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
                      "simulated robot (default: --params)")
     sim.add_argument("--gains", help="YAML ControllerGains")
+    sim.add_argument("--scenario", help="a bundled scenario name (see "
+                     "ballbot_drake/data/scenarios.yaml) or FILE.yaml[:NAME];"
+                     " it sets the target, controller, profile and the "
+                     "plant's and gains' changes")
     sim.add_argument("--plots", help="directory for the figures")
     sim.add_argument("--html", help="file for the Meshcat animation")
     sim.add_argument("--json", action="store_true")
