@@ -104,6 +104,52 @@ def closed_loop_linearization(loop):
 # ---------------------------------------------------------------------------
 # Loop transfer functions and margins.
 
+def _plant_at_rest(builder, p, friction):
+    plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
+                                                         friction=friction))
+    zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
+    builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
+    return plant
+
+
+def _regulator(builder, state, controller, tracking, p, g):
+    """The controller regulating to upright rest (zero plan); returns its
+    torque output port (and the tracking controller, if any)."""
+    if controller == "lqr":
+        lqr = builder.AddNamedSystem("lqr", LqrController(p, g))
+        plan = builder.AddNamedSystem("plan",
+                                      ConstantVectorSource(np.zeros(4)))
+        builder.Connect(plan.get_output_port(),
+                        lqr.GetInputPort("plan_state"))
+        builder.Connect(state, lqr.GetInputPort("state"))
+        return lqr.GetOutputPort("torque"), None
+    if controller != "pid":
+        raise ValueError(f"unknown controller {controller!r}")
+    balancing = builder.AddNamedSystem("balancing", BalancingController(g))
+    builder.Connect(state, balancing.GetInputPort("state"))
+    zero = builder.AddNamedSystem("zero_plan",
+                                  ConstantVectorSource([0.0, 0.0]))
+    if not tracking:
+        builder.Connect(zero.get_output_port(),
+                        balancing.GetInputPort("phi_desired"))
+        return balancing.GetOutputPort("torque"), None
+    track = builder.AddNamedSystem("tracking", TrackingController(g))
+    builder.Connect(zero.get_output_port(), track.GetInputPort("theta_plan"))
+    builder.Connect(zero.get_output_port(), track.GetInputPort("phi_plan"))
+    builder.Connect(state, track.GetInputPort("state"))
+    builder.Connect(track.GetOutputPort("phi_desired"),
+                    balancing.GetInputPort("phi_desired"))
+    return balancing.GetOutputPort("torque"), track
+
+
+def _linear_io(builder):
+    """Linearizes a built single-input single-output diagram at rest."""
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.get_input_port(0).FixValue(context, [0.0])
+    return _linear(diagram, context)
+
+
 def broken_loop(*, loop="balancing", controller="pid", tracking=True,
                 gains=None, parameters=None, friction="viscous"):
     """The planar closed loop at upright rest, broken at one signal:
@@ -121,73 +167,42 @@ def broken_loop(*, loop="balancing", controller="pid", tracking=True,
     g = ControllerGains() if gains is None else gains
     p = BallbotParameters() if parameters is None else parameters
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
-                                                         friction=friction))
-    zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
-    builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
+    plant = _plant_at_rest(builder, p, friction)
     state = plant.get_state_output_port()
-    if controller == "lqr":
-        if loop != "balancing":
-            raise ValueError("the LQR loop has no phi_c to break")
-        lqr = builder.AddNamedSystem("lqr", LqrController(p, g))
-        plan = builder.AddNamedSystem("plan", ConstantVectorSource(
-            np.zeros(4)))
-        builder.Connect(plan.get_output_port(),
-                        lqr.GetInputPort("plan_state"))
-        builder.Connect(state, lqr.GetInputPort("state"))
+    if loop == "balancing":
+        command, _ = _regulator(builder, state, controller, tracking, p, g)
         builder.ExportInput(plant.get_torque_input_port(), "break_in")
-        builder.ExportOutput(lqr.GetOutputPort("torque"), "break_out")
-    elif controller == "pid":
+        builder.ExportOutput(command, "break_out")
+    elif loop == "tracking":
+        if controller != "pid":
+            raise ValueError("only the pid controller has a phi_c to break")
         balancing = builder.AddNamedSystem("balancing",
                                            BalancingController(g))
         builder.Connect(state, balancing.GetInputPort("state"))
-        zero2 = builder.AddNamedSystem("zero_plan",
-                                       ConstantVectorSource([0.0, 0.0]))
-        if loop == "balancing":
-            if tracking:
-                track = builder.AddNamedSystem("tracking",
-                                               TrackingController(g))
-                builder.Connect(zero2.get_output_port(),
-                                track.GetInputPort("theta_plan"))
-                builder.Connect(zero2.get_output_port(),
-                                track.GetInputPort("phi_plan"))
-                builder.Connect(state, track.GetInputPort("state"))
-                builder.Connect(track.GetOutputPort("phi_desired"),
-                                balancing.GetInputPort("phi_desired"))
-            else:
-                builder.Connect(zero2.get_output_port(),
-                                balancing.GetInputPort("phi_desired"))
-            builder.ExportInput(plant.get_torque_input_port(), "break_in")
-            builder.ExportOutput(balancing.GetOutputPort("torque"),
-                                 "break_out")
-        elif loop == "tracking":
-            track = builder.AddNamedSystem("tracking", TrackingController(g))
-            builder.Connect(zero2.get_output_port(),
-                            track.GetInputPort("theta_plan"))
-            builder.Connect(zero2.get_output_port(),
-                            track.GetInputPort("phi_plan"))
-            builder.Connect(state, track.GetInputPort("state"))
-            # phi_d = [phi_c_in, 0] (the plan is zero at upright rest).
-            mux = builder.AddNamedSystem("phi_d", Multiplexer([1, 1]))
-            zero1 = builder.AddNamedSystem("zero_rate",
+        track = builder.AddNamedSystem("tracking", TrackingController(g))
+        zero = builder.AddNamedSystem("zero_plan",
+                                      ConstantVectorSource([0.0, 0.0]))
+        builder.Connect(zero.get_output_port(),
+                        track.GetInputPort("theta_plan"))
+        builder.Connect(zero.get_output_port(),
+                        track.GetInputPort("phi_plan"))
+        builder.Connect(state, track.GetInputPort("state"))
+        # phi_d = [phi_c_in, 0] (the plan is zero at upright rest).
+        mux = builder.AddNamedSystem("phi_d", Multiplexer([1, 1]))
+        zero_rate = builder.AddNamedSystem("zero_rate",
                                            ConstantVectorSource([0.0]))
-            builder.Connect(zero1.get_output_port(), mux.get_input_port(1))
-            builder.Connect(mux.get_output_port(),
-                            balancing.GetInputPort("phi_desired"))
-            builder.Connect(balancing.GetOutputPort("torque"),
-                            plant.get_torque_input_port())
-            builder.ExportInput(mux.get_input_port(0), "break_in")
-            builder.ExportOutput(track.GetOutputPort("phi_compensation"),
-                                 "break_out")
-        else:
-            raise ValueError(f"unknown loop {loop!r}; expected 'balancing' "
-                             f"or 'tracking'")
+        builder.Connect(zero_rate.get_output_port(), mux.get_input_port(1))
+        builder.Connect(mux.get_output_port(),
+                        balancing.GetInputPort("phi_desired"))
+        builder.Connect(balancing.GetOutputPort("torque"),
+                        plant.get_torque_input_port())
+        builder.ExportInput(mux.get_input_port(0), "break_in")
+        builder.ExportOutput(track.GetOutputPort("phi_compensation"),
+                             "break_out")
     else:
-        raise ValueError(f"unknown controller {controller!r}")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    diagram.get_input_port(0).FixValue(context, [0.0])
-    return _linear(diagram, context)
+        raise ValueError(f"unknown loop {loop!r}; expected 'balancing' "
+                         f"or 'tracking'")
+    return _linear_io(builder)
 
 
 @dataclasses.dataclass
@@ -275,46 +290,18 @@ def friction_loop(gains=None, parameters=None, controller="pid"):
     g = ControllerGains() if gains is None else gains
     p = BallbotParameters() if parameters is None else parameters
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
-                                                         friction="viscous"))
-    zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
-    builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
+    plant = _plant_at_rest(builder, p, "viscous")
     total = builder.AddNamedSystem("torque_sum", Adder(2, 1))
     builder.Connect(total.get_output_port(), plant.get_torque_input_port())
     state = plant.get_state_output_port()
-    if controller == "pid":
-        balancing = builder.AddNamedSystem("balancing",
-                                           BalancingController(g))
-        track = builder.AddNamedSystem("tracking", TrackingController(g))
-        zero2 = builder.AddNamedSystem("zero_plan",
-                                       ConstantVectorSource([0.0, 0.0]))
-        builder.Connect(zero2.get_output_port(),
-                        track.GetInputPort("theta_plan"))
-        builder.Connect(zero2.get_output_port(),
-                        track.GetInputPort("phi_plan"))
-        builder.Connect(state, track.GetInputPort("state"))
-        builder.Connect(state, balancing.GetInputPort("state"))
-        builder.Connect(track.GetOutputPort("phi_desired"),
-                        balancing.GetInputPort("phi_desired"))
-        command = balancing.GetOutputPort("torque")
-    else:
-        lqr = builder.AddNamedSystem("lqr", LqrController(p, g))
-        plan = builder.AddNamedSystem("plan",
-                                      ConstantVectorSource(np.zeros(4)))
-        builder.Connect(plan.get_output_port(),
-                        lqr.GetInputPort("plan_state"))
-        builder.Connect(state, lqr.GetInputPort("state"))
-        command = lqr.GetOutputPort("torque")
+    command, _ = _regulator(builder, state, controller, True, p, g)
     builder.Connect(command, total.get_input_port(0))
     rate = builder.AddNamedSystem("thetadot", MatrixGain(
         np.array([[0.0, 0, 1, 0]])))
     builder.Connect(state, rate.get_input_port())
     builder.ExportInput(total.get_input_port(1), "friction_torque")
     builder.ExportOutput(rate.get_output_port(), "thetadot")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    diagram.get_input_port(0).FixValue(context, [0.0])
-    return _linear(diagram, context)
+    return _linear_io(builder)
 
 
 @dataclasses.dataclass

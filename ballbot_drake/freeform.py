@@ -19,10 +19,11 @@ from pydrake.solvers import MathematicalProgram
 from ballbot_drake import dynamics
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import (
-    PlanarPlan, PlaneState, PlanningError, QuadratureGrid, SolveInfo,
+    PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid, SolveInfo,
     _SmoothFunction, _as_column, _as_row, _check_positive, _fmt_deg,
     _peak_rows, _solve, make_planar_plan, plan_static_move)
-from ballbot_drake.trajectories import piecewise_polynomial_from_coefficients
+from ballbot_drake.trajectories import (
+    _BodyTrajectory, piecewise_polynomial_from_coefficients)
 
 
 def _piecewise_linear_integrals(u, s, N):
@@ -53,8 +54,8 @@ def _piecewise_linear_integrals(u, s, N):
     return f, F1, F2
 
 
-class FreeformBodyTrajectory:
-    """phi(t) on [t0, t0 + T] with phi'' piecewise linear through the knot
+class FreeformBodyTrajectory(_BodyTrajectory):
+    """phi(t) on [t0, tf] with phi'' piecewise linear through the knot
     accelerations ``accelerations`` (rad/s^2, N + 1 values at uniform
     knots), phi(t0) = phi0 and phidot(t0) = phidot0: an exact piecewise
     cubic.  Same interface as the sech trajectories (evaluate, shape,
@@ -77,45 +78,16 @@ class FreeformBodyTrajectory:
         self.phi0, self.phidot0 = float(phi0), float(phidot0)
 
     @property
-    def duration(self):
-        return self.tf - self.t0
-
-    @property
     def num_segments(self):
         return self.accelerations.size - 1
 
-    def start_time(self):
-        return self.t0
-
-    def end_time(self):
-        return self.tf
-
-    def shape(self, s):
-        """(phi, dphi/ds, d2phi/ds2) at normalized times s in [0, 1]."""
+    def _shape(self, s):
         T = self.duration
-        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        s = np.clip(np.real(np.asarray(s, dtype=float)), 0.0, 1.0)
         f, F1, F2 = _piecewise_linear_integrals(
             T**2 * self.accelerations, s, self.num_segments)
         return (self.phi0 + self.phidot0 * T * s + F2,
                 self.phidot0 * T + F1, f)
-
-    def evaluate(self, t):
-        t = np.asarray(t, dtype=float)
-        T = self.duration
-        s = (t - self.t0) / T
-        inside = (s >= 0.0) & (s <= 1.0)
-        phi, dphi, ddphi = self.shape(s)
-        return (phi, np.where(inside, dphi / T, 0.0),
-                np.where(inside, ddphi / T**2, 0.0))
-
-    def value(self, t):
-        return self.evaluate(t)[0]
-
-    def derivative(self, t, order=1):
-        if order not in (0, 1, 2):
-            raise ValueError(f"derivative order must be 0, 1 or 2, got "
-                             f"{order!r}")
-        return self.evaluate(t)[order]
 
     def to_piecewise_polynomial(self, num_segments=None):
         """The exact piecewise cubic as a Drake PiecewisePolynomial."""
@@ -132,7 +104,7 @@ class FreeformBodyTrajectory:
 
 
 @dataclasses.dataclass(frozen=True)
-class FreeformPlan:
+class FreeformPlan(PlaneResult):
     """A free-form move in one plane: its PlanarPlan, the limits asked for
     and the worst violations measured on a dense grid after solving."""
     plane: PlanarPlan
@@ -141,30 +113,6 @@ class FreeformPlan:
     info: SolveInfo
     limits: dict
     worst_violation: dict
-
-    @property
-    def body(self):
-        return self.plane.body
-
-    @property
-    def ball(self):
-        return self.plane.ball
-
-    @property
-    def peak_lean(self):
-        return self.plane.peak_lean
-
-    @property
-    def peak_torque(self):
-        return self.plane.peak_torque
-
-    @property
-    def terminal_position_error(self):
-        return self.plane.terminal_position_error
-
-    @property
-    def terminal_velocity_error(self):
-        return self.plane.terminal_velocity_error
 
     def to_dict(self):
         return {

@@ -264,16 +264,8 @@ class SolveInfo:
     status: str
 
 
-@dataclasses.dataclass(frozen=True)
-class StaticPlan:
-    """A static-to-static move in one plane (Sec. IV): Eq. 9 with
-    a1, a2 (rad) and tf (s) from t0."""
-    a1: float
-    a2: float
-    tf: float
-    t0: float
-    plane: PlanarPlan
-    info: SolveInfo
+class PlaneResult:
+    """Properties of a plan that live in its PlanarPlan ``plane``."""
 
     @property
     def body(self):
@@ -298,6 +290,18 @@ class StaticPlan:
     @property
     def peak_torque(self):
         return self.plane.peak_torque
+
+
+@dataclasses.dataclass(frozen=True)
+class StaticPlan(PlaneResult):
+    """A static-to-static move in one plane (Sec. IV): Eq. 9 with
+    a1, a2 (rad) and tf (s) from t0."""
+    a1: float
+    a2: float
+    tf: float
+    t0: float
+    plane: PlanarPlan
+    info: SolveInfo
 
     def to_dict(self):
         """JSON-ready summary in degrees and seconds."""
