@@ -101,6 +101,9 @@ class QuadratureGrid:
         return (local + offsets[..., None]).reshape(f.shape)
 
 
+# Optimality tolerance of the coarse first stage of plan_waypoints.
+COARSE_OPTIMALITY = 1e-3
+
 # How many local maxima of lean^2 or tau^2 are constrained.
 _PEAKS = 8
 
@@ -556,13 +559,13 @@ class _SmoothFunction:
         return function
 
 
-def _solve(prog, method, guess, tolerance=1e-12):
+def _solve(prog, method, guess, tolerance=1e-12, optimality=1e-6):
     if method == "snopt":
         solver = SnoptSolver()
         options = SolverOptions()
         sid = solver.solver_id()
         options.SetOption(sid, "Major feasibility tolerance", tolerance)
-        options.SetOption(sid, "Major optimality tolerance", 1e-6)
+        options.SetOption(sid, "Major optimality tolerance", optimality)
         options.SetOption(sid, "Minor feasibility tolerance", tolerance)
         # SNOPT's derivative line search stalls (info 41) once the
         # terminal residual is at round-off; the non-derivative one does not.
@@ -589,7 +592,8 @@ def _solve(prog, method, guess, tolerance=1e-12):
         # near round-off or where the lean-peak rows switch; IPOPT, started
         # where SNOPT stopped, finishes the solve (the plan says so).
         retry, _, retry_status = _solve(prog, "ipopt",
-                                        result.GetSolution(), tolerance)
+                                        result.GetSolution(), tolerance,
+                                        optimality)
         status = f"{status}; then ipopt: {retry_status}"
         result = retry
     elapsed = time.perf_counter() - start
@@ -1235,8 +1239,6 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
     deg = np.pi / 180.0
     r = p.r
     spline = body == "spline"
-    grid = _planner_grid(k)
-    model = _PlaneModel(p, grid, friction, 0.0, 0.0, k, spline=spline)
     lean_grid = _LeanGrid(k) if max_lean is not None else None
     fixed_tf = tf is not None
     needs_torque = objective == "eq13" or max_torque is not None
@@ -1260,81 +1262,86 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             planes.append((a1, a2, phif, phidotf))
         return planes, T
 
-    def F(Z):
-        m = Z.shape[0]
-        states = [(start[pl].theta, start[pl].thetadot, start[pl].phi,
-                   start[pl].phidot) for pl in ("x", "y")]
-        terminal_rows, cost_rows, lean_rows, torque_rows = [], [], [], []
-        for i, waypoint in enumerate(waypoints):
-            planes, T = unpack(Z, i)
-            effort, phis = 0.0, []
-            new_states = []
-            for j in range(2):
-                a1, a2, phif, phidotf = planes[j]
-                out = model.evaluate(a1, a2, T, phif, phidotf,
-                                     torque=needs_torque, start=states[j])
-                terminal_rows += [
-                    out["theta_f"] + _as_row(phif)
-                    - waypoint.position[j] / r,
-                    out["thetadot_f"] + _as_row(phidotf)
-                    - waypoint.velocity[j] / r]
-                new_states.append((out["theta_f"], out["thetadot_f"],
-                                   _as_row(phif), _as_row(phidotf)))
-                if lean_grid is not None:
-                    phis.append(model.shape(
-                        a1, a2, T, phif, phidotf, basis=lean_grid.basis,
-                        start=states[j])[0])
-                if needs_torque:
-                    effort = effort + out["effort"]
-                    if max_torque is not None:
-                        torque_rows.append(_peak_rows(out["tau"]**2,
-                                                      _PEAKS))
-            states = new_states
-            Tr = _as_row(T)
-            if objective == "eq13":
-                cost_rows.append(w["w3"] * Tr**2 / 2 + w["W4"] * effort)
-            else:
-                cost_rows.append(Tr + 0.0 * effort)
-            if lean_grid is not None:
-                lean2 = (phis[0]**2 + phis[1]**2) / deg**2  # deg^2
-                lean_rows.append(_peak_rows(lean2, _PEAKS))
-        cost = np.broadcast_to(sum(cost_rows), (m,))[:, None]
-        rows = [np.stack(terminal_rows, axis=1), cost] + lean_rows \
-            + torque_rows
-        return np.concatenate(rows, axis=1)
+    def build(grid):
+        """The program on a quadrature grid: (prog, z, function)."""
+        model = _PlaneModel(p, grid, friction, 0.0, 0.0, k, spline=spline)
 
-    function = _SmoothFunction(F)
-    prog = MathematicalProgram()
-    z = prog.NewContinuousVariables(n, "z")
-    S = len(waypoints)
-    n_terminal = 4 * S
-    terminal_view = function.view(slice(0, n_terminal))
-    cost_view = function.view(slice(n_terminal, n_terminal + 1))
-    if not (objective == "min_time" and fixed_tf):
-        prog.AddCost(lambda zz: cost_view(zz)[0], z)
-    if terminal == "exact":
-        prog.AddConstraint(terminal_view, np.zeros(n_terminal),
-                           np.zeros(n_terminal), z)
-    else:
-        def terminal_cost(zz):
-            e = terminal_view(zz)
-            return (w["W1"] * (e[0::2] @ e[0::2])
-                    + w["W2"] * (e[1::2] @ e[1::2]))
-        prog.AddCost(terminal_cost, z)
-    if not fixed_tf:
-        for o, per_plane in layout:
-            prog.AddBoundingBoxConstraint(tf_min, tf_max,
-                                          z[o + 2 * per_plane])
-    row = n_terminal + 1
-    if lean_grid is not None:
-        L = _PEAKS * S
-        prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
-                           np.full(L, (max_lean / deg)**2), z)
-        row += L
-    if max_torque is not None:
-        L = 2 * _PEAKS * S
-        prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
-                           np.full(L, float(max_torque)**2), z)
+        def F(Z):
+            m = Z.shape[0]
+            states = [(start[pl].theta, start[pl].thetadot, start[pl].phi,
+                       start[pl].phidot) for pl in ("x", "y")]
+            terminal_rows, cost_rows, lean_rows, torque_rows = [], [], [], []
+            for i, waypoint in enumerate(waypoints):
+                planes, T = unpack(Z, i)
+                effort, phis = 0.0, []
+                new_states = []
+                for j in range(2):
+                    a1, a2, phif, phidotf = planes[j]
+                    out = model.evaluate(a1, a2, T, phif, phidotf,
+                                         torque=needs_torque, start=states[j])
+                    terminal_rows += [
+                        out["theta_f"] + _as_row(phif)
+                        - waypoint.position[j] / r,
+                        out["thetadot_f"] + _as_row(phidotf)
+                        - waypoint.velocity[j] / r]
+                    new_states.append((out["theta_f"], out["thetadot_f"],
+                                       _as_row(phif), _as_row(phidotf)))
+                    if lean_grid is not None:
+                        phis.append(model.shape(
+                            a1, a2, T, phif, phidotf, basis=lean_grid.basis,
+                            start=states[j])[0])
+                    if needs_torque:
+                        effort = effort + out["effort"]
+                        if max_torque is not None:
+                            torque_rows.append(_peak_rows(out["tau"]**2,
+                                                          _PEAKS))
+                states = new_states
+                Tr = _as_row(T)
+                if objective == "eq13":
+                    cost_rows.append(w["w3"] * Tr**2 / 2 + w["W4"] * effort)
+                else:
+                    cost_rows.append(Tr + 0.0 * effort)
+                if lean_grid is not None:
+                    lean2 = (phis[0]**2 + phis[1]**2) / deg**2  # deg^2
+                    lean_rows.append(_peak_rows(lean2, _PEAKS))
+            cost = np.broadcast_to(sum(cost_rows), (m,))[:, None]
+            rows = [np.stack(terminal_rows, axis=1), cost] + lean_rows \
+                + torque_rows
+            return np.concatenate(rows, axis=1)
+
+        function = _SmoothFunction(F)
+        prog = MathematicalProgram()
+        z = prog.NewContinuousVariables(n, "z")
+        S = len(waypoints)
+        n_terminal = 4 * S
+        terminal_view = function.view(slice(0, n_terminal))
+        cost_view = function.view(slice(n_terminal, n_terminal + 1))
+        if not (objective == "min_time" and fixed_tf):
+            prog.AddCost(lambda zz: cost_view(zz)[0], z)
+        if terminal == "exact":
+            prog.AddConstraint(terminal_view, np.zeros(n_terminal),
+                               np.zeros(n_terminal), z)
+        else:
+            def terminal_cost(zz):
+                e = terminal_view(zz)
+                return (w["W1"] * (e[0::2] @ e[0::2])
+                        + w["W2"] * (e[1::2] @ e[1::2]))
+            prog.AddCost(terminal_cost, z)
+        if not fixed_tf:
+            for o, per_plane in layout:
+                prog.AddBoundingBoxConstraint(tf_min, tf_max,
+                                              z[o + 2 * per_plane])
+        row = n_terminal + 1
+        if lean_grid is not None:
+            L = _PEAKS * S
+            prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
+                               np.full(L, (max_lean / deg)**2), z)
+            row += L
+        if max_torque is not None:
+            L = 2 * _PEAKS * S
+            prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
+                               np.full(L, float(max_torque)**2), z)
+        return prog, z, function
 
     if initial_guess is None:
         guess = _waypoint_guess(p, start, waypoints, max_lean, tf, k)
@@ -1347,7 +1354,18 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         if guess.shape != (n,):
             raise ValueError(f"initial_guess needs {n} entries, got "
                              f"{guess.size}")
-    result, elapsed, status = _solve(prog, method, guess)
+    elapsed = 0.0
+    if initial_guess is None:
+        # Stage 1 on a coarse grid (cheap evaluations, ~1e-6 accurate)
+        # brings the guess close; stage 2 polishes on the planner grid.
+        coarse, z_c, _ = build(QuadratureGrid(int(np.ceil(2 * k)), 6))
+        rough, elapsed, _ = _solve(coarse, method, guess, 1e-6,
+                                   COARSE_OPTIMALITY)
+        if rough.is_success():
+            guess = rough.GetSolution(z_c)
+    prog, z, function = build(_planner_grid(k))
+    result, spent, status = _solve(prog, method, guess)
+    elapsed += spent
     if not result.is_success():
         raise PlanningError(
             f"no plan through the waypoints "
