@@ -1355,12 +1355,15 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             raise ValueError(f"initial_guess needs {n} entries, got "
                              f"{guess.size}")
     elapsed = 0.0
+    coarse_evaluations = 0
     if initial_guess is None:
         # Stage 1 on a coarse grid (cheap evaluations, ~1e-6 accurate)
         # brings the guess close; stage 2 polishes on the planner grid.
-        coarse, z_c, _ = build(QuadratureGrid(int(np.ceil(2 * k)), 6))
+        coarse, z_c, coarse_function = build(
+            QuadratureGrid(int(np.ceil(2 * k)), 6))
         rough, elapsed, _ = _solve(coarse, method, guess, 1e-6,
                                    COARSE_OPTIMALITY)
+        coarse_evaluations = coarse_function.evaluations
         if rough.is_success():
             guess = rough.GetSolution(z_c)
     prog, z, function = build(_planner_grid(k))
@@ -1372,7 +1375,8 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             f"{[(wp.position, wp.velocity) for wp in waypoints]} with "
             f"max_lean = {_fmt_deg(max_lean)}, max_torque = {max_torque}: "
             f"{method} reports {result.get_solution_result()} ({status})")
-    info = SolveInfo(solver=method, iterations=function.evaluations,
+    info = SolveInfo(solver=method,
+                     iterations=coarse_evaluations + function.evaluations,
                      solve_time=elapsed, status=status)
     zs = result.GetSolution(z)[None, :]
     segments = []
