@@ -117,7 +117,7 @@ class _GainsYaml:
 
 
 # ---------------------------------------------------------------------------
-# Linear analysis at upright (used by the design and by ballbot_drake.analysis).
+# Linear analysis at upright (used by the design and by the analysis).
 
 def upright_linearization(parameters=None, friction="viscous"):
     """(A, B) of the planar plant at upright rest, x = [theta, phi,

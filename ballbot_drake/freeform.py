@@ -19,7 +19,8 @@ from pydrake.solvers import MathematicalProgram
 from ballbot_drake import dynamics
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import (
-    PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid, SolveInfo,
+    PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid,
+    SolveInfo,
     _SmoothFunction, _as_column, _as_row, _check_positive, _fmt_deg,
     _peak_rows, _solve, make_planar_plan, plan_static_move)
 from ballbot_drake.trajectories import (
@@ -254,7 +255,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
     total_time, total_evaluations = 0.0, 0
     other = {"ipopt": "snopt", "snopt": "ipopt"}[method] \
         if method in ("ipopt", "snopt") else None
-    for attempt in range(4):
+    for _ in range(4):
         result, elapsed, status, evaluations, z = solve(*bounds, guess)
         total_time += elapsed
         total_evaluations += evaluations

@@ -108,7 +108,7 @@ class BallbotParameters:
         return dataclasses.replace(self, **changes)
 
     def scaled(self, **factors) -> "BallbotParameters":
-        """A copy with fields multiplied by factors, e.g. scaled(m_body=1.2)."""
+        """A copy with fields multiplied, e.g. scaled(m_body=1.2)."""
         return self.replace(**{name: getattr(self, name) * factor
                                for name, factor in factors.items()})
 

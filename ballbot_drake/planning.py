@@ -328,7 +328,8 @@ def _check_finite_value(name, value):
     try:
         ok = np.isfinite(float(value))
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise ValueError(
+            f"{name} must be a finite number, got {value!r}") from None
     if not ok:
         raise ValueError(f"{name} must be finite, got {value!r}")
 

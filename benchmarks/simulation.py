@@ -91,9 +91,11 @@ def main():
             ("Drake, Python LeafSystem, RK3", dict(
                 plant="python", integrator="runge_kutta3"))):
         loop = build_closed_loop(plan, plant=kwargs["plant"])
-        wall, result = _median(lambda: simulate(
-            loop, t_final=t_final, accuracy=1e-5,
-            integrator=kwargs["integrator"]), args.repeats)
+
+        def run(loop=loop, integrator=kwargs["integrator"]):
+            return simulate(loop, t_final=t_final, accuracy=1e-5,
+                            integrator=integrator)
+        wall, result = _median(run, args.repeats)
         m = result.metrics
         rows.append((name, wall, m["integrator_steps"],
                      m["final_position"]))

@@ -9,7 +9,8 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.closed_loop import PlanSource, build_closed_loop, plane_plans
+from ballbot_drake.closed_loop import (
+    PlanSource, build_closed_loop, plane_plans)
 from ballbot_drake.controllers import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
     ControllerGains, LqrController, TrackingController, _inner_gains,

@@ -34,7 +34,8 @@ def test_piecewise_cubic_body_is_exact():
                                (body.value(t + h) - body.value(t - h)) /
                                (2 * h), rtol=1e-7, atol=1e-9)
     # phi'' is the piecewise-linear interpolant of the knot accelerations.
-    np.testing.assert_allclose(body.derivative(np.array([1.0, 2.0, 3.0, 4.0]), 2),
+    knots = np.array([1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_allclose(body.derivative(knots, 2),
                                [1.0, -2.0, 0.5, 3.0], atol=1e-12)
     pp = body.to_piecewise_polynomial()
     np.testing.assert_allclose(pp.vector_values(t)[0], body.value(t),

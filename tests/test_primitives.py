@@ -84,10 +84,11 @@ def test_diagonal_leg_uses_the_rotated_primitive(library):
     assert set(planes) == {"x", "y"}
     r = BallbotParameters().r
     for plane, goal in (("x", 1.2), ("y", 1.6)):
+        np.testing.assert_allclose(r * planes[plane].theta_target, goal,
+                                   rtol=1e-12)
         assert abs(r * planes[plane].terminal_position_error) < 1e-4
         np.testing.assert_allclose(planes[plane].tf,
                                    library.lookup(2.0, 1.0 * DEG).duration)
-    assert goal == 1.6
 
 
 def test_dask_generation_matches_serial(library):

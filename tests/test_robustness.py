@@ -16,7 +16,7 @@ from ballbot_drake.robustness import (
 def test_mismatch_of_body_mass():
     rows = mismatch_study(fields=("m_body",), fractions=(0.2,))
     assert len(rows) == 2
-    for field, fraction, run, error, fell, _ in rows:
+    for _field, _fraction, _run, error, fell, _ in rows:
         assert not fell
         assert error < 0.02
 
