@@ -125,14 +125,36 @@ def test_tracking_controller_eq15_and_saturation():
         [G.compensation_limit])
 
 
-def test_controllers_convert_to_autodiff():
-    for system in (BalancingController(G), TrackingController(G),
-                   LqrController()):
-        converted = system.ToAutoDiffXd()
-        context = converted.CreateDefaultContext()
-        assert converted.num_input_ports() == system.num_input_ports()
-        del context
-    assert AutoDiffXd is not None
+@pytest.mark.parametrize("make", [lambda: BalancingController(G),
+                                  lambda: TrackingController(G),
+                                  lambda: LqrController()])
+def test_controllers_convert_to_autodiff(make):
+    """The AutoDiffXd copy gives the float outputs and their derivative
+    with respect to the measured state (the gains, by hand for the PID)."""
+    system = make()
+    converted = system.ToAutoDiffXd()
+    context = system.CreateDefaultContext()
+    ad_context = converted.CreateDefaultContext()
+    state = np.array([0.9, 0.01, 0.4, -0.02])
+    for i in range(system.num_input_ports()):
+        port = system.get_input_port(i)
+        value = state if port.get_name() == "state" else \
+            np.linspace(0.1, 0.2, port.size())
+        port.FixValue(context, value)
+        if port.get_name() == "state":
+            ad_value = [AutoDiffXd(v, np.eye(4)[k])
+                        for k, v in enumerate(value)]
+        else:
+            ad_value = [AutoDiffXd(v, np.zeros(4)) for v in value]
+        converted.get_input_port(i).FixValue(ad_context, ad_value)
+    out = system.get_output_port(0).Eval(context)
+    ad_out = converted.get_output_port(0).Eval(ad_context)
+    np.testing.assert_allclose([v.value() for v in ad_out], out,
+                               rtol=1e-14)
+    if system.get_name() == "balancing_controller":
+        np.testing.assert_allclose(ad_out[0].derivatives(),
+                                   [0, G.balance_kp, 0, G.balance_kd],
+                                   rtol=1e-12)
 
 
 def test_lqr_gain_solves_the_riccati_equation():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ballbot_drake import BallbotParameters, dynamics
+from ballbot_drake import BallbotParameters
 from ballbot_drake.closed_loop import build_closed_loop, simulate
 from ballbot_drake.freeform import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
@@ -92,4 +92,3 @@ def test_free_form_bad_input():
                            tf_bounds=(0.5, 5.0))
     with pytest.raises(ValueError, match="accelerations must be finite"):
         FreeformBodyTrajectory([0.0, np.inf], 1.0)
-    assert dynamics is not None

@@ -263,9 +263,22 @@ def test_3d_plant_is_two_decoupled_planes():
 
 
 def test_3d_plant_converts_to_autodiff():
-    assert BallbotPlant3D().ToAutoDiffXd() is not None
+    diagram = BallbotPlant3D(friction="coulomb")
+    ad = diagram.ToAutoDiffXd()
+    x = np.concatenate([STATES[3], STATES[4]])
+    context = diagram.CreateDefaultContext()
+    context.SetContinuousState(x)
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetContinuousState([AutoDiffXd(v) for v in x])
+    for name, tau in (("torque_x", 0.4), ("torque_y", -1.1)):
+        diagram.GetInputPort(name).FixValue(context, [tau])
+        ad.GetInputPort(name).FixValue(ad_context, [AutoDiffXd(tau)])
+    expected = diagram.EvalTimeDerivatives(context).CopyToVector()
+    actual = [v.value() for v in
+              ad.EvalTimeDerivatives(ad_context).CopyToVector()]
+    np.testing.assert_allclose(actual, expected, rtol=1e-14)
 
 
 def test_template_instantiations():
     assert BallbotPlant_[float] is BallbotPlant
-    assert BallbotPlant_[AutoDiffXd] is not None
+    assert BallbotPlant_[AutoDiffXd]().friction == "coulomb"
