@@ -24,7 +24,7 @@ from ballbot_drake.plant import (
     BallbotPlant, BallbotPlantSymbolic, set_plant_parameters)
 
 CONTROLLERS = ("pid", "lqr", "none")
-PLANT_MODELS = ("symbolic", "python")
+PLANT_MODELS = ("symbolic", "python", "stick_slip")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,8 +166,10 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
         push: {plane: (start_s, duration_s, force_N)}, a horizontal push
             on the body's centre of mass.
         plant: "symbolic" (BallbotPlantSymbolic, evaluated in C++; the
-            default) or "python" (the BallbotPlant LeafSystem); the same
-            equations.
+            default) or "python" (the BallbotPlant LeafSystem), the same
+            equations with the smoothed sgn; or "stick_slip"
+            (BallbotPlantStickSlip: exact Coulomb friction with stiction,
+            hybrid; ``friction`` must be "coulomb").
         log_period: the loggers' sampling period (s); 0 logs every
             integrator step.
         control_period: if given (s), the controllers see the state through
@@ -223,8 +225,17 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
             raise ValueError(f"push must be {{plane: (start, duration > 0, "
                              f"force)}} for a built plane, got {push!r}")
 
-    make_plant = BallbotPlantSymbolic if plant == "symbolic" else \
-        BallbotPlant
+    if plant == "stick_slip":
+        if friction != "coulomb":
+            raise ValueError("plant='stick_slip' models Coulomb friction; "
+                             f"got friction={friction!r}")
+        from ballbot_drake.stick_slip import BallbotPlantStickSlip
+
+        def make_plant(parameters, friction, friction_velocity_scale):
+            return BallbotPlantStickSlip(parameters)
+    else:
+        make_plant = BallbotPlantSymbolic if plant == "symbolic" else \
+            BallbotPlant
     builder = DiagramBuilder()
     parts, loggers = {}, {}
     for plane in planes:
@@ -416,11 +427,19 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; expected one "
                          f"of {INTEGRATORS}")
+    from ballbot_drake.stick_slip import BallbotPlantStickSlip
+    if integrator == "runge_kutta5" and any(
+            isinstance(part["plant"], BallbotPlantStickSlip)
+            for part in closed_loop.planes.values()):
+        raise ValueError("the stick-slip plant needs runge_kutta3, radau3 "
+                         "or implicit_euler (with runge_kutta5 its mode "
+                         "switches are missed)")
     diagram = closed_loop.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     integrator = ResetIntegratorFromFlags(simulator, integrator, max_step)
     integrator.set_target_accuracy(accuracy)
+    context.SetAccuracy(accuracy)  # witness-function isolation
     if seed is not None:
         diagram.SetRandomContext(context, RandomGenerator(int(seed)))
     run_parameters = closed_loop.parameters

@@ -89,7 +89,9 @@ def main():
             ("Drake, symbolic plant, RK3", dict(plant="symbolic",
                                                integrator="runge_kutta3")),
             ("Drake, Python LeafSystem, RK3", dict(
-                plant="python", integrator="runge_kutta3"))):
+                plant="python", integrator="runge_kutta3")),
+            ("Drake, stick-slip plant (exact Coulomb), RK3", dict(
+                plant="stick_slip", integrator="runge_kutta3"))):
         loop = build_closed_loop(plan, plant=kwargs["plant"])
 
         def run(loop=loop, integrator=kwargs["integrator"]):
@@ -115,8 +117,8 @@ def main():
     for name, wall, steps, final in rows:
         print(f"{name:42s} {wall:9.3f} {t_final / wall:12.1f} {steps:7d}  "
               f"({final[0]:.4f}, {final[1]:.4f})")
-    best_drake = min(r[1] for r in rows[:3])
-    best_scipy = min(r[1] for r in rows[3:])
+    best_drake = min(r[1] for r in rows[:4])
+    best_scipy = min(r[1] for r in rows[4:])
     print(f"ratio best scipy / best Drake: {best_scipy / best_drake:.2f}x")
 
 
