@@ -215,10 +215,13 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
     for label, model in models.items():
         L = loop_gain(model, omega)
         mag.semilogx(omega, 20 * np.log10(np.abs(L)), label=label)
-        phase.semilogx(omega, np.degrees(np.unwrap(np.angle(L))),
-                       label=label)
+        # Unwrapped, shifted by whole turns to start in (-360, 0] deg.
+        degrees = np.degrees(np.unwrap(np.angle(L)))
+        degrees -= 360.0 * np.ceil(degrees[0] / 360.0)
+        phase.semilogx(omega, degrees, label=label)
     mag.axhline(0.0, color="grey", lw=0.5)
-    phase.axhline(-180.0, color="grey", lw=0.5)
+    for line in (-540.0, -180.0, 180.0):
+        phase.axhline(line, color="grey", lw=0.5)
     mag.set_ylabel("|L| [dB]")
     phase.set_ylabel("phase of L [deg]")
     phase.set_xlabel("frequency [rad/s]")
