@@ -350,7 +350,8 @@ def main(argv=None):
     from ballbot_drake.planning import PlanningError
     try:
         return args.run(args)
-    except (CommandError, PlanningError, ValueError) as e:
+    except (CommandError, PlanningError, ValueError, KeyError, OSError,
+            RuntimeError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"ballbot-drake {args.command}: error: {message}",
               file=sys.stderr)
