@@ -116,40 +116,49 @@ def plot_compensation(result):
     return fig
 
 
-def plot_body_tracking(result):
-    """Fig. 8: the balancing controller tracking the desired body angle."""
+def _plot_tracking(result, title, desired, actual, ylabel):
+    """Per plane: a desired signal (times, values) dashed against the
+    actual one."""
     plt = _pyplot()
-    fig, axes = _plane_axes(plt, result, "Body-angle tracking (paper Fig. 8)")
+    fig, axes = _plane_axes(plt, result, title)
     for plane, ax in axes.items():
-        logs = result.logs[plane]
-        key = "phi_desired" if "phi_desired" in logs else "phi_plan"
-        t, desired = logs[key]
-        ax.plot(t, np.degrees(desired[0]), "--", label="desired")
-        ax.plot(result.times[plane], np.degrees(result.states[plane][1]),
-                label="actual phi")
+        (t_d, v_d, label_d), (t_a, v_a, label_a) = desired(plane), \
+            actual(plane)
+        ax.plot(t_d, v_d, "--", label=label_d)
+        ax.plot(t_a, v_a, label=label_a)
         ax.set_title(_PLANE_LABEL[plane])
         ax.set_xlabel("time [s]")
-        ax.set_ylabel("body angle [deg]")
+        ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
         ax.legend()
     return fig
+
+
+def plot_body_tracking(result):
+    """Fig. 8: the balancing controller tracking the desired body angle."""
+    def desired(plane):
+        logs = result.logs[plane]
+        t, values = logs["phi_desired" if "phi_desired" in logs
+                         else "phi_plan"]
+        return t, np.degrees(values[0]), "desired"
+
+    def actual(plane):
+        return (result.times[plane], np.degrees(result.states[plane][1]),
+                "actual phi")
+    return _plot_tracking(result, "Body-angle tracking (paper Fig. 8)",
+                          desired, actual, "body angle [deg]")
 
 
 def plot_ball_tracking(result):
     """Fig. 9: the ball angle against the planned theta_p."""
-    plt = _pyplot()
-    fig, axes = _plane_axes(plt, result, "Ball-angle tracking (paper Fig. 9)")
-    for plane, ax in axes.items():
-        t, plan = result.logs[plane]["theta_plan"]
-        ax.plot(t, plan[0], "--", label="planned theta_p")
-        ax.plot(result.times[plane], result.states[plane][0],
-                label="actual theta")
-        ax.set_title(_PLANE_LABEL[plane])
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("ball angle [rad]")
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-    return fig
+    def desired(plane):
+        t, values = result.logs[plane]["theta_plan"]
+        return t, values[0], "planned theta_p"
+
+    def actual(plane):
+        return result.times[plane], result.states[plane][0], "actual theta"
+    return _plot_tracking(result, "Ball-angle tracking (paper Fig. 9)",
+                          desired, actual, "ball angle [rad]")
 
 
 def plot_floor_path(result, plan=None):

@@ -39,6 +39,21 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
     return metrics, result, None
 
 
+def _run_plan(plan, target, *, parameters, plant_parameters, settle,
+              **loop_options):
+    """Simulates a plan on the plant model and adds the final error."""
+    loop = build_closed_loop(plan, plant_parameters=plant_parameters or
+                             parameters, controller_parameters=parameters,
+                             **loop_options)
+    result = simulate(loop, settle_time=settle)
+    metrics = dict(result.metrics)
+    metrics["target_position"] = list(target)
+    metrics["final_error_m"] = float(np.hypot(
+        metrics["final_position"][0] - target[0],
+        metrics["final_position"][1] - target[1]))
+    return metrics, result, plan
+
+
 def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
                 gains=None, parameters=None, plant_parameters=None,
                 distance=1.0, max_lean=PAPER_MAX_LEAN, settle=8.0,
@@ -48,17 +63,11 @@ def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
     ``plant_parameters`` (default: the same)."""
     p = parameters or BallbotParameters()
     plan = plan_static_move(p, 0.0, distance / p.r, max_lean=max_lean)
-    loop = build_closed_loop(
-        plan, controller=controller, tracking=tracking,
-        feedforward=feedforward, gains=gains,
-        plant_parameters=plant_parameters or p, controller_parameters=p,
-        torque_limit=torque_limit)
-    result = simulate(loop, settle_time=settle)
-    metrics = dict(result.metrics)
-    metrics["target_position"] = [distance, 0.0]
-    metrics["final_error_m"] = float(abs(metrics["final_position"][0]
-                                         - distance))
-    return metrics, result, plan
+    return _run_plan(plan, (distance, 0.0), parameters=p,
+                     plant_parameters=plant_parameters, settle=settle,
+                     controller=controller, tracking=tracking,
+                     feedforward=feedforward, gains=gains,
+                     torque_limit=torque_limit)
 
 
 def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
@@ -70,18 +79,11 @@ def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
     p = parameters or BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), tuple(target),
                                approach=approach, max_lean=max_lean)
-    loop = build_closed_loop(
-        plan, controller=controller, tracking=tracking,
-        feedforward=feedforward, gains=gains,
-        plant_parameters=plant_parameters or p, controller_parameters=p,
-        torque_limit=torque_limit)
-    result = simulate(loop, settle_time=settle)
-    metrics = dict(result.metrics)
-    metrics["target_position"] = list(target)
-    metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - target[0],
-        metrics["final_position"][1] - target[1]))
-    return metrics, result, plan
+    return _run_plan(plan, tuple(target), parameters=p,
+                     plant_parameters=plant_parameters, settle=settle,
+                     controller=controller, tracking=tracking,
+                     feedforward=feedforward, gains=gains,
+                     torque_limit=torque_limit)
 
 
 def run_arc(*, controller="pid", gains=None, parameters=None,
