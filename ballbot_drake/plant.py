@@ -306,8 +306,8 @@ def build_ballbot_3d(builder: DiagramBuilder, *, parameters=None,
         towards +y, which is a rotation about -x: roll = -phi_y.  The ball
         centre is at y = r (theta_y + phi_y).
 
-    Returns a dict with the two plants ("plant_x", "plant_y") and a
-    "position_mux" system whose output is [x, y, xdot, ydot].
+    Returns a dict with the two plants ("plant_x", "plant_y") and the
+    "position" system whose output is [x, y, xdot, ydot].
     """
     parameters_y = parameters if parameters_y is None else parameters_y
     plants = {}
