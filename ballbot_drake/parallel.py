@@ -27,3 +27,62 @@ def process_pool(workers, initializer=None, initargs=()):
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def ordered_map(function, items, *, workers=1, scheduler=None,
+                progress=None):
+    """[function(item) for item in items], in order, computed in this
+    process (workers = 1), on a local process pool or on a Dask cluster
+    (``scheduler``: an address "tcp://..." or a distributed.Client).
+    ``progress(done, total)`` is called as results arrive."""
+    items = list(items)
+    total = len(items)
+    if scheduler is not None:
+        try:
+            from distributed import Client, as_completed
+        except ImportError as e:
+            raise ValueError("a Dask scheduler needs the 'distributed' "
+                             "package (pip install 'ballbot_drake[dask]')"
+                             ) from e
+        client = scheduler if isinstance(scheduler, Client) else \
+            Client(scheduler)
+        try:
+            futures = client.map(function, items, pure=False)
+            index = {future.key: i for i, future in enumerate(futures)}
+            results = [None] * total
+            for done, future in enumerate(as_completed(futures), start=1):
+                results[index[future.key]] = future.result()
+                if progress:
+                    progress(done, total)
+            return results
+        finally:
+            if client is not scheduler:
+                client.close()
+    results = []
+    if workers == 1:
+        for item in items:
+            results.append(function(item))
+            if progress:
+                progress(len(results), total)
+        return results
+    with process_pool(workers) as pool:
+        for result in pool.imap(function, items):
+            results.append(result)
+            if progress:
+                progress(len(results), total)
+    return results
+
+
+def terminal_progress(done, total, stream=None):
+    """A one-line progress bar, only on a terminal."""
+    import sys
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
+        return
+    width = 30
+    filled = int(width * done / total)
+    stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] "
+                 f"{done}/{total}")
+    if done == total:
+        stream.write("\n")
+    stream.flush()

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake.freeform import FreeformBodyTrajectory, plan_freeform_move
-from ballbot_drake.parallel import process_pool
+from ballbot_drake.parallel import ordered_map
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import make_planar_plan
 
@@ -169,34 +169,8 @@ def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
             raise ValueError(f"distances and leans must be > 0, got "
                              f"{d!r} m, {np.degrees(lean)!r} deg")
     start = time.perf_counter()
-    results = []
-    if scheduler is not None:
-        from distributed import Client, as_completed
-        client = scheduler if isinstance(scheduler, Client) else \
-            Client(scheduler)
-        try:
-            futures = client.map(_plan_primitive, jobs, pure=False)
-            order = {f.key: i for i, f in enumerate(futures)}
-            results = [None] * len(jobs)
-            for n, future in enumerate(as_completed(futures), start=1):
-                results[order[future.key]] = future.result()
-                if progress:
-                    progress(n, len(jobs))
-        finally:
-            if client is not scheduler:
-                client.close()
-    elif workers == 1:
-        for n, job in enumerate(jobs, start=1):
-            results.append(_plan_primitive(job))
-            if progress:
-                progress(n, len(jobs))
-    else:
-        with process_pool(workers) as pool:
-            for n, result in enumerate(pool.imap(_plan_primitive, jobs),
-                                       start=1):
-                results.append(result)
-                if progress:
-                    progress(n, len(jobs))
+    results = ordered_map(_plan_primitive, jobs, workers=workers,
+                          scheduler=scheduler, progress=progress)
     return (PrimitiveLibrary(parameters=p, primitives=tuple(results)),
             time.perf_counter() - start)
 

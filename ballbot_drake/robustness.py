@@ -5,14 +5,13 @@ BallbotParameters; the simulated plant's parameters are set per run in its
 context (the diagram is built once)."""
 
 import dataclasses
-import sys
 import time
 
 import numpy as np
 
 from ballbot_drake.analysis import broken_loop, margins
 from ballbot_drake.closed_loop import build_closed_loop, simulate
-from ballbot_drake.parallel import process_pool
+from ballbot_drake.parallel import ordered_map, terminal_progress
 from ballbot_drake.parameters import BallbotParameters
 from ballbot_drake.planning import plan_static_move, plan_static_move_3d
 from ballbot_drake.scenarios import PAPER_MAX_LEAN
@@ -151,11 +150,11 @@ def _init_worker(spec, target):
 
 
 def _run_sample(args):
-    plant, leans, seed = args[:3]
-    if len(args) > 3 and _WORKER.get("key") != args[3]:
-        # Dask workers: build the Diagram once per worker process.
-        _init_worker(*args[3])
-        _WORKER["key"] = args[3]
+    plant, leans, seed, key = args
+    if _WORKER.get("key") != key:
+        # Once per worker process (or in this one): build the Diagram.
+        _init_worker(*key)
+        _WORKER["key"] = key
     loop = _WORKER["loop"]
     m = simulate(loop, plant_parameters=plant, seed=seed,
                  integrator="runge_kutta3", accuracy=1e-4, initial_states={
@@ -184,23 +183,10 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     nominal = BallbotParameters()
     inputs = [sample_inputs(spec, rng, nominal) for _ in range(samples)]
     start = time.perf_counter()
-    results = []
-    if scheduler is not None:
-        results = _montecarlo_dask(scheduler, inputs, spec, tuple(target),
-                                   progress)
-    elif workers == 1:
-        _init_worker(spec, tuple(target))
-        for i, item in enumerate(inputs):
-            results.append(_run_sample(item))
-            if progress:
-                progress(i + 1, samples)
-    else:
-        with process_pool(workers, initializer=_init_worker,
-                          initargs=(spec, tuple(target))) as pool:
-            for i, result in enumerate(pool.imap(_run_sample, inputs)):
-                results.append(result)
-                if progress:
-                    progress(i + 1, samples)
+    key = (spec, tuple(target))
+    results = ordered_map(_run_sample, [item + (key,) for item in inputs],
+                          workers=workers, scheduler=scheduler,
+                          progress=progress)
     wall = time.perf_counter() - start
     errors = np.array([r[0] for r in results])
     fell = np.array([r[1] for r in results])
@@ -210,38 +196,5 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
             "wall_time_s": wall}
 
 
-def _montecarlo_dask(scheduler, inputs, spec, target, progress):
-    try:
-        from distributed import Client, as_completed
-    except ImportError as e:
-        raise ValueError("a Dask scheduler needs the 'distributed' package "
-                         "(pip install 'ballbot_drake[dask]')") from e
-    client = scheduler if isinstance(scheduler, Client) else Client(
-        scheduler)
-    try:
-        key = (spec, target)
-        futures = client.map(_run_sample, [item + (key,) for item in inputs],
-                             pure=False)
-        index = {future.key: i for i, future in enumerate(futures)}
-        results = [None] * len(futures)
-        for done, future in enumerate(as_completed(futures), start=1):
-            results[index[future.key]] = future.result()
-            if progress:
-                progress(done, len(futures))
-        return results
-    finally:
-        if client is not scheduler:
-            client.close()
-
-
-def terminal_progress(done, total, stream=sys.stderr):
-    """A one-line progress bar, only on a terminal."""
-    if not stream.isatty():
-        return
-    width = 30
-    filled = int(width * done / total)
-    stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] "
-                 f"{done}/{total}")
-    if done == total:
-        stream.write("\n")
-    stream.flush()
+__all__ = ["MonteCarloSpec", "max_push", "mismatch_study", "montecarlo",
+           "sample_inputs", "sample_rate_study", "terminal_progress"]

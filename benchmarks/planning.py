@@ -8,29 +8,19 @@ repeated runs in one process; prints a table and the speed ratios.
 """
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 
 from pydrake.planning import DirectCollocation
 from pydrake.solvers import SnoptSolver
 
+from _timing import median_time
 from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
 
 DEG = np.pi / 180
 MAX_LEAN = 0.41 * DEG
-
-
-def _median_time(function, repeats):
-    times, result = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
 
 
 def direct_collocation(p, num_knots=41):
@@ -79,25 +69,25 @@ def main():
     target = 1 / p.r
     rows = []
 
-    t_mp, plan = _median_time(lambda: plan_static_move(
+    t_mp, plan = median_time(lambda: plan_static_move(
         p, 0.0, target, max_lean=MAX_LEAN), args.repeats)
     plan_sech_tf = plan.tf
     rows.append(("MathematicalProgram (SNOPT, Eq. 9)", t_mp, plan.tf,
                  abs(plan.terminal_position_error),
                  abs(plan.terminal_velocity_error), plan.peak_lean))
-    t_ip, plan = _median_time(lambda: plan_static_move(
+    t_ip, plan = median_time(lambda: plan_static_move(
         p, 0.0, target, max_lean=MAX_LEAN, method="ipopt"), args.repeats)
     rows.append(("MathematicalProgram (IPOPT, Eq. 9)", t_ip, plan.tf,
                  abs(plan.terminal_position_error),
                  abs(plan.terminal_velocity_error), plan.peak_lean))
     nm_repeats = max(1, min(args.repeats, 3))
-    t_nm, plan = _median_time(lambda: plan_static_move(
+    t_nm, plan = median_time(lambda: plan_static_move(
         p, 0.0, target, max_lean=MAX_LEAN, method="nelder-mead",
         weights=(1e2, 1e2, 1e-3, 0.0)), nm_repeats)
     rows.append(("Nelder-Mead + RK45 (paper)", t_nm, plan.tf,
                  abs(plan.terminal_position_error),
                  abs(plan.terminal_velocity_error), plan.peak_lean))
-    t_dc, (tf_dc, err_dc, lean_dc) = _median_time(
+    t_dc, (tf_dc, err_dc, lean_dc) = median_time(
         lambda: direct_collocation(p), nm_repeats)
     rows.append(("DirectCollocation, full plant", t_dc, tf_dc, err_dc,
                  float("nan"), lean_dc))
@@ -113,7 +103,7 @@ def main():
           f"{t_dc / t_mp:8.1f}x")
 
     from ballbot_drake.freeform import plan_freeform_move
-    t_free, free = _median_time(lambda: plan_freeform_move(
+    t_free, free = median_time(lambda: plan_freeform_move(
         p, 0.0, target, max_lean=MAX_LEAN), max(1, min(args.repeats, 3)))
     print(f"free-form 1 m plan (IPOPT, 24 segments, |phi| <= 0.41 deg, "
           f"|phidot| <= 2 deg/s, |phiddot| <= 5 deg/s^2): {t_free:.3f} s, "
@@ -129,11 +119,11 @@ def main():
               f"{workers} worker(s): {seconds:.2f} s, "
               f"{len(library.primitives) / seconds:.2f} plans/s")
 
-    t_arc, arc = _median_time(lambda: plan_waypoints(
+    t_arc, arc = median_time(lambda: plan_waypoints(
         p, circular_arc_waypoints()), max(1, min(args.repeats, 3)))
     print(f"circular arc (2 segments, 14 parameters, 1 deg lean): "
           f"{t_arc:.3f} s, {arc.info.iterations} evaluations")
-    t_one, _ = _median_time(lambda: plan_waypoints(
+    t_one, _ = median_time(lambda: plan_waypoints(
         p, circular_arc_waypoints()[:1]), max(1, min(args.repeats, 3)))
     print(f"arc first segment alone (9 parameters): {t_one:.3f} s")
 

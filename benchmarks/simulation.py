@@ -8,13 +8,12 @@ the final position of each, and the speed ratios.
 """
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 
 from scipy.integrate import solve_ivp
 
+from _timing import median_time
 from ballbot_drake import BallbotParameters, dynamics
 from ballbot_drake.closed_loop import build_closed_loop, simulate
 from ballbot_drake.controllers import ControllerGains
@@ -65,15 +64,6 @@ def scipy_closed_loop(plan, gains, parameters, t_final, rtol, atol,
             solution.nfev)
 
 
-def _median(function, repeats):
-    times, result = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
@@ -97,15 +87,15 @@ def main():
         def run(loop=loop, integrator=kwargs["integrator"]):
             return simulate(loop, t_final=t_final, accuracy=1e-5,
                             integrator=integrator)
-        wall, result = _median(run, args.repeats)
+        wall, result = median_time(run, args.repeats)
         m = result.metrics
         rows.append((name, wall, m["integrator_steps"],
                      m["final_position"]))
-    wall, (final, steps, nfev) = _median(lambda: scipy_closed_loop(
+    wall, (final, steps, nfev) = median_time(lambda: scipy_closed_loop(
         plan, gains, p, t_final, rtol=1e-5, atol=1e-8), args.repeats)
     rows.append(("scipy solve_ivp RK45, hand-written RHS", wall, steps,
                  final))
-    wall, (final, steps, nfev) = _median(lambda: scipy_closed_loop(
+    wall, (final, steps, nfev) = median_time(lambda: scipy_closed_loop(
         plan, gains, p, t_final, rtol=1e-5, atol=1e-8, method="LSODA"),
         args.repeats)
     rows.append(("scipy solve_ivp LSODA, hand-written RHS", wall, steps,
