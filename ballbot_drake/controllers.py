@@ -329,17 +329,14 @@ def TrackingController(gains: ControllerGains):
     limit = gains.compensation_limit
     saturation = builder.AddNamedSystem(
         "compensation_saturation", Saturation([-limit], [limit]))
-    mux = builder.AddNamedSystem("compensation_mux", Multiplexer([1, 1]))
-    zero_rate = builder.AddNamedSystem(
-        "compensation_rate", MatrixGain(np.zeros((1, 1))))
+    # [phi_c] -> [phi_c, 0]: the compensation's rate is not fed forward.
+    lift = builder.AddNamedSystem(
+        "compensation_lift", MatrixGain(np.array([[1.0], [0.0]])))
     adder = builder.AddNamedSystem("eq15_sum", Adder(2, 2))
     builder.Connect(pid.get_output_port_control(),
                     saturation.get_input_port())
-    builder.Connect(saturation.get_output_port(), mux.get_input_port(0))
-    builder.Connect(saturation.get_output_port(),
-                    zero_rate.get_input_port())
-    builder.Connect(zero_rate.get_output_port(), mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(), adder.get_input_port(0))
+    builder.Connect(saturation.get_output_port(), lift.get_input_port())
+    builder.Connect(lift.get_output_port(), adder.get_input_port(0))
     builder.ExportInput(pid.get_input_port_desired_state(), "theta_plan")
     builder.ExportInput(adder.get_input_port(1), "phi_plan")
     builder.ExportInput(pid.get_input_port_estimated_state(), "state")

@@ -6,6 +6,7 @@ All quantities are SI: kg, m, kg m^2, N m, N m s/rad, m/s^2.
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any, NamedTuple
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
@@ -24,10 +25,38 @@ def inertia_coefficients(p):
     alpha = I_ball + (m_ball + m_body) r^2,  beta = m_body r l,
     gamma = I_body + m_body l^2   (all kg m^2).
     """
+    if isinstance(p, ModelCoefficients):
+        return p.alpha, p.beta, p.gamma
     alpha = p.I_ball + (p.m_ball + p.m_body) * p.r**2
     beta = p.m_body * p.r * p.l
     gamma = p.I_body + p.m_body * p.l**2
     return alpha, beta, gamma
+
+
+class ModelCoefficients(NamedTuple):
+    """The combinations of Table I that Eq. 1-5 depend on: (alpha, beta,
+    gamma) of Eq. 2 and g, r, l, D_c, D_v.  Every function of
+    ballbot_drake.dynamics accepts one in place of BallbotParameters (any
+    scalar type); the symbolic plant is built on these, so its expressions
+    carry 8 symbols instead of the 9 raw parameters and their products."""
+    alpha: Any
+    beta: Any
+    gamma: Any
+    g: Any
+    r: Any
+    l: Any
+    D_c: Any
+    D_v: Any
+
+    @classmethod
+    def of(cls, p):
+        """The coefficients of BallbotParameters (or any object with its
+        fields)."""
+        return cls(*inertia_coefficients(p), p.g, p.r, p.l, p.D_c, p.D_v)
+
+
+#: The order of ModelCoefficients' fields.
+COEFFICIENT_NAMES = ModelCoefficients._fields
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

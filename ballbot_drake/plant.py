@@ -12,7 +12,8 @@ from pydrake.systems.primitives import (
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ballbot_drake import dynamics
-from ballbot_drake.parameters import BallbotParameters, PARAMETER_NAMES
+from ballbot_drake.parameters import (
+    BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PARAMETER_NAMES)
 
 #: A view of the plant's numeric-parameter vector with the fields of
 #: BallbotParameters, for any scalar type.
@@ -205,15 +206,17 @@ def BallbotPlantSymbolic(parameters=None, friction="coulomb",
     """The same planar plant, evaluated in C++: a Diagram named
     "ballbot_plant_symbolic" around a Drake SymbolicVectorSystem whose
     dynamics are ballbot_drake.dynamics.state_derivative evaluated once on
-    symbolic state, input and parameter variables (so it is the very same
+    symbolic state, input and coefficient variables (so it is the very same
     equation as BallbotPlant, and tests check they agree).  About 4 times
     cheaper per evaluation than the Python LeafSystem, and its AutoDiff
     Jacobians (for implicit integrators and Linearize) run in C++.
 
     Ports as BallbotPlant: inputs "torque", "body_force" (both must be
-    connected), outputs "state" and "position".  The parameters are the
-    value of the ConstantVectorSource "parameters" inside it, a numeric
-    parameter of the context (see set_plant_parameters); the "position"
+    connected), outputs "state" and "position".  The parameters are
+    context values: the ConstantVectorSource "parameters" inside it holds
+    BallbotParameters and "coefficients" their ModelCoefficients, which
+    the dynamics read (fewer symbols than the raw parameters, so cheaper
+    to evaluate); set_plant_parameters writes both.  The "position"
     output uses the ball radius the plant was built with, so
     set_plant_parameters refuses to change r.
     """
@@ -229,22 +232,27 @@ def BallbotPlantSymbolic(parameters=None, friction="coulomb",
                          f"got {friction_velocity_scale!r}")
     x = MakeVectorVariable(4, "x")
     u = MakeVectorVariable(2, "u")
-    pv = MakeVectorVariable(len(PARAMETER_NAMES), "p")
-    view = ParameterView([Expression(v) for v in pv])
+    cv = MakeVectorVariable(len(COEFFICIENT_NAMES), "c")
+    coefficients = ModelCoefficients(*[Expression(v) for v in cv])
     xe = [Expression(v) for v in x]
-    xdot = dynamics.state_derivative(view, xe, Expression(u[0]), friction,
-                                     v_s, Expression(u[1]))
+    xdot = dynamics.state_derivative(coefficients, xe, Expression(u[0]),
+                                     friction, v_s, Expression(u[1]))
     builder = DiagramBuilder()
     core = builder.AddNamedSystem("dynamics", SymbolicVectorSystem(
-        state=x, input=np.concatenate([u, pv]), dynamics=xdot, output=x))
+        state=x, input=np.concatenate([u, cv]), dynamics=xdot, output=x))
     # x = r (theta + phi) with the radius the plant is built with.
     r = parameters.r
     position = builder.AddNamedSystem("position", MatrixGain(
         r * np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]])))
-    source = builder.AddNamedSystem(
+    # The dynamics read the ModelCoefficients of the parameters (fewer
+    # symbols, cheaper to evaluate); "parameters" keeps the parameters
+    # themselves (not connected), and set_plant_parameters writes both.
+    builder.AddNamedSystem(
         "parameters", ConstantVectorSource(parameters.to_vector()))
-    mux = builder.AddNamedSystem("input_mux",
-                                 Multiplexer([1, 1, len(PARAMETER_NAMES)]))
+    source = builder.AddNamedSystem("coefficients", ConstantVectorSource(
+        np.array(ModelCoefficients.of(parameters))))
+    mux = builder.AddNamedSystem(
+        "input_mux", Multiplexer([1, 1, len(COEFFICIENT_NAMES)]))
     builder.Connect(source.get_output_port(), mux.get_input_port(2))
     builder.Connect(mux.get_output_port(), core.get_input_port())
     builder.Connect(core.get_output_port(), position.get_input_port())
@@ -266,15 +274,17 @@ def set_plant_parameters(plant, context, parameters):
     if hasattr(plant, "set_parameters"):
         plant.set_parameters(context, parameters)
         return
-    source = plant.GetSubsystemByName("parameters")
     built = get_plant_parameters(plant, context)
     if parameters.r != built.r:
         raise ValueError(
             f"the symbolic plant's position output is built for r = "
             f"{built.r}; build a new plant for r = {parameters.r}")
-    source.get_mutable_source_value(
-        plant.GetMutableSubsystemContext(source, context)).SetFromVector(
-            parameters.to_vector())
+    for name, value in (
+            ("parameters", parameters.to_vector()),
+            ("coefficients", np.array(ModelCoefficients.of(parameters)))):
+        source = plant.GetSubsystemByName(name)
+        source.get_mutable_source_value(plant.GetMutableSubsystemContext(
+            source, context)).SetFromVector(value)
 
 
 def get_plant_parameters(plant, context) -> BallbotParameters:

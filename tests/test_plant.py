@@ -11,6 +11,9 @@ from pydrake.systems.primitives import (
 
 from ballbot_drake import (
     BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_, dynamics)
+from ballbot_drake.parameters import ModelCoefficients, inertia_coefficients
+from ballbot_drake.plant import (
+    BallbotPlantSymbolic, get_plant_parameters, set_plant_parameters)
 
 STATES = np.random.default_rng(7).uniform(
     [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))
@@ -282,3 +285,54 @@ def test_3d_plant_converts_to_autodiff():
 def test_template_instantiations():
     assert BallbotPlant_[float] is BallbotPlant
     assert BallbotPlant_[AutoDiffXd]().friction == "coulomb"
+
+
+def _symbolic_derivatives(plant, context, x, tau, force):
+    context.SetContinuousState(x)
+    plant.GetInputPort("torque").FixValue(context, [tau])
+    plant.GetInputPort("body_force").FixValue(context, [force])
+    return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+@pytest.mark.parametrize("friction", ["none", "viscous", "coulomb"])
+def test_symbolic_plant_matches_the_leaf_system(friction):
+    symbolic = BallbotPlantSymbolic(friction=friction)
+    context = symbolic.CreateDefaultContext()
+    leaf = BallbotPlant(friction=friction)
+    leaf_context = leaf.CreateDefaultContext()
+    for i, x in enumerate(STATES):
+        tau, force = 3.0 * np.sin(i), 20.0 * np.cos(i)
+        leaf_context.SetContinuousState(x)
+        leaf.get_torque_input_port().FixValue(leaf_context, [tau])
+        leaf.get_body_force_input_port().FixValue(leaf_context, [force])
+        np.testing.assert_allclose(
+            _symbolic_derivatives(symbolic, context, x, tau, force),
+            leaf.EvalTimeDerivatives(leaf_context).CopyToVector(),
+            rtol=1e-12, atol=1e-12)
+
+
+def test_symbolic_plant_parameters_live_in_the_context():
+    plant = BallbotPlantSymbolic()
+    context = plant.CreateDefaultContext()
+    heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
+    set_plant_parameters(plant, context, heavy)
+    assert get_plant_parameters(plant, context) == heavy
+    x = STATES[2]
+    np.testing.assert_allclose(
+        _symbolic_derivatives(plant, context, x, 1.5, 0.0),
+        _derivatives(BallbotPlant(parameters=heavy), x, 1.5), rtol=1e-12)
+    with pytest.raises(ValueError, match="r = 0.3"):
+        set_plant_parameters(plant, context, BallbotParameters(r=0.3))
+
+
+def test_model_coefficients_stand_in_for_the_parameters():
+    p = BallbotParameters(m_body=60.0, I_ball=0.1)
+    c = ModelCoefficients.of(p)
+    assert inertia_coefficients(c) == (p.alpha, p.beta, p.gamma)
+    for x in STATES:
+        for friction in ("none", "coulomb"):
+            np.testing.assert_allclose(
+                dynamics.state_derivative(c, x, 2.0, friction,
+                                          body_force=5.0),
+                dynamics.state_derivative(p, x, 2.0, friction,
+                                          body_force=5.0), rtol=1e-13)
