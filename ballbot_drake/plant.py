@@ -230,29 +230,47 @@ def BallbotPlantSymbolic(parameters=None, friction="coulomb",
     if not (np.isfinite(v_s) and v_s > 0.0):
         raise ValueError(f"friction_velocity_scale must be finite and > 0, "
                          f"got {friction_velocity_scale!r}")
+    builder = DiagramBuilder()
+    add_symbolic_core(builder, parameters, lambda c, x, tau, force, extra:
+                      dynamics.state_derivative(c, x, tau, friction, v_s,
+                                                force))
+    diagram = builder.Build()
+    diagram.set_name("ballbot_plant_symbolic")
+    return diagram
+
+
+def add_symbolic_core(builder, parameters, state_derivative, num_extra=0):
+    """Adds to ``builder`` the parts of a plant evaluated in C++: a
+    SymbolicVectorSystem "dynamics" (state x = [theta, phi, thetadot,
+    phidot], input [tau, F, ModelCoefficients, extra]) whose derivative is
+    state_derivative(coefficients, x, tau, F, extra) evaluated once on
+    symbolic variables; the ConstantVectorSources "parameters"
+    (BallbotParameters, a record that is not connected) and "coefficients"
+    (their ModelCoefficients, connected); its "input_mux"; and "position"
+    (x = r (theta + phi), with the r it is built with).  Exports the inputs
+    "torque" and "body_force" (mux ports 0 and 1; extra inputs are mux port
+    3) and the outputs "state" and "position".  Returns (dynamics,
+    input_mux, coefficients)."""
     x = MakeVectorVariable(4, "x")
     u = MakeVectorVariable(2, "u")
     cv = MakeVectorVariable(len(COEFFICIENT_NAMES), "c")
-    coefficients = ModelCoefficients(*[Expression(v) for v in cv])
-    xe = [Expression(v) for v in x]
-    xdot = dynamics.state_derivative(coefficients, xe, Expression(u[0]),
-                                     friction, v_s, Expression(u[1]))
-    builder = DiagramBuilder()
+    extra = MakeVectorVariable(num_extra, "e") if num_extra else []
+    xdot = state_derivative(
+        ModelCoefficients(*[Expression(v) for v in cv]),
+        [Expression(v) for v in x], Expression(u[0]), Expression(u[1]),
+        [Expression(v) for v in extra])
     core = builder.AddNamedSystem("dynamics", SymbolicVectorSystem(
-        state=x, input=np.concatenate([u, cv]), dynamics=xdot, output=x))
-    # x = r (theta + phi) with the radius the plant is built with.
-    r = parameters.r
+        state=x, input=np.concatenate([u, cv, extra]), dynamics=xdot,
+        output=x))
     position = builder.AddNamedSystem("position", MatrixGain(
-        r * np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]])))
-    # The dynamics read the ModelCoefficients of the parameters (fewer
-    # symbols, cheaper to evaluate); "parameters" keeps the parameters
-    # themselves (not connected), and set_plant_parameters writes both.
+        parameters.r * np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]])))
     builder.AddNamedSystem(
         "parameters", ConstantVectorSource(parameters.to_vector()))
     source = builder.AddNamedSystem("coefficients", ConstantVectorSource(
         np.array(ModelCoefficients.of(parameters))))
-    mux = builder.AddNamedSystem(
-        "input_mux", Multiplexer([1, 1, len(COEFFICIENT_NAMES)]))
+    sizes = [1, 1, len(COEFFICIENT_NAMES)] + ([num_extra] if num_extra
+                                               else [])
+    mux = builder.AddNamedSystem("input_mux", Multiplexer(sizes))
     builder.Connect(source.get_output_port(), mux.get_input_port(2))
     builder.Connect(mux.get_output_port(), core.get_input_port())
     builder.Connect(core.get_output_port(), position.get_input_port())
@@ -260,9 +278,7 @@ def BallbotPlantSymbolic(parameters=None, friction="coulomb",
     builder.ExportInput(mux.get_input_port(1), "body_force")
     builder.ExportOutput(core.get_output_port(), "state")
     builder.ExportOutput(position.get_output_port(), "position")
-    diagram = builder.Build()
-    diagram.set_name("ballbot_plant_symbolic")
-    return diagram
+    return core, mux, source
 
 
 def set_plant_parameters(plant, context, parameters):

@@ -1,47 +1,85 @@
-"""The planar plant with exact Coulomb friction and stiction: a hybrid
-LeafSystem whose ball-body joint either slips (friction D_c sgn + D_v
-thetadot with a fixed sign) or sticks (thetadot = 0 held exactly while the
-friction it needs stays within D_c), switching at witness-function events.
+"""The planar plant with exact Coulomb friction and stiction: the ball-body
+joint either slips (friction D_c sgn + D_v thetadot with a fixed sign) or
+sticks (thetaddot = 0 while the friction it needs stays within D_c),
+switching at witness-function events.
 
 Unlike the smoothed sgn of BallbotPlant (friction="coulomb"), there is no
-stiff band at zero speed: the integrator takes non-stiff steps through the
-stick phases, and a torque below D_c holds the ball exactly (no creep).
-It is float-only (the mode logic does not convert to AutoDiffXd; use
-BallbotPlant for Linearize and gradients).
+stiff band at zero speed: in every mode the equations are smooth, so the
+integrators take long steps (implicit or explicit), and a torque below D_c
+holds the ball (no creep).
+
+BallbotPlantStickSlip is a Diagram of two parts: the equations of both
+modes evaluated in C++ (a SymbolicVectorSystem, as BallbotPlantSymbolic,
+that reads the mode as an input), and StickSlipMode, a small LeafSystem
+holding the mode as a discrete state with the two witness functions that
+switch it.  It is float-only (the mode logic does not convert to
+AutoDiffXd; use BallbotPlant for Linearize and gradients).
 """
 
 import numpy as np
 
+from pydrake.symbolic import if_then_else
 from pydrake.systems.framework import (
-    LeafSystem, UnrestrictedUpdateEvent, WitnessFunctionDirection)
+    Diagram, DiagramBuilder, LeafSystem, UnrestrictedUpdateEvent,
+    WitnessFunctionDirection)
 
 from ballbot_drake import dynamics
-from ballbot_drake.parameters import BallbotParameters, inertia_coefficients
+from ballbot_drake.parameters import (
+    BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients)
 
 STICK = 0.0
 
 
-class BallbotPlantStickSlip(LeafSystem):
-    """Ports as BallbotPlant: inputs "torque" and "body_force" (N m, N;
-    unconnected means zero), outputs "state" ([theta, phi, thetadot,
-    phidot]) and "position" ([x, xdot], x = r (theta + phi)).  The mode
-    (+1 / -1 slipping forwards / backwards, 0 stuck) is a discrete state,
-    set at initialization from the state and inputs."""
+def stuck_motion(p, x, tau, force=0.0):
+    """(phiddot with the ball-body joint locked, the friction torque the
+    lock needs) at x = [theta, phi, thetadot, phidot], for any scalar type
+    and BallbotParameters or ModelCoefficients ``p``: the unactuated row of
+    Eq. 1 with thetaddot = 0 gives phiddot, the actuated row the friction
+    that closes it."""
+    phi, thetadot, phidot = x[1], x[2], x[3]
+    s, c = dynamics.sin(phi), dynamics.cos(phi)
+    _, m12, m22 = dynamics._mass_entries(p, c)
+    push = dynamics.body_force_generalized(p, phi, force)
+    coriolis = dynamics._coriolis_entry(p, s, phidot)
+    phiddot = (push[1] - coriolis - dynamics._gravity_entry(p, s)) / m22
+    needed = tau + push[0] - m12 * phiddot - coriolis - p.D_v * thetadot
+    return phiddot, needed
 
-    def __init__(self, parameters=None):
+
+def hybrid_state_derivative(p, x, tau, force, mode):
+    """xdot in a mode: STICK (0) holds thetadot; +1 / -1 slips with the
+    Coulomb torque D_c * mode (Eq. 1-5 with sgn(thetadot) = mode)."""
+    phiddot, _ = stuck_motion(p, x, tau, force)
+    slip = dynamics.generalized_acceleration(
+        p, x[:2], x[2:], tau - p.D_c * mode, "viscous", body_force=force)
+    stuck = mode == STICK
+    if isinstance(stuck, (bool, np.bool_)):  # a number, not a symbol
+        return np.array([x[2], x[3], 0.0 * x[2] if stuck else slip[0],
+                         phiddot if stuck else slip[1]])
+    return np.array([x[2], x[3], if_then_else(stuck, 0.0 * x[2], slip[0]),
+                     if_then_else(stuck, phiddot, slip[1])])
+
+
+class StickSlipMode(LeafSystem):
+    """The mode of the ball-body joint: +1 / -1 slipping forwards /
+    backwards, 0 stuck, a discrete state set at initialization and switched
+    by two witness functions (a slip stops when thetadot reaches zero; a
+    stiction breaks when the friction it needs reaches D_c).
+
+    Inputs "state" (the plant's x), "torque", "body_force" and
+    "coefficients" (ModelCoefficients, so the thresholds follow the plant's
+    context parameters); output "mode" (the discrete state itself, so it
+    does not depend on the inputs)."""
+
+    def __init__(self):
         LeafSystem.__init__(self)
-        p = BallbotParameters() if parameters is None else parameters
-        if not isinstance(p, BallbotParameters):
-            raise TypeError(f"parameters must be BallbotParameters, got "
-                            f"{type(p).__name__}")
-        self._p = p
-        index = self.DeclareContinuousState(2, 2, 0)
         self._mode = self.DeclareDiscreteState(1)
+        self._state = self.DeclareVectorInputPort("state", 4)
         self._torque = self.DeclareVectorInputPort("torque", 1)
         self._force = self.DeclareVectorInputPort("body_force", 1)
-        self.DeclareStateOutputPort("state", index)
-        self.DeclareVectorOutputPort("position", 2, self._position,
-                                     {self.xc_ticket()})
+        self._coefficients = self.DeclareVectorInputPort(
+            "coefficients", len(COEFFICIENT_NAMES))
+        self.DeclareStateOutputPort("mode", self._mode)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self._stop = self.MakeWitnessFunction(
             "slip stops", WitnessFunctionDirection.kPositiveThenNonPositive,
@@ -51,106 +89,102 @@ class BallbotPlantStickSlip(LeafSystem):
             WitnessFunctionDirection.kPositiveThenNonPositive,
             self._stick_witness, UnrestrictedUpdateEvent(self._on_break))
 
-    @property
-    def default_parameters(self):
-        return self._p
-
-    def get_torque_input_port(self):
-        return self._torque
-
-    def get_body_force_input_port(self):
-        return self._force
-
     def mode(self, context):
         return context.get_discrete_state(self._mode).GetAtIndex(0)
 
-    # -- mechanics ---------------------------------------------------------
-    def _inputs(self, context):
-        tau = self._torque.Eval(context)[0] if self._torque.HasValue(
-            context) else 0.0
-        force = self._force.Eval(context)[0] if self._force.HasValue(
-            context) else 0.0
-        return tau, force
+    def _needed(self, context):
+        """(x, the friction the locked joint needs, D_c)."""
+        x = self._state.Eval(context)
+        p = ModelCoefficients(*self._coefficients.Eval(context))
+        _, needed = stuck_motion(p, x, self._torque.Eval(context)[0],
+                                 self._force.Eval(context)[0])
+        return x, needed, p.D_c
 
-    def _stuck_motion(self, x, tau, force):
-        """(phiddot with the joint locked, the friction torque that lock
-        needs)."""
-        p = self._p
-        phi, thetadot, phidot = x[1], x[2], x[3]
-        s, c = np.sin(phi), np.cos(phi)
-        _, beta, _ = inertia_coefficients(p)
-        m11, m12, m22 = dynamics._mass_entries(p, c)
-        push = dynamics.body_force_generalized(p, phi, force)
-        coriolis = dynamics._coriolis_entry(p, s, phidot)
-        phiddot = (push[1] - coriolis - dynamics._gravity_entry(p, s)) / m22
-        needed = tau + push[0] - m12 * phiddot - coriolis - p.D_v * thetadot
-        return phiddot, needed
+    def _choose(self, context):
+        """The mode at rest: stuck if the lock needs no more than D_c, else
+        slipping the way the torque pushes."""
+        _, needed, D_c = self._needed(context)
+        return STICK if abs(needed) <= D_c else float(np.sign(needed))
 
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        x = context.get_continuous_state_vector().CopyToVector()
-        tau, force = self._inputs(context)
-        mode = self.mode(context)
-        if mode == STICK:
-            phiddot, _ = self._stuck_motion(x, tau, force)
-            xdot = [x[2], x[3], 0.0, phiddot]
-        else:
-            p = self._p
-            qdd = dynamics.generalized_acceleration(
-                p, x[:2], x[2:], tau - p.D_c * mode, "viscous",
-                body_force=force)
-            xdot = [x[2], x[3], qdd[0], qdd[1]]
-        derivatives.get_mutable_vector().SetFromVector(xdot)
-
-    def _position(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        r = self._p.r
-        output.SetFromVector([r * (x[0] + x[1]), r * (x[2] + x[3])])
-
-    # -- mode switching ----------------------------------------------------
-    def _choose(self, x, tau, force):
-        """The mode at rest (thetadot = 0): stuck if the lock needs no
-        more than D_c, else slipping the way the torque pushes."""
-        _, needed = self._stuck_motion(x, tau, force)
-        return STICK if abs(needed) <= self._p.D_c else float(
-            np.sign(needed))
-
-    def _initialize(self, context, state):
-        x = context.get_continuous_state_vector().CopyToVector()
-        if x[2] != 0.0:
-            mode = float(np.sign(x[2]))
-        else:
-            mode = self._choose(x, *self._inputs(context))
+    def _set(self, state, mode):
         state.get_mutable_discrete_state().get_mutable_vector(
             self._mode).SetAtIndex(0, mode)
+
+    def _initialize(self, context, state):
+        thetadot = self._state.Eval(context)[2]
+        self._set(state, float(np.sign(thetadot)) if thetadot != 0.0
+                  else self._choose(context))
 
     def _slip_witness(self, context):
         mode = self.mode(context)
         if mode == STICK:
             return 1.0
-        return mode * context.get_continuous_state_vector()[2]
+        return mode * self._state.Eval(context)[2]
 
     def _stick_witness(self, context):
         if self.mode(context) != STICK:
             return 1.0
-        x = context.get_continuous_state_vector().CopyToVector()
-        _, needed = self._stuck_motion(x, *self._inputs(context))
-        return self._p.D_c - abs(needed)
-
-    def _set(self, state, x, mode):
-        state.get_mutable_discrete_state().get_mutable_vector(
-            self._mode).SetAtIndex(0, mode)
-        state.get_mutable_continuous_state().get_mutable_vector() \
-            .SetFromVector(x)
+        _, needed, D_c = self._needed(context)
+        return D_c - abs(needed)
 
     def _on_stop(self, context, event, state):
-        x = context.get_continuous_state_vector().CopyToVector()
-        x[2] = 0.0
-        self._set(state, x, self._choose(x, *self._inputs(context)))
+        self._set(state, self._choose(context))
 
     def _on_break(self, context, event, state):
-        x = context.get_continuous_state_vector().CopyToVector()
-        _, needed = self._stuck_motion(x, *self._inputs(context))
-        self._set(state, x, float(np.sign(needed)))
+        _, needed, _ = self._needed(context)
+        self._set(state, float(np.sign(needed)))
 
     def DoGetWitnessFunctions(self, context):
         return [self._stop, self._break]
+
+
+class BallbotPlantStickSlip(Diagram):
+    """Ports as BallbotPlantSymbolic: inputs "torque" and "body_force" (N m,
+    N; both must be connected), outputs "state" ([theta, phi, thetadot,
+    phidot]) and "position" ([x, xdot], x = r (theta + phi)); parameters in
+    the context as BallbotPlantSymbolic's (set_plant_parameters).
+
+    When a slip stops, the witness isolates thetadot = 0 to the context's
+    accuracy and the joint locks with whatever thetadot is left (below
+    ~1e-6 rad/s at accuracy 1e-6; thetaddot = 0 holds it), so a stuck ball
+    creeps at most at that speed; a run started at rest stays exactly at
+    rest while stuck."""
+
+    def __init__(self, parameters=None):
+        Diagram.__init__(self)
+        p = BallbotParameters() if parameters is None else parameters
+        if not isinstance(p, BallbotParameters):
+            raise TypeError(f"parameters must be BallbotParameters, got "
+                            f"{type(p).__name__}")
+        self._p = p
+        from ballbot_drake.plant import add_symbolic_core
+        builder = DiagramBuilder()
+        core, mux, coefficients = add_symbolic_core(
+            builder, p, lambda c, x, tau, force, extra:
+            hybrid_state_derivative(c, x, tau, force, extra[0]),
+            num_extra=1)
+        mode = builder.AddNamedSystem("stick_slip_mode", StickSlipMode())
+        builder.Connect(mode.GetOutputPort("mode"), mux.get_input_port(3))
+        builder.Connect(core.get_output_port(), mode.GetInputPort("state"))
+        builder.Connect(coefficients.get_output_port(),
+                        mode.GetInputPort("coefficients"))
+        builder.ConnectInput("torque", mode.GetInputPort("torque"))
+        builder.ConnectInput("body_force", mode.GetInputPort("body_force"))
+        self._mode_system = mode
+        builder.BuildInto(self)
+        self.set_name("ballbot_plant_stick_slip")
+
+    @property
+    def default_parameters(self):
+        return self._p
+
+    def get_torque_input_port(self):
+        return self.GetInputPort("torque")
+
+    def get_body_force_input_port(self):
+        return self.GetInputPort("body_force")
+
+    def mode(self, context):
+        """The joint's mode in this plant's context: +1, -1 or 0 (stuck)."""
+        return self._mode_system.mode(
+            self.GetSubsystemContext(self._mode_system, context))

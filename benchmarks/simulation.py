@@ -2,7 +2,9 @@
 cascade, Coulomb friction on, Table I) in Drake's Simulator, against the
 same closed loop written as one scipy.integrate.solve_ivp right-hand side,
 in one process.  Prints wall time, real-time factor, integrator steps and
-the final position of each, and the speed ratios.
+the accuracy of each (against the same model integrated at 1e-10 / 1e-9:
+the largest floor-path error during the planned move and the final
+error), and the speed ratios.
 
     python benchmarks/simulation.py [--repeats N]
 """
@@ -59,9 +61,23 @@ def scipy_closed_loop(plan, gains, parameters, t_final, rtol, atol,
                          rtol=rtol, atol=atol)
     if not solution.success:
         raise RuntimeError(solution.message)
-    y = solution.y[:, -1]
-    return ([p.r * (y[0] + y[1]), p.r * (y[6] + y[7])], solution.t.size - 1,
-            solution.nfev)
+    y = solution.y
+    return (solution.t, p.r * (y[0] + y[1])), solution.t.size - 1
+
+
+def _errors(path, reference, tf):
+    """(max |x - x_ref| for t <= tf, |x(end) - x_ref(end)|) in mm, plane
+    x, with the reference interpolated at the run's own sample times."""
+    t, x = path
+    x_ref = np.interp(t, *reference)
+    during = t <= tf
+    return (1e3 * np.max(np.abs(x - x_ref)[during]),
+            1e3 * abs(x[-1] - reference[1][-1]))
+
+
+def _drake_path(result):
+    x, _ = result.floor_position("x")
+    return result.times["x"], x
 
 
 def main():
@@ -72,44 +88,58 @@ def main():
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
     t_final = plan.tf + 8.0
     gains = ControllerGains()
+    references = {}
+    for plant, integrator, accuracy in (("symbolic", "runge_kutta5", 1e-10),
+                                        ("stick_slip", "runge_kutta3", 1e-9)):
+        references[plant] = _drake_path(simulate(
+            build_closed_loop(plan, plant=plant), t_final=t_final,
+            accuracy=accuracy, integrator=integrator, max_step=0.01))
     rows = []
-    for name, kwargs in (
-            ("Drake, symbolic plant, Radau3", dict(plant="symbolic",
-                                                  integrator="radau3")),
-            ("Drake, symbolic plant, RK3", dict(plant="symbolic",
-                                               integrator="runge_kutta3")),
-            ("Drake, Python LeafSystem, RK3", dict(
-                plant="python", integrator="runge_kutta3")),
-            ("Drake, stick-slip plant (exact Coulomb), RK3", dict(
-                plant="stick_slip", integrator="runge_kutta3"))):
-        loop = build_closed_loop(plan, plant=kwargs["plant"])
+    drake_rows = (
+        ("Drake, symbolic plant (smoothed sgn), Radau3 1e-2", "symbolic",
+         "radau3", 1e-2, 1.0),
+        ("Drake, symbolic plant (smoothed sgn), RK3 1e-5", "symbolic",
+         "runge_kutta3", 1e-5, 0.1),
+        ("Drake, Python LeafSystem plant, Radau3 1e-2", "python", "radau3",
+         1e-2, 1.0),
+        ("Drake, stick-slip plant (exact Coulomb), Radau3 1e-2",
+         "stick_slip", "radau3", 1e-2, 1.0),
+        ("Drake, stick-slip plant (exact Coulomb), RK3 1e-3", "stick_slip",
+         "runge_kutta3", 1e-3, 1.0))
+    for name, plant, integrator, accuracy, max_step in drake_rows:
+        loop = build_closed_loop(plan, plant=plant)
 
-        def run(loop=loop, integrator=kwargs["integrator"]):
-            return simulate(loop, t_final=t_final, accuracy=1e-5,
-                            integrator=integrator)
+        def run(loop=loop, integrator=integrator, accuracy=accuracy,
+                max_step=max_step):
+            return simulate(loop, t_final=t_final, accuracy=accuracy,
+                            integrator=integrator, max_step=max_step)
         wall, result = median_time(run, args.repeats)
-        m = result.metrics
-        rows.append((name, wall, m["integrator_steps"],
-                     m["final_position"]))
-    wall, (final, steps, nfev) = median_time(lambda: scipy_closed_loop(
-        plan, gains, p, t_final, rtol=1e-5, atol=1e-8), args.repeats)
-    rows.append(("scipy solve_ivp RK45, hand-written RHS", wall, steps,
-                 final))
-    wall, (final, steps, nfev) = median_time(lambda: scipy_closed_loop(
-        plan, gains, p, t_final, rtol=1e-5, atol=1e-8, method="LSODA"),
-        args.repeats)
-    rows.append(("scipy solve_ivp LSODA, hand-written RHS", wall, steps,
-                 final))
+        reference = references["stick_slip" if plant == "stick_slip"
+                               else "symbolic"]
+        rows.append((name, wall, result.metrics["integrator_steps"],
+                     *_errors(_drake_path(result), reference, plan.tf)))
+    for method, rtol in (("LSODA", 1e-2), ("LSODA", 1e-3), ("RK45", 1e-5)):
+        wall, (path, steps) = median_time(lambda: scipy_closed_loop(
+            plan, gains, p, t_final, rtol=rtol, atol=rtol * 1e-3,
+            method=method), args.repeats)
+        rows.append((f"scipy solve_ivp {method} rtol {rtol:g}, hand-written "
+                     f"RHS", wall, steps,
+                     *_errors(path, references["symbolic"], plan.tf)))
     print(f"3D (0,0)->(1,1) m closed loop, {t_final:.1f} s simulated, "
-          f"Coulomb friction, PID cascade")
-    print(f"{'implementation':42s} {'wall [s]':>9s} {'x real time':>12s} "
-          f"{'steps':>7s}  final (x, y) [m]")
-    for name, wall, steps, final in rows:
-        print(f"{name:42s} {wall:9.3f} {t_final / wall:12.1f} {steps:7d}  "
-              f"({final[0]:.4f}, {final[1]:.4f})")
-    best_drake = min(r[1] for r in rows[:4])
-    best_scipy = min(r[1] for r in rows[4:])
-    print(f"ratio best scipy / best Drake: {best_scipy / best_drake:.2f}x")
+          f"Coulomb friction, PID cascade; errors in mm against the same "
+          f"model at 1e-10 (smoothed) / 1e-9 (stick-slip)")
+    print(f"{'implementation':54s} {'wall [s]':>9s} {'x real time':>12s} "
+          f"{'steps':>7s} {'move err':>9s} {'final err':>9s}")
+    for name, wall, steps, move, final in rows:
+        print(f"{name:54s} {wall:9.3f} {t_final / wall:12.1f} {steps:7d} "
+              f"{move:9.4f} {final:9.4f}")
+    drake = {row[0]: row[1] for row in rows[:len(drake_rows)]}
+    scipy = {row[0]: row[1] for row in rows[len(drake_rows):]}
+    smooth = drake[drake_rows[0][0]]
+    best_scipy = min(scipy.values())
+    print(f"best scipy / Drake smoothed Radau3: {best_scipy / smooth:.2f}x; "
+          f"best scipy / Drake stick-slip Radau3: "
+          f"{best_scipy / drake[drake_rows[3][0]]:.2f}x")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,8 @@ from pydrake.systems.analysis import Simulator
 from ballbot_drake import BallbotParameters, BallbotPlant, dynamics
 from ballbot_drake.closed_loop import build_closed_loop, simulate
 from ballbot_drake.planning import plan_static_move
-from ballbot_drake.stick_slip import BallbotPlantStickSlip
+from ballbot_drake.stick_slip import (
+    BallbotPlantStickSlip, hybrid_state_derivative, stuck_motion)
 
 P = BallbotParameters()
 
@@ -19,6 +20,8 @@ def _run(plant, x0, tau, t_final=1.0, accuracy=1e-8):
     context.SetAccuracy(accuracy)
     simulator.get_mutable_integrator().set_target_accuracy(accuracy)
     plant.get_torque_input_port().FixValue(context, [tau])
+    if plant.HasInputPort("body_force"):
+        plant.GetInputPort("body_force").FixValue(context, [0.0])
     context.SetContinuousState(x0)
     simulator.AdvanceTo(t_final)
     return context
@@ -40,9 +43,8 @@ def test_a_torque_below_stiction_holds_the_ball_exactly():
 def test_stuck_motion_is_the_locked_rigid_body():
     """With the joint locked, phi obeys the unactuated row with
     thetaddot = 0, and the needed friction closes the actuated row."""
-    plant = BallbotPlantStickSlip(P)
     x = np.array([0.0, 0.2, 0.0, 0.3])
-    phiddot, needed = plant._stuck_motion(x, 1.5, 0.0)
+    phiddot, needed = stuck_motion(P, x, 1.5, 0.0)
     M = dynamics.mass_matrix(P, x[1])
     residual = (M @ [0.0, phiddot] + dynamics.coriolis_vector(P, x[1], x[3])
                 + dynamics.gravity_vector(P, x[1]) + [needed, 0.0]
@@ -71,6 +73,8 @@ def test_energy_never_increases_without_torque():
     context = simulator.get_mutable_context()
     context.SetAccuracy(1e-8)
     simulator.get_mutable_integrator().set_target_accuracy(1e-8)
+    plant.get_torque_input_port().FixValue(context, [0.0])
+    plant.get_body_force_input_port().FixValue(context, [0.0])
     context.SetContinuousState([0.0, 0.3, 3.0, 0.0])
     energies = []
     for t in np.linspace(0.05, 3.0, 60):
