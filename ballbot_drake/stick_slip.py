@@ -20,7 +20,7 @@ import numpy as np
 
 from pydrake.symbolic import if_then_else
 from pydrake.systems.framework import (
-    Diagram, DiagramBuilder, LeafSystem, UnrestrictedUpdateEvent,
+    Diagram, DiagramBuilder, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
     WitnessFunctionDirection)
 
 from ballbot_drake import dynamics
@@ -81,6 +81,11 @@ class StickSlipMode(LeafSystem):
             "coefficients", len(COEFFICIENT_NAMES))
         self.DeclareStateOutputPort("mode", self._mode)
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        # Witnesses see sign changes within a continuous step only; an
+        # input that jumps at a discrete update (sensor noise, a sampled
+        # controller, a push) can carry the needed friction past D_c
+        # between steps, so each step starts by checking the mode.
+        self.DeclarePerStepUnrestrictedUpdateEvent(self._check)
         self._stop = self.MakeWitnessFunction(
             "slip stops", WitnessFunctionDirection.kPositiveThenNonPositive,
             self._slip_witness, UnrestrictedUpdateEvent(self._on_stop))
@@ -114,6 +119,20 @@ class StickSlipMode(LeafSystem):
         thetadot = self._state.Eval(context)[2]
         self._set(state, float(np.sign(thetadot)) if thetadot != 0.0
                   else self._choose(context))
+
+    def _check(self, context, state):
+        mode = self.mode(context)
+        if mode == STICK:
+            _, needed, D_c = self._needed(context)
+            if abs(needed) > D_c:
+                self._set(state, float(np.sign(needed)))
+                return EventStatus.Succeeded()
+        else:
+            thetadot = self._state.Eval(context)[2]
+            if mode * thetadot < 0.0:
+                self._set(state, float(np.sign(thetadot)))
+                return EventStatus.Succeeded()
+        return EventStatus.DidNothing()
 
     def _slip_witness(self, context):
         mode = self.mode(context)

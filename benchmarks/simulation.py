@@ -119,9 +119,10 @@ def main():
         rows.append((name, wall, result.metrics["integrator_steps"],
                      *_errors(_drake_path(result), reference, plan.tf)))
     for method, rtol in (("LSODA", 1e-2), ("LSODA", 1e-3), ("RK45", 1e-5)):
-        wall, (path, steps) = median_time(lambda: scipy_closed_loop(
-            plan, gains, p, t_final, rtol=rtol, atol=rtol * 1e-3,
-            method=method), args.repeats)
+        wall, (path, steps) = median_time(
+            lambda method=method, rtol=rtol: scipy_closed_loop(
+                plan, gains, p, t_final, rtol=rtol, atol=rtol * 1e-3,
+                method=method), args.repeats)
         rows.append((f"scipy solve_ivp {method} rtol {rtol:g}, hand-written "
                      f"RHS", wall, steps,
                      *_errors(path, references["symbolic"], plan.tf)))

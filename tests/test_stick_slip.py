@@ -9,7 +9,7 @@ from ballbot_drake import BallbotParameters, BallbotPlant, dynamics
 from ballbot_drake.closed_loop import build_closed_loop, simulate
 from ballbot_drake.planning import plan_static_move
 from ballbot_drake.stick_slip import (
-    BallbotPlantStickSlip, hybrid_state_derivative, stuck_motion)
+    BallbotPlantStickSlip, stuck_motion)
 
 P = BallbotParameters()
 
@@ -106,3 +106,41 @@ def test_stick_slip_rejects_what_it_cannot_do():
     with pytest.raises(ValueError, match="runge_kutta5"):
         simulate(build_closed_loop(None, plant="stick_slip"), t_final=1.0,
                  integrator="runge_kutta5")
+
+
+def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
+    """A sampled torque that jumps past D_c at a discrete update (between
+    integration steps, where no witness sees it) still breaks stiction."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import (
+        ConstantVectorSource, TrajectorySource, ZeroOrderHold)
+    from pydrake.trajectories import PiecewisePolynomial
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(BallbotPlantStickSlip(P))
+    command = builder.AddSystem(TrajectorySource(
+        PiecewisePolynomial.ZeroOrderHold(
+            [0.0, 0.15, 1.0], [[0.5 * P.D_c, 2.0 * P.D_c, 2.0 * P.D_c]])))
+    hold = builder.AddSystem(ZeroOrderHold(0.1, 1))
+    builder.Connect(command.get_output_port(), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), plant.get_torque_input_port())
+    zero = builder.AddSystem(ConstantVectorSource([0.0]))
+    builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    simulator.AdvanceTo(0.19)
+    plant_context = plant.GetMyContextFromRoot(context)
+    assert plant.mode(plant_context) == 0.0
+    simulator.AdvanceTo(0.5)
+    assert plant.mode(plant_context) == 1.0
+    assert plant.GetOutputPort("state").Eval(plant_context)[2] > 0.1
+
+
+def test_closed_loop_with_sensor_noise_keeps_balance():
+    plan = plan_static_move(P, 0.0, 1 / P.r, max_lean=np.radians(0.41))
+    result = simulate(build_closed_loop(
+        plan, plant="stick_slip", sensor_noise=(1e-3, np.radians(0.005))),
+        seed=1, integrator="runge_kutta3", accuracy=1e-3,
+        initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
+    assert not result.metrics["fell"]
+    assert abs(result.metrics["final_position"][0] - 1.0) < 0.01
