@@ -157,7 +157,7 @@ def _run_sample(args):
         _WORKER["key"] = key
     loop = _WORKER["loop"]
     m = simulate(loop, plant_parameters=plant, seed=seed,
-                 integrator="runge_kutta3", accuracy=1e-4, initial_states={
+                 integrator="runge_kutta3", accuracy=1e-3, initial_states={
                      "x": [0.0, leans[0], 0.0, 0.0],
                      "y": [0.0, leans[1], 0.0, 0.0]}).metrics
     target = _WORKER["target"]
