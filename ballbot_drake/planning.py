@@ -104,9 +104,6 @@ class QuadratureGrid:
 # Optimality tolerance of the coarse first stage of plan_waypoints.
 COARSE_OPTIMALITY = 1e-3
 
-# Lean-grid points of that first stage (the polish uses 803).
-_COARSE_LEAN_POINTS = 801
-
 # How many local maxima of lean^2 or tau^2 are constrained.
 _PEAKS = 8
 
@@ -1243,8 +1240,7 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
     deg = np.pi / 180.0
     r = p.r
     spline = body == "spline"
-    lean_grids = ((_LeanGrid(k, _COARSE_LEAN_POINTS), _LeanGrid(k))
-                  if max_lean is not None else (None, None))
+    lean_grid = _LeanGrid(k) if max_lean is not None else None
     fixed_tf = tf is not None
     needs_torque = objective == "eq13" or max_torque is not None
     layout = []  # per segment: (offset, per_plane, has_T)
@@ -1267,9 +1263,8 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             planes.append((a1, a2, phif, phidotf))
         return planes, T
 
-    def build(grid, lean_grid):
-        """The program on a quadrature grid and a lean grid: (prog, z,
-        function)."""
+    def build(grid):
+        """The program on a quadrature grid: (prog, z, function)."""
         model = _PlaneModel(p, grid, friction, 0.0, 0.0, k, spline=spline)
 
         def F(Z):
@@ -1366,13 +1361,13 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         # Stage 1 on a coarse grid (cheap evaluations, ~1e-6 accurate)
         # brings the guess close; stage 2 polishes on the planner grid.
         coarse, z_c, coarse_function = build(
-            QuadratureGrid(int(np.ceil(2 * k)), 6), lean_grids[0])
+            QuadratureGrid(int(np.ceil(2 * k)), 6))
         rough, elapsed, _ = _solve(coarse, method, guess, 1e-6,
                                    COARSE_OPTIMALITY)
         coarse_evaluations = coarse_function.evaluations
         if rough.is_success():
             guess = rough.GetSolution(z_c)
-    prog, z, function = build(_planner_grid(k), lean_grids[1])
+    prog, z, function = build(_planner_grid(k))
     result, spent, status = _solve(prog, method, guess)
     elapsed += spent
     if not result.is_success():
@@ -1438,8 +1433,8 @@ class _LeanGrid:
     """Dense points in s where a lean bound is enforced (through the
     parabola-refined local maxima, _peak_rows)."""
 
-    def __init__(self, k, points=801):
-        self.s = np.union1d(np.linspace(0.0, 1.0, points), [0.25, 0.75])
+    def __init__(self, k):
+        self.s = np.union1d(np.linspace(0.0, 1.0, 801), [0.25, 0.75])
         self.size = self.s.size
         self.basis = _ShapeBasis(self.s, k)
 

@@ -47,15 +47,13 @@ def stuck_motion(p, x, tau, force=0.0):
 
 
 def hybrid_state_derivative(p, x, tau, force, mode):
-    """xdot in a mode: STICK (0) holds thetadot; +1 / -1 slips with the
-    Coulomb torque D_c * mode (Eq. 1-5 with sgn(thetadot) = mode)."""
+    """xdot in a mode, as symbolic Expressions (``mode`` a symbol): STICK
+    (0) holds thetadot; +1 / -1 slips with the Coulomb torque D_c * mode
+    (Eq. 1-5 with sgn(thetadot) = mode)."""
     phiddot, _ = stuck_motion(p, x, tau, force)
     slip = dynamics.generalized_acceleration(
         p, x[:2], x[2:], tau - p.D_c * mode, "viscous", body_force=force)
     stuck = mode == STICK
-    if isinstance(stuck, (bool, np.bool_)):  # a number, not a symbol
-        return np.array([x[2], x[3], 0.0 * x[2] if stuck else slip[0],
-                         phiddot if stuck else slip[1]])
     return np.array([x[2], x[3], if_then_else(stuck, 0.0 * x[2], slip[0]),
                      if_then_else(stuck, phiddot, slip[1])])
 
