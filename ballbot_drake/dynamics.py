@@ -35,16 +35,20 @@ DEFAULT_FRICTION_VELOCITY_SCALE = 0.01  # rad/s
 def _complex_step(numpy_function, x):
     """f(x + i y) for complex arrays whose imaginary parts are complex-step
     sized (|y| < 1e-20, where f(x + i y) = f(x) + i y f'(x) to double
-    precision) and whose rows share their real part, as in the planners'
-    batches: the transcendental function is evaluated on one row only.
-    Returns None when x is not such a batch."""
-    if x.ndim < 2 or x.shape[0] < 2:
+    precision) and whose rows come in blocks of consecutive rows sharing
+    their real part, as in the planners' batches (one block per plane):
+    the transcendental function is evaluated on one row per block only.
+    Returns None when x is not such a batch (fewer than two rows a block
+    on average)."""
+    if x.ndim != 2 or x.shape[0] < 2:
         return None
     real, imag = x.real, x.imag
-    if np.max(np.abs(imag)) >= 1e-20 or not np.array_equal(
-            real, np.broadcast_to(real[:1], real.shape)):
+    if np.abs(imag).max() >= 1e-20:
         return None
-    x0 = real[:1]
+    changes = np.flatnonzero(np.any(real[1:] != real[:-1], axis=1)) + 1
+    if 2 * (changes.size + 1) > x.shape[0]:
+        return None
+    x0 = real[np.concatenate([[0], changes])]
     if numpy_function is np.sin:
         value, slope = np.sin(x0), np.cos(x0)
     elif numpy_function is np.cos:
@@ -53,7 +57,14 @@ def _complex_step(numpy_function, x):
         value = np.tanh(x0)
         e = np.exp(-2.0 * np.abs(x0))
         slope = 4.0 * e / (1.0 + e)**2
-    return value + 1j * imag * slope
+    out = np.empty(x.shape, dtype=complex)
+    out_real, out_imag = out.real, out.imag
+    bounds = [0, *changes, x.shape[0]]
+    for b in range(len(bounds) - 1):
+        rows = slice(bounds[b], bounds[b + 1])
+        out_real[rows] = value[b]
+        np.multiply(imag[rows], slope[b], out=out_imag[rows])
+    return out
 
 
 def _elementwise(numpy_function, drake_function):

@@ -416,6 +416,21 @@ class _ShapeBasis:
             [a1, a2, phi0, _times(phidot0, T), phif, _times(phidotf, T)])
         return self._apply(c, batched, self.spline_basis)
 
+    def angle(self, spline, a1, a2, T=None, phi0=None, phidot0=None,
+              phif=None, phidotf=None):
+        """phi alone, lazily: (its first row on every point, a function of
+        point indices giving the whole batch (m, len(indices)) there);
+        parameters as sech / spline, batched (m, 1)."""
+        if spline:
+            c, _ = self._coefficients(
+                [a1, a2, phi0, _times(phidot0, T), phif,
+                 _times(phidotf, T)])
+            B = self.spline_basis[0]
+        else:
+            c, _ = self._coefficients([a1, a2])
+            B = self.sech_basis[0]
+        return c[0].real @ B, lambda columns: c @ B[:, columns]
+
 
 def _times(a, b):
     """a * b for scalars or (m, 1) columns (the product stays a column)."""
@@ -434,6 +449,17 @@ class _PlaneModel:
         self.k = k
         self.spline = spline
         self.basis = _ShapeBasis(grid.s, k)
+
+    def angle(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
+              start=None):
+        """phi alone on ``basis``'s points, lazily (_ShapeBasis.angle)."""
+        basis = self.basis if basis is None else basis
+        if self.spline:
+            phi0, phidot0 = ((self.phi0, self.phidot0) if start is None
+                             else (_as_column(start[2]),
+                                   _as_column(start[3])))
+            return basis.angle(True, a1, a2, T, phi0, phidot0, phif, phidotf)
+        return basis.angle(False, a1, a2)
 
     def shape(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
               start=None):
@@ -497,7 +523,16 @@ def _peak_rows(values, count):
     (m, L) (end points count as maxima), chosen from the real part of the
     first row, so that complex-step perturbations of one batch share them.
     Returns (m, count)."""
-    real = values[0].real
+    return _sparse_peak_rows(values[0].real, lambda columns:
+                             values[:, columns], count)
+
+
+def _sparse_peak_rows(first_row, values_at, count):
+    """_peak_rows without the whole batch: ``first_row`` (L,) is the real
+    first row, ``values_at(columns)`` returns the batch (m, len(columns))
+    on the columns the refinement needs (the chosen maxima and their
+    neighbours), so a batch is evaluated on a few columns, not all L."""
+    real = first_row
     L = real.size
     interior = np.flatnonzero((real[1:-1] >= real[:-2])
                               & (real[1:-1] > real[2:])) + 1
@@ -505,15 +540,20 @@ def _peak_rows(values, count):
     order = candidates[np.argsort(-real[candidates], kind="stable")]
     chosen = list(order[:count])
     chosen += [chosen[0]] * (count - len(chosen))
+    columns = sorted({j for i in chosen for j in (
+        (i - 1, i, i + 1) if 0 < i < L - 1 else (i,))})
+    at = {j: n for n, j in enumerate(columns)}
+    values = values_at(np.array(columns))
     rows = []
     for i in chosen:
         if 0 < i < L - 1:
-            ym, y0, yp = values[:, i - 1], values[:, i], values[:, i + 1]
+            ym, y0, yp = (values[:, at[i - 1]], values[:, at[i]],
+                          values[:, at[i + 1]])
             curvature = ym - 2 * y0 + yp
             if curvature[0].real < -1e-300:
                 rows.append(y0 - (yp - ym)**2 / (8 * curvature))
                 continue
-        rows.append(values[:, i])
+        rows.append(values[:, at[i]])
     return np.stack(rows, axis=1)
 
 
@@ -1274,28 +1314,38 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             terminal_rows, cost_rows, lean_rows, torque_rows = [], [], [], []
             for i, waypoint in enumerate(waypoints):
                 planes, T = unpack(Z, i)
-                effort, phis = 0.0, []
-                new_states = []
+                # Both planes in one batch of 2 m rows (plane x on top):
+                # half the numpy calls of two evaluations.
+                a1, a2, phif, phidotf = (_stack_planes(planes[0][q],
+                                                       planes[1][q])
+                                         for q in range(4))
+                both = tuple(_stack_rows(states[0][q], states[1][q], m)
+                             for q in range(4))
+                out = model.evaluate(a1, a2, _stack_planes(T, T), phif,
+                                     phidotf, torque=needs_torque,
+                                     start=both)
+                phis, new_states = [], []
                 for j in range(2):
-                    a1, a2, phif, phidotf = planes[j]
-                    out = model.evaluate(a1, a2, T, phif, phidotf,
-                                         torque=needs_torque, start=states[j])
+                    half = slice(j * m, (j + 1) * m)
+                    theta_f = out["theta_f"][half]
+                    thetadot_f = out["thetadot_f"][half]
+                    phif_j, phidotf_j = _as_row(planes[j][2]), _as_row(
+                        planes[j][3])
                     terminal_rows += [
-                        out["theta_f"] + _as_row(phif)
-                        - waypoint.position[j] / r,
-                        out["thetadot_f"] + _as_row(phidotf)
-                        - waypoint.velocity[j] / r]
-                    new_states.append((out["theta_f"], out["thetadot_f"],
-                                       _as_row(phif), _as_row(phidotf)))
+                        theta_f + phif_j - waypoint.position[j] / r,
+                        thetadot_f + phidotf_j - waypoint.velocity[j] / r]
+                    new_states.append((theta_f, thetadot_f, phif_j,
+                                       phidotf_j))
                     if lean_grid is not None:
-                        phis.append(model.shape(
-                            a1, a2, T, phif, phidotf, basis=lean_grid.basis,
-                            start=states[j])[0])
-                    if needs_torque:
-                        effort = effort + out["effort"]
-                        if max_torque is not None:
-                            torque_rows.append(_peak_rows(out["tau"]**2,
-                                                          _PEAKS))
+                        a1_j, a2_j, phif_c, phidotf_c = planes[j]
+                        phis.append(model.angle(
+                            a1_j, a2_j, T, phif_c, phidotf_c,
+                            basis=lean_grid.basis, start=states[j]))
+                    if max_torque is not None:
+                        torque_rows.append(_peak_rows(out["tau"][half]**2,
+                                                      _PEAKS))
+                effort = (out["effort"][:m] + out["effort"][m:]
+                          if needs_torque else 0.0)
                 states = new_states
                 Tr = _as_row(T)
                 if objective == "eq13":
@@ -1303,8 +1353,12 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
                 else:
                     cost_rows.append(Tr + 0.0 * effort)
                 if lean_grid is not None:
-                    lean2 = (phis[0]**2 + phis[1]**2) / deg**2  # deg^2
-                    lean_rows.append(_peak_rows(lean2, _PEAKS))
+                    # lean^2 in deg^2; the batch only where the peaks are.
+                    (x0, x_at), (y0, y_at) = phis
+                    lean_rows.append(_sparse_peak_rows(
+                        (x0**2 + y0**2) / deg**2,
+                        lambda cols, x_at=x_at, y_at=y_at:
+                        (x_at(cols)**2 + y_at(cols)**2) / deg**2, _PEAKS))
             cost = np.broadcast_to(sum(cost_rows), (m,))[:, None]
             rows = [np.stack(terminal_rows, axis=1), cost] + lean_rows \
                 + torque_rows
@@ -1437,6 +1491,28 @@ class _LeanGrid:
         self.s = np.union1d(np.linspace(0.0, 1.0, 801), [0.25, 0.75])
         self.size = self.s.size
         self.basis = _ShapeBasis(self.s, k)
+
+
+def _stack_planes(x, y):
+    """Plane x's and plane y's (m, 1) columns (or equal scalars) as one
+    (2 m, 1) batch."""
+    x_column, y_column = isinstance(x, np.ndarray) and x.ndim == 2, \
+        isinstance(y, np.ndarray) and y.ndim == 2
+    if x_column and y_column:
+        return np.concatenate([x, y])
+    if not (x_column or y_column) and np.ndim(x) == 0 and x == y:
+        return x
+    m = (x if x_column else y).shape[0]
+    return np.concatenate([np.broadcast_to(x, (m, 1)),
+                           np.broadcast_to(y, (m, 1))])
+
+
+def _stack_rows(x, y, m):
+    """Plane x's and plane y's start values (scalars or (m,) rows) as one
+    (2 m,) row."""
+    out = np.empty(2 * m, dtype=np.result_type(x, y))
+    out[:m], out[m:] = x, y
+    return out
 
 
 def _waypoint_guess(p, start, waypoints, max_lean, tf, k):

@@ -150,6 +150,14 @@ def test_complex_step_fast_path_matches_numpy(name):
                                atol=1e-300)
     np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
                                atol=1e-300)
+    # Two blocks of rows (the planners' two planes in one batch).
+    two = np.vstack([x, x + 0.5])
+    ours = getattr(dynamics, name)(two)
+    exact = getattr(np, name)(two)
+    np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
+                               atol=1e-300)
+    np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
+                               atol=1e-300)
     # Not a batch (rows differ): the general path.
     y = x + np.arange(4)[:, None]
     np.testing.assert_array_equal(getattr(dynamics, name)(y),

@@ -226,3 +226,24 @@ def test_waypoint_rejects_non_finite_positions():
         Waypoint((np.nan, 0.0))
     with pytest.raises(ValueError, match="theta must be finite"):
         PlaneState(theta=np.inf)
+
+
+def test_sparse_peak_rows_equal_the_dense_ones():
+    """The lean bound evaluates a complex-step batch only at the chosen
+    maxima and their neighbours; it must give exactly what the whole batch
+    gives."""
+    from ballbot_drake.planning import _peak_rows, _sparse_peak_rows
+    s = np.linspace(0.0, 1.0, 401)
+    rng = np.random.default_rng(5)
+    base = np.sin(7 * s) + 0.3 * np.cos(23 * s) + 0.1 * rng.standard_normal()
+    values = np.tile(base, (5, 1)).astype(complex)
+    values[1:] += 1e-30j * rng.standard_normal((4, s.size))
+    dense = _peak_rows(values, 8)
+    calls = []
+
+    def at(columns):
+        calls.append(columns.size)
+        return values[:, columns]
+    sparse = _sparse_peak_rows(values[0].real, at, 8)
+    np.testing.assert_array_equal(sparse, dense)
+    assert calls[0] <= 3 * 8 < s.size
