@@ -104,6 +104,12 @@ class QuadratureGrid:
 # Optimality tolerance of the coarse first stage of plan_waypoints.
 COARSE_OPTIMALITY = 1e-3
 
+# Optimality tolerance of plan_waypoints' final solve.  Measured on the
+# arc and four variants: against 1e-6 it changed the cost by at most 6e-8
+# relative and took up to 60 % fewer planner-grid evaluations (arc first
+# segment: 12 against 23); the terminal equalities are exact either way.
+WAYPOINT_OPTIMALITY = 1e-3
+
 # How many local maxima of lean^2 or tau^2 are constrained.
 _PEAKS = 8
 
@@ -1192,7 +1198,8 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
                    max_lean=DEFAULT_GENERAL_MAX_LEAN, max_torque=None,
                    tf=None, tf_bounds=(0.5, 120.0), method="snopt",
                    initial_guess=None, friction="coulomb", k=DEFAULT_K,
-                   t0=0.0, tolerance=1e-6, body="spline"):
+                   t0=0.0, tolerance=1e-6, body="spline",
+                   optimality=WAYPOINT_OPTIMALITY):
     """The generalized planner of Sec. V over a sequence of floor
     Waypoints, all segments in one MathematicalProgram.
 
@@ -1223,6 +1230,9 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         tf: fixes every segment's duration (s; one segment only).
         body: "spline" (Eq. 12) or "sech" (Eq. 9 alone; one static-to-static
             segment only: the paper's special case).
+        optimality: SNOPT's major optimality tolerance (IPOPT: its tol is
+            1e-10 regardless) of the final solve; the terminal equalities
+            are met to 1e-12 whatever it is.
     Returns a WaypointPlan.
     """
     p = BallbotParameters() if parameters is None else parameters
@@ -1237,6 +1247,7 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
     _check_positive("tf", tf)
     _check_positive("max_lean", max_lean)
     _check_positive("max_torque", max_torque)
+    _check_positive("optimality", optimality, allow_none=False)
     dynamics.check_friction_model(friction)
     if objective not in ("eq13", "min_time"):
         raise ValueError(f"unknown objective {objective!r}; expected 'eq13' "
@@ -1422,7 +1433,8 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         if rough.is_success():
             guess = rough.GetSolution(z_c)
     prog, z, function = build(_planner_grid(k))
-    result, spent, status = _solve(prog, method, guess)
+    result, spent, status = _solve(prog, method, guess,
+                                   optimality=optimality)
     elapsed += spent
     if not result.is_success():
         raise PlanningError(
@@ -1515,6 +1527,16 @@ def _stack_rows(x, y, m):
     return out
 
 
+# The starting duration of a segment, as a fraction of the static move of
+# its longest leg at 0.7 of the lean bound.  Eq. 13's optimum segments are
+# shorter (they trade time against effort, and a moving waypoint need not
+# stop).  Measured on 11 waypoint problems (the arc and 10 variants, 1-3
+# segments): 0.7 took fewer SNOPT evaluations than 1.0 in 10 of them
+# (e.g. the arc's first segment 85 against 145).  It reached a lower cost
+# in 7, an equal one in 2 and a cost up to 0.7 % higher in 2.
+_DURATION_GUESS = 0.7
+
+
 def _waypoint_guess(p, start, waypoints, max_lean, tf, k):
     """Per segment: a symmetric sech pair from the small-angle relation,
     zero end leans, and a duration from the longest leg."""
@@ -1525,7 +1547,7 @@ def _waypoint_guess(p, start, waypoints, max_lean, tf, k):
     for waypoint in waypoints:
         legs = [waypoint.position[j] - position[j] for j in range(2)]
         biggest = max(max(abs(d) for d in legs), 1e-3)
-        T = tf if tf is not None else static_guess(
+        T = tf if tf is not None else _DURATION_GUESS * static_guess(
             p, biggest / p.r, 0.7 * lean, None, k)[2]
         for d in legs:
             a1, a2, _ = static_guess(p, d / p.r if d != 0 else 1e-9, None,

@@ -247,3 +247,28 @@ def test_sparse_peak_rows_equal_the_dense_ones():
     sparse = _sparse_peak_rows(values[0].real, at, 8)
     np.testing.assert_array_equal(sparse, dense)
     assert calls[0] <= 3 * 8 < s.size
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), None])
+def test_waypoint_optimality_must_be_positive(bad):
+    from ballbot_drake.planning import Waypoint, plan_waypoints
+    with pytest.raises(ValueError, match="optimality"):
+        plan_waypoints(BallbotParameters(), [Waypoint(position=(0.2, 0.0))],
+                       optimality=bad)
+
+
+def test_waypoint_optimality_changes_cost_only_slightly():
+    """The final solve's optimality tolerance (1e-3 by default) against a
+    tight 1e-7: the same terminal conditions, nearly the same cost."""
+    from ballbot_drake.planning import Waypoint, plan_waypoints
+    p = BallbotParameters()
+    target = [Waypoint(position=(0.5, 0.5), velocity=(0.1, 0.0))]
+    loose = plan_waypoints(p, target).segments[0]
+    tight = plan_waypoints(p, target, optimality=1e-7).segments[0]
+    assert abs(loose.tf - tight.tf) < 1e-3 * tight.tf
+    for plane in ("x", "y"):
+        a = loose.planes[plane].body_trajectory()
+        b = tight.planes[plane].body_trajectory()
+        t = np.linspace(0.0, min(loose.tf, tight.tf), 50)
+        assert np.max(np.abs([a.value(s)[0, 0] - b.value(s)[0, 0]
+                              for s in t])) < np.radians(0.01)
