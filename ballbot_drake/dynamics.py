@@ -32,23 +32,44 @@ FRICTION_MODELS = ("none", "viscous", "coulomb")
 DEFAULT_FRICTION_VELOCITY_SCALE = 0.01  # rad/s
 
 
-def _complex_step(numpy_function, x):
-    """f(x + i y) for complex arrays whose imaginary parts are complex-step
-    sized (|y| < 1e-20, where f(x + i y) = f(x) + i y f'(x) to double
-    precision) and whose rows come in blocks of consecutive rows sharing
-    their real part, as in the planners' batches (one block per plane):
-    the transcendental function is evaluated on one row per block only.
-    Returns None when x is not such a batch (fewer than two rows a block
-    on average)."""
+def _batch_blocks(x):
+    """For a complex array whose imaginary parts are complex-step sized
+    (|y| < 1e-20, where f(x + i y) = f(x) + i y f'(x) to double precision)
+    and whose rows come in blocks of consecutive rows sharing their real
+    part, as in the planners' batches (one block per plane): the rows that
+    start the blocks.  None when x is not such a batch (fewer than two rows
+    a block on average)."""
     if x.ndim != 2 or x.shape[0] < 2:
         return None
-    real, imag = x.real, x.imag
-    if np.abs(imag).max() >= 1e-20:
+    real = x.real
+    if np.abs(x.imag).max() >= 1e-20:
         return None
-    changes = np.flatnonzero(np.any(real[1:] != real[:-1], axis=1)) + 1
+    changes = np.flatnonzero((real[1:] != real[:-1]).any(axis=1)) + 1
     if 2 * (changes.size + 1) > x.shape[0]:
         return None
-    x0 = real[np.concatenate([[0], changes])]
+    return np.concatenate([[0], changes])
+
+
+def _from_blocks(x, starts, value, slope):
+    """value + i y slope per block (value, slope: one row per block)."""
+    out = np.empty(x.shape, dtype=complex)
+    out_real, out_imag, imag = out.real, out.imag, x.imag
+    bounds = [*starts, x.shape[0]]
+    for b in range(len(starts)):
+        rows = slice(bounds[b], bounds[b + 1])
+        out_real[rows] = value[b]
+        np.multiply(imag[rows], slope[b], out=out_imag[rows])
+    return out
+
+
+def _complex_step(numpy_function, x):
+    """f(x + i y) for a complex-step batch (_batch_blocks): the
+    transcendental function is evaluated on one row per block only.
+    Returns None when x is not such a batch."""
+    starts = _batch_blocks(x)
+    if starts is None:
+        return None
+    x0 = x.real[starts]
     if numpy_function is np.sin:
         value, slope = np.sin(x0), np.cos(x0)
     elif numpy_function is np.cos:
@@ -57,14 +78,20 @@ def _complex_step(numpy_function, x):
         value = np.tanh(x0)
         e = np.exp(-2.0 * np.abs(x0))
         slope = 4.0 * e / (1.0 + e)**2
-    out = np.empty(x.shape, dtype=complex)
-    out_real, out_imag = out.real, out.imag
-    bounds = [0, *changes, x.shape[0]]
-    for b in range(len(bounds) - 1):
-        rows = slice(bounds[b], bounds[b + 1])
-        out_real[rows] = value[b]
-        np.multiply(imag[rows], slope[b], out=out_imag[rows])
-    return out
+    return _from_blocks(x, starts, value, slope)
+
+
+def sin_cos(x):
+    """(sin(x), cos(x)) for every type sin and cos take; a complex-step
+    batch is inspected once for both."""
+    if isinstance(x, np.ndarray) and np.iscomplexobj(x):
+        starts = _batch_blocks(x)
+        if starts is not None:
+            x0 = x.real[starts]
+            s0, c0 = np.sin(x0), np.cos(x0)
+            return (_from_blocks(x, starts, s0, c0),
+                    _from_blocks(x, starts, c0, -s0))
+    return sin(x), cos(x)
 
 
 def _elementwise(numpy_function, drake_function):
@@ -231,8 +258,9 @@ def ball_acceleration(p, phi, phidot, phiddot, trig=None):
 
         thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
     """
-    s, c = (sin(phi), cos(phi)) if trig is None else trig
-    _, m12, m22 = _mass_entries(p, c)
+    s, c = sin_cos(phi) if trig is None else trig
+    alpha, beta, gamma = inertia_coefficients(p)
+    m12, m22 = alpha + beta * c, alpha + gamma + 2 * beta * c
     return -(m22 * phiddot + _coriolis_entry(p, s, phidot)
              + _gravity_entry(p, s)) / m12
 
@@ -243,8 +271,9 @@ def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
                        trig=None):
     """Eq. 14: tau = M_a qddot + C_a + G_a + D_a along a planned motion
     [N m].  Vectorizes over numpy arrays; ``trig`` as ball_acceleration."""
-    s, c = (sin(phi), cos(phi)) if trig is None else trig
-    m11, m12, _ = _mass_entries(p, c)
-    # G_a = 0 (Eq. 4).
-    return (m11 * thetaddot + m12 * phiddot + _coriolis_entry(p, s, phidot)
+    s, c = sin_cos(phi) if trig is None else trig
+    alpha, beta, _ = inertia_coefficients(p)
+    # M11 = alpha, M12 = alpha + beta cos(phi); G_a = 0 (Eq. 4).
+    return (alpha * thetaddot + (alpha + beta * c) * phiddot
+            + _coriolis_entry(p, s, phidot)
             + friction_torque(p, thetadot, friction, velocity_scale))

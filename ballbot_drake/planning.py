@@ -101,6 +101,18 @@ class QuadratureGrid:
         return (local + offsets[..., None]).reshape(f.shape)
 
 
+@functools.lru_cache(maxsize=32)
+def _quadrature_grid(num_panels, nodes_per_panel=8):
+    """A shared QuadratureGrid (building one costs about 1 ms; the
+    planners only read them)."""
+    return QuadratureGrid(num_panels, nodes_per_panel)
+
+
+@functools.lru_cache(maxsize=32)
+def _shape_basis(grid, k):
+    return _ShapeBasis(grid.s, k)
+
+
 # Optimality tolerance of the coarse first stage of plan_waypoints.
 COARSE_OPTIMALITY = 1e-3
 
@@ -119,7 +131,7 @@ def _planner_grid(k):
     # 4 panels per sech width (1 / (4k) in s), 8 nodes each: theta(tf) to
     # ~3e-11 rad for the 1 m move (tests/test_planning.py); every plan is
     # then replayed on the finer grid of solve_ball_trajectory and checked.
-    return QuadratureGrid(int(np.ceil(4 * k)), 8)
+    return _quadrature_grid(int(np.ceil(4 * k)), 8)
 
 
 # ---------------------------------------------------------------------------
@@ -152,7 +164,7 @@ def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
         if pieces:
             # Align the quadrature with the trajectory's own breaks.
             num_segments = pieces * int(np.ceil(num_segments / pieces))
-    grid = QuadratureGrid(num_segments, nodes_per_segment)
+    grid = _quadrature_grid(num_segments, nodes_per_segment)
     T = body_trajectory.duration
     phi, dphi, ddphi = body_trajectory.shape(grid.s)
     f = _ball_acceleration_on_shape(p, phi, dphi, ddphi, T)
@@ -454,7 +466,7 @@ class _PlaneModel:
         self.phi0, self.phidot0 = phi0, phidot0
         self.k = k
         self.spline = spline
-        self.basis = _ShapeBasis(grid.s, k)
+        self.basis = _shape_basis(grid, k)
 
     def angle(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
               start=None):
@@ -488,7 +500,7 @@ class _PlaneModel:
                              else (start[0], start[1]))
         phi, dphi, ddphi = self.shape(a1, a2, T, phif, phidotf, start=start)
         phidot, phiddot = dphi / T, ddphi / T**2
-        trig = (dynamics.sin(phi), dynamics.cos(phi))
+        trig = dynamics.sin_cos(phi)
         f = dynamics.ball_acceleration(self.p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         out = {
@@ -1291,7 +1303,7 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
     deg = np.pi / 180.0
     r = p.r
     spline = body == "spline"
-    lean_grid = _LeanGrid(k) if max_lean is not None else None
+    lean_grid = _lean_grid(k) if max_lean is not None else None
     fixed_tf = tf is not None
     needs_torque = objective == "eq13" or max_torque is not None
     layout = []  # per segment: (offset, per_plane, has_T)
@@ -1301,6 +1313,16 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         layout.append((offset, per_plane))
         offset += 2 * per_plane + (0 if fixed_tf else 1)
     n = offset
+    # plane_columns[j][i]: the columns of z that plane j's motion up to the
+    # end of segment i depends on (its own variables and the durations).
+    plane_columns = ([], [])
+    own = ([], [])
+    for o, per_plane in layout:
+        for j in range(2):
+            own[j].extend(range(o + j * per_plane, o + (j + 1) * per_plane))
+            if not fixed_tf:
+                own[j].append(o + 2 * per_plane)
+            plane_columns[j].append(np.array(own[j]))
 
     def unpack(Z, i):
         o, per_plane = layout[i]
@@ -1325,21 +1347,43 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             terminal_rows, cost_rows, lean_rows, torque_rows = [], [], [], []
             for i, waypoint in enumerate(waypoints):
                 planes, T = unpack(Z, i)
-                # Both planes in one batch of 2 m rows (plane x on top):
-                # half the numpy calls of two evaluations.
-                a1, a2, phif, phidotf = (_stack_planes(planes[0][q],
-                                                       planes[1][q])
-                                         for q in range(4))
-                both = tuple(_stack_rows(states[0][q], states[1][q], m)
-                             for q in range(4))
-                out = model.evaluate(a1, a2, _stack_planes(T, T), phif,
-                                     phidotf, torque=needs_torque,
-                                     start=both)
-                phis, new_states = [], []
+                # Both planes in one batch (plane x on top), each on the
+                # rows of Z that differ from row 0 in the variables it
+                # depends on (row 0 first): the other rows are exact
+                # copies of row 0 for that plane (half of a complex-step
+                # batch perturbs the other plane).
+                active = []
                 for j in range(2):
-                    half = slice(j * m, (j + 1) * m)
-                    theta_f = out["theta_f"][half]
-                    thetadot_f = out["thetadot_f"][half]
+                    cols = plane_columns[j][i]
+                    differs = np.any(Z[1:, cols] != Z[:1, cols], axis=1)
+                    active.append(np.concatenate(
+                        [[0], np.flatnonzero(differs) + 1]))
+                pick = [tuple(_pick_rows(v, active[j]) for v in planes[j])
+                        + (_pick_rows(T, active[j]),) for j in range(2)]
+                sizes = (active[0].size, active[1].size)
+                a1, a2, phif, phidotf, Ts = (_stack_planes(
+                    pick[0][q], pick[1][q], sizes) for q in range(5))
+                both = tuple(_stack_rows(
+                    _pick_rows(states[0][q], active[0]),
+                    _pick_rows(states[1][q], active[1]),
+                    sizes) for q in range(4))
+                out = model.evaluate(a1, a2, Ts, phif, phidotf,
+                                     torque=needs_torque, start=both)
+                phis, new_states = [], []
+                effort = 0.0
+                for j in range(2):
+                    half = slice(j * sizes[0], sizes[0] + j * sizes[1])
+
+                    def spread(values, half=half, rows=active[j]):
+                        """The active rows' values on all m rows."""
+                        values = values[half]
+                        full = np.empty((m,) + values.shape[1:],
+                                        dtype=values.dtype)
+                        full[...] = values[0]
+                        full[rows] = values
+                        return full
+                    theta_f = spread(out["theta_f"])
+                    thetadot_f = spread(out["thetadot_f"])
                     phif_j, phidotf_j = _as_row(planes[j][2]), _as_row(
                         planes[j][3])
                     terminal_rows += [
@@ -1352,11 +1396,11 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
                         phis.append(model.angle(
                             a1_j, a2_j, T, phif_c, phidotf_c,
                             basis=lean_grid.basis, start=states[j]))
-                    if max_torque is not None:
-                        torque_rows.append(_peak_rows(out["tau"][half]**2,
-                                                      _PEAKS))
-                effort = (out["effort"][:m] + out["effort"][m:]
-                          if needs_torque else 0.0)
+                    if needs_torque:
+                        effort = effort + spread(out["effort"])
+                        if max_torque is not None:
+                            torque_rows.append(_peak_rows(
+                                spread(out["tau"])**2, _PEAKS))
                 states = new_states
                 Tr = _as_row(T)
                 if objective == "eq13":
@@ -1426,7 +1470,7 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         # Stage 1 on a coarse grid (cheap evaluations, ~1e-6 accurate)
         # brings the guess close; stage 2 polishes on the planner grid.
         coarse, z_c, coarse_function = build(
-            QuadratureGrid(int(np.ceil(2 * k)), 6))
+            _quadrature_grid(int(np.ceil(2 * k)), 6))
         rough, elapsed, _ = _solve(coarse, method, guess, 1e-6,
                                    COARSE_OPTIMALITY)
         coarse_evaluations = coarse_function.evaluations
@@ -1495,6 +1539,11 @@ def plan_general_move(parameters=None, *, start=None, target_position,
     return plan.segments[0]
 
 
+@functools.lru_cache(maxsize=8)
+def _lean_grid(k):
+    return _LeanGrid(k)
+
+
 class _LeanGrid:
     """Dense points in s where a lean bound is enforced (through the
     parabola-refined local maxima, _peak_rows)."""
@@ -1505,26 +1554,30 @@ class _LeanGrid:
         self.basis = _ShapeBasis(self.s, k)
 
 
-def _stack_planes(x, y):
-    """Plane x's and plane y's (m, 1) columns (or equal scalars) as one
-    (2 m, 1) batch."""
+def _stack_planes(x, y, sizes):
+    """Plane x's and plane y's columns (sizes[0] and sizes[1] rows, or
+    scalars) as one column; two equal scalars stay a scalar."""
     x_column, y_column = isinstance(x, np.ndarray) and x.ndim == 2, \
         isinstance(y, np.ndarray) and y.ndim == 2
     if x_column and y_column:
         return np.concatenate([x, y])
     if not (x_column or y_column) and np.ndim(x) == 0 and x == y:
         return x
-    m = (x if x_column else y).shape[0]
-    return np.concatenate([np.broadcast_to(x, (m, 1)),
-                           np.broadcast_to(y, (m, 1))])
+    return np.concatenate([np.broadcast_to(x, (sizes[0], 1)),
+                           np.broadcast_to(y, (sizes[1], 1))])
 
 
-def _stack_rows(x, y, m):
-    """Plane x's and plane y's start values (scalars or (m,) rows) as one
-    (2 m,) row."""
-    out = np.empty(2 * m, dtype=np.result_type(x, y))
-    out[:m], out[m:] = x, y
+def _stack_rows(x, y, sizes):
+    """Plane x's and plane y's start values (scalars or rows of sizes[0]
+    and sizes[1]) as one row."""
+    out = np.empty(sizes[0] + sizes[1], dtype=np.result_type(x, y))
+    out[:sizes[0]], out[sizes[0]:] = x, y
     return out
+
+
+def _pick_rows(x, rows):
+    """Rows ``rows`` of an (m,) row or (m, 1) column; scalars unchanged."""
+    return x[rows] if isinstance(x, np.ndarray) and x.ndim > 0 else x
 
 
 # The starting duration of a segment, as a fraction of the static move of

@@ -162,3 +162,14 @@ def test_complex_step_fast_path_matches_numpy(name):
     y = x + np.arange(4)[:, None]
     np.testing.assert_array_equal(getattr(dynamics, name)(y),
                                   getattr(np, name)(y))
+
+
+def test_sin_cos_matches_sin_and_cos():
+    rng = np.random.default_rng(4)
+    x = np.tile(rng.uniform(-5, 5, 30), (6, 1)).astype(complex)
+    x[3:] += 0.25
+    x[np.arange(6), np.arange(6)] += 1e-30j
+    for value in (x, x + np.arange(6)[:, None], 0.3, x.real):
+        s, c = dynamics.sin_cos(value)
+        np.testing.assert_array_equal(s, dynamics.sin(value))
+        np.testing.assert_array_equal(c, dynamics.cos(value))

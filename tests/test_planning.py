@@ -272,3 +272,32 @@ def test_waypoint_optimality_changes_cost_only_slightly():
         t = np.linspace(0.0, min(loose.tf, tight.tf), 50)
         assert np.max(np.abs([a.value(s)[0, 0] - b.value(s)[0, 0]
                               for s in t])) < np.radians(0.01)
+
+
+def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
+    """The waypoint planner's complex-step Jacobian (both planes in one
+    batch, each plane on only the rows that perturb its own variables)
+    against central differences of its values, at the arc's solution."""
+    from ballbot_drake import planning
+    functions = []
+    original = planning._SmoothFunction.__init__
+
+    def capture(self, F):
+        functions.append(self)
+        original(self, F)
+    monkeypatch.setattr(planning._SmoothFunction, "__init__", capture)
+    planning.plan_waypoints(BallbotParameters(),
+                            planning.circular_arc_waypoints())
+    function = functions[-1]  # the planner-grid program
+    z = np.frombuffer(function._key).copy()  # its last evaluated point
+    y, J = (a.copy() for a in function.value_and_jacobian(z))
+    for i in range(z.size):
+        step = 1e-6 * max(1.0, abs(z[i]))
+        e = np.zeros(z.size)
+        e[i] = step
+        up = function.value_and_jacobian(z + e)[0].copy()
+        down = function.value_and_jacobian(z - e)[0].copy()
+        central = (up - down) / (2 * step)
+        error = np.abs(J[:, i] - central)
+        allowed = 1e-5 * np.abs(central) + 1e-6 * (1 + np.abs(y))
+        assert np.all(error <= allowed), (i, np.max(error - allowed))
