@@ -629,6 +629,9 @@ def _solve(prog, method, guess, tolerance=1e-12, optimality=1e-6):
         # SNOPT's derivative line search stalls (info 41) once the
         # terminal residual is at round-off; the non-derivative one does not.
         options.SetOption(sid, "Nonderivative linesearch", 0)
+        # No gradient check at the start (it costs an evaluation; the
+        # complex-step Jacobians are tested against central differences).
+        options.SetOption(sid, "Verify level", -1)
     elif method == "ipopt":
         solver = IpoptSolver()
         options = SolverOptions()
