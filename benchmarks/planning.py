@@ -119,13 +119,16 @@ def main():
               f"{workers} worker(s): {seconds:.2f} s, "
               f"{len(library.primitives) / seconds:.2f} plans/s")
 
+    t_one, one = median_time(lambda: plan_waypoints(
+        p, circular_arc_waypoints()[:1]), args.repeats)
+    print(f"circular arc, first segment (the 9-parameter generalized plan, "
+          f"to the moving middle configuration): {t_one:.3f} s, "
+          f"{one.info.iterations} evaluations (target < 0.100 s)")
     t_arc, arc = median_time(lambda: plan_waypoints(
-        p, circular_arc_waypoints()), max(1, min(args.repeats, 3)))
-    print(f"circular arc (2 segments, 14 parameters, 1 deg lean): "
-          f"{t_arc:.3f} s, {arc.info.iterations} evaluations")
-    t_one, _ = median_time(lambda: plan_waypoints(
-        p, circular_arc_waypoints()[:1]), max(1, min(args.repeats, 3)))
-    print(f"arc first segment alone (9 parameters): {t_one:.3f} s")
+        p, circular_arc_waypoints()), args.repeats)
+    print(f"circular arc, both segments in one program (9 + 5 = 14 "
+          f"parameters, 1 deg lean): {t_arc:.3f} s, {arc.info.iterations} "
+          f"evaluations")
 
 
 if __name__ == "__main__":
