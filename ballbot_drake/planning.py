@@ -556,23 +556,25 @@ def _sparse_peak_rows(first_row, values_at, count):
                               & (real[1:-1] > real[2:])) + 1
     candidates = np.concatenate([[0, L - 1], interior])
     order = candidates[np.argsort(-real[candidates], kind="stable")]
-    chosen = list(order[:count])
-    chosen += [chosen[0]] * (count - len(chosen))
-    columns = sorted({j for i in chosen for j in (
-        (i - 1, i, i + 1) if 0 < i < L - 1 else (i,))})
-    at = {j: n for n, j in enumerate(columns)}
-    values = values_at(np.array(columns))
-    rows = []
-    for i in chosen:
-        if 0 < i < L - 1:
-            ym, y0, yp = (values[:, at[i - 1]], values[:, at[i]],
-                          values[:, at[i + 1]])
-            curvature = ym - 2 * y0 + yp
-            if curvature[0].real < -1e-300:
-                rows.append(y0 - (yp - ym)**2 / (8 * curvature))
-                continue
-        rows.append(values[:, at[i]])
-    return np.stack(rows, axis=1)
+    chosen = order[:count]
+    if chosen.size < count:
+        chosen = np.concatenate([chosen, np.full(count - chosen.size,
+                                                 chosen[0])])
+    inner = (chosen > 0) & (chosen < L - 1)
+    below = np.where(inner, chosen - 1, chosen)
+    above = np.where(inner, chosen + 1, chosen)
+    columns, where = np.unique(np.concatenate([below, chosen, above]),
+                               return_inverse=True)
+    values = values_at(columns)
+    ym, y0, yp = (values[:, where[q * count:(q + 1) * count]]
+                  for q in range(3))
+    curvature = ym - 2 * y0 + yp
+    refine = inner & (curvature[0].real < -1e-300)
+    out = y0.copy()
+    if refine.any():
+        out[:, refine] = y0[:, refine] - (yp[:, refine] - ym[:, refine])**2 \
+            / (8 * curvature[:, refine])
+    return out
 
 
 class _SmoothFunction:
@@ -1361,8 +1363,10 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
                     differs = np.any(Z[1:, cols] != Z[:1, cols], axis=1)
                     active.append(np.concatenate(
                         [[0], np.flatnonzero(differs) + 1]))
-                pick = [tuple(_pick_rows(v, active[j]) for v in planes[j])
-                        + (_pick_rows(T, active[j]),) for j in range(2)]
+                pick = []
+                for j in range(2):
+                    planes_j, T_j = unpack(Z[active[j]], i)
+                    pick.append(planes_j[j] + (T_j,))
                 sizes = (active[0].size, active[1].size)
                 a1, a2, phif, phidotf, Ts = (_stack_planes(
                     pick[0][q], pick[1][q], sizes) for q in range(5))
@@ -1431,9 +1435,14 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
         cost_view = function.view(slice(n_terminal, n_terminal + 1))
         if not (objective == "min_time" and fixed_tf):
             prog.AddCost(lambda zz: cost_view(zz)[0], z)
+        # One constraint for all bounded rows (one callback per
+        # evaluation): the terminal equalities (exact) and the lean and
+        # torque bounds, in that order.
+        rows, lower, upper = [], [], []
         if terminal == "exact":
-            prog.AddConstraint(terminal_view, np.zeros(n_terminal),
-                               np.zeros(n_terminal), z)
+            rows.append(np.arange(n_terminal))
+            lower.append(np.zeros(n_terminal))
+            upper.append(np.zeros(n_terminal))
         else:
             def terminal_cost(zz):
                 e = terminal_view(zz)
@@ -1445,15 +1454,19 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
                 prog.AddBoundingBoxConstraint(tf_min, tf_max,
                                               z[o + 2 * per_plane])
         row = n_terminal + 1
-        if lean_grid is not None:
-            L = _PEAKS * S
-            prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
-                               np.full(L, (max_lean / deg)**2), z)
-            row += L
-        if max_torque is not None:
-            L = 2 * _PEAKS * S
-            prog.AddConstraint(function.view(slice(row, row + L)), np.zeros(L),
-                               np.full(L, float(max_torque)**2), z)
+        for limit, L in (((max_lean / deg)**2 if lean_grid is not None
+                          else None, _PEAKS * S),
+                         (float(max_torque)**2 if max_torque is not None
+                          else None, 2 * _PEAKS * S)):
+            if limit is not None:
+                rows.append(np.arange(row, row + L))
+                lower.append(np.zeros(L))
+                upper.append(np.full(L, limit))
+                row += L
+        if rows:
+            prog.AddConstraint(function.view(np.concatenate(rows)),
+                               np.concatenate(lower), np.concatenate(upper),
+                               z)
         return prog, z, function
 
     if initial_guess is None:

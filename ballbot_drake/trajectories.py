@@ -247,10 +247,7 @@ def piecewise_polynomial_from_coefficients(breaks, coefficients):
     """coefficients: (rows, segments, degree + 1), ascending powers of the
     local time t - breaks[i].  Returns a (rows x 1) PiecewisePolynomial."""
     rows, segments, _ = coefficients.shape
-    polynomials = []
-    for i in range(segments):
-        matrix = np.empty((rows, 1), dtype=object)
-        for j in range(rows):
-            matrix[j, 0] = Polynomial(coefficients[j, i])
-        polynomials.append(matrix)
-    return PiecewisePolynomial(polynomials, list(breaks))
+    polynomials = np.empty((segments, rows, 1), dtype=object)
+    for j in range(rows):
+        polynomials[:, j, 0] = [Polynomial(c) for c in coefficients[j]]
+    return PiecewisePolynomial(list(polynomials), list(breaks))

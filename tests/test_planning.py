@@ -301,3 +301,20 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
         error = np.abs(J[:, i] - central)
         allowed = 1e-5 * np.abs(central) + 1e-6 * (1 + np.abs(y))
         assert np.all(error <= allowed), (i, np.max(error - allowed))
+
+
+def test_peak_rows_are_the_refined_local_maxima():
+    """Four interior maxima of different heights and the two end points:
+    the largest come first, each refined to its parabola's vertex."""
+    from ballbot_drake.planning import _peak_rows
+    s = np.linspace(0.0, 1.0, 801)
+    heights = np.array([1.0, 0.8, 0.6, 0.4])
+    centres = np.array([0.3, 0.13, 0.55, 0.81])
+    values = np.zeros_like(s)
+    for h, c in zip(heights, centres):
+        values = np.maximum(values, h - 50.0 * (s - c - 0.0003)**2)
+    peaks = _peak_rows(values[None, :].astype(complex), 6)[0].real
+    # The vertex of a sampled parabola is exact; the end points are not
+    # maxima of the parabolas but count as candidates (value 0 here).
+    np.testing.assert_allclose(peaks[:4], heights, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(peaks[4:], 0.0, atol=1e-12)
