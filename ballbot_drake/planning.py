@@ -154,6 +154,15 @@ def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
     thetadot and thetaddot = f at the breaks (error below 1e-11 rad with
     the default segment count), and thetadot is its derivative.
     """
+    breaks, c, dc = _ball_quintic(parameters, body_trajectory, theta0,
+                                  thetadot0, num_segments, nodes_per_segment)
+    return piecewise_polynomial_from_coefficients(breaks, np.stack([c, dc]))
+
+
+def _ball_quintic(parameters, body_trajectory, theta0, thetadot0,
+                  num_segments, nodes_per_segment):
+    """solve_ball_trajectory's pieces: (breaks, theta's quintic
+    coefficients, thetadot's), per segment in ascending powers."""
     p = parameters
     _check_finite_value("theta0", theta0)
     _check_finite_value("thetadot0", thetadot0)
@@ -185,7 +194,20 @@ def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
     # Row 1 is the derivative of row 0: [theta; thetadot].
     dc = np.zeros_like(c)
     dc[:, :-1] = c[:, 1:] * np.arange(1, c.shape[1])
-    return piecewise_polynomial_from_coefficients(breaks, np.stack([c, dc]))
+    return breaks, c, dc
+
+
+def _piecewise_values(breaks, coefficients, times):
+    """A piecewise polynomial (coefficients (segments, degree + 1),
+    ascending powers of t - breaks[i]) at times inside [breaks[0],
+    breaks[-1]], by Horner's rule."""
+    i = np.clip(np.searchsorted(breaks, times, side="right") - 1, 0,
+                len(breaks) - 2)
+    local = times - breaks[i]
+    out = coefficients[i, -1].copy()
+    for q in range(coefficients.shape[1] - 2, -1, -1):
+        out = out * local + coefficients[i, q]
+    return out
 
 
 def planned_torque(parameters, body_trajectory, ball_trajectory, times,
@@ -193,13 +215,23 @@ def planned_torque(parameters, body_trajectory, ball_trajectory, times,
                    velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
     """Eq. 14 along a plan at the given times (N m)."""
     times = np.asarray(times, dtype=float)
-    phi, phidot, phiddot = body_trajectory.evaluate(times)
-    ball = ball_trajectory.vector_values(times)
+    return _torque_along(parameters, body_trajectory, times,
+                         body_trajectory.evaluate(times),
+                         ball_trajectory.vector_values(times)[1], friction,
+                         velocity_scale)
+
+
+def _torque_along(parameters, body_trajectory, times, body_values, thetadot,
+                  friction="coulomb",
+                  velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
+    """planned_torque from the body's (phi, phidot, phiddot) and the ball's
+    thetadot at ``times``."""
+    phi, phidot, phiddot = body_values
     thetaddot = dynamics.ball_acceleration(parameters, phi, phidot, phiddot)
     inside = (times >= body_trajectory.t0) & (times <= body_trajectory.tf)
     thetaddot = np.where(inside, thetaddot, 0.0)
     return dynamics.feedforward_torque(
-        parameters, phi, phidot, phiddot, ball[1], thetaddot, friction,
+        parameters, phi, phidot, phiddot, thetadot, thetaddot, friction,
         velocity_scale)
 
 
@@ -368,11 +400,14 @@ def make_planar_plan(parameters, body, theta_start, thetadot_start,
                      theta_target, thetadot_target, friction="coulomb"):
     """Replays a body trajectory through solve_ball_trajectory and
     measures it: the terminal errors and peaks of a PlanarPlan."""
-    ball = solve_ball_trajectory(parameters, body, theta_start,
-                                 thetadot_start)
+    breaks, c, dc = _ball_quintic(parameters, body, theta_start,
+                                  thetadot_start, None, 8)
+    ball = piecewise_polynomial_from_coefficients(breaks, np.stack([c, dc]))
     end = ball.value(body.tf).ravel()
     times = _dense_times(body)
-    tau = planned_torque(parameters, body, ball, times, friction)
+    body_values = body.evaluate(times)
+    tau = _torque_along(parameters, body, times, body_values,
+                        _piecewise_values(breaks, dc, times), friction)
     return PlanarPlan(
         body=body, ball=ball, theta_start=float(theta_start),
         thetadot_start=float(thetadot_start),
@@ -380,7 +415,7 @@ def make_planar_plan(parameters, body, theta_start, thetadot_start,
         thetadot_target=float(thetadot_target),
         terminal_position_error=float(end[0] - theta_target),
         terminal_velocity_error=float(end[1] - thetadot_target),
-        peak_lean=float(np.max(np.abs(body.value(times)))),
+        peak_lean=float(np.max(np.abs(body_values[0]))),
         peak_torque=float(np.max(np.abs(tau))),
         friction=friction, parameters=parameters)
 

@@ -318,3 +318,20 @@ def test_peak_rows_are_the_refined_local_maxima():
     # maxima of the parabolas but count as candidates (value 0 here).
     np.testing.assert_allclose(peaks[:4], heights, rtol=0, atol=1e-12)
     np.testing.assert_allclose(peaks[4:], 0.0, atol=1e-12)
+
+
+def test_piecewise_values_match_the_drake_trajectory():
+    """The dense torque of a plan uses Horner's rule on the ball
+    trajectory's coefficients; it must agree with the PiecewisePolynomial
+    the plan returns."""
+    from ballbot_drake.planning import _ball_quintic, _piecewise_values
+    p = BallbotParameters()
+    body = SechBodyTrajectory(np.radians(0.4), np.radians(-0.4), 19.5)
+    breaks, c, dc = _ball_quintic(p, body, 0.3, 0.1, None, 8)
+    ball = solve_ball_trajectory(p, body, 0.3, 0.1)
+    t = np.linspace(body.t0, body.tf, 1001)
+    values = ball.vector_values(t)
+    np.testing.assert_allclose(_piecewise_values(breaks, c, t), values[0],
+                               rtol=1e-14, atol=1e-13)
+    np.testing.assert_allclose(_piecewise_values(breaks, dc, t), values[1],
+                               rtol=1e-14, atol=1e-13)
