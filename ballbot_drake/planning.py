@@ -503,25 +503,27 @@ class _PlaneModel:
         self.spline = spline
         self.basis = _shape_basis(grid, k)
 
+    def _start_lean(self, start):
+        """(phi0, phidot0): the model's own, or ``start``'s as columns."""
+        if start is None:
+            return self.phi0, self.phidot0
+        return _as_column(start[2]), _as_column(start[3])
+
     def angle(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
               start=None):
         """phi alone on ``basis``'s points, lazily (_ShapeBasis.angle)."""
         basis = self.basis if basis is None else basis
         if self.spline:
-            phi0, phidot0 = ((self.phi0, self.phidot0) if start is None
-                             else (_as_column(start[2]),
-                                   _as_column(start[3])))
-            return basis.angle(True, a1, a2, T, phi0, phidot0, phif, phidotf)
+            return basis.angle(True, a1, a2, T, *self._start_lean(start),
+                               phif, phidotf)
         return basis.angle(False, a1, a2)
 
     def shape(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
               start=None):
         basis = self.basis if basis is None else basis
         if self.spline:
-            phi0, phidot0 = ((self.phi0, self.phidot0) if start is None
-                             else (_as_column(start[2]),
-                                   _as_column(start[3])))
-            return basis.spline(a1, a2, T, phi0, phidot0, phif, phidotf)
+            return basis.spline(a1, a2, T, *self._start_lean(start), phif,
+                                phidotf)
         return basis.sech(a1, a2)
 
     def evaluate(self, a1, a2, T, phif=0.0, phidotf=0.0, torque=False,

@@ -31,39 +31,55 @@ from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.stick_slip import STICK, stuck_motion
 
 
+def _cascade(plan, gains):
+    """The PID cascade of build_closed_loop (tracking on, no feedforward)
+    for the hand-written loops: control(t, y, i) = (tau, phi_d - phi,
+    theta_p - theta) of plane i, with y per plane [theta, phi, thetadot,
+    phidot, z_b, z_t], z_b = int(phi_d - phi), z_t = int(theta_p -
+    theta)."""
+    g = gains
+    planes = ("x", "y")
+    bodies = {pl: plan.planes[pl].body_trajectory() for pl in planes}
+    body_rates = {pl: bodies[pl].MakeDerivative(1) for pl in planes}
+    balls = {pl: plan.planes[pl].ball for pl in planes}
+    end, limit = plan.tf, g.compensation_limit
+
+    def control(t, y, i):
+        pl = planes[i]
+        theta, phi, thetadot, phidot, z_b, z_t = y[6 * i:6 * i + 6]
+        phi_p = bodies[pl].value(t)[0, 0]
+        phidot_p = body_rates[pl].value(t)[0, 0] if t <= end else 0.0
+        theta_p, thetadot_p = balls[pl].value(t)[:, 0]
+        if t > end:
+            thetadot_p = 0.0
+        e = theta_p - theta
+        u_t = g.track_kp * e + g.track_ki * z_t + g.track_kd * (
+            thetadot_p - thetadot)
+        phi_d = phi_p + min(max(u_t, -limit), limit)
+        tau = (g.balance_kp * (phi - phi_d) - g.balance_ki * z_b
+               + g.balance_kd * (phidot - phidot_p))
+        return tau, phi_d - phi, e
+    return control
+
+
 def scipy_closed_loop(plan, gains, parameters, t_final, rtol, atol,
                       method="RK45"):
     """The PID cascade of build_closed_loop (tracking on, no feedforward)
     as one hand-written right-hand side: per plane [theta, phi, thetadot,
     phidot, z_b, z_t] with z_b = int(phi_d - phi), z_t = int(theta_p -
     theta)."""
-    p, g = parameters, gains
-    bodies = {pl: plan.planes[pl].body_trajectory() for pl in ("x", "y")}
-    body_rates = {pl: bodies[pl].MakeDerivative(1) for pl in ("x", "y")}
-    balls = {pl: plan.planes[pl].ball for pl in ("x", "y")}
-    end = plan.tf
-    limit = g.compensation_limit
+    p = parameters
+    control = _cascade(plan, gains)
 
     def rhs(t, y):
         out = np.empty(12)
-        for i, pl in enumerate(("x", "y")):
-            theta, phi, thetadot, phidot, z_b, z_t = y[6 * i:6 * i + 6]
-            phi_p = bodies[pl].value(t)[0, 0]
-            phidot_p = body_rates[pl].value(t)[0, 0] if t <= end else 0.0
-            theta_p, thetadot_p = balls[pl].value(t)[:, 0]
-            if t > end:
-                thetadot_p = 0.0
-            e = theta_p - theta
-            u_t = g.track_kp * e + g.track_ki * z_t + g.track_kd * (
-                thetadot_p - thetadot)
-            phi_c = min(max(u_t, -limit), limit)
-            phi_d = phi_p + phi_c
-            tau = (g.balance_kp * (phi - phi_d) - g.balance_ki * z_b
-                   + g.balance_kd * (phidot - phidot_p))
+        for i in range(2):
+            theta, phi, thetadot, phidot = y[6 * i:6 * i + 4]
+            tau, e_b, e_t = control(t, y, i)
             qdd = dynamics.generalized_acceleration(
                 p, (theta, phi), (thetadot, phidot), tau, "coulomb")
-            out[6 * i:6 * i + 6] = [thetadot, phidot, qdd[0], qdd[1],
-                                    phi_d - phi, e]
+            out[6 * i:6 * i + 6] = [thetadot, phidot, qdd[0], qdd[1], e_b,
+                                    e_t]
         return out
 
     solution = solve_ivp(rhs, (0.0, t_final), np.zeros(12), method=method,
@@ -82,30 +98,9 @@ def scipy_stick_slip_loop(plan, gains, parameters, t_final, rtol, atol,
     when thetadot reaches 0; a stiction breaks when the friction the locked
     joint needs reaches D_c), integration restarted after each switch.
     Returns ((t, x), steps, mode switches)."""
-    p, g = parameters, gains
-    planes = ("x", "y")
-    bodies = {pl: plan.planes[pl].body_trajectory() for pl in planes}
-    body_rates = {pl: bodies[pl].MakeDerivative(1) for pl in planes}
-    balls = {pl: plan.planes[pl].ball for pl in planes}
-    end, limit = plan.tf, gains.compensation_limit
+    p = parameters
+    control = _cascade(plan, gains)
     modes = [STICK, STICK]
-
-    def control(t, y, i):
-        """(tau, phi_d - phi, theta_p - theta) of plane i."""
-        pl = planes[i]
-        theta, phi, thetadot, phidot, z_b, z_t = y[6 * i:6 * i + 6]
-        phi_p = bodies[pl].value(t)[0, 0]
-        phidot_p = body_rates[pl].value(t)[0, 0] if t <= end else 0.0
-        theta_p, thetadot_p = balls[pl].value(t)[:, 0]
-        if t > end:
-            thetadot_p = 0.0
-        e = theta_p - theta
-        u_t = g.track_kp * e + g.track_ki * z_t + g.track_kd * (
-            thetadot_p - thetadot)
-        phi_d = phi_p + min(max(u_t, -limit), limit)
-        tau = (g.balance_kp * (phi - phi_d) - g.balance_ki * z_b
-               + g.balance_kd * (phidot - phidot_p))
-        return tau, phi_d - phi, e
 
     def needed(t, y, i):
         return stuck_motion(p, y[6 * i:6 * i + 4], control(t, y, i)[0])[1]
