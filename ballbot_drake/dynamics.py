@@ -129,10 +129,15 @@ def check_friction_model(friction: str) -> str:
 
 def _mass_entries(p, cos_phi):
     """(M11, M12, M22) of Eq. 2 for cos(phi) (scalars or arrays)."""
+    m11 = inertia_coefficients(p)[0]
+    return (m11 + 0.0 * cos_phi,  # broadcasts when phi is an array
+            *_coupled_mass_entries(p, cos_phi))
+
+
+def _coupled_mass_entries(p, cos_phi):
+    """(M12, M22) of Eq. 2; M11 = alpha is constant."""
     alpha, beta, gamma = inertia_coefficients(p)
-    return (alpha + 0.0 * cos_phi,  # broadcasts when phi is an array
-            alpha + beta * cos_phi,
-            alpha + gamma + 2 * beta * cos_phi)
+    return alpha + beta * cos_phi, alpha + gamma + 2 * beta * cos_phi
 
 
 def _coriolis_entry(p, sin_phi, phidot):
@@ -259,8 +264,7 @@ def ball_acceleration(p, phi, phidot, phiddot, trig=None):
         thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
     """
     s, c = sin_cos(phi) if trig is None else trig
-    alpha, beta, gamma = inertia_coefficients(p)
-    m12, m22 = alpha + beta * c, alpha + gamma + 2 * beta * c
+    m12, m22 = _coupled_mass_entries(p, c)
     return -(m22 * phiddot + _coriolis_entry(p, s, phidot)
              + _gravity_entry(p, s)) / m12
 
@@ -272,8 +276,8 @@ def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
     """Eq. 14: tau = M_a qddot + C_a + G_a + D_a along a planned motion
     [N m].  Vectorizes over numpy arrays; ``trig`` as ball_acceleration."""
     s, c = sin_cos(phi) if trig is None else trig
-    alpha, beta, _ = inertia_coefficients(p)
-    # M11 = alpha, M12 = alpha + beta cos(phi); G_a = 0 (Eq. 4).
-    return (alpha * thetaddot + (alpha + beta * c) * phiddot
-            + _coriolis_entry(p, s, phidot)
+    m11 = inertia_coefficients(p)[0]
+    m12, _ = _coupled_mass_entries(p, c)
+    # G_a = 0 (Eq. 4).
+    return (m11 * thetaddot + m12 * phiddot + _coriolis_entry(p, s, phidot)
             + friction_torque(p, thetadot, friction, velocity_scale))

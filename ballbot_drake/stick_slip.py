@@ -38,7 +38,7 @@ def stuck_motion(p, x, tau, force=0.0):
     that closes it."""
     phi, thetadot, phidot = x[1], x[2], x[3]
     s, c = dynamics.sin(phi), dynamics.cos(phi)
-    _, m12, m22 = dynamics._mass_entries(p, c)
+    m12, m22 = dynamics._coupled_mass_entries(p, c)
     push = dynamics.body_force_generalized(p, phi, force)
     coriolis = dynamics._coriolis_entry(p, s, phidot)
     phiddot = (push[1] - coriolis - dynamics._gravity_entry(p, s)) / m22
