@@ -154,15 +154,15 @@ def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
     thetadot and thetaddot = f at the breaks (error below 1e-11 rad with
     the default segment count), and thetadot is its derivative.
     """
-    breaks, c, dc = _ball_quintic(parameters, body_trajectory, theta0,
-                                  thetadot0, num_segments, nodes_per_segment)
-    return piecewise_polynomial_from_coefficients(breaks, np.stack([c, dc]))
+    return _ball_quintic(parameters, body_trajectory, theta0, thetadot0,
+                         num_segments, nodes_per_segment)[0]
 
 
 def _ball_quintic(parameters, body_trajectory, theta0, thetadot0,
-                  num_segments, nodes_per_segment):
-    """solve_ball_trajectory's pieces: (breaks, theta's quintic
-    coefficients, thetadot's), per segment in ascending powers."""
+                  num_segments=None, nodes_per_segment=8):
+    """solve_ball_trajectory with its pieces: (the trajectory, the breaks,
+    theta's quintic coefficients, thetadot's), per segment in ascending
+    powers."""
     p = parameters
     _check_finite_value("theta0", theta0)
     _check_finite_value("thetadot0", thetadot0)
@@ -194,7 +194,9 @@ def _ball_quintic(parameters, body_trajectory, theta0, thetadot0,
     # Row 1 is the derivative of row 0: [theta; thetadot].
     dc = np.zeros_like(c)
     dc[:, :-1] = c[:, 1:] * np.arange(1, c.shape[1])
-    return breaks, c, dc
+    trajectory = piecewise_polynomial_from_coefficients(breaks,
+                                                        np.stack([c, dc]))
+    return trajectory, breaks, c, dc
 
 
 def _piecewise_values(breaks, coefficients, times):
@@ -400,9 +402,8 @@ def make_planar_plan(parameters, body, theta_start, thetadot_start,
                      theta_target, thetadot_target, friction="coulomb"):
     """Replays a body trajectory through solve_ball_trajectory and
     measures it: the terminal errors and peaks of a PlanarPlan."""
-    breaks, c, dc = _ball_quintic(parameters, body, theta_start,
-                                  thetadot_start, None, 8)
-    ball = piecewise_polynomial_from_coefficients(breaks, np.stack([c, dc]))
+    ball, breaks, _, dc = _ball_quintic(parameters, body, theta_start,
+                                        thetadot_start)
     end = ball.value(body.tf).ravel()
     times = _dense_times(body)
     body_values = body.evaluate(times)

@@ -62,6 +62,21 @@ def _cascade(plan, gains):
     return control
 
 
+def _loop_rhs(control, acceleration):
+    """The solve_ivp right-hand side of both planes: acceleration(i, x,
+    tau) is plane i's (thetaddot, phiddot) at x = [theta, phi, thetadot,
+    phidot]."""
+    def rhs(t, y):
+        out = np.empty(12)
+        for i in range(2):
+            x = y[6 * i:6 * i + 4]
+            tau, e_b, e_t = control(t, y, i)
+            qdd = acceleration(i, x, tau)
+            out[6 * i:6 * i + 6] = [x[2], x[3], qdd[0], qdd[1], e_b, e_t]
+        return out
+    return rhs
+
+
 def scipy_closed_loop(plan, gains, parameters, t_final, rtol, atol,
                       method="RK45"):
     """The PID cascade of build_closed_loop (tracking on, no feedforward)
@@ -69,18 +84,9 @@ def scipy_closed_loop(plan, gains, parameters, t_final, rtol, atol,
     phidot, z_b, z_t] with z_b = int(phi_d - phi), z_t = int(theta_p -
     theta)."""
     p = parameters
-    control = _cascade(plan, gains)
-
-    def rhs(t, y):
-        out = np.empty(12)
-        for i in range(2):
-            theta, phi, thetadot, phidot = y[6 * i:6 * i + 4]
-            tau, e_b, e_t = control(t, y, i)
-            qdd = dynamics.generalized_acceleration(
-                p, (theta, phi), (thetadot, phidot), tau, "coulomb")
-            out[6 * i:6 * i + 6] = [thetadot, phidot, qdd[0], qdd[1], e_b,
-                                    e_t]
-        return out
+    rhs = _loop_rhs(_cascade(plan, gains), lambda i, x, tau:
+                    dynamics.generalized_acceleration(p, x[:2], x[2:], tau,
+                                                      "coulomb"))
 
     solution = solve_ivp(rhs, (0.0, t_final), np.zeros(12), method=method,
                          rtol=rtol, atol=atol)
@@ -105,18 +111,12 @@ def scipy_stick_slip_loop(plan, gains, parameters, t_final, rtol, atol,
     def needed(t, y, i):
         return stuck_motion(p, y[6 * i:6 * i + 4], control(t, y, i)[0])[1]
 
-    def rhs(t, y):
-        out = np.empty(12)
-        for i in range(2):
-            x = y[6 * i:6 * i + 4]
-            tau, e_b, e_t = control(t, y, i)
-            if modes[i] == STICK:
-                qdd = (0.0, stuck_motion(p, x, tau)[0])
-            else:
-                qdd = dynamics.generalized_acceleration(
-                    p, x[:2], x[2:], tau - p.D_c * modes[i], "viscous")
-            out[6 * i:6 * i + 6] = [x[2], x[3], qdd[0], qdd[1], e_b, e_t]
-        return out
+    def acceleration(i, x, tau):
+        if modes[i] == STICK:
+            return 0.0, stuck_motion(p, x, tau)[0]
+        return dynamics.generalized_acceleration(
+            p, x[:2], x[2:], tau - p.D_c * modes[i], "viscous")
+    rhs = _loop_rhs(control, acceleration)
 
     def make_event(i):
         def event(t, y):

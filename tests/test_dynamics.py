@@ -144,20 +144,14 @@ def test_complex_step_fast_path_matches_numpy(name):
     rng = np.random.default_rng(3)
     x = np.tile(rng.uniform(-40, 40, 50), (4, 1)).astype(complex)
     x[np.arange(4), np.arange(4)] += 1e-30j
-    ours = getattr(dynamics, name)(x)
-    exact = getattr(np, name)(x)
-    np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
-                               atol=1e-300)
-    np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
-                               atol=1e-300)
-    # Two blocks of rows (the planners' two planes in one batch).
-    two = np.vstack([x, x + 0.5])
-    ours = getattr(dynamics, name)(two)
-    exact = getattr(np, name)(two)
-    np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
-                               atol=1e-300)
-    np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
-                               atol=1e-300)
+    # One block of rows, and two (the planners' two planes in one batch).
+    for batch in (x, np.vstack([x, x + 0.5])):
+        ours = getattr(dynamics, name)(batch)
+        exact = getattr(np, name)(batch)
+        np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
+                                   atol=1e-300)
+        np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
+                                   atol=1e-300)
     # Not a batch (rows differ): the general path.
     y = x + np.arange(4)[:, None]
     np.testing.assert_array_equal(getattr(dynamics, name)(y),

@@ -327,7 +327,7 @@ def test_piecewise_values_match_the_drake_trajectory():
     from ballbot_drake.planning import _ball_quintic, _piecewise_values
     p = BallbotParameters()
     body = SechBodyTrajectory(np.radians(0.4), np.radians(-0.4), 19.5)
-    breaks, c, dc = _ball_quintic(p, body, 0.3, 0.1, None, 8)
+    _, breaks, c, dc = _ball_quintic(p, body, 0.3, 0.1)
     ball = solve_ball_trajectory(p, body, 0.3, 0.1)
     t = np.linspace(body.t0, body.tf, 1001)
     values = ball.vector_values(t)
