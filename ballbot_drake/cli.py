@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 
+from ballbot_drake.closed_loop import INTEGRATORS
 from ballbot_drake.parameters import BallbotParameters
 
 
@@ -30,6 +31,13 @@ def _positive(text):
     value = _finite(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _accuracy(text):
+    value = _positive(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {text!r}")
     return value
 
 
@@ -172,7 +180,9 @@ def _simulate(args):
         feedforward=args.feedforward, gains=gains, plant_parameters=plant_p,
         controller_parameters=p, torque_limit=args.torque_limit)
     result = simulate(loop, settle_time=args.settle,
-                      fall_limit_deg=args.fall_limit_deg)
+                      fall_limit_deg=args.fall_limit_deg,
+                      integrator=args.integrator, accuracy=args.accuracy,
+                      max_step=args.max_step)
     metrics = dict(result.metrics)
     metrics["target_position"] = [args.x, args.y]
     metrics["plan_tf_s"] = plan.tf
@@ -312,6 +322,13 @@ def build_parser():
     sim.add_argument("--settle", type=_positive, default=8.0,
                      help="s simulated after the plan ends")
     sim.add_argument("--fall-limit-deg", type=_positive, default=30.0)
+    sim.add_argument("--integrator", choices=INTEGRATORS, default="radau3",
+                     help="Drake's integrator (default radau3)")
+    sim.add_argument("--accuracy", type=_accuracy, default=1e-5,
+                     help="the integrator's target accuracy, in (0, 1] "
+                     "(default 1e-5)")
+    sim.add_argument("--max-step", type=_positive, default=0.1,
+                     help="the integrator's largest step, s (default 0.1)")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
                      "the planner and controllers use")
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "

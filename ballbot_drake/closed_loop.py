@@ -407,7 +407,14 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         initial_states: {plane: [theta, phi, thetadot, phidot]}.
         fall_limit_deg: the run stops, with fell = True, once any |phi|
             exceeds this.
-        accuracy: the integrator's target accuracy.
+        accuracy: the integrator's target accuracy, in (0, 1]; also the
+            context's accuracy, which sets how tightly witness functions
+            (the stick-slip plant's mode switches) are isolated.
+        max_step: the integrator's largest step (s).  With the implicit
+            integrators it matters as much as accuracy: their error
+            estimate misses the stiff friction band on long steps (see
+            README, "Simulation benchmark", for measured trade-offs).
+        integrator: one of INTEGRATORS (Drake's names).
         seed: seeds the context's random state (sensor noise).
         plant_parameters: BallbotParameters written into this run's
             context (the diagram is not rebuilt).
@@ -427,6 +434,10 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; expected one "
                          f"of {INTEGRATORS}")
+    if not (np.isfinite(accuracy) and 0 < accuracy <= 1):
+        raise ValueError(f"accuracy must be in (0, 1], got {accuracy!r}")
+    if not (np.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step must be > 0 s, got {max_step!r}")
     from ballbot_drake.stick_slip import BallbotPlantStickSlip
     if integrator == "runge_kutta5" and any(
             isinstance(part["plant"], BallbotPlantStickSlip)

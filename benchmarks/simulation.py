@@ -194,9 +194,9 @@ def main():
             return simulate(loop, t_final=t_final, accuracy=accuracy,
                             integrator=integrator, max_step=max_step)
         wall, result = median_time(run, args.repeats)
-        label = "Python LeafSystem plant" if plant == "python" else "diagram"
-        rows.append(("Drake", model, f"{label}, {INTEGRATOR_NAMES[integrator]}"
-                     f" {accuracy:g}", wall,
+        label = "Python plant, " if plant == "python" else ""
+        rows.append(("Drake", model, f"{label}{INTEGRATOR_NAMES[integrator]}"
+                     f" {accuracy:g}, max step {max_step:g}", wall,
                      result.metrics["integrator_steps"],
                      *_errors(_drake_path(result), references[model],
                               plan.tf)))
@@ -213,7 +213,7 @@ def main():
     print(f"3D (0,0)->(1,1) m closed loop, {t_final:.1f} s simulated, "
           f"Coulomb friction, PID cascade; errors in mm against the same "
           f"model at 1e-10 (smoothed sgn) / 1e-9 (stick-slip)")
-    print(f"{'':6s} {'friction model':11s} {'integration':36s} "
+    print(f"{'':6s} {'friction model':11s} {'integration':42s} "
           f"{'wall [s]':>8s} {'x real':>7s} {'steps':>6s} {'move err':>9s} "
           f"{'final err':>9s}  {'vs scipy at least as accurate':s}")
     for tool, model, name, wall, steps, move, final in rows:
@@ -226,7 +226,7 @@ def main():
                 versus = f"{best[3] / wall:5.2f}x ({best[2]})"
             else:
                 versus = "(no scipy row as accurate)"
-        print(f"{tool:6s} {model:11s} {name:36s} {wall:8.3f} "
+        print(f"{tool:6s} {model:11s} {name:42s} {wall:8.3f} "
               f"{t_final / wall:7.0f} {steps:6d} {move:9.4f} {final:9.4f}  "
               f"{versus}")
     print("x real: times faster than real time; the last column is the "
@@ -241,11 +241,16 @@ INTEGRATOR_NAMES = {"radau3": "Radau3", "runge_kutta3": "RK3",
 DRAKE_ROWS = (
     ("smoothed", "symbolic", "implicit_euler", 1e-2, 1.0),
     ("smoothed", "symbolic", "radau3", 1e-2, 1.0),
+    ("smoothed", "symbolic", "radau3", 1e-2, 0.2),
+    ("smoothed", "symbolic", "radau3", 1e-2, 0.1),
     ("smoothed", "symbolic", "radau3", 1e-3, 1.0),
+    # simulate()'s defaults, which the CLI and the diagrams/ scripts use.
+    ("smoothed", "symbolic", "radau3", 1e-5, 0.1),
     ("smoothed", "symbolic", "runge_kutta3", 1e-5, 0.1),
     ("smoothed", "python", "radau3", 1e-2, 1.0),
     ("stick-slip", "stick_slip", "radau3", 1e-2, 1.0),
     ("stick-slip", "stick_slip", "runge_kutta3", 1e-2, 1.0),
+    ("stick-slip", "stick_slip", "runge_kutta3", 1e-2, 0.1),
     ("stick-slip", "stick_slip", "runge_kutta3", 1e-3, 1.0),
 )
 # (friction model, solve_ivp method, rtol); atol = rtol / 1000.

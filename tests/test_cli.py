@@ -58,6 +58,31 @@ def test_simulate_json_with_plots_and_html(capsys, tmp_path):
     assert "<html" in text and len(text) > 100_000  # meshcat inlined
 
 
+def test_simulate_integration_flags_default_to_simulate_defaults():
+    """The CLI's --integrator, --accuracy and --max-step defaults are
+    simulate()'s, so the README's main job runs what the library runs."""
+    import inspect
+    from ballbot_drake.cli import build_parser
+    from ballbot_drake.closed_loop import simulate
+    defaults = inspect.signature(simulate).parameters
+    args = build_parser().parse_args(["simulate"])
+    for flag in ("integrator", "accuracy", "max_step"):
+        assert getattr(args, flag) == defaults[flag].default, flag
+
+
+def test_simulate_with_a_fast_integrator(capsys):
+    """A coarse implicit Euler run still meets the 1 m move's 1 cm
+    tolerance, and the integrator's step count shows it was used (the
+    default takes hundreds of steps)."""
+    code, out, _ = _run(capsys, "simulate", "--x", "1", "--y", "0",
+                        "--integrator", "implicit_euler", "--accuracy",
+                        "1e-2", "--max-step", "1", "--json")
+    assert code == 0
+    metrics = json.loads(out)
+    assert metrics["final_error_m"] < 0.01
+    assert metrics["integrator_steps"] < 100
+
+
 @pytest.mark.parametrize("argv, message", [
     (["plan", "--x", "nan"], "must be finite"),
     (["plan", "--x", "1", "--tf", "-3"], "must be > 0"),
@@ -66,6 +91,10 @@ def test_simulate_json_with_plots_and_html(capsys, tmp_path):
     (["simulate", "--controller", "mpc"], "invalid choice: 'mpc'"),
     (["simulate", "--params", "/no/such/file.yaml"], "cannot read"),
     (["simulate", "--controller", "lqr", "--no-tracking"], "--no-tracking"),
+    (["simulate", "--accuracy", "0"], "must be > 0, got '0'"),
+    (["simulate", "--accuracy", "3"], "must be in (0, 1], got '3'"),
+    (["simulate", "--max-step", "-1"], "must be > 0, got '-1'"),
+    (["simulate", "--integrator", "rk4"], "invalid choice: 'rk4'"),
 ])
 def test_bad_input_is_one_line_on_stderr(capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
