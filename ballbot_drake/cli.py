@@ -224,9 +224,20 @@ def _simulate(args):
               f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
               f"{metrics['sim_time_s']:.1f} s in "
               f"{metrics['wall_time_s']:.2f} s")
+        if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
+            print(f"note: logged at the integrator's steps, up to "
+                  f"{metrics['max_sample_interval_s']:.2f} s apart; the "
+                  f"peaks and figures are of those samples (the default "
+                  f"integrator settings sample finely)")
         for f in written:
             print(f"wrote {f}")
     return 1 if metrics["fell"] else 0
+
+
+#: Above this gap between logged samples (s) the text summary says the
+#: peaks are of coarse samples.  The defaults step at most 0.1 s, and
+#: their peaks agree with a 0.01 s RK3 run to 4 digits.
+COARSE_SAMPLES_S = 0.11
 
 
 def _montecarlo(args):

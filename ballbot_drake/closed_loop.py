@@ -422,7 +422,11 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
     peak_lean_deg, peak_torque (N m), peak_compensation_deg, fell,
     sim_time_s, wall_time_s, integrator_steps, and the lateral planes'
-    final errors against the plan.
+    final errors against the plan.  The peaks are of the logged samples;
+    with log_period 0 those are the integrator's steps, and
+    max_sample_interval_s (the longest gap between samples) says how
+    coarse they were: a long-step integrator can miss a peak between
+    them.
     """
     if t_final is None:
         t_final = closed_loop.end_time + settle_time
@@ -538,6 +542,9 @@ def _metrics(result, closed_loop, fell, wall, sim_time, steps):
         "sim_time_s": float(sim_time),
         "wall_time_s": float(wall),
         "integrator_steps": int(steps),
+        "max_sample_interval_s": max(
+            (float(np.max(np.diff(t))) for t in result.times.values()
+             if len(t) > 1), default=0.0),
         "max_ball_tracking_error_m": tracking_error,
         "controller": closed_loop.controller,
         "tracking": closed_loop.tracking,

@@ -81,6 +81,19 @@ def test_simulate_with_a_fast_integrator(capsys):
     metrics = json.loads(out)
     assert metrics["final_error_m"] < 0.01
     assert metrics["integrator_steps"] < 100
+    assert metrics["max_sample_interval_s"] > 0.5
+
+
+@pytest.mark.parametrize("fast, noted", [(True, True), (False, False)])
+def test_simulate_text_notes_coarse_samples(capsys, fast, noted):
+    """The text summary says when the peaks come from samples far apart
+    (a long-step integrator), and stays quiet at the defaults."""
+    flags = ["--integrator", "implicit_euler", "--accuracy", "1e-2",
+             "--max-step", "1"] if fast else []
+    code, out, _ = _run(capsys, "simulate", "--x", "0.5", "--y", "0",
+                        *flags)
+    assert code == 0
+    assert ("note: logged at the integrator's steps" in out) == noted
 
 
 @pytest.mark.parametrize("argv, message", [
