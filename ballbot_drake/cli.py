@@ -4,13 +4,20 @@ Errors in the input are reported as one line on stderr with exit code 2.
 """
 
 import argparse
+import inspect
 import json
 import sys
 
 import numpy as np
 
-from ballbot_drake.closed_loop import INTEGRATORS
+from ballbot_drake.closed_loop import INTEGRATORS, simulate
 from ballbot_drake.parameters import BallbotParameters
+
+#: simulate()'s integration defaults, which the simulate command shares.
+_SIMULATE_DEFAULTS = {
+    name: parameter.default for name, parameter in
+    inspect.signature(simulate).parameters.items()
+    if name in ("integrator", "accuracy", "max_step")}
 
 
 class CommandError(Exception):
@@ -138,7 +145,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _simulate(args):
-    from ballbot_drake.closed_loop import build_closed_loop, simulate
+    from ballbot_drake.closed_loop import build_closed_loop
     from ballbot_drake.controllers import ControllerGains
     from ballbot_drake.planning import plan_static_move_3d
     p = _load_parameters(args.params)
@@ -333,13 +340,17 @@ def build_parser():
     sim.add_argument("--settle", type=_positive, default=8.0,
                      help="s simulated after the plan ends")
     sim.add_argument("--fall-limit-deg", type=_positive, default=30.0)
-    sim.add_argument("--integrator", choices=INTEGRATORS, default="radau3",
-                     help="Drake's integrator (default radau3)")
-    sim.add_argument("--accuracy", type=_accuracy, default=1e-5,
+    sim.add_argument("--integrator", choices=INTEGRATORS,
+                     default=_SIMULATE_DEFAULTS["integrator"],
+                     help="Drake's integrator (default %(default)s)")
+    sim.add_argument("--accuracy", type=_accuracy,
+                     default=_SIMULATE_DEFAULTS["accuracy"],
                      help="the integrator's target accuracy, in (0, 1] "
-                     "(default 1e-5)")
-    sim.add_argument("--max-step", type=_positive, default=0.1,
-                     help="the integrator's largest step, s (default 0.1)")
+                     "(default %(default)g)")
+    sim.add_argument("--max-step", type=_positive,
+                     default=_SIMULATE_DEFAULTS["max_step"],
+                     help="the integrator's largest step, s (default "
+                     "%(default)g)")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
                      "the planner and controllers use")
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
