@@ -8,7 +8,7 @@ local worker processes, in one process.
 
 import argparse
 
-from ballbot_drake.robustness import montecarlo
+from ballbot_drake.analysis.robustness import montecarlo
 
 
 def main():

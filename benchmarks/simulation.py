@@ -24,11 +24,12 @@ import numpy as np  # noqa: E402
 from scipy.integrate import solve_ivp
 
 from _timing import median_time
-from ballbot_drake import BallbotParameters, dynamics
-from ballbot_drake.closed_loop import build_closed_loop, simulate
-from ballbot_drake.controllers import ControllerGains
-from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.stick_slip import STICK, stuck_motion
+from ballbot_drake import BallbotParameters
+from ballbot_drake.model import dynamics
+from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.control.controllers import ControllerGains
+from ballbot_drake.planning.core import plan_static_move_3d
+from ballbot_drake.model.stick_slip import STICK, stuck_motion
 
 
 def _cascade(plan, gains):

@@ -8,8 +8,8 @@ import argparse
 
 import numpy as np
 
-from ballbot_drake.plotting import _pyplot, save_figure
-from ballbot_drake.profiles import compare
+from ballbot_drake.views.plotting import _pyplot, save_figure
+from ballbot_drake.analysis.profiles import compare
 
 from _common import out_dir
 

@@ -9,14 +9,14 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.closed_loop import (
-    PlanSource, build_closed_loop, plane_plans)
-from ballbot_drake.controllers import (
+from ballbot_drake.simulation.closed_loop import (
+    PlanSource, build_closed_loop, plane_trajectories)
+from ballbot_drake.control.controllers import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
     ControllerGains, LqrController, TrackingController, _inner_gains,
     closed_loop_poles, design_gains, lqr_gain, pid_closed_loop_matrix,
     upright_linearization)
-from ballbot_drake.planning import plan_static_move
+from ballbot_drake.planning.core import plan_static_move
 
 G = ControllerGains()
 
@@ -174,7 +174,7 @@ def test_lqr_gain_solves_the_riccati_equation():
 def test_plan_source_plays_the_plan():
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(0.41))
-    source = PlanSource(plane_plans(plan)["x"])
+    source = PlanSource(plan.plane_trajectories()["x"])
     context = source.CreateDefaultContext()
     for t in (0.0, 4.9, 12.0, plan.tf, plan.tf + 5):
         context.SetTime(t)

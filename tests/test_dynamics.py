@@ -7,7 +7,8 @@ import pytest
 from pydrake.symbolic import (
     Evaluate, Expression, Jacobian, Variable, cos, sin)
 
-from ballbot_drake import BallbotParameters, dynamics
+from ballbot_drake import BallbotParameters
+from ballbot_drake.model import dynamics, scalar
 
 RNG_STATES = np.random.default_rng(1).uniform(
     [-20, -np.pi, -5, -5], [20, np.pi, 5, 5], size=(25, 4))
@@ -164,6 +165,6 @@ def test_sin_cos_matches_sin_and_cos():
     x[3:] += 0.25
     x[np.arange(6), np.arange(6)] += 1e-30j
     for value in (x, x + np.arange(6)[:, None], 0.3, x.real):
-        s, c = dynamics.sin_cos(value)
-        np.testing.assert_array_equal(s, dynamics.sin(value))
-        np.testing.assert_array_equal(c, dynamics.cos(value))
+        s, c = scalar.sin_cos(value)
+        np.testing.assert_array_equal(s, scalar.sin(value))
+        np.testing.assert_array_equal(c, scalar.cos(value))

@@ -3,7 +3,7 @@ import pytest
 
 from pydrake.symbolic import Expression, Variable, cos
 
-from ballbot_drake.integrability import (
+from ballbot_drake.model.integrability import (
     classify_ballbot, classify_unactuated_constraint)
 
 

@@ -6,12 +6,13 @@ import pytest
 
 from scipy.integrate import solve_ivp
 
-from ballbot_drake import BallbotParameters, dynamics
-from ballbot_drake.planning import (
+from ballbot_drake import BallbotParameters
+from ballbot_drake.model import dynamics
+from ballbot_drake.planning.core import (
     PlaneState, PlanningError, QuadratureGrid, Waypoint,
     circular_arc_waypoints, plan_general_move, plan_static_move,
     plan_static_move_3d, plan_waypoints, solve_ball_trajectory)
-from ballbot_drake.trajectories import SechBodyTrajectory
+from ballbot_drake.planning.body import SechBodyTrajectory
 
 DEG = np.pi / 180
 P = BallbotParameters()
@@ -232,7 +233,7 @@ def test_sparse_peak_rows_equal_the_dense_ones():
     """The lean bound evaluates a complex-step batch only at the chosen
     maxima and their neighbours; it must give exactly what the whole batch
     gives."""
-    from ballbot_drake.planning import _peak_rows, _sparse_peak_rows
+    from ballbot_drake.planning.core import _peak_rows, _sparse_peak_rows
     s = np.linspace(0.0, 1.0, 401)
     rng = np.random.default_rng(5)
     base = np.sin(7 * s) + 0.3 * np.cos(23 * s) + 0.1 * rng.standard_normal()
@@ -251,7 +252,7 @@ def test_sparse_peak_rows_equal_the_dense_ones():
 
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), None])
 def test_waypoint_optimality_must_be_positive(bad):
-    from ballbot_drake.planning import Waypoint, plan_waypoints
+    from ballbot_drake.planning.core import Waypoint, plan_waypoints
     with pytest.raises(ValueError, match="optimality"):
         plan_waypoints(BallbotParameters(), [Waypoint(position=(0.2, 0.0))],
                        optimality=bad)
@@ -260,7 +261,7 @@ def test_waypoint_optimality_must_be_positive(bad):
 def test_waypoint_optimality_changes_cost_only_slightly():
     """The final solve's optimality tolerance (1e-3 by default) against a
     tight 1e-7: the same terminal conditions, nearly the same cost."""
-    from ballbot_drake.planning import Waypoint, plan_waypoints
+    from ballbot_drake.planning.core import Waypoint, plan_waypoints
     p = BallbotParameters()
     target = [Waypoint(position=(0.5, 0.5), velocity=(0.1, 0.0))]
     loose = plan_waypoints(p, target).segments[0]
@@ -278,7 +279,8 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
     """The waypoint planner's complex-step Jacobian (both planes in one
     batch, each plane on only the rows that perturb its own variables)
     against central differences of its values, at the arc's solution."""
-    from ballbot_drake import planning
+    from ballbot_drake.planning import core as planning
+
     functions = []
     original = planning._SmoothFunction.__init__
 
@@ -306,7 +308,7 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
 def test_peak_rows_are_the_refined_local_maxima():
     """Four interior maxima of different heights and the two end points:
     the largest come first, each refined to its parabola's vertex."""
-    from ballbot_drake.planning import _peak_rows
+    from ballbot_drake.planning.core import _peak_rows
     s = np.linspace(0.0, 1.0, 801)
     heights = np.array([1.0, 0.8, 0.6, 0.4])
     centres = np.array([0.3, 0.13, 0.55, 0.81])
@@ -324,7 +326,7 @@ def test_piecewise_values_match_the_drake_trajectory():
     """The dense torque of a plan uses Horner's rule on the ball
     trajectory's coefficients; it must agree with the PiecewisePolynomial
     the plan returns."""
-    from ballbot_drake.planning import _ball_quintic, _piecewise_values
+    from ballbot_drake.planning.core import _ball_quintic, _piecewise_values
     p = BallbotParameters()
     body = SechBodyTrajectory(np.radians(0.4), np.radians(-0.4), 19.5)
     _, breaks, c, dc = _ball_quintic(p, body, 0.3, 0.1)

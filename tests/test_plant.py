@@ -10,10 +10,10 @@ from pydrake.systems.primitives import (
     IsControllable, Linearize)
 
 from ballbot_drake import (
-    BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_, dynamics)
-from ballbot_drake.parameters import ModelCoefficients, inertia_coefficients
-from ballbot_drake.plant import (
-    BallbotPlantSymbolic, get_plant_parameters, set_plant_parameters)
+    BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_)
+from ballbot_drake.model import dynamics
+from ballbot_drake.model.parameters import ModelCoefficients, inertia_coefficients
+from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
 
 STATES = np.random.default_rng(7).uniform(
     [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))
@@ -101,13 +101,13 @@ def test_parameters_live_in_the_context():
     x = STATES[1]
     context.SetContinuousState(x)
     heavy = BallbotParameters(m_body=70.0, l=0.5)
-    plant.set_parameters(context, heavy)
+    plant.set_ballbot_parameters(context, heavy)
     assert plant.get_parameters(context).m_body == 70.0
     np.testing.assert_allclose(
         plant.EvalTimeDerivatives(context).CopyToVector(),
         _derivatives(BallbotPlant(parameters=heavy), x, 0.0), rtol=1e-14)
     with pytest.raises(TypeError, match="BallbotParameters"):
-        plant.set_parameters(context, [1.0] * 9)
+        plant.set_ballbot_parameters(context, [1.0] * 9)
 
 
 def test_upright_is_an_equilibrium():
@@ -315,14 +315,14 @@ def test_symbolic_plant_parameters_live_in_the_context():
     plant = BallbotPlantSymbolic()
     context = plant.CreateDefaultContext()
     heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
-    set_plant_parameters(plant, context, heavy)
-    assert get_plant_parameters(plant, context) == heavy
+    plant.set_ballbot_parameters(context, heavy)
+    assert plant.get_ballbot_parameters(context) == heavy
     x = STATES[2]
     np.testing.assert_allclose(
         _symbolic_derivatives(plant, context, x, 1.5, 0.0),
         _derivatives(BallbotPlant(parameters=heavy), x, 1.5), rtol=1e-12)
     with pytest.raises(ValueError, match="r = 0.3"):
-        set_plant_parameters(plant, context, BallbotParameters(r=0.3))
+        plant.set_ballbot_parameters(context, BallbotParameters(r=0.3))
 
 
 def test_model_coefficients_stand_in_for_the_parameters():

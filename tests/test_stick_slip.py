@@ -5,10 +5,11 @@ import pytest
 
 from pydrake.systems.analysis import Simulator
 
-from ballbot_drake import BallbotParameters, BallbotPlant, dynamics
-from ballbot_drake.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning import plan_static_move
-from ballbot_drake.stick_slip import (
+from ballbot_drake import BallbotParameters, BallbotPlant
+from ballbot_drake.model import dynamics
+from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.planning.core import plan_static_move
+from ballbot_drake.model.stick_slip import (
     BallbotPlantStickSlip, stuck_motion)
 
 P = BallbotParameters()

@@ -3,7 +3,7 @@ import pytest
 
 from pydrake.systems.primitives import TrajectorySource
 
-from ballbot_drake.trajectories import (
+from ballbot_drake.planning.body import (
     SechBodyTrajectory, SplineSechBodyTrajectory, quintic_hermite)
 
 DEG = np.pi / 180

@@ -10,10 +10,10 @@ import numpy as np
 
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 
-from ballbot_drake.controllers import ControllerGains
-from ballbot_drake.parameters import PARAMETER_NAMES, BallbotParameters
+from ballbot_drake.control.controllers import ControllerGains
+from ballbot_drake.model.parameters import PARAMETER_NAMES, BallbotParameters
 
-BUNDLED = Path(__file__).parent / "data" / "scenarios.yaml"
+BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 
 
 @dataclasses.dataclass

@@ -4,9 +4,9 @@ the scripts in diagrams/ and the tests call these."""
 
 import numpy as np
 
-from ballbot_drake.closed_loop import build_closed_loop, simulate
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.planning import (
+from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.planning.core import (
     circular_arc_waypoints, plan_static_move, plan_static_move_3d,
     plan_waypoints)
 

@@ -30,9 +30,10 @@ from pydrake.solvers import (
     IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions)
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake import dynamics
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.trajectories import (
+from ballbot_drake.model import dynamics, scalar
+
+from ballbot_drake.model.parameters import BallbotParameters, PLANES
+from ballbot_drake.planning.body import (
     DEFAULT_K, SechBodyTrajectory, SplineSechBodyTrajectory,
     default_segment_count, hermite_cubic_basis,
     piecewise_polynomial_from_coefficients, quintic_hermite_coefficients,
@@ -258,6 +259,20 @@ def torque_trajectory(parameters, body_trajectory, ball_trajectory,
 # Plans.
 
 @dataclasses.dataclass(frozen=True)
+class PlaneTrajectories:
+    """What one plane plays in closed loop: phi_p (1x1), [theta_p;
+    thetadot_p] (2x1) and the Eq. 14 torque (1x1), as Drake trajectories.
+    Every plan's plane_trajectories() returns {plane: PlaneTrajectories}."""
+    body: PiecewisePolynomial
+    ball: PiecewisePolynomial
+    torque: PiecewisePolynomial
+
+    @property
+    def end_time(self):
+        return self.body.end_time()
+
+
+@dataclasses.dataclass(frozen=True)
 class PlanarPlan:
     """A planned move in one plane.
 
@@ -304,6 +319,11 @@ class PlanarPlan:
         """phi_p as a 1x1 PiecewisePolynomial."""
         return self.body.to_piecewise_polynomial()
 
+    def plane_trajectories(self, plane="x"):
+        """{plane: PlaneTrajectories}: a planar plan plays in ``plane``."""
+        return {plane: PlaneTrajectories(
+            self.body_trajectory(), self.ball, self.torque_trajectory())}
+
     def floor_position(self, times):
         """x = r (theta + phi) along the plan (m)."""
         times = np.asarray(times, dtype=float)
@@ -345,6 +365,10 @@ class PlaneResult:
     @property
     def peak_torque(self):
         return self.plane.peak_torque
+
+    def plane_trajectories(self):
+        """{"x": PlaneTrajectories}: a planar plan plays in plane x."""
+        return self.plane.plane_trajectories()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -538,7 +562,7 @@ class _PlaneModel:
                              else (start[0], start[1]))
         phi, dphi, ddphi = self.shape(a1, a2, T, phif, phidotf, start=start)
         phidot, phiddot = dphi / T, ddphi / T**2
-        trig = dynamics.sin_cos(phi)
+        trig = scalar.sin_cos(phi)
         f = dynamics.ball_acceleration(self.p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         out = {
@@ -1035,6 +1059,11 @@ class Plan3D:
     def planes(self):
         return {"x": self.x, "y": self.y}
 
+    def plane_trajectories(self):
+        """{plane: PlaneTrajectories} of both planes."""
+        return {plane: plan.plane_trajectories(plane)[plane]
+                for plane, plan in self.planes.items()}
+
     def floor_path(self, times):
         """Planned (x, y) of the ball centre at times, shape (2, n) (m)."""
         return np.vstack([self.x.floor_position(times),
@@ -1222,6 +1251,12 @@ class WaypointPlan:
     def torque_trajectory(self, plane):
         return self._concatenate([s.planes[plane].torque_trajectory()
                                   for s in self.segments])
+
+    def plane_trajectories(self):
+        """{plane: PlaneTrajectories} of both planes over all segments."""
+        return {plane: PlaneTrajectories(
+            self.body_trajectory(plane), self.ball_trajectory(plane),
+            self.torque_trajectory(plane)) for plane in PLANES}
 
     @property
     def peak_lean(self):

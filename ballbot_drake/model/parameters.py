@@ -11,6 +11,13 @@ from typing import Any, NamedTuple
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 # The order of the fields in the plant's numeric-parameter vector.
+#: Plane names of the 3D robot, in order: "x" (sagittal, x-z) and "y"
+#: (coronal, y-z); see ballbot_drake.model.plant.build_ballbot_3d.
+PLANES = ("x", "y")
+
+#: The paper's peak body lean for its moves (Sec. VII-A): 0.41 deg, in rad.
+PAPER_MAX_LEAN = math.radians(0.41)
+
 PARAMETER_NAMES = (
     "m_body", "m_ball", "r", "l", "I_body", "I_ball", "D_c", "D_v", "g")
 
@@ -36,7 +43,7 @@ def inertia_coefficients(p):
 class ModelCoefficients(NamedTuple):
     """The combinations of Table I that Eq. 1-5 depend on: (alpha, beta,
     gamma) of Eq. 2 and g, r, l, D_c, D_v.  Every function of
-    ballbot_drake.dynamics accepts one in place of BallbotParameters (any
+    ballbot_drake.model.dynamics accepts one in place of BallbotParameters (any
     scalar type); the symbolic plant is built on these, so its expressions
     carry 8 symbols instead of the 9 raw parameters and their products."""
     alpha: Any

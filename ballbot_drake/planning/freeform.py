@@ -16,14 +16,15 @@ import numpy as np
 
 from pydrake.solvers import MathematicalProgram
 
-from ballbot_drake import dynamics
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.planning import (
+from ballbot_drake.model import dynamics, scalar
+
+from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.planning.core import (
     PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid,
     SolveInfo,
     _SmoothFunction, _as_column, _as_row, _check_positive, _fmt_deg,
     _peak_rows, _solve, make_planar_plan, plan_static_move)
-from ballbot_drake.trajectories import (
+from ballbot_drake.planning.body import (
     _BodyTrajectory, piecewise_polynomial_from_coefficients)
 
 
@@ -134,7 +135,7 @@ class FreeformPlan(PlaneResult):
 def _dense_peaks(plan_body, parameters, ball, friction):
     t = np.linspace(plan_body.t0, plan_body.tf, 20001)
     phi, phidot, _ = plan_body.evaluate(t)
-    from ballbot_drake.planning import planned_torque
+    from ballbot_drake.planning.core import planned_torque
     tau = planned_torque(parameters, plan_body, ball, t, friction)
     return (float(np.max(np.abs(phi))), float(np.max(np.abs(phidot))),
             float(np.max(np.abs(tau))))
@@ -197,7 +198,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
         T = Z[:, N + 1:N + 2]
         phi, dphi, ddphi = profile(U, T, grid.s)
         phidot, phiddot = dphi / T, ddphi / T**2
-        trig = (dynamics.sin(phi), dynamics.cos(phi))
+        trig = (scalar.sin(phi), scalar.cos(phi))
         f = dynamics.ball_acceleration(p, phi, phidot, phiddot, trig)
         Tr = _as_row(T)
         thetadot_f = start.thetadot + Tr * grid.integral(f)
@@ -343,7 +344,7 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     planes (phi_x = cos(psi) phi, phi_y = sin(psi) phi; exact for small
     angles, each plane's miss is reported).  Options as
     plan_freeform_move.  Returns a Plan3D."""
-    from ballbot_drake.planning import Plan3D, _plane_plan_from_floor
+    from ballbot_drake.planning.core import Plan3D, _plane_plan_from_floor
     p = BallbotParameters() if parameters is None else parameters
     for name, value in (("start", start), ("target", target)):
         if len(value) != 2 or not all(np.isfinite(v) for v in value):

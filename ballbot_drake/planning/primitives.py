@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ballbot_drake.freeform import FreeformBodyTrajectory, plan_freeform_move
+from ballbot_drake.planning.freeform import FreeformBodyTrajectory, plan_freeform_move
 from ballbot_drake.parallel import ordered_map
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.planning import make_planar_plan
+from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.planning.core import PlaneTrajectories, make_planar_plan
 
 FORMAT = "ballbot_drake.primitives/1"
 
@@ -60,7 +60,7 @@ def _plan_primitive(args):
     distance, max_lean, values = args[:3]
     kind, speed = (args[3], args[4]) if len(args) > 3 else ("static", 0.0)
     p = BallbotParameters.from_vector(values)
-    from ballbot_drake.planning import PlaneState
+    from ballbot_drake.planning.core import PlaneState
     if kind == "decelerate":
         plan = plan_freeform_move(
             p, start=PlaneState(thetadot=speed / p.r),
@@ -316,14 +316,14 @@ def _through_run(library, p, key, total, position, t0, max_lean, speed):
 
 
 def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
-    """{plane: PlanePlan} for closed_loop.build_closed_loop: each plane's
+    """{plane: PlaneTrajectories} for closed_loop.build_closed_loop: each plane's
     legs in time order, at rest between them, sampled at rate_hz into C1
     cubic Hermite trajectories (phi with its exact rate; theta with its
     exact rate and the Eq. 8 acceleration).  Legs of one plane must not
     overlap in time."""
     from pydrake.trajectories import PiecewisePolynomial
-    from ballbot_drake import dynamics
-    from ballbot_drake.closed_loop import PlanePlan
+    from ballbot_drake.model import dynamics
+
     p = parameters or BallbotParameters()
     times = np.linspace(0.0, path.tf, int(np.ceil(path.tf * rate_hz)) + 1)
     out = {}
@@ -357,7 +357,7 @@ def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
             times, np.vstack([theta, thetadot]),
             np.vstack([thetadot, thetaddot]))
         torque = PiecewisePolynomial.FirstOrderHold(times, tau[None])
-        out[plane] = PlanePlan(body=body, ball=ball, torque=torque)
+        out[plane] = PlaneTrajectories(body=body, ball=ball, torque=torque)
     return out
 
 

@@ -23,8 +23,11 @@ from pydrake.systems.framework import (
     Diagram, DiagramBuilder, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
     WitnessFunctionDirection)
 
-from ballbot_drake import dynamics
-from ballbot_drake.parameters import (
+from ballbot_drake.model import dynamics, scalar
+
+from ballbot_drake.model.plant_symbolic import (
+    SymbolicPlantDiagram, check_parameters)
+from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients)
 
 STICK = 0.0
@@ -37,7 +40,7 @@ def stuck_motion(p, x, tau, force=0.0):
     Eq. 1 with thetaddot = 0 gives phiddot, the actuated row the friction
     that closes it."""
     phi, thetadot, phidot = x[1], x[2], x[3]
-    s, c = dynamics.sin(phi), dynamics.cos(phi)
+    s, c = scalar.sin(phi), scalar.cos(phi)
     m12, m22 = dynamics._coupled_mass_entries(p, c)
     push = dynamics.body_force_generalized(p, phi, force)
     coriolis = dynamics._coriolis_entry(p, s, phidot)
@@ -155,51 +158,42 @@ class StickSlipMode(LeafSystem):
         return [self._stop, self._break]
 
 
-class BallbotPlantStickSlip(Diagram):
-    """Ports as BallbotPlantSymbolic: inputs "torque" and "body_force" (N m,
-    N; both must be connected), outputs "state" ([theta, phi, thetadot,
-    phidot]) and "position" ([x, xdot], x = r (theta + phi)); parameters in
-    the context as BallbotPlantSymbolic's (set_plant_parameters).
+class BallbotPlantStickSlip(SymbolicPlantDiagram):
+    """Ports and parameters as BallbotPlantSymbolic (SymbolicPlantDiagram):
+    inputs "torque" and "body_force" (N m, N; both must be connected),
+    outputs "state" ([theta, phi, thetadot, phidot]) and "position" ([x,
+    xdot], x = r (theta + phi)).
 
     When a slip stops, the witness isolates thetadot = 0 to the context's
     accuracy and the joint locks with whatever thetadot is left (below
     ~1e-6 rad/s at accuracy 1e-6; thetaddot = 0 holds it), so a stuck ball
     creeps at most at that speed; a run started at rest stays exactly at
-    rest while stuck."""
+    rest while stuck.  With runge_kutta5 the mode switches are missed, so
+    simulate refuses it."""
+
+    refused_integrators = ("runge_kutta5",)
 
     def __init__(self, parameters=None):
         Diagram.__init__(self)
-        p = BallbotParameters() if parameters is None else parameters
-        if not isinstance(p, BallbotParameters):
-            raise TypeError(f"parameters must be BallbotParameters, got "
-                            f"{type(p).__name__}")
-        self._p = p
-        from ballbot_drake.plant import add_symbolic_core
-        builder = DiagramBuilder()
-        core, mux, coefficients = add_symbolic_core(
-            builder, p, lambda c, x, tau, force, extra:
-            hybrid_state_derivative(c, x, tau, force, extra[0]),
-            num_extra=1)
-        mode = builder.AddNamedSystem("stick_slip_mode", StickSlipMode())
-        builder.Connect(mode.GetOutputPort("mode"), mux.get_input_port(3))
-        builder.Connect(core.get_output_port(), mode.GetInputPort("state"))
-        builder.Connect(coefficients.get_output_port(),
-                        mode.GetInputPort("coefficients"))
-        builder.ConnectInput("torque", mode.GetInputPort("torque"))
-        builder.ConnectInput("body_force", mode.GetInputPort("body_force"))
-        self._mode_system = mode
-        builder.BuildInto(self)
+        p = check_parameters(parameters)
+
+        def add_mode(builder, core, mux, coefficients):
+            mode = builder.AddNamedSystem("stick_slip_mode", StickSlipMode())
+            builder.Connect(mode.GetOutputPort("mode"),
+                            mux.get_input_port(3))
+            builder.Connect(core.get_output_port(),
+                            mode.GetInputPort("state"))
+            builder.Connect(coefficients.get_output_port(),
+                            mode.GetInputPort("coefficients"))
+            builder.ConnectInput("torque", mode.GetInputPort("torque"))
+            builder.ConnectInput("body_force",
+                                 mode.GetInputPort("body_force"))
+            self._mode_system = mode
+
+        self._build(p, lambda c, x, tau, force, extra:
+                    hybrid_state_derivative(c, x, tau, force, extra[0]),
+                    num_extra=1, extra_systems=add_mode)
         self.set_name("ballbot_plant_stick_slip")
-
-    @property
-    def default_parameters(self):
-        return self._p
-
-    def get_torque_input_port(self):
-        return self.GetInputPort("torque")
-
-    def get_body_force_input_port(self):
-        return self.GetInputPort("body_force")
 
     def mode(self, context):
         """The joint's mode in this plant's context: +1, -1 or 0 (stuck)."""

@@ -16,52 +16,32 @@ from pydrake.systems.primitives import (
     RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake import dynamics
-from ballbot_drake.controllers import (
+from ballbot_drake.model import dynamics
+
+from ballbot_drake.control.controllers import (
     BalancingController, ControllerGains, LqrController, TrackingController)
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.plant import (
-    BallbotPlant, BallbotPlantSymbolic, set_plant_parameters)
+from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.planning.core import PlaneTrajectories
+from ballbot_drake.model.plant import BallbotPlant
+from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
+from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
 
 CONTROLLERS = ("pid", "lqr", "none")
 PLANT_MODELS = ("symbolic", "python", "stick_slip")
 
 
-@dataclasses.dataclass(frozen=True)
-class PlanePlan:
-    """What one plane plays: phi_p (1x1), [theta_p; thetadot_p] (2x1) and
-    the Eq. 14 torque (1x1), as Drake trajectories."""
-    body: PiecewisePolynomial
-    ball: PiecewisePolynomial
-    torque: PiecewisePolynomial
-
-    @property
-    def end_time(self):
-        return self.body.end_time()
-
-
-def plane_plans(plan):
-    """{plane: PlanePlan} of a StaticPlan / PlanarPlan (plane "x"), a
-    Plan3D or a WaypointPlan."""
-    from ballbot_drake import planning
-    if isinstance(plan, dict) and all(isinstance(v, PlanePlan)
-                                      for v in plan.values()):
+def plane_trajectories(plan):
+    """{plane: PlaneTrajectories} of a plan (any plan of
+    ballbot_drake.planning: its plane_trajectories()), or such a dict."""
+    if isinstance(plan, dict):
+        if not all(isinstance(v, PlaneTrajectories) for v in plan.values()):
+            raise TypeError("a dict plan must map planes to "
+                            "PlaneTrajectories")
         return dict(plan)
-    if isinstance(plan, planning.StaticPlan) or hasattr(plan, "plane"):
-        plan = plan.plane
-    if isinstance(plan, planning.PlanarPlan):
-        return {"x": PlanePlan(plan.body_trajectory(), plan.ball,
-                               plan.torque_trajectory())}
-    if isinstance(plan, planning.Plan3D):
-        return {plane: PlanePlan(pp.body_trajectory(), pp.ball,
-                                 pp.torque_trajectory())
-                for plane, pp in plan.planes.items()}
-    if isinstance(plan, planning.WaypointPlan):
-        return {plane: PlanePlan(plan.body_trajectory(plane),
-                                 plan.ball_trajectory(plane),
-                                 plan.torque_trajectory(plane))
-                for plane in ("x", "y")}
-    raise TypeError(f"cannot play a plan of type {type(plan).__name__}")
+    if not hasattr(plan, "plane_trajectories"):
+        raise TypeError(f"cannot play a plan of type "
+                        f"{type(plan).__name__}")
+    return plan.plane_trajectories()
 
 
 def PlanSource(plane_plan=None, theta_hold=0.0):
@@ -148,7 +128,7 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
         balancing_controller -> torque (+ feedforward) -> plant
 
     Args:
-        plan: a plan from ballbot_drake.planning (None: pure balancing,
+        plan: a plan from ballbot_drake.planning.core (None: pure balancing,
             phi_d = 0).
         planes: the planes to build ("x",) or ("x", "y"); default from the
             plan (a planar plan is plane "x"; no plan: ("x",)).
@@ -198,7 +178,7 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
     gains = ControllerGains() if gains is None else gains
     plant_parameters = plant_parameters or BallbotParameters()
     controller_parameters = controller_parameters or BallbotParameters()
-    sources = plane_plans(plan) if plan is not None else {}
+    sources = plane_trajectories(plan) if plan is not None else {}
     if planes is None:
         planes = tuple(sources) if sources else ("x",)
     planes = tuple(planes)
@@ -229,8 +209,6 @@ def build_closed_loop(plan=None, *, planes=None, controller="pid",
         if friction != "coulomb":
             raise ValueError("plant='stick_slip' models Coulomb friction; "
                              f"got friction={friction!r}")
-        from ballbot_drake.stick_slip import BallbotPlantStickSlip
-
         def make_plant(parameters, friction, friction_velocity_scale):
             return BallbotPlantStickSlip(parameters)
     else:
@@ -442,13 +420,13 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         raise ValueError(f"accuracy must be in (0, 1], got {accuracy!r}")
     if not (np.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be > 0 s, got {max_step!r}")
-    from ballbot_drake.stick_slip import BallbotPlantStickSlip
-    if integrator == "runge_kutta5" and any(
-            isinstance(part["plant"], BallbotPlantStickSlip)
-            for part in closed_loop.planes.values()):
-        raise ValueError("the stick-slip plant needs runge_kutta3, radau3 "
-                         "or implicit_euler (with runge_kutta5 its mode "
-                         "switches are missed)")
+    for part in closed_loop.planes.values():
+        if integrator in part["plant"].refused_integrators:
+            raise ValueError(
+                f"the plant {part['plant'].get_name()!r} cannot be "
+                f"simulated with {integrator} (with runge_kutta5 the "
+                f"stick-slip plant's mode switches are missed); use "
+                f"runge_kutta3, radau3 or implicit_euler")
     diagram = closed_loop.diagram
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -462,8 +440,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         run_parameters = plant_parameters
         for part in closed_loop.planes.values():
             plant = part["plant"]
-            set_plant_parameters(plant, plant.GetMyMutableContextFromRoot(
-                context), plant_parameters)
+            plant.set_ballbot_parameters(
+                plant.GetMyMutableContextFromRoot(context), plant_parameters)
     planes = closed_loop.planes
     for plane, x0 in (initial_states or {}).items():
         if plane not in planes:

@@ -6,14 +6,13 @@ import numpy as np
 from pydrake.common.containers import namedview
 from pydrake.systems.framework import (
     BasicVector_, DiagramBuilder, LeafSystem_, NumericParameterIndex)
-from pydrake.symbolic import Expression, MakeVectorVariable
-from pydrake.systems.primitives import (
-    ConstantVectorSource, MatrixGain, Multiplexer, SymbolicVectorSystem)
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ballbot_drake import dynamics
-from ballbot_drake.parameters import (
-    BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PARAMETER_NAMES)
+from ballbot_drake.model import dynamics
+
+from ballbot_drake.model.parameters import (
+    BallbotParameters, PARAMETER_NAMES, PLANES)
 
 #: A view of the plant's numeric-parameter vector with the fields of
 #: BallbotParameters, for any scalar type.
@@ -34,7 +33,7 @@ def BallbotPlant_(T):
 
         with q = [theta, phi] (theta: ball angle relative to the body, phi:
         body lean from vertical, rad) and tau the motor torque between ball
-        and body (N m).  See ballbot_drake.dynamics for M, C, G, D.
+        and body (N m).  See ballbot_drake.model.dynamics for M, C, G, D.
 
         .. pydrake_system::
 
@@ -136,14 +135,23 @@ def BallbotPlant_(T):
             return ParameterView(context.get_numeric_parameter(
                 self._parameter_index).CopyToVector())
 
-        def set_parameters(self, context, parameters: BallbotParameters):
-            """Writes validated BallbotParameters into the context."""
+        def set_ballbot_parameters(self, context,
+                                   parameters: BallbotParameters):
+            """Writes BallbotParameters into this plant's context."""
             if not isinstance(parameters, BallbotParameters):
                 raise TypeError(
                     f"parameters must be BallbotParameters, got "
                     f"{type(parameters).__name__}")
             context.get_mutable_numeric_parameter(
                 self._parameter_index).SetFromVector(parameters.to_vector())
+
+        def get_ballbot_parameters(self, context) -> BallbotParameters:
+            """The BallbotParameters in this plant's context (float)."""
+            return BallbotParameters.from_vector(np.asarray(
+                self.get_parameters(context)[:], dtype=float))
+
+        #: Integrators (simulate's names) this plant cannot be run with.
+        refused_integrators = ()
 
         def get_state(self, context) -> BallbotState:
             return BallbotState(
@@ -200,121 +208,6 @@ def BallbotPlant_(T):
 #: The default (float) instantiation.
 BallbotPlant = BallbotPlant_[None]
 
-def BallbotPlantSymbolic(parameters=None, friction="coulomb",
-                         friction_velocity_scale=(
-                             dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
-    """The same planar plant, evaluated in C++: a Diagram named
-    "ballbot_plant_symbolic" around a Drake SymbolicVectorSystem whose
-    dynamics are ballbot_drake.dynamics.state_derivative evaluated once on
-    symbolic state, input and coefficient variables (so it is the very same
-    equation as BallbotPlant, and tests check they agree).  About 4 times
-    cheaper per evaluation than the Python LeafSystem, and its AutoDiff
-    Jacobians (for implicit integrators and Linearize) run in C++.
-
-    Ports as BallbotPlant: inputs "torque", "body_force" (both must be
-    connected), outputs "state" and "position".  The parameters are
-    context values: the ConstantVectorSource "parameters" inside it holds
-    BallbotParameters and "coefficients" their ModelCoefficients, which
-    the dynamics read (fewer symbols than the raw parameters, so cheaper
-    to evaluate); set_plant_parameters writes both.  The "position"
-    output uses the ball radius the plant was built with, so
-    set_plant_parameters refuses to change r.
-    """
-    if parameters is None:
-        parameters = BallbotParameters()
-    if not isinstance(parameters, BallbotParameters):
-        raise TypeError(f"parameters must be BallbotParameters, got "
-                        f"{type(parameters).__name__}")
-    dynamics.check_friction_model(friction)
-    v_s = float(friction_velocity_scale)
-    if not (np.isfinite(v_s) and v_s > 0.0):
-        raise ValueError(f"friction_velocity_scale must be finite and > 0, "
-                         f"got {friction_velocity_scale!r}")
-    builder = DiagramBuilder()
-    add_symbolic_core(builder, parameters, lambda c, x, tau, force, extra:
-                      dynamics.state_derivative(c, x, tau, friction, v_s,
-                                                force))
-    diagram = builder.Build()
-    diagram.set_name("ballbot_plant_symbolic")
-    return diagram
-
-
-def add_symbolic_core(builder, parameters, state_derivative, num_extra=0):
-    """Adds to ``builder`` the parts of a plant evaluated in C++: a
-    SymbolicVectorSystem "dynamics" (state x = [theta, phi, thetadot,
-    phidot], input [tau, F, ModelCoefficients, extra]) whose derivative is
-    state_derivative(coefficients, x, tau, F, extra) evaluated once on
-    symbolic variables; the ConstantVectorSources "parameters"
-    (BallbotParameters, a record that is not connected) and "coefficients"
-    (their ModelCoefficients, connected); its "input_mux"; and "position"
-    (x = r (theta + phi), with the r it is built with).  Exports the inputs
-    "torque" and "body_force" (mux ports 0 and 1; extra inputs are mux port
-    3) and the outputs "state" and "position".  Returns (dynamics,
-    input_mux, coefficients)."""
-    x = MakeVectorVariable(4, "x")
-    u = MakeVectorVariable(2, "u")
-    cv = MakeVectorVariable(len(COEFFICIENT_NAMES), "c")
-    extra = MakeVectorVariable(num_extra, "e") if num_extra else []
-    xdot = state_derivative(
-        ModelCoefficients(*[Expression(v) for v in cv]),
-        [Expression(v) for v in x], Expression(u[0]), Expression(u[1]),
-        [Expression(v) for v in extra])
-    core = builder.AddNamedSystem("dynamics", SymbolicVectorSystem(
-        state=x, input=np.concatenate([u, cv, extra]), dynamics=xdot,
-        output=x))
-    position = builder.AddNamedSystem("position", MatrixGain(
-        parameters.r * np.array([[1.0, 1, 0, 0], [0, 0, 1, 1]])))
-    builder.AddNamedSystem(
-        "parameters", ConstantVectorSource(parameters.to_vector()))
-    source = builder.AddNamedSystem("coefficients", ConstantVectorSource(
-        np.array(ModelCoefficients.of(parameters))))
-    sizes = [1, 1, len(COEFFICIENT_NAMES)] + ([num_extra] if num_extra
-                                               else [])
-    mux = builder.AddNamedSystem("input_mux", Multiplexer(sizes))
-    builder.Connect(source.get_output_port(), mux.get_input_port(2))
-    builder.Connect(mux.get_output_port(), core.get_input_port())
-    builder.Connect(core.get_output_port(), position.get_input_port())
-    builder.ExportInput(mux.get_input_port(0), "torque")
-    builder.ExportInput(mux.get_input_port(1), "body_force")
-    builder.ExportOutput(core.get_output_port(), "state")
-    builder.ExportOutput(position.get_output_port(), "position")
-    return core, mux, source
-
-
-def set_plant_parameters(plant, context, parameters):
-    """Writes BallbotParameters into the context of either plant
-    (BallbotPlant or BallbotPlantSymbolic); ``context`` is the plant's."""
-    if not isinstance(parameters, BallbotParameters):
-        raise TypeError(f"parameters must be BallbotParameters, got "
-                        f"{type(parameters).__name__}")
-    if hasattr(plant, "set_parameters"):
-        plant.set_parameters(context, parameters)
-        return
-    built = get_plant_parameters(plant, context)
-    if parameters.r != built.r:
-        raise ValueError(
-            f"the symbolic plant's position output is built for r = "
-            f"{built.r}; build a new plant for r = {parameters.r}")
-    for name, value in (
-            ("parameters", parameters.to_vector()),
-            ("coefficients", np.array(ModelCoefficients.of(parameters)))):
-        source = plant.GetSubsystemByName(name)
-        source.get_mutable_source_value(plant.GetMutableSubsystemContext(
-            source, context)).SetFromVector(value)
-
-
-def get_plant_parameters(plant, context) -> BallbotParameters:
-    """The BallbotParameters in a plant's context (either plant)."""
-    if hasattr(plant, "get_parameters"):
-        return BallbotParameters.from_vector(
-            np.asarray(plant.get_parameters(context)[:], dtype=float))
-    source = plant.GetSubsystemByName("parameters")
-    return BallbotParameters.from_vector(source.get_source_value(
-        plant.GetSubsystemContext(source, context)).CopyToVector())
-
-
-#: Plane names of the 3D robot, in order.
-PLANES = ("x", "y")
 
 
 def build_ballbot_3d(builder: DiagramBuilder, *, parameters=None,

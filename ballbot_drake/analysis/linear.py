@@ -15,12 +15,12 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import (
     Adder, ConstantVectorSource, Linearize, MatrixGain, Multiplexer)
 
-from ballbot_drake.closed_loop import build_closed_loop, simulate
-from ballbot_drake.controllers import (
+from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.control.controllers import (
     BalancingController, ControllerGains, LqrController, TrackingController,
     lqr_gain)
-from ballbot_drake.parameters import BallbotParameters
-from ballbot_drake.plant import BallbotPlant
+from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.model.plant import BallbotPlant
 
 
 # ---------------------------------------------------------------------------
@@ -422,7 +422,8 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
     states (drawn uniformly on ellipsoid shells) satisfies Vdot <= -margin V
     for the nonlinear plant with the torque saturated at torque_limit.
     Sampled, not proved: a dense-sampling certificate with a margin."""
-    from ballbot_drake import dynamics
+    from ballbot_drake.model import dynamics
+
     p = BallbotParameters() if parameters is None else parameters
     K, S = lqr_gain(p, gains)
     K = K.ravel()

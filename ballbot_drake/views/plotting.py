@@ -217,7 +217,7 @@ def write_closed_loop_figures(result, plan, directory, prefix=""):
 def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
     """Bode plot of loop gains L = -G of broken loops:
     models = {label: LinearModel}."""
-    from ballbot_drake.analysis import loop_gain
+    from ballbot_drake.analysis.linear import loop_gain
     plt = _pyplot()
     omega = np.logspace(-2, 3, 2000) if omega is None else omega
     fig, (mag, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -243,7 +243,7 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
 
 def plot_root_locus(model, gains=None, title="Root locus of the loop gain"):
     """Closed-loop eigenvalues as the loop gain is scaled by k."""
-    from ballbot_drake.analysis import closed_loop_with_gain
+    from ballbot_drake.analysis.linear import closed_loop_with_gain
     plt = _pyplot()
     gains = np.logspace(-2, 1, 400) if gains is None else gains
     fig, ax = plt.subplots(figsize=(6.5, 5))

@@ -8,8 +8,7 @@ import numpy as np
 
 from pydrake.symbolic import Expression, Variable, Variables
 
-from ballbot_drake import dynamics
-
+from ballbot_drake.model import dynamics
 
 def _expr(value) -> Expression:
     return value if isinstance(value, Expression) else Expression(value)
@@ -97,8 +96,8 @@ def classify_unactuated_constraint(M, G, q, unactuated) -> IntegrabilityReport:
 
 def classify_ballbot(parameters=None) -> IntegrabilityReport:
     """Sec. III for the ballbot: builds M(q) and G(q) symbolically from
-    ballbot_drake.dynamics and classifies the phi row."""
-    from ballbot_drake.parameters import BallbotParameters
+    ballbot_drake.model.dynamics and classifies the phi row."""
+    from ballbot_drake.model.parameters import BallbotParameters
     p = BallbotParameters() if parameters is None else parameters
     theta, phi = Variable("theta"), Variable("phi")
     M = dynamics.mass_matrix(p, Expression(phi))

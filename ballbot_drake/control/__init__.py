@@ -1,0 +1,1 @@
+"""The control layer: gains, their design, and the controllers as Drake systems."""

@@ -1,0 +1,1 @@
+"""Views: the figures and the Meshcat animation."""
