@@ -1,12 +1,11 @@
 """ballbot_drake: the CMU ballbot of Nagarajan, Kantor and Hollis (2009) in
 Drake's systems framework."""
 
-from ballbot_drake.model.parameters import BallbotParameters, PARAMETER_NAMES
-from ballbot_drake.model.plant import (
-    BallbotPlant, BallbotPlant_, BallbotPlant3D, BallbotState, ParameterView,
-    build_ballbot_3d)
-from ballbot_drake.planning.body import SechBodyTrajectory
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.model import (
+    BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_,
+    BallbotState, PARAMETER_NAMES, ParameterView, build_ballbot_3d)
+from ballbot_drake.planning import SechBodyTrajectory
+from ballbot_drake.simulation import build_closed_loop, simulate
 
 __all__ = [
     "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant", "BallbotPlant_",

@@ -10,8 +10,8 @@ import sys
 
 import numpy as np
 
-from ballbot_drake.simulation.closed_loop import INTEGRATORS, simulate
-from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.simulation import INTEGRATORS, simulate
+from ballbot_drake.model import BallbotParameters
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
@@ -71,7 +71,7 @@ def _plan(args):
         args.max_lean_deg)
     distance = float(np.hypot(args.x, args.y))
     if args.profile == "free":
-        from ballbot_drake.planning.freeform import plan_freeform_move
+        from ballbot_drake.planning import plan_freeform_move
         if args.tf is not None:
             raise CommandError("--tf applies to --profile sech")
         method = "ipopt" if args.method == "nelder-mead" else args.method
@@ -146,15 +146,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _simulate(args):
-    from ballbot_drake.simulation.closed_loop import build_closed_loop
-    from ballbot_drake.control.controllers import ControllerGains
-    from ballbot_drake.planning.core import plan_static_move_3d
+    from ballbot_drake.simulation import build_closed_loop
+    from ballbot_drake.control import ControllerGains
+    from ballbot_drake.planning import plan_static_move_3d
     p = _load_parameters(args.params)
     plant_p = _load_parameters(args.plant_params) if args.plant_params \
         else p
     gains = ControllerGains()
     if args.scenario:
-        from ballbot_drake.simulation.scenario_files import find_scenario
+        from ballbot_drake.simulation import find_scenario
         name, scenario = find_scenario(args.scenario)
         args.x, args.y = scenario.target_x, scenario.target_y
         args.controller = scenario.controller
@@ -177,7 +177,7 @@ def _simulate(args):
     if args.controller == "lqr" and args.no_tracking:
         raise CommandError("--no-tracking applies to --controller pid")
     if args.profile == "free":
-        from ballbot_drake.planning.freeform import plan_freeform_move_3d
+        from ballbot_drake.planning import plan_freeform_move_3d
         plan = plan_freeform_move_3d(p, (0.0, 0.0), (args.x, args.y),
                                      max_lean=np.radians(args.max_lean_deg))
     else:
@@ -202,7 +202,7 @@ def _simulate(args):
         metrics["final_position"][1] - args.y))
     written = []
     if args.plots:
-        from ballbot_drake.views.plotting import (
+        from ballbot_drake.views import (
             plot_static_plan, save_figure, write_closed_loop_figures)
         from pathlib import Path
         written += write_closed_loop_figures(result, plan, args.plots)
@@ -210,7 +210,7 @@ def _simulate(args):
             plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
             Path(args.plots) / "fig6_plan.png"))
     if args.html:
-        from ballbot_drake.views.animation import write_html_animation
+        from ballbot_drake.views import write_html_animation
         written.append(write_html_animation(result, args.html, plan=plan))
     metrics["files"] = [str(f) for f in written]
     if args.json:
@@ -249,8 +249,8 @@ COARSE_SAMPLES_S = 0.11
 
 
 def _montecarlo(args):
-    from ballbot_drake.analysis.robustness import (
-        MonteCarloSpec, montecarlo, terminal_progress)
+    from ballbot_drake.analysis import MonteCarloSpec, montecarlo
+    from ballbot_drake.parallel import terminal_progress
     if args.samples < 1:
         raise CommandError(f"--samples must be >= 1, got {args.samples}")
     if args.workers < 1:
@@ -273,8 +273,8 @@ def _montecarlo(args):
         "samples_per_s": result["samples"] / result["wall_time_s"],
     }
     if args.histogram:
-        from ballbot_drake.views.plotting import _pyplot, save_figure
-        plt = _pyplot()
+        from ballbot_drake.views import pyplot, save_figure
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.hist(100 * errors, bins=min(40, max(5, args.samples // 5)))
         ax.axvline(100 * spec.success_radius_m, color="r", lw=1,
@@ -387,7 +387,7 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
-    from ballbot_drake.planning.core import PlanningError
+    from ballbot_drake.planning import PlanningError
     try:
         return args.run(args)
     except (CommandError, PlanningError, ValueError, KeyError, OSError,

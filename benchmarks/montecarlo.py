@@ -8,7 +8,7 @@ local worker processes, in one process.
 
 import argparse
 
-from ballbot_drake.analysis.robustness import montecarlo
+from ballbot_drake.analysis import montecarlo
 
 
 def main():

@@ -16,7 +16,7 @@ from pydrake.solvers import SnoptSolver
 
 from _timing import median_time
 from ballbot_drake import BallbotParameters, BallbotPlant
-from ballbot_drake.planning.core import (
+from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
 
 DEG = np.pi / 180
@@ -102,7 +102,7 @@ def main():
     print(f"ratio DirectCollocation / MathematicalProgram: "
           f"{t_dc / t_mp:8.1f}x")
 
-    from ballbot_drake.planning.freeform import plan_freeform_move
+    from ballbot_drake.planning import plan_freeform_move
     t_free, free = median_time(lambda: plan_freeform_move(
         p, 0.0, target, max_lean=MAX_LEAN), max(1, min(args.repeats, 3)))
     print(f"free-form 1 m plan (IPOPT, 24 segments, |phi| <= 0.41 deg, "
@@ -110,7 +110,7 @@ def main():
           f"move time {free.tf:.3f} s (sech: {t_mp:.4f} s, move time "
           f"{plan_sech_tf:.3f} s)")
 
-    from ballbot_drake.planning.primitives import generate_library
+    from ballbot_drake.planning import generate_library
     for workers in (1, 2):
         library, seconds = generate_library(
             distances=(0.5, 1.0, 2.0, 3.0, 4.0), leans_deg=(0.5, 1.0, 2.0),

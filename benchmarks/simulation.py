@@ -26,9 +26,9 @@ from scipy.integrate import solve_ivp
 from _timing import median_time
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import dynamics
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.control.controllers import ControllerGains
-from ballbot_drake.planning.core import plan_static_move_3d
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.control import ControllerGains
+from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.model.stick_slip import STICK, stuck_motion
 
 

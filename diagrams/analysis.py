@@ -9,12 +9,12 @@ import json
 
 import numpy as np
 
-from ballbot_drake.analysis.linear import (
+from ballbot_drake.analysis import (
     broken_loop, lqr_lyapunov_certificate, margins, measure_limit_cycle,
     plant_linearization, predict_friction_limit_cycle, roa_grid)
-from ballbot_drake.views.plotting import (
+from ballbot_drake.views import (
     plot_bode, plot_region_of_attraction, plot_root_locus, save_figure)
-from ballbot_drake.simulation.scenarios import run_balance
+from ballbot_drake.simulation import run_balance
 
 from _common import out_dir
 

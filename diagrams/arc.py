@@ -5,10 +5,10 @@ planned floor path and the final error; writes the figures."""
 
 import argparse
 
-from ballbot_drake.planning.core import circular_arc_waypoints
-from ballbot_drake.views.plotting import (
+from ballbot_drake.planning import circular_arc_waypoints
+from ballbot_drake.views import (
     plot_waypoint_plan, save_figure, write_closed_loop_figures)
-from ballbot_drake.simulation.scenarios import run_arc
+from ballbot_drake.simulation import run_arc
 
 from _common import out_dir, report
 
@@ -31,7 +31,7 @@ def main():
     save_figure(plot_waypoint_plan(plan, circular_arc_waypoints(
         speed=args.speed)), out / "fig11_12_plan.png")
     if args.html:
-        from ballbot_drake.views.animation import write_html_animation
+        from ballbot_drake.views import write_html_animation
         write_html_animation(result, args.html, plan=plan)
 
 

@@ -4,8 +4,8 @@ above 0.1 deg) and peak lean, and writes the figures."""
 
 import argparse
 
-from ballbot_drake.views.plotting import plot_body_tracking, save_figure
-from ballbot_drake.simulation.scenarios import run_balance
+from ballbot_drake.views import plot_body_tracking, save_figure
+from ballbot_drake.simulation import run_balance
 
 from _common import out_dir, report
 

@@ -8,8 +8,8 @@ import argparse
 
 import numpy as np
 
-from ballbot_drake.views.plotting import _pyplot, save_figure
-from ballbot_drake.analysis.profiles import compare
+from ballbot_drake.views import pyplot, save_figure
+from ballbot_drake.analysis import compare
 
 from _common import out_dir
 
@@ -36,7 +36,7 @@ def main():
               f"{' (fell)' if r['sech_fell'] else ''}, "
               f"{1e3 * r['free_final_error_m']:.1f}"
               f"{' (fell)' if r['free_fell'] else ''} |")
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for lean in (0.5, 1.0, 2.0, 5.0):
         sel = [r for r in rows if r["max_lean_deg"] == lean]

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation.closed_loop import build_closed_loop
-from ballbot_drake.planning.core import plan_static_move
+from ballbot_drake.simulation import build_closed_loop
+from ballbot_drake.planning import plan_static_move
 
 
 def closed_loop_graphviz(*, max_depth=1):

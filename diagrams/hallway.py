@@ -9,9 +9,9 @@ import json
 
 import numpy as np
 
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.views.plotting import plot_floor_path, save_figure
-from ballbot_drake.planning.primitives import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.views import plot_floor_path, save_figure
+from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
 from ballbot_drake.analysis.robustness import terminal_progress
@@ -56,7 +56,7 @@ def main():
                       "final_error_m": metrics["final_error_m"]}))
     save_figure(plot_floor_path(result), out / "floor_path.png")
     if args.html:
-        from ballbot_drake.views.animation import write_html_animation
+        from ballbot_drake.views import write_html_animation
         write_html_animation(result, args.html)
 
 

@@ -6,9 +6,9 @@ LQR alternative.  Writes Fig. 6-10 for the tracking run."""
 
 import argparse
 
-from ballbot_drake.views.plotting import (
+from ballbot_drake.views import (
     plot_static_plan, save_figure, write_closed_loop_figures)
-from ballbot_drake.simulation.scenarios import run_move_1m
+from ballbot_drake.simulation import run_move_1m
 
 from _common import out_dir, report
 

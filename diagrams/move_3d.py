@@ -4,9 +4,9 @@ Fig. 7-10), both planes with one tf, Coulomb friction on.  Writes Fig.
 
 import argparse
 
-from ballbot_drake.views.plotting import (
+from ballbot_drake.views import (
     plot_static_plan, save_figure, write_closed_loop_figures)
-from ballbot_drake.simulation.scenarios import run_move_3d
+from ballbot_drake.simulation import run_move_3d
 
 from _common import out_dir, report
 
@@ -29,7 +29,7 @@ def main():
     write_closed_loop_figures(result, plan, out)
     save_figure(plot_static_plan(plan.x), out / "fig6_plan.png")
     if args.html:
-        from ballbot_drake.views.animation import write_html_animation
+        from ballbot_drake.views import write_html_animation
         write_html_animation(result, args.html, plan=plan)
 
 

@@ -4,8 +4,8 @@ found on the real robot; the run stops at the 30 deg fall limit."""
 
 import argparse
 
-from ballbot_drake.views.plotting import plot_body_tracking, save_figure
-from ballbot_drake.simulation.scenarios import run_open_loop
+from ballbot_drake.views import plot_body_tracking, save_figure
+from ballbot_drake.simulation import run_open_loop
 
 from _common import out_dir, report
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.planning.core import (
+from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
-from ballbot_drake.views.plotting import (
+from ballbot_drake.views import (
     plot_static_plan, plot_waypoint_plan, save_figure)
 
 

@@ -4,14 +4,14 @@ import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.analysis.linear import (
+from ballbot_drake.analysis import (
     broken_loop, closed_loop_linearization, closed_loop_with_gain,
     lqr_lyapunov_certificate, margins, measure_limit_cycle,
     plant_linearization, predict_friction_limit_cycle, roa_grid)
-from ballbot_drake.simulation.closed_loop import build_closed_loop
-from ballbot_drake.control.controllers import (
+from ballbot_drake.simulation import build_closed_loop
+from ballbot_drake.control import (
     ControllerGains, closed_loop_poles, lqr_gain)
-from ballbot_drake.simulation.scenarios import run_balance
+from ballbot_drake.simulation import run_balance
 
 
 def test_plant_linearization_and_what_the_balancing_pid_cannot_see():

@@ -63,7 +63,7 @@ def test_simulate_integration_flags_default_to_simulate_defaults():
     simulate()'s, so the README's main job runs what the library runs."""
     import inspect
     from ballbot_drake.cli import build_parser
-    from ballbot_drake.simulation.closed_loop import simulate
+    from ballbot_drake.simulation import simulate
     defaults = inspect.signature(simulate).parameters
     args = build_parser().parse_args(["simulate"])
     for flag in ("integrator", "accuracy", "max_step"):

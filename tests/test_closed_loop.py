@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.core import plan_static_move
-from ballbot_drake.simulation.scenarios import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import plan_static_move
+from ballbot_drake.simulation import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop)
 
 REQUIRED_KEYS = {"final_position", "final_velocity", "final_lean_deg",

@@ -9,14 +9,14 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation.closed_loop import (
+from ballbot_drake.simulation import (
     PlanSource, build_closed_loop, plane_trajectories)
 from ballbot_drake.control.controllers import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
     ControllerGains, LqrController, TrackingController, _inner_gains,
     closed_loop_poles, design_gains, lqr_gain, pid_closed_loop_matrix,
     upright_linearization)
-from ballbot_drake.planning.core import plan_static_move
+from ballbot_drake.planning import plan_static_move
 
 G = ControllerGains()
 

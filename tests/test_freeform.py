@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.freeform import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
-from ballbot_drake.planning.core import (
+from ballbot_drake.planning import (
     PlanningError, plan_static_move, planned_torque, solve_ball_trajectory)
-from ballbot_drake.analysis.profiles import matched_limits
+from ballbot_drake.analysis import matched_limits
 
 DEG = np.pi / 180
 P = BallbotParameters()

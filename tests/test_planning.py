@@ -12,7 +12,7 @@ from ballbot_drake.planning.core import (
     PlaneState, PlanningError, QuadratureGrid, Waypoint,
     circular_arc_waypoints, plan_general_move, plan_static_move,
     plan_static_move_3d, plan_waypoints, solve_ball_trajectory)
-from ballbot_drake.planning.body import SechBodyTrajectory
+from ballbot_drake.planning import SechBodyTrajectory
 
 DEG = np.pi / 180
 P = BallbotParameters()
@@ -252,7 +252,7 @@ def test_sparse_peak_rows_equal_the_dense_ones():
 
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), None])
 def test_waypoint_optimality_must_be_positive(bad):
-    from ballbot_drake.planning.core import Waypoint, plan_waypoints
+    from ballbot_drake.planning import Waypoint, plan_waypoints
     with pytest.raises(ValueError, match="optimality"):
         plan_waypoints(BallbotParameters(), [Waypoint(position=(0.2, 0.0))],
                        optimality=bad)
@@ -261,7 +261,7 @@ def test_waypoint_optimality_must_be_positive(bad):
 def test_waypoint_optimality_changes_cost_only_slightly():
     """The final solve's optimality tolerance (1e-3 by default) against a
     tight 1e-7: the same terminal conditions, nearly the same cost."""
-    from ballbot_drake.planning.core import Waypoint, plan_waypoints
+    from ballbot_drake.planning import Waypoint, plan_waypoints
     p = BallbotParameters()
     target = [Waypoint(position=(0.5, 0.5), velocity=(0.1, 0.0))]
     loose = plan_waypoints(p, target).segments[0]

@@ -12,8 +12,8 @@ from pydrake.systems.primitives import (
 from ballbot_drake import (
     BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_)
 from ballbot_drake.model import dynamics
-from ballbot_drake.model.parameters import ModelCoefficients, inertia_coefficients
-from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
+from ballbot_drake.model import ModelCoefficients, inertia_coefficients
+from ballbot_drake.model import BallbotPlantSymbolic
 
 STATES = np.random.default_rng(7).uniform(
     [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.primitives import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
 

@@ -8,9 +8,9 @@ from hypothesis import given, settings, strategies as st
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import dynamics
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.core import PlanningError, plan_static_move
-from ballbot_drake.analysis.robustness import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import PlanningError, plan_static_move
+from ballbot_drake.analysis import (
     MonteCarloSpec, max_push, mismatch_study, montecarlo)
 
 

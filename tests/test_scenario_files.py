@@ -3,7 +3,7 @@ import json
 import pytest
 
 from ballbot_drake.cli import main
-from ballbot_drake.simulation.scenario_files import (
+from ballbot_drake.simulation import (
     find_scenario, load_scenarios)
 
 

@@ -7,8 +7,8 @@ from pydrake.systems.analysis import Simulator
 
 from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.model import dynamics
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.core import plan_static_move
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import plan_static_move
 from ballbot_drake.model.stick_slip import (
     BallbotPlantStickSlip, stuck_motion)
 

@@ -15,12 +15,12 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import (
     Adder, ConstantVectorSource, Linearize, MatrixGain, Multiplexer)
 
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.control.controllers import (
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController,
     lqr_gain)
-from ballbot_drake.model.parameters import BallbotParameters
-from ballbot_drake.model.plant import BallbotPlant
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model import BallbotPlant
 
 
 # ---------------------------------------------------------------------------

@@ -3,10 +3,10 @@ under the same limits, planned and run in closed loop."""
 
 import numpy as np
 
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.planning.freeform import plan_freeform_move
-from ballbot_drake.model.parameters import BallbotParameters
-from ballbot_drake.planning.core import plan_static_move
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.planning import plan_freeform_move
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.planning import plan_static_move
 
 
 def matched_limits(sech_plan, max_lean_rate=np.radians(2.0),

@@ -10,11 +10,11 @@ import time
 import numpy as np
 
 from ballbot_drake.analysis.linear import broken_loop, margins
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.parallel import ordered_map, terminal_progress
-from ballbot_drake.model.parameters import BallbotParameters
-from ballbot_drake.planning.core import plan_static_move, plan_static_move_3d
-from ballbot_drake.simulation.scenarios import PAPER_MAX_LEAN
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.planning import plan_static_move, plan_static_move_3d
+from ballbot_drake.model import PAPER_MAX_LEAN
 
 MISMATCH_FIELDS = ("m_body", "I_body", "l", "D_c")
 

@@ -25,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     Adder, Integrator, Linearize, MatrixGain, Multiplexer, Saturation)
 
-from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.model import BallbotParameters
 
 # Plant state x = [theta, phi, thetadot, phidot].
 _SELECT_PHI = np.array([[0.0, 1, 0, 0], [0, 0, 0, 1]])
@@ -124,7 +124,7 @@ def upright_linearization(parameters=None, friction="viscous"):
     thetadot, phidot], u = tau.  friction="viscous" keeps D_v; the
     linearization of the smoothed Coulomb term (slope D_c / v_s at rest)
     is a different matter, see ballbot_drake.analysis."""
-    from ballbot_drake.model.plant import BallbotPlant
+    from ballbot_drake.model import BallbotPlant
     p = BallbotParameters() if parameters is None else parameters
     plant = BallbotPlant(parameters=p, friction=friction)
     context = plant.CreateDefaultContext()

@@ -1,2 +1,19 @@
 """The model layer: the robot's parameters, the paper's equations of motion
-and the plants built from them."""
+(ballbot_drake.model.dynamics) and the plants built from them."""
+
+from ballbot_drake.model.parameters import (
+    BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PAPER_MAX_LEAN,
+    PARAMETER_NAMES, PLANES, inertia_coefficients)
+from ballbot_drake.model.plant import (
+    BallbotPlant, BallbotPlant3D, BallbotPlant_, BallbotState, ParameterView,
+    build_ballbot_3d)
+from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
+from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
+
+__all__ = [
+    "BallbotParameters", "COEFFICIENT_NAMES", "ModelCoefficients",
+    "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
+    "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
+    "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
+    "BallbotPlantStickSlip",
+]

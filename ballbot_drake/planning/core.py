@@ -32,7 +32,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import dynamics, scalar
 
-from ballbot_drake.model.parameters import BallbotParameters, PLANES
+from ballbot_drake.model import BallbotParameters, PLANES
 from ballbot_drake.planning.body import (
     DEFAULT_K, SechBodyTrajectory, SplineSechBodyTrajectory,
     default_segment_count, hermite_cubic_basis,

@@ -18,7 +18,7 @@ from pydrake.solvers import MathematicalProgram
 
 from ballbot_drake.model import dynamics, scalar
 
-from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning.core import (
     PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid,
     SolveInfo,

@@ -20,7 +20,7 @@ import numpy as np
 
 from ballbot_drake.planning.freeform import FreeformBodyTrajectory, plan_freeform_move
 from ballbot_drake.parallel import ordered_map
-from ballbot_drake.model.parameters import BallbotParameters
+from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning.core import PlaneTrajectories, make_planar_plan
 
 FORMAT = "ballbot_drake.primitives/1"

@@ -18,13 +18,13 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import dynamics
 
-from ballbot_drake.control.controllers import (
+from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController)
-from ballbot_drake.model.parameters import BallbotParameters
-from ballbot_drake.planning.core import PlaneTrajectories
-from ballbot_drake.model.plant import BallbotPlant
-from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
-from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.planning import PlaneTrajectories
+from ballbot_drake.model import BallbotPlant
+from ballbot_drake.model import BallbotPlantSymbolic
+from ballbot_drake.model import BallbotPlantStickSlip
 
 CONTROLLERS = ("pid", "lqr", "none")
 PLANT_MODELS = ("symbolic", "python", "stick_slip")

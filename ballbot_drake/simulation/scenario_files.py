@@ -10,8 +10,8 @@ import numpy as np
 
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 
-from ballbot_drake.control.controllers import ControllerGains
-from ballbot_drake.model.parameters import PARAMETER_NAMES, BallbotParameters
+from ballbot_drake.control import ControllerGains
+from ballbot_drake.model import PARAMETER_NAMES, BallbotParameters
 
 BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 

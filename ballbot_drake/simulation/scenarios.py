@@ -4,13 +4,14 @@ the scripts in diagrams/ and the tests call these."""
 
 import numpy as np
 
+from ballbot_drake.model import PAPER_MAX_LEAN
+
 from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
-from ballbot_drake.model.parameters import BallbotParameters
-from ballbot_drake.planning.core import (
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_static_move_3d,
     plan_waypoints)
 
-PAPER_MAX_LEAN = np.radians(0.41)
 
 
 def settle_time(times, phi, band_deg=0.1):

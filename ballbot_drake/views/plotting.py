@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -17,14 +17,14 @@ def save_figure(fig, filename):
     filename = Path(filename)
     filename.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(filename, dpi=110, bbox_inches="tight")
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return filename
 
 
 def plot_static_plan(plan, title="Planned trajectories (paper Fig. 6)"):
     """Fig. 6: (a) the planned body angle phi_p, (b) the ball angle
     theta_p from the dynamic constraint, of a StaticPlan or PlanarPlan."""
-    plt = _pyplot()
+    plt = pyplot()
     plane = getattr(plan, "plane", plan)
     t = np.linspace(plane.t0, plane.tf, 2001)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
@@ -46,7 +46,7 @@ def plot_waypoint_plan(plan, waypoints=None,
                        title="Piecewise plan (paper Fig. 11-12)"):
     """Fig. 11-12: the planned floor path and each plane's body and ball
     angles of a WaypointPlan."""
-    plt = _pyplot()
+    plt = pyplot()
     t = np.linspace(plan.t0, plan.tf, 2001)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     path = plan.floor_path(t)
@@ -95,7 +95,7 @@ def _plane_axes(plt, result, title):
 def plot_compensation(result):
     """Fig. 7: the desired body angle phi_d = phi_p + phi_c and the
     feedback compensation phi_c, per plane."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = _plane_axes(plt, result, "Desired body angle with feedback "
                             "compensation (paper Fig. 7)")
     for plane, ax in axes.items():
@@ -119,7 +119,7 @@ def plot_compensation(result):
 def _plot_tracking(result, title, desired, actual, ylabel):
     """Per plane: a desired signal (times, values) dashed against the
     actual one."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = _plane_axes(plt, result, title)
     for plane, ax in axes.items():
         (t_d, v_d, label_d), (t_a, v_a, label_a) = desired(plane), \
@@ -163,7 +163,7 @@ def plot_ball_tracking(result):
 
 def plot_floor_path(result, plan=None):
     """Fig. 10: the ball's path on the floor, planned and actual."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 5))
     x, _ = result.floor_position("x") if "x" in result.states else (
         None, None)
@@ -189,7 +189,7 @@ def plot_floor_path(result, plan=None):
 
 def plot_torque(result):
     """The motor torque per plane."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = _plane_axes(plt, result, "Motor torque")
     for plane, ax in axes.items():
         ax.plot(result.times[plane], result.torques[plane])
@@ -217,8 +217,8 @@ def write_closed_loop_figures(result, plan, directory, prefix=""):
 def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
     """Bode plot of loop gains L = -G of broken loops:
     models = {label: LinearModel}."""
-    from ballbot_drake.analysis.linear import loop_gain
-    plt = _pyplot()
+    from ballbot_drake.analysis import loop_gain
+    plt = pyplot()
     omega = np.logspace(-2, 3, 2000) if omega is None else omega
     fig, (mag, phase) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for label, model in models.items():
@@ -243,8 +243,8 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
 
 def plot_root_locus(model, gains=None, title="Root locus of the loop gain"):
     """Closed-loop eigenvalues as the loop gain is scaled by k."""
-    from ballbot_drake.analysis.linear import closed_loop_with_gain
-    plt = _pyplot()
+    from ballbot_drake.analysis import closed_loop_with_gain
+    plt = pyplot()
     gains = np.logspace(-2, 1, 400) if gains is None else gains
     fig, ax = plt.subplots(figsize=(6.5, 5))
     eig = np.array([np.linalg.eigvals(closed_loop_with_gain(model, k))
@@ -269,7 +269,7 @@ def plot_region_of_attraction(phi_deg, phidot_deg_s, recovered,
                               title="Region of attraction of balancing"):
     """The simulated grid (recovered or not) and, if given, the (phi,
     phidot) slice of a LyapunovCertificate's sublevel set."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 5))
     P, R = np.meshgrid(phi_deg, phidot_deg_s, indexing="ij")
     ax.scatter(P[recovered], R[recovered], c="tab:green", s=14,
