@@ -24,7 +24,22 @@ def report(name, metrics, *, as_json=False):
             print(f"  {key:24s} {value}")
 
 
+def default_out(script_file):
+    """out/<script name>/: where a diagrams/ script writes by default."""
+    return Path("out") / Path(script_file).stem
+
+
 def out_dir(path):
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def wrote(*paths):
+    """Prints the files a script wrote (one per line); returns them."""
+    flat = []
+    for path in paths:
+        flat.extend(path if isinstance(path, (list, tuple)) else [path])
+    for path in flat:
+        print(f"wrote {path}")
+    return flat

@@ -10,7 +10,7 @@ from ballbot_drake.views import (
     plot_waypoint_plan, save_figure, write_closed_loop_figures)
 from ballbot_drake.simulation import run_arc
 
-from _common import out_dir, report
+from _common import default_out, out_dir, report, wrote
 
 
 def main():
@@ -18,7 +18,8 @@ def main():
     parser.add_argument("--speed", type=float, default=0.1,
                         help="speed through the middle point, m/s")
     parser.add_argument("--max-lean-deg", type=float, default=1.0)
-    parser.add_argument("--out", default="out/arc")
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
     parser.add_argument("--html")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -27,12 +28,12 @@ def main():
     metrics, result, plan = run_arc(speed=args.speed,
                                     max_lean=np.radians(args.max_lean_deg))
     report("circular arc (0, 0) -> (1, 1) m", metrics, as_json=args.json)
-    write_closed_loop_figures(result, plan, out)
-    save_figure(plot_waypoint_plan(plan, circular_arc_waypoints(
-        speed=args.speed)), out / "fig11_12_plan.png")
+    wrote(write_closed_loop_figures(result, plan, out),
+          save_figure(plot_waypoint_plan(plan, circular_arc_waypoints(
+              speed=args.speed)), out / "fig11_12_plan.png"))
     if args.html:
         from ballbot_drake.views import write_html_animation
-        write_html_animation(result, args.html, plan=plan)
+        wrote(write_html_animation(result, args.html, plan=plan))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ import argparse
 from ballbot_drake.views import plot_body_tracking, save_figure
 from ballbot_drake.simulation import run_balance
 
-from _common import out_dir, report
+from _common import default_out, out_dir, report, wrote
 
 
 def main():
@@ -15,20 +15,27 @@ def main():
     parser.add_argument("--lean-deg", type=float, default=2.0)
     parser.add_argument("--push-newtons", type=float, default=100.0)
     parser.add_argument("--push-seconds", type=float, default=0.1)
-    parser.add_argument("--out", default="out/balance")
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     out = out_dir(args.out)
     metrics, result, _ = run_balance(initial_lean_deg=args.lean_deg)
     report(f"balancing from {args.lean_deg:g} deg", metrics,
            as_json=args.json)
-    save_figure(plot_body_tracking(result), out / "lean_recovery.png")
+    wrote(save_figure(plot_body_tracking(
+        result, title=f"Balancing from a {args.lean_deg:g} deg lean "
+        f"(commanded phi_d = phi_c, holding the ball at theta = 0)"),
+        out / "lean_recovery.png"))
     metrics, result, _ = run_balance(
         initial_lean_deg=0.0, push=(1.0, args.push_seconds,
                                     args.push_newtons))
     report(f"push of {args.push_newtons * args.push_seconds:g} N s at "
            f"t = 1 s", metrics, as_json=args.json)
-    save_figure(plot_body_tracking(result), out / "push_recovery.png")
+    wrote(save_figure(plot_body_tracking(
+        result, title=f"Recovery from a {args.push_newtons:g} N, "
+        f"{args.push_seconds:g} s push on the body at t = 1 s"),
+        out / "push_recovery.png"))
 
 
 if __name__ == "__main__":

@@ -11,12 +11,13 @@ import numpy as np
 from ballbot_drake.views import pyplot, save_figure
 from ballbot_drake.analysis import compare
 
-from _common import out_dir
+from _common import default_out, out_dir, wrote
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out/profiles")
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
     args = parser.parse_args()
     out = out_dir(args.out)
     rows = [compare(d, np.radians(lean)) for d in (0.5, 1.0, 2.0, 4.0)
@@ -38,19 +39,19 @@ def main():
               f"{' (fell)' if r['free_fell'] else ''} |")
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for lean in (0.5, 1.0, 2.0, 5.0):
+    for i, lean in enumerate((0.5, 1.0, 2.0, 5.0)):
         sel = [r for r in rows if r["max_lean_deg"] == lean]
         d = [r["distance_m"] for r in sel]
-        ax.plot(d, [r["sech_tf_s"] for r in sel], "o--",
+        ax.plot(d, [r["sech_tf_s"] for r in sel], "o--", color=f"C{i}",
                 label=f"sech, {lean:g} deg")
-        ax.plot(d, [r["free_tf_s"] for r in sel], "s-",
-                label=f"free, {lean:g} deg")
+        ax.plot(d, [r["free_tf_s"] for r in sel], "s-", color=f"C{i}",
+                label=f"free-form, {lean:g} deg")
     ax.set_xlabel("distance [m]")
     ax.set_ylabel("move time [s]")
     ax.set_title("Move time: sech (Eq. 9) vs free-form lean profile")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    save_figure(fig, out / "move_time.png")
+    wrote(save_figure(fig, out / "move_time.png"))
 
 
 if __name__ == "__main__":

@@ -1,29 +1,30 @@
 """Draws the closed-loop Diagram (planar, PID balancing + tracking) with
 Drake's Graphviz output: writes the .dot file and, where Graphviz's `dot`
-is installed, a PNG (the README's figure, docs/closed_loop_diagram.png)."""
+is installed, a PNG (by default into out/draw_diagram/; the copy in docs/
+was made with `--out docs/closed_loop_diagram`)."""
 
 import argparse
 import shutil
 import subprocess
 from pathlib import Path
 
-import numpy as np
 
-from ballbot_drake import BallbotParameters
+from ballbot_drake.model import PAPER_MAX_LEAN, BallbotParameters
 from ballbot_drake.simulation import build_closed_loop
 from ballbot_drake.planning import plan_static_move
 
 
 def closed_loop_graphviz(*, max_depth=1):
     p = BallbotParameters()
-    plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(0.41))
+    plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN)
     loop = build_closed_loop(plan, feedforward=True)
     return loop.diagram.GetGraphvizString(max_depth=max_depth)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="docs/closed_loop_diagram")
+    parser.add_argument("--out", default="out/draw_diagram/closed_loop_diagram",
+                        help="path without suffix (default: %(default)s)")
     parser.add_argument("--max-depth", type=int, default=1)
     args = parser.parse_args()
     out = Path(args.out)

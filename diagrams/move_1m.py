@@ -10,19 +10,20 @@ from ballbot_drake.views import (
     plot_static_plan, save_figure, write_closed_loop_figures)
 from ballbot_drake.simulation import run_move_1m
 
-from _common import out_dir, report
+from _common import default_out, out_dir, report, wrote
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out/move_1m")
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     out = out_dir(args.out)
     metrics, result, plan = run_move_1m()
     report("1 m, PID balancing + tracking", metrics, as_json=args.json)
-    write_closed_loop_figures(result, plan.plane, out)
-    save_figure(plot_static_plan(plan), out / "fig6_plan.png")
+    wrote(write_closed_loop_figures(result, plan.plane, out),
+          save_figure(plot_static_plan(plan), out / "fig6_plan.png"))
     for name, kwargs in (
             ("1 m, balancing loop only (feedforward tracking)",
              dict(tracking=False)),

@@ -8,7 +8,7 @@ from ballbot_drake.views import (
     plot_static_plan, save_figure, write_closed_loop_figures)
 from ballbot_drake.simulation import run_move_3d
 
-from _common import out_dir, report
+from _common import default_out, out_dir, report, wrote
 
 
 def main():
@@ -17,7 +17,8 @@ def main():
     parser.add_argument("--y", type=float, default=1.0)
     parser.add_argument("--controller", choices=("pid", "lqr"),
                         default="pid")
-    parser.add_argument("--out", default="out/move_3d")
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
     parser.add_argument("--html")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -26,11 +27,11 @@ def main():
                                         controller=args.controller)
     report(f"(0, 0) -> ({args.x:g}, {args.y:g}) m, {args.controller}",
            metrics, as_json=args.json)
-    write_closed_loop_figures(result, plan, out)
-    save_figure(plot_static_plan(plan.x), out / "fig6_plan.png")
+    wrote(write_closed_loop_figures(result, plan, out),
+          save_figure(plot_static_plan(plan.x), out / "fig6_plan.png"))
     if args.html:
         from ballbot_drake.views import write_html_animation
-        write_html_animation(result, args.html, plan=plan)
+        wrote(write_html_animation(result, args.html, plan=plan))
 
 
 if __name__ == "__main__":

@@ -29,13 +29,18 @@ def plan_paper_moves(*, parameters=None, max_lean_deg=0.41,
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("out"))
+    parser.add_argument("--out", type=Path,
+                        default=Path("out") / Path(__file__).stem,
+                        help="output folder (default: %(default)s)")
     args = parser.parse_args()
     min_time, fixed, arc = plan_paper_moves()
-    save_figure(plot_static_plan(fixed, "1 m move, tf = 19.54 s "
-                                 "(paper Fig. 6)"), args.out / "fig6_plan.png")
-    save_figure(plot_waypoint_plan(arc, circular_arc_waypoints()),
-                args.out / "fig11_12_arc_plan.png")
+    for path in (
+            save_figure(plot_static_plan(fixed, "1 m move, tf = 19.54 s "
+                                         "(paper Fig. 6)"),
+                        args.out / "fig6_plan.png"),
+            save_figure(plot_waypoint_plan(arc, circular_arc_waypoints()),
+                        args.out / "fig11_12_arc_plan.png")):
+        print(f"wrote {path}")
     print(json.dumps({"min_time_0.41deg": min_time.to_dict(),
                       "fixed_tf_19.54s": fixed.to_dict(),
                       "arc_segment_durations_s": [

@@ -38,7 +38,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--lean-deg", type=float, default=2.0)
     parser.add_argument("--t-final", type=float, default=1.5)
-    parser.add_argument("--out", type=Path, default=Path("out/plant_fall.png"))
+    parser.add_argument("--out", type=Path,
+                        default=Path("out/plant_fall/plant_fall.png"),
+                        help="the PNG to write (default: %(default)s)")
     args = parser.parse_args()
     import matplotlib
     matplotlib.use("Agg")
