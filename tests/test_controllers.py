@@ -1,30 +1,35 @@
+"""The controllers and their design against independent computations:
+Drake's Linearize of the wired Diagrams, Drake's LQR solution, the
+equations in the controllers' docstrings evaluated by hand."""
+
 import dataclasses
 
 import numpy as np
 import pytest
 
 from pydrake.autodiffutils import AutoDiffXd
+from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import (
-    InputPortSelection, OutputPortSelection)
-from pydrake.systems.primitives import Linearize
+    Diagram, DiagramBuilder, InputPortSelection, OutputPortSelection)
+from pydrake.systems.primitives import ConstantVectorSource, Linearize
 
-from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation import (
-    PlanSource, build_closed_loop, plane_trajectories)
-from ballbot_drake.control.controllers import (
+from ballbot_drake import BallbotParameters, BallbotPlant
+from ballbot_drake.simulation import PlanSource, build_closed_loop
+from ballbot_drake.control import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
-    ControllerGains, LqrController, TrackingController, _inner_gains,
-    closed_loop_poles, design_gains, lqr_gain, pid_closed_loop_matrix,
+    ControllerGains, LqrController, TrackingController, closed_loop_poles,
+    design_gains, inner_loop_gains, lqr_gain, pid_closed_loop_matrix,
     upright_linearization)
 from ballbot_drake.planning import plan_static_move
 
 G = ControllerGains()
+GAIN_FIELDS = ("balance_kp", "balance_ki", "balance_kd", "track_kp",
+               "track_ki", "track_kd")
 
 
 def test_default_gains_are_the_design():
     designed = design_gains()
-    for field in ("balance_kp", "balance_ki", "balance_kd", "track_kp",
-                  "track_ki", "track_kd"):
+    for field in GAIN_FIELDS:
         np.testing.assert_allclose(getattr(G, field),
                                    getattr(designed, field), rtol=1e-5)
     assert DEFAULT_BALANCE_POLES == (3.0, 10.0, 40.0)
@@ -32,37 +37,13 @@ def test_default_gains_are_the_design():
 
 
 def test_documented_closed_loop_poles():
+    """All six achieved poles of the default (unreachable) pole set, as
+    ControllerGains' docstring states them."""
     poles = closed_loop_poles(G)
     np.testing.assert_allclose(
         poles, np.sort_complex([-40.0287, -9.8691, -3.2918,
                                 -0.86855 - 0.48765j, -0.86855 + 0.48765j,
                                 -0.47336]), atol=2e-3)
-    assert np.max(poles.real) < -0.4
-
-
-def test_inner_loop_pole_placement_is_exact_on_the_reduced_model():
-    p = BallbotParameters()
-    kp, ki, kd = _inner_gains(p, (3.0, 10.0, 40.0))
-    det = p.alpha * p.gamma - p.beta**2
-    b = (p.alpha + p.beta) / det
-    lam2 = p.alpha * p.beta * p.g / (p.r * det)
-    np.testing.assert_allclose(
-        np.roots([1, b * kd, b * kp - lam2, b * ki]).real.min(), -40.0,
-        rtol=1e-9)
-
-
-def test_separately_designed_loops_are_unstable_together():
-    """Why design_gains works on the full loop: triple poles designed for
-    each loop alone (inner at -6, outer at -0.8 on theta'' = c phi) give an
-    unstable cascade, through the tracking D term's coupling."""
-    p = BallbotParameters()
-    kp, ki, kd = _inner_gains(p, (6.0, 6.0, 6.0))
-    c = p.beta * p.g / (p.r * (p.alpha + p.beta))
-    w = 0.8
-    gains = ControllerGains(balance_kp=kp, balance_ki=ki, balance_kd=kd,
-                            track_kp=3 * w**2 / c, track_ki=w**3 / c,
-                            track_kd=3 * w / c)
-    assert np.max(closed_loop_poles(gains).real) > 1.0
 
 
 def _linearized_poles(loop):
@@ -71,6 +52,68 @@ def _linearized_poles(loop):
                        input_port_index=InputPortSelection.kNoInput,
                        output_port_index=OutputPortSelection.kNoOutput)
     return np.sort_complex(np.linalg.eigvals(linear.A()))
+
+
+@pytest.mark.parametrize("balance_poles, track_poles", [
+    ((3.0, 10.0, 40.0), (0.2, 0.3, 0.4)),
+    ((2.0, 5.0, 20.0), (0.2, 0.3, 0.4)),
+    ((8.0, 20.0, 60.0), (0.2, 0.3, 0.4)),
+])
+def test_design_places_every_pole_of_a_reachable_set(balance_poles,
+                                                     track_poles):
+    """Each of the six requested poles is a pole of the wired closed loop
+    (Drake's Linearize of build_closed_loop's Diagram with the designed
+    gains), not only of the design's own matrix."""
+    gains = design_gains(balance_poles=balance_poles,
+                         track_poles=track_poles)
+    requested = np.sort_complex(-np.array(balance_poles + track_poles,
+                                          dtype=complex))
+    np.testing.assert_allclose(closed_loop_poles(gains), requested,
+                               rtol=1e-9)
+    loop = build_closed_loop(None, friction="viscous", gains=gains)
+    np.testing.assert_allclose(_linearized_poles(loop), requested,
+                               rtol=1e-6)
+
+
+def test_design_fits_a_repeated_pole_through_the_polynomial():
+    """A triple track pole (reachable): the closed loop's characteristic
+    polynomial is prod(s + pole) coefficient by coefficient (eigenvalues
+    of a triple root are ill-conditioned, the polynomial is not)."""
+    poles = (3.0, 10.0, 40.0, 0.3, 0.3, 0.3)
+    gains = design_gains(balance_poles=poles[:3], track_poles=poles[3:])
+    A, B = upright_linearization()
+    np.testing.assert_allclose(np.poly(pid_closed_loop_matrix(A, B, gains)),
+                               np.poly([-w for w in poles]), rtol=1e-9)
+
+
+def test_inner_loop_gains_place_the_poles_exactly_without_friction():
+    """On the frictionless upright linearization the phi row does not see
+    theta, so the five-state balancing loop has the three requested poles
+    and the ball's double integrator: s^2 prod(s + pole)."""
+    p = BallbotParameters()
+    poles = (3.0, 10.0, 40.0)
+    kp, ki, kd = inner_loop_gains(p, poles)
+    gains = ControllerGains(balance_kp=kp, balance_ki=ki, balance_kd=kd)
+    A, B = upright_linearization(p, "none")
+    characteristic = np.poly(pid_closed_loop_matrix(A, B, gains,
+                                                    tracking=False))
+    expected = np.poly([-3.0, -10.0, -40.0, 0.0, 0.0])
+    np.testing.assert_allclose(characteristic, expected, rtol=1e-9,
+                               atol=1e-9 * np.abs(expected).max())
+
+
+def test_separately_designed_loops_are_unstable_together():
+    """Why design_gains works on the full loop: triple poles designed for
+    each loop alone (inner at -6, outer at -0.8 on theta'' = c phi) give an
+    unstable cascade, through the tracking D term's coupling."""
+    p = BallbotParameters()
+    kp, ki, kd = inner_loop_gains(p, (6.0, 6.0, 6.0))
+    c = p.beta * p.g / (p.r * (p.alpha + p.beta))
+    w = 0.8
+    gains = ControllerGains(balance_kp=kp, balance_ki=ki, balance_kd=kd,
+                            track_kp=3 * w**2 / c, track_ki=w**3 / c,
+                            track_kd=3 * w / c)
+    assert np.max(closed_loop_poles(gains).real) > 1.0
 
 
 @pytest.mark.parametrize("plant", ["python", "symbolic"])
@@ -88,12 +131,50 @@ def test_diagram_linearization_matches_hand_computed_poles(plant):
         closed_loop_poles(G, tracking=False), rtol=1e-6, atol=1e-8)
 
 
+@pytest.mark.parametrize("make, name, inputs, outputs", [
+    (lambda: BalancingController(G), "balancing_controller",
+     ["phi_desired", "state"], ["torque"]),
+    (lambda: TrackingController(G), "tracking_controller",
+     ["theta_plan", "phi_plan", "state"],
+     ["phi_desired", "phi_compensation"]),
+    (lambda: LqrController(None, G), "lqr_controller",
+     ["plan_state", "state"], ["torque"]),
+])
+def test_controllers_are_named_diagrams(make, name, inputs, outputs):
+    """Diagram subclasses with the documented names and ports, each port
+    also reachable through its get_<name>_{input,output}_port accessor."""
+    system = make()
+    assert isinstance(system, Diagram)
+    assert system.get_name() == name
+    assert [system.get_input_port(i).get_name()
+            for i in range(system.num_input_ports())] == inputs
+    assert [system.get_output_port(i).get_name()
+            for i in range(system.num_output_ports())] == outputs
+    for port in inputs:
+        accessor = getattr(system, f"get_{port}_input_port")
+        assert accessor().get_index() == \
+            system.GetInputPort(port).get_index()
+    for port in outputs:
+        accessor = getattr(system, f"get_{port}_output_port")
+        assert accessor().get_index() == \
+            system.GetOutputPort(port).get_index()
+
+
+@pytest.mark.parametrize("make", [BalancingController, TrackingController,
+                                  lambda g: LqrController(None, g)])
+def test_controllers_refuse_what_is_not_gains(make):
+    with pytest.raises(TypeError, match="gains must be ControllerGains, "
+                                        "got dict"):
+        make({"balance_kp": 1.0})
+
+
 def test_balancing_controller_known_output():
     controller = BalancingController(G)
     context = controller.CreateDefaultContext()
-    controller.GetInputPort("phi_desired").FixValue(context, [0.01, 0.002])
-    controller.GetInputPort("state").FixValue(context, [3.0, 0.02, 1.0, 0.1])
-    tau = controller.GetOutputPort("torque").Eval(context)[0]
+    controller.get_phi_desired_input_port().FixValue(context, [0.01, 0.002])
+    controller.get_state_input_port().FixValue(context,
+                                               [3.0, 0.02, 1.0, 0.1])
+    tau = controller.get_torque_output_port().Eval(context)[0]
     np.testing.assert_allclose(
         tau, G.balance_kp * (0.02 - 0.01) + G.balance_kd * (0.1 - 0.002),
         rtol=1e-12)
@@ -102,27 +183,58 @@ def test_balancing_controller_known_output():
     np.testing.assert_allclose(
         controller.EvalTimeDerivatives(context).CopyToVector(), [-0.01])
     np.testing.assert_allclose(
-        controller.GetOutputPort("torque").Eval(context)[0],
+        controller.get_torque_output_port().Eval(context)[0],
         tau - G.balance_ki * 0.5, rtol=1e-12)
 
 
 def test_tracking_controller_eq15_and_saturation():
     controller = TrackingController(G)
     context = controller.CreateDefaultContext()
-    controller.GetInputPort("theta_plan").FixValue(context, [1.0, 0.5])
-    controller.GetInputPort("phi_plan").FixValue(context, [0.003, 0.001])
-    controller.GetInputPort("state").FixValue(context, [0.9, 0.0, 0.4, 0.0])
-    phi_c = G.track_kp * 0.1 + G.track_kd * 0.1
+    controller.get_theta_plan_input_port().FixValue(context, [1.0, 0.5])
+    controller.get_phi_plan_input_port().FixValue(context, [0.003, 0.001])
+    controller.get_state_input_port().FixValue(context,
+                                               [0.9, 0.0, 0.4, 0.0])
+    context.SetContinuousState([0.2])
+    phi_c = G.track_kp * 0.1 + G.track_ki * 0.2 + G.track_kd * 0.1
     np.testing.assert_allclose(
-        controller.GetOutputPort("phi_compensation").Eval(context), [phi_c],
-        rtol=1e-12)
+        controller.get_phi_compensation_output_port().Eval(context),
+        [phi_c], rtol=1e-12)
     np.testing.assert_allclose(
-        controller.GetOutputPort("phi_desired").Eval(context),
+        controller.get_phi_desired_output_port().Eval(context),
         [0.003 + phi_c, 0.001], rtol=1e-12)
-    controller.GetInputPort("theta_plan").FixValue(context, [100.0, 0.0])
+    # The integral of e = theta_p - theta is the continuous state.
     np.testing.assert_allclose(
-        controller.GetOutputPort("phi_compensation").Eval(context),
-        [G.compensation_limit])
+        controller.EvalTimeDerivatives(context).CopyToVector(), [0.1],
+        rtol=1e-12)
+    for theta_p, limit in ((100.0, G.compensation_limit),
+                           (-100.0, -G.compensation_limit)):
+        controller.get_theta_plan_input_port().FixValue(context,
+                                                        [theta_p, 0.0])
+        np.testing.assert_allclose(
+            controller.get_phi_compensation_output_port().Eval(context),
+            [limit])
+        np.testing.assert_allclose(
+            controller.get_phi_desired_output_port().Eval(context),
+            [0.003 + limit, 0.001])
+
+
+def test_lqr_controller_known_output():
+    """tau = -K [x - x_p, z] with the documented K."""
+    controller = LqrController(None, G)
+    K, _ = lqr_gain(None, G)
+    np.testing.assert_array_equal(controller.K, K)
+    context = controller.CreateDefaultContext()
+    x = np.array([0.9, 0.01, 0.4, -0.02])
+    x_p = np.array([1.0, 0.003, 0.5, 0.001])
+    controller.get_state_input_port().FixValue(context, x)
+    controller.get_plan_state_input_port().FixValue(context, x_p)
+    context.SetContinuousState([0.3])
+    np.testing.assert_allclose(
+        controller.get_torque_output_port().Eval(context),
+        -K @ np.concatenate([x - x_p, [0.3]]), rtol=1e-12)
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(),
+        [x_p[0] - x[0]], rtol=1e-12)
 
 
 @pytest.mark.parametrize("make", [lambda: BalancingController(G),
@@ -138,17 +250,19 @@ def test_controllers_convert_to_autodiff(make):
     state = np.array([0.9, 0.01, 0.4, -0.02])
     for i in range(system.num_input_ports()):
         port = system.get_input_port(i)
-        value = state if port.get_name() == "state" else \
+        name = port.get_name()
+        value = state if name == "state" else \
             np.linspace(0.1, 0.2, port.size())
         port.FixValue(context, value)
-        if port.get_name() == "state":
+        if name == "state":
             ad_value = [AutoDiffXd(v, np.eye(4)[k])
                         for k, v in enumerate(value)]
         else:
             ad_value = [AutoDiffXd(v, np.zeros(4)) for v in value]
-        converted.get_input_port(i).FixValue(ad_context, ad_value)
-    out = system.get_output_port(0).Eval(context)
-    ad_out = converted.get_output_port(0).Eval(ad_context)
+        converted.GetInputPort(name).FixValue(ad_context, ad_value)
+    output = system.get_output_port(0).get_name()
+    out = system.GetOutputPort(output).Eval(context)
+    ad_out = converted.GetOutputPort(output).Eval(ad_context)
     np.testing.assert_allclose([v.value() for v in ad_out], out,
                                rtol=1e-14)
     if system.get_name() == "balancing_controller":
@@ -157,18 +271,55 @@ def test_controllers_convert_to_autodiff(make):
                                    rtol=1e-12)
 
 
-def test_lqr_gain_solves_the_riccati_equation():
-    A, B = upright_linearization()
-    Aa = np.zeros((5, 5))
-    Aa[:4, :4] = A
-    Aa[4, 0] = -1.0
-    Ba = np.vstack([B, [[0.0]]])
-    K, S = lqr_gain()
+def _wired_open_loop():
+    """The viscous plant and LqrController regulating to rest, the loop
+    open at the torque: Drake's Linearize gives the augmented plant
+    (state [x, z]) as A, B and the controller's gain as C = -K."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", BallbotPlant(friction="viscous"))
+    lqr = builder.AddNamedSystem("lqr", LqrController(None, G))
+    force = builder.AddNamedSystem("force", ConstantVectorSource([0.0]))
+    plan = builder.AddNamedSystem("plan", ConstantVectorSource(np.zeros(4)))
+    builder.Connect(force.get_output_port(),
+                    plant.get_body_force_input_port())
+    builder.Connect(plan.get_output_port(), lqr.get_plan_state_input_port())
+    builder.Connect(plant.get_state_output_port(),
+                    lqr.get_state_input_port())
+    builder.ExportInput(plant.get_torque_input_port(), "torque")
+    builder.ExportOutput(lqr.get_torque_output_port(), "command")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("torque").FixValue(context, [0.0])
+    return Linearize(diagram, context)
+
+
+def test_lqr_gain_solves_the_riccati_equation_of_the_wired_loop():
+    """S from Drake's LinearQuadraticRegulator solves the algebraic
+    Riccati equation of the augmented plant as the wired Diagram
+    linearizes, and the controller applies K = R^-1 B' S of it."""
+    linear = _wired_open_loop()
+    A, B = linear.A(), linear.B()
+    K, S = lqr_gain(None, G)
     Q, R = np.diag(G.lqr_q), np.array([[G.lqr_r]])
-    residual = Aa.T @ S + S @ Aa - S @ Ba @ np.linalg.solve(R, Ba.T @ S) + Q
-    np.testing.assert_allclose(residual, 0.0, atol=1e-6 * np.abs(S).max())
-    np.testing.assert_allclose(K, np.linalg.solve(R, Ba.T @ S), rtol=1e-9)
-    assert np.max(np.linalg.eigvals(Aa - Ba @ K).real) < 0
+    residual = A.T @ S + S @ A - S @ B @ np.linalg.solve(R, B.T @ S) + Q
+    np.testing.assert_allclose(residual, 0.0, atol=1e-9 * np.abs(S).max())
+    np.testing.assert_allclose(S, S.T, rtol=1e-12, atol=1e-9)
+    assert np.min(np.linalg.eigvalsh(S)) > 0
+    np.testing.assert_allclose(linear.C(), -K, rtol=1e-12)
+    np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ S), rtol=1e-9)
+    drake_K, _ = LinearQuadraticRegulator(A, B, Q, R)
+    np.testing.assert_allclose(K, drake_K, rtol=1e-9)
+
+
+def test_lqr_closed_loop_is_the_riccati_design():
+    """The wired LQR loop (build_closed_loop) has the eigenvalues of
+    A - B K of the open-loop linearization, all stable."""
+    linear = _wired_open_loop()
+    K, _ = lqr_gain(None, G)
+    expected = np.sort_complex(np.linalg.eigvals(linear.A() - linear.B() @ K))
+    loop = build_closed_loop(None, friction="viscous", controller="lqr")
+    np.testing.assert_allclose(_linearized_poles(loop), expected, rtol=1e-6)
+    assert np.max(expected.real) < 0
 
 
 def test_plan_source_plays_the_plan():
@@ -227,5 +378,5 @@ def test_bad_gains_yaml():
 def test_bad_design_poles():
     with pytest.raises(ValueError, match="poles > 0"):
         design_gains(balance_poles=(1.0, -2.0, 3.0))
-    A, B = upright_linearization()
-    assert pid_closed_loop_matrix(A, B, G).shape == (6, 6)
+    with pytest.raises(ValueError, match="three balance and three track"):
+        design_gains(track_poles=(1.0, 2.0))

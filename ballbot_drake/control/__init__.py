@@ -1,15 +1,18 @@
-"""The control layer: gains, their design, and the controllers (the
-paper's balancing and tracking PIDs, the LQR) as Drake systems."""
+"""The control layer: gains (gains.py), their design from the upright
+linearization (design.py), and the controllers as Drake Diagrams: the
+paper's balancing and tracking PIDs (pid.py) and an LQR (lqr.py)."""
 
-from ballbot_drake.control.controllers import (
-    BalancingController, ControllerGains, DEFAULT_BALANCE_POLES,
-    DEFAULT_TRACK_POLES, LqrController, TrackingController,
-    closed_loop_poles, design_gains, lqr_gain, pid_closed_loop_matrix,
+from ballbot_drake.control.design import (
+    DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, closed_loop_poles,
+    design_gains, inner_loop_gains, pid_closed_loop_matrix,
     upright_linearization)
+from ballbot_drake.control.gains import ControllerGains
+from ballbot_drake.control.lqr import LqrController, lqr_gain
+from ballbot_drake.control.pid import BalancingController, TrackingController
 
 __all__ = [
     "BalancingController", "ControllerGains", "DEFAULT_BALANCE_POLES",
     "DEFAULT_TRACK_POLES", "LqrController", "TrackingController",
-    "closed_loop_poles", "design_gains", "lqr_gain",
+    "closed_loop_poles", "design_gains", "inner_loop_gains", "lqr_gain",
     "pid_closed_loop_matrix", "upright_linearization",
 ]

@@ -1,0 +1,194 @@
+"""Gain design from the model: the upright linearization (written once;
+the analysis imports it), the PID cascade's closed-loop matrix, and pole
+placement for the paper's two PIDs (Sec. VI).
+
+State x = [theta, phi, thetadot, phidot] (rad, rad/s), input u = tau
+(N m); poles in 1/s, given as the positive w of each factor (s + w).
+"""
+
+import numpy as np
+
+from pydrake.systems.primitives import Linearize
+
+from ballbot_drake.control.gains import ControllerGains
+from ballbot_drake.model import BallbotParameters, BallbotPlant
+
+# Chosen by simulating the 1 m move with Coulomb friction: slower designs
+# (e.g. (2, 5, 20) and 0.5) leave a stick-slip cycle of +-2.6 cm around
+# the goal; these leave +-3.4 mm.
+DEFAULT_BALANCE_POLES = (3.0, 10.0, 40.0)
+DEFAULT_TRACK_POLES = (0.8, 0.8, 0.8)
+
+# The starting point of design_gains' fit (see there).
+_START_BALANCE_POLES = (40.0, 2.0, 2.0)
+_START_TRACK_POLE = 0.3
+
+
+def upright_linearization(parameters=None, friction="viscous"):
+    """(A, B) of the planar plant at upright rest, xdot = A x + B tau:
+    Drake's Linearize of BallbotPlant (torque and body force zero).
+
+    friction="viscous" keeps D_v; "none" drops it.  The linearization of
+    the smoothed Coulomb term (slope D_c / v_s at rest) is a different
+    matter, see ballbot_drake.analysis.  A is 4 x 4, B is 4 x 1.
+    """
+    p = BallbotParameters() if parameters is None else parameters
+    plant = BallbotPlant(parameters=p, friction=friction)
+    context = plant.CreateDefaultContext()
+    plant.get_torque_input_port().FixValue(context, [0.0])
+    plant.get_body_force_input_port().FixValue(context, [0.0])
+    linear = Linearize(
+        plant, context,
+        input_port_index=plant.get_torque_input_port().get_index(),
+        output_port_index=plant.get_state_output_port().get_index())
+    return linear.A(), linear.B()
+
+
+def pid_closed_loop_matrix(A, B, gains, tracking=True):
+    """The closed-loop A of plant + balancing PID (+ tracking PID) at
+    upright, regulating to rest (planned trajectory zero): the paper's PID
+    cascade (Sec. VI, Figs. 4 and 5) as a linear map.
+
+    State [x (4), z_b = int(phi_d - phi), z_t = int(theta_p - theta)]
+    (z_t only with tracking).  With the plan at rest,
+        phi_d = phi_c = -Kp_t theta - Kd_t thetadot + Ki_t z_t  (Eq. 15),
+        tau = Kp (phi - phi_d) - Ki z_b + Kd phidot,
+    the compensation limit inactive and phidot_d = 0 (pid.py).
+    """
+    g = gains
+    n = 6 if tracking else 5
+    Acl = np.zeros((n, n))
+    Acl[:4, :4] = A
+    # phi_d as a row over the closed-loop state.
+    phi_d = np.zeros(n)
+    if tracking:
+        phi_d[0] = -g.track_kp
+        phi_d[2] = -g.track_kd
+        phi_d[5] = g.track_ki
+    tau = -g.balance_kp * phi_d
+    tau[1] += g.balance_kp
+    tau[3] += g.balance_kd
+    tau[4] -= g.balance_ki
+    Acl[:4] += np.outer(B[:, 0], tau)
+    Acl[4] = phi_d
+    Acl[4, 1] -= 1.0
+    if tracking:
+        Acl[5, 0] = -1.0
+    return Acl
+
+
+def inner_loop_gains(parameters, poles):
+    """[Kp, Ki, Kd] of the balancing PID placing `poles` exactly for the
+    body angle alone, phi'' = lambda^2 phi - b tau: the phi row of the
+    frictionless upright linearization (Eq. 1 at rest, M(0) qdd = [tau,
+    0] + [0, beta g / r phi]), with det = alpha gamma - beta^2,
+    b = (alpha + beta) / det and lambda^2 = alpha beta g / (r det):
+        s^3 + b Kd s^2 + (b Kp - lambda^2) s + b Ki = prod (s + pole).
+    Without friction the phi row has no coupling to theta, so the
+    placement is exact on the full five-state balancing loop (tested
+    against upright_linearization).  b and lambda^2 come from the
+    parameters, not from A and B, so that design_gains, whose fit is
+    flat in one direction, reproduces the default gains to every digit.
+    """
+    p = parameters
+    det = p.alpha * p.gamma - p.beta**2
+    b = (p.alpha + p.beta) / det
+    lam2 = p.alpha * p.beta * p.g / (p.r * det)
+    c = np.poly([-w for w in poles])
+    return np.array([(c[2] + lam2) / b, c[3] / b, c[1] / b])
+
+
+def _outer_gains(A, B, inner, pole):
+    """Tracking PID placing a triple pole at -pole of the full six-state
+    loop with the balancing gains fixed: the characteristic polynomial is
+    affine in the tracking gains, so this is a 3x3 linear solve."""
+    def closed(k):
+        return pid_closed_loop_matrix(A, B, ControllerGains(
+            balance_kp=inner[0], balance_ki=inner[1], balance_kd=inner[2],
+            track_kp=k[0], track_ki=k[1], track_kd=k[2]))
+    p0 = np.poly(closed(np.zeros(3)))
+    Q = [np.poly(closed(e)) - p0 for e in np.eye(3)]
+
+    def at(c, d):
+        return np.polyval(np.polyder(c, d) if d else c, -pole)
+    M = np.array([[at(Q[i], d) for i in range(3)] for d in range(3)])
+    return np.linalg.solve(M, -np.array([at(p0, d) for d in range(3)]))
+
+
+def _fit_poles(A, B, x0, poles, compensation_limit):
+    """Least squares on the log-gains log(k / x0) matching the six-state
+    characteristic polynomial to prod(s + pole), coefficient by
+    coefficient relative to the target's; the fitted ControllerGains."""
+    from scipy.optimize import least_squares
+    target = np.poly([-w for w in poles]).real
+
+    def make(x):
+        k = x0 * np.exp(x)
+        return ControllerGains(
+            balance_kp=k[0], balance_ki=k[1], balance_kd=k[2],
+            track_kp=k[3], track_ki=k[4], track_kd=k[5],
+            compensation_limit=compensation_limit)
+
+    def residual(x):
+        c = np.poly(pid_closed_loop_matrix(A, B, make(x))).real
+        return (c[1:] - target[1:]) / target[1:]
+
+    solution = least_squares(residual, np.zeros(6), xtol=1e-15, ftol=1e-15,
+                             gtol=1e-15, max_nfev=5000)
+    return make(solution.x)
+
+
+def design_gains(parameters=None, *, balance_poles=DEFAULT_BALANCE_POLES,
+                 track_poles=DEFAULT_TRACK_POLES,
+                 compensation_limit=np.radians(2.0)):
+    """PID gains for the paper's cascade from the upright linearization
+    (viscous friction D_v; the Coulomb torque is a bias that the
+    integrators remove), by pole placement.
+
+    The cascade couples the loops: the tracking D term acts on the
+    relative ball rate thetadot, which the unactuated dynamics tie to the
+    body rate, (alpha + beta) thetadot'' ~ beta g / r phi - (alpha + gamma
+    + 2 beta) phidot', so it feeds a multiple of phidot back into phi_d.
+    With a triple pole for each loop designed separately the loop is
+    unstable (tests/test_controllers.py); the design is therefore made on
+    the full six-state loop:
+
+    1. a starting point: balancing gains for poles (-40, -2, -2) of the
+       inner loop alone (inner_loop_gains), then the tracking gains that
+       put a triple pole at -0.3 on the full loop (an exact 3x3 linear
+       solve);
+    2. least squares on the log-gains matching the full characteristic
+       polynomial to prod(s + pole) over balance_poles + track_poles
+       (1/s units).  The PID structure cannot reach every pole set
+       exactly; the result is returned with its achieved poles in
+       ``closed_loop_poles(gains)``.  A reachable set is reached.
+
+    Returns ControllerGains; a ValueError for poles that are not three
+    and three positive numbers, or when the fit does not stabilize.
+    """
+    p = BallbotParameters() if parameters is None else parameters
+    poles = tuple(balance_poles) + tuple(track_poles)
+    if len(poles) != 6 or not all(np.isfinite(w) and w > 0 for w in poles):
+        raise ValueError(f"need three balance and three track poles > 0, "
+                         f"got {balance_poles!r}, {track_poles!r}")
+    A, B = upright_linearization(p, "viscous")
+    inner = inner_loop_gains(p, _START_BALANCE_POLES)
+    outer = _outer_gains(A, B, inner, _START_TRACK_POLE)
+    x0 = np.concatenate([inner, outer])
+    if np.any(x0 <= 0):
+        raise ValueError(f"the starting design has a non-positive gain: "
+                         f"{x0!r}")
+    gains = _fit_poles(A, B, x0, poles, compensation_limit)
+    if np.max(np.linalg.eigvals(pid_closed_loop_matrix(A, B, gains)).real) \
+            >= 0:
+        raise ValueError(f"no stabilizing PID gains near the poles "
+                         f"{poles!r}")
+    return gains
+
+
+def closed_loop_poles(gains, parameters=None, tracking=True):
+    """Eigenvalues of the linearized PID cascade at upright (viscous),
+    sorted (numpy.sort_complex); 1/s."""
+    A, B = upright_linearization(parameters, "viscous")
+    return np.sort_complex(np.linalg.eigvals(
+        pid_closed_loop_matrix(A, B, gains, tracking)))

@@ -1,0 +1,107 @@
+"""The controllers' gains in one dataclass, and their YAML file.
+
+Units: angles rad, rates rad/s, torques N m (each field says its own).
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+
+@dataclasses.dataclass(kw_only=True)
+class ControllerGains:
+    """All controller gains in one place (loadable from YAML).
+
+    Balancing PID on phi (Kp N m/rad, Ki N m/(rad s), Kd N m s/rad), in the
+    sign convention tau = Kp (phi - phi_d) + ...; tracking PID on theta
+    (Kp_t rad/rad, Ki_t rad/(rad s), Kd_t rad s/rad) with output saturation
+    compensation_limit (rad); LQR weights (diagonal Q on [theta, phi,
+    thetadot, phidot, int(theta_p - theta)], scalar R).
+
+    The defaults are design_gains(BallbotParameters()) with the default
+    poles, rounded to six digits (see design_gains; tests check they
+    agree).  Achieved closed-loop poles (1/s): -40.0, -9.87, -3.29,
+    -0.869 +- 0.488j, -0.473.  The LQR weights favour a stiff ball
+    position: with Coulomb friction the stick-slip cycle around the goal
+    has an amplitude ~ D_c over the position stiffness.
+    """
+    balance_kp: float = 8255.56
+    balance_ki: float = 4689.44
+    balance_kd: float = 2856.21
+    track_kp: float = 0.0228911
+    track_ki: float = 0.00903725
+    track_kd: float = 0.0194287
+    compensation_limit: float = float(np.radians(2.0))
+    lqr_q: tuple = (1000.0, 1000.0, 1.0, 10.0, 10.0)
+    lqr_r: float = 1e-2
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            values = value if isinstance(value, (tuple, list)) else [value]
+            for v in values:
+                if not np.isfinite(v):
+                    raise ValueError(f"ControllerGains.{field.name} must be "
+                                     f"finite, got {value!r}")
+        for name in ("balance_kp", "balance_kd", "compensation_limit",
+                     "lqr_r"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"ControllerGains.{name} must be > 0, got "
+                                 f"{getattr(self, name)!r}")
+        for name in ("balance_ki", "track_kp", "track_ki", "track_kd"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"ControllerGains.{name} must be >= 0, got "
+                                 f"{getattr(self, name)!r}")
+        self.lqr_q = tuple(float(v) for v in self.lqr_q)
+        if len(self.lqr_q) != 5 or min(self.lqr_q) < 0:
+            raise ValueError(f"ControllerGains.lqr_q must be 5 numbers >= 0, "
+                             f"got {self.lqr_q!r}")
+
+    def save_yaml(self, filename):
+        """Writes these gains to the YAML file filename (every field)."""
+        mirror = _GainsYaml(**{**dataclasses.asdict(self),
+                               "lqr_q": list(self.lqr_q)})
+        Path(filename).write_text(yaml_dump_typed(mirror), encoding="utf-8")
+
+    @classmethod
+    def load_yaml(cls, filename=None, *, data=None):
+        """Loads (missing keys keep the defaults) and validates."""
+        kwargs = dict(data=data) if data is not None else dict(
+            filename=str(filename))
+        source = "<string>" if data is not None else filename
+        try:
+            loaded = yaml_load_typed(schema=_GainsYaml, **kwargs)
+        except Exception as e:
+            raise ValueError(f"cannot read ControllerGains from {source}: "
+                             f"{e}") from e
+        return cls(**dataclasses.asdict(loaded))
+
+
+@dataclasses.dataclass
+class _GainsYaml:
+    """The YAML schema of ControllerGains (lists instead of tuples; loaded
+    field by field, then validated by ControllerGains)."""
+    balance_kp: float = ControllerGains.balance_kp
+    balance_ki: float = ControllerGains.balance_ki
+    balance_kd: float = ControllerGains.balance_kd
+    track_kp: float = ControllerGains.track_kp
+    track_ki: float = ControllerGains.track_ki
+    track_kd: float = ControllerGains.track_kd
+    compensation_limit: float = ControllerGains.compensation_limit
+    lqr_q: list[float] = dataclasses.field(
+        default_factory=lambda: list(ControllerGains.lqr_q))
+    lqr_r: float = ControllerGains.lqr_r
+
+
+def as_gains(gains):
+    """gains, or the default ControllerGains() for None; a TypeError
+    naming the type for anything else."""
+    if gains is None:
+        return ControllerGains()
+    if not isinstance(gains, ControllerGains):
+        raise TypeError(f"gains must be ControllerGains, got "
+                        f"{type(gains).__name__}")
+    return gains
