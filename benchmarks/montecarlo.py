@@ -1,6 +1,6 @@
 """Monte Carlo benchmark: samples per second of the 3D (0, 0) -> (1, 1) m
 closed loop (31 s simulated each, sampled plant parameters, initial lean
-and sensor noise; ballbot_drake.robustness.MonteCarloSpec) on 1 and 2
+and sensor noise; ballbot_drake.analysis.MonteCarloSpec) on 1 and 2
 local worker processes, in one process.
 
     python benchmarks/montecarlo.py [--samples N]

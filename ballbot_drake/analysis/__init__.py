@@ -3,13 +3,18 @@ margins, the friction describing function, region of attraction,
 robustness studies and Monte Carlo."""
 
 from ballbot_drake.analysis.linear import (
-    LimitCycle, LinearModel, LyapunovCertificate, Margins, broken_loop,
-    closed_loop_linearization, closed_loop_with_gain, loop_gain,
-    lqr_lyapunov_certificate, margins, measure_limit_cycle,
-    plant_linearization, predict_friction_limit_cycle, roa_grid)
+    LinearModel, closed_loop_linearization, plant_linearization)
+from ballbot_drake.analysis.loop_margins import (
+    Margins, broken_loop, closed_loop_with_gain, loop_gain, margins)
+from ballbot_drake.analysis.friction import (
+    LimitCycle, friction_loop, measure_limit_cycle,
+    predict_friction_limit_cycle)
+from ballbot_drake.analysis.roa import (
+    LyapunovCertificate, lqr_lyapunov_certificate, roa_grid)
 from ballbot_drake.analysis.profiles import compare, matched_limits
-from ballbot_drake.analysis.robustness import (
-    MonteCarloSpec, max_push, mismatch_study, montecarlo)
+from ballbot_drake.analysis.robustness import max_push, mismatch_study
+from ballbot_drake.analysis.monte_carlo import (
+    MonteCarloSpec, montecarlo, sample_inputs)
 
 __all__ = [
     "LimitCycle", "LinearModel", "LyapunovCertificate", "Margins",
@@ -18,5 +23,5 @@ __all__ = [
     "measure_limit_cycle", "plant_linearization",
     "predict_friction_limit_cycle", "roa_grid", "compare",
     "matched_limits", "MonteCarloSpec", "max_push", "mismatch_study",
-    "montecarlo",
+    "montecarlo", "friction_loop", "sample_inputs",
 ]
