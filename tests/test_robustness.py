@@ -7,11 +7,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.model import dynamics
+from ballbot_drake.model import PAPER_MAX_LEAN, dynamics
 from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.planning import PlanningError, plan_static_move
 from ballbot_drake.analysis import (
-    MonteCarloSpec, max_push, mismatch_study, montecarlo)
+    MonteCarloSpec, broken_loop, margins, max_push, mismatch_study,
+    montecarlo)
 
 
 def test_mismatch_of_body_mass():
@@ -24,7 +25,7 @@ def test_mismatch_of_body_mass():
 
 def test_plant_parameters_per_context_equal_a_rebuilt_plant():
     p = BallbotParameters()
-    plan = plan_static_move(p, 0.0, 0.5 / p.r, max_lean=np.radians(0.41))
+    plan = plan_static_move(p, 0.0, 0.5 / p.r, max_lean=PAPER_MAX_LEAN)
     heavy = p.scaled(m_body=1.2, D_c=0.7)
     per_context = simulate(build_closed_loop(plan), plant_parameters=heavy,
                            settle_time=2.0)
@@ -34,19 +35,35 @@ def test_plant_parameters_per_context_equal_a_rebuilt_plant():
                                rebuilt.states["x"][:, -1], atol=1e-12)
 
 
-def test_largest_push_at_rest_is_bracketed():
+def _recovers_from_push(force, duration=0.1):
+    """Pure balancing pushed at t = 1 s: the lean never passes 30 deg and
+    ends within 0.5 deg of upright (max_push's "survives")."""
+    loop = build_closed_loop(None, push={"x": (1.0, duration, force)})
+    m = simulate(loop, t_final=10.0, fall_limit_deg=90.0,
+                 integrator="runge_kutta3", accuracy=1e-4).metrics
+    return m["peak_lean_deg"] < 30.0 and abs(m["final_lean_deg"][0]) < 0.5
+
+
+def test_largest_push_at_rest_is_the_survival_boundary():
+    """The bisection's answer is survived and a push one tolerance
+    harder is not; 10 N s (100 N for 0.1 s) is survived in
+    test_closed_loop, so the boundary lies above it."""
     impulse = max_push(tolerance=20.0)
-    # 10 N s (100 N for 0.1 s) is survived in test_closed_loop; a much
-    # larger one is not.
-    assert 10.0 < impulse < 200.0
+    force = impulse / 0.1
+    assert force > 100.0
+    assert _recovers_from_push(force)
+    assert not _recovers_from_push(force + 20.0)
 
 
 def test_sample_and_hold_beyond_the_delay_margin_fails():
     """The balancing loop's delay margin is 24.5 ms; a 25 Hz sample and
     hold (about 1.5 periods = 60 ms of delay) loses the robot, 200 Hz
     does not."""
+    delay_margin = margins(broken_loop(loop="balancing")).delay_margin_s
+    np.testing.assert_allclose(delay_margin, 0.0245, atol=5e-5)
+    assert 1.5 * 0.005 < delay_margin < 1.5 * 0.04
     p = BallbotParameters()
-    plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=np.radians(0.41))
+    plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=PAPER_MAX_LEAN)
     fast = simulate(build_closed_loop(plan, control_period=0.005),
                     integrator="runge_kutta3", accuracy=1e-4).metrics
     slow = simulate(build_closed_loop(plan, control_period=0.04),
@@ -115,14 +132,32 @@ def test_every_bad_parameter_raises(name, value):
         BallbotParameters(**{name: value})
 
 
+@pytest.mark.parametrize("target, match", [
+    (float("nan"), "theta_target must be finite"),
+    (float("inf"), "theta_target must be finite"),
+    (float("-inf"), "theta_target must be finite"),
+    (0.0, "nothing to plan")])
+def test_planner_refuses_a_target_it_cannot_plan_to(target, match):
+    with pytest.raises(ValueError, match=match):
+        plan_static_move(BallbotParameters(), 0.0, target,
+                         max_lean=np.radians(1.0))
+
+
+def test_planner_reports_a_target_beyond_its_tf_bounds():
+    with pytest.raises(PlanningError, match="no static plan"):
+        plan_static_move(BallbotParameters(), 0.0, 1000.0,
+                         max_lean=np.radians(1.0))
+
+
 @settings(max_examples=25, deadline=None)
-@given(target=st.one_of(st.just(float("nan")), st.just(float("inf")),
-                        st.just(float("-inf")), finite))
-def test_planner_never_returns_nan(target):
+@given(distance=st.floats(1e-6, 300.0), sign=st.sampled_from([-1, 1]))
+def test_planner_returns_a_finite_plan_for_every_reachable_target(
+        distance, sign):
+    """Every target up to 300 rad (32 m, tf = 70 s at a 1 deg lean) is
+    planned: finite, on target, within the lean bound."""
     p = BallbotParameters()
-    try:
-        plan = plan_static_move(p, 0.0, target, max_lean=np.radians(1.0))
-    except (ValueError, PlanningError):
-        return
+    max_lean = np.radians(1.0)
+    plan = plan_static_move(p, 0.0, sign * distance, max_lean=max_lean)
     assert np.isfinite(plan.tf) and np.isfinite(plan.a1)
     assert abs(plan.terminal_position_error) < 1e-6
+    assert abs(plan.a1) <= max_lean * (1 + 1e-6)
