@@ -6,6 +6,10 @@ import json
 import numpy as np
 import pytest
 
+from pydrake.systems.framework import (
+    InputPortSelection, OutputPortSelection)
+from pydrake.systems.primitives import Linearize
+
 from ballbot_drake import BallbotParameters
 from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.planning import plan_static_move
@@ -151,3 +155,82 @@ def test_builder_rejects_bad_input(kwargs, match):
 def test_simulate_rejects_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         simulate(build_closed_loop(None), **kwargs)
+
+
+def _closed_poles(diagram):
+    context = diagram.CreateDefaultContext()
+    for i in range(diagram.num_input_ports()):
+        diagram.get_input_port(i).FixValue(
+            context, np.zeros(diagram.get_input_port(i).size()))
+    linear = Linearize(diagram, context,
+                       input_port_index=InputPortSelection.kNoInput,
+                       output_port_index=OutputPortSelection.kNoOutput)
+    return np.sort_complex(np.linalg.eigvals(linear.A()))
+
+
+@pytest.mark.parametrize("break_loop, options", [
+    ("torque", {}),
+    ("torque", dict(controller="lqr", feedforward=True)),
+    ("torque", dict(tracking=False, disturbance_input=True)),
+    ("phi_compensation", {}),
+])
+def test_broken_loop_closes_to_the_built_loop(break_loop, options):
+    """Drake's Linearize of the diagram opened at break_loop (zero plan,
+    upright rest) is a loop gain L = (A, B, C, D) from break_in_x to
+    break_out_x; closing it (u = y) has the eigenvalues of the closed
+    diagram's Linearize."""
+    closed = build_closed_loop(None, friction="viscous", **options)
+    opened = build_closed_loop(None, friction="viscous",
+                               break_loop=break_loop, **options)
+    diagram = opened.diagram
+    context = diagram.CreateDefaultContext()
+    for name in ("break_in_x", "torque_disturbance_x"):
+        if diagram.HasInputPort(name):
+            diagram.GetInputPort(name).FixValue(context, [0.0])
+    loop = Linearize(
+        diagram, context,
+        input_port_index=diagram.GetInputPort("break_in_x").get_index(),
+        output_port_index=diagram.GetOutputPort("break_out_x").get_index())
+    A, B, C, D = loop.A(), loop.B(), loop.C(), loop.D()
+    assert B.shape[1] == C.shape[0] == 1
+    A_closed = A + B @ np.linalg.solve(np.eye(1) - D, C)
+    expected = _closed_poles(closed.diagram)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(A_closed)), expected,
+        rtol=1e-6, atol=1e-9)
+    # The break really cut the loop: opened, the poles move (at the
+    # torque, to the plant's unstable upright pole); closed, none is
+    # unstable (tracking=False leaves theta and the PID integral at 0).
+    opened_poles = np.sort_complex(np.linalg.eigvals(A))
+    assert np.max(np.abs(opened_poles - expected)) > 0.1
+    if break_loop == "torque":
+        assert np.max(opened_poles.real) > 0.5
+    assert np.max(expected.real) < 1e-9
+
+
+def test_every_diagram_exports_the_true_states():
+    loop = build_closed_loop(plan_static_move(
+        BallbotParameters(), 0.0, 1.0, max_lean=np.radians(0.41)))
+    context = loop.diagram.CreateDefaultContext()
+    x0 = [0.1, 0.02, 0.3, 0.04]
+    loop.plant("x").GetMyMutableContextFromRoot(context) \
+        .SetContinuousState(x0)
+    np.testing.assert_array_equal(
+        loop.diagram.GetOutputPort("state_x").Eval(context), x0)
+    assert loop.diagram.num_input_ports() == 0
+
+
+def test_disturbance_input_adds_to_the_plant_torque():
+    loop = build_closed_loop(None, disturbance_input=True,
+                             planes=("x", "y"))
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("torque_disturbance_x").FixValue(context, [2.5])
+    diagram.GetInputPort("torque_disturbance_y").FixValue(context, [0.0])
+    plant = loop.plant("x")
+    received = plant.GetInputPort("torque").Eval(
+        plant.GetMyContextFromRoot(context))
+    command = loop.loggers["x"]["torque"]
+    commanded = command.get_input_port().Eval(
+        command.GetMyContextFromRoot(context))
+    np.testing.assert_allclose(received, commanded + 2.5, rtol=1e-12)

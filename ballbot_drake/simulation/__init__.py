@@ -1,18 +1,26 @@
-"""The simulation layer: the closed-loop Diagram, its simulation with
-Drake's Simulator, and the named scenarios."""
+"""The simulation layer: the plan as sources, the closed-loop Diagram
+(ClosedLoopConfig, build_closed_loop), its simulation with Drake's
+Simulator, and the named scenarios."""
 
-from ballbot_drake.simulation.closed_loop import (
-    INTEGRATORS, ClosedLoop, PlanSource, SimulationResult,
-    build_closed_loop, plane_trajectories, simulate)
+from ballbot_drake.simulation.builder import (
+    CONTROLLER_INPUTS, CONTROLLER_OUTPUT, ClosedLoop, PlantPorts,
+    add_plants, build_closed_loop)
+from ballbot_drake.simulation.config import (
+    CONTROLLERS, LOOP_BREAKS, PLANT_MODELS, ClosedLoopConfig)
 from ballbot_drake.simulation.scenario_files import (
     Scenario, find_scenario, load_scenarios)
 from ballbot_drake.simulation.scenarios import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop,
     settle_time)
+from ballbot_drake.simulation.simulator import (
+    INTEGRATORS, SimulationResult, simulate)
+from ballbot_drake.simulation.sources import PlanSource, plane_trajectories
 
 __all__ = [
     "INTEGRATORS", "ClosedLoop", "PlanSource", "SimulationResult",
     "build_closed_loop", "plane_trajectories", "simulate", "Scenario",
     "find_scenario", "load_scenarios", "run_arc", "run_balance",
     "run_move_1m", "run_move_3d", "run_open_loop", "settle_time",
+    "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
+    "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
 ]

@@ -6,7 +6,8 @@ import numpy as np
 
 from ballbot_drake.model import PAPER_MAX_LEAN
 
-from ballbot_drake.simulation.closed_loop import build_closed_loop, simulate
+from ballbot_drake.simulation.builder import build_closed_loop
+from ballbot_drake.simulation.simulator import simulate
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_static_move_3d,

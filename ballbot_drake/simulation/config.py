@@ -1,0 +1,141 @@
+"""ClosedLoopConfig: what build_closed_loop wires, as data (loadable with
+Drake's yaml_load_typed, like Drake's SimulatorConfig)."""
+
+import dataclasses
+import typing
+
+import numpy as np
+
+from pydrake.common.yaml import yaml_load_typed
+
+from ballbot_drake.model import PLANES, dynamics
+
+#: The controllers build_closed_loop wires ("custom": make_controller's).
+CONTROLLERS = ("pid", "lqr", "none", "custom")
+#: The plant models (see ClosedLoopConfig.plant).
+PLANT_MODELS = ("symbolic", "python", "stick_slip")
+#: Where break_loop can cut the loop ("": closed).
+LOOP_BREAKS = ("", "torque", "phi_compensation")
+
+
+@dataclasses.dataclass
+class ClosedLoopConfig:
+    """The closed loop of the paper's Fig. 5, per plane.
+
+    controller: "pid" (the paper's cascade), "lqr" (Drake's
+        LinearQuadraticRegulator with an integral of the ball error, on
+        the upright linearization), "none" (the plan's Eq. 14 torque
+        alone, open loop) or "custom" (build_closed_loop's
+        make_controller).
+    tracking: with "pid", close the tracking loop (False: the paper's
+        feedforward tracking, phi_d = phi_p).
+    feedforward: add the plan's Eq. 14 torque to the controller's.
+    plant: "symbolic" (BallbotPlantSymbolic, evaluated in C++), "python"
+        (the BallbotPlant LeafSystem), the same equations with the
+        smoothed sgn; or "stick_slip" (BallbotPlantStickSlip: exact
+        Coulomb friction with stiction, hybrid; friction "coulomb").
+    friction, friction_velocity_scale: the friction model and the v_s
+        (rad/s) of its smoothed sgn.
+    torque_limit: saturate the motor torque at +-torque_limit (N m).
+    control_period: the controllers see the state through a zero-order
+        hold at this period (s) and their torque is held likewise.
+    sensor_noise: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
+        resampled every 10 ms, added to the measured theta and phi (drawn
+        from the context's random state).
+    push: {plane: [start_s, duration_s, force_N]}, a horizontal push on
+        the body's centre of mass.
+    log_period: the loggers' period (s); 0 logs every integrator step.
+    break_loop: "" (closed), "torque" (the plant's torque is the diagram
+        input break_in_<plane>; the controller's torque command is the
+        output break_out_<plane>) or "phi_compensation" (the tracking
+        PID's phi_c is break_out_<plane>; the balancing PID gets phi_d =
+        phi_p + [break_in_<plane>, 0]): the loop opened for analysis.
+    disturbance_input: add the diagram input torque_disturbance_<plane>
+        to the torque the plant receives.
+    """
+    controller: str = "pid"
+    tracking: bool = True
+    feedforward: bool = False
+    plant: str = "symbolic"
+    friction: str = "coulomb"
+    friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
+    torque_limit: typing.Optional[float] = None
+    control_period: typing.Optional[float] = None
+    sensor_noise: typing.Optional[typing.List[float]] = None
+    push: typing.Dict[str, typing.List[float]] = dataclasses.field(
+        default_factory=dict)
+    log_period: float = 0.0
+    break_loop: str = ""
+    disturbance_input: bool = False
+
+    @classmethod
+    def load_yaml(cls, filename, child_name=None):
+        """A ClosedLoopConfig from a YAML file (a mapping of its fields,
+        or the mapping under child_name), validated."""
+        config = yaml_load_typed(schema=cls, filename=str(filename),
+                                 child_name=child_name)
+        return config.validate()
+
+    def replace(self, **overrides):
+        """A copy with fields replaced; TypeError naming an unknown one."""
+        known = {f.name for f in dataclasses.fields(ClosedLoopConfig)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise TypeError(f"unknown closed-loop option(s) {unknown}; "
+                            f"expected ClosedLoopConfig fields "
+                            f"{sorted(known)}")
+        if "push" in overrides and overrides["push"] is None:
+            overrides["push"] = {}  # push=None: no push, as the default
+        return dataclasses.replace(self, **overrides)
+
+    def validate(self, planes=PLANES, has_plan=True):
+        """Checks every field (and, for the built planes and whether there
+        is a plan, push and controller "none"); ValueError naming the bad
+        value.  Returns self."""
+        _choice("controller", self.controller, CONTROLLERS)
+        _choice("plant", self.plant, PLANT_MODELS)
+        _choice("break_loop", self.break_loop, LOOP_BREAKS)
+        dynamics.check_friction_model(self.friction)
+        if self.controller in ("lqr", "custom") and not self.tracking:
+            raise ValueError(f"the {self.controller} controller feeds back "
+                             f"the ball angle; tracking=False applies to "
+                             f"the pid controller")
+        if self.break_loop == "phi_compensation" and not (
+                self.controller == "pid" and self.tracking):
+            raise ValueError("break_loop='phi_compensation' needs the pid "
+                             "controller with tracking")
+        if self.plant == "stick_slip" and self.friction != "coulomb":
+            raise ValueError("plant='stick_slip' models Coulomb friction; "
+                             f"got friction={self.friction!r}")
+        if self.controller == "none" and not has_plan:
+            raise ValueError("controller='none' plays the plan's "
+                             "feedforward torque and needs a plan")
+        v_s = self.friction_velocity_scale
+        if not (np.isfinite(v_s) and v_s > 0):
+            raise ValueError(f"friction_velocity_scale must be > 0, got "
+                             f"{v_s!r}")
+        for name in ("torque_limit", "control_period"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+        if not (np.isfinite(self.log_period) and self.log_period >= 0):
+            raise ValueError(f"log_period must be >= 0, got "
+                             f"{self.log_period!r}")
+        noise = self.sensor_noise
+        if noise is not None and (len(noise) != 2 or not all(
+                np.isfinite(v) and v >= 0 for v in noise)):
+            raise ValueError(f"sensor_noise must be (sigma_theta, "
+                             f"sigma_phi) >= 0, got {noise!r}")
+        for plane, value in self.push.items():
+            if plane not in planes or len(value) != 3 or not all(
+                    np.isfinite(v) for v in value) or value[1] <= 0:
+                raise ValueError(f"push must be {{plane: (start, duration "
+                                 f"> 0, force)}} for a built plane, got "
+                                 f"{self.push!r}")
+        return self
+
+
+def _choice(name, value, choices):
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; expected one of "
+                         f"{choices}")
