@@ -41,6 +41,33 @@ def test_closed_loop_linearization_matches_gains_by_hand():
 
 @pytest.mark.parametrize("loop, controller", [
     ("balancing", "pid"), ("tracking", "pid"), ("balancing", "lqr")])
+def test_broken_loop_closed_again_is_the_wired_closed_loop(loop,
+                                                          controller):
+    """Closing the break with unit gain gives the poles of the unbroken
+    Diagram (and, for the PID cascade, the design's poles by hand)."""
+    model = broken_loop(loop=loop, controller=controller)
+    closed = closed_loop_linearization(build_closed_loop(
+        None, controller=controller, friction="viscous", plant="python"))
+    poles = np.sort_complex(np.linalg.eigvals(
+        closed_loop_with_gain(model, 1.0)))
+    np.testing.assert_allclose(poles, closed.eigenvalues, atol=1e-8)
+    if controller == "pid":
+        np.testing.assert_allclose(
+            poles, np.sort_complex(closed_loop_poles(ControllerGains())),
+            rtol=1e-6)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(loop="elevator"), "unknown loop 'elevator'"),
+    (dict(loop="tracking", controller="lqr"),
+     "phi_compensation' needs the pid controller with tracking")])
+def test_broken_loop_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        broken_loop(**kwargs)
+
+
+@pytest.mark.parametrize("loop, controller", [
+    ("balancing", "pid"), ("tracking", "pid"), ("balancing", "lqr")])
 def test_gain_margins_put_poles_on_the_imaginary_axis(loop, controller):
     """Independent check of each gain margin: the loop closed with the
     gain scaled by k has eigenvalues +-j omega exactly there, and the

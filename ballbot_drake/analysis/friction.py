@@ -6,35 +6,26 @@ import dataclasses
 
 import numpy as np
 
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, MatrixGain
-
-from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import BallbotParameters
-from ballbot_drake.analysis.loop_margins import (
-    plant_at_rest, regulator, linear_io, negative_real_crossings)
+from ballbot_drake.simulation import build_closed_loop
+from ballbot_drake.analysis.linear import LinearModel, port_linearization
+from ballbot_drake.analysis.loop_margins import negative_real_crossings
 
 
 def friction_loop(gains=None, parameters=None, controller="pid"):
-    """The linear loop seen by the Coulomb friction torque at upright: input
-    a torque disturbance on the actuated row (where D_c sgn(thetadot)
-    acts), output thetadot, with the controllers closed and viscous
-    friction only."""
-    g = ControllerGains() if gains is None else gains
-    p = BallbotParameters() if parameters is None else parameters
-    builder = DiagramBuilder()
-    plant = plant_at_rest(builder, p, "viscous")
-    total = builder.AddNamedSystem("torque_sum", Adder(2, 1))
-    builder.Connect(total.get_output_port(), plant.get_torque_input_port())
-    state = plant.get_state_output_port()
-    command, _ = regulator(builder, state, controller, True, p, g)
-    builder.Connect(command, total.get_input_port(0))
-    rate = builder.AddNamedSystem("thetadot", MatrixGain(
-        np.array([[0.0, 0, 1, 0]])))
-    builder.Connect(state, rate.get_input_port())
-    builder.ExportInput(total.get_input_port(1), "friction_torque")
-    builder.ExportOutput(rate.get_output_port(), "thetadot")
-    return linear_io(builder)
+    """The linear loop seen by the Coulomb friction torque at upright
+    (build_closed_loop's Diagram with no plan, the BallbotPlant LeafSystem
+    and viscous friction only): input a torque disturbance on the actuated
+    row (where D_c sgn(thetadot) acts), output thetadot, with the
+    controllers closed."""
+    closed = build_closed_loop(
+        None, controller=controller, gains=gains,
+        plant_parameters=parameters, controller_parameters=parameters,
+        friction="viscous", plant="python", disturbance_input=True)
+    model = port_linearization(closed, "torque_disturbance_x", "state_x")
+    thetadot = slice(2, 3)
+    return LinearModel(model.A, model.B, model.C[thetadot],
+                       model.D[thetadot])
 
 
 @dataclasses.dataclass

@@ -81,10 +81,31 @@ def plant_linearization(parameters=None, friction="viscous"):
     }
 
 
+def _rest_context(diagram):
+    """The Diagram's default context (upright rest for a loop built
+    without a plan) with every exported input fixed at zero."""
+    context = diagram.CreateDefaultContext()
+    for i in range(diagram.num_input_ports()):
+        port = diagram.get_input_port(i)
+        port.FixValue(context, np.zeros(port.size()))
+    return context
+
+
 def closed_loop_linearization(loop):
-    """Drake's Linearize of a ClosedLoop's Diagram (all inputs internal):
-    its A and eigenvalues."""
-    context = loop.diagram.CreateDefaultContext()
-    return linearize(loop.diagram, context,
+    """Drake's Linearize of a ClosedLoop's Diagram at its default context
+    (any exported inputs held at zero, no inputs or outputs kept): its A
+    and eigenvalues."""
+    return linearize(loop.diagram, _rest_context(loop.diagram),
                      input_port_index=InputPortSelection.kNoInput,
                      output_port_index=OutputPortSelection.kNoOutput)
+
+
+def port_linearization(loop, input_name, output_name):
+    """Drake's Linearize of a ClosedLoop's Diagram at its default context
+    from the exported input ``input_name`` to the exported output
+    ``output_name`` (other exported inputs held at zero)."""
+    diagram = loop.diagram
+    return linearize(
+        diagram, _rest_context(diagram),
+        input_port_index=diagram.GetInputPort(input_name).get_index(),
+        output_port_index=diagram.GetOutputPort(output_name).get_index())

@@ -6,114 +6,37 @@ import dataclasses
 
 import numpy as np
 
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
-
-from ballbot_drake.control import (
-    BalancingController, ControllerGains, LqrController, TrackingController)
-from ballbot_drake.model import BallbotParameters, BallbotPlant
-from ballbot_drake.analysis.linear import linearize
+from ballbot_drake.simulation import build_closed_loop
+from ballbot_drake.analysis.linear import port_linearization
 
 
-def plant_at_rest(builder, p, friction):
-    plant = builder.AddNamedSystem("plant", BallbotPlant(parameters=p,
-                                                         friction=friction))
-    zero = builder.AddNamedSystem("zero_force", ConstantVectorSource([0.0]))
-    builder.Connect(zero.get_output_port(), plant.get_body_force_input_port())
-    return plant
-
-
-def regulator(builder, state, controller, tracking, p, g):
-    """The controller regulating to upright rest (zero plan); returns its
-    torque output port (and the tracking controller, if any)."""
-    if controller == "lqr":
-        lqr = builder.AddNamedSystem("lqr", LqrController(p, g))
-        plan = builder.AddNamedSystem("plan",
-                                      ConstantVectorSource(np.zeros(4)))
-        builder.Connect(plan.get_output_port(),
-                        lqr.GetInputPort("plan_state"))
-        builder.Connect(state, lqr.GetInputPort("state"))
-        return lqr.GetOutputPort("torque"), None
-    if controller != "pid":
-        raise ValueError(f"unknown controller {controller!r}")
-    balancing = builder.AddNamedSystem("balancing", BalancingController(g))
-    builder.Connect(state, balancing.GetInputPort("state"))
-    zero = builder.AddNamedSystem("zero_plan",
-                                  ConstantVectorSource([0.0, 0.0]))
-    if not tracking:
-        builder.Connect(zero.get_output_port(),
-                        balancing.GetInputPort("phi_desired"))
-        return balancing.GetOutputPort("torque"), None
-    track = builder.AddNamedSystem("tracking", TrackingController(g))
-    builder.Connect(zero.get_output_port(), track.GetInputPort("theta_plan"))
-    builder.Connect(zero.get_output_port(), track.GetInputPort("phi_plan"))
-    builder.Connect(state, track.GetInputPort("state"))
-    builder.Connect(track.GetOutputPort("phi_desired"),
-                    balancing.GetInputPort("phi_desired"))
-    return balancing.GetOutputPort("torque"), track
-
-
-def linear_io(builder):
-    """Linearizes a built single-input single-output diagram at rest."""
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    diagram.get_input_port(0).FixValue(context, [0.0])
-    return linearize(diagram, context)
+#: broken_loop's loops and where build_closed_loop breaks them.
+LOOP_BREAKS = {"balancing": "torque", "tracking": "phi_compensation"}
 
 
 def broken_loop(*, loop="balancing", controller="pid", tracking=True,
                 gains=None, parameters=None, friction="viscous"):
-    """The planar closed loop at upright rest, broken at one signal:
+    """The planar closed loop at upright rest (build_closed_loop's Diagram
+    with no plan and the BallbotPlant LeafSystem), broken at one signal:
 
     loop="balancing": at the motor torque (input: the plant's torque,
         output: the controller's torque command);
     loop="tracking": at the body-angle compensation phi_c (input: phi_c
         into the sum phi_d = phi_p + phi_c, output: the tracking PID's
-        saturated phi_c).
+        saturated phi_c; the pid controller with tracking only).
 
     Returns the LinearModel from the break's input to its output; the
     loop gain (negative-feedback convention, 1 + L = 0 closes it) is
     L(s) = -G(s).
     """
-    g = ControllerGains() if gains is None else gains
-    p = BallbotParameters() if parameters is None else parameters
-    builder = DiagramBuilder()
-    plant = plant_at_rest(builder, p, friction)
-    state = plant.get_state_output_port()
-    if loop == "balancing":
-        command, _ = regulator(builder, state, controller, tracking, p, g)
-        builder.ExportInput(plant.get_torque_input_port(), "break_in")
-        builder.ExportOutput(command, "break_out")
-    elif loop == "tracking":
-        if controller != "pid":
-            raise ValueError("only the pid controller has a phi_c to break")
-        balancing = builder.AddNamedSystem("balancing",
-                                           BalancingController(g))
-        builder.Connect(state, balancing.GetInputPort("state"))
-        track = builder.AddNamedSystem("tracking", TrackingController(g))
-        zero = builder.AddNamedSystem("zero_plan",
-                                      ConstantVectorSource([0.0, 0.0]))
-        builder.Connect(zero.get_output_port(),
-                        track.GetInputPort("theta_plan"))
-        builder.Connect(zero.get_output_port(),
-                        track.GetInputPort("phi_plan"))
-        builder.Connect(state, track.GetInputPort("state"))
-        # phi_d = [phi_c_in, 0] (the plan is zero at upright rest).
-        mux = builder.AddNamedSystem("phi_d", Multiplexer([1, 1]))
-        zero_rate = builder.AddNamedSystem("zero_rate",
-                                           ConstantVectorSource([0.0]))
-        builder.Connect(zero_rate.get_output_port(), mux.get_input_port(1))
-        builder.Connect(mux.get_output_port(),
-                        balancing.GetInputPort("phi_desired"))
-        builder.Connect(balancing.GetOutputPort("torque"),
-                        plant.get_torque_input_port())
-        builder.ExportInput(mux.get_input_port(0), "break_in")
-        builder.ExportOutput(track.GetOutputPort("phi_compensation"),
-                             "break_out")
-    else:
-        raise ValueError(f"unknown loop {loop!r}; expected 'balancing' "
-                         f"or 'tracking'")
-    return linear_io(builder)
+    if loop not in LOOP_BREAKS:
+        raise ValueError(f"unknown loop {loop!r}; expected one of "
+                         f"{tuple(LOOP_BREAKS)}")
+    closed = build_closed_loop(
+        None, controller=controller, tracking=tracking, gains=gains,
+        plant_parameters=parameters, controller_parameters=parameters,
+        friction=friction, plant="python", break_loop=LOOP_BREAKS[loop])
+    return port_linearization(closed, "break_in_x", "break_out_x")
 
 
 @dataclasses.dataclass
