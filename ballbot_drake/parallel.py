@@ -38,26 +38,7 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
     items = list(items)
     total = len(items)
     if scheduler is not None:
-        try:
-            from distributed import Client, as_completed
-        except ImportError as e:
-            raise ValueError("a Dask scheduler needs the 'distributed' "
-                             "package (pip install 'ballbot_drake[dask]')"
-                             ) from e
-        client = scheduler if isinstance(scheduler, Client) else \
-            Client(scheduler)
-        try:
-            futures = client.map(function, items, pure=False)
-            index = {future.key: i for i, future in enumerate(futures)}
-            results = [None] * total
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[index[future.key]] = future.result()
-                if progress:
-                    progress(done, total)
-            return results
-        finally:
-            if client is not scheduler:
-                client.close()
+        return _dask_map(function, items, scheduler, progress)
     results = []
     if workers == 1:
         for item in items:
@@ -71,6 +52,31 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
             if progress:
                 progress(len(results), total)
     return results
+
+
+def _dask_map(function, items, scheduler, progress):
+    """ordered_map on a Dask cluster."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError as e:
+        raise ValueError("a Dask scheduler needs the 'distributed' "
+                         "package (pip install 'ballbot_drake[dask]')"
+                         ) from e
+    total = len(items)
+    client = scheduler if isinstance(scheduler, Client) else \
+        Client(scheduler)
+    try:
+        futures = client.map(function, items, pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        results = [None] * total
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[index[future.key]] = future.result()
+            if progress:
+                progress(done, total)
+        return results
+    finally:
+        if client is not scheduler:
+            client.close()
 
 
 def terminal_progress(done, total, stream=None):

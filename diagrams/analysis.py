@@ -19,12 +19,9 @@ from ballbot_drake.simulation import run_balance
 from _common import out_dir
 
 
-def analyse(*, torque_limit=50.0, grid=15, samples=20000):
-    """Returns the JSON-ready analysis summary and the figures."""
-    summary, figures = {}, {}
-    plant = plant_linearization()
-    summary["plant_eigenvalues"] = [str(e) for e in plant["eigenvalues"]]
-    summary["plant_controllable"] = plant["controllable"]
+def loop_margins(summary, figures):
+    """The margins of the balancing, tracking and LQR loops; Bode and
+    root-locus figures."""
     models = {
         "balancing PID (break at torque)": broken_loop(loop="balancing"),
         "tracking PID (break at phi_c)": broken_loop(loop="tracking"),
@@ -47,6 +44,11 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
     figures["root_locus_tracking"] = plot_root_locus(
         models["tracking PID (break at phi_c)"],
         title="Tracking loop root locus")
+
+
+def stick_slip_cycles(summary):
+    """The describing function's stick-slip cycle against a 50 s
+    balancing simulation, for each controller."""
     for controller in ("pid", "lqr"):
         predicted = predict_friction_limit_cycle(controller=controller)[0]
         _, result, _ = run_balance(initial_lean_deg=0.5, t_final=50.0,
@@ -60,6 +62,11 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
             "simulation": {"period_s": period,
                            "thetadot_amplitude_rad_s": rate,
                            "position_amplitude_m": position}}
+
+
+def region_of_attraction(summary, figures, torque_limit, grid, samples):
+    """The simulated grid of recovered starts per controller and the LQR
+    certificate, with the torque saturated at torque_limit."""
     phi = np.linspace(-16, 16, grid)
     rate = np.linspace(-60, 60, grid)
     certificate = lqr_lyapunov_certificate(torque_limit=torque_limit,
@@ -82,6 +89,17 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
         "rho": certificate.rho, "samples": certificate.samples_checked,
         "lean_at_rest_deg": float(np.degrees(np.sqrt(certificate.rho
                                                      / S[1, 1])))}
+
+
+def analyse(*, torque_limit=50.0, grid=15, samples=20000):
+    """Returns the JSON-ready analysis summary and the figures."""
+    summary, figures = {}, {}
+    plant = plant_linearization()
+    summary["plant_eigenvalues"] = [str(e) for e in plant["eigenvalues"]]
+    summary["plant_controllable"] = plant["controllable"]
+    loop_margins(summary, figures)
+    stick_slip_cycles(summary)
+    region_of_attraction(summary, figures, torque_limit, grid, samples)
     return summary, figures
 
 
