@@ -83,7 +83,7 @@ def test_acceleration_satisfies_equation_one(x):
     residual = (dynamics.mass_matrix(p, x[1]) @ qdd
                 + dynamics.coriolis_vector(p, x[1], x[3])
                 + dynamics.gravity_vector(p, x[1])
-                + dynamics.friction_vector(p, x[2]) - [tau, 0.0])
+                + [dynamics.friction_torque(p, x[2]), 0.0] - [tau, 0.0])
     np.testing.assert_allclose(residual, 0.0, atol=1e-10)
 
 
@@ -147,7 +147,7 @@ def test_complex_step_fast_path_matches_numpy(name):
     x[np.arange(4), np.arange(4)] += 1e-30j
     # One block of rows, and two (the planners' two planes in one batch).
     for batch in (x, np.vstack([x, x + 0.5])):
-        ours = getattr(dynamics, name)(batch)
+        ours = getattr(scalar, name)(batch)
         exact = getattr(np, name)(batch)
         np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
                                    atol=1e-300)
@@ -155,7 +155,7 @@ def test_complex_step_fast_path_matches_numpy(name):
                                    atol=1e-300)
     # Not a batch (rows differ): the general path.
     y = x + np.arange(4)[:, None]
-    np.testing.assert_array_equal(getattr(dynamics, name)(y),
+    np.testing.assert_array_equal(getattr(scalar, name)(y),
                                   getattr(np, name)(y))
 
 

@@ -4,9 +4,10 @@
 from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PAPER_MAX_LEAN,
     PARAMETER_NAMES, PLANES, inertia_coefficients)
+from ballbot_drake.model.interface import BallbotState, PlantInterface
 from ballbot_drake.model.plant import (
-    BallbotPlant, BallbotPlant3D, BallbotPlant_, BallbotState, ParameterView,
-    build_ballbot_3d)
+    BallbotPlant, BallbotPlant_, ParameterView)
+from ballbot_drake.model.plant3d import BallbotPlant3D, build_ballbot_3d
 from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
 from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
 
@@ -15,5 +16,5 @@ __all__ = [
     "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
-    "BallbotPlantStickSlip",
+    "BallbotPlantStickSlip", "PlantInterface",
 ]

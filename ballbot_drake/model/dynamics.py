@@ -32,6 +32,8 @@ DEFAULT_FRICTION_VELOCITY_SCALE = 0.01  # rad/s
 
 
 def check_friction_model(friction: str) -> str:
+    """``friction`` if it names a model of D (Eq. 5) in FRICTION_MODELS;
+    ValueError naming it otherwise."""
     if friction not in FRICTION_MODELS:
         raise ValueError(
             f"unknown friction model {friction!r}; expected one of "
@@ -39,27 +41,23 @@ def check_friction_model(friction: str) -> str:
     return friction
 
 
-def _mass_entries(p, cos_phi):
-    """(M11, M12, M22) of Eq. 2 for cos(phi) (scalars or arrays)."""
-    m11 = inertia_coefficients(p)[0]
-    return (m11 + 0.0 * cos_phi,  # broadcasts when phi is an array
-            *_coupled_mass_entries(p, cos_phi))
-
-
-def _coupled_mass_entries(p, cos_phi):
-    """(M12, M22) of Eq. 2; M11 = alpha is constant."""
+def coupled_mass_entries(p, cos_phi):
+    """(M12, M22) of Eq. 2 for cos(phi) (scalars or arrays) [kg m^2]:
+    M12 = alpha + beta cos(phi), M22 = alpha + gamma + 2 beta cos(phi);
+    M11 = alpha is constant."""
     alpha, beta, gamma = inertia_coefficients(p)
     return alpha + beta * cos_phi, alpha + gamma + 2 * beta * cos_phi
 
 
-def _coriolis_entry(p, sin_phi, phidot):
-    """Both entries of C of Eq. 3 (they are equal)."""
+def coriolis_entry(p, sin_phi, phidot):
+    """Both entries of C of Eq. 3 (they are equal): -beta sin(phi)
+    phidot^2 [N m]."""
     _, beta, _ = inertia_coefficients(p)
     return -beta * sin_phi * phidot**2
 
 
-def _gravity_entry(p, sin_phi):
-    """G_u of Eq. 4 (G_a = 0)."""
+def gravity_entry(p, sin_phi):
+    """G_u of Eq. 4 (G_a = 0): -beta g sin(phi) / r [N m]."""
     _, beta, _ = inertia_coefficients(p)
     return -beta * p.g * sin_phi / p.r
 
@@ -67,20 +65,21 @@ def _gravity_entry(p, sin_phi):
 def mass_matrix(p, phi, cos_phi=None):
     """M(q) of Eq. 2 as a 2x2 numpy array [kg m^2] (cos_phi: cos(phi) if
     already computed)."""
-    m11, m12, m22 = _mass_entries(p, cos(phi) if cos_phi is None
-                                  else cos_phi)
+    c = cos(phi) if cos_phi is None else cos_phi
+    m12, m22 = coupled_mass_entries(p, c)
+    m11 = inertia_coefficients(p)[0] + 0.0 * c  # broadcasts with phi
     return np.array([[m11, m12], [m12, m22]])
 
 
 def coriolis_vector(p, phi, phidot, sin_phi=None):
     """C(q, qdot) of Eq. 3 [N m]."""
-    c = _coriolis_entry(p, sin(phi) if sin_phi is None else sin_phi, phidot)
+    c = coriolis_entry(p, sin(phi) if sin_phi is None else sin_phi, phidot)
     return np.array([c, c])
 
 
 def gravity_vector(p, phi, sin_phi=None):
     """G(q) of Eq. 4 [N m]: dV/dq with V the potential energy."""
-    g = _gravity_entry(p, sin(phi) if sin_phi is None else sin_phi)
+    g = gravity_entry(p, sin(phi) if sin_phi is None else sin_phi)
     return np.array([0.0 * g, g])
 
 
@@ -107,16 +106,10 @@ def friction_torque(p, thetadot, friction="coulomb",
     return p.D_c * tanh(thetadot / velocity_scale) + viscous
 
 
-def friction_vector(p, thetadot, friction="coulomb",
-                    velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE):
-    """D(qdot) of Eq. 5 [N m]."""
-    d = friction_torque(p, thetadot, friction, velocity_scale)
-    return np.array([d, 0.0 * d])
-
-
 def body_force_generalized(p, phi, force):
     """Generalized force [N m] of a horizontal force ``force`` [N] at the
-    body's centre of mass, x_c = r (theta + phi) + l sin(phi):
+    body's centre of mass (a disturbance added to the right side of Eq. 1;
+    not in the paper), x_c = r (theta + phi) + l sin(phi):
     J^T F = [r F, (r + l cos(phi)) F]."""
     return np.array([p.r * force, (p.r + p.l * cos(phi)) * force])
 
@@ -124,7 +117,8 @@ def body_force_generalized(p, phi, force):
 def generalized_acceleration(p, q, v, tau, friction="coulomb",
                              velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE,
                              body_force=0.0):
-    """qddot = M(q)^-1 ([tau, 0] + Q_F - C - G - D), as a length-2 array
+    """Eq. 1 solved for the accelerations:
+    qddot = M(q)^-1 ([tau, 0] + Q_F - C - G - D), as a length-2 array
     [rad/s^2], with Q_F the generalized force of a horizontal ``body_force``
     [N] at the body's centre of mass; the 2x2 inverse is written out so
     every scalar type works."""
@@ -149,21 +143,23 @@ def generalized_acceleration(p, q, v, tau, friction="coulomb",
 def state_derivative(p, x, tau, friction="coulomb",
                      velocity_scale=DEFAULT_FRICTION_VELOCITY_SCALE,
                      body_force=0.0):
-    """xdot for x = [theta, phi, thetadot, phidot]."""
+    """Eq. 1 as a first-order system: xdot = [thetadot, phidot, qddot]
+    for x = [theta, phi, thetadot, phidot] (generalized_acceleration)."""
     qdd = generalized_acceleration(p, x[:2], x[2:], tau, friction,
                                    velocity_scale, body_force)
     return np.array([x[2], x[3], qdd[0], qdd[1]])
 
 
 def kinetic_energy(p, q, v):
-    """1/2 v^T M(q) v [J]."""
+    """The kinetic energy 1/2 v^T M(q) v [J], M of Eq. 2."""
     M = mass_matrix(p, q[1])
     return 0.5 * (M[0, 0] * v[0]**2 + 2 * M[0, 1] * v[0] * v[1]
                   + M[1, 1] * v[1]**2)
 
 
 def potential_energy(p, q):
-    """m_body g l cos(phi) [J], zero reference at the ball centre height."""
+    """The potential energy m_body g l cos(phi) [J] (zero reference at
+    the ball centre height), whose gradient is G of Eq. 4."""
     _, beta, _ = inertia_coefficients(p)
     return beta * p.g / p.r * cos(q[1])
 
@@ -176,9 +172,9 @@ def ball_acceleration(p, phi, phidot, phiddot, trig=None):
         thetaddot = -(M_u2 phiddot + C_u + G_u) / M_u1
     """
     s, c = sin_cos(phi) if trig is None else trig
-    m12, m22 = _coupled_mass_entries(p, c)
-    return -(m22 * phiddot + _coriolis_entry(p, s, phidot)
-             + _gravity_entry(p, s)) / m12
+    m12, m22 = coupled_mass_entries(p, c)
+    return -(m22 * phiddot + coriolis_entry(p, s, phidot)
+             + gravity_entry(p, s)) / m12
 
 
 def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
@@ -189,7 +185,7 @@ def feedforward_torque(p, phi, phidot, phiddot, thetadot, thetaddot,
     [N m].  Vectorizes over numpy arrays; ``trig`` as ball_acceleration."""
     s, c = sin_cos(phi) if trig is None else trig
     m11 = inertia_coefficients(p)[0]
-    m12, _ = _coupled_mass_entries(p, c)
+    m12, _ = coupled_mass_entries(p, c)
     # G_a = 0 (Eq. 4).
-    return (m11 * thetaddot + m12 * phiddot + _coriolis_entry(p, s, phidot)
+    return (m11 * thetaddot + m12 * phiddot + coriolis_entry(p, s, phidot)
             + friction_torque(p, thetadot, friction, velocity_scale))

@@ -10,14 +10,14 @@ from typing import Any, NamedTuple
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-# The order of the fields in the plant's numeric-parameter vector.
 #: Plane names of the 3D robot, in order: "x" (sagittal, x-z) and "y"
-#: (coronal, y-z); see ballbot_drake.model.plant.build_ballbot_3d.
+#: (coronal, y-z); see ballbot_drake.model.plant3d.build_ballbot_3d.
 PLANES = ("x", "y")
 
 #: The paper's peak body lean for its moves (Sec. VII-A): 0.41 deg, in rad.
 PAPER_MAX_LEAN = math.radians(0.41)
 
+#: The order of the fields in the plant's numeric-parameter vector.
 PARAMETER_NAMES = (
     "m_body", "m_ball", "r", "l", "I_body", "I_ball", "D_c", "D_v", "g")
 

@@ -10,35 +10,21 @@ from pydrake.systems.primitives import (
     ConstantVectorSource, MatrixGain, Multiplexer, SymbolicVectorSystem)
 
 from ballbot_drake.model import dynamics
+from ballbot_drake.model.interface import (
+    PlantInterface, check_parameters, check_velocity_scale,
+    require_parameters)
 from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients)
 
 
-def check_parameters(parameters):
-    """BallbotParameters (default Table I); TypeError for anything else."""
-    if parameters is None:
-        return BallbotParameters()
-    if not isinstance(parameters, BallbotParameters):
-        raise TypeError(f"parameters must be BallbotParameters, got "
-                        f"{type(parameters).__name__}")
-    return parameters
-
-
-def check_velocity_scale(friction_velocity_scale):
-    """v_s > 0 of the smoothed sgn, as a float."""
-    v_s = float(friction_velocity_scale)
-    if not (np.isfinite(v_s) and v_s > 0.0):
-        raise ValueError(f"friction_velocity_scale must be finite and > 0, "
-                         f"got {friction_velocity_scale!r}")
-    return v_s
-
-
-class SymbolicPlantDiagram(Diagram):
-    """The interface the C++-evaluated plants share with BallbotPlant.
+class SymbolicPlantDiagram(Diagram, PlantInterface):
+    """The C++-evaluated plants: a Diagram with BallbotPlant's interface
+    (PlantInterface).
 
     Input ports "torque" [tau] (N m) and "body_force" [F] (N), both must be
     connected; output ports "state" [theta, phi, thetadot, phidot] (rad,
     rad/s) and "position" [x, xdot] (m, m/s) with x = r (theta + phi).
+    The state is the continuous state of the subsystem "dynamics".
 
     The parameters are context values: the ConstantVectorSource
     "coefficients" holds the ModelCoefficients the dynamics read (fewer
@@ -49,9 +35,6 @@ class SymbolicPlantDiagram(Diagram):
     ball radius the plant was built with, so r cannot be changed in a
     context.
     """
-
-    #: Integrators (simulate's names) this plant cannot be run with.
-    refused_integrators = ()
 
     def _build(self, parameters, state_derivative, num_extra=0,
                extra_systems=None):
@@ -92,33 +75,24 @@ class SymbolicPlantDiagram(Diagram):
         builder.ExportOutput(position.get_output_port(), "position")
         if extra_systems is not None:
             extra_systems(builder, core, mux, coefficients)
-        self._coefficients = coefficients
+        self._core, self._coefficients = core, coefficients
         self._record = builder.AddNamedSystem(
             "parameters", ConstantVectorSource(parameters.to_vector()))
         builder.BuildInto(self)
 
-    @property
-    def default_parameters(self) -> BallbotParameters:
-        return self._parameters
+    def _state_context(self, context):
+        return self.GetSubsystemContext(self._core, context)
 
-    def get_torque_input_port(self):
-        return self.GetInputPort("torque")
+    def _mutable_state_context(self, context):
+        return self.GetMutableSubsystemContext(self._core, context)
 
-    def get_body_force_input_port(self):
-        return self.GetInputPort("body_force")
-
-    def get_state_output_port(self):
-        return self.GetOutputPort("state")
-
-    def get_position_output_port(self):
-        return self.GetOutputPort("position")
+    def _model_parameters(self, context):
+        return self.get_ballbot_parameters(context)
 
     def set_ballbot_parameters(self, context, parameters):
         """Writes BallbotParameters into this plant's context (the model
         coefficients the dynamics read); r must be the built one."""
-        if not isinstance(parameters, BallbotParameters):
-            raise TypeError(f"parameters must be BallbotParameters, got "
-                            f"{type(parameters).__name__}")
+        require_parameters(parameters)
         if parameters.r != self._parameters.r:
             raise ValueError(
                 f"the plant's position output is built for r = "
@@ -153,18 +127,10 @@ class BallbotPlantSymbolic(SymbolicPlantDiagram):
                      dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
         Diagram.__init__(self)
         parameters = check_parameters(parameters)
-        dynamics.check_friction_model(friction)
-        v_s = check_velocity_scale(friction_velocity_scale)
-        self._friction, self._velocity_scale = friction, v_s
+        self._friction = dynamics.check_friction_model(friction)
+        self._velocity_scale = v_s = check_velocity_scale(
+            friction_velocity_scale)
         self._build(parameters, lambda c, x, tau, force, extra:
                     dynamics.state_derivative(c, x, tau, friction, v_s,
                                               force))
         self.set_name("ballbot_plant_symbolic")
-
-    @property
-    def friction(self) -> str:
-        return self._friction
-
-    @property
-    def friction_velocity_scale(self) -> float:
-        return self._velocity_scale

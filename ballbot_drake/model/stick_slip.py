@@ -25,10 +25,10 @@ from pydrake.systems.framework import (
 
 from ballbot_drake.model import dynamics, scalar
 
-from ballbot_drake.model.plant_symbolic import (
-    SymbolicPlantDiagram, check_parameters)
+from ballbot_drake.model.interface import check_parameters
 from ballbot_drake.model.parameters import (
-    BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients)
+    COEFFICIENT_NAMES, ModelCoefficients)
+from ballbot_drake.model.plant_symbolic import SymbolicPlantDiagram
 
 STICK = 0.0
 
@@ -41,10 +41,10 @@ def stuck_motion(p, x, tau, force=0.0):
     that closes it."""
     phi, thetadot, phidot = x[1], x[2], x[3]
     s, c = scalar.sin(phi), scalar.cos(phi)
-    m12, m22 = dynamics._coupled_mass_entries(p, c)
+    m12, m22 = dynamics.coupled_mass_entries(p, c)
     push = dynamics.body_force_generalized(p, phi, force)
-    coriolis = dynamics._coriolis_entry(p, s, phidot)
-    phiddot = (push[1] - coriolis - dynamics._gravity_entry(p, s)) / m22
+    coriolis = dynamics.coriolis_entry(p, s, phidot)
+    phiddot = (push[1] - coriolis - dynamics.gravity_entry(p, s)) / m22
     needed = tau + push[0] - m12 * phiddot - coriolis - p.D_v * thetadot
     return phiddot, needed
 
@@ -159,10 +159,13 @@ class StickSlipMode(LeafSystem):
 
 
 class BallbotPlantStickSlip(SymbolicPlantDiagram):
-    """Ports and parameters as BallbotPlantSymbolic (SymbolicPlantDiagram):
+    """The planar plant with exact Coulomb friction and stiction (this
+    module's docstring), a Diagram named "ballbot_plant_stick_slip".
+    Ports and parameters as BallbotPlantSymbolic (SymbolicPlantDiagram):
     inputs "torque" and "body_force" (N m, N; both must be connected),
     outputs "state" ([theta, phi, thetadot, phidot]) and "position" ([x,
-    xdot], x = r (theta + phi)).
+    xdot], x = r (theta + phi)); friction is "coulomb" (the exact sgn, so
+    friction_velocity_scale is None).
 
     When a slip stops, the witness isolates thetadot = 0 to the context's
     accuracy and the joint locks with whatever thetadot is left (below
@@ -173,9 +176,13 @@ class BallbotPlantStickSlip(SymbolicPlantDiagram):
 
     refused_integrators = ("runge_kutta5",)
 
-    def __init__(self, parameters=None):
+    def __init__(self, parameters=None, friction="coulomb"):
         Diagram.__init__(self)
         p = check_parameters(parameters)
+        if friction != "coulomb":
+            raise ValueError(f"BallbotPlantStickSlip models Coulomb "
+                             f"friction; got friction={friction!r}")
+        self._friction, self._velocity_scale = friction, None
 
         def add_mode(builder, core, mux, coefficients):
             mode = builder.AddNamedSystem("stick_slip_mode", StickSlipMode())
