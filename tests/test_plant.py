@@ -4,8 +4,6 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Evaluate, Expression, Variable
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.controllers import (
-    PidController)  # noqa: F401  (import check: controllers available)
 from pydrake.systems.primitives import (
     IsControllable, Linearize)
 
@@ -13,7 +11,8 @@ from ballbot_drake import (
     BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_)
 from ballbot_drake.model import dynamics
 from ballbot_drake.model import ModelCoefficients, inertia_coefficients
-from ballbot_drake.model import BallbotPlantSymbolic
+from ballbot_drake.model import (
+    BallbotPlantStickSlip, BallbotPlantSymbolic, PlantInterface)
 
 STATES = np.random.default_rng(7).uniform(
     [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))
@@ -254,11 +253,9 @@ def test_3d_plant_is_two_decoupled_planes():
         [r * (xx[0] + xx[1]), r * (xy[0] + xy[1]),
          r * (xx[2] + xx[3]), r * (xy[2] + xy[3])], rtol=1e-15)
     xdot = diagram.EvalTimeDerivatives(context)
-    plane_x = plant_x.GetMyContextFromRoot(context)
     np.testing.assert_allclose(
         xdot.get_vector().CopyToVector()[:4],
         _derivatives(BallbotPlant(friction="viscous"), xx, 0.4), rtol=1e-14)
-    del plane_x
     # Torque in y does not move the x plane.
     np.testing.assert_allclose(
         xdot.get_vector().CopyToVector()[4:],
@@ -336,3 +333,54 @@ def test_model_coefficients_stand_in_for_the_parameters():
                                           body_force=5.0),
                 dynamics.state_derivative(p, x, 2.0, friction,
                                           body_force=5.0), rtol=1e-13)
+
+
+PLANTS = {
+    "leaf": lambda p: BallbotPlant(parameters=p),
+    "symbolic": lambda p: BallbotPlantSymbolic(parameters=p),
+    "stick_slip": lambda p: BallbotPlantStickSlip(parameters=p),
+}
+
+
+@pytest.mark.parametrize("kind", PLANTS)
+def test_every_plant_has_the_same_interface(kind):
+    """Ports by name, parameters in the context, the state read back and
+    the energies: the same calls on each of the three plants."""
+    default = BallbotParameters(m_body=45.0)
+    plant = PLANTS[kind](default)
+    assert isinstance(plant, PlantInterface)
+    assert plant.default_parameters == default
+    assert plant.friction == "coulomb"
+    assert plant.friction_velocity_scale == (
+        None if kind == "stick_slip" else 0.01)
+    assert isinstance(plant.refused_integrators, tuple)
+    for getter, name, size in (
+            (plant.get_torque_input_port, "torque", 1),
+            (plant.get_body_force_input_port, "body_force", 1),
+            (plant.get_state_output_port, "state", 4),
+            (plant.get_position_output_port, "position", 2)):
+        port = getter()
+        assert (port.get_name(), port.size()) == (name, size)
+        assert port.get_system() is plant
+    context = plant.CreateDefaultContext()
+    assert plant.get_ballbot_parameters(context) == default
+    heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
+    plant.set_ballbot_parameters(context, heavy)
+    assert plant.get_ballbot_parameters(context) == heavy
+    with pytest.raises(TypeError, match="BallbotParameters"):
+        plant.set_ballbot_parameters(context, heavy.to_vector())
+    x = STATES[6]
+    plant.set_state(context, x)
+    np.testing.assert_array_equal(plant.get_state(context)[:], x)
+    assert plant.get_state(context).phi == x[1]
+    np.testing.assert_array_equal(
+        plant.get_state_output_port().Eval(context), x)
+    np.testing.assert_allclose(
+        plant.get_position_output_port().Eval(context),
+        [heavy.r * (x[0] + x[1]), heavy.r * (x[2] + x[3])], rtol=1e-15)
+    np.testing.assert_allclose(
+        [plant.kinetic_energy(context), plant.potential_energy(context)],
+        [dynamics.kinetic_energy(heavy, x[:2], x[2:]),
+         dynamics.potential_energy(heavy, x[:2])], rtol=1e-14)
+    with pytest.raises(ValueError, match="shape"):
+        plant.set_state(context, x[:3])

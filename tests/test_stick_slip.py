@@ -21,8 +21,7 @@ def _run(plant, x0, tau, t_final=1.0, accuracy=1e-8):
     context.SetAccuracy(accuracy)
     simulator.get_mutable_integrator().set_target_accuracy(accuracy)
     plant.get_torque_input_port().FixValue(context, [tau])
-    if plant.HasInputPort("body_force"):
-        plant.GetInputPort("body_force").FixValue(context, [0.0])
+    plant.get_body_force_input_port().FixValue(context, [0.0])
     context.SetContinuousState(x0)
     simulator.AdvanceTo(t_final)
     return context
@@ -53,19 +52,48 @@ def test_stuck_motion_is_the_locked_rigid_body():
     np.testing.assert_allclose(residual, 0.0, atol=1e-12)
 
 
-def test_breaks_away_and_slips_like_coulomb():
+def _hand_derivative(x, tau, force, mode):
+    """xdot in a mode, written out from the paper's Eq. 2-5 (not from
+    ballbot_drake.model.dynamics): slipping (mode +-1) solves
+    M qddot = [tau - D_c mode - D_v thetadot, 0] + J^T F - C - G with
+    numpy; stuck (0) has thetaddot = 0 and phiddot from the second row."""
+    _, phi, thetadot, phidot = x
+    a, b, g = P.alpha, P.beta, P.gamma
+    s, c = np.sin(phi), np.cos(phi)
+    M = np.array([[a, a + b * c], [a + b * c, a + g + 2 * b * c]])
+    C = -b * s * phidot**2 * np.ones(2)
+    G = np.array([0.0, -b * P.g * s / P.r])
+    push = force * np.array([P.r, P.r + P.l * c])
+    if mode == 0.0:
+        qdd = [0.0, (push[1] - C[1] - G[1]) / M[1, 1]]
+    else:
+        D = np.array([P.D_c * mode + P.D_v * thetadot, 0.0])
+        qdd = np.linalg.solve(M, np.array([tau, 0.0]) + push - C - G - D)
+    return np.array([thetadot, phidot, *qdd])
+
+
+@pytest.mark.parametrize("mode", [1.0, -1.0, 0.0])
+@pytest.mark.parametrize("x, tau, force", [
+    ([0.3, 0.2, 1.5, -0.4], 2.0, 0.0),
+    ([-1.0, -0.6, -0.8, 2.0], -7.5, 15.0),
+    ([0.0, 0.05, 0.0, 0.0], 0.5, -30.0),
+])
+def test_time_derivative_in_each_mode(mode, x, tau, force):
+    """The hybrid plant's own EvalTimeDerivatives, with its mode set in
+    the context, against the written-out equations of that mode."""
     plant = BallbotPlantStickSlip(P)
-    context = _run(plant, [0.0, 0.0, 0.0, 0.0], tau=2.0 * P.D_c,
-                   t_final=0.5)
-    assert plant.mode(context) == 1.0
-    # While slipping it is Eq. 1-5 with sgn = +1 exactly: compare with the
-    # smoothed model far from zero speed.
-    x = context.get_continuous_state_vector().CopyToVector()
-    assert x[2] > 0.5
-    slip = dynamics.generalized_acceleration(P, x[:2], x[2:], 2.0 * P.D_c)
-    reference = dynamics.generalized_acceleration(
-        P, x[:2], x[2:], 2.0 * P.D_c - P.D_c, "viscous")
-    np.testing.assert_allclose(slip, reference, rtol=1e-9)
+    context = plant.CreateDefaultContext()
+    plant.set_state(context, x)
+    plant.get_torque_input_port().FixValue(context, [tau])
+    plant.get_body_force_input_port().FixValue(context, [force])
+    mode_system = plant.GetSubsystemByName("stick_slip_mode")
+    plant.GetMutableSubsystemContext(mode_system, context).SetDiscreteState(
+        [mode])
+    assert plant.mode(context) == mode
+    np.testing.assert_allclose(
+        plant.EvalTimeDerivatives(context).CopyToVector(),
+        _hand_derivative(np.array(x), tau, force, mode),
+        rtol=1e-12, atol=1e-12)
 
 
 def test_energy_never_increases_without_torque():
@@ -80,9 +108,7 @@ def test_energy_never_increases_without_torque():
     energies = []
     for t in np.linspace(0.05, 3.0, 60):
         simulator.AdvanceTo(t)
-        x = context.get_continuous_state_vector().CopyToVector()
-        energies.append(dynamics.kinetic_energy(P, x[:2], x[2:])
-                        + dynamics.potential_energy(P, x[:2]))
+        energies.append(plant.total_energy(context))
     assert np.all(np.diff(energies) <= 1e-7 * abs(energies[0]))
 
 

@@ -9,6 +9,8 @@ import numpy as np
 from pydrake.symbolic import Expression, Variable, Variables
 
 from ballbot_drake.model import dynamics
+from ballbot_drake.model.parameters import BallbotParameters
+
 
 def _expr(value) -> Expression:
     return value if isinstance(value, Expression) else Expression(value)
@@ -97,7 +99,6 @@ def classify_unactuated_constraint(M, G, q, unactuated) -> IntegrabilityReport:
 def classify_ballbot(parameters=None) -> IntegrabilityReport:
     """Sec. III for the ballbot: builds M(q) and G(q) symbolically from
     ballbot_drake.model.dynamics and classifies the phi row."""
-    from ballbot_drake.model.parameters import BallbotParameters
     p = BallbotParameters() if parameters is None else parameters
     theta, phi = Variable("theta"), Variable("phi")
     M = dynamics.mass_matrix(p, Expression(phi))

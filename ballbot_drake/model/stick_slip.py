@@ -20,7 +20,7 @@ import numpy as np
 
 from pydrake.symbolic import if_then_else
 from pydrake.systems.framework import (
-    Diagram, DiagramBuilder, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
+    Diagram, EventStatus, LeafSystem, UnrestrictedUpdateEvent,
     WitnessFunctionDirection)
 
 from ballbot_drake.model import dynamics, scalar
