@@ -1,11 +1,11 @@
 """The planar ballbot's equations of motion (paper Eq. 1-5, 8 and 14),
-written once for every scalar type.
+written once for every scalar type, and nothing else.
 
 Every function here works on floats, numpy float (or complex) arrays,
 AutoDiffXd and symbolic Expression (scalars or object arrays): it uses only
-arithmetic and the sin, cos and tanh below, which send numbers to numpy and
-Drake scalars to pydrake.math.  The plant, the planners, the feedforward
-torque and the analysis all call these.
+arithmetic and the sin, cos and tanh of ballbot_drake.model.scalar, which
+send numbers to numpy and Drake scalars to pydrake.math.  The plants, the
+planners, the feedforward torque and the analysis all call these.
 
 Coordinates (SI units):
     q = [theta, phi]     theta: ball angle relative to the body, phi: body

@@ -24,7 +24,6 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection)
 
 from ballbot_drake.model import dynamics, scalar
-
 from ballbot_drake.model.interface import check_parameters
 from ballbot_drake.model.parameters import (
     COEFFICIENT_NAMES, ModelCoefficients)
