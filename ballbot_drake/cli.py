@@ -4,14 +4,16 @@ Errors in the input are reported as one line on stderr with exit code 2.
 """
 
 import argparse
+import dataclasses
 import inspect
 import json
+import math
 import sys
 
 import numpy as np
 
 from ballbot_drake.simulation import INTEGRATORS, simulate
-from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model import PAPER_MAX_LEAN, BallbotParameters
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
@@ -58,7 +60,7 @@ def _load_parameters(filename):
 
 
 def _plan(args):
-    from ballbot_drake.planning import core as planning
+    from ballbot_drake.planning import plan_static_move
 
     args.method_given = args.method is not None
     if args.method is None:
@@ -79,8 +81,8 @@ def _plan(args):
             raise CommandError("--method nelder-mead applies to --profile "
                                "sech")
         planar = plan_freeform_move(
-            p, 0.0, distance / p.r, max_lean=np.radians(
-                args.max_lean_deg or 0.41),
+            p, 0.0, distance / p.r, max_lean=PAPER_MAX_LEAN if
+            args.max_lean_deg is None else np.radians(args.max_lean_deg),
             max_torque=args.max_torque, method=method
             if args.method_given else "ipopt")
         result = planar.to_dict()
@@ -101,12 +103,12 @@ def _plan(args):
                   f"{1e3 * result['solve_time_s']:.0f} ms")
         return 0
     if args.tf is not None:
-        planar = planning.plan_static_move(
+        planar = plan_static_move(
             p, 0.0, distance / p.r, tf=args.tf, method=args.method)
     else:
         if max_lean is None and args.max_torque is None:
-            max_lean = np.radians(0.41)
-        planar = planning.plan_static_move(
+            max_lean = PAPER_MAX_LEAN
+        planar = plan_static_move(
             p, 0.0, distance / p.r, max_lean=max_lean,
             max_torque=args.max_torque, method=args.method)
     direction = np.arctan2(args.y, args.x)
@@ -145,61 +147,58 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _simulate(args):
-    from ballbot_drake.simulation import build_closed_loop
-    from ballbot_drake.control import ControllerGains
-    from ballbot_drake.planning import plan_static_move_3d
-    p = _load_parameters(args.params)
-    plant_p = _load_parameters(args.plant_params) if args.plant_params \
-        else p
-    gains = ControllerGains()
+def _scenario(args):
+    """The run the simulate flags ask for, as a Scenario (with --scenario:
+    that one, --torque-limit still applying), and its name."""
+    from ballbot_drake.simulation import Scenario, find_scenario
     if args.scenario:
-        from ballbot_drake.simulation import find_scenario
         name, scenario = find_scenario(args.scenario)
-        args.x, args.y = scenario.target_x, scenario.target_y
-        args.controller = scenario.controller
-        args.no_tracking = not scenario.tracking
-        args.feedforward = scenario.feedforward
-        args.profile = scenario.profile
-        args.max_lean_deg = scenario.max_lean_deg
-        args.settle = scenario.settle_s
-        if not args.plant_params:
-            plant_p = scenario.plant_parameters(p)
-        gains = scenario.controller_gains()
-    if args.gains:
-        try:
-            gains = ControllerGains.load_yaml(args.gains)
-        except (OSError, ValueError) as e:
-            raise CommandError(str(e)) from e
+        if args.torque_limit is not None:
+            scenario = dataclasses.replace(scenario,
+                                           torque_limit=args.torque_limit)
+        return name, scenario
     if args.x == 0.0 and args.y == 0.0:
         raise CommandError("the target (--x, --y) is the start (0, 0): "
                            "nothing to plan")
     if args.controller == "lqr" and args.no_tracking:
         raise CommandError("--no-tracking applies to --controller pid")
-    if args.profile == "free":
-        from ballbot_drake.planning import plan_freeform_move_3d
-        plan = plan_freeform_move_3d(p, (0.0, 0.0), (args.x, args.y),
-                                     max_lean=np.radians(args.max_lean_deg))
+    return None, Scenario(
+        target_x=args.x, target_y=args.y, controller=args.controller,
+        tracking=not args.no_tracking, feedforward=args.feedforward,
+        profile=args.profile, max_lean_deg=args.max_lean_deg,
+        settle_s=args.settle, torque_limit=args.torque_limit).check(
+            "simulate")
+
+
+def _simulate(args):
+    from ballbot_drake.control import ControllerGains
+    from ballbot_drake.simulation import run_scenario
+    p = _load_parameters(args.params)
+    plant_p = _load_parameters(args.plant_params) if args.plant_params \
+        else None
+    _, scenario = _scenario(args)
+    plant_p = plant_p or scenario.plant_parameters(p)
+    gains = scenario.controller_gains()
+    if args.gains:
+        try:
+            gains = ControllerGains.load_yaml(args.gains)
+        except (OSError, ValueError) as e:
+            raise CommandError(str(e)) from e
+    metrics, result, plan = run_scenario(
+        scenario, parameters=p, plant_parameters=plant_p, gains=gains,
+        details={"scenario": args.scenario} if args.scenario else None,
+        fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
+        accuracy=args.accuracy, max_step=args.max_step)
+    metrics["files"] = [str(f) for f in _write_files(args, result, plan)]
+    if args.json:
+        print(json.dumps(metrics))
     else:
-        plan = plan_static_move_3d(p, (0.0, 0.0), (args.x, args.y),
-                                   max_lean=np.radians(args.max_lean_deg))
-    loop = build_closed_loop(
-        plan, controller=args.controller, tracking=not args.no_tracking,
-        feedforward=args.feedforward, gains=gains, plant_parameters=plant_p,
-        controller_parameters=p, torque_limit=args.torque_limit)
-    result = simulate(loop, settle_time=args.settle,
-                      fall_limit_deg=args.fall_limit_deg,
-                      integrator=args.integrator, accuracy=args.accuracy,
-                      max_step=args.max_step)
-    metrics = dict(result.metrics)
-    metrics["target_position"] = [args.x, args.y]
-    metrics["plan_tf_s"] = plan.tf
-    metrics["profile"] = args.profile
-    if args.scenario:
-        metrics["scenario"] = args.scenario
-    metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - args.x,
-        metrics["final_position"][1] - args.y))
+        _print_run(scenario, plan, metrics)
+    return 1 if metrics["fell"] else 0
+
+
+def _write_files(args, result, plan):
+    """The figures (--plots) and the animation (--html) of a run."""
     written = []
     if args.plots:
         from ballbot_drake.views import (
@@ -212,34 +211,34 @@ def _simulate(args):
     if args.html:
         from ballbot_drake.views import write_html_animation
         written.append(write_html_animation(result, args.html, plan=plan))
-    metrics["files"] = [str(f) for f in written]
-    if args.json:
-        print(json.dumps(metrics))
-    else:
-        status = (f"FELL at t = {metrics['fell_at_s']:.2f} s"
-                  if metrics["fell"] else "balanced throughout")
-        print(f"move (0, 0) -> ({args.x:g}, {args.y:g}) m, plan tf = "
-              f"{plan.tf:.2f} s, {args.controller}"
-              f"{'' if not args.no_tracking else ' (no tracking)'}"
-              f"{' + feedforward' if args.feedforward else ''}: {status}")
-        print(f"final position ({metrics['final_position'][0]:.4f}, "
-              f"{metrics['final_position'][1]:.4f}) m, error "
-              f"{100 * metrics['final_error_m']:.2f} cm; final velocity "
-              f"({metrics['final_velocity'][0]:.4f}, "
-              f"{metrics['final_velocity'][1]:.4f}) m/s")
-        print(f"peak lean {metrics['peak_lean_deg']:.3f} deg, peak torque "
-              f"{metrics['peak_torque']:.2f} N m, peak compensation "
-              f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
-              f"{metrics['sim_time_s']:.1f} s in "
-              f"{metrics['wall_time_s']:.2f} s")
-        if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
-            print(f"note: logged at the integrator's steps, up to "
-                  f"{metrics['max_sample_interval_s']:.2f} s apart; the "
-                  f"peaks and figures are of those samples (the default "
-                  f"integrator settings sample finely)")
-        for f in written:
-            print(f"wrote {f}")
-    return 1 if metrics["fell"] else 0
+    return written
+
+
+def _print_run(scenario, plan, metrics):
+    """The simulate command's text summary."""
+    status = (f"FELL at t = {metrics['fell_at_s']:.2f} s"
+              if metrics["fell"] else "balanced throughout")
+    print(f"move (0, 0) -> ({scenario.target_x:g}, {scenario.target_y:g}) "
+          f"m, plan tf = {plan.tf:.2f} s, {scenario.controller}"
+          f"{'' if scenario.tracking else ' (no tracking)'}"
+          f"{' + feedforward' if scenario.feedforward else ''}: {status}")
+    print(f"final position ({metrics['final_position'][0]:.4f}, "
+          f"{metrics['final_position'][1]:.4f}) m, error "
+          f"{100 * metrics['final_error_m']:.2f} cm; final velocity "
+          f"({metrics['final_velocity'][0]:.4f}, "
+          f"{metrics['final_velocity'][1]:.4f}) m/s")
+    print(f"peak lean {metrics['peak_lean_deg']:.3f} deg, peak torque "
+          f"{metrics['peak_torque']:.2f} N m, peak compensation "
+          f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
+          f"{metrics['sim_time_s']:.1f} s in "
+          f"{metrics['wall_time_s']:.2f} s")
+    if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
+        print(f"note: logged at the integrator's steps, up to "
+              f"{metrics['max_sample_interval_s']:.2f} s apart; the "
+              f"peaks and figures are of those samples (the default "
+              f"integrator settings sample finely)")
+    for f in metrics["files"]:
+        print(f"wrote {f}")
 
 
 #: Above this gap between logged samples (s) the text summary says the
@@ -335,7 +334,8 @@ def build_parser():
                      help="balancing loop only (feedforward tracking)")
     sim.add_argument("--feedforward", action="store_true",
                      help="add the Eq. 14 torque")
-    sim.add_argument("--max-lean-deg", type=_positive, default=0.41)
+    sim.add_argument("--max-lean-deg", type=_positive,
+                     default=math.degrees(PAPER_MAX_LEAN))
     sim.add_argument("--profile", choices=("sech", "free"), default="sech")
     sim.add_argument("--torque-limit", type=_positive, help="N m")
     sim.add_argument("--settle", type=_positive, default=8.0,

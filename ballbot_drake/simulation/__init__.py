@@ -7,11 +7,10 @@ from ballbot_drake.simulation.builder import (
     add_plants, build_closed_loop)
 from ballbot_drake.simulation.config import (
     CONTROLLERS, LOOP_BREAKS, PLANT_MODELS, ClosedLoopConfig)
-from ballbot_drake.simulation.scenario_files import (
-    Scenario, find_scenario, load_scenarios)
 from ballbot_drake.simulation.scenarios import (
-    run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop,
-    settle_time)
+    PROFILES, Scenario, find_scenario, load_scenarios, run_arc,
+    run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
+    run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
     INTEGRATORS, SimulationResult, simulate)
 from ballbot_drake.simulation.sources import PlanSource, plane_trajectories
@@ -23,4 +22,5 @@ __all__ = [
     "run_move_1m", "run_move_3d", "run_open_loop", "settle_time",
     "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
     "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
+    "PROFILES", "run_plan", "run_scenario",
 ]

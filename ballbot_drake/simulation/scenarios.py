@@ -1,18 +1,198 @@
-"""The verified closed-loop runs (paper Sec. VI-VII and beyond): each a
-keyword-only function returning (metrics dict, SimulationResult, plan);
-the scripts in diagrams/ and the tests call these."""
+"""The named closed-loop runs (paper Sec. VI-VII and beyond).
+
+A Scenario is a ClosedLoopConfig plus the move of the 3D robot from
+(0, 0): data read from YAML with Drake's yaml_load_typed (the bundled
+ones in ballbot_drake/data/scenarios.yaml).  run_scenario runs one (the
+CLI's simulate command is a Scenario too); run_plan is the one run
+function every move shares.  The verified runs of the paper (run_balance,
+run_move_1m, ...) are keyword-only functions returning (metrics dict,
+SimulationResult, plan); the scripts in diagrams/ and the tests call
+these.
+"""
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
 
 import numpy as np
 
-from ballbot_drake.model import PAPER_MAX_LEAN
+from pydrake.common.yaml import yaml_load, yaml_load_typed
 
-from ballbot_drake.simulation.builder import build_closed_loop
-from ballbot_drake.simulation.simulator import simulate
-from ballbot_drake.model import BallbotParameters
+from ballbot_drake.control import ControllerGains
+from ballbot_drake.model import (
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters)
 from ballbot_drake.planning import (
-    circular_arc_waypoints, plan_static_move, plan_static_move_3d,
-    plan_waypoints)
+    circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
+    plan_static_move_3d, plan_waypoints)
+from ballbot_drake.simulation.builder import build_closed_loop
+from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.simulator import simulate
 
+BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
+
+#: The profiles a Scenario's move can be planned with.
+PROFILES = ("sech", "free")
+
+
+@dataclasses.dataclass
+class Scenario(ClosedLoopConfig):
+    """One closed-loop move of the 3D robot from (0, 0) to (target_x,
+    target_y) m: the ClosedLoopConfig fields, the plan (profile "sech",
+    Eq. 9, or "free"; lean limit max_lean_deg), the settle_s simulated
+    after the plan, and the simulated robot's and the gains' changes
+    (plant_scale: factors on BallbotParameters fields; gains:
+    ControllerGains fields)."""
+    target_x: float = 1.0
+    target_y: float = 1.0
+    profile: str = "sech"
+    max_lean_deg: float = math.degrees(PAPER_MAX_LEAN)
+    settle_s: float = 8.0
+    plant_scale: typing.Dict[str, float] = dataclasses.field(
+        default_factory=dict)
+    gains: typing.Dict[str, float] = dataclasses.field(default_factory=dict)
+
+    def check(self, name="scenario"):
+        """Validates the move and (ClosedLoopConfig.validate) the loop;
+        ValueError naming the scenario and the bad value.  Returns
+        self."""
+        for field in ("target_x", "target_y", "max_lean_deg", "settle_s"):
+            value = getattr(self, field)
+            if not np.isfinite(value):
+                raise ValueError(f"{name}: {field} must be finite, got "
+                                 f"{value!r}")
+            if field in ("max_lean_deg", "settle_s") and value <= 0:
+                raise ValueError(f"{name}: {field} must be > 0, got "
+                                 f"{value!r}")
+        if self.controller not in ("pid", "lqr"):
+            raise ValueError(f"{name}: unknown controller "
+                             f"{self.controller!r}; expected 'pid' or 'lqr'")
+        if self.profile not in PROFILES:
+            raise ValueError(f"{name}: unknown profile {self.profile!r}; "
+                             f"expected one of {PROFILES}")
+        unknown = set(self.plant_scale) - set(PARAMETER_NAMES)
+        if unknown:
+            raise ValueError(f"{name}: unknown plant parameters "
+                             f"{sorted(unknown)}")
+        known = {f.name for f in dataclasses.fields(ControllerGains)}
+        unknown = set(self.gains) - known
+        if unknown:
+            raise ValueError(f"{name}: unknown gains {sorted(unknown)}")
+        if self.target_x == 0.0 and self.target_y == 0.0:
+            raise ValueError(f"{name}: the target is the start (0, 0)")
+        try:
+            self.validate()
+        except ValueError as e:
+            raise ValueError(f"{name}: {e}") from e
+        self.plant_parameters()
+        self.controller_gains()
+        return self
+
+    @property
+    def target(self):
+        return (self.target_x, self.target_y)
+
+    def loop_config(self):
+        """The ClosedLoopConfig part."""
+        return ClosedLoopConfig(**{
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(ClosedLoopConfig)})
+
+    def plant_parameters(self, nominal=None):
+        return (nominal or BallbotParameters()).scaled(**self.plant_scale)
+
+    def controller_gains(self):
+        return dataclasses.replace(ControllerGains(), **self.gains)
+
+    def plan(self, parameters=None):
+        """The planned move on ``parameters`` (default Table I)."""
+        planner = plan_freeform_move_3d if self.profile == "free" else \
+            plan_static_move_3d
+        return planner(parameters or BallbotParameters(), (0.0, 0.0),
+                       self.target, max_lean=np.radians(self.max_lean_deg))
+
+
+def load_scenarios(filename=None):
+    """{name: Scenario} from a YAML mapping (default: the bundled file);
+    every scenario validated.  Malformed YAML or bad values raise
+    ValueError naming the file, the scenario and the value."""
+    filename = BUNDLED if filename is None else Path(filename)
+    try:
+        names = yaml_load(filename=str(filename))
+        if not isinstance(names, dict) or not names:
+            raise ValueError("expected a mapping of scenario names")
+        loaded = {name: yaml_load_typed(schema=Scenario,
+                                        filename=str(filename),
+                                        child_name=name)
+                  for name in names}
+    except Exception as e:
+        raise ValueError(f"cannot read scenarios from {filename}: "
+                         f"{e}") from e
+    return {name: scenario.check(f"{filename}: {name}")
+            for name, scenario in loaded.items()}
+
+
+def find_scenario(name_or_file):
+    """A bundled scenario by name, or the only/first scenario of a YAML
+    file ("file.yaml" or "file.yaml:name")."""
+    text = str(name_or_file)
+    path, name = text, ""
+    for suffix in (".yaml:", ".yml:"):
+        if suffix in text:
+            path, name = text.rsplit(":", 1)
+    if Path(path).suffix in (".yaml", ".yml"):
+        scenarios = load_scenarios(path)
+        if name:
+            if name not in scenarios:
+                raise ValueError(f"no scenario {name!r} in {path}; it has "
+                                 f"{sorted(scenarios)}")
+            return name, scenarios[name]
+        first = next(iter(scenarios))
+        return first, scenarios[first]
+    scenarios = load_scenarios()
+    if text not in scenarios:
+        raise ValueError(f"unknown scenario {text!r}; bundled: "
+                         f"{sorted(scenarios)}")
+    return text, scenarios[text]
+
+
+def run_plan(plan, target, *, config=None, gains=None, parameters=None,
+             plant_parameters=None, settle=8.0, details=None,
+             **simulate_options):
+    """Simulates ``plan`` in the closed loop of ``config`` (controllers on
+    ``parameters``, the robot ``plant_parameters``, default the same)
+    for the plan and ``settle`` s more.  The metrics add target_position,
+    ``details`` (a dict) and final_error_m (m, to the target).  Returns
+    (metrics, SimulationResult, plan)."""
+    p = parameters or BallbotParameters()
+    loop = build_closed_loop(plan, config=config, gains=gains,
+                             plant_parameters=plant_parameters or p,
+                             controller_parameters=p)
+    result = simulate(loop, settle_time=settle, **simulate_options)
+    metrics = dict(result.metrics)
+    metrics["target_position"] = list(target)
+    metrics.update(details or {})
+    metrics["final_error_m"] = float(np.hypot(
+        metrics["final_position"][0] - target[0],
+        metrics["final_position"][1] - target[1]))
+    return metrics, result, plan
+
+
+def run_scenario(scenario, *, parameters=None, plant_parameters=None,
+                 gains=None, details=None, **simulate_options):
+    """Plans and runs a Scenario: the plan on ``parameters`` (default
+    Table I), the robot ``plant_parameters`` (default: the scenario's
+    plant_scale on ``parameters``), ``gains`` (default: the scenario's).
+    The metrics add plan_tf_s, profile and ``details``."""
+    p = parameters or BallbotParameters()
+    plan = scenario.plan(p)
+    return run_plan(
+        plan, scenario.target, config=scenario.loop_config(),
+        gains=gains or scenario.controller_gains(), parameters=p,
+        plant_parameters=plant_parameters or scenario.plant_parameters(p),
+        settle=scenario.settle_s, details={
+            "plan_tf_s": plan.tf, "profile": scenario.profile,
+            **(details or {})}, **simulate_options)
 
 
 def settle_time(times, phi, band_deg=0.1):
@@ -28,32 +208,18 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
     initial lean, optionally with a push (start_s, duration_s, force_N) on
     the body.  Adds settle_time_s (|phi| last above 0.1 deg)."""
     p = parameters or BallbotParameters()
-    loop = build_closed_loop(
-        None, controller=controller, gains=gains, plant_parameters=(
-            plant_parameters or p), controller_parameters=p,
-        torque_limit=torque_limit,
-        push=None if push is None else {"x": tuple(push)})
+    config = ClosedLoopConfig(
+        controller=controller, torque_limit=torque_limit,
+        push={} if push is None else {"x": list(push)})
+    loop = build_closed_loop(None, config=config, gains=gains,
+                             plant_parameters=plant_parameters or p,
+                             controller_parameters=p)
     result = simulate(loop, t_final=t_final, initial_states={
         "x": [0.0, np.radians(initial_lean_deg), 0.0, 0.0]})
     metrics = dict(result.metrics)
     metrics["settle_time_s"] = settle_time(result.times["x"],
                                            result.states["x"][1])
     return metrics, result, None
-
-
-def _run_plan(plan, target, *, parameters, plant_parameters, settle,
-              **loop_options):
-    """Simulates a plan on the plant model and adds the final error."""
-    loop = build_closed_loop(plan, plant_parameters=plant_parameters or
-                             parameters, controller_parameters=parameters,
-                             **loop_options)
-    result = simulate(loop, settle_time=settle)
-    metrics = dict(result.metrics)
-    metrics["target_position"] = list(target)
-    metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - target[0],
-        metrics["final_position"][1] - target[1]))
-    return metrics, result, plan
 
 
 def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
@@ -65,11 +231,12 @@ def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
     ``plant_parameters`` (default: the same)."""
     p = parameters or BallbotParameters()
     plan = plan_static_move(p, 0.0, distance / p.r, max_lean=max_lean)
-    return _run_plan(plan, (distance, 0.0), parameters=p,
-                     plant_parameters=plant_parameters, settle=settle,
-                     controller=controller, tracking=tracking,
-                     feedforward=feedforward, gains=gains,
-                     torque_limit=torque_limit)
+    config = ClosedLoopConfig(controller=controller, tracking=tracking,
+                              feedforward=feedforward,
+                              torque_limit=torque_limit)
+    return run_plan(plan, (distance, 0.0), config=config, gains=gains,
+                    parameters=p, plant_parameters=plant_parameters,
+                    settle=settle)
 
 
 def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
@@ -81,11 +248,12 @@ def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
     p = parameters or BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), tuple(target),
                                approach=approach, max_lean=max_lean)
-    return _run_plan(plan, tuple(target), parameters=p,
-                     plant_parameters=plant_parameters, settle=settle,
-                     controller=controller, tracking=tracking,
-                     feedforward=feedforward, gains=gains,
-                     torque_limit=torque_limit)
+    config = ClosedLoopConfig(controller=controller, tracking=tracking,
+                              feedforward=feedforward,
+                              torque_limit=torque_limit)
+    return run_plan(plan, tuple(target), config=config, gains=gains,
+                    parameters=p, plant_parameters=plant_parameters,
+                    settle=settle)
 
 
 def run_arc(*, controller="pid", gains=None, parameters=None,
@@ -94,21 +262,20 @@ def run_arc(*, controller="pid", gains=None, parameters=None,
     """The circular arc of Fig. 11-12 in closed loop: the deviation of the
     floor path from the planned one and the final error."""
     p = parameters or BallbotParameters()
-    waypoints = circular_arc_waypoints(speed=speed)
-    plan = plan_waypoints(p, waypoints, max_lean=max_lean)
-    loop = build_closed_loop(plan, controller=controller, gains=gains,
-                             plant_parameters=plant_parameters or p,
-                             controller_parameters=p)
-    result = simulate(loop, settle_time=settle)
-    metrics = dict(result.metrics)
+    plan = plan_waypoints(p, circular_arc_waypoints(speed=speed),
+                          max_lean=max_lean)
+    metrics, result, _ = run_plan(
+        plan, (1.0, 1.0), config=ClosedLoopConfig(controller=controller),
+        gains=gains, parameters=p, plant_parameters=plant_parameters,
+        settle=settle)
     t = result.times["x"]
     x, _ = result.floor_position("x")
     y, _ = result.floor_position("y")
     planned = plan.floor_path(np.clip(t, plan.t0, plan.tf))
+    error = metrics.pop("final_error_m")
     metrics["max_path_deviation_m"] = float(np.max(np.hypot(
         x - planned[0], y - planned[1])))
-    metrics["target_position"] = [1.0, 1.0]
-    metrics["final_error_m"] = float(np.hypot(x[-1] - 1.0, y[-1] - 1.0))
+    metrics["final_error_m"] = error
     return metrics, result, plan
 
 
