@@ -11,7 +11,8 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, simulate)
 from ballbot_drake.planning import plan_static_move
 from ballbot_drake.simulation import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop)
@@ -74,8 +75,17 @@ def test_move_to_one_one_in_3d():
     for i in range(2):
         assert abs(metrics["final_position"][i] - 1.0) < 0.01
         assert abs(metrics["final_velocity"][i]) < 0.01
-    # Both planes share the plan's tf.
-    assert plan.x.tf == plan.y.tf
+    # The run covered the plan and the settle time, and the floor path
+    # followed the planned one throughout (not just at the end): within
+    # 1 cm, and on the diagonal, the planes being alike.
+    np.testing.assert_allclose(metrics["sim_time_s"], plan.tf + 8.0,
+                               rtol=1e-12)
+    t = result.times["x"]
+    x, _ = result.floor_position("x")
+    y, _ = result.floor_position("y")
+    planned = plan.floor_path(np.clip(t, plan.t0, plan.tf))
+    assert np.max(np.hypot(x - planned[0], y - planned[1])) < 0.01
+    np.testing.assert_allclose(x, y, atol=1e-9)
 
 
 def test_circular_arc_in_closed_loop():
@@ -86,11 +96,14 @@ def test_circular_arc_in_closed_loop():
 
 
 def test_open_loop_feedforward_falls():
-    metrics, result, _ = run_open_loop()
+    metrics, result, plan = run_open_loop()
     assert metrics["fell"]
     assert metrics["fell_at_s"] < 10.0
-    assert metrics["peak_lean_deg"] >= 30.0
-    assert result.times["x"][-1] < 10.0  # stopped at the fall
+    assert metrics["sim_time_s"] == metrics["fell_at_s"]  # stopped there
+    # The torque applied was the plan's Eq. 14 torque alone.
+    t = result.times["x"]
+    np.testing.assert_allclose(result.torques["x"], plan.plane.torque(t),
+                               rtol=0, atol=1e-6)
 
 
 def test_python_and_symbolic_plants_agree():
@@ -130,6 +143,13 @@ def test_friction_smoothing_converges():
     (dict(controller="none"), "needs a plan"),
     (dict(push={"x": (1.0, -0.1, 5.0)}), "push must be"),
     (dict(planes=("z",)), "'z'"),
+    (dict(break_loop="plant"), "unknown break_loop 'plant'"),
+    (dict(break_loop="phi_compensation", tracking=False),
+     "needs the pid controller with tracking"),
+    (dict(sensor_noise=[0.1]), "sensor_noise must be"),
+    (dict(control_period=0.0), "control_period must be > 0, got 0.0"),
+    (dict(log_period=-1.0), "log_period must be >= 0"),
+    (dict(controller="custom"), "needs make_controller"),
 ])
 def test_builder_rejects_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -234,3 +254,36 @@ def test_disturbance_input_adds_to_the_plant_torque():
     commanded = command.get_input_port().Eval(
         command.GetMyContextFromRoot(context))
     np.testing.assert_allclose(received, commanded + 2.5, rtol=1e-12)
+
+
+def test_unknown_option_is_a_type_error_naming_it():
+    with pytest.raises(TypeError, match="'torque_limt'"):
+        build_closed_loop(None, torque_limt=5.0)
+
+
+def test_config_from_yaml_builds_what_the_keywords_build(tmp_path):
+    """A ClosedLoopConfig read with yaml_load_typed, given as config= (and
+    overridden by a keyword), wires what the keywords alone wire."""
+    filename = tmp_path / "loop.yaml"
+    filename.write_text("controller: lqr\ntorque_limit: 20.0\n"
+                        "push:\n  x: [0.5, 0.1, 50.0]\n"
+                        "sensor_noise: [0.001, 0.002]\n")
+    config = ClosedLoopConfig.load_yaml(filename)
+    assert config == ClosedLoopConfig(
+        controller="lqr", torque_limit=20.0, push={"x": [0.5, 0.1, 50.0]},
+        sensor_noise=[0.001, 0.002])
+    from_config = build_closed_loop(None, config=config, log_period=0.01)
+    from_keywords = build_closed_loop(
+        None, controller="lqr", torque_limit=20.0, log_period=0.01,
+        push={"x": (0.5, 0.1, 50.0)}, sensor_noise=(0.001, 0.002))
+    assert from_config.config.log_period == 0.01
+    assert config.log_period == 0.0  # the given config is not changed
+    runs = [simulate(loop, t_final=2.0, seed=3, initial_states={
+        "x": [0.0, 0.01, 0.0, 0.0]}) for loop in (from_config,
+                                                  from_keywords)]
+    np.testing.assert_array_equal(runs[0].states["x"], runs[1].states["x"])
+    assert runs[0].metrics["peak_torque"] <= 20.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("break_loop: plant\n")
+    with pytest.raises(ValueError, match="unknown break_loop 'plant'"):
+        ClosedLoopConfig.load_yaml(bad)

@@ -61,8 +61,8 @@ class ClosedLoopConfig:
     friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
     torque_limit: typing.Optional[float] = None
     control_period: typing.Optional[float] = None
-    sensor_noise: typing.Optional[typing.List[float]] = None
-    push: typing.Dict[str, typing.List[float]] = dataclasses.field(
+    sensor_noise: typing.Optional[list[float]] = None
+    push: dict[str, list[float]] = dataclasses.field(
         default_factory=dict)
     log_period: float = 0.0
     break_loop: str = ""
