@@ -59,6 +59,39 @@ def _load_parameters(filename):
         raise CommandError(str(e)) from e
 
 
+def _plan_free(args, p, distance):
+    """The plan command with --profile free."""
+    from ballbot_drake.planning import plan_freeform_move
+    if args.tf is not None:
+        raise CommandError("--tf applies to --profile sech")
+    method = "ipopt" if args.method == "nelder-mead" else args.method
+    if args.method == "nelder-mead":
+        raise CommandError("--method nelder-mead applies to --profile "
+                           "sech")
+    planar = plan_freeform_move(
+        p, 0.0, distance / p.r, max_lean=PAPER_MAX_LEAN if
+        args.max_lean_deg is None else np.radians(args.max_lean_deg),
+        max_torque=args.max_torque, method=method
+        if args.method_given else "ipopt")
+    result = planar.to_dict()
+    result.update({"tf": result["tf_s"], "target_m": [args.x, args.y],
+                   "distance_m": distance,
+                   "direction_deg": float(np.degrees(
+                       np.arctan2(args.y, args.x))),
+                   "terminal_position_error_m":
+                       p.r * planar.terminal_position_error})
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"free-form move of {distance:.3f} m: tf = "
+              f"{result['tf_s']:.3f} s, peak lean "
+              f"{result['peak_lean_deg']:.4f} deg, peak torque "
+              f"{result['peak_torque_Nm']:.3f} N m, terminal errors "
+              f"{result['terminal_position_error_rad']:.2e} rad; "
+              f"{1e3 * result['solve_time_s']:.0f} ms")
+    return 0
+
+
 def _plan(args):
     from ballbot_drake.planning import plan_static_move
 
@@ -73,35 +106,7 @@ def _plan(args):
         args.max_lean_deg)
     distance = float(np.hypot(args.x, args.y))
     if args.profile == "free":
-        from ballbot_drake.planning import plan_freeform_move
-        if args.tf is not None:
-            raise CommandError("--tf applies to --profile sech")
-        method = "ipopt" if args.method == "nelder-mead" else args.method
-        if args.method == "nelder-mead":
-            raise CommandError("--method nelder-mead applies to --profile "
-                               "sech")
-        planar = plan_freeform_move(
-            p, 0.0, distance / p.r, max_lean=PAPER_MAX_LEAN if
-            args.max_lean_deg is None else np.radians(args.max_lean_deg),
-            max_torque=args.max_torque, method=method
-            if args.method_given else "ipopt")
-        result = planar.to_dict()
-        result.update({"tf": result["tf_s"], "target_m": [args.x, args.y],
-                       "distance_m": distance,
-                       "direction_deg": float(np.degrees(
-                           np.arctan2(args.y, args.x))),
-                       "terminal_position_error_m":
-                           p.r * planar.terminal_position_error})
-        if args.json:
-            print(json.dumps(result))
-        else:
-            print(f"free-form move of {distance:.3f} m: tf = "
-                  f"{result['tf_s']:.3f} s, peak lean "
-                  f"{result['peak_lean_deg']:.4f} deg, peak torque "
-                  f"{result['peak_torque_Nm']:.3f} N m, terminal errors "
-                  f"{result['terminal_position_error_rad']:.2e} rad; "
-                  f"{1e3 * result['solve_time_s']:.0f} ms")
-        return 0
+        return _plan_free(args, p, distance)
     if args.tf is not None:
         planar = plan_static_move(
             p, 0.0, distance / p.r, tf=args.tf, method=args.method)
@@ -297,10 +302,8 @@ def _montecarlo(args):
     return 0
 
 
-def build_parser():
-    parser = _Parser(prog="ballbot-drake", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True,
-                                parser_class=_Parser)
+def _add_plan_command(sub):
+    """The plan command's flags."""
     plan = sub.add_parser(
         "plan", help="plan a static-to-static move (paper Sec. IV)",
         description="Plans a static-to-static move from (0, 0) to (x, y) "
@@ -322,6 +325,10 @@ def build_parser():
     plan.add_argument("--json", action="store_true")
     plan.set_defaults(run=_plan)
 
+
+
+def _add_simulate_command(sub):
+    """The simulate command's flags."""
     sim = sub.add_parser(
         "simulate", help="plan a move and run it in closed loop",
         description="Plans a static-to-static move of the 3D robot from "
@@ -366,6 +373,10 @@ def build_parser():
     sim.add_argument("--json", action="store_true")
     sim.set_defaults(run=_simulate)
 
+
+
+def _add_montecarlo_command(sub):
+    """The montecarlo command's flags."""
     mc = sub.add_parser(
         "montecarlo", help="Monte Carlo of the 3D move under model error",
         description="Runs the (0, 0) -> (x, y) move with sampled plant "
@@ -381,6 +392,15 @@ def build_parser():
     mc.add_argument("--histogram", help="PNG of the final errors")
     mc.add_argument("--json", action="store_true")
     mc.set_defaults(run=_montecarlo)
+
+
+def build_parser():
+    parser = _Parser(prog="ballbot-drake", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True,
+                                parser_class=_Parser)
+    _add_plan_command(sub)
+    _add_simulate_command(sub)
+    _add_montecarlo_command(sub)
     return parser
 
 
