@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
+from ballbot_drake.model import PAPER_MAX_LEAN
 from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.planning import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
@@ -17,9 +18,9 @@ P = BallbotParameters()
 
 @pytest.fixture(scope="module")
 def one_metre():
-    sech = plan_static_move(P, 0.0, 1 / P.r, max_lean=0.41 * DEG)
+    sech = plan_static_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN)
     rate, accel = matched_limits(sech)
-    free = plan_freeform_move(P, 0.0, 1 / P.r, max_lean=0.41 * DEG,
+    free = plan_freeform_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN,
                               max_lean_rate=rate, max_lean_accel=accel,
                               max_torque=6.0)
     return sech, free, (rate, accel)
@@ -47,7 +48,7 @@ def test_free_form_limits_hold_on_a_dense_grid(one_metre):
     _, free, (rate, accel) = one_metre
     t = np.linspace(free.t0, free.tf, 100001)
     phi, phidot, phiddot = free.body.evaluate(t)
-    assert np.max(np.abs(phi)) <= 0.41 * DEG * (1 + 1e-6)
+    assert np.max(np.abs(phi)) <= PAPER_MAX_LEAN * (1 + 1e-6)
     assert np.max(np.abs(phidot)) <= rate * (1 + 1e-6)
     assert np.max(np.abs(phiddot)) <= accel * (1 + 1e-9)
     tau = planned_torque(P, free.body, free.ball, t)

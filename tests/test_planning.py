@@ -8,19 +8,29 @@ from scipy.integrate import solve_ivp
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import dynamics
-from ballbot_drake.planning.core import (
-    PlaneState, PlanningError, QuadratureGrid, Waypoint,
-    circular_arc_waypoints, plan_general_move, plan_static_move,
-    plan_static_move_3d, plan_waypoints, solve_ball_trajectory)
-from ballbot_drake.planning import SechBodyTrajectory
+from ballbot_drake.model import PAPER_MAX_LEAN, PLANES
+from ballbot_drake.planning import (
+    PlaneState, PlanningError, QuadratureGrid, SechBodyTrajectory, Waypoint,
+    circular_arc_waypoints, make_planar_plan, plan_general_move,
+    plan_static_move, plan_static_move_3d, plan_waypoints, planned_torque,
+    solve_ball_trajectory)
+from ballbot_drake.planning import toolkit
+from ballbot_drake.planning.ball import ball_quintic, piecewise_values
+from ballbot_drake.planning.toolkit import peak_rows, sparse_peak_rows
 
 DEG = np.pi / 180
 P = BallbotParameters()
 ONE_METRE = 1 / P.r  # 9.45 rad
 
 
-def test_paper_target_is_9_45_rad():
-    np.testing.assert_allclose(ONE_METRE, 9.45, atol=0.005)
+def test_min_time_plan_ends_one_metre_away_at_rest():
+    """The planned floor position x = r (theta + phi) reaches 1 m at tf
+    and stays there (the body is upright again, to Eq. 9's sech(3k))."""
+    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=PAPER_MAX_LEAN)
+    end = plan.plane.floor_position(np.array([plan.tf, plan.tf + 5.0]))
+    np.testing.assert_allclose(end, 1.0, rtol=0, atol=1e-6)
+    start = plan.plane.floor_position(np.array([plan.t0]))
+    np.testing.assert_allclose(start, 0.0, atol=1e-6)
 
 
 def test_quadrature_is_exact_for_polynomials():
@@ -88,13 +98,13 @@ def test_fixed_tf_reproduces_the_papers_amplitudes():
 
 @pytest.mark.parametrize("method", ["snopt", "ipopt"])
 def test_min_time_under_the_papers_lean(method):
-    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=0.41 * DEG,
+    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=PAPER_MAX_LEAN,
                             method=method)
     # The paper's 19.54 s is (to its rounding) the shortest sech move whose
     # lean stays under its 0.41 deg peak.
     np.testing.assert_allclose(plan.tf, 19.50, atol=0.01)
     np.testing.assert_allclose(plan.a1, -plan.a2, rtol=1e-8)
-    assert plan.peak_lean <= 0.41 * DEG * (1 + 1e-7)
+    assert plan.peak_lean <= PAPER_MAX_LEAN * (1 + 1e-7)
     assert abs(plan.terminal_position_error) < 1e-9
     assert abs(plan.terminal_velocity_error) < 1e-9
     assert plan.info.solver == method
@@ -118,7 +128,7 @@ def test_torque_limit_is_respected():
 
 def test_penalty_objective_eq10():
     plan = plan_static_move(P, 0.0, ONE_METRE, objective="penalty",
-                            max_lean=0.41 * DEG,
+                            max_lean=PAPER_MAX_LEAN,
                             weights=(1e4, 1e4, 1e-3, 0.0))
     assert abs(plan.terminal_position_error) < 1e-3
     np.testing.assert_allclose(plan.tf, 19.50, atol=0.05)
@@ -130,7 +140,24 @@ def test_nelder_mead_reference():
     np.testing.assert_allclose(np.degrees(plan.a1), 0.40851, atol=2e-4)
     np.testing.assert_allclose(np.degrees(plan.a2), -0.40851, atol=2e-4)
     assert abs(plan.terminal_position_error) < 1e-3
-    assert plan.info.iterations > 20
+    # The same optimum as the exact MathematicalProgram solve, to the
+    # ODE tolerance.
+    exact = plan_static_move(P, 0.0, ONE_METRE, tf=19.54)
+    np.testing.assert_allclose([plan.a1, plan.a2], [exact.a1, exact.a2],
+                               rtol=0, atol=2e-4 * DEG)
+
+
+def test_nelder_mead_budget_and_terminal_tolerance():
+    """Stopped after a few evaluations it is far from the target: the
+    terminal check refuses the plan, naming the tolerance."""
+    from ballbot_drake.planning import plan_static_move_nelder_mead
+    with pytest.raises(PlanningError, match="exceed the tolerance 0.001"):
+        plan_static_move_nelder_mead(P, 0.0, ONE_METRE, tf=19.54,
+                                     max_evaluations=5)
+    plan = plan_static_move_nelder_mead(
+        P, 0.0, ONE_METRE, tf=19.54, max_evaluations=5,
+        terminal_tolerance=10.0)
+    assert plan.info.iterations <= 6  # scipy may finish its last step
 
 
 @pytest.mark.parametrize("kwargs, error, match", [
@@ -158,7 +185,7 @@ def test_rotated_and_joint_3d_plans_agree():
                                   approach="rotate")
     joint = plan_static_move_3d(P, (0.0, 0.0), (1.0, 1.0), approach="joint")
     np.testing.assert_allclose(rotated.tf, joint.tf, rtol=1e-5)
-    for plane in ("x", "y"):
+    for plane in PLANES:
         np.testing.assert_allclose(
             rotated.planes[plane].body.a1, joint.planes[plane].body.a1,
             rtol=1e-4)
@@ -166,7 +193,7 @@ def test_rotated_and_joint_3d_plans_agree():
         assert abs(P.r * rotated.planes[plane].terminal_position_error) \
             < 1e-5
         assert abs(joint.planes[plane].terminal_position_error) < 1e-9
-    assert joint.peak_lean <= 0.41 * DEG * (1 + 1e-6)
+    assert joint.peak_lean <= PAPER_MAX_LEAN * (1 + 1e-6)
 
 
 def test_general_move_from_a_moving_start():
@@ -191,7 +218,7 @@ def test_circular_arc_waypoints_are_continuous():
     assert len(plan.segments) == 2
     first, second = plan.segments
     np.testing.assert_allclose(first.tf, second.t0)
-    for plane in ("x", "y"):
+    for plane in PLANES:
         end = first.planes[plane].body.evaluate(np.array(first.tf))
         begin = second.planes[plane].body.evaluate(np.array(second.t0))
         np.testing.assert_allclose(end[:2], begin[:2], atol=1e-15)
@@ -233,41 +260,39 @@ def test_sparse_peak_rows_equal_the_dense_ones():
     """The lean bound evaluates a complex-step batch only at the chosen
     maxima and their neighbours; it must give exactly what the whole batch
     gives."""
-    from ballbot_drake.planning.core import _peak_rows, _sparse_peak_rows
     s = np.linspace(0.0, 1.0, 401)
     rng = np.random.default_rng(5)
     base = np.sin(7 * s) + 0.3 * np.cos(23 * s) + 0.1 * rng.standard_normal()
     values = np.tile(base, (5, 1)).astype(complex)
     values[1:] += 1e-30j * rng.standard_normal((4, s.size))
-    dense = _peak_rows(values, 8)
+    dense = peak_rows(values, 8)
     calls = []
 
     def at(columns):
         calls.append(columns.size)
         return values[:, columns]
-    sparse = _sparse_peak_rows(values[0].real, at, 8)
+    sparse = sparse_peak_rows(values[0].real, at, 8)
     np.testing.assert_array_equal(sparse, dense)
     assert calls[0] <= 3 * 8 < s.size
 
 
 @pytest.mark.parametrize("bad", [0.0, -1e-3, float("nan"), None])
 def test_waypoint_optimality_must_be_positive(bad):
-    from ballbot_drake.planning import Waypoint, plan_waypoints
-    with pytest.raises(ValueError, match="optimality"):
+    with pytest.raises(ValueError, match="optimality_tolerance"):
         plan_waypoints(BallbotParameters(), [Waypoint(position=(0.2, 0.0))],
-                       optimality=bad)
+                       optimality_tolerance=bad)
 
 
 def test_waypoint_optimality_changes_cost_only_slightly():
     """The final solve's optimality tolerance (1e-3 by default) against a
     tight 1e-7: the same terminal conditions, nearly the same cost."""
-    from ballbot_drake.planning import Waypoint, plan_waypoints
     p = BallbotParameters()
     target = [Waypoint(position=(0.5, 0.5), velocity=(0.1, 0.0))]
     loose = plan_waypoints(p, target).segments[0]
-    tight = plan_waypoints(p, target, optimality=1e-7).segments[0]
+    tight = plan_waypoints(p, target,
+                           optimality_tolerance=1e-7).segments[0]
     assert abs(loose.tf - tight.tf) < 1e-3 * tight.tf
-    for plane in ("x", "y"):
+    for plane in PLANES:
         a = loose.planes[plane].body_trajectory()
         b = tight.planes[plane].body_trajectory()
         t = np.linspace(0.0, min(loose.tf, tight.tf), 50)
@@ -279,17 +304,14 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
     """The waypoint planner's complex-step Jacobian (both planes in one
     batch, each plane on only the rows that perturb its own variables)
     against central differences of its values, at the arc's solution."""
-    from ballbot_drake.planning import core as planning
-
     functions = []
-    original = planning._SmoothFunction.__init__
+    original = toolkit.SmoothFunction.__init__
 
     def capture(self, F):
         functions.append(self)
         original(self, F)
-    monkeypatch.setattr(planning._SmoothFunction, "__init__", capture)
-    planning.plan_waypoints(BallbotParameters(),
-                            planning.circular_arc_waypoints())
+    monkeypatch.setattr(toolkit.SmoothFunction, "__init__", capture)
+    plan_waypoints(BallbotParameters(), circular_arc_waypoints())
     function = functions[-1]  # the planner-grid program
     z = np.frombuffer(function._key).copy()  # its last evaluated point
     y, J = (a.copy() for a in function.value_and_jacobian(z))
@@ -308,14 +330,13 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
 def test_peak_rows_are_the_refined_local_maxima():
     """Four interior maxima of different heights and the two end points:
     the largest come first, each refined to its parabola's vertex."""
-    from ballbot_drake.planning.core import _peak_rows
     s = np.linspace(0.0, 1.0, 801)
     heights = np.array([1.0, 0.8, 0.6, 0.4])
     centres = np.array([0.3, 0.13, 0.55, 0.81])
     values = np.zeros_like(s)
     for h, c in zip(heights, centres):
         values = np.maximum(values, h - 50.0 * (s - c - 0.0003)**2)
-    peaks = _peak_rows(values[None, :].astype(complex), 6)[0].real
+    peaks = peak_rows(values[None, :].astype(complex), 6)[0].real
     # The vertex of a sampled parabola is exact; the end points are not
     # maxima of the parabolas but count as candidates (value 0 here).
     np.testing.assert_allclose(peaks[:4], heights, rtol=0, atol=1e-12)
@@ -326,14 +347,44 @@ def test_piecewise_values_match_the_drake_trajectory():
     """The dense torque of a plan uses Horner's rule on the ball
     trajectory's coefficients; it must agree with the PiecewisePolynomial
     the plan returns."""
-    from ballbot_drake.planning.core import _ball_quintic, _piecewise_values
     p = BallbotParameters()
     body = SechBodyTrajectory(np.radians(0.4), np.radians(-0.4), 19.5)
-    _, breaks, c, dc = _ball_quintic(p, body, 0.3, 0.1)
+    _, breaks, c, dc = ball_quintic(p, body, 0.3, 0.1)
     ball = solve_ball_trajectory(p, body, 0.3, 0.1)
     t = np.linspace(body.t0, body.tf, 1001)
     values = ball.vector_values(t)
-    np.testing.assert_allclose(_piecewise_values(breaks, c, t), values[0],
+    np.testing.assert_allclose(piecewise_values(breaks, c, t), values[0],
                                rtol=1e-14, atol=1e-13)
-    np.testing.assert_allclose(_piecewise_values(breaks, dc, t), values[1],
+    np.testing.assert_allclose(piecewise_values(breaks, dc, t), values[1],
                                rtol=1e-14, atol=1e-13)
+
+
+@pytest.mark.parametrize("velocity_scale", [0.1, 0.002])
+def test_plan_feedforward_uses_its_friction_velocity_scale(velocity_scale):
+    """A plan made for another friction v_s plays Eq. 14 with that v_s
+    (before, PlanarPlan.torque and torque_trajectory always used 0.01)."""
+    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=PAPER_MAX_LEAN,
+                            friction_velocity_scale=velocity_scale).plane
+    assert plan.velocity_scale == velocity_scale
+    t = np.linspace(plan.t0, plan.tf, 401)
+    expected = planned_torque(P, plan.body, plan.ball, t, "coulomb",
+                              velocity_scale)
+    default = planned_torque(P, plan.body, plan.ball, t, "coulomb")
+    assert np.max(np.abs(expected - default)) > 1e-3  # v_s matters here
+    np.testing.assert_allclose(plan.torque(t), expected, rtol=0,
+                               atol=1e-12)
+    feedforward = plan.plane_trajectories()["x"].torque
+    np.testing.assert_allclose(feedforward.vector_values(t)[0], expected,
+                               rtol=0, atol=2e-3 * np.max(np.abs(expected)))
+    np.testing.assert_allclose(plan.peak_torque,
+                               np.max(np.abs(expected)), rtol=1e-3)
+
+
+def test_replayed_plan_keeps_the_velocity_scale_it_was_made_for():
+    body = SechBodyTrajectory(0.4 * DEG, -0.4 * DEG, 19.5)
+    plan = make_planar_plan(P, body, 0.0, 0.0, ONE_METRE, 0.0,
+                            velocity_scale=0.05)
+    t = np.linspace(0.0, 19.5, 101)
+    np.testing.assert_allclose(
+        plan.torque(t), planned_torque(P, body, plan.ball, t, "coulomb",
+                                       0.05), rtol=0, atol=1e-12)

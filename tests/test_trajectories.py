@@ -4,7 +4,8 @@ import pytest
 from pydrake.systems.primitives import TrajectorySource
 
 from ballbot_drake.planning.body import (
-    SechBodyTrajectory, SplineSechBodyTrajectory, quintic_hermite)
+    SechBodyTrajectory, SplineSechBodyTrajectory, quintic_hermite,
+    spline_sech_basis, spline_sech_shape)
 
 DEG = np.pi / 180
 
@@ -52,13 +53,28 @@ def test_spline_sech_hits_boundary_conditions_exactly():
     phi, phidot, _ = trajectory.evaluate(np.array([2.0, 12.0]))
     np.testing.assert_allclose(phi, [0.1 * DEG, -0.2 * DEG], atol=1e-17)
     np.testing.assert_allclose(phidot, [0.05 * DEG, 0.1 * DEG], atol=1e-17)
-    # Eq. 12 is Eq. 9 plus the cubic a0 + a1 t + a2 t^2 + a3 t^3.
+    # Eq. 12 is Eq. 9 plus a cubic a0 + a1 t + a2 t^2 + a3 t^3: the
+    # difference is fitted by a cubic to round-off, not by a quadratic.
     sech = SechBodyTrajectory(0.3 * DEG, -0.2 * DEG, 12.0, t0=2.0)
-    c = trajectory.cubic_coefficients()
     t = np.linspace(2.0, 12.0, 31)
-    np.testing.assert_allclose(
-        trajectory.value(t), sech.value(t) + np.polyval(c[::-1], t),
-        atol=1e-15)
+    difference = trajectory.value(t) - sech.value(t)
+    u = (t - 7.0) / 5.0
+    cubic = np.polynomial.Polynomial.fit(u, difference, 3)
+    np.testing.assert_allclose(cubic(u), difference, rtol=0, atol=1e-17)
+    quadratic = np.polynomial.Polynomial.fit(u, difference, 2)
+    assert np.max(np.abs(quadratic(u) - difference)) > 1e-6
+
+
+def test_planner_basis_is_equation_twelve_to_the_bit():
+    """The planners' matrix form of Eq. 12 equals spline_sech_shape."""
+    s = np.linspace(0.0, 1.0, 97)
+    basis = spline_sech_basis(s, 7.0)
+    c = np.array([0.3, -0.2, 0.1, 0.05 * 12.0, -0.2, 0.1 * 12.0]) * DEG
+    shape = spline_sech_shape(s, c[0], c[1], 12.0, c[2], c[3] / 12.0, c[4],
+                              c[5] / 12.0, 7.0)
+    for d in range(3):
+        np.testing.assert_allclose(c @ basis[d], shape[d], rtol=1e-13,
+                                   atol=1e-13 * np.max(np.abs(shape[d])))
 
 
 def test_sech_is_not_exactly_zero_at_the_ends():

@@ -63,9 +63,10 @@ def _check_finite(**values):
             raise ValueError(f"{name} must be finite, got {value!r}")
 
 
-class _BodyTrajectory:
-    """Shared evaluation: subclasses provide _shape(s) -> (phi, dphi/ds,
-    d2phi/ds2) on s in [0, 1].  Outside [t0, tf] the trajectory holds its
+class BodyTrajectory:
+    """The body-angle trajectories' shared evaluation (the sech classes
+    here, planning.freeform's piecewise cubic): subclasses provide
+    _shape(s) -> (phi, dphi/ds, d2phi/ds2) on s in [0, 1].  Outside [t0, tf] the trajectory holds its
     end values with zero rates."""
 
     t0: float
@@ -125,7 +126,7 @@ def default_segment_count(k):
     return int(np.ceil(60 * k))
 
 
-class SechBodyTrajectory(_BodyTrajectory):
+class SechBodyTrajectory(BodyTrajectory):
     """Eq. 9: phi_p(t) = a1 sech(k (2t - t_m - t0)/(t_m - t0))
                         + a2 sech(k (2t - tf - t_m)/(tf - t_m)),
     t_m = (t0 + tf)/2; a1, a2 in rad; exact analytic derivatives.
@@ -151,7 +152,7 @@ class SechBodyTrajectory(_BodyTrajectory):
                 f"tf={self.tf!r}, t0={self.t0!r}, k={self.k!r})")
 
 
-class SplineSechBodyTrajectory(_BodyTrajectory):
+class SplineSechBodyTrajectory(BodyTrajectory):
     """Eq. 12: Eq. 9 plus a cubic a0 + a1 t + a2 t^2 + a3 t^3 chosen so the
     sum starts at (phi0, phidot0) at t0 and ends at (phif, phidotf) at tf
     exactly (the cubic absorbs the sech terms' small end values).
@@ -173,23 +174,6 @@ class SplineSechBodyTrajectory(_BodyTrajectory):
             s, self.a1, self.a2, self.duration, self.phi0, self.phidot0,
             self.phif, self.phidotf, self.k)
 
-    def cubic_coefficients(self):
-        """[a0, a1, a2, a3] of the cubic in absolute time t (Eq. 12)."""
-        T = self.duration
-        g0, dg0, _ = sech_basis(np.array([0.0, 1.0]), self.k)
-        a = np.array([self.a1, self.a2])
-        S, dS = a @ g0, a @ dg0
-        p0, m0 = self.phi0 - S[0], self.phidot0 * T - dS[0]
-        p1, m1 = self.phif - S[1], self.phidotf * T - dS[1]
-        # Cubic in s: c0 + c1 s + c2 s^2 + c3 s^3.
-        c = np.array([p0, m0, -3 * p0 - 2 * m0 + 3 * p1 - m1,
-                      2 * p0 + m0 - 2 * p1 + m1])
-        # s = (t - t0) / T: expand in t.
-        t0 = self.t0
-        poly = np.polynomial.Polynomial(c) (
-            np.polynomial.Polynomial([-t0 / T, 1.0 / T]))
-        return np.pad(poly.coef, (0, 4 - len(poly.coef)))
-
     def __repr__(self):
         return (f"SplineSechBodyTrajectory(a1={self.a1!r}, a2={self.a2!r}, "
                 f"tf={self.tf!r}, t0={self.t0!r}, phi0={self.phi0!r}, "
@@ -199,9 +183,11 @@ class SplineSechBodyTrajectory(_BodyTrajectory):
 
 def spline_sech_shape(s, a1, a2, T, phi0, phidot0, phif, phidotf,
                       k=DEFAULT_K):
-    """(phi, dphi/ds, d2phi/ds2) of Eq. 12 on s in [0, 1] for a move of
-    duration T; vectorizes over s, broadcasts parameters of shape (m, 1)
-    against s of shape (N,), and works with complex parameters."""
+    """Eq. 12, the one place it is written: (phi, dphi/ds, d2phi/ds2) on
+    s in [0, 1] for a move of duration T, Eq. 9's sech pair plus the cubic
+    (in Hermite form) that takes the sum from (phi0, phidot0) to (phif,
+    phidotf) exactly.  Vectorizes over s, broadcasts parameters of shape
+    (m, 1) against s of shape (N,), and works with complex parameters."""
     s = np.asarray(s)
     g, dg, ddg = sech_basis(s, k)
     (g10, g11), (g20, g21) = sech_basis(np.array([0.0, 1.0]), k)[0]
@@ -217,6 +203,22 @@ def spline_sech_shape(s, a1, a2, T, phi0, phidot0, phif, phidotf,
     return (S + h[0] * p0 + h[1] * m0 + h[2] * p1 + h[3] * m1,
             dS + dh[0] * p0 + dh[1] * m0 + dh[2] * p1 + dh[3] * m1,
             ddS + ddh[0] * p0 + ddh[1] * m0 + ddh[2] * p1 + ddh[3] * m1)
+
+
+#: The coefficients Eq. 12 is linear in: c = [a1, a2, phi0, T phidot0,
+#: phif, T phidotf].
+SPLINE_COEFFICIENTS = 6
+
+
+def spline_sech_basis(s, k=DEFAULT_K):
+    """Eq. 12 as matrices: [B0, B1, B2], each (6, len(s)), with
+    d^d phi / ds^d = c @ B_d for the coefficients c = [a1, a2, phi0,
+    T phidot0, phif, T phidotf].  Row i is spline_sech_shape at the i-th
+    unit coefficient vector (so the planners' matrix form is Eq. 12 itself,
+    to the last bit)."""
+    rows = [spline_sech_shape(s, u[0], u[1], 1.0, u[2], u[3], u[4], u[5], k)
+            for u in np.eye(SPLINE_COEFFICIENTS)]
+    return [np.vstack([row[d] for row in rows]) for d in range(3)]
 
 
 def quintic_hermite(breaks, values, first, second):

@@ -4,10 +4,11 @@ free-form body-angle profiles planned for minimum time.
 The body angle is planned in the "shape-accelerated" form: its
 acceleration phi'' is the decision (piecewise linear in time on N uniform
 segments, so phi is an exact piecewise cubic), and Eq. 8 gives the ball's.
-The ball's terminal state is the same quadrature as the sech planners use,
-so the terminal conditions are exact equalities; the lean, lean-rate and
-torque (Eq. 14, with friction) bounds are enforced at parabola-refined
-local maxima on a dense grid and checked afterwards on a denser one.
+The ball's terminal state is the same quadrature (Eq. 11) as the sech
+planners use, so the terminal conditions are exact equalities; the lean,
+lean-rate and torque (Eq. 14, with friction) bounds are enforced at
+parabola-refined local maxima on a dense grid and checked afterwards on a
+denser one.
 """
 
 import dataclasses
@@ -16,16 +17,24 @@ import numpy as np
 
 from pydrake.solvers import MathematicalProgram
 
-from ballbot_drake.model import dynamics, scalar
-
-from ballbot_drake.model import BallbotParameters
-from ballbot_drake.planning.core import (
-    PlanarPlan, PlaneResult, PlaneState, PlanningError, QuadratureGrid,
-    SolveInfo,
-    _SmoothFunction, _as_column, _as_row, _check_positive, _fmt_deg,
-    _peak_rows, _solve, make_planar_plan, plan_static_move)
+from ballbot_drake.model import (
+    BallbotParameters, PAPER_MAX_LEAN, PLANES, dynamics)
+from ballbot_drake.planning.ball import (
+    QuadratureGrid, ball_acceleration_on_shape, planned_torque,
+    terminal_ball_state, torque_on_grid)
 from ballbot_drake.planning.body import (
-    _BodyTrajectory, piecewise_polynomial_from_coefficients)
+    BodyTrajectory, piecewise_polynomial_from_coefficients)
+from ballbot_drake.planning.checks import (
+    PlanningError, check_finite_value, check_positive, check_tf_bounds,
+    format_deg)
+from ballbot_drake.planning.plans import (
+    Plan3D, PlanarPlan, PlaneResult, PlaneState, SolveInfo,
+    make_planar_plan, plane_plan_from_floor)
+from ballbot_drake.planning.static import plan_static_move
+from ballbot_drake.planning.toolkit import (
+    PEAKS, SmoothFunction, peak_rows, solve)
+
+_DEG = np.pi / 180.0
 
 
 def _piecewise_linear_integrals(u, s, N):
@@ -56,7 +65,17 @@ def _piecewise_linear_integrals(u, s, N):
     return f, F1, F2
 
 
-class FreeformBodyTrajectory(_BodyTrajectory):
+def freeform_shape(accelerations, T, s, phi0, phidot0):
+    """phi, dphi/ds, d2phi/ds2 at s of the profile whose phi'' (rad/s^2)
+    is piecewise linear through the knot ``accelerations`` (last axis,
+    N + 1 values; rows of a batch with T an (m, 1) column), from phi0 and
+    phidot0."""
+    N = accelerations.shape[-1] - 1
+    f, F1, F2 = _piecewise_linear_integrals(T**2 * accelerations, s, N)
+    return phi0 + phidot0 * T * s + F2, phidot0 * T + F1, f
+
+
+class FreeformBodyTrajectory(BodyTrajectory):
     """phi(t) on [t0, tf] with phi'' piecewise linear through the knot
     accelerations ``accelerations`` (rad/s^2, N + 1 values at uniform
     knots), phi(t0) = phi0 and phidot(t0) = phidot0: an exact piecewise
@@ -84,12 +103,9 @@ class FreeformBodyTrajectory(_BodyTrajectory):
         return self.accelerations.size - 1
 
     def _shape(self, s):
-        T = self.duration
         s = np.clip(np.real(np.asarray(s, dtype=float)), 0.0, 1.0)
-        f, F1, F2 = _piecewise_linear_integrals(
-            T**2 * self.accelerations, s, self.num_segments)
-        return (self.phi0 + self.phidot0 * T * s + F2,
-                self.phidot0 * T + F1, f)
+        return freeform_shape(self.accelerations, self.duration, s,
+                              self.phi0, self.phidot0)
 
     def to_piecewise_polynomial(self, num_segments=None):
         """The exact piecewise cubic as a Drake PiecewisePolynomial."""
@@ -132,36 +148,172 @@ class FreeformPlan(PlaneResult):
         }
 
 
-def _dense_peaks(plan_body, parameters, ball, friction):
-    t = np.linspace(plan_body.t0, plan_body.tf, 20001)
-    phi, phidot, _ = plan_body.evaluate(t)
-    from ballbot_drake.planning.core import planned_torque
-    tau = planned_torque(parameters, plan_body, ball, t, friction)
+@dataclasses.dataclass(frozen=True)
+class FreeformLimits:
+    """The bounds of a free-form move: |phi| <= max_lean (rad), |phidot|
+    <= max_lean_rate (rad/s), |phi''| <= max_lean_accel (rad/s^2), |tau|
+    <= max_torque (N m, optional)."""
+    max_lean: float = PAPER_MAX_LEAN
+    max_lean_rate: float = np.radians(2.0)
+    max_lean_accel: float = np.radians(5.0)
+    max_torque: float = None
+
+    def check(self):
+        check_positive("max_lean", self.max_lean, allow_none=False)
+        check_positive("max_lean_rate", self.max_lean_rate,
+                       allow_none=False)
+        check_positive("max_lean_accel", self.max_lean_accel,
+                       allow_none=False)
+        check_positive("max_torque", self.max_torque)
+
+    def as_dict(self):
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Goal:
+    """Where a free-form move ends: ball angle and rate, lean and rate."""
+    theta: float
+    thetadot: float
+    phi: float
+    phidot: float
+
+
+class _FreeformRows:
+    """F(Z) of the free-form program, Z = [phi'' knots (deg/s^2), tf]:
+    4 terminal residuals, the lean (deg) and lean rate (deg/s) at the lean
+    points, and, with a torque bound, tau^2 at its PEAKS largest maxima."""
+
+    def __init__(self, p, start, goal, N, friction, velocity_scale,
+                 with_torque):
+        self.p, self.start, self.goal, self.N = p, start, goal, N
+        self.friction, self.velocity_scale = friction, velocity_scale
+        self.with_torque = with_torque
+        self.grid = QuadratureGrid(N * 4, 8)
+        # Lean and rate rows: 4 points per segment (the post-solve dense
+        # check tightens the bounds if the cubic pieces bulge between
+        # them).
+        self.lean_s = np.linspace(0.0, 1.0, 4 * N + 1)
+
+    def profile(self, U, T, s):
+        """phi, phi', phi'' (s-derivatives) at s for rows U (rad/s^2)."""
+        return freeform_shape(U, T, s, self.start.phi, self.start.phidot)
+
+    def __call__(self, Z):
+        N, p, grid, start, goal = (self.N, self.p, self.grid, self.start,
+                                   self.goal)
+        U = Z[:, :N + 1] * _DEG
+        T = Z[:, N + 1:N + 2]
+        phi, dphi, ddphi = self.profile(U, T, grid.s)
+        phidot, phiddot, trig, f = ball_acceleration_on_shape(
+            p, phi, dphi, ddphi, T)
+        theta_f, thetadot_f = terminal_ball_state(
+            grid, f, T, start.theta, start.thetadot)
+        end_phi, end_dphi, _ = self.profile(U, T, np.array([1.0]))
+        rows = [(theta_f - goal.theta)[:, None],
+                (thetadot_f - goal.thetadot)[:, None],
+                end_phi - goal.phi, end_dphi / T - goal.phidot]
+        lean_phi, lean_dphi, _ = self.profile(U, T, self.lean_s)
+        rows.append(lean_phi / _DEG)
+        rows.append(lean_dphi / T / _DEG)
+        if self.with_torque:
+            tau = torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T,
+                                 start.thetadot, self.friction,
+                                 self.velocity_scale)
+            rows.append(peak_rows(tau**2, PEAKS))
+        return np.concatenate(rows, axis=1)
+
+
+def _freeform_program(rows, bounds, max_lean_accel, tf_bounds):
+    """The min-time program under bounds = [lean, rate, torque]:
+    (prog, z, function)."""
+    N = rows.N
+    L = rows.lean_s.size
+    lean_bound, rate_bound, torque_bound = bounds
+    function = SmoothFunction(rows)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(N + 2, "z")
+    prog.AddLinearCost([1.0], 0.0, [z[N + 1]])
+    prog.AddBoundingBoxConstraint(tf_bounds[0], tf_bounds[1], z[N + 1])
+    # phi'' is piecewise linear: bounded at the knots, bounded everywhere.
+    prog.AddBoundingBoxConstraint(-max_lean_accel / _DEG,
+                                  max_lean_accel / _DEG, z[:N + 1])
+    prog.AddConstraint(function.view(slice(0, 4)), np.zeros(4),
+                       np.zeros(4), z)
+    row = 4
+    for bound in (lean_bound, rate_bound):
+        prog.AddConstraint(function.view(slice(row, row + L)),
+                           np.full(L, -bound / _DEG),
+                           np.full(L, bound / _DEG), z)
+        row += L
+    if rows.with_torque:
+        prog.AddConstraint(function.view(slice(row, row + PEAKS)),
+                           np.zeros(PEAKS), np.full(PEAKS, torque_bound**2),
+                           z)
+    return prog, z, function
+
+
+def _dense_peaks(body, parameters, ball, friction, velocity_scale):
+    """max |phi|, |phidot| and |tau| (Eq. 14) on 20001 points."""
+    t = np.linspace(body.t0, body.tf, 20001)
+    phi, phidot, _ = body.evaluate(t)
+    tau = planned_torque(parameters, body, ball, t, friction, velocity_scale)
     return (float(np.max(np.abs(phi))), float(np.max(np.abs(phidot))),
             float(np.max(np.abs(tau))))
 
 
-def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
-                       *, start=None, thetadot_target=0.0, phif=0.0,
-                       phidotf=0.0, max_lean=np.radians(0.41),
-                       max_lean_rate=np.radians(2.0),
-                       max_lean_accel=np.radians(5.0), max_torque=None,
-                       num_segments=24, tf_bounds=(0.5, 120.0),
-                       method="ipopt", friction="coulomb", t0=0.0,
-                       tolerance=1e-6, warm_start=True,
-                       feasibility_tolerance=1e-9):
-    """The shortest move of one plane from ``start`` (a PlaneState;
-    default at rest at theta_start) to the ball angle ``theta_target``
-    (rad) and rate ``thetadot_target``, ending with lean ``phif`` and rate
-    ``phidotf``, with |phi| <= max_lean (rad), |phidot| <= max_lean_rate
-    (rad/s, optional) and |tau| <= max_torque (N m, Eq. 14 with friction,
-    optional).  Decision variables: the N + 1 knot accelerations of phi
-    and the duration, in a MathematicalProgram; warm-started from the sech
-    plan under the same lean bound.  IPOPT is the default here (SNOPT,
-    selectable, often declares this problem infeasible from the sech warm
-    start).  Returns a FreeformPlan; raises
-    ValueError for bad input and PlanningError when no plan is found."""
-    p = BallbotParameters() if parameters is None else parameters
+def _violations(peaks, limits):
+    """How far the dense peaks (lean, rate, torque) exceed the limits."""
+    lean, rate, torque = peaks
+    return {
+        "lean_deg": float(np.degrees(max(0.0, lean - limits.max_lean))),
+        "lean_rate_deg_per_s": float(np.degrees(max(
+            0.0, rate - limits.max_lean_rate)))
+        if limits.max_lean_rate else 0.0,
+        "torque_Nm": float(max(0.0, torque - limits.max_torque))
+        if limits.max_torque else 0.0,
+    }
+
+
+def _tightened(bounds, peaks, limits):
+    """The bounds tightened where the dense check shows a limit exceeded
+    by more than 1e-6 relative (None if none is)."""
+    bounds = list(bounds)
+    exceeded = False
+    for i, (peak, limit) in enumerate(zip(peaks, (
+            limits.max_lean, limits.max_lean_rate, limits.max_torque))):
+        if limit is not None and peak > limit * (1 + 1e-6):
+            bounds[i] = bounds[i] * limit / peak * (1 - 1e-6)
+            exceeded = True
+    return bounds if exceeded else None
+
+
+def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
+                feasibility_tolerance):
+    """One solve under ``bounds``, then with the ``other`` solver from the
+    same start if it fails.  Returns (result, seconds, status,
+    evaluations, z, the method that solved, the other left)."""
+    prog, z, function = _freeform_program(rows, bounds,
+                                          limits.max_lean_accel, tf_bounds)
+    result, elapsed, status = solve(prog, method, guess,
+                                    feasibility_tolerance)
+    evaluations = function.evaluations
+    if not result.is_success() and other is not None:
+        first = status
+        method, other = other, None
+        prog, z, function = _freeform_program(
+            rows, bounds, limits.max_lean_accel, tf_bounds)
+        result, spent, status = solve(prog, method, guess,
+                                      feasibility_tolerance)
+        elapsed += spent
+        evaluations += function.evaluations
+        status = f"{first}; then {method}: {status}"
+    return result, elapsed, status, evaluations, z, method, other
+
+
+def _check_freeform_request(theta_start, theta_target, thetadot_target,
+                            phif, phidotf, limits, friction,
+                            friction_velocity_scale, num_segments):
     if theta_target is None:
         raise ValueError("theta_target is required")
     for name, value in (("theta_start", theta_start),
@@ -170,157 +322,107 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
                         ("phif", phif), ("phidotf", phidotf)):
         if not np.isfinite(float(value)):
             raise ValueError(f"{name} must be finite, got {value!r}")
-    _check_positive("max_lean", max_lean, allow_none=False)
-    _check_positive("max_lean_rate", max_lean_rate, allow_none=False)
-    _check_positive("max_lean_accel", max_lean_accel, allow_none=False)
-    _check_positive("max_torque", max_torque)
+    limits.check()
+    check_positive("friction_velocity_scale", friction_velocity_scale,
+                   allow_none=False)
     dynamics.check_friction_model(friction)
     if num_segments < 4:
         raise ValueError(f"num_segments must be >= 4, got {num_segments}")
+
+
+def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
+                       *, start=None, thetadot_target=0.0, phif=0.0,
+                       phidotf=0.0, max_lean=PAPER_MAX_LEAN,
+                       max_lean_rate=np.radians(2.0),
+                       max_lean_accel=np.radians(5.0), max_torque=None,
+                       num_segments=24, tf_bounds=(0.5, 120.0),
+                       method="ipopt", friction="coulomb", t0=0.0,
+                       terminal_tolerance=1e-6, warm_start=True,
+                       feasibility_tolerance=1e-9,
+                       friction_velocity_scale=(
+                           dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
+    """The shortest move of one plane from ``start`` (a PlaneState;
+    default at rest at theta_start) to the ball angle ``theta_target``
+    (rad) and rate ``thetadot_target``, ending with lean ``phif`` and rate
+    ``phidotf``, with the FreeformLimits |phi| <= max_lean (rad), |phidot|
+    <= max_lean_rate (rad/s), |phi''| <= max_lean_accel (rad/s^2) and
+    |tau| <= max_torque (N m, Eq. 14 with friction, optional).  Decision
+    variables: the N + 1 knot accelerations of phi and the duration, in a
+    MathematicalProgram; warm-started from the sech plan under the same
+    lean bound.  IPOPT is the default here (SNOPT, selectable, often
+    declares this problem infeasible from the sech warm start); the other
+    solver is tried when the first fails.
+
+    terminal_tolerance: the largest terminal errors (rad, rad/s) of the
+    replayed plan that is returned; feasibility_tolerance: the solver's.
+    Returns a FreeformPlan; raises ValueError for bad input and
+    PlanningError when no plan is found."""
+    p = BallbotParameters() if parameters is None else parameters
+    limits = FreeformLimits(max_lean, max_lean_rate, max_lean_accel,
+                            max_torque)
+    _check_freeform_request(theta_start, theta_target, thetadot_target,
+                            phif, phidotf, limits, friction,
+                            friction_velocity_scale, num_segments)
     start = start or PlaneState(theta=float(theta_start))
     N = int(num_segments)
-    deg = np.pi / 180.0
-    grid = QuadratureGrid(N * 4, 8)
-    # Lean and rate rows: 4 points per segment (the post-solve dense check
-    # tightens the bounds if the cubic pieces bulge between them).
-    lean_s = np.linspace(0.0, 1.0, 4 * N + 1)
-    L = lean_s.size
-    tf_min, tf_max = (float(b) for b in tf_bounds)
-
-    def profile(U, T, s):
-        """phi, phi', phi'' (s-derivatives) at s for rows U (rad/s^2)."""
-        f, F1, F2 = _piecewise_linear_integrals(T**2 * U, s, N)
-        return (start.phi + start.phidot * T * s + F2,
-                start.phidot * T + F1, f)
-
-    def F(Z):
-        U = Z[:, :N + 1] * deg
-        T = Z[:, N + 1:N + 2]
-        phi, dphi, ddphi = profile(U, T, grid.s)
-        phidot, phiddot = dphi / T, ddphi / T**2
-        trig = (scalar.sin(phi), scalar.cos(phi))
-        f = dynamics.ball_acceleration(p, phi, phidot, phiddot, trig)
-        Tr = _as_row(T)
-        thetadot_f = start.thetadot + Tr * grid.integral(f)
-        theta_f = (start.theta + start.thetadot * Tr
-                   + Tr**2 * grid.integral((1.0 - grid.s) * f))
-        end_phi, end_dphi, _ = profile(U, T, np.array([1.0]))
-        rows = [(theta_f - theta_target)[:, None],
-                (thetadot_f - thetadot_target)[:, None],
-                end_phi - phif, end_dphi / T - phidotf]
-        lean_phi, lean_dphi, _ = profile(U, T, lean_s)
-        rows.append(lean_phi / deg)
-        rows.append(lean_dphi / T / deg)
-        if max_torque is not None:
-            thetadot = _as_column(start.thetadot) + T * grid.cumulative(f)
-            tau = dynamics.feedforward_torque(p, phi, phidot, phiddot,
-                                              thetadot, f, friction,
-                                              trig=trig)
-            rows.append(_peak_rows(tau**2, 8))
-        return np.concatenate(rows, axis=1)
-
-    solver = [method]
-
-    def solve(lean_bound, rate_bound, torque_bound, guess):
-        solver[0] = method
-        function = _SmoothFunction(F)
-        prog = MathematicalProgram()
-        z = prog.NewContinuousVariables(N + 2, "z")
-        prog.AddLinearCost([1.0], 0.0, [z[N + 1]])
-        prog.AddBoundingBoxConstraint(tf_min, tf_max, z[N + 1])
-        # phi'' is piecewise linear: bounded at the knots, bounded
-        # everywhere.
-        prog.AddBoundingBoxConstraint(-max_lean_accel / deg,
-                                      max_lean_accel / deg, z[:N + 1])
-        prog.AddConstraint(function.view(slice(0, 4)), np.zeros(4),
-                           np.zeros(4), z)
-        row = 4
-        prog.AddConstraint(function.view(slice(row, row + L)),
-                           np.full(L, -lean_bound / deg),
-                           np.full(L, lean_bound / deg), z)
-        row += L
-        prog.AddConstraint(function.view(slice(row, row + L)),
-                           np.full(L, -rate_bound / deg),
-                           np.full(L, rate_bound / deg), z)
-        row += L
-        if max_torque is not None:
-            prog.AddConstraint(function.view(slice(row, row + 8)),
-                               np.zeros(8), np.full(8, torque_bound**2), z)
-        result, elapsed, status = _solve(prog, solver[0], guess,
-                                         feasibility_tolerance)
-        return result, elapsed, status, function.evaluations, z
-
+    tf_min, tf_max = check_tf_bounds(tf_bounds)
+    rows = _FreeformRows(p, start, _Goal(theta_target, thetadot_target,
+                                         phif, phidotf), N, friction,
+                         friction_velocity_scale, max_torque is not None)
     guess = _initial_guess(p, start, theta_target, max_lean, N, tf_bounds,
                            warm_start, friction)
     bounds = [max_lean, max_lean_rate, max_torque]
     total_time, total_evaluations = 0.0, 0
-    other = {"ipopt": "snopt", "snopt": "ipopt"}[method] \
-        if method in ("ipopt", "snopt") else None
+    other = {"ipopt": "snopt", "snopt": "ipopt"}.get(method)
     for _ in range(4):
-        result, elapsed, status, evaluations, z = solve(*bounds, guess)
+        result, elapsed, status, evaluations, z, method, other = \
+            _solve_once(rows, bounds, limits, (tf_min, tf_max), method,
+                        other, guess, feasibility_tolerance)
         total_time += elapsed
         total_evaluations += evaluations
-        if not result.is_success() and other is not None:
-            # The other solver from the same start (reported in status).
-            first = status
-            method, other = other, None
-            result, elapsed, status, evaluations, z = solve(*bounds, guess)
-            total_time += elapsed
-            total_evaluations += evaluations
-            status = f"{first}; then {method}: {status}"
         if not result.is_success():
             raise PlanningError(
                 f"no free-form plan from theta = {start.theta:g} to "
-                f"{theta_target:g} rad with max_lean = {_fmt_deg(max_lean)}"
-                f", max_lean_rate = {max_lean_rate}, max_torque = "
-                f"{max_torque}, tf in [{tf_min}, {tf_max}] s: {method} "
-                f"reports {result.get_solution_result()} ({status})")
+                f"{theta_target:g} rad with max_lean = "
+                f"{format_deg(max_lean)}, max_lean_rate = {max_lean_rate}, "
+                f"max_torque = {max_torque}, tf in [{tf_min}, {tf_max}] s: "
+                f"{method} reports {result.get_solution_result()} "
+                f"({status})")
         zs = result.GetSolution(z)
-        body = FreeformBodyTrajectory(zs[:N + 1] * deg, t0 + zs[N + 1],
+        body = FreeformBodyTrajectory(zs[:N + 1] * _DEG, t0 + zs[N + 1],
                                       t0=t0, phi0=start.phi,
                                       phidot0=start.phidot)
         plane = make_planar_plan(p, body, start.theta, start.thetadot,
-                                 theta_target, thetadot_target, friction)
-        lean, rate, torque = _dense_peaks(body, p, plane.ball, friction)
-        violation = {
-            "lean_deg": float(np.degrees(max(0.0, lean - max_lean))),
-            "lean_rate_deg_per_s": float(np.degrees(max(
-                0.0, rate - max_lean_rate))) if max_lean_rate else 0.0,
-            "torque_Nm": float(max(0.0, torque - max_torque))
-            if max_torque else 0.0,
-        }
-        # Tighten any bound that the dense check shows exceeded by more
-        # than 1e-6 relative, and solve again from this plan.
-        exceeded = False
-        for i, (peak, limit) in enumerate(((lean, max_lean),
-                                           (rate, max_lean_rate),
-                                           (torque, max_torque))):
-            if limit is not None and peak > limit * (1 + 1e-6):
-                bounds[i] = bounds[i] * limit / peak * (1 - 1e-6)
-                exceeded = True
-        if not exceeded:
+                                 theta_target, thetadot_target, friction,
+                                 friction_velocity_scale)
+        peaks = _dense_peaks(body, p, plane.ball, friction,
+                             friction_velocity_scale)
+        violation = _violations(peaks, limits)
+        bounds = _tightened(bounds, peaks, limits)
+        if bounds is None:
             break
         guess = zs
+    _check_freeform_terminal(plane, terminal_tolerance, method)
+    info = SolveInfo(solver=method, iterations=total_evaluations,
+                     solve_time=total_time, status=status)
+    return FreeformPlan(plane=plane, tf=body.tf, t0=t0, info=info,
+                        limits=limits.as_dict(), worst_violation=violation)
+
+
+def _check_freeform_terminal(plane, terminal_tolerance, method):
     errors = (abs(plane.terminal_position_error),
               abs(plane.terminal_velocity_error))
-    if max(errors) > tolerance:
+    if max(errors) > terminal_tolerance:
         raise PlanningError(
             f"{method} returned a free-form plan whose terminal errors "
             f"({errors[0]:.3g} rad, {errors[1]:.3g} rad/s) exceed the "
-            f"tolerance {tolerance:g}")
-    info = SolveInfo(solver=method, iterations=total_evaluations,
-                     solve_time=total_time, status=status)
-    limits = {"max_lean": max_lean, "max_lean_rate": max_lean_rate,
-              "max_lean_accel": max_lean_accel, "max_torque": max_torque}
-    return FreeformPlan(plane=plane, tf=body.tf, t0=t0, info=info,
-                        limits=limits, worst_violation=violation)
+            f"tolerance {terminal_tolerance:g}")
 
 
 def _initial_guess(p, start, theta_target, max_lean, N, tf_bounds,
                    warm_start, friction):
     """Knot accelerations (deg/s^2) and duration from the sech plan under
     the same lean bound (for a static start), else a symmetric bang."""
-    deg = np.pi / 180.0
     if warm_start and start.phi == 0 and start.phidot == 0 \
             and start.thetadot == 0:
         try:
@@ -330,7 +432,7 @@ def _initial_guess(p, start, theta_target, max_lean, N, tf_bounds,
             T = sech.tf - sech.t0
             t = sech.t0 + T * np.linspace(0.0, 1.0, N + 1)
             accelerations = sech.body.derivative(t, 2)
-            return np.concatenate([accelerations / deg, [T]])
+            return np.concatenate([accelerations / _DEG, [T]])
         except (PlanningError, ValueError):
             pass
     T = float(np.clip(10.0, *tf_bounds))
@@ -344,7 +446,6 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     planes (phi_x = cos(psi) phi, phi_y = sin(psi) phi; exact for small
     angles, each plane's miss is reported).  Options as
     plan_freeform_move.  Returns a Plan3D."""
-    from ballbot_drake.planning.core import Plan3D, _plane_plan_from_floor
     p = BallbotParameters() if parameters is None else parameters
     for name, value in (("start", start), ("target", target)):
         if len(value) != 2 or not all(np.isfinite(v) for v in value):
@@ -354,16 +455,15 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     if distance == 0.0:
         raise ValueError("target equals start: nothing to plan")
     planar = plan_freeform_move(p, 0.0, distance / p.r, **options)
-    c, s = dx / distance, dy / distance
     body = planar.body
     planes = {}
-    for plane, factor, origin, goal in (("x", c, start[0], target[0]),
-                                        ("y", s, start[1], target[1])):
+    for plane, factor, origin, goal in zip(
+            PLANES, (dx / distance, dy / distance), start, target):
         rotated = FreeformBodyTrajectory(factor * body.accelerations,
                                          body.tf, t0=body.t0)
-        planes[plane] = _plane_plan_from_floor(
+        planes[plane] = plane_plan_from_floor(
             p, rotated, PlaneState.at_rest(origin, p.r), goal, 0.0,
-            planar.plane.friction)
-    return Plan3D(x=planes["x"], y=planes["y"], t0=body.t0, tf=body.tf,
-                  info=planar.info, decision={
-                      "direction_deg": float(np.arctan2(dy, dx))})
+            planar.plane.friction,
+            velocity_scale=planar.plane.velocity_scale)
+    return Plan3D(**planes, t0=body.t0, tf=body.tf, info=planar.info,
+                  decision={"direction_deg": float(np.arctan2(dy, dx))})

@@ -18,10 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ballbot_drake.planning.freeform import FreeformBodyTrajectory, plan_freeform_move
+from pydrake.trajectories import PiecewisePolynomial
+
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics
 from ballbot_drake.parallel import ordered_map
-from ballbot_drake.model import BallbotParameters
-from ballbot_drake.planning.core import PlaneTrajectories, make_planar_plan
+from ballbot_drake.planning.freeform import (
+    FreeformBodyTrajectory, plan_freeform_move)
+from ballbot_drake.planning.plans import (
+    PlaneState, PlaneTrajectories, make_planar_plan)
 
 FORMAT = "ballbot_drake.primitives/1"
 
@@ -60,7 +64,6 @@ def _plan_primitive(args):
     distance, max_lean, values = args[:3]
     kind, speed = (args[3], args[4]) if len(args) > 3 else ("static", 0.0)
     p = BallbotParameters.from_vector(values)
-    from ballbot_drake.planning.core import PlaneState
     if kind == "decelerate":
         plan = plan_freeform_move(
             p, start=PlaneState(thetadot=speed / p.r),
@@ -262,7 +265,7 @@ def compose(library, waypoints, *, max_lean=np.radians(1.0), overlap=1.0,
                 factors = np.sign(total)
             for j in moving:
                 body = primitive.body(t0=run_start, sign=factors[j])
-                legs.append((("x", "y")[j], run_start, _leg_plan(
+                legs.append((PLANES[j], run_start, _leg_plan(
                     p, body, position[j] / p.r, 0.0, total[j], 0.0)))
             run_end = run_start + primitive.duration
         end = max(end, run_end)
@@ -291,7 +294,7 @@ def _through_run(library, p, key, total, position, t0, max_lean, speed):
     d = fits[-1]
     accelerate = library.lookup(d, max_lean, "accelerate", speed)
     decelerate = library.lookup(d, max_lean, "decelerate", speed)
-    plane = ("x", "y")[j]
+    plane = PLANES[j]
     r = p.r
     rate = sign * speed / r
     theta = position[j] / r
@@ -316,18 +319,15 @@ def _through_run(library, p, key, total, position, t0, max_lean, speed):
 
 
 def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
-    """{plane: PlaneTrajectories} for closed_loop.build_closed_loop: each plane's
-    legs in time order, at rest between them, sampled at rate_hz into C1
+    """{plane: PlaneTrajectories} for simulation.build_closed_loop: each
+    plane's legs in time order, at rest between them, sampled at rate_hz into C1
     cubic Hermite trajectories (phi with its exact rate; theta with its
     exact rate and the Eq. 8 acceleration).  Legs of one plane must not
     overlap in time."""
-    from pydrake.trajectories import PiecewisePolynomial
-    from ballbot_drake.model import dynamics
-
     p = parameters or BallbotParameters()
     times = np.linspace(0.0, path.tf, int(np.ceil(path.tf * rate_hz)) + 1)
     out = {}
-    for plane in ("x", "y"):
+    for plane in PLANES:
         legs = sorted((leg[2] for leg in path.plane_plan(plane)),
                       key=lambda plan: plan.t0)
         for a, b in zip(legs[:-1], legs[1:]):

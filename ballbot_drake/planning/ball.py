@@ -1,0 +1,268 @@
+"""The ball trajectory a body trajectory forces (paper Eq. 8, Eq. 11) and
+the Eq. 14 torque along a plan.
+
+The paper plans the body angle phi (unactuated) and obtains the ball angle
+theta from the dynamic constraint Eq. 8, thetaddot = f(phi, phidot,
+phiddot).  Theta does not appear on the right side, so for a body
+trajectory the ball trajectory is a double quadrature (Eq. 11):
+
+    thetadot(t) = thetadot0 + int_t0^t f dt',
+    theta(tf)   = theta0 + thetadot0 T + T^2 int_0^1 (1 - s) f(s) ds,
+
+with s = (t - t0) / T.  Every planner evaluates these integrals with
+composite Gauss-Legendre quadrature on fixed nodes in s (spectrally
+accurate: see QuadratureGrid), so the terminal state is a smooth
+closed-form function of the trajectory parameters; its exact derivatives
+come from the complex step (the dynamics functions are complex-safe).
+"""
+
+import functools
+
+import numpy as np
+
+from pydrake.trajectories import PiecewisePolynomial
+
+from ballbot_drake.model import dynamics, scalar
+from ballbot_drake.planning.body import (
+    DEFAULT_K, default_segment_count, piecewise_polynomial_from_coefficients,
+    quintic_hermite_coefficients)
+from ballbot_drake.planning.checks import check_finite_value
+
+
+class QuadratureGrid:
+    """Composite Gauss-Legendre quadrature on [0, 1].
+
+    ``num_panels`` equal panels, ``nodes_per_panel`` Gauss-Legendre nodes
+    each.  integral(f) is exact for piecewise polynomials of degree
+    2 n - 1; cumulative(f) integrates the degree n - 1 interpolant of f on
+    each panel exactly, giving int_0^{s_i} f at every node.
+    """
+
+    def __init__(self, num_panels, nodes_per_panel=8):
+        if num_panels < 1 or nodes_per_panel < 2:
+            raise ValueError(
+                f"need num_panels >= 1 and nodes_per_panel >= 2, got "
+                f"{num_panels}, {nodes_per_panel}")
+        x, w = np.polynomial.legendre.leggauss(nodes_per_panel)
+        h = 1.0 / num_panels
+        starts = np.arange(num_panels) * h
+        self.num_panels = num_panels
+        self.nodes_per_panel = nodes_per_panel
+        self.panel_width = h
+        self.s = (starts[:, None] + (x[None, :] + 1) / 2 * h).ravel()
+        self.w = np.tile(w / 2 * h, num_panels)
+        # Within a panel (local x in [-1, 1]): C[i, j] = int_{-1}^{x_i}
+        # l_j(x) dx for the Lagrange basis l_j on the nodes, scaled to s.
+        V = np.polynomial.legendre.legvander(x, nodes_per_panel - 1)
+        lagrange = np.linalg.inv(V)  # columns: Legendre coefficients of l_j
+        C = np.empty((nodes_per_panel, nodes_per_panel))
+        for j in range(nodes_per_panel):
+            antiderivative = np.polynomial.legendre.legint(
+                lagrange[:, j], lbnd=-1)
+            C[:, j] = np.polynomial.legendre.legval(x, antiderivative)
+        self._local = C * h / 2
+
+    def integral(self, f):
+        """int_0^1 f ds for f sampled at the nodes (last axis)."""
+        return f @ self.w
+
+    def panel_integrals(self, f):
+        """int over each panel, shape (..., num_panels)."""
+        shape = f.shape[:-1] + (self.num_panels, self.nodes_per_panel)
+        return (f.reshape(shape) * self.w[:self.nodes_per_panel]).sum(-1)
+
+    def cumulative(self, f):
+        """int_0^{s_i} f ds at every node s_i (last axis)."""
+        shape = f.shape[:-1] + (self.num_panels, self.nodes_per_panel)
+        fp = f.reshape(shape)
+        local = fp @ self._local.T
+        totals = (fp * self.w[:self.nodes_per_panel]).sum(-1)
+        offsets = np.cumsum(totals, axis=-1) - totals
+        return (local + offsets[..., None]).reshape(f.shape)
+
+
+@functools.lru_cache(maxsize=32)
+def quadrature_grid(num_panels, nodes_per_panel=8):
+    """A shared QuadratureGrid (building one costs about 1 ms; the
+    planners only read them)."""
+    return QuadratureGrid(num_panels, nodes_per_panel)
+
+
+@functools.lru_cache(maxsize=8)
+def planner_grid(k):
+    """The sech planners' grid: 4 panels per sech width (1 / (4k) in s),
+    8 nodes each: theta(tf) to ~3e-11 rad for the 1 m move
+    (tests/test_planning.py); every plan is then replayed on the finer grid
+    of solve_ball_trajectory and checked."""
+    return quadrature_grid(int(np.ceil(4 * k)), 8)
+
+
+def as_column(x):
+    """(m,) -> (m, 1); scalars unchanged."""
+    x = np.asarray(x)
+    return x[:, None] if x.ndim == 1 else x
+
+
+def as_row(x):
+    """(m, 1) -> (m,); scalars unchanged."""
+    x = np.asarray(x)
+    return x[:, 0] if x.ndim == 2 else x
+
+
+def ball_acceleration_on_shape(p, phi, dphi, ddphi, T):
+    """Eq. 8 on normalised time: from phi and its s-derivatives for a move
+    of duration T, returns (phidot, phiddot, (sin phi, cos phi), f) with
+    f = thetaddot (rad/s^2).  Scalars, arrays or (m, N) complex-step
+    batches (T then an (m, 1) column)."""
+    phidot, phiddot = dphi / T, ddphi / T**2
+    trig = scalar.sin_cos(phi)
+    return phidot, phiddot, trig, dynamics.ball_acceleration(
+        p, phi, phidot, phiddot, trig)
+
+
+def terminal_ball_state(grid, f, T, theta0, thetadot0):
+    """Eq. 11: (theta(tf), thetadot(tf)) from the Eq. 8 acceleration f at
+    ``grid``'s nodes (last axis) by the double quadrature
+
+        thetadot(tf) = thetadot0 + T int_0^1 f ds,
+        theta(tf)    = theta0 + thetadot0 T + T^2 int_0^1 (1 - s) f ds.
+
+    T: a scalar or an (m, 1) column (then the results are (m,))."""
+    Tr = as_row(T)
+    thetadot_f = thetadot0 + Tr * grid.integral(f)
+    theta_f = (theta0 + thetadot0 * Tr
+               + Tr**2 * grid.integral((1.0 - grid.s) * f))
+    return theta_f, thetadot_f
+
+
+def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
+                   friction,
+                   velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
+    """Eq. 14 at ``grid``'s nodes along a body motion whose Eq. 8
+    acceleration there is f, with thetadot = thetadot0 + T int_0^s f
+    (N m)."""
+    thetadot = as_column(thetadot0) + T * grid.cumulative(f)
+    return dynamics.feedforward_torque(p, phi, phidot, phiddot, thetadot, f,
+                                       friction, velocity_scale, trig=trig)
+
+
+def _ball_at_breaks(p, body_trajectory, theta0, thetadot0, grid,
+                    nodes_per_segment):
+    """theta, thetadot (Eq. 11 restarted on each of ``grid``'s panels, so
+    at every panel end) and thetaddot (Eq. 8) at the panel ends."""
+    T = body_trajectory.duration
+    f = ball_acceleration_on_shape(p, *body_trajectory.shape(grid.s), T)[3]
+    s_breaks = np.linspace(0.0, 1.0, grid.num_panels + 1)
+    # Per segment: dv = T int f ds, dtheta = v_start T h + T^2 int (s_end-s) f.
+    seg_f = grid.panel_integrals(f)
+    seg_end = s_breaks[1:]
+    seg_sf = grid.panel_integrals((np.repeat(seg_end, nodes_per_segment)
+                                   - grid.s) * f)
+    thetadot = np.concatenate([[thetadot0], thetadot0 + T * np.cumsum(seg_f)])
+    dtheta = thetadot[:-1] * T * grid.panel_width + T**2 * seg_sf
+    theta = np.concatenate([[theta0], theta0 + np.cumsum(dtheta)])
+    thetaddot = ball_acceleration_on_shape(
+        p, *body_trajectory.shape(s_breaks), T)[3]
+    return s_breaks, theta, thetadot, thetaddot
+
+
+def ball_quintic(parameters, body_trajectory, theta0, thetadot0,
+                 num_segments=None, nodes_per_segment=8):
+    """solve_ball_trajectory with its pieces: (the trajectory, the breaks,
+    theta's quintic coefficients, thetadot's), per segment in ascending
+    powers."""
+    check_finite_value("theta0", theta0)
+    check_finite_value("thetadot0", thetadot0)
+    k = getattr(body_trajectory, "k", DEFAULT_K)
+    if num_segments is None:
+        num_segments = default_segment_count(k)
+        pieces = getattr(body_trajectory, "num_segments", None)
+        if pieces:
+            # Align the quadrature with the trajectory's own breaks.
+            num_segments = pieces * int(np.ceil(num_segments / pieces))
+    grid = quadrature_grid(num_segments, nodes_per_segment)
+    s_breaks, theta, thetadot, thetaddot = _ball_at_breaks(
+        parameters, body_trajectory, theta0, thetadot0, grid,
+        nodes_per_segment)
+    breaks = body_trajectory.t0 + body_trajectory.duration * s_breaks
+    c = quintic_hermite_coefficients(breaks, theta[None], thetadot[None],
+                                     thetaddot[None])[0]
+    # Row 1 is the derivative of row 0: [theta; thetadot].
+    dc = np.zeros_like(c)
+    dc[:, :-1] = c[:, 1:] * np.arange(1, c.shape[1])
+    trajectory = piecewise_polynomial_from_coefficients(breaks,
+                                                        np.stack([c, dc]))
+    return trajectory, breaks, c, dc
+
+
+def solve_ball_trajectory(parameters, body_trajectory, theta0=0.0,
+                          thetadot0=0.0, *, num_segments=None,
+                          nodes_per_segment=8):
+    """The planned ball trajectory [theta_p(t), thetadot_p(t)] for a body
+    trajectory, by integrating Eq. 8 (rad, rad/s).
+
+    Returns a 2x1 Drake PiecewisePolynomial on [t0, tf] (held constant
+    outside).  theta and thetadot at the breaks come from Gauss-Legendre
+    quadrature of Eq. 8 on each segment (error ~1e-13 rad); between breaks
+    theta is the quintic Hermite interpolant through the exact theta,
+    thetadot and thetaddot = f at the breaks (error below 1e-11 rad with
+    the default segment count), and thetadot is its derivative.
+    """
+    return ball_quintic(parameters, body_trajectory, theta0, thetadot0,
+                        num_segments, nodes_per_segment)[0]
+
+
+def piecewise_values(breaks, coefficients, times):
+    """A piecewise polynomial (coefficients (segments, degree + 1),
+    ascending powers of t - breaks[i]) at times inside [breaks[0],
+    breaks[-1]], by Horner's rule."""
+    i = np.clip(np.searchsorted(breaks, times, side="right") - 1, 0,
+                len(breaks) - 2)
+    local = times - breaks[i]
+    out = coefficients[i, -1].copy()
+    for q in range(coefficients.shape[1] - 2, -1, -1):
+        out = out * local + coefficients[i, q]
+    return out
+
+
+def torque_along(parameters, body_trajectory, times, body_values, thetadot,
+                 friction="coulomb",
+                 velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
+    """Eq. 14 along a plan from the body's (phi, phidot, phiddot) and the
+    ball's thetadot at ``times`` (N m); thetaddot is Eq. 8 inside the move
+    and 0 outside it."""
+    phi, phidot, phiddot = body_values
+    thetaddot = dynamics.ball_acceleration(parameters, phi, phidot, phiddot)
+    inside = (times >= body_trajectory.t0) & (times <= body_trajectory.tf)
+    thetaddot = np.where(inside, thetaddot, 0.0)
+    return dynamics.feedforward_torque(
+        parameters, phi, phidot, phiddot, thetadot, thetaddot, friction,
+        velocity_scale)
+
+
+def planned_torque(parameters, body_trajectory, ball_trajectory, times,
+                   friction="coulomb",
+                   velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
+    """Eq. 14 along a plan at the given times (N m)."""
+    times = np.asarray(times, dtype=float)
+    return torque_along(parameters, body_trajectory, times,
+                        body_trajectory.evaluate(times),
+                        ball_trajectory.vector_values(times)[1], friction,
+                        velocity_scale)
+
+
+def torque_trajectory(parameters, body_trajectory, ball_trajectory,
+                      friction="coulomb",
+                      velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE,
+                      num_segments=None):
+    """Eq. 14 along the plan as a 1x1 PiecewisePolynomial (a C2 cubic
+    spline through dense samples), for a feedforward TrajectorySource."""
+    if num_segments is None:
+        num_segments = 4 * default_segment_count(
+            getattr(body_trajectory, "k", DEFAULT_K))
+    times = np.linspace(body_trajectory.t0, body_trajectory.tf,
+                        num_segments + 1)
+    tau = planned_torque(parameters, body_trajectory, ball_trajectory, times,
+                         friction, velocity_scale)
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        times, tau[None, :], np.zeros(1), np.zeros(1))

@@ -1,0 +1,367 @@
+"""The shared program toolkit of the MathematicalProgram planners
+(static, waypoints, freeform): the batched shape basis and plane model
+(terminal state, lean and torque at the quadrature nodes as closed-form
+functions of the trajectory parameters), smooth stand-ins for peaks, the
+complex-step Jacobian wrapper, the solver set-up with its fallback, the
+paper's Eq. 10 cost and the small-angle initial guess.
+"""
+
+import functools
+import time
+
+import numpy as np
+
+from pydrake.autodiffutils import (
+    ExtractGradient, ExtractValue, InitializeAutoDiff)
+from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
+
+from ballbot_drake.model import dynamics
+from ballbot_drake.planning.ball import (
+    as_column, as_row, ball_acceleration_on_shape, planner_grid,
+    terminal_ball_state, torque_on_grid)
+from ballbot_drake.planning.body import (
+    DEFAULT_K, sech_basis, spline_sech_basis)
+from ballbot_drake.planning.checks import PlanningError
+
+METHODS = ("snopt", "ipopt", "nelder-mead")
+
+#: How many local maxima of lean^2 or tau^2 are constrained.
+PEAKS = 8
+
+#: The solvers' default feasibility tolerance (SNOPT's major and minor
+#: feasibility, IPOPT's constr_viol_tol): the terminal equalities are met
+#: to it.
+FEASIBILITY_TOLERANCE = 1e-12
+
+
+class ShapeBasis:
+    """Eq. 9 / Eq. 12 on fixed points s as matrix products: both are
+    linear in c = [a1, a2, phi0, T phidot0, phif, T phidotf], so
+    phi^(d) = c @ B_d with B_d precomputed (parameters scalars or (m, 1)
+    columns, possibly complex).  Eq. 9's B_d is body.sech_basis, Eq. 12's
+    body.spline_sech_basis."""
+
+    def __init__(self, s, k):
+        self.s = s
+        g = sech_basis(s, k)
+        self.sech_basis = [np.asarray(g[d]) for d in range(3)]
+        self.spline_basis = spline_sech_basis(s, k)
+
+    @staticmethod
+    def _coefficients(values):
+        arrays = [np.asarray(v) for v in values]
+        batched = any(a.ndim == 2 for a in arrays)
+        m = max((a.shape[0] for a in arrays if a.ndim == 2), default=1)
+        dtype = np.result_type(*arrays, float)
+        c = np.empty((m, len(arrays)), dtype=dtype)
+        for i, a in enumerate(arrays):
+            c[:, i] = a.reshape(-1) if a.ndim == 2 else a
+        return c, batched
+
+    def _apply(self, c, batched, basis):
+        out = tuple(c @ B for B in basis)
+        return out if batched else tuple(o[0] for o in out)
+
+    def sech(self, a1, a2):
+        """Eq. 9: (phi, dphi/ds, d2phi/ds2) on the points."""
+        c, batched = self._coefficients([a1, a2])
+        return self._apply(c, batched, self.sech_basis)
+
+    def spline(self, a1, a2, T, phi0, phidot0, phif, phidotf):
+        """Eq. 12 (body.spline_sech_shape) on the points."""
+        c, batched = self._coefficients(
+            [a1, a2, phi0, times(phidot0, T), phif, times(phidotf, T)])
+        return self._apply(c, batched, self.spline_basis)
+
+    def angle(self, spline, a1, a2, T=None, phi0=None, phidot0=None,
+              phif=None, phidotf=None):
+        """phi alone, lazily: (its first row on every point, a function of
+        point indices giving the whole batch (m, len(indices)) there);
+        parameters as sech / spline, batched (m, 1)."""
+        if spline:
+            c, _ = self._coefficients(
+                [a1, a2, phi0, times(phidot0, T), phif,
+                 times(phidotf, T)])
+            B = self.spline_basis[0]
+        else:
+            c, _ = self._coefficients([a1, a2])
+            B = self.sech_basis[0]
+        return c[0].real @ B, lambda columns: c @ B[:, columns]
+
+
+@functools.lru_cache(maxsize=32)
+def shape_basis(grid, k):
+    """The ShapeBasis on a QuadratureGrid's nodes (shared)."""
+    return ShapeBasis(grid.s, k)
+
+
+class LeanGrid:
+    """Dense points in s where a lean bound is enforced (through the
+    parabola-refined local maxima, peak_rows)."""
+
+    def __init__(self, k):
+        self.s = np.union1d(np.linspace(0.0, 1.0, 801), [0.25, 0.75])
+        self.size = self.s.size
+        self.basis = ShapeBasis(self.s, k)
+
+
+@functools.lru_cache(maxsize=8)
+def lean_grid(k):
+    """The shared LeanGrid for sech width parameter k."""
+    return LeanGrid(k)
+
+
+def times(a, b):
+    """a * b for scalars or (m, 1) columns (the product stays a column)."""
+    return np.asarray(a) * np.asarray(b)
+
+
+def first_real(x):
+    """The real part of x's first entry, as a float."""
+    return float(np.real(np.asarray(x).ravel()[0]))
+
+
+class PlaneModel:
+    """One plane's motion as a function of its body-trajectory parameters
+    (Eq. 9, or Eq. 12 with ``spline``) on a QuadratureGrid: the Eq. 11
+    terminal state and, on request, the Eq. 14 torque at the nodes and its
+    effort int tau^2 dt."""
+
+    def __init__(self, parameters, grid, friction, theta0, thetadot0,
+                 k=DEFAULT_K, phi0=0.0, phidot0=0.0, spline=False,
+                 velocity_scale=dynamics.DEFAULT_FRICTION_VELOCITY_SCALE):
+        self.p = parameters
+        self.grid = grid
+        self.friction = friction
+        self.velocity_scale = velocity_scale
+        self.theta0, self.thetadot0 = theta0, thetadot0
+        self.phi0, self.phidot0 = phi0, phidot0
+        self.k = k
+        self.spline = spline
+        self.basis = shape_basis(grid, k)
+
+    def _start_lean(self, start):
+        """(phi0, phidot0): the model's own, or ``start``'s as columns."""
+        if start is None:
+            return self.phi0, self.phidot0
+        return as_column(start[2]), as_column(start[3])
+
+    def angle(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
+              start=None):
+        """phi alone on ``basis``'s points, lazily (ShapeBasis.angle)."""
+        basis = self.basis if basis is None else basis
+        if self.spline:
+            return basis.angle(True, a1, a2, T, *self._start_lean(start),
+                               phif, phidotf)
+        return basis.angle(False, a1, a2)
+
+    def shape(self, a1, a2, T, phif=0.0, phidotf=0.0, basis=None,
+              start=None):
+        basis = self.basis if basis is None else basis
+        if self.spline:
+            return basis.spline(a1, a2, T, *self._start_lean(start), phif,
+                                phidotf)
+        return basis.sech(a1, a2)
+
+    def evaluate(self, a1, a2, T, phif=0.0, phidotf=0.0, torque=False,
+                 start=None):
+        """Parameters are scalars or (m, 1) columns (a batch of m
+        parameter sets); node arrays come out (m, N), totals (m,).
+        ``start`` = (theta0, thetadot0, phi0, phidot0), scalars or (m,)
+        rows, overrides the model's own start."""
+        grid = self.grid
+        theta0, thetadot0 = ((self.theta0, self.thetadot0) if start is None
+                             else (start[0], start[1]))
+        phi, dphi, ddphi = self.shape(a1, a2, T, phif, phidotf, start=start)
+        phidot, phiddot, trig, f = ball_acceleration_on_shape(
+            self.p, phi, dphi, ddphi, T)
+        theta_f, thetadot_f = terminal_ball_state(grid, f, T, theta0,
+                                                  thetadot0)
+        out = {"phi": phi, "thetadot_f": thetadot_f, "theta_f": theta_f}
+        if torque:
+            tau = torque_on_grid(self.p, grid, phi, phidot, phiddot, trig, f,
+                                 T, thetadot0, self.friction,
+                                 self.velocity_scale)
+            out["tau"] = tau
+            out["effort"] = as_row(T) * grid.integral(tau**2)
+        return out
+
+
+def peak_rows(values, count):
+    """Smooth stand-ins for max over a dense grid: the parabola-refined
+    values at the ``count`` largest local maxima of each row of ``values``
+    (m, L) (end points count as maxima), chosen from the real part of the
+    first row, so that complex-step perturbations of one batch share them.
+    Returns (m, count)."""
+    return sparse_peak_rows(values[0].real, lambda columns:
+                            values[:, columns], count)
+
+
+def _largest_maxima(real, count):
+    """Indices of the ``count`` largest local maxima of ``real`` (end
+    points included; repeated when there are fewer)."""
+    L = real.size
+    interior = np.flatnonzero((real[1:-1] >= real[:-2])
+                              & (real[1:-1] > real[2:])) + 1
+    candidates = np.concatenate([[0, L - 1], interior])
+    order = candidates[np.argsort(-real[candidates], kind="stable")]
+    chosen = order[:count]
+    if chosen.size < count:
+        chosen = np.concatenate([chosen, np.full(count - chosen.size,
+                                                 chosen[0])])
+    return chosen
+
+
+def sparse_peak_rows(first_row, values_at, count):
+    """peak_rows without the whole batch: ``first_row`` (L,) is the real
+    first row, ``values_at(columns)`` returns the batch (m, len(columns))
+    on the columns the refinement needs (the chosen maxima and their
+    neighbours), so a batch is evaluated on a few columns, not all L."""
+    L = first_row.size
+    chosen = _largest_maxima(first_row, count)
+    inner = (chosen > 0) & (chosen < L - 1)
+    below = np.where(inner, chosen - 1, chosen)
+    above = np.where(inner, chosen + 1, chosen)
+    columns, where = np.unique(np.concatenate([below, chosen, above]),
+                               return_inverse=True)
+    values = values_at(columns)
+    ym, y0, yp = (values[:, where[q * count:(q + 1) * count]]
+                  for q in range(3))
+    curvature = ym - 2 * y0 + yp
+    refine = inner & (curvature[0].real < -1e-300)
+    out = y0.copy()
+    if refine.any():
+        out[:, refine] = y0[:, refine] - (yp[:, refine] - ym[:, refine])**2 \
+            / (8 * curvature[:, refine])
+    return out
+
+
+class SmoothFunction:
+    """y = F(z) with its Jacobian by the complex step, cached on z, wrapped
+    for MathematicalProgram (float or AutoDiffXd arguments).
+
+    F is batched: it takes Z of shape (m, n) (m parameter vectors, complex)
+    and returns (m, rows); the n complex-step perturbations are one batch.
+    """
+
+    _H = 1e-30
+
+    def __init__(self, F):
+        self._F = F
+        self._key = None
+        self.evaluations = 0
+
+    def value_and_jacobian(self, z):
+        z = np.asarray(z, dtype=float)
+        key = z.tobytes()
+        if key != self._key:
+            self.evaluations += 1
+            # Row 0: the point itself (real arithmetic in complex dtype);
+            # rows 1..n: the complex-step perturbations.
+            Z = np.vstack([z[None, :], z[None, :]
+                           + 1j * self._H * np.eye(z.size)])
+            Y = np.asarray(self._F(Z))
+            self._key = key
+            self._y = Y[0].real.copy()
+            Y = Y[1:]
+            self._J = (Y.imag / self._H).T.copy()
+        return self._y, self._J
+
+    def view(self, rows):
+        """A callable for prog.AddConstraint / AddCost on some rows."""
+        def function(z):
+            if z.dtype == object:
+                value = ExtractValue(z).ravel()
+                gradient = ExtractGradient(z)
+                y, J = self.value_and_jacobian(value)
+                return InitializeAutoDiff(y[rows], J[rows] @ gradient).ravel()
+            return self.value_and_jacobian(z)[0][rows]
+        return function
+
+
+def _solver_with_options(method, feasibility_tolerance,
+                         optimality_tolerance):
+    if method == "snopt":
+        solver = SnoptSolver()
+        options = SolverOptions()
+        sid = solver.solver_id()
+        options.SetOption(sid, "Major feasibility tolerance",
+                          feasibility_tolerance)
+        options.SetOption(sid, "Major optimality tolerance",
+                          optimality_tolerance)
+        options.SetOption(sid, "Minor feasibility tolerance",
+                          feasibility_tolerance)
+        # SNOPT's derivative line search stalls (info 41) once the
+        # terminal residual is at round-off; the non-derivative one does not.
+        options.SetOption(sid, "Nonderivative linesearch", 0)
+        # No gradient check at the start (it costs an evaluation; the
+        # complex-step Jacobians are tested against central differences).
+        options.SetOption(sid, "Verify level", -1)
+    elif method == "ipopt":
+        solver = IpoptSolver()
+        options = SolverOptions()
+        sid = solver.solver_id()
+        options.SetOption(sid, "tol", 1e-10)
+        options.SetOption(sid, "constr_viol_tol", feasibility_tolerance)
+        options.SetOption(sid, "print_level", 0)
+    else:
+        raise ValueError(f"unknown method {method!r}; expected one of "
+                         f"{METHODS}")
+    if not solver.available():
+        raise PlanningError(f"solver {method} is not available")
+    return solver, options
+
+
+def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
+          optimality_tolerance=1e-6):
+    """Solves ``prog`` from ``guess`` with "snopt" or "ipopt"; returns
+    (result, wall time s, status text).  When SNOPT stalls (info 41) IPOPT
+    finishes from where it stopped (the status says so)."""
+    solver, options = _solver_with_options(method, feasibility_tolerance,
+                                           optimality_tolerance)
+    start = time.perf_counter()
+    result = solver.Solve(prog, guess, options)
+    details = result.get_solver_details()
+    status = (f"info {details.info}" if method == "snopt"
+              else details.ConvertStatusToString())
+    if method == "snopt" and not result.is_success() and details.info == 41:
+        # "Current point cannot be improved": SNOPT's line search stalls
+        # near round-off or where the lean-peak rows switch; IPOPT, started
+        # where SNOPT stopped, finishes the solve (the plan says so).
+        retry, _, retry_status = solve(
+            prog, "ipopt", result.GetSolution(), feasibility_tolerance,
+            optimality_tolerance)
+        status = f"{status}; then ipopt: {retry_status}"
+        result = retry
+    elapsed = time.perf_counter() - start
+    return result, elapsed, status
+
+
+def penalty_cost(position_error, velocity_error, T, weights):
+    """Eq. 10, the paper's cost of a move of duration T:
+
+        J = w1 (theta(tf) - target)^2 + w2 thetadot(tf)^2
+            + int_0^tf (w3 t + w4 t^2) dt,
+
+    weights = (w1, w2, w3, w4); floats or AutoDiffXd."""
+    w1, w2, w3, w4 = weights
+    return (w1 * position_error**2 + w2 * velocity_error**2
+            + w3 * T**2 / 2 + w4 * T**3 / 3)
+
+
+def static_guess(parameters, distance, max_lean=None, tf=None, k=DEFAULT_K):
+    """An initial (a1, a2, tf) from the small-angle relation
+    theta(tf) ~ kappa a T^2 of Eq. 9 with a2 = -a1 (rad, rad, s)."""
+    p = parameters
+    grid = planner_grid(k)
+    model = PlaneModel(p, grid, "none", 0.0, 0.0, k)
+    kappa = model.evaluate(1e-6, -1e-6, 1.0)["theta_f"] / 1e-6
+    distance = float(distance)
+    sign = 1.0 if distance >= 0 else -1.0
+    if tf is not None:
+        a = abs(distance) / (kappa * tf**2)
+        return sign * a, -sign * a, tf
+    a = max_lean if max_lean is not None else np.radians(0.5)
+    a = min(a, np.radians(5.0))
+    T = np.sqrt(max(abs(distance), 1e-6) / (kappa * a))
+    return sign * a, -sign * a, T

@@ -1,0 +1,578 @@
+"""The generalized planner of Sec. V: both planes at once, Eq. 12 body
+trajectories, through a sequence of floor waypoints in one
+MathematicalProgram (plan_waypoints), a single move from any start
+(plan_general_move), and the paper's Fig. 11 circular-arc example."""
+
+import dataclasses
+
+import numpy as np
+
+from pydrake.solvers import MathematicalProgram
+
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.planning.ball import (
+    as_row, planner_grid, quadrature_grid)
+from ballbot_drake.planning.body import (
+    DEFAULT_K, SechBodyTrajectory, SplineSechBodyTrajectory)
+from ballbot_drake.planning.checks import (
+    PlanningError, check_choice, check_positive, check_terminal,
+    check_tf_bounds, format_deg)
+from ballbot_drake.planning.plans import (
+    Plan3D, PlaneState, SolveInfo, Waypoint, WaypointPlan,
+    plane_plan_from_floor)
+from ballbot_drake.planning.toolkit import (
+    PEAKS, PlaneModel, SmoothFunction, first_real, lean_grid, peak_rows,
+    solve, sparse_peak_rows, static_guess)
+
+DEFAULT_EQ13_WEIGHTS = {"W1": 1e4, "W2": 1e4, "w3": 1.0, "W4": 1.0}
+
+#: The default bound on the lean of the generalized and waypoint planners
+#: (rad).  Without one, Eq. 13 with the floor position x = r (theta + phi)
+#: is happy to "throw" the body: for the arc's first segment it chose a
+#: 56 deg end lean reached in 1.2 s.
+DEFAULT_GENERAL_MAX_LEAN = np.radians(1.0)
+
+#: Optimality tolerance of the coarse first stage of plan_waypoints.
+COARSE_OPTIMALITY = 1e-3
+
+#: Feasibility tolerance of the coarse first stage of plan_waypoints.
+COARSE_FEASIBILITY = 1e-6
+
+#: Optimality tolerance of plan_waypoints' final solve.  Measured on the
+#: arc and four variants: against 1e-6 it changed the cost by at most 6e-8
+#: relative and took up to 60 % fewer planner-grid evaluations (arc first
+#: segment: 12 against 23); the terminal equalities are exact either way.
+WAYPOINT_OPTIMALITY = 1e-3
+
+#: The starting duration of a segment, as a fraction of the static move of
+#: its longest leg at 0.7 of the lean bound.  Eq. 13's optimum segments are
+#: shorter (they trade time against effort, and a moving waypoint need not
+#: stop).  Measured on 11 waypoint problems (the arc and 10 variants, 1-3
+#: segments): 0.7 took fewer SNOPT evaluations than 1.0 in 10 of them
+#: (e.g. the arc's first segment 85 against 145).  It reached a lower cost
+#: in 7, an equal one in 2 and a cost up to 0.7 % higher in 2.
+DURATION_GUESS = 0.7
+
+_DEG = np.pi / 180.0
+
+
+@dataclasses.dataclass(frozen=True)
+class WaypointSettings:
+    """plan_waypoints' options, checked (see plan_waypoints for each)."""
+    objective: str = "eq13"
+    terminal: str = "exact"
+    weights: tuple = tuple(DEFAULT_EQ13_WEIGHTS.items())
+    max_lean: float = DEFAULT_GENERAL_MAX_LEAN
+    max_torque: float = None
+    tf: float = None
+    tf_bounds: tuple = (0.5, 120.0)
+    method: str = "snopt"
+    friction: str = "coulomb"
+    friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
+    k: float = DEFAULT_K
+    body: str = "spline"
+    optimality_tolerance: float = WAYPOINT_OPTIMALITY
+    terminal_tolerance: float = 1e-6
+
+    @property
+    def w(self):
+        return dict(self.weights)
+
+    @property
+    def needs_torque(self):
+        return self.objective == "eq13" or self.max_torque is not None
+
+
+def _check_weights(weights):
+    w = dict(DEFAULT_EQ13_WEIGHTS)
+    if weights is not None:
+        unknown = set(weights) - set(w)
+        if unknown:
+            raise ValueError(f"unknown weights {sorted(unknown)}; expected "
+                             f"{sorted(w)}")
+        w.update(weights)
+    for key, value in w.items():
+        if not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"weight {key} must be finite and >= 0, got "
+                             f"{value!r}")
+    return tuple(w.items())
+
+
+def _check_settings(settings, start, waypoints):
+    """Raises ValueError for a bad request; returns the settings with the
+    weights completed and the tf bounds as floats."""
+    s = settings
+    check_positive("tf", s.tf)
+    check_positive("max_lean", s.max_lean)
+    check_positive("max_torque", s.max_torque)
+    check_positive("optimality_tolerance", s.optimality_tolerance,
+                   allow_none=False)
+    check_positive("friction_velocity_scale", s.friction_velocity_scale,
+                   allow_none=False)
+    dynamics.check_friction_model(s.friction)
+    check_choice("objective", s.objective, ("eq13", "min_time"))
+    check_choice("terminal", s.terminal, ("exact", "penalty"))
+    if s.objective == "min_time" and s.tf is None and s.max_lean is None \
+            and s.max_torque is None:
+        raise ValueError("objective='min_time' needs max_lean or max_torque")
+    if s.tf is not None and len(waypoints) != 1:
+        raise ValueError("tf can be fixed for a single segment only")
+    weights = _check_weights(None if s.weights is None else dict(s.weights))
+    tf_bounds = check_tf_bounds(s.tf_bounds)
+    check_choice("method", s.method, ("snopt", "ipopt"))
+    check_choice("body", s.body, ("spline", "sech"))
+    if s.body == "sech" and not (
+            len(waypoints) == 1 and waypoints[0].static
+            and all(start[pl].phi == 0 and start[pl].phidot == 0
+                    for pl in PLANES)):
+        raise ValueError("body='sech' (Eq. 9) needs one segment with a "
+                         "static start and end")
+    return dataclasses.replace(s, weights=weights, tf_bounds=tf_bounds)
+
+
+def _check_start_and_waypoints(start, waypoints):
+    if start is None:
+        start = {plane: PlaneState() for plane in PLANES}
+    if not isinstance(start, dict) or set(start) != set(PLANES) or not all(
+            isinstance(v, PlaneState) for v in start.values()):
+        raise ValueError(f"start must be {{plane: PlaneState}} for the "
+                         f"planes {PLANES}")
+    waypoints = list(waypoints)
+    if not waypoints:
+        raise ValueError("plan_waypoints needs at least one waypoint")
+    for i, waypoint in enumerate(waypoints):
+        if not isinstance(waypoint, Waypoint):
+            raise ValueError(f"waypoint {i} must be a Waypoint, got "
+                             f"{waypoint!r}")
+    return start, waypoints
+
+
+class _Layout:
+    """Where each segment's variables sit in z: per segment, per plane,
+    a1, a2 (deg) (and phi_f (deg), phidot_f (deg/s) for a moving waypoint),
+    then the duration (s) unless tf is fixed."""
+
+    def __init__(self, waypoints, tf):
+        self.tf = tf
+        self.fixed_tf = tf is not None
+        self.segments = []  # per segment: (offset, per_plane)
+        offset = 0
+        for waypoint in waypoints:
+            per_plane = 2 if waypoint.static else 4
+            self.segments.append((offset, per_plane))
+            offset += 2 * per_plane + (0 if self.fixed_tf else 1)
+        self.n = offset
+        # plane_columns[j][i]: the columns of z that plane j's motion up to
+        # the end of segment i depends on (its own variables and the
+        # durations).
+        self.plane_columns = ([], [])
+        own = ([], [])
+        for o, per_plane in self.segments:
+            for j in range(2):
+                own[j].extend(range(o + j * per_plane,
+                                    o + (j + 1) * per_plane))
+                if not self.fixed_tf:
+                    own[j].append(o + 2 * per_plane)
+                self.plane_columns[j].append(np.array(own[j]))
+
+    def duration_columns(self):
+        return [o + 2 * per_plane for o, per_plane in self.segments]
+
+    def unpack(self, Z, i):
+        """Segment i of the batch Z: ([(a1, a2, phif, phidotf) per plane]
+        (rad, (m, 1) columns), T)."""
+        o, per_plane = self.segments[i]
+        T = self.tf if self.fixed_tf else \
+            Z[:, o + 2 * per_plane:o + 2 * per_plane + 1]
+        planes = []
+        for j in range(2):
+            zi = Z[:, o + j * per_plane:o + (j + 1) * per_plane]
+            a1, a2 = zi[:, 0:1] * _DEG, zi[:, 1:2] * _DEG
+            phif, phidotf = ((0.0, 0.0) if per_plane == 2 else
+                             (zi[:, 2:3] * _DEG, zi[:, 3:4] * _DEG))
+            planes.append((a1, a2, phif, phidotf))
+        return planes, T
+
+
+def _stack_planes(x, y, sizes):
+    """Plane x's and plane y's columns (sizes[0] and sizes[1] rows, or
+    scalars) as one column; two equal scalars stay a scalar."""
+    x_column, y_column = isinstance(x, np.ndarray) and x.ndim == 2, \
+        isinstance(y, np.ndarray) and y.ndim == 2
+    if x_column and y_column:
+        return np.concatenate([x, y])
+    if not (x_column or y_column) and np.ndim(x) == 0 and x == y:
+        return x
+    return np.concatenate([np.broadcast_to(x, (sizes[0], 1)),
+                           np.broadcast_to(y, (sizes[1], 1))])
+
+
+def _stack_rows(x, y, sizes):
+    """Plane x's and plane y's start values (scalars or rows of sizes[0]
+    and sizes[1]) as one row."""
+    out = np.empty(sizes[0] + sizes[1], dtype=np.result_type(x, y))
+    out[:sizes[0]], out[sizes[0]:] = x, y
+    return out
+
+
+def _pick_rows(x, rows):
+    """Rows ``rows`` of an (m,) row or (m, 1) column; scalars unchanged."""
+    return x[rows] if isinstance(x, np.ndarray) and x.ndim > 0 else x
+
+
+def _spread(values, half, rows, m):
+    """One plane's active rows' values (rows ``half`` of ``values``) on
+    all m rows of the batch (the inactive rows equal row 0)."""
+    values = values[half]
+    full = np.empty((m,) + values.shape[1:], dtype=values.dtype)
+    full[...] = values[0]
+    full[rows] = values
+    return full
+
+
+class _WaypointRows:
+    """F(Z) of the waypoint program on a quadrature grid: per batch row
+    the terminal residuals (4 per segment), the cost, and the lean^2 and
+    tau^2 peak rows (PEAKS per segment, and per plane for tau)."""
+
+    def __init__(self, p, grid, settings, layout, start, waypoints):
+        s = settings
+        self.p, self.s, self.layout = p, s, layout
+        self.start, self.waypoints = start, waypoints
+        self.model = PlaneModel(
+            p, grid, s.friction, 0.0, 0.0, s.k, spline=s.body == "spline",
+            velocity_scale=s.friction_velocity_scale)
+        self.lean_grid = lean_grid(s.k) if s.max_lean is not None else None
+
+    def _both_planes(self, Z, i, states):
+        """Segment i of both planes in one batch (plane x on top), each on
+        the rows of Z that differ from row 0 in the variables it depends
+        on (row 0 first): the other rows are exact copies of row 0 for that
+        plane (half of a complex-step batch perturbs the other plane).
+        Returns (the model's output, the active rows per plane, sizes)."""
+        active = []
+        for j in range(2):
+            cols = self.layout.plane_columns[j][i]
+            differs = np.any(Z[1:, cols] != Z[:1, cols], axis=1)
+            active.append(np.concatenate([[0], np.flatnonzero(differs) + 1]))
+        pick = []
+        for j in range(2):
+            planes_j, T_j = self.layout.unpack(Z[active[j]], i)
+            pick.append(planes_j[j] + (T_j,))
+        sizes = (active[0].size, active[1].size)
+        a1, a2, phif, phidotf, Ts = (_stack_planes(
+            pick[0][q], pick[1][q], sizes) for q in range(5))
+        both = tuple(_stack_rows(
+            _pick_rows(states[0][q], active[0]),
+            _pick_rows(states[1][q], active[1]), sizes) for q in range(4))
+        out = self.model.evaluate(a1, a2, Ts, phif, phidotf,
+                                  torque=self.s.needs_torque, start=both)
+        return out, active, sizes
+
+    def _segment(self, Z, i, states, rows):
+        """Appends segment i's rows to ``rows``; returns its end states."""
+        m = Z.shape[0]
+        s, waypoint, r = self.s, self.waypoints[i], self.p.r
+        planes, T = self.layout.unpack(Z, i)
+        out, active, sizes = self._both_planes(Z, i, states)
+        phis, new_states = [], []
+        effort = 0.0
+        for j in range(2):
+            half = slice(j * sizes[0], sizes[0] + j * sizes[1])
+            theta_f = _spread(out["theta_f"], half, active[j], m)
+            thetadot_f = _spread(out["thetadot_f"], half, active[j], m)
+            phif_j, phidotf_j = as_row(planes[j][2]), as_row(planes[j][3])
+            rows["terminal"] += [
+                theta_f + phif_j - waypoint.position[j] / r,
+                thetadot_f + phidotf_j - waypoint.velocity[j] / r]
+            new_states.append((theta_f, thetadot_f, phif_j, phidotf_j))
+            if self.lean_grid is not None:
+                a1_j, a2_j, phif_c, phidotf_c = planes[j]
+                phis.append(self.model.angle(
+                    a1_j, a2_j, T, phif_c, phidotf_c,
+                    basis=self.lean_grid.basis, start=states[j]))
+            if s.needs_torque:
+                effort = effort + _spread(out["effort"], half, active[j], m)
+                if s.max_torque is not None:
+                    rows["torque"].append(peak_rows(_spread(
+                        out["tau"], half, active[j], m)**2, PEAKS))
+        rows["cost"].append(self._segment_cost(as_row(T), effort))
+        if self.lean_grid is not None:
+            rows["lean"].append(_lean_peaks(phis))
+        return new_states
+
+    def _segment_cost(self, Tr, effort):
+        """Eq. 13's time and effort terms of one segment,
+        int_0^T (w3 t + W4 tau^2) dt, or its duration for min_time."""
+        if self.s.objective == "eq13":
+            w = self.s.w
+            return w["w3"] * Tr**2 / 2 + w["W4"] * effort
+        return Tr + 0.0 * effort
+
+    def __call__(self, Z):
+        m = Z.shape[0]
+        states = [(self.start[pl].theta, self.start[pl].thetadot,
+                   self.start[pl].phi, self.start[pl].phidot)
+                  for pl in PLANES]
+        rows = {"terminal": [], "cost": [], "lean": [], "torque": []}
+        for i in range(len(self.waypoints)):
+            states = self._segment(Z, i, states, rows)
+        cost = np.broadcast_to(sum(rows["cost"]), (m,))[:, None]
+        out = [np.stack(rows["terminal"], axis=1), cost] + rows["lean"] \
+            + rows["torque"]
+        return np.concatenate(out, axis=1)
+
+
+def _lean_peaks(phis):
+    """lean^2 = phi_x^2 + phi_y^2 (deg^2) at its largest local maxima; the
+    batch only where the peaks are (phis: ShapeBasis.angle per plane)."""
+    (x0, x_at), (y0, y_at) = phis
+    return sparse_peak_rows(
+        (x0**2 + y0**2) / _DEG**2,
+        lambda cols: (x_at(cols)**2 + y_at(cols)**2) / _DEG**2, PEAKS)
+
+
+def _add_bounded_rows(prog, z, function, settings, layout, n_terminal,
+                      segments):
+    """One constraint for all bounded rows (one callback per evaluation):
+    the terminal equalities (exact) and the lean and torque bounds, in that
+    order."""
+    s = settings
+    rows, lower, upper = [], [], []
+    if s.terminal == "exact":
+        rows.append(np.arange(n_terminal))
+        lower.append(np.zeros(n_terminal))
+        upper.append(np.zeros(n_terminal))
+    row = n_terminal + 1
+    for limit, L in (((s.max_lean / _DEG)**2 if s.max_lean is not None
+                      else None, PEAKS * segments),
+                     (float(s.max_torque)**2 if s.max_torque is not None
+                      else None, 2 * PEAKS * segments)):
+        if limit is not None:
+            rows.append(np.arange(row, row + L))
+            lower.append(np.zeros(L))
+            upper.append(np.full(L, limit))
+            row += L
+    if rows:
+        prog.AddConstraint(function.view(np.concatenate(rows)),
+                           np.concatenate(lower), np.concatenate(upper), z)
+
+
+def _waypoint_program(p, grid, settings, layout, start, waypoints):
+    """The program on a quadrature grid: (prog, z, function)."""
+    s = settings
+    function = SmoothFunction(_WaypointRows(p, grid, s, layout, start,
+                                            waypoints))
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(layout.n, "z")
+    n_terminal = 4 * len(waypoints)
+    terminal_view = function.view(slice(0, n_terminal))
+    cost_view = function.view(slice(n_terminal, n_terminal + 1))
+    if not (s.objective == "min_time" and layout.fixed_tf):
+        prog.AddCost(lambda zz: cost_view(zz)[0], z)
+    if s.terminal == "penalty":
+        w = s.w
+
+        def terminal_cost(zz):
+            e = terminal_view(zz)
+            return (w["W1"] * (e[0::2] @ e[0::2])
+                    + w["W2"] * (e[1::2] @ e[1::2]))
+        prog.AddCost(terminal_cost, z)
+    if not layout.fixed_tf:
+        for column in layout.duration_columns():
+            prog.AddBoundingBoxConstraint(s.tf_bounds[0], s.tf_bounds[1],
+                                          z[column])
+    _add_bounded_rows(prog, z, function, s, layout, n_terminal,
+                      len(waypoints))
+    return prog, z, function
+
+
+def waypoint_guess(p, start, waypoints, max_lean, tf, k):
+    """Per segment: a symmetric sech pair from the small-angle relation,
+    zero end leans, and a duration from the longest leg (DURATION_GUESS)."""
+    lean = max_lean if max_lean is not None else np.radians(1.0)
+    position = [start[pl].floor(p.r)[0] for pl in PLANES]
+    guess = []
+    for waypoint in waypoints:
+        legs = [waypoint.position[j] - position[j] for j in range(2)]
+        biggest = max(max(abs(d) for d in legs), 1e-3)
+        T = tf if tf is not None else DURATION_GUESS * static_guess(
+            p, biggest / p.r, 0.7 * lean, None, k)[2]
+        for d in legs:
+            a1, a2, _ = static_guess(p, d / p.r if d != 0 else 1e-9, None,
+                                     T, k)
+            guess += [a1 / _DEG, a2 / _DEG] + (
+                [] if waypoint.static else [0.0, 0.0])
+        if tf is None:
+            guess.append(T)
+        position = list(waypoint.position)
+    return np.array(guess)
+
+
+def _start_point(p, settings, layout, start, waypoints, initial_guess):
+    """The solver's start: the caller's z0, or waypoint_guess brought
+    close by a solve on a coarse grid (cheap evaluations, ~1e-6
+    accurate).  Returns (z0, seconds, coarse evaluations)."""
+    s = settings
+    if initial_guess is not None:
+        guess = np.asarray(initial_guess, dtype=float)
+        if guess.shape != (layout.n,):
+            raise ValueError(f"initial_guess needs {layout.n} entries, got "
+                             f"{guess.size}")
+        return guess, 0.0, 0
+    guess = waypoint_guess(p, start, waypoints, s.max_lean, s.tf, s.k)
+    if not layout.fixed_tf:
+        for i in layout.duration_columns():
+            guess[i] = float(np.clip(guess[i], *s.tf_bounds))
+    coarse, z_c, coarse_function = _waypoint_program(
+        p, quadrature_grid(int(np.ceil(2 * s.k)), 6), s, layout, start,
+        waypoints)
+    rough, elapsed, _ = solve(coarse, s.method, guess, COARSE_FEASIBILITY,
+                              COARSE_OPTIMALITY)
+    if rough.is_success():
+        guess = rough.GetSolution(z_c)
+    return guess, elapsed, coarse_function.evaluations
+
+
+def _segment_plans(p, settings, layout, start, waypoints, zs, info, t0):
+    """The solved z as Plan3D segments, each replayed from the previous
+    one's planned end state."""
+    s = settings
+    segments = []
+    state = dict(start)
+    t = t0
+    for i, waypoint in enumerate(waypoints):
+        planes, T = layout.unpack(zs[None, :], i)
+        T = first_real(T)
+        plans, decision = {}, {}
+        for j, plane in enumerate(PLANES):
+            a1, a2, phif, phidotf = (first_real(v) for v in planes[j])
+            st = state[plane]
+            if s.body == "spline":
+                trajectory = SplineSechBodyTrajectory(
+                    a1, a2, t + T, t0=t, phi0=st.phi, phidot0=st.phidot,
+                    phif=phif, phidotf=phidotf, k=s.k)
+            else:
+                trajectory = SechBodyTrajectory(a1, a2, t + T, t0=t, k=s.k)
+            plans[plane] = plane_plan_from_floor(
+                p, trajectory, st, waypoint.position[j],
+                waypoint.velocity[j], s.friction, phif, phidotf,
+                s.friction_velocity_scale)
+            decision.update({f"a_{plane}1_deg": a1, f"a_{plane}2_deg": a2,
+                             f"phi_{plane}f_deg": phif,
+                             f"phidot_{plane}f_deg_per_s": phidotf})
+        segment = Plan3D(**plans, t0=t, tf=t + T, info=info,
+                         decision=decision)
+        segments.append(segment)
+        state = {plane: segment.end_state(plane) for plane in PLANES}
+        t += T
+    return segments
+
+
+def plan_waypoints(parameters=None, waypoints=(), *, start=None,
+                   objective="eq13", terminal="exact", weights=None,
+                   max_lean=DEFAULT_GENERAL_MAX_LEAN, max_torque=None,
+                   tf=None, tf_bounds=(0.5, 120.0), method="snopt",
+                   initial_guess=None, friction="coulomb", k=DEFAULT_K,
+                   t0=0.0, terminal_tolerance=1e-6, body="spline",
+                   optimality_tolerance=WAYPOINT_OPTIMALITY,
+                   friction_velocity_scale=(
+                       dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
+    """The generalized planner of Sec. V over a sequence of floor
+    Waypoints, all segments in one MathematicalProgram.
+
+    Each segment's body angle is Eq. 12 in both planes; its decision
+    variables are a_x1, a_x2, phi_xf, phidot_xf, a_y1, a_y2, phi_yf,
+    phidot_yf and its duration (nine), with phi_f = phidot_f = 0 (five)
+    where the waypoint is static.  A segment starts from the previous one's
+    planned end state, so phi and phidot are continuous at the joins, and
+    all segments are optimized together (planning them one at a time, the
+    first segment ends leaning back and falling, which the second cannot
+    recover from within a lean bound).
+
+    Args:
+        start: {"x": PlaneState, "y": PlaneState} (default: at rest at 0).
+        waypoints: Waypoints; a waypoint's position (m) and velocity (m/s)
+            fix theta(tf) + phi(tf) and its rate at the end of its segment
+            (the ball centre is x = r (theta + phi)).
+        objective: "eq13": Eq. 13 summed over segments, J = terminal terms +
+            int (w3 t + tau^T W4 tau) dt with tau of Eq. 14 and t measured
+            from each segment's start; or "min_time": the total duration.
+        terminal: "exact" (equality constraints; W1, W2 unused) or
+            "penalty" (Eq. 13's W1, W2 terms).
+        weights: dict with W1, W2, w3, W4 (DEFAULT_EQ13_WEIGHTS).
+        max_lean: bound on sqrt(phi_x^2 + phi_y^2) (rad), default 1 deg; None
+            for no bound.  Enforced at the parabola-refined local maxima of
+            the lean on 803 points per segment.
+        max_torque: bound on |tau| of Eq. 14 in each plane (N m).
+        tf: fixes every segment's duration (s; one segment only).
+        body: "spline" (Eq. 12) or "sech" (Eq. 9 alone; one static-to-static
+            segment only: the paper's special case).
+        terminal_tolerance: the largest terminal errors (rad, rad/s) of an
+            exact-terminal plan, replayed, that is returned.
+        optimality_tolerance: SNOPT's major optimality tolerance (IPOPT: its
+            tol is 1e-10 regardless) of the final solve; the terminal
+            equalities are met to 1e-12 whatever it is.
+        friction, friction_velocity_scale: Eq. 14's friction model (v_s in
+            rad/s), for the torque terms and the plans' feedforward.
+    Returns a WaypointPlan.
+    """
+    p = BallbotParameters() if parameters is None else parameters
+    start, waypoints = _check_start_and_waypoints(start, waypoints)
+    settings = _check_settings(WaypointSettings(
+        objective=objective, terminal=terminal, weights=weights,
+        max_lean=max_lean, max_torque=max_torque, tf=tf,
+        tf_bounds=tf_bounds, method=method, friction=friction,
+        friction_velocity_scale=friction_velocity_scale, k=k, body=body,
+        optimality_tolerance=optimality_tolerance,
+        terminal_tolerance=terminal_tolerance), start, waypoints)
+    layout = _Layout(waypoints, tf)
+    guess, elapsed, coarse_evaluations = _start_point(
+        p, settings, layout, start, waypoints, initial_guess)
+    prog, z, function = _waypoint_program(p, planner_grid(k), settings,
+                                          layout, start, waypoints)
+    result, spent, status = solve(prog, method, guess,
+                                  optimality_tolerance=optimality_tolerance)
+    elapsed += spent
+    if not result.is_success():
+        raise PlanningError(
+            f"no plan through the waypoints "
+            f"{[(wp.position, wp.velocity) for wp in waypoints]} with "
+            f"max_lean = {format_deg(max_lean)}, max_torque = {max_torque}: "
+            f"{method} reports {result.get_solution_result()} ({status})")
+    info = SolveInfo(solver=method,
+                     iterations=coarse_evaluations + function.evaluations,
+                     solve_time=elapsed, status=status)
+    segments = _segment_plans(p, settings, layout, start, waypoints,
+                              result.GetSolution(z), info, t0)
+    if terminal == "exact":
+        for segment in segments:
+            for plane in PLANES:
+                check_terminal(segment.planes[plane], terminal_tolerance,
+                               method)
+    return WaypointPlan(segments=tuple(segments), info=info)
+
+
+def plan_general_move(parameters=None, *, start=None, target_position,
+                      target_velocity=(0.0, 0.0), **options):
+    """The generalized planner of Sec. V for one move: both planes at once,
+    the nine parameters a_x1, a_x2, phi_xf, phidot_xf, a_y1, a_y2, phi_yf,
+    phidot_yf, tf (five with a static target), objective Eq. 13, from any
+    start {"x": PlaneState, "y": PlaneState}.  Options as plan_waypoints.
+    Returns a Plan3D."""
+    plan = plan_waypoints(
+        parameters, [Waypoint(position=tuple(target_position),
+                              velocity=tuple(target_velocity))],
+        start=start, **options)
+    return plan.segments[0]
+
+
+def circular_arc_waypoints(radius=1.0, speed=0.1):
+    """The paper's Fig. 11 example: (0, 0) -> (1, 1) m on a quarter circle
+    about (radius, 0), through its midpoint at ``speed`` (m/s) along the
+    tangent, from rest to rest.  Returns [middle, end] Waypoints."""
+    angle = 3 * np.pi / 4
+    middle = (radius + radius * np.cos(angle), radius * np.sin(angle))
+    tangent = np.array([np.sin(angle), -np.cos(angle)])  # direction of travel
+    return [Waypoint(position=middle, velocity=tuple(speed * tangent)),
+            Waypoint(position=(radius, radius), velocity=(0.0, 0.0))]
