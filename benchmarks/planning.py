@@ -16,11 +16,11 @@ from pydrake.solvers import SnoptSolver
 
 from _timing import median_time
 from ballbot_drake import BallbotParameters, BallbotPlant
+from ballbot_drake.model import PAPER_MAX_LEAN
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
 
-DEG = np.pi / 180
-MAX_LEAN = 0.41 * DEG
+MAX_LEAN = PAPER_MAX_LEAN
 
 
 def direct_collocation(p, num_knots=41):
@@ -105,7 +105,8 @@ def main():
     from ballbot_drake.planning import plan_freeform_move
     t_free, free = median_time(lambda: plan_freeform_move(
         p, 0.0, target, max_lean=MAX_LEAN), max(1, min(args.repeats, 3)))
-    print(f"free-form 1 m plan (IPOPT, 24 segments, |phi| <= 0.41 deg, "
+    print(f"free-form 1 m plan (IPOPT, 24 segments, |phi| <= "
+          f"{np.degrees(MAX_LEAN):g} deg, "
           f"|phidot| <= 2 deg/s, |phiddot| <= 5 deg/s^2): {t_free:.3f} s, "
           f"move time {free.tf:.3f} s (sech: {t_mp:.4f} s, move time "
           f"{plan_sech_tf:.3f} s)")

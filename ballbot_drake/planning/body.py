@@ -66,8 +66,8 @@ def _check_finite(**values):
 class BodyTrajectory:
     """The body-angle trajectories' shared evaluation (the sech classes
     here, planning.freeform's piecewise cubic): subclasses provide
-    _shape(s) -> (phi, dphi/ds, d2phi/ds2) on s in [0, 1].  Outside [t0, tf] the trajectory holds its
-    end values with zero rates."""
+    _shape(s) -> (phi, dphi/ds, d2phi/ds2) on s in [0, 1].  Outside
+    [t0, tf] the trajectory holds its end values with zero rates."""
 
     t0: float
     tf: float

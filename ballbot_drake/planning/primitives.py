@@ -320,8 +320,8 @@ def _through_run(library, p, key, total, position, t0, max_lean, speed):
 
 def composed_plane_trajectories(path, parameters=None, rate_hz=100.0):
     """{plane: PlaneTrajectories} for simulation.build_closed_loop: each
-    plane's legs in time order, at rest between them, sampled at rate_hz into C1
-    cubic Hermite trajectories (phi with its exact rate; theta with its
+    plane's legs in time order, at rest between them, sampled at rate_hz
+    into C1 cubic Hermite trajectories (phi with its exact rate; theta with its
     exact rate and the Eq. 8 acceleration).  Legs of one plane must not
     overlap in time."""
     p = parameters or BallbotParameters()

@@ -274,5 +274,5 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
             velocity_scale=friction_velocity_scale)
     decision = {"a1_deg": planar.a1, "a2_deg": planar.a2,
                 "direction_deg": np.arctan2(dy, dx)}
-    return Plan3D(x=planes["x"], y=planes["y"], t0=t0, tf=planar.tf,
-                  info=planar.info, decision=decision)
+    return Plan3D(**planes, t0=t0, tf=planar.tf, info=planar.info,
+                  decision=decision)
