@@ -5,9 +5,10 @@ import pytest
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.model import PLANES
 from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
-    generate_library)
+    generate_library, solve_ball_trajectory)
 
 DEG = np.pi / 180
 
@@ -24,7 +25,14 @@ def test_library_round_trip(library, tmp_path):
     loaded = PrimitiveLibrary.load(filename)
     assert loaded == library
     primitive = loaded.lookup(-3.0, 1.0 * DEG)
-    assert primitive.distance == 3.0 and primitive.duration > 0
+    assert primitive.distance == 3.0
+    # The stored knot accelerations, replayed, move 3 m and stop upright.
+    p = BallbotParameters()
+    body = primitive.body()
+    end = solve_ball_trajectory(p, body).value(body.tf).ravel()
+    np.testing.assert_allclose(p.r * end, [3.0, 0.0], atol=1e-8)
+    np.testing.assert_allclose(body.evaluate(np.array(body.tf))[:2], 0.0,
+                               atol=1e-12)
     with pytest.raises(KeyError, match="no primitive for 5 m"):
         loaded.lookup(5.0, 1.0 * DEG)
 
@@ -81,7 +89,7 @@ def test_diagonal_leg_uses_the_rotated_primitive(library):
     # leg of length 2 m is.
     path = compose(library, [(1.2, 1.6)], max_lean=1.0 * DEG)
     planes = {leg[0]: leg[2] for leg in path.legs}
-    assert set(planes) == {"x", "y"}
+    assert set(planes) == set(PLANES)
     r = BallbotParameters().r
     for plane, goal in (("x", 1.2), ("y", 1.6)):
         np.testing.assert_allclose(r * planes[plane].theta_target, goal,
