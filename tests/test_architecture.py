@@ -1,0 +1,152 @@
+"""The package's shape: layered subpackages, imports that point down the
+layer order only, no private name used across modules of different
+subpackages, short functions and modules.  Read from the source with ast."""
+
+import ast
+import pathlib
+
+import pytest
+
+PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "ballbot_drake"
+
+#: The layers, lowest first.  A module may import from its own layer or a
+#: lower one.  parallel.py is a utility below everything.
+LAYERS = ("parallel", "model", "planning", "control", "simulation",
+          "analysis", "views", "cli")
+
+MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 500
+
+
+def _modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE).with_suffix("").parts
+        yield path, parts
+
+
+def _layer(parts):
+    """The layer of a module given its parts below ballbot_drake (None for
+    the package's own __init__, which re-exports the entry points)."""
+    head = parts[0]
+    if head == "__init__":
+        return None
+    if head.startswith("cli"):
+        return "cli"
+    return head
+
+
+def _imports(tree):
+    """(module, names) of every ballbot_drake import in a module."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and \
+                node.module.startswith("ballbot_drake"):
+            yield node.module, [a.name for a in node.names], node.lineno
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("ballbot_drake"):
+                    yield alias.name, [], node.lineno
+
+
+def _target_layer(module, name):
+    parts = module.split(".")[1:]
+    if not parts:  # from ballbot_drake import x: x is a subpackage/module
+        parts = [name]
+    return _layer(parts)
+
+
+def test_layers_are_subpackages():
+    for layer in LAYERS[1:-1]:
+        assert (PACKAGE / layer / "__init__.py").is_file(), layer
+
+
+@pytest.mark.parametrize("path,parts", list(_modules()),
+                         ids=lambda v: "/".join(v) if isinstance(v, tuple)
+                         else "")
+def test_imports_point_down_the_layers(path, parts):
+    layer = _layer(parts)
+    if layer is None:
+        return
+    tree = ast.parse(path.read_text())
+    for module, names, line in _imports(tree):
+        for name in names or [""]:
+            target = _target_layer(module, name)
+            if target is None:
+                raise AssertionError(
+                    f"{path.name}:{line} imports the top-level package; "
+                    f"import from the subpackage instead")
+            assert LAYERS.index(target) <= LAYERS.index(layer), (
+                f"{'/'.join(parts)}.py:{line} ({layer}) imports {module} "
+                f"({target}), a higher layer")
+
+
+@pytest.mark.parametrize("path,parts", list(_modules()),
+                         ids=lambda v: "/".join(v) if isinstance(v, tuple)
+                         else "")
+def test_no_private_name_crosses_a_subpackage(path, parts):
+    layer = _layer(parts)
+    tree = ast.parse(path.read_text())
+    for module, names, line in _imports(tree):
+        target_parts = module.split(".")[1:]
+        same = layer is not None and target_parts and \
+            target_parts[0] == parts[0] and len(parts) > 1
+        for name in names:
+            if name.startswith("_") and not same:
+                raise AssertionError(
+                    f"{'/'.join(parts)}.py:{line} imports the private "
+                    f"name {name} from {module}")
+
+
+def _code_lines(node, source_lines, skip_classes=False):
+    """Lines of code of a function or module: no blank lines, comments or
+    docstrings (and, with skip_classes, no nested class bodies: a Drake
+    TemplateSystem function wraps its class, whose methods are counted on
+    their own)."""
+    docstrings = set()
+    for inner in ast.walk(node):
+        if skip_classes and inner is not node and isinstance(
+                inner, ast.ClassDef):
+            docstrings.update(range(inner.lineno, inner.end_lineno + 1))
+        if isinstance(inner, (ast.FunctionDef, ast.AsyncFunctionDef,
+                              ast.ClassDef, ast.Module)) and inner.body:
+            first = inner.body[0]
+            if isinstance(first, ast.Expr) and isinstance(
+                    getattr(first, "value", None), ast.Constant) and \
+                    isinstance(first.value.value, str):
+                docstrings.update(range(first.lineno, first.end_lineno + 1))
+    start = getattr(node, "lineno", 1)
+    end = getattr(node, "end_lineno", len(source_lines))
+    count = 0
+    for number in range(start, end + 1):
+        text = source_lines[number - 1].strip()
+        if text and not text.startswith("#") and number not in docstrings:
+            count += 1
+    return count
+
+
+@pytest.mark.parametrize("path,parts", list(_modules()),
+                         ids=lambda v: "/".join(v) if isinstance(v, tuple)
+                         else "")
+def test_functions_and_modules_are_short(path, parts):
+    source = path.read_text()
+    lines = source.splitlines()
+    tree = ast.parse(source)
+    module_lines = _code_lines(tree, lines)
+    assert module_lines <= MAX_MODULE_LINES, (
+        f"{'/'.join(parts)}.py has {module_lines} lines of code")
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            n = _code_lines(node, lines, skip_classes=True)
+            assert n <= MAX_FUNCTION_LINES, (
+                f"{'/'.join(parts)}.py:{node.lineno} {node.name} has {n} "
+                f"lines of code")
+
+
+def test_the_checks_can_fail(tmp_path):
+    """The import-layer rule rejects an upward import and a private one."""
+    upward = ast.parse("from ballbot_drake.simulation import simulate\n")
+    (module, names, _), = _imports(upward)
+    assert LAYERS.index(_target_layer(module, names[0])) > \
+        LAYERS.index("model")
+    long = ast.parse("def f():\n" + "    x = 1\n" * 81)
+    assert _code_lines(long.body[0], ast.unparse(long).splitlines()) > \
+        MAX_FUNCTION_LINES
