@@ -14,7 +14,7 @@ from ballbot_drake.views import plot_floor_path, save_figure
 from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
-from ballbot_drake.analysis.robustness import terminal_progress
+from ballbot_drake.parallel import terminal_progress
 
 from _common import out_dir, report
 
