@@ -12,8 +12,10 @@ from ballbot_drake.simulation.scenarios import (
     run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
-    INTEGRATORS, SimulationResult, simulate)
-from ballbot_drake.simulation.sources import PlanSource, plane_trajectories
+    DEFAULT_SETTINGS, FAST_SETTINGS, INTEGRATORS, SimulationResult,
+    simulate)
+from ballbot_drake.simulation.sources import (
+    PlanPorts, PlanSource, plane_trajectories)
 
 __all__ = [
     "INTEGRATORS", "ClosedLoop", "PlanSource", "SimulationResult",
@@ -22,5 +24,6 @@ __all__ = [
     "run_move_1m", "run_move_3d", "run_open_loop", "settle_time",
     "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
     "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
-    "PROFILES", "run_plan", "run_scenario",
+    "PROFILES", "run_plan", "run_scenario", "DEFAULT_SETTINGS",
+    "FAST_SETTINGS", "PlanPorts",
 ]

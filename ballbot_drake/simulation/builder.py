@@ -26,7 +26,8 @@ from ballbot_drake.model import (
     PLANES, BallbotParameters, BallbotPlant, BallbotPlantStickSlip,
     BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
-from ballbot_drake.simulation.sources import PlanSource, plane_trajectories
+from ballbot_drake.simulation.fused import LeanSymbolicPlant
+from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
 
 #: The ports a make_controller(plane) System must have.
 CONTROLLER_INPUTS = ("state", "plan_state")
@@ -40,13 +41,22 @@ class ClosedLoop:
     "phi_compensation", "phi_plan", "theta_plan") and the config.
 
     The Diagram exports each plane's true state as output state_<plane>
-    (and the ports of config.break_loop / disturbance_input)."""
+    (and the ports of config.break_loop / disturbance_input).  Only the
+    logged signals have loggers (config.log_signals); the others are in
+    signal_ports.  ``planes[plane]["plant"]`` has set_ballbot_parameters;
+    a baked plant (config.bake_parameters) accepts only ``parameters``,
+    and simulate(plant_parameters=...) then uses rebuild."""
     diagram: object
     planes: dict
     loggers: dict
     end_time: float
     parameters: BallbotParameters
     config: ClosedLoopConfig
+    #: plane -> {name: OutputPort} of the signals not logged (replayed
+    #: from the state by simulate; see ClosedLoopConfig.log_signals).
+    signal_ports: dict = dataclasses.field(default_factory=dict)
+    #: f(plant_parameters) -> the same loop built for other parameters.
+    rebuild: object = None
 
     @property
     def controller(self):
@@ -97,6 +107,21 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
             same.
     Returns a ClosedLoop.
     """
+    loop = _build(plan, config, planes, gains, plant_parameters,
+                  controller_parameters, make_controller, overrides)
+    if loop.config.plant == "symbolic" and loop.config.bake_parameters:
+        def rebuild(parameters):
+            return _build(plan, loop.config, planes, gains, parameters,
+                          controller_parameters, make_controller, {})
+        loop.rebuild = rebuild
+    return loop
+
+
+def _build(plan, config, planes, gains, plant_parameters,
+           controller_parameters, make_controller, overrides,
+           external=False):
+    """build_closed_loop's work; ``external``: the plan, push and sensor
+    noise are diagram inputs "<name>_<plane>" instead of sources."""
     config, make_controller = _resolve_config(config, make_controller,
                                               overrides)
     sources = plane_trajectories(plan) if plan is not None else {}
@@ -110,20 +135,25 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
         def make_controller(plane):
             return LqrController(design, gains)
     builder = DiagramBuilder()
-    parts, loggers, plants = {}, {}, {}
+    parts, loggers, plants, ports = {}, {}, {}, {}
     for plane in planes:
         if plane not in plants:  # a plant may serve several planes
             plants.update(add_plants(builder, plane, planes, config,
                                      plant_parameters))
-        parts[plane], loggers[plane] = _wire_plane(
-            builder, plane, plants[plane], sources.get(plane), config,
-            gains, make_controller)
+        plan_ports = PlanPorts(builder, plane, sources.get(plane),
+                               external=external)
+        log = Logs(builder, plane, config.log_period,
+                   config.logs_signals() and not external)
+        parts[plane] = _wire_plane(builder, plane, plants[plane],
+                                   plan_ports, config, gains,
+                                   make_controller, log)
+        loggers[plane], ports[plane] = log.loggers, log.ports
     diagram = builder.Build()
     diagram.set_name("ballbot_closed_loop")
     end_time = max((s.end_time for s in sources.values()), default=0.0)
     return ClosedLoop(diagram=diagram, planes=parts, loggers=loggers,
                       end_time=end_time, parameters=plant_parameters,
-                      config=config)
+                      config=config, signal_ports=ports)
 
 
 def _resolve_config(config, make_controller, overrides):
@@ -172,6 +202,10 @@ def add_plants(builder, plane, planes, config, parameters):
     continuous state's, which the integrator's numbers depend on."""
     if config.plant == "stick_slip":
         model = BallbotPlantStickSlip(parameters)
+    elif config.plant == "symbolic" and config.bake_parameters:
+        model = LeanSymbolicPlant(
+            parameters, friction=config.friction,
+            friction_velocity_scale=config.friction_velocity_scale)
     else:
         make = BallbotPlantSymbolic if config.plant == "symbolic" \
             else BallbotPlant
@@ -184,18 +218,18 @@ def add_plants(builder, plane, planes, config, parameters):
         state=plant.GetOutputPort("state"))}
 
 
-def _wire_plane(builder, plane, plant, plane_plan, config, gains,
-                make_controller):
-    """Everything of one plane around its plant; (parts, loggers)."""
-    source = builder.AddNamedSystem(f"trajectory_source_{plane}",
-                                    PlanSource(plane_plan))
+def _wire_plane(builder, plane, plant, source, config, gains,
+                make_controller, log):
+    """Everything of one plane around its plant (source: its PlanPorts);
+    its parts."""
     part = {"plant": plant.system, "trajectory_source": source}
     builder.ExportOutput(plant.state, f"state_{plane}")
-    measured = add_sensing(builder, plane, plant.state, config)
-    log = Logs(builder, plane, config.log_period)
+    measured = add_sensing(builder, plane, plant.state, config,
+                           source.external)
     log.add("state", plant.state)
-    log.add("phi_plan", source.GetOutputPort("phi_plan"))
-    log.add("theta_plan", source.GetOutputPort("theta_plan"))
+    if not source.external:
+        log.add("phi_plan", source.port("phi_plan"))
+        log.add("theta_plan", source.port("theta_plan"))
     if config.controller == "pid":
         torque = add_pid_cascade(builder, plane, measured, source, config,
                                  gains, part, log)
@@ -208,24 +242,33 @@ def _wire_plane(builder, plane, plant, plane_plan, config, gains,
     torque = add_actuation(builder, plane, torque, source, config)
     log.add("torque", torque)
     connect_plant_torque(builder, plane, torque, plant, config)
-    add_push(builder, plane, plant, config.push.get(plane))
-    return part, log.loggers
+    if source.external:
+        builder.ExportInput(plant.body_force, f"body_force_{plane}")
+    else:
+        add_push(builder, plane, plant, config.push.get(plane))
+    return part
 
 
-def add_sensing(builder, plane, state, config):
+def add_sensing(builder, plane, state, config, external=False):
     """The measured state: the true one plus sensor noise on [theta, phi]
-    (Drake RandomSource, resampled every 10 ms) and through a zero-order
-    hold at control_period, as configured.  Returns its OutputPort."""
+    (Drake RandomSource, resampled every 10 ms; external: the diagram
+    input noise_<plane> of unit normals) and through a zero-order hold at
+    control_period, as configured.  Returns its OutputPort."""
     if config.sensor_noise is not None:
         sigma_theta, sigma_phi = config.sensor_noise
-        noise = builder.AddNamedSystem(f"sensor_noise_{plane}", RandomSource(
-            RandomDistribution.kGaussian, 2, 0.01))
         scale = builder.AddNamedSystem(f"sensor_noise_scale_{plane}",
                                        MatrixGain(np.array(
             [[sigma_theta, 0.0], [0.0, sigma_phi], [0.0, 0.0], [0.0, 0.0]])))
         measured = builder.AddNamedSystem(f"measured_state_{plane}",
                                           Adder(2, 4))
-        builder.Connect(noise.get_output_port(), scale.get_input_port())
+        if external:
+            builder.ExportInput(scale.get_input_port(), f"noise_{plane}")
+        else:
+            noise = builder.AddNamedSystem(
+                f"sensor_noise_{plane}", RandomSource(
+                    RandomDistribution.kGaussian, 2, 0.01))
+            builder.Connect(noise.get_output_port(),
+                            scale.get_input_port())
         builder.Connect(scale.get_output_port(), measured.get_input_port(0))
         builder.Connect(state, measured.get_input_port(1))
         state = measured.get_output_port()
@@ -250,14 +293,13 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
                                        BalancingController(gains))
     part["balancing_controller"] = balancing
     builder.Connect(state, balancing.GetInputPort("state"))
-    phi_desired = source.GetOutputPort("phi_plan")
+    phi_desired = None  # the plan's
     if config.tracking:
         track = builder.AddNamedSystem(f"tracking_controller_{plane}",
                                        TrackingController(gains))
         part["tracking_controller"] = track
         for name in ("theta_plan", "phi_plan"):
-            builder.Connect(source.GetOutputPort(name),
-                            track.GetInputPort(name))
+            source.connect(name, track.GetInputPort(name))
         builder.Connect(state, track.GetInputPort("state"))
         compensation = track.GetOutputPort("phi_compensation")
         phi_desired = track.GetOutputPort("phi_desired")
@@ -269,12 +311,16 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
             builder.ExportInput(lift.get_input_port(), f"break_in_{plane}")
             total = builder.AddNamedSystem(f"break_phi_desired_{plane}",
                                            Adder(2, 2))
-            builder.Connect(source.GetOutputPort("phi_plan"),
-                            total.get_input_port(0))
+            source.connect("phi_plan", total.get_input_port(0))
             builder.Connect(lift.get_output_port(), total.get_input_port(1))
             phi_desired = total.get_output_port()
-    builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
-    log.add("phi_desired", phi_desired)
+    if phi_desired is None:
+        source.connect("phi_plan", balancing.GetInputPort("phi_desired"))
+        if not source.external:
+            log.add("phi_desired", source.port("phi_plan"))
+    else:
+        builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
+        log.add("phi_desired", phi_desired)
     return balancing.GetOutputPort("torque")
 
 
@@ -295,8 +341,7 @@ def add_controller(builder, plane, state, source, make_controller, part,
     key = "lqr_controller" if lqr else "controller"
     controller = builder.AddNamedSystem(f"{key}_{plane}", system)
     part[key] = controller
-    builder.Connect(source.GetOutputPort("plan_state"),
-                    controller.GetInputPort("plan_state"))
+    source.connect("plan_state", controller.GetInputPort("plan_state"))
     builder.Connect(state, controller.GetInputPort("state"))
     return controller.GetOutputPort(CONTROLLER_OUTPUT)
 
@@ -307,7 +352,13 @@ def add_actuation(builder, plane, torque, source, config):
     control_period and saturated at torque_limit, as configured."""
     torques = [] if torque is None else [torque]
     if config.feedforward or config.controller == "none":
-        torques.append(source.GetOutputPort("feedforward_torque"))
+        if source.external:
+            adder = builder.AddNamedSystem(f"feedforward_{plane}",
+                                           Adder(1, 1))
+            source.connect("feedforward_torque", adder.get_input_port(0))
+            torques.append(adder.get_output_port())
+        else:
+            torques.append(source.port("feedforward_torque"))
     torque = torques[0]
     if len(torques) > 1:
         total = builder.AddNamedSystem(f"torque_sum_{plane}",
@@ -372,13 +423,18 @@ def add_push(builder, plane, plant, push):
 
 class Logs:
     """The loggers of one plane, by name ("log_<name>_<plane>"); period 0
-    logs every integrator step."""
+    logs every integrator step.  With ``enabled`` False nothing is logged
+    and ``ports`` keeps each signal's port (replayed by simulate)."""
 
-    def __init__(self, builder, plane, period):
+    def __init__(self, builder, plane, period, enabled=True):
         self._builder, self._plane, self._period = builder, plane, period
-        self.loggers = {}
+        self._enabled = enabled
+        self.loggers, self.ports = {}, {}
 
     def add(self, name, port):
+        if not self._enabled:
+            self.ports[name] = port
+            return None
         if self._period:
             logger = LogVectorOutput(port, self._builder,
                                      publish_period=self._period)

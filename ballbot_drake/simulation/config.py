@@ -52,6 +52,18 @@ class ClosedLoopConfig:
         phi_p + [break_in_<plane>, 0]): the loop opened for analysis.
     disturbance_input: add the diagram input torque_disturbance_<plane>
         to the torque the plant receives.
+    bake_parameters: with plant "symbolic", the model coefficients are
+        constants of the plant's expressions (cheaper to evaluate);
+        simulate(plant_parameters=...) then rebuilds the loop for other
+        parameters, and the plant's set_ballbot_parameters accepts only
+        the built ones.  False: they are context parameters
+        (set_ballbot_parameters on a context, no rebuild).
+    log_signals: log torque, phi_desired, phi_compensation and the plan
+        at every step (True) or log only the state and recompute them
+        afterwards with the same systems (False).  None: False unless
+        the loop has what a state alone cannot replay (sensor noise,
+        control_period, break_loop, disturbance_input or a custom
+        controller).
     """
     controller: str = "pid"
     tracking: bool = True
@@ -67,6 +79,16 @@ class ClosedLoopConfig:
     log_period: float = 0.0
     break_loop: str = ""
     disturbance_input: bool = False
+    bake_parameters: bool = True
+    log_signals: typing.Optional[bool] = None
+
+    def logs_signals(self):
+        """Whether the loop logs its signals (log_signals resolved)."""
+        if self.log_signals is not None:
+            return bool(self.log_signals)
+        return bool(self.sensor_noise is not None or self.control_period
+                    or self.break_loop or self.disturbance_input
+                    or self.controller == "custom")
 
     @classmethod
     def load_yaml(cls, filename, child_name=None):

@@ -34,40 +34,63 @@ class SimulationResult:
 
 INTEGRATORS = ("radau3", "runge_kutta3", "runge_kutta5", "implicit_euler")
 
+#: simulate's defaults: a floor-path error during the 3D (1, 1) m move of
+#: about 0.002 mm against a tight reference (docs/benchmarks.md).
+DEFAULT_SETTINGS = dict(integrator="radau3", accuracy=1e-3, max_step=0.1)
+#: The fast preset (simulate --fast): about 0.03 mm.
+FAST_SETTINGS = dict(integrator="radau3", accuracy=1e-2, max_step=0.1)
+#: The budget of one run: simulate refuses a max_step below MIN_MAX_STEP
+#: or a t_final above MAX_T_FINAL and stops with a RuntimeError naming
+#: the limit after max_steps integrator steps or max_wall_s seconds.
+MIN_MAX_STEP, MAX_T_FINAL = 1e-6, 1e5
+MAX_STEPS, MAX_WALL_S = 5_000_000, 600.0
+
 
 def simulate(closed_loop, *, t_final=None, settle_time=8.0,
-             initial_states=None, fall_limit_deg=30.0, accuracy=1e-5,
-             max_step=0.1, integrator="radau3", seed=None,
-             plant_parameters=None):
+             initial_states=None, fall_limit_deg=30.0,
+             accuracy=DEFAULT_SETTINGS["accuracy"],
+             max_step=DEFAULT_SETTINGS["max_step"],
+             integrator=DEFAULT_SETTINGS["integrator"], seed=None,
+             plant_parameters=None, max_steps=MAX_STEPS,
+             max_wall_s=MAX_WALL_S):
     """Runs a ClosedLoop in Drake's Simulator.
 
-    The default integrator is Drake's error-controlled implicit Radau3:
-    with Coulomb friction the smoothed sgn has slope D_c / v_s at rest, a
-    stiff mode (~1300 1/s for Table I) that holds explicit Runge-Kutta to
+    The default integrator is Drake's error-controlled implicit Radau3
+    (DEFAULT_SETTINGS; FAST_SETTINGS is the fast preset): with Coulomb
+    friction the smoothed sgn has slope D_c / v_s at rest, a stiff mode
+    (~1300 1/s for Table I) that holds explicit Runge-Kutta to
     millisecond steps whenever the ball is nearly stuck.
 
+    The run stops at the first step past a fall; the fall time is the
+    interpolated crossing and the logs end there.  Signals the loop does not log (ClosedLoopConfig.
+    log_signals) are replayed afterwards from the integrator's steps with
+    the loop's own systems.
+
     Args:
-        t_final: s (default: the plan's end + settle_time).
+        t_final: s (default: the plan's end + settle_time), <=
+            MAX_T_FINAL.
         initial_states: {plane: [theta, phi, thetadot, phidot]}.
         fall_limit_deg: the run stops, with fell = True, once any |phi|
             exceeds this.
         accuracy: the integrator's target accuracy, in (0, 1]; also the
             context's accuracy, which sets how tightly witness functions
             (the stick-slip plant's mode switches) are isolated.
-        max_step: the integrator's largest step (s).  With the implicit
-            integrators it matters as much as accuracy: their error
-            estimate misses the stiff friction band on long steps (see
-            README, "Simulation benchmark", for measured trade-offs).
+        max_step: the integrator's largest step (s), >= MIN_MAX_STEP.
+            With the implicit integrators it matters as much as accuracy:
+            their error estimate misses the stiff friction band on long
+            steps (see docs/benchmarks.md for measured trade-offs).
         integrator: one of INTEGRATORS (Drake's names).
         seed: seeds the context's random state (sensor noise).
-        plant_parameters: BallbotParameters written into this run's
-            context (the diagram is not rebuilt).
+        plant_parameters: BallbotParameters of this run: written into the
+            context, or (a baked loop, ClosedLoopConfig.bake_parameters)
+            the loop rebuilt for them.
+        max_steps, max_wall_s: the run's budget (RuntimeError past it).
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
     peak_lean_deg, peak_torque (N m), peak_compensation_deg, fell,
     sim_time_s, wall_time_s, integrator_steps, and the lateral planes'
-    final errors against the plan.  The peaks are of the logged samples;
-    with log_period 0 those are the integrator's steps, and
+    final errors against the plan.  The peaks are of the samples (the
+    integrator's steps, or the loggers' with log_period > 0), and
     max_sample_interval_s (the longest gap between samples) says how
     coarse they were: a long-step integrator can miss a peak between
     them.
@@ -75,41 +98,46 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     if t_final is None:
         t_final = closed_loop.end_time + settle_time
     _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
-               max_step)
-    diagram = closed_loop.diagram
-    simulator = Simulator(diagram)
+               max_step, max_steps, max_wall_s)
+    run_parameters = closed_loop.parameters
+    if plant_parameters is not None:
+        run_parameters = plant_parameters
+        if closed_loop.rebuild is not None and (
+                plant_parameters != closed_loop.parameters):
+            closed_loop = closed_loop.rebuild(plant_parameters)
+    simulator = Simulator(closed_loop.diagram)
     context = simulator.get_mutable_context()
     integrator = ResetIntegratorFromFlags(simulator, integrator, max_step)
     integrator.set_target_accuracy(accuracy)
     context.SetAccuracy(accuracy)  # witness-function isolation
     if seed is not None:
-        diagram.SetRandomContext(context, RandomGenerator(int(seed)))
-    run_parameters = closed_loop.parameters
+        closed_loop.diagram.SetRandomContext(context,
+                                             RandomGenerator(int(seed)))
     if plant_parameters is not None:
-        run_parameters = plant_parameters
         for part in closed_loop.planes.values():
             plant = part["plant"]
             plant.set_ballbot_parameters(
                 plant.GetMyMutableContextFromRoot(context), plant_parameters)
     _set_initial_states(closed_loop.planes, context, initial_states or {})
-    fell = {"value": False, "time": None}
-    simulator.set_monitor(_fall_monitor(closed_loop.planes, fall_limit_deg,
-                                        fell))
     start = time.perf_counter()
-    simulator.AdvanceTo(t_final)
+    run = advance(simulator, closed_loop, t_final, fall_limit_deg,
+                  max_steps, max_wall_s + start)
     wall = time.perf_counter() - start
-    result = _collect(closed_loop, context, run_parameters)
+    result = collect(closed_loop, context, run_parameters, run)
+    fell = {"value": run["fell_at"] is not None, "time": run["fell_at"]}
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
-                                   context.get_time(),
+                                   min(context.get_time(),
+                                       run["fell_at"] or np.inf),
                                    integrator.get_num_steps_taken()))
     return result
 
 
 def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
-               max_step):
+               max_step, max_steps=MAX_STEPS, max_wall_s=MAX_WALL_S):
     """ValueError naming a bad simulate() option."""
-    if not (np.isfinite(t_final) and t_final > 0):
-        raise ValueError(f"t_final must be > 0, got {t_final!r}")
+    if not (np.isfinite(t_final) and 0 < t_final <= MAX_T_FINAL):
+        raise ValueError(f"t_final must be in (0, {MAX_T_FINAL:g}] s, got "
+                         f"{t_final!r}")
     if not (np.isfinite(fall_limit_deg) and fall_limit_deg > 0):
         raise ValueError(f"fall_limit_deg must be > 0, got "
                          f"{fall_limit_deg!r}")
@@ -118,10 +146,14 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
                          f"of {INTEGRATORS}")
     if not (np.isfinite(accuracy) and 0 < accuracy <= 1):
         raise ValueError(f"accuracy must be in (0, 1], got {accuracy!r}")
-    if not (np.isfinite(max_step) and max_step > 0):
-        raise ValueError(f"max_step must be > 0 s, got {max_step!r}")
+    if not (np.isfinite(max_step) and max_step >= MIN_MAX_STEP):
+        raise ValueError(f"max_step must be >= {MIN_MAX_STEP:g} s, got "
+                         f"{max_step!r}")
+    if not (max_steps >= 1 and max_wall_s > 0):
+        raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
+                         f"{max_steps!r}, {max_wall_s!r}")
     for part in closed_loop.planes.values():
-        if integrator in part["plant"].refused_integrators:
+        if integrator in getattr(part["plant"], "refused_integrators", ()):
             raise ValueError(
                 f"the plant {part['plant'].get_name()!r} cannot be "
                 f"simulated with {integrator} (with runge_kutta5 the "
@@ -139,41 +171,142 @@ def _set_initial_states(planes, context, initial_states):
         if x0.shape != (4,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"initial state of plane {plane} must be 4 "
                              f"finite numbers, got {x0!r}")
-        plant = planes[plane]["plant"]
-        plant.GetMyMutableContextFromRoot(context).SetContinuousState(x0)
+        planes[plane]["plant"].set_state(
+            planes[plane]["plant"].GetMyMutableContextFromRoot(context), x0)
 
 
-def _fall_monitor(planes, fall_limit_deg, fell):
-    """A Simulator monitor that stops the run once any |phi| exceeds the
-    limit (or is NaN), recording it in ``fell``."""
+def state_indices(closed_loop):
+    """{plane: the indices of its plant state [theta, phi, thetadot,
+    phidot] in the diagram's continuous state}."""
+    diagram = closed_loop.diagram
+    context = diagram.CreateDefaultContext()
+    n = context.num_continuous_states()
+    context.SetContinuousState(np.arange(n, dtype=float))
+    return {plane: diagram.GetOutputPort(f"state_{plane}").Eval(
+        context).astype(int) for plane in closed_loop.planes}
+
+
+def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
+            deadline):
+    """Advances to t_final in one AdvanceTo.  A monitor records the
+    diagram's continuous state at every step (Drake's dense output would
+    be the C++ way, but with Radau3 it aborts on a rejected first step in
+    pydrake 1.51, and stopping in chunks adds a step per chunk), ends the
+    run at the first step with |phi| > the limit (or NaN) in any plane
+    (the fall time is the crossing interpolated in that step) and keeps
+    the budget (RuntimeError naming max_steps / max_wall_s).  Returns
+    {"times", "states" (columns), "index": state_indices, "fell_at"}."""
+    index = state_indices(closed_loop)
+    phi_rows = [index[plane][1] for plane in closed_loop.planes]
     limit = np.radians(fall_limit_deg)
-    plants = [(plane, part["plant"]) for plane, part in planes.items()]
+    times, states, stop = [], [], []
 
     def monitor(root):
-        for plane, plant in plants:
-            x = plant.GetMyContextFromRoot(root).get_continuous_state_vector()
-            if not abs(x[1]) <= limit:  # also catches NaN
-                fell["value"], fell["time"] = True, root.get_time()
-                return EventStatus.ReachedTermination(
-                    plant, f"plane {plane} fell: |phi| > {fall_limit_deg} "
-                    f"deg")
-        return EventStatus.DidNothing()
-    return monitor
+        x = root.get_continuous_state_vector().CopyToVector()
+        times.append(root.get_time())
+        states.append(x)
+        if not np.all(np.abs(x[phi_rows]) <= limit):  # also catches NaN
+            stop.append("fell")
+        elif len(times) > max_steps:
+            stop.append(f"more than max_steps = {max_steps} steps")
+        elif len(times) % 256 == 0 and time.perf_counter() > deadline:
+            stop.append("over its wall-time budget max_wall_s")
+        else:
+            return EventStatus.DidNothing()
+        return EventStatus.ReachedTermination(None, stop[0])
+    simulator.set_monitor(monitor)
+    simulator.AdvanceTo(t_final)
+    simulator.clear_monitor()
+    if stop and stop[0] != "fell":
+        raise RuntimeError(f"simulate stopped at t = {times[-1]:g} s: "
+                           f"{stop[0]}")
+    times, states = np.array(times), np.array(states).T
+    fell_at = None
+    if stop:
+        fell_at, states[:, -1] = _crossing(times, states, phi_rows, limit)
+        times[-1] = fell_at
+    return {"times": times, "states": states, "index": index,
+            "fell_at": fell_at}
 
 
-def _collect(closed_loop, context, parameters):
-    """The SimulationResult of the loggers' logs (metrics still empty)."""
+def _crossing(times, states, rows, limit):
+    """(time, state) where the last step first reaches |x[rows]| = limit,
+    interpolated linearly in that step."""
+    if times.size < 2 or not np.all(np.isfinite(states[:, -1])):
+        return float(times[-1]), states[:, -1]
+    a, b = np.abs(states[rows, -2]), np.abs(states[rows, -1])
+    over = b > limit
+    s = np.min((limit - a[over]) / (b[over] - a[over]))
+    s = float(np.clip(s, 0.0, 1.0))
+    t = times[-2] + s * (times[-1] - times[-2])
+    return float(t), states[:, -2] + s * (states[:, -1] - states[:, -2])
+
+
+def collect(closed_loop, context, parameters, run):
+    """The SimulationResult (metrics still empty): the loggers' logs, or
+    the recorded steps up to the fall with the signals replayed."""
+    if not any(closed_loop.signal_ports.values()):
+        return _logged(closed_loop, context, parameters, run["fell_at"])
+    index, times, states = run["index"], run["times"], run["states"]
+    logs = replay(closed_loop, times, states)
+    for plane, rows in index.items():
+        logs[plane]["state"] = (times, states[rows])
+    return SimulationResult(
+        times={plane: times for plane in logs},
+        states={plane: logs[plane]["state"][1] for plane in logs},
+        torques={plane: logs[plane]["torque"][1][0] for plane in logs},
+        logs=logs, metrics={}, parameters=parameters)
+
+
+def replay(closed_loop, times, states):
+    """{plane: {name: (times, values)}} of the loop's signal_ports at the
+    diagram states (columns of ``states``) and times, evaluated with the
+    loop's own systems in a scratch context."""
+    context = closed_loop.diagram.CreateDefaultContext()
+    ports = [(plane, name, port, port.get_system().GetMyContextFromRoot(
+        context)) for plane, named in closed_loop.signal_ports.items()
+        for name, port in named.items() if name != "state"]
+    values = {key[:2]: np.empty((key[2].size(), times.size))
+              for key in ports}
+    for k, t in enumerate(times):
+        context.SetTime(t)
+        context.SetContinuousState(states[:, k])
+        for plane, name, port, sub in ports:
+            values[plane, name][:, k] = port.Eval(sub)
+    logs = {plane: {} for plane in closed_loop.signal_ports}
+    for (plane, name), data in values.items():
+        logs[plane][name] = (times, data)
+    return logs
+
+
+def _logged(closed_loop, context, parameters, fell_at=None):
+    """The SimulationResult of the loggers' logs (metrics still empty),
+    up to the fall."""
     times, states, torques, logs = {}, {}, {}, {}
+    end = np.inf if fell_at is None else fell_at
     for plane, log in closed_loop.loggers.items():
         found = {name: logger.FindLog(context)
                  for name, logger in log.items()}
-        logs[plane] = {name: (f.sample_times(), f.data())
+        logs[plane] = {name: (f.sample_times()[f.sample_times() <= end],
+                              f.data()[:, f.sample_times() <= end])
                        for name, f in found.items()}
+        found = {name: _Log(*value) for name, value in logs[plane].items()}
         times[plane] = found["state"].sample_times()
         states[plane] = found["state"].data()
         torques[plane] = found["torque"].data()[0]
     return SimulationResult(times=times, states=states, torques=torques,
                             logs=logs, metrics={}, parameters=parameters)
+
+
+class _Log:
+    def __init__(self, times, data):
+        self._times, self._data = times, data
+
+    def sample_times(self):
+        return self._times
+
+    def data(self):
+        return self._data
 
 
 def _metrics(result, closed_loop, fell, wall, sim_time, steps):

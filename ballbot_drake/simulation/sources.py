@@ -73,3 +73,62 @@ def PlanSource(plane_plan=None, theta_hold=0.0):
     diagram = builder.Build()
     diagram.set_name("trajectory_source")
     return diagram
+
+
+class PlanPorts:
+    """One plane's plan in a closed-loop builder, added only as far as it
+    is used: "phi_plan" (a TrajectorySource of phi_p with its rate),
+    "theta_plan", "feedforward_torque" (TrajectorySources) and
+    "plan_state" (their [theta_p, phi_p, thetadot_p, phidot_p]).  With
+    ``external`` each is instead the diagram input "<name>_<plane>" (the
+    closed loop opened at its plan, for the fused path)."""
+
+    def __init__(self, builder, plane, plane_plan=None, theta_hold=0.0,
+                 external=False):
+        self._builder, self._plane = builder, plane
+        self._plan, self._hold = plane_plan, float(theta_hold)
+        self.external = external
+        self._ports, self._inputs = {}, set()
+
+    def port(self, name):
+        """The OutputPort of ``name`` (not with external)."""
+        if name not in self._ports:
+            self._ports[name] = self._add(name)
+        return self._ports[name]
+
+    def connect(self, name, input_port):
+        """Feeds ``name`` into input_port."""
+        if not self.external:
+            self._builder.Connect(self.port(name), input_port)
+            return
+        exported = f"{name}_{self._plane}"
+        if exported in self._inputs:
+            self._builder.ConnectInput(exported, input_port)
+        else:
+            self._builder.ExportInput(input_port, exported)
+            self._inputs.add(exported)
+
+    def _add(self, name):
+        builder, plan = self._builder, self._plan
+        system_name = f"{name}_source_{self._plane}"
+        if name == "plan_state":
+            mux = builder.AddNamedSystem(f"plan_state_mux_{self._plane}",
+                                         Multiplexer([2, 2]))
+            order = builder.AddNamedSystem(
+                f"plan_state_order_{self._plane}", MatrixGain(np.array(
+                    [[0., 0, 1, 0], [1, 0, 0, 0], [0, 0, 0, 1],
+                     [0, 1, 0, 0]])))
+            builder.Connect(self.port("phi_plan"), mux.get_input_port(0))
+            builder.Connect(self.port("theta_plan"), mux.get_input_port(1))
+            builder.Connect(mux.get_output_port(), order.get_input_port())
+            return order.get_output_port()
+        if plan is None:
+            value = {"phi_plan": [0.0, 0.0], "theta_plan": [self._hold, 0.0],
+                     "feedforward_torque": [0.0]}[name]
+            system = ConstantVectorSource(value)
+        elif name == "phi_plan":
+            system = TrajectorySource(plan.body, output_derivative_order=1)
+        else:
+            system = TrajectorySource(
+                plan.ball if name == "theta_plan" else plan.torque)
+        return builder.AddNamedSystem(system_name, system).get_output_port()
