@@ -7,6 +7,8 @@ from ballbot_drake.simulation.builder import (
     add_plants, build_closed_loop)
 from ballbot_drake.simulation.config import (
     CONTROLLERS, LOOP_BREAKS, PLANT_MODELS, ClosedLoopConfig)
+from ballbot_drake.simulation.fused import (
+    LeanSymbolicPlant, build_fused_closed_loop, fused_expressions)
 from ballbot_drake.simulation.scenarios import (
     PROFILES, Scenario, find_scenario, load_scenarios, run_arc,
     run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
@@ -25,5 +27,6 @@ __all__ = [
     "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
     "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
     "PROFILES", "run_plan", "run_scenario", "DEFAULT_SETTINGS",
-    "FAST_SETTINGS", "PlanPorts",
+    "FAST_SETTINGS", "PlanPorts", "LeanSymbolicPlant",
+    "build_fused_closed_loop", "fused_expressions",
 ]

@@ -443,3 +443,12 @@ class Logs:
         logger.set_name(f"log_{name}_{self._plane}")
         self.loggers[name] = logger
         return logger
+
+
+def open_plane_diagram(config, gains, parameters, plane):
+    """One plane's closed loop of build_closed_loop with plant "python"
+    and the plan, push and sensor noise as diagram inputs
+    "<name>_<plane>" (for generating the fused path; no loggers)."""
+    config = config.replace(plant="python", log_signals=False)
+    return _build(None, config, (plane,), gains, parameters, None, None,
+                  {}, external=True)

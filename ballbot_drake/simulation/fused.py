@@ -14,10 +14,12 @@ it is written by hand, so it is the separate diagram to rounding
 
 import numpy as np
 
-from pydrake.symbolic import Expression, MakeVectorVariable, Substitute
+from pydrake.common import RandomDistribution
+from pydrake.symbolic import Expression, MakeVectorVariable
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    MatrixGain, Multiplexer, SymbolicVectorSystem)
+    Demultiplexer, MatrixGain, Multiplexer, RandomSource,
+    SymbolicVectorSystem)
 
 from ballbot_drake.model import (
     BallbotParameters, ModelCoefficients, PlantInterface)
@@ -93,3 +95,158 @@ class LeanSymbolicPlant(Diagram, PlantInterface):
     def get_ballbot_parameters(self, context) -> BallbotParameters:
         """The BallbotParameters in this plant's context."""
         return self._parameters
+
+
+def fused_expressions(config, gains, parameters, plane="x"):
+    """One plane's closed loop as Expressions, generated from the
+    separate-systems Diagram: build_closed_loop's wiring with plant
+    "python" and the plan ("phi_plan" [phi_p, phidot_p], "theta_plan"
+    [theta_p, thetadot_p]), the push ("body_force" [F]) and the sensor
+    noise ("noise", 2 unit normals, with sensor_noise) as inputs,
+    converted with ToSymbolic() and evaluated on symbolic state and
+    inputs.  Returns (state variables, input variables in that order,
+    time derivatives, outputs [plant state (4), torque, phi_c, phi_d,
+    phidot_d], the rows of the plant state)."""
+    from ballbot_drake.simulation.builder import open_plane_diagram
+    loop = open_plane_diagram(config, gains, parameters, plane)
+    symbolic = loop.diagram.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
+    x = MakeVectorVariable(context.num_continuous_states(), f"x{plane}")
+    context.SetContinuousState([Expression(v) for v in x])
+    names = ["phi_plan", "theta_plan", "body_force"] + (
+        ["noise"] if config.sensor_noise is not None else [])
+    inputs = []
+    for name in names:
+        port = symbolic.GetInputPort(f"{name}_{plane}")
+        u = MakeVectorVariable(port.size(), f"{name}_{plane}")
+        port.FixValue(context, [Expression(v) for v in u])
+        inputs.extend(u)
+    xdot = symbolic.EvalTimeDerivatives(context).CopyToVector()
+    outputs = [symbolic.GetOutputPort(f"state_{plane}").Eval(context)]
+    for name in ("torque", "phi_compensation", "phi_desired"):
+        port = loop.signal_ports[plane][name]
+        sub = symbolic.GetSubsystemByName(port.get_system().get_name())
+        outputs.append(sub.GetOutputPort(port.get_name()).Eval(
+            sub.GetMyContextFromRoot(context)))
+    numeric = loop.diagram.CreateDefaultContext()
+    numeric.SetContinuousState(np.arange(len(x), dtype=float))
+    rows = loop.diagram.GetOutputPort(f"state_{plane}").Eval(
+        numeric).astype(int)
+    return x, np.array(inputs), xdot, np.concatenate(outputs), rows
+
+
+class FusedPlant:
+    """A fused plane's stand-in for its plant in ClosedLoop.planes: the
+    SymbolicVectorSystem, whose state rows ``rows`` are the plant's."""
+    refused_integrators = ()
+
+    def __init__(self, system, rows, parameters):
+        self.system, self.rows, self._parameters = system, rows, parameters
+
+    def get_name(self):
+        return self.system.get_name()
+
+    def GetMyMutableContextFromRoot(self, root):
+        return self.system.GetMyMutableContextFromRoot(root)
+
+    def GetMyContextFromRoot(self, root):
+        return self.system.GetMyContextFromRoot(root)
+
+    def set_state(self, context, x):
+        """Sets the plant's [theta, phi, thetadot, phidot] in the fused
+        system's context (the controller states unchanged)."""
+        values = context.get_continuous_state_vector().CopyToVector()
+        values[self.rows] = x
+        context.SetContinuousState(values)
+
+    def get_ballbot_parameters(self, context=None):
+        return self._parameters
+
+    def set_ballbot_parameters(self, context, parameters):
+        if parameters != self._parameters:
+            raise ValueError("a fused loop bakes its parameters in; "
+                             "simulate(plant_parameters=...) rebuilds it")
+
+
+def build_fused_closed_loop(plan=None, *, config=None, planes=None,
+                            gains=None, plant_parameters=None, **overrides):
+    """The closed loop of build_closed_loop (the PID cascade, tracking,
+    optional torque_limit, push and sensor_noise) with each plane's loop
+    ONE generated SymbolicVectorSystem "fused_loop_<plane>"
+    (fused_expressions), fed by the plan's TrajectorySources, the push
+    and the noise source; a ClosedLoop that simulate runs like the
+    separate one (same logs and metrics, same state order per plane).
+    The parameters are baked in: simulate(plant_parameters=...) rebuilds.
+    """
+    from ballbot_drake.control import ControllerGains
+    from ballbot_drake.simulation import builder as separate
+    from ballbot_drake.simulation.config import ClosedLoopConfig
+    from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
+    config = (config or ClosedLoopConfig()).replace(**overrides)
+    sources = plane_trajectories(plan) if plan is not None else {}
+    planes = tuple(planes or sources or ("x",))
+    config.validate(planes, has_plan=plan is not None)
+    if config.controller != "pid" or config.control_period or (
+            config.break_loop or config.disturbance_input or
+            config.plant != "symbolic"):
+        raise ValueError("the fused path is the PID cascade around the "
+                         "smoothed plant (no control_period, break_loop, "
+                         "disturbance_input)")
+    gains = gains or ControllerGains()
+    parameters = plant_parameters or BallbotParameters()
+    builder = DiagramBuilder()
+    parts, loggers, ports = {}, {}, {}
+    for plane in planes:
+        x, u, xdot, y, rows = fused_expressions(config, gains, parameters,
+                                                plane)
+        core = builder.AddNamedSystem(f"fused_loop_{plane}",
+                                      SymbolicVectorSystem(
+            state=x, input=u, dynamics=xdot, output=y))
+        plan_ports = PlanPorts(builder, plane, sources.get(plane))
+        split = builder.AddNamedSystem(f"fused_signals_{plane}",
+                                       Demultiplexer([4, 1, 1, 2]))
+        builder.Connect(core.get_output_port(), split.get_input_port())
+        builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
+        _feed_fused(builder, plane, core, plan_ports, config)
+        log = separate.Logs(builder, plane, config.log_period,
+                            config.logs_signals())
+        for name, port in (("state", 0), ("torque", 1),
+                           ("phi_compensation", 2), ("phi_desired", 3)):
+            log.add(name, split.get_output_port(port))
+        for name in ("phi_plan", "theta_plan"):
+            log.add(name, plan_ports.port(name))
+        parts[plane] = {"plant": FusedPlant(core, rows, parameters),
+                        "fused_loop": core}
+        loggers[plane], ports[plane] = log.loggers, log.ports
+    diagram = builder.Build()
+    diagram.set_name("ballbot_fused_closed_loop")
+    loop = separate.ClosedLoop(
+        diagram=diagram, planes=parts, loggers=loggers,
+        end_time=max((s.end_time for s in sources.values()), default=0.0),
+        parameters=parameters, config=config, signal_ports=ports)
+    loop.rebuild = lambda p: build_fused_closed_loop(
+        plan, config=config, planes=planes, gains=gains, plant_parameters=p)
+    return loop
+
+
+def _feed_fused(builder, plane, core, plan_ports, config):
+    """The fused system's input [phi_plan, theta_plan, F, noise]: the
+    plan's sources, the push (add_push) and the RandomSource."""
+    from ballbot_drake.simulation import builder as separate
+    noise = config.sensor_noise is not None
+    mux = builder.AddNamedSystem(f"fused_input_{plane}", Multiplexer(
+        [2, 2, 1] + ([2] if noise else [])))
+    builder.Connect(mux.get_output_port(), core.get_input_port())
+    plan_ports.connect("phi_plan", mux.get_input_port(0))
+    plan_ports.connect("theta_plan", mux.get_input_port(1))
+    separate.add_push(builder, plane, _Port(mux.get_input_port(2)),
+                      config.push.get(plane))
+    if noise:
+        source = builder.AddNamedSystem(f"sensor_noise_{plane}", RandomSource(
+            RandomDistribution.kGaussian, 2, 0.01))
+        builder.Connect(source.get_output_port(), mux.get_input_port(3))
+
+
+class _Port:
+    def __init__(self, body_force):
+        self.body_force = body_force

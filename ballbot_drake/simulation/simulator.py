@@ -136,8 +136,8 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
                max_step, max_steps=MAX_STEPS, max_wall_s=MAX_WALL_S):
     """ValueError naming a bad simulate() option."""
     if not (np.isfinite(t_final) and 0 < t_final <= MAX_T_FINAL):
-        raise ValueError(f"t_final must be in (0, {MAX_T_FINAL:g}] s, got "
-                         f"{t_final!r}")
+        raise ValueError(f"t_final must be > 0 and <= {MAX_T_FINAL:g} s, "
+                         f"got {t_final!r}")
     if not (np.isfinite(fall_limit_deg) and fall_limit_deg > 0):
         raise ValueError(f"fall_limit_deg must be > 0, got "
                          f"{fall_limit_deg!r}")
