@@ -12,7 +12,8 @@ import numpy as np
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import (
+    build_closed_loop, build_fused_closed_loop, simulate)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,6 +31,11 @@ class MonteCarloSpec:
     sigma_theta: float = 1e-3
     sigma_phi_deg: float = 0.005
     success_radius_m: float = 0.02
+    #: False: no sensor noise (model mismatch, initial leans, pushes).
+    sensor_noise: bool = True
+    #: "fused" (build_fused_closed_loop, the parameters in the context)
+    #: or "separate" (build_closed_loop, the separate systems).
+    path: str = "separate"
 
 
 def sample_inputs(spec, rng, nominal):
@@ -51,10 +57,18 @@ _WORKER = {}
 
 
 def _init_worker(spec, target):
+    """Builds the worker's loop once: fused (parameters in the context)
+    or separate (bake_parameters False), with or without sensor noise."""
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), target)
-    _WORKER["loop"] = build_closed_loop(
-        plan, sensor_noise=(spec.sigma_theta, np.radians(spec.sigma_phi_deg)))
+    noise = (spec.sigma_theta, np.radians(spec.sigma_phi_deg)) \
+        if spec.sensor_noise else None
+    if spec.path == "fused":
+        _WORKER["loop"] = build_fused_closed_loop(
+            plan, sensor_noise=noise, parameters_in_context=True)
+    else:
+        _WORKER["loop"] = build_closed_loop(
+            plan, sensor_noise=noise, bake_parameters=False)
     _WORKER["spec"], _WORKER["target"] = spec, target
 
 

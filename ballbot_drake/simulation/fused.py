@@ -97,7 +97,8 @@ class LeanSymbolicPlant(Diagram, PlantInterface):
         return self._parameters
 
 
-def fused_expressions(config, gains, parameters, plane="x"):
+def fused_expressions(config, gains, parameters, plane="x",
+                      parameters_in_context=False):
     """One plane's closed loop as Expressions, generated from the
     separate-systems Diagram: build_closed_loop's wiring with plant
     "python" and the plan ("phi_plan" [phi_p, phidot_p], "theta_plan"
@@ -106,13 +107,21 @@ def fused_expressions(config, gains, parameters, plane="x"):
     converted with ToSymbolic() and evaluated on symbolic state and
     inputs.  Returns (state variables, input variables in that order,
     time derivatives, outputs [plant state (4), torque, phi_c, phi_d,
-    phidot_d], the rows of the plant state)."""
+    phidot_d], the rows of the plant state, the parameter variables:
+    the plant's BallbotParameters vector with parameters_in_context, else
+    none, the parameters baked in as constants)."""
     from ballbot_drake.simulation.builder import open_plane_diagram
     loop = open_plane_diagram(config, gains, parameters, plane)
     symbolic = loop.diagram.ToSymbolic()
     context = symbolic.CreateDefaultContext()
     x = MakeVectorVariable(context.num_continuous_states(), f"x{plane}")
     context.SetContinuousState([Expression(v) for v in x])
+    params = []
+    if parameters_in_context:
+        plant = symbolic.GetSubsystemByName(f"plant_{plane}")
+        params = MakeVectorVariable(len(parameters.to_vector()), "p")
+        plant.GetMyMutableContextFromRoot(context).get_mutable_numeric_parameter(
+            0).SetFromVector([Expression(v) for v in params])
     names = ["phi_plan", "theta_plan", "body_force"] + (
         ["noise"] if config.sensor_noise is not None else [])
     inputs = []
@@ -132,7 +141,8 @@ def fused_expressions(config, gains, parameters, plane="x"):
     numeric.SetContinuousState(np.arange(len(x), dtype=float))
     rows = loop.diagram.GetOutputPort(f"state_{plane}").Eval(
         numeric).astype(int)
-    return x, np.array(inputs), xdot, np.concatenate(outputs), rows
+    return (x, np.array(inputs), xdot, np.concatenate(outputs), rows,
+            params)
 
 
 class FusedPlant:
@@ -140,8 +150,9 @@ class FusedPlant:
     SymbolicVectorSystem, whose state rows ``rows`` are the plant's."""
     refused_integrators = ()
 
-    def __init__(self, system, rows, parameters):
+    def __init__(self, system, rows, parameters, in_context=False):
         self.system, self.rows, self._parameters = system, rows, parameters
+        self._in_context = in_context
 
     def get_name(self):
         return self.system.get_name()
@@ -159,24 +170,35 @@ class FusedPlant:
         values[self.rows] = x
         context.SetContinuousState(values)
 
-    def get_ballbot_parameters(self, context=None):
-        return self._parameters
+    def get_ballbot_parameters(self, context):
+        if not self._in_context:
+            return self._parameters
+        return BallbotParameters.from_vector(
+            context.get_numeric_parameter(0).CopyToVector())
 
     def set_ballbot_parameters(self, context, parameters):
-        if parameters != self._parameters:
+        """Writes the parameters (parameters_in_context; a baked loop
+        accepts only its own)."""
+        if self._in_context:
+            context.get_mutable_numeric_parameter(0).SetFromVector(
+                parameters.to_vector())
+        elif parameters != self._parameters:
             raise ValueError("a fused loop bakes its parameters in; "
                              "simulate(plant_parameters=...) rebuilds it")
 
 
 def build_fused_closed_loop(plan=None, *, config=None, planes=None,
-                            gains=None, plant_parameters=None, **overrides):
+                            gains=None, plant_parameters=None,
+                            parameters_in_context=False, **overrides):
     """The closed loop of build_closed_loop (the PID cascade, tracking,
     optional torque_limit, push and sensor_noise) with each plane's loop
     ONE generated SymbolicVectorSystem "fused_loop_<plane>"
     (fused_expressions), fed by the plan's TrajectorySources, the push
     and the noise source; a ClosedLoop that simulate runs like the
     separate one (same logs and metrics, same state order per plane).
-    The parameters are baked in: simulate(plant_parameters=...) rebuilds.
+    The parameters are baked in (simulate(plant_parameters=...) then
+    rebuilds), or with parameters_in_context the system's numeric
+    parameter (the BallbotParameters vector; simulate writes it).
     """
     from ballbot_drake.control import ControllerGains
     from ballbot_drake.simulation import builder as separate
@@ -197,11 +219,11 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     builder = DiagramBuilder()
     parts, loggers, ports = {}, {}, {}
     for plane in planes:
-        x, u, xdot, y, rows = fused_expressions(config, gains, parameters,
-                                                plane)
+        x, u, xdot, y, rows, params = fused_expressions(
+            config, gains, parameters, plane, parameters_in_context)
         core = builder.AddNamedSystem(f"fused_loop_{plane}",
                                       SymbolicVectorSystem(
-            state=x, input=u, dynamics=xdot, output=y))
+            state=x, input=u, parameter=params, dynamics=xdot, output=y))
         plan_ports = PlanPorts(builder, plane, sources.get(plane))
         split = builder.AddNamedSystem(f"fused_signals_{plane}",
                                        Demultiplexer([4, 1, 1, 2]))
@@ -215,7 +237,8 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
             log.add(name, split.get_output_port(port))
         for name in ("phi_plan", "theta_plan"):
             log.add(name, plan_ports.port(name))
-        parts[plane] = {"plant": FusedPlant(core, rows, parameters),
+        parts[plane] = {"plant": FusedPlant(core, rows, parameters,
+                                            parameters_in_context),
                         "fused_loop": core}
         loggers[plane], ports[plane] = log.loggers, log.ports
     diagram = builder.Build()
@@ -224,8 +247,10 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
         diagram=diagram, planes=parts, loggers=loggers,
         end_time=max((s.end_time for s in sources.values()), default=0.0),
         parameters=parameters, config=config, signal_ports=ports)
-    loop.rebuild = lambda p: build_fused_closed_loop(
-        plan, config=config, planes=planes, gains=gains, plant_parameters=p)
+    if not parameters_in_context:
+        loop.rebuild = lambda p: build_fused_closed_loop(
+            plan, config=config, planes=planes, gains=gains,
+            plant_parameters=p)
     return loop
 
 

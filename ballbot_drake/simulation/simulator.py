@@ -113,11 +113,10 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     if seed is not None:
         closed_loop.diagram.SetRandomContext(context,
                                              RandomGenerator(int(seed)))
-    if plant_parameters is not None:
-        for part in closed_loop.planes.values():
-            plant = part["plant"]
-            plant.set_ballbot_parameters(
-                plant.GetMyMutableContextFromRoot(context), plant_parameters)
+    for part in closed_loop.planes.values():  # (a context's defaults too)
+        plant = part["plant"]
+        plant.set_ballbot_parameters(
+            plant.GetMyMutableContextFromRoot(context), run_parameters)
     _set_initial_states(closed_loop.planes, context, initial_states or {})
     start = time.perf_counter()
     run = advance(simulator, closed_loop, t_final, fall_limit_deg,
@@ -147,8 +146,8 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
     if not (np.isfinite(accuracy) and 0 < accuracy <= 1):
         raise ValueError(f"accuracy must be in (0, 1], got {accuracy!r}")
     if not (np.isfinite(max_step) and max_step >= MIN_MAX_STEP):
-        raise ValueError(f"max_step must be >= {MIN_MAX_STEP:g} s, got "
-                         f"{max_step!r}")
+        raise ValueError(f"max_step must be > 0 s, got {max_step!r} (and "
+                         f">= MIN_MAX_STEP = {MIN_MAX_STEP:g} s)")
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")

@@ -1,0 +1,52 @@
+"""The generated fused path equals the separate-systems Diagram."""
+
+import numpy as np
+import pytest
+
+from ballbot_drake import BallbotParameters
+from ballbot_drake.control import ControllerGains
+from ballbot_drake.planning import plan_static_move
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, build_fused_closed_loop,
+    fused_expressions, simulate)
+from ballbot_drake.simulation.builder import open_plane_diagram
+from pydrake.symbolic import Evaluate
+
+
+@pytest.mark.parametrize("noise", [None, [1e-3, 1e-4]])
+def test_fused_derivatives_equal_the_separate_diagram(noise):
+    config = ClosedLoopConfig(sensor_noise=noise, torque_limit=20.0)
+    gains, p = ControllerGains(), BallbotParameters()
+    x, u, xdot, _, _, _ = fused_expressions(config, gains, p)
+    loop = open_plane_diagram(config.replace(plant="symbolic"), gains, p,
+                              "x")
+    context = loop.diagram.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    names = ["phi_plan", "theta_plan", "body_force"] + (
+        ["noise"] if noise else [])
+    for _ in range(200):
+        xv = rng.normal(0, 0.3, len(x))
+        uv = rng.normal(0, 0.3, len(u))
+        context.SetTime(rng.uniform(0, 10))
+        context.SetContinuousState(xv)
+        k = 0
+        for name in names:
+            port = loop.diagram.GetInputPort(f"{name}_x")
+            port.FixValue(context, uv[k:k + port.size()])
+            k += port.size()
+        env = dict(zip(list(x) + list(u), list(xv) + list(uv)))
+        fused = Evaluate(xdot.reshape(-1, 1), env).ravel()
+        separate = loop.diagram.EvalTimeDerivatives(context).CopyToVector()
+        np.testing.assert_allclose(fused, separate, rtol=1e-12, atol=1e-12)
+
+
+def test_fused_path_equals_the_separate_one():
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
+    runs = [simulate(loop, accuracy=1e-8, max_step=0.01).metrics
+            for loop in (build_closed_loop(plan),
+                         build_fused_closed_loop(plan))]
+    assert abs(runs[0]["final_position"][0]
+               - runs[1]["final_position"][0]) < 2e-8  # 0.00002 mm
+    assert runs[0]["peak_torque"] == pytest.approx(runs[1]["peak_torque"],
+                                                   rel=1e-6)
