@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
+
+from ballbot_drake.model import strict_yaml_load
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -68,16 +70,16 @@ class ControllerGains:
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None):
-        """Loads (missing keys keep the defaults) and validates."""
-        kwargs = dict(data=data) if data is not None else dict(
-            filename=str(filename))
+        """Loads with the strict reader (model.strict_yaml_load: no
+        duplicate keys, no quoted numbers, errors with file, line and
+        column; missing keys keep the defaults) and validates."""
         source = "<string>" if data is not None else filename
+        loaded = strict_yaml_load(_GainsYaml, filename=filename, data=data,
+                                  what="ControllerGains")
         try:
-            loaded = yaml_load_typed(schema=_GainsYaml, **kwargs)
-        except Exception as e:
-            raise ValueError(f"cannot read ControllerGains from {source}: "
-                             f"{e}") from e
-        return cls(**dataclasses.asdict(loaded))
+            return cls(**dataclasses.asdict(loaded))
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from e
 
 
 @dataclasses.dataclass

@@ -3,7 +3,11 @@
 
 from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PAPER_MAX_LEAN,
-    PARAMETER_NAMES, PLANES, inertia_coefficients)
+    PARAMETER_NAMES, PARAMETER_RANGES, PLANES, check_real,
+    inertia_coefficients)
+from ballbot_drake.model.yaml_io import (
+    YamlInputError, check_yaml_text, mapping_keys, read_yaml_text,
+    strict_yaml_load)
 from ballbot_drake.model.interface import BallbotState, PlantInterface
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, ParameterView)
@@ -16,5 +20,7 @@ __all__ = [
     "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
-    "BallbotPlantStickSlip", "PlantInterface",
+    "BallbotPlantStickSlip", "PlantInterface", "PARAMETER_RANGES",
+    "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",
+    "read_yaml_text", "strict_yaml_load",
 ]

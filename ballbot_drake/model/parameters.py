@@ -5,10 +5,13 @@ All quantities are SI: kg, m, kg m^2, N m, N m s/rad, m/s^2.
 
 import dataclasses
 import math
+import numbers
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
+
+from ballbot_drake.model.yaml_io import strict_yaml_load
 
 #: Plane names of the 3D robot, in order: "x" (sagittal, x-z) and "y"
 #: (coronal, y-z); see ballbot_drake.model.plant3d.build_ballbot_3d.
@@ -21,8 +24,70 @@ PAPER_MAX_LEAN = math.radians(0.41)
 PARAMETER_NAMES = (
     "m_body", "m_ball", "r", "l", "I_body", "I_ball", "D_c", "D_v", "g")
 
-_STRICTLY_POSITIVE = ("m_body", "m_ball", "r", "l", "I_body", "I_ball", "g")
-_NON_NEGATIVE = ("D_c", "D_v")
+#: The accepted range of each field, (low, high, unit, low_open): a robot
+#: outside them is refused on construction (see BallbotParameters).
+PARAMETER_RANGES = {
+    "m_body": (1e-3, 1e4, "kg", False),
+    "m_ball": (1e-3, 1e4, "kg", False),
+    "r": (1e-3, 10.0, "m", False),
+    "l": (1e-3, 10.0, "m", False),
+    "I_body": (0.0, 1e6, "kg m^2", True),
+    "I_ball": (0.0, 1e6, "kg m^2", True),
+    "D_c": (0.0, 1e3, "N m", False),
+    "D_v": (0.0, 1e3, "N m s/rad", False),
+    "g": (0.1, 100.0, "m/s^2", False),
+}
+
+#: I_ball <= BALL_INERTIA_FACTOR m_ball r^2 and I_body <= m_body
+#: BODY_RADIUS_OF_GYRATION^2: loose consistency bounds (a solid ball has
+#: 0.4 m r^2, a thin shell 0.67 m r^2; the margin admits a ball with
+#: inner structure), which still refuse an inertia unrelated to the
+#: masses and lengths.
+BALL_INERTIA_FACTOR = 4.0
+BODY_RADIUS_OF_GYRATION = 10.0
+
+
+def check_real(owner, name, value):
+    """float(value) for a finite real number (Python or numpy, not bool);
+    ValueError naming ``owner.name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+            or type(value).__name__ == "bool_":
+        raise ValueError(f"{owner}.{name} must be a real number, got "
+                         f"{value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    return value
+
+
+def _check_range(name, value):
+    low, high, unit, low_open = PARAMETER_RANGES[name]
+    below = value <= low if low_open else value < low
+    if not below and value <= high:
+        return
+    left = "(" if low_open else "["
+    accepted = f"{left}{low:g}, {high:g}] {unit}"
+    sign = ">= 0" if low == 0.0 and not low_open else "> 0"
+    if value <= 0.0 and not (sign == ">= 0" and value == 0.0):
+        raise ValueError(f"BallbotParameters.{name} must be {sign} (in "
+                         f"{accepted}), got {value!r}")
+    raise ValueError(f"BallbotParameters.{name} must be in {accepted}, got "
+                     f"{value!r}")
+
+
+def _check_consistency(p):
+    ball = BALL_INERTIA_FACTOR * p.m_ball * p.r**2
+    if p.I_ball > ball:
+        raise ValueError(
+            f"BallbotParameters.I_ball must be <= {BALL_INERTIA_FACTOR:g} "
+            f"m_ball r^2 = {ball:g} kg m^2 (a solid ball has 0.4 m_ball "
+            f"r^2), got {p.I_ball!r}")
+    body = p.m_body * BODY_RADIUS_OF_GYRATION**2
+    if p.I_body > body:
+        raise ValueError(
+            f"BallbotParameters.I_body must be <= m_body "
+            f"({BODY_RADIUS_OF_GYRATION:g} m)^2 = {body:g} kg m^2, got "
+            f"{p.I_body:g}")
 
 
 def inertia_coefficients(p):
@@ -75,10 +140,19 @@ class BallbotParameters:
     (about the body's centre of mass and the ball's centre); D_c (Coulomb
     friction torque) [N m]; D_v (viscous friction) [N m s/rad]; g [m/s^2].
 
+    Accepted ranges (PARAMETER_RANGES; Table I in brackets):
+        m_body, m_ball in [1e-3, 1e4] kg (51.663, 2.437);
+        r, l in [1e-3, 10] m (0.1058, 0.69);
+        I_body, I_ball in (0, 1e6] kg m^2 (37.1873, 0.0174), with
+            I_ball <= 4 m_ball r^2 and I_body <= m_body (10 m)^2;
+        D_c in [0, 1e3] N m, D_v in [0, 1e3] N m s/rad (4.39, 0.1772);
+        g in [0.1, 100] m/s^2 (9.81).
+    Any Python or numpy real number is accepted (stored as float).
+
     Raises:
-        ValueError: naming the field and the value, for a non-finite, zero
-            or negative mass, length, radius, inertia or gravity, or a
-            negative or non-finite friction coefficient.
+        ValueError: naming the field and the value, for a value that is
+            not a real number, not finite or outside its range, or
+            inconsistent inertias.
     """
 
     m_body: float = 51.663
@@ -93,22 +167,11 @@ class BallbotParameters:
 
     def __post_init__(self):
         for name in PARAMETER_NAMES:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(
-                    value, (int, float)):
-                raise ValueError(
-                    f"BallbotParameters.{name} must be a real number, got "
-                    f"{value!r}")
-            if not math.isfinite(value):
-                raise ValueError(
-                    f"BallbotParameters.{name} must be finite, got {value!r}")
-            if name in _STRICTLY_POSITIVE and value <= 0.0:
-                raise ValueError(
-                    f"BallbotParameters.{name} must be > 0, got {value!r}")
-            if name in _NON_NEGATIVE and value < 0.0:
-                raise ValueError(
-                    f"BallbotParameters.{name} must be >= 0, got {value!r}")
-            object.__setattr__(self, name, float(value))
+            value = check_real("BallbotParameters", name,
+                               getattr(self, name))
+            _check_range(name, value)
+            object.__setattr__(self, name, value)
+        _check_consistency(self)
 
     @property
     def alpha(self) -> float:
@@ -132,7 +195,7 @@ class BallbotParameters:
     @classmethod
     def from_vector(cls, values) -> "BallbotParameters":
         """The inverse of to_vector(); validates like the constructor."""
-        values = [float(v) for v in values]
+        values = list(values)
         if len(values) != len(PARAMETER_NAMES):
             raise ValueError(
                 f"expected {len(PARAMETER_NAMES)} parameter values "
@@ -140,32 +203,45 @@ class BallbotParameters:
         return cls(**dict(zip(PARAMETER_NAMES, values)))
 
     def replace(self, **changes) -> "BallbotParameters":
-        """A copy with some fields changed (validated)."""
+        """A copy with some fields changed (validated); an unknown field
+        is a ValueError naming it."""
+        _check_names(changes)
         return dataclasses.replace(self, **changes)
 
     def scaled(self, **factors) -> "BallbotParameters":
-        """A copy with fields multiplied, e.g. scaled(m_body=1.2)."""
-        return self.replace(**{name: getattr(self, name) * factor
-                               for name, factor in factors.items()})
+        """A copy with fields multiplied, e.g. scaled(m_body=1.2); an
+        unknown field or a non-finite factor is a ValueError naming it."""
+        _check_names(factors)
+        return self.replace(**{
+            name: getattr(self, name) * check_real(
+                "BallbotParameters.scaled", name, factor)
+            for name, factor in factors.items()})
 
     def save_yaml(self, filename) -> None:
         Path(filename).write_text(yaml_dump_typed(self), encoding="utf-8")
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None) -> "BallbotParameters":
-        """Loads from a YAML file (or string `data`); missing keys keep the
-        Table I defaults; unknown keys and bad values raise ValueError."""
+        """Loads from a YAML file (or string `data`) with the strict reader
+        (model.yaml_io: no duplicate keys, no quoted numbers, errors with
+        file, line and column); missing keys keep the Table I defaults;
+        unknown keys and values out of range raise ValueError."""
         source = "<string>" if data is not None else filename
-        kwargs = dict(data=data) if data is not None else dict(
-            filename=str(filename))
+        loaded = strict_yaml_load(
+            _MutableParameters, filename=filename, data=data,
+            what="BallbotParameters", allow_schema_with_no_yaml=True)
         try:
-            loaded = yaml_load_typed(
-                schema=_MutableParameters, allow_schema_with_no_yaml=True,
-                **kwargs)
-        except Exception as e:
-            raise ValueError(
-                f"cannot read BallbotParameters from {source}: {e}") from e
-        return cls(**dataclasses.asdict(loaded))
+            return cls(**dataclasses.asdict(loaded))
+        except ValueError as e:
+            raise ValueError(f"{source}: {e}") from e
+
+
+def _check_names(fields):
+    unknown = sorted(set(fields) - set(PARAMETER_NAMES))
+    if unknown:
+        raise ValueError(
+            f"unknown BallbotParameters field(s) {', '.join(unknown)}; "
+            f"expected some of {', '.join(PARAMETER_NAMES)}")
 
 
 # yaml_load_typed assigns fields one by one, which a frozen dataclass forbids;

@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pydrake.common.yaml import yaml_load, yaml_load_typed
-
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import (
-    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters)
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, check_yaml_text,
+    mapping_keys, read_yaml_text, strict_yaml_load)
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
     plan_static_move_3d, plan_waypoints)
@@ -114,20 +113,22 @@ class Scenario(ClosedLoopConfig):
 
 def load_scenarios(filename=None):
     """{name: Scenario} from a YAML mapping (default: the bundled file);
-    every scenario validated.  Malformed YAML or bad values raise
-    ValueError naming the file, the scenario and the value."""
+    every scenario validated.  Read with the strict reader
+    (model.strict_yaml_load: no duplicate keys, no quoted numbers, no
+    tags); malformed YAML or bad values raise ValueError naming the file
+    (line and column where the YAML is at fault), the scenario and the
+    value."""
     filename = BUNDLED if filename is None else Path(filename)
     try:
-        names = yaml_load(filename=str(filename))
-        if not isinstance(names, dict) or not names:
-            raise ValueError("expected a mapping of scenario names")
-        loaded = {name: yaml_load_typed(schema=Scenario,
-                                        filename=str(filename),
-                                        child_name=name)
-                  for name in names}
-    except Exception as e:
+        text, source = read_yaml_text(filename)
+        names = mapping_keys(check_yaml_text(text, source), source)
+    except ValueError as e:
         raise ValueError(f"cannot read scenarios from {filename}: "
                          f"{e}") from e
+    loaded = {name: strict_yaml_load(Scenario, data=text, child_name=name,
+                                     what=f"scenario {name!r}",
+                                     source=source)
+              for name in names}
     return {name: scenario.check(f"{filename}: {name}")
             for name, scenario in loaded.items()}
 
