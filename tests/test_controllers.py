@@ -380,3 +380,35 @@ def test_bad_design_poles():
         design_gains(balance_poles=(1.0, -2.0, 3.0))
     with pytest.raises(ValueError, match="three balance and three track"):
         design_gains(track_poles=(1.0, 2.0))
+
+
+@pytest.mark.parametrize("lqr_r, match", [
+    (1e-16, r"lqr_r = 1e-16, .*gives K = \[0, 0, 0, 0, 0\], whose "
+            r"linearized closed loop is not stable"),
+    (1e-30, r"lqr_r = 1e-30, .*not stable"),
+])
+def test_degenerate_lqr_refused(lqr_r, match):
+    from ballbot_drake.control import ControllerGains, lqr_gain
+    with pytest.raises(ValueError, match=match):
+        lqr_gain(None, ControllerGains(lqr_r=lqr_r))
+
+
+def test_check_closed_loop_stable():
+    from ballbot_drake.control import (
+        ControllerGains, check_closed_loop_stable)
+    eigenvalues = check_closed_loop_stable(ControllerGains())
+    assert np.all(eigenvalues.real < 0) and len(eigenvalues) == 6
+    assert np.all(check_closed_loop_stable(
+        ControllerGains(), controller="lqr").real < 0)
+    check_closed_loop_stable(ControllerGains(
+        track_kp=0.0, track_ki=0.0, track_kd=0.0))
+    with pytest.raises(ValueError, match=r"g\.yaml: the PID gains "
+                       r"balance_kp = 10, .*do not stabilize"):
+        check_closed_loop_stable(ControllerGains(balance_kp=10.0),
+                                 source="g.yaml")
+    with pytest.raises(ValueError, match=r"g\.yaml: the LQR design with "
+                       r"lqr_r = 1e-16"):
+        check_closed_loop_stable(ControllerGains(lqr_r=1e-16),
+                                 controller="lqr", source="g.yaml")
+    with pytest.raises(ValueError, match="unknown controller 'pd'"):
+        check_closed_loop_stable(ControllerGains(), controller="pd")

@@ -9,10 +9,12 @@ from ballbot_drake.control.design import (
 from ballbot_drake.control.gains import ControllerGains
 from ballbot_drake.control.lqr import LqrController, lqr_gain
 from ballbot_drake.control.pid import BalancingController, TrackingController
+from ballbot_drake.control.stability import check_closed_loop_stable
 
 __all__ = [
     "BalancingController", "ControllerGains", "DEFAULT_BALANCE_POLES",
     "DEFAULT_TRACK_POLES", "LqrController", "TrackingController",
     "closed_loop_poles", "design_gains", "inner_loop_gains", "lqr_gain",
     "pid_closed_loop_matrix", "upright_linearization",
+    "check_closed_loop_stable",
 ]

@@ -19,21 +19,46 @@ from ballbot_drake.control.gains import as_gains
 from ballbot_drake.model import BallbotParameters
 
 
+def augmented_system(A, B):
+    """(A_a, B_a) of the LQR's state [x - x_p, z], z' = -(x - x_p)[0]."""
+    Aa = np.zeros((5, 5))
+    Aa[:4, :4] = A
+    Aa[4, 0] = -1.0
+    return Aa, np.vstack([B, [[0.0]]])
+
+
 def lqr_gain(parameters=None, gains=None):
     """(K, S): the LQR gain K (1 x 5) on [x - x_p, z] and the Riccati
     solution S (5 x 5) from Drake's LinearQuadraticRegulator, minimizing
     int (xa' Q xa + R tau^2) dt with Q = diag(gains.lqr_q), R =
     gains.lqr_r, for the upright linearization (viscous friction)
-    augmented with z' = theta_p - theta = -(x - x_p)[0]."""
+    augmented with z' = theta_p - theta = -(x - x_p)[0].
+
+    The result is checked: a K that is not finite, or whose closed loop
+    A_a - B_a K is not asymptotically stable (a Riccati solve that lost
+    its accuracy, e.g. lqr_r = 1e-16 gives K = 0), is a ValueError naming
+    lqr_r and lqr_q."""
     p = BallbotParameters() if parameters is None else parameters
     g = as_gains(gains)
-    A, B = upright_linearization(p, "viscous")
-    Aa = np.zeros((5, 5))
-    Aa[:4, :4] = A
-    Aa[4, 0] = -1.0
-    Ba = np.vstack([B, [[0.0]]])
-    K, S = LinearQuadraticRegulator(Aa, Ba, np.diag(g.lqr_q),
-                                    np.array([[g.lqr_r]]))
+    Aa, Ba = augmented_system(*upright_linearization(p, "viscous"))
+    weights = (f"lqr_r = {g.lqr_r:g}, lqr_q = "
+               f"[{', '.join(f'{q:g}' for q in g.lqr_q)}]")
+    try:
+        K, S = LinearQuadraticRegulator(Aa, Ba, np.diag(g.lqr_q),
+                                        np.array([[g.lqr_r]]))
+    except RuntimeError as e:
+        raise ValueError(f"no LQR gain for {weights}: {e}") from e
+    eigenvalues = np.linalg.eigvals(Aa - Ba @ K) if np.all(
+        np.isfinite(K)) else np.array([np.nan])
+    if not np.all(eigenvalues.real < 0):
+        worst = eigenvalues[np.argmax(np.nan_to_num(eigenvalues.real,
+                                                    nan=np.inf))]
+        raise ValueError(
+            f"the LQR design with {weights} gives K = "
+            f"[{', '.join(f'{k:.4g}' for k in np.ravel(K))}], whose "
+            f"linearized closed loop is not stable (eigenvalue "
+            f"{complex(worst):.4g} 1/s): choose weights with a smaller "
+            f"ratio max(lqr_q) / lqr_r")
     return K, S
 
 
