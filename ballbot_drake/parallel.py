@@ -1,8 +1,10 @@
 """Local process pools for the embarrassingly parallel studies."""
 
 import contextlib
+import dataclasses
 import multiprocessing
 import os
+import time
 
 # Each worker runs one single-threaded solve or simulation at a time; BLAS
 # or OpenMP threads inside the workers would only oversubscribe the cores
@@ -29,54 +31,210 @@ def process_pool(workers, initializer=None, initargs=()):
                 os.environ[key] = value
 
 
+class ClusterLostError(RuntimeError):
+    """The Dask scheduler was lost (or never reached) during an
+    ordered_map; ``completed`` holds {index: result} of what finished."""
+
+    def __init__(self, message, completed=None):
+        super().__init__(message)
+        self.completed = dict(completed or {})
+
+
+@dataclasses.dataclass(frozen=True)
+class Failed:
+    """In place of a result: the item failed ("timed out" after its
+    retries, or the exception its function raised)."""
+    reason: str
+
+
 def ordered_map(function, items, *, workers=1, scheduler=None,
-                progress=None):
+                progress=None, timeout=None, retries=1, on_result=None,
+                connect_timeout=5.0):
     """[function(item) for item in items], in order, computed in this
-    process (workers = 1), on a local process pool or on a Dask cluster
-    (``scheduler``: an address "tcp://..." or a distributed.Client).
-    ``progress(done, total)`` is called as results arrive."""
+    process (workers = 1), on a local process pool (at most
+    len(items) processes) or on a Dask cluster (``scheduler``: an address
+    "tcp://..." or a distributed.Client).
+
+    ``timeout`` (s, pool and Dask only): an item running longer is
+    stopped (its pool restarted; on Dask its future cancelled) and
+    resubmitted up to ``retries`` times, then given as Failed("timed
+    out").  An item whose function raises is Failed("<error>").
+    ``on_result(index, result)`` and ``progress(done, total)`` are called
+    as results arrive.  On KeyboardInterrupt the pool's processes are
+    terminated before it propagates.  A Dask scheduler not reached within
+    ``connect_timeout`` s, or lost during the run, is a ClusterLostError
+    carrying what completed."""
     items = list(items)
-    total = len(items)
+    tracker = _Tracker(len(items), progress, on_result)
     if scheduler is not None:
-        return _dask_map(function, items, scheduler, progress)
-    results = []
-    if workers == 1:
-        for item in items:
-            results.append(function(item))
-            if progress:
-                progress(len(results), total)
-        return results
-    with process_pool(workers) as pool:
-        for result in pool.imap(function, items):
-            results.append(result)
-            if progress:
-                progress(len(results), total)
-    return results
+        try:
+            _run_scheduled(
+                _DaskBackend(function, scheduler, connect_timeout), items,
+                tracker, timeout, retries)
+        except ClusterLostError as e:
+            e.completed = dict(tracker.results)
+            raise
+    elif workers == 1 or len(items) <= 1:
+        for index, item in enumerate(items):
+            tracker.finish(index, _call(function, item))
+    else:
+        _run_scheduled(_PoolBackend(function, min(workers, len(items))),
+                       items, tracker, timeout, retries)
+    return [tracker.results[i] for i in range(len(items))]
 
 
-def _dask_map(function, items, scheduler, progress):
-    """ordered_map on a Dask cluster."""
+def _call(function, item):
     try:
-        from distributed import Client, as_completed
-    except ImportError as e:
-        raise ValueError("a Dask scheduler needs the 'distributed' "
-                         "package (pip install 'ballbot_drake[dask]')"
-                         ) from e
-    total = len(items)
-    client = scheduler if isinstance(scheduler, Client) else \
-        Client(scheduler)
+        return function(item)
+    except Exception as e:  # a failed item, reported in its place
+        return Failed(f"{type(e).__name__}: {e}")
+
+
+class _Tracker:
+    """The results so far, with the callbacks."""
+
+    def __init__(self, total, progress, on_result):
+        self.total, self.results = total, {}
+        self._progress, self._on_result = progress, on_result
+
+    def finish(self, index, result):
+        self.results[index] = result
+        if self._on_result:
+            self._on_result(index, result)
+        if self._progress:
+            self._progress(len(self.results), self.total)
+
+
+def _run_scheduled(backend, items, tracker, timeout, retries):
+    """Keeps at most backend.slots items in flight, times them out and
+    resubmits them; ends the backend's processes however it exits."""
+    queue = list(range(len(items)))
+    attempts = dict.fromkeys(queue, 0)
+    running = {}  # index -> (handle, start time)
     try:
-        futures = client.map(function, items, pure=False)
-        index = {future.key: i for i, future in enumerate(futures)}
-        results = [None] * total
-        for done, future in enumerate(as_completed(futures), start=1):
-            results[index[future.key]] = future.result()
-            if progress:
-                progress(done, total)
-        return results
+        while queue or running:
+            while queue and len(running) < backend.slots():
+                index = queue.pop(0)
+                attempts[index] += 1
+                running[index] = (backend.submit(items[index]),
+                                  time.monotonic())
+            for index, outcome in backend.wait(running, 0.05):
+                del running[index]
+                tracker.finish(index, outcome)
+            if timeout is None:
+                continue
+            now = time.monotonic()
+            late = [i for i, (_, t) in running.items() if now - t > timeout]
+            if not late:
+                continue
+            others = backend.stop(running, late)
+            for index in late:
+                del running[index]
+                if attempts[index] > retries:
+                    tracker.finish(index, Failed("timed out"))
+                else:
+                    queue.insert(0, index)
+            for index in others:  # stopped with the pool, not their fault
+                del running[index]
+                attempts[index] -= 1
+                queue.insert(0, index)
     finally:
-        if client is not scheduler:
-            client.close()
+        backend.close()
+
+
+class _PoolBackend:
+    """A spawn pool of single-threaded workers; stopping an item restarts
+    the pool (every running item is resubmitted)."""
+
+    def __init__(self, function, workers):
+        self._function, self._workers = function, workers
+        self._stack = None
+        self._pool = self._open()
+
+    def _open(self):
+        self._stack = contextlib.ExitStack()
+        return self._stack.enter_context(process_pool(self._workers))
+
+    def slots(self):
+        return self._workers
+
+    def submit(self, item):
+        return self._pool.apply_async(_call, (self._function, item))
+
+    def wait(self, running, seconds):
+        time.sleep(seconds)
+        return [(i, h.get()) for i, (h, _) in list(running.items())
+                if h.ready()]
+
+    def stop(self, running, late):
+        self.close()
+        self._pool = self._open()
+        return [i for i in running if i not in late]
+
+    def close(self):
+        self._pool.terminate()
+        self._pool.join()
+        self._stack.close()
+
+
+class _DaskBackend:
+    """A Dask cluster; a timed-out future is cancelled and resubmitted
+    under a new key."""
+
+    def __init__(self, function, scheduler, connect_timeout):
+        try:
+            from distributed import Client
+        except ImportError as e:
+            raise ValueError("a Dask scheduler needs the 'distributed' "
+                             "package (pip install 'ballbot_drake[dask]')"
+                             ) from e
+        self._function = function
+        self._own = not isinstance(scheduler, Client)
+        try:
+            self._client = Client(scheduler, timeout=connect_timeout) \
+                if self._own else scheduler
+        except (OSError, TimeoutError) as e:
+            raise ClusterLostError(
+                f"cannot reach the Dask scheduler {scheduler} within "
+                f"{connect_timeout:g} s") from e
+
+    def _lost(self, error):
+        return ClusterLostError(
+            f"the Dask cluster was lost ({type(error).__name__})")
+
+    def slots(self):
+        try:
+            return max(1, sum(self._client.nthreads().values()))
+        except Exception as e:
+            raise self._lost(e) from e
+
+    def submit(self, item):
+        return self._client.submit(_call, self._function, item, pure=False)
+
+    def wait(self, running, seconds):
+        from distributed import wait
+        futures = [h for h, _ in running.values()]
+        try:
+            wait(futures, timeout=seconds, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            return []
+        except Exception as e:
+            raise self._lost(e) from e
+        done = []
+        for index, (future, _) in list(running.items()):
+            if future.status == "finished":
+                done.append((index, future.result()))
+            elif future.status in ("cancelled", "lost", "error"):
+                raise self._lost(RuntimeError(future.status))
+        return done
+
+    def stop(self, running, late):
+        self._client.cancel([running[i][0] for i in late])
+        return []
+
+    def close(self):
+        if self._own:
+            self._client.close(timeout=2)
 
 
 def terminal_progress(done, total, stream=None):

@@ -14,7 +14,8 @@ from ballbot_drake.analysis.roa import (
 from ballbot_drake.analysis.profiles import compare, matched_limits
 from ballbot_drake.analysis.robustness import max_push, mismatch_study
 from ballbot_drake.analysis.monte_carlo import (
-    MonteCarloSpec, montecarlo, sample_inputs)
+    ClusterLostError, MonteCarloSpec, montecarlo, read_results_file,
+    sample_inputs)
 
 __all__ = [
     "LimitCycle", "LinearModel", "LyapunovCertificate", "Margins",
@@ -23,5 +24,6 @@ __all__ = [
     "measure_limit_cycle", "plant_linearization",
     "predict_friction_limit_cycle", "roa_grid", "compare",
     "matched_limits", "MonteCarloSpec", "max_push", "mismatch_study",
-    "montecarlo", "friction_loop", "sample_inputs",
+    "montecarlo", "friction_loop", "sample_inputs", "ClusterLostError",
+    "read_results_file",
 ]

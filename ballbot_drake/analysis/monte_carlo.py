@@ -5,14 +5,21 @@ nominal BallbotParameters; each sample's plant parameters are set in a
 fresh context of a Diagram built once per worker."""
 
 import dataclasses
+import json
+import numbers
+import os
 import time
 
 import numpy as np
 
 from ballbot_drake.model import BallbotParameters
-from ballbot_drake.parallel import ordered_map
+from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
+
+
+__all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
+           "read_results_file", "sample_inputs"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,30 +83,133 @@ def _run_sample(args):
 
 
 def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
-               spec=None, progress=None, scheduler=None):
+               spec=None, progress=None, scheduler=None, sample_timeout=120.0,
+               results_file=None, resume=False, connect_timeout=5.0,
+               force_workers=False, sample_function=None):
     """The 3D move to ``target`` under sampled plant parameters, initial
     leans and sensor noise (MonteCarloSpec), on ``workers`` local
-    processes, or on a Dask cluster when ``scheduler`` is given (an
-    address "tcp://..." or a distributed.Client); each worker builds the
-    Diagram once and runs every sample in a fresh context.  The same seed
-    gives the same numbers.  Returns {"errors": array (m), "fell": array,
-    "success_rate", "samples", "wall_time_s"}."""
-    if samples < 1 or workers < 1:
-        raise ValueError(f"need samples >= 1 and workers >= 1, got "
-                         f"{samples}, {workers}")
+    processes (never more than there are samples to run; at most
+    MAX_WORKERS_PER_CPU x os.cpu_count() unless ``force_workers``), or on
+    a Dask cluster when ``scheduler`` is given (an address "tcp://..."
+    reached within ``connect_timeout`` s, or a distributed.Client); each
+    worker builds the Diagram once and runs every sample in a fresh
+    context.  The same seed gives the same samples and numbers.
+
+    Faults: a sample running longer than ``sample_timeout`` s (local pool
+    and Dask; with workers = 1 the samples run in this process) is
+    resubmitted once, then reported failed ("timed out"), as is a sample
+    that raises.  ``results_file``: one JSON line per finished sample
+    ({"index", "error_m", "fell"} or {"index", "failed"}), appended and
+    flushed as each finishes; with ``resume`` the indices already there
+    are not run again.  A lost Dask scheduler raises ClusterLostError
+    (what finished is in results_file).  ``sample_function`` replaces the
+    simulation of one sample (for tests).
+
+    Returns {"errors": array (m; nan where failed), "fell": array,
+    "failed": {index: reason}, "success_rate" (failed samples count as
+    failures), "samples", "wall_time_s"}."""
+    _check_montecarlo_request(samples, workers, sample_timeout,
+                              connect_timeout, force_workers)
     spec = spec or MonteCarloSpec()
     rng = np.random.default_rng(seed)
     nominal = BallbotParameters()
     inputs = [sample_inputs(spec, rng, nominal) for _ in range(samples)]
+    done = read_results_file(results_file) if resume else {}
+    todo = [i for i in range(samples) if i not in done]
     start = time.perf_counter()
     key = (spec, tuple(target))
-    results = ordered_map(_run_sample, [item + (key,) for item in inputs],
-                          workers=workers, scheduler=scheduler,
-                          progress=progress)
-    wall = time.perf_counter() - start
-    errors = np.array([r[0] for r in results])
-    fell = np.array([r[1] for r in results])
+    writer = _ResultsWriter(results_file)
+    try:
+        ordered_map(sample_function or _run_sample,
+                    [inputs[i] + (key,) for i in todo],
+                    workers=workers, scheduler=scheduler, progress=progress,
+                    timeout=sample_timeout, connect_timeout=connect_timeout,
+                    on_result=lambda j, result: done.__setitem__(
+                        todo[j], writer.write(todo[j], result)))
+    finally:
+        writer.close()
+    return _summary(done, samples, spec, time.perf_counter() - start)
+
+
+#: The largest local worker count per CPU montecarlo starts unforced.
+MAX_WORKERS_PER_CPU = 4
+
+
+def _check_montecarlo_request(samples, workers, sample_timeout,
+                              connect_timeout, force_workers):
+    for name, value in (("samples", samples), ("workers", workers)):
+        if isinstance(value, bool) or not isinstance(
+                value, numbers.Integral) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got "
+                             f"{value!r}")
+    cap = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if workers > cap and not force_workers:
+        raise ValueError(
+            f"workers = {workers} is above {MAX_WORKERS_PER_CPU} x the "
+            f"{os.cpu_count()} CPUs ({cap}); pass force_workers to insist")
+    for name, value in (("sample_timeout", sample_timeout),
+                        ("connect_timeout", connect_timeout)):
+        if value is not None and not (isinstance(value, numbers.Real)
+                                      and 0 < value <= 1e6):
+            raise ValueError(f"{name} must be in (0, 1e6] s, got {value!r}")
+
+
+def _as_record(index, result):
+    """One sample's JSON record."""
+    if isinstance(result, Failed):
+        return {"index": index, "failed": result.reason}
+    error, fell = result
+    return {"index": index, "error_m": float(error), "fell": bool(fell)}
+
+
+class _ResultsWriter:
+    """Appends one flushed JSON line per finished sample (or nothing)."""
+
+    def __init__(self, filename):
+        self._file = None if filename is None else open(
+            filename, "a", encoding="utf-8")
+
+    def write(self, index, result):
+        record = _as_record(index, result)
+        if self._file is not None:
+            self._file.write(json.dumps(record) + "\n")
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        return record
+
+    def close(self):
+        if self._file is not None:
+            self._file.close()
+
+
+def read_results_file(filename):
+    """{index: record} of a results file written by montecarlo (missing
+    file: empty; a later line for an index wins; a malformed line is a
+    ValueError naming the file and line)."""
+    if filename is None or not os.path.exists(filename):
+        return {}
+    records = {}
+    with open(filename, encoding="utf-8") as f:
+        for number, line in enumerate(f, start=1):
+            if not line.strip():
+                continue
+            try:
+                record = json.loads(line)
+                records[int(record["index"])] = record
+            except (ValueError, KeyError, TypeError) as e:
+                raise ValueError(f"{filename}:{number}: not a Monte Carlo "
+                                 f"result line: {line.strip()[:80]}") from e
+    return records
+
+
+def _summary(records, samples, spec, wall):
+    failed = {i: records[i]["failed"] for i in range(samples)
+              if "failed" in records[i]}
+    errors = np.array([records[i].get("error_m", np.nan)
+                       for i in range(samples)])
+    fell = np.array([bool(records[i].get("fell", False))
+                     for i in range(samples)])
     success = (~fell) & (errors < spec.success_radius_m)
-    return {"errors": errors, "fell": fell,
+    return {"errors": errors, "fell": fell, "failed": failed,
             "success_rate": float(success.mean()), "samples": samples,
             "wall_time_s": wall}

@@ -1,0 +1,128 @@
+"""Faults and hostile input: hangs time out, runs resume, no process
+bombs, an unreachable cluster is reported quickly."""
+
+import functools
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from ballbot_drake.analysis import ClusterLostError, montecarlo
+from ballbot_drake.parallel import Failed, ordered_map
+
+
+def _square_or_hang(x):
+    """Test-only item function: hangs on 3, fails on 4."""
+    if x == 3:
+        time.sleep(60)
+    if x == 4:
+        raise RuntimeError("bad sample")
+    return x * x
+
+
+def _pid(_):
+    return os.getpid()
+
+
+def time_limit(seconds):
+    """Fails the decorated test (instead of hanging) after ``seconds``."""
+    def decorate(test):
+        @functools.wraps(test)
+        def limited(*args, **kwargs):
+            def expire(signum, frame):
+                raise TimeoutError(f"test exceeded {seconds} s")
+            previous = signal.signal(signal.SIGALRM, expire)
+            signal.alarm(seconds)
+            try:
+                return test(*args, **kwargs)
+            finally:
+                signal.alarm(0)
+                signal.signal(signal.SIGALRM, previous)
+        return limited
+    return decorate
+
+
+@pytest.mark.slow_fault
+@time_limit(60)
+def test_hanging_item_times_out_is_retried_once_and_reported():
+    start = time.monotonic()
+    calls = []
+    results = ordered_map(_square_or_hang, [1, 2, 3, 4], workers=2,
+                          timeout=1.5, on_result=lambda i, r:
+                          calls.append(i))
+    assert results[:2] == [1, 4]
+    assert results[2] == Failed("timed out")
+    assert results[3] == Failed("RuntimeError: bad sample")
+    assert sorted(calls) == [0, 1, 2, 3]
+    # two attempts of 1.5 s, plus the pools' start-up
+    assert 3.0 < time.monotonic() - start < 50
+
+
+@time_limit(60)
+def test_never_more_workers_than_items():
+    pids = ordered_map(_pid, [0, 1], workers=50)
+    assert len(set(pids)) <= 2 and os.getpid() not in pids
+
+
+def test_worker_cap():
+    cap = 4 * os.cpu_count()
+    with pytest.raises(ValueError, match=rf"workers = {cap + 1} is above "
+                       r"4 x the .*force_workers"):
+        montecarlo(samples=2, workers=cap + 1)
+    with pytest.raises(ValueError, match="samples must be an integer"):
+        montecarlo(samples=2.5)
+    with pytest.raises(ValueError, match=r"sample_timeout must be in"):
+        montecarlo(samples=2, sample_timeout=-1)
+
+
+@time_limit(30)
+def test_unreachable_scheduler_fails_within_connect_timeout():
+    pytest.importorskip("distributed")
+    start = time.monotonic()
+    with pytest.raises(ClusterLostError, match="cannot reach the Dask "
+                       r"scheduler tcp://127.0.0.1:9 within 1 s"):
+        montecarlo(samples=2, scheduler="tcp://127.0.0.1:9",
+                   connect_timeout=1.0)
+    assert time.monotonic() - start < 10
+
+
+def _record_sample(args):
+    plant, leans, seed, key = args
+    return float(abs(leans[0])), bool(seed % 2)
+
+
+def test_results_file_and_resume(tmp_path):
+    path = tmp_path / "results.jsonl"
+    first = montecarlo(samples=3, seed=7, results_file=path,
+                       sample_function=_record_sample)
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    assert [line["index"] for line in lines] == [0, 1, 2]
+    # Drop the last line: resume runs only that sample again.
+    path.write_text("\n".join(json.dumps(line) for line in lines[:2])
+                    + "\n")
+    ran = []
+
+    def counting(args):
+        ran.append(args[2])
+        return _record_sample(args)
+
+    second = montecarlo(samples=3, seed=7, results_file=path, resume=True,
+                        sample_function=counting)
+    assert len(ran) == 1
+    np.testing.assert_array_equal(first["errors"], second["errors"])
+    np.testing.assert_array_equal(first["fell"], second["fell"])
+    assert len(path.read_text().splitlines()) == 3
+
+
+def test_failed_samples_are_reported_not_missing(tmp_path):
+    def failing(args):
+        raise RuntimeError("diverged")
+
+    out = montecarlo(samples=2, sample_function=failing,
+                     results_file=tmp_path / "r.jsonl")
+    assert out["failed"] == {0: "RuntimeError: diverged",
+                             1: "RuntimeError: diverged"}
+    assert out["success_rate"] == 0.0 and np.all(np.isnan(out["errors"]))
