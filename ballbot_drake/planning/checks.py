@@ -9,33 +9,76 @@ class PlanningError(RuntimeError):
     """A plan could not be found (infeasible request or solver failure)."""
 
 
-def check_finite_value(name, value):
-    """Raises ValueError unless ``value`` is a finite number."""
+#: The largest magnitudes the planners accept (beyond them the programs'
+#: squares overflow or the move is not a ballbot move): durations (s),
+#: torques (N m), floor distances (m) and ball angles (rad).
+MAX_DURATION = 1e4
+MAX_TORQUE = 1e6
+MAX_DISTANCE = 1e4
+MAX_ANGLE = 1e6
+
+
+def _text(value):
+    """A value for a message: plain numbers, no numpy repr."""
     try:
-        ok = np.isfinite(float(value))
+        return repr(float(value))
+    except (TypeError, ValueError, OverflowError):
+        return repr(value)
+
+
+def check_finite_value(name, value, limit=None):
+    """Raises ValueError unless ``value`` is a finite number (of magnitude
+    at most ``limit`` when given)."""
+    try:
+        number = float(value)
     except (TypeError, ValueError):
         raise ValueError(
             f"{name} must be a finite number, got {value!r}") from None
-    if not ok:
-        raise ValueError(f"{name} must be finite, got {value!r}")
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got {value!r:.40}"
+                         ) from None
+    if not np.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {_text(value)}")
+    if limit is not None and abs(number) > limit:
+        raise ValueError(f"{name} must be within +-{limit:g}, got "
+                         f"{_text(value)}")
 
 
-def check_positive(name, value, allow_none=True):
-    """Raises ValueError unless ``value`` is finite and > 0 (or None when
-    ``allow_none``)."""
+def check_positive(name, value, allow_none=True, limit=None):
+    """Raises ValueError unless ``value`` is finite and > 0 (and <=
+    ``limit`` when given), or None when ``allow_none``."""
     if value is None and allow_none:
         return
     check_finite_value(name, value)
     if not value > 0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
+        raise ValueError(f"{name} must be > 0, got {_text(value)}")
+    if limit is not None and value > limit:
+        raise ValueError(f"{name} must be <= {limit:g}, got "
+                         f"{_text(value)}")
+
+
+def check_lean(name, value, allow_none=True):
+    """A lean limit (rad) in (0, 90 deg); messages in degrees."""
+    if value is None and allow_none:
+        return
+    check_positive(name, value)
+    if value >= np.pi / 2:
+        raise ValueError(f"{name} must be < 90 deg, got "
+                         f"{np.degrees(float(value)):g} deg")
 
 
 def check_tf_bounds(tf_bounds):
-    """(min, max) as floats, 0 < min < max < inf; else ValueError."""
-    tf_min, tf_max = (float(b) for b in tf_bounds)
-    if not (0 < tf_min < tf_max and np.isfinite(tf_max)):
-        raise ValueError(f"tf_bounds must satisfy 0 < min < max, got "
-                         f"{tf_bounds!r}")
+    """(min, max) as floats, 0 < min < max <= MAX_DURATION; else
+    ValueError."""
+    try:
+        tf_min, tf_max = (float(b) for b in tf_bounds)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"tf_bounds must be two numbers (s), got "
+                         f"{tf_bounds!r}") from None
+    if not (0 < tf_min < tf_max <= MAX_DURATION):
+        raise ValueError(f"tf_bounds must satisfy 0 < min < max <= "
+                         f"{MAX_DURATION:g} s, got ({tf_min:g}, "
+                         f"{tf_max:g})")
     return tf_min, tf_max
 
 

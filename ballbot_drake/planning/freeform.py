@@ -25,8 +25,8 @@ from ballbot_drake.planning.ball import (
 from ballbot_drake.planning.body import (
     BodyTrajectory, piecewise_polynomial_from_coefficients)
 from ballbot_drake.planning.checks import (
-    PlanningError, check_finite_value, check_positive, check_tf_bounds,
-    format_deg)
+    MAX_ANGLE, MAX_DISTANCE, MAX_TORQUE, PlanningError, check_finite_value,
+    check_lean, check_positive, check_tf_bounds, format_deg)
 from ballbot_drake.planning.plans import (
     Plan3D, PlanarPlan, PlaneResult, PlaneState, SolveInfo,
     make_planar_plan, plane_plan_from_floor)
@@ -159,12 +159,12 @@ class FreeformLimits:
     max_torque: float = None
 
     def check(self):
-        check_positive("max_lean", self.max_lean, allow_none=False)
+        check_lean("max_lean", self.max_lean, allow_none=False)
         check_positive("max_lean_rate", self.max_lean_rate,
-                       allow_none=False)
+                       allow_none=False, limit=1e3)
         check_positive("max_lean_accel", self.max_lean_accel,
-                       allow_none=False)
-        check_positive("max_torque", self.max_torque)
+                       allow_none=False, limit=1e4)
+        check_positive("max_torque", self.max_torque, limit=MAX_TORQUE)
 
     def as_dict(self):
         return dataclasses.asdict(self)
@@ -320,8 +320,7 @@ def _check_freeform_request(theta_start, theta_target, thetadot_target,
                         ("theta_target", theta_target),
                         ("thetadot_target", thetadot_target),
                         ("phif", phif), ("phidotf", phidotf)):
-        if not np.isfinite(float(value)):
-            raise ValueError(f"{name} must be finite, got {value!r}")
+        check_finite_value(name, value, MAX_ANGLE)
     limits.check()
     check_positive("friction_velocity_scale", friction_velocity_scale,
                    allow_none=False)
@@ -448,8 +447,10 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     plan_freeform_move.  Returns a Plan3D."""
     p = BallbotParameters() if parameters is None else parameters
     for name, value in (("start", start), ("target", target)):
-        if len(value) != 2 or not all(np.isfinite(v) for v in value):
+        if len(value) != 2:
             raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
+        for v in value:
+            check_finite_value(name, v, MAX_DISTANCE)
     dx, dy = target[0] - start[0], target[1] - start[1]
     distance = float(np.hypot(dx, dy))
     if distance == 0.0:

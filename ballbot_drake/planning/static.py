@@ -12,7 +12,8 @@ from ballbot_drake.planning.ball import planner_grid
 from ballbot_drake.planning.body import DEFAULT_K, SechBodyTrajectory, \
     sech_basis
 from ballbot_drake.planning.checks import (
-    PlanningError, check_choice, check_finite_value, check_positive,
+    MAX_ANGLE, MAX_DISTANCE, MAX_DURATION, MAX_TORQUE, PlanningError,
+    check_choice, check_finite_value, check_lean, check_positive,
     check_terminal, check_tf_bounds, format_deg)
 from ballbot_drake.planning.nelder_mead import plan_static_move_nelder_mead
 from ballbot_drake.planning.plans import (
@@ -35,11 +36,11 @@ def _check_static_request(theta_start, theta_target, tf, objective,
     (tf_min, tf_max)."""
     if theta_target is None:
         raise ValueError("theta_target is required")
-    check_finite_value("theta_start", theta_start)
-    check_finite_value("theta_target", theta_target)
-    check_positive("tf", tf)
-    check_positive("max_lean", max_lean)
-    check_positive("max_torque", max_torque)
+    check_finite_value("theta_start", theta_start, MAX_ANGLE)
+    check_finite_value("theta_target", theta_target, MAX_ANGLE)
+    check_positive("tf", tf, limit=MAX_DURATION)
+    check_lean("max_lean", max_lean)
+    check_positive("max_torque", max_torque, limit=MAX_TORQUE)
     check_positive("friction_velocity_scale", friction_velocity_scale,
                    allow_none=False)
     dynamics.check_friction_model(friction)
@@ -49,8 +50,6 @@ def _check_static_request(theta_start, theta_target, tf, objective,
                                     for w in weights):
         raise ValueError(f"weights must be four finite numbers >= 0, got "
                          f"{weights!r}")
-    if max_lean is not None and max_lean >= np.pi / 2:
-        raise ValueError(f"max_lean must be < pi/2 rad, got {max_lean!r}")
     return tf_bounds
 
 
@@ -221,6 +220,25 @@ def plan_static_move(parameters=None, theta_start=0.0, theta_target=None, *,
     return StaticPlan(a1=a1, a2=a2, tf=t0 + T, t0=t0, plane=plane, info=info)
 
 
+def _corrected_plane(p, planar, factor, start, goal, friction, k, t0,
+                     velocity_scale):
+    """One plane of the rotated plan (phi = factor * the planar phi),
+    corrected to its exact terminal conditions: a1, a2 re-solved at the
+    same duration from the rotated values (the planes' sin(phi) makes the
+    rotation exact only for small leans; the correction reduces the lean)."""
+    a1, a2 = factor * planar.a1, factor * planar.a2
+    if start.theta != goal / p.r:
+        corrected = plan_static_move(
+            p, start.theta, goal / p.r, tf=planar.tf - t0, method="snopt",
+            initial_guess=(a1, a2, planar.tf - t0), friction=friction, k=k,
+            t0=t0, terminal_tolerance=1e-6,
+            friction_velocity_scale=velocity_scale)
+        a1, a2 = corrected.a1, corrected.a2
+    body = SechBodyTrajectory(a1, a2, planar.tf, t0=t0, k=k)
+    return plane_plan_from_floor(p, body, start, goal, 0.0, friction,
+                                 velocity_scale=velocity_scale)
+
+
 def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
                         *, approach="rotate", max_lean=PAPER_MAX_LEAN,
                         max_torque=None, method="snopt", friction="coulomb",
@@ -233,8 +251,12 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
         vertical plane through start and target (min time under max_lean),
         then rotate the body-angle trajectory into the x and y planes,
         phi_x = cos(psi) phi, phi_y = sin(psi) phi.  The planes' dynamics
-        are nonlinear in phi (sin phi), so the rotated plan misses each
-        plane's target by O(phi^2) relatively (reported in the plan).
+        are nonlinear in phi (sin phi), so the rotated plan would miss
+        each plane's target by O(phi^2) relatively: each plane's a1, a2
+        are then re-solved at the same tf for its exact terminal
+        conditions (errors below 1e-6 rad, checked); if that leans more
+        than max_lean (relative 1e-5), the joint solve below.  The planar
+        (a1, a2) are in the plan's decision.
     approach="joint": Sec. V's special case: the five parameters
         (a_x1, a_x2, a_y1, a_y2, tf) solved together with exact terminal
         conditions in both planes, min time under the total lean
@@ -245,7 +267,7 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
         if len(value) != 2:
             raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
         for v in value:
-            check_finite_value(name, v)
+            check_finite_value(name, v, MAX_DISTANCE)
     dx, dy = target[0] - start[0], target[1] - start[1]
     distance = float(np.hypot(dx, dy))
     if distance == 0.0:
@@ -267,11 +289,19 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
     planes = {}
     for plane, factor, goal in zip(PLANES, (dx / distance, dy / distance),
                                    target):
-        body = SechBodyTrajectory(factor * planar.a1, factor * planar.a2,
-                                  planar.tf, t0=t0, k=k)
-        planes[plane] = plane_plan_from_floor(
-            p, body, starts[plane], goal, 0.0, friction,
-            velocity_scale=friction_velocity_scale)
+        planes[plane] = _corrected_plane(
+            p, planar, factor, starts[plane], goal, friction, k, t0,
+            friction_velocity_scale)
+    plan = Plan3D(**planes, t0=t0, tf=planar.tf, info=planar.info,
+                  decision={})
+    if max_lean is not None and plan.peak_lean > max_lean * (1 + 1e-5):
+        # The correction leans further than allowed: solve both planes
+        # together under the total lean bound.
+        return plan_static_move_3d(
+            p, start, target, approach="joint", max_lean=max_lean,
+            max_torque=max_torque, method=method, friction=friction, k=k,
+            t0=t0, tf_bounds=tf_bounds,
+            friction_velocity_scale=friction_velocity_scale)
     decision = {"a1_deg": planar.a1, "a2_deg": planar.a2,
                 "direction_deg": np.arctan2(dy, dx)}
     return Plan3D(**planes, t0=t0, tf=planar.tf, info=planar.info,
