@@ -51,14 +51,14 @@ def test_hanging_item_times_out_is_retried_once_and_reported():
     start = time.monotonic()
     calls = []
     results = ordered_map(_square_or_hang, [1, 2, 3, 4], workers=2,
-                          timeout=1.5, on_result=lambda i, r:
+                          timeout=4.0, on_result=lambda i, r:
                           calls.append(i))
     assert results[:2] == [1, 4]
     assert results[2] == Failed("timed out")
     assert results[3] == Failed("RuntimeError: bad sample")
     assert sorted(calls) == [0, 1, 2, 3]
-    # two attempts of 1.5 s, plus the pools' start-up
-    assert 3.0 < time.monotonic() - start < 50
+    # two attempts of 4 s, plus the pools' start-up
+    assert 8.0 < time.monotonic() - start < 50
 
 
 @time_limit(60)

@@ -66,7 +66,7 @@ def test_yaml_partial_keeps_defaults():
 
 
 @pytest.mark.parametrize("text, match", [
-    ("m_body: -4.0\n", r"m_body must be > 0 \(in .*\), got -4.0"),
+    ("m_body: -4.0\n", r"m_body must be > 0, got -4.0 \(accepted: \[0.001, 10000\] kg\)"),
     ("D_v: .nan\n", "D_v must be finite"),
     ("mass: 3.0\n", "mass"),
     ("m_body: [\n", "cannot read BallbotParameters"),

@@ -100,8 +100,12 @@ def test_montecarlo_on_a_dask_local_cluster():
                                rtol=1e-12)
 
 
+physical_mass = st.floats(1e-3, 1e4)
+physical_length = st.floats(0.05, 10.0)
+
+
 def test_montecarlo_bad_input():
-    with pytest.raises(ValueError, match="samples >= 1"):
+    with pytest.raises(ValueError, match="samples must be an integer >= 1"):
         montecarlo(samples=0)
 
 
@@ -112,12 +116,15 @@ positive = st.floats(1e-3, 1e3, allow_nan=False, allow_infinity=False)
 
 
 @settings(max_examples=60, deadline=None)
-@given(m_body=positive, l=positive, I_body=positive, r=positive,
+@given(m_body=physical_mass, l=physical_length, I_body=st.floats(1e-3, 1.0),
+       r=physical_length,
        phi=st.floats(-3.0, 3.0), rates=st.tuples(finite, finite),
        tau=finite)
 def test_dynamics_finite_for_valid_parameters(m_body, l, I_body, r, phi,
                                              rates, tau):
-    p = BallbotParameters(m_body=m_body, l=l, I_body=I_body, r=r)
+    # I_body as a fraction of its largest consistent value
+    p = BallbotParameters(m_body=m_body, l=l, I_body=I_body * m_body * 100,
+                          r=r)
     xdot = dynamics.state_derivative(p, np.array([0.0, phi, *rates]), tau)
     assert np.all(np.isfinite(xdot))
 

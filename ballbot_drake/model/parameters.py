@@ -69,8 +69,8 @@ def _check_range(name, value):
     accepted = f"{left}{low:g}, {high:g}] {unit}"
     sign = ">= 0" if low == 0.0 and not low_open else "> 0"
     if value <= 0.0 and not (sign == ">= 0" and value == 0.0):
-        raise ValueError(f"BallbotParameters.{name} must be {sign} (in "
-                         f"{accepted}), got {value!r}")
+        raise ValueError(f"BallbotParameters.{name} must be {sign}, got "
+                         f"{value!r} (accepted: {accepted})")
     raise ValueError(f"BallbotParameters.{name} must be in {accepted}, got "
                      f"{value!r}")
 
