@@ -1,8 +1,16 @@
 # Named closed-loop scenarios for `ballbot-drake simulate --scenario NAME`
-# (or a YAML file of the same shape).  Angles in degrees, distances in m,
-# times in s.  `plant` scales the simulated robot's Table I parameters
-# (the planner and controllers keep the nominal model); `gains` overrides
-# ControllerGains fields.
+# (or a YAML file of the same shape; `ballbot-drake scenarios` lists them).
+# Each is a Scenario (ballbot_drake.simulation.Scenario): a key left out
+# keeps its default, and an explicit command-line flag overrides the file.
+#   target_x, target_y: the goal, m (default 1.0, 0.0: the paper's 1 m move)
+#   controller: pid | lqr;  tracking: true | false (false: balancing only,
+#     the body follows the planned lean open loop);  feedforward: bool
+#   profile: sech (Eq. 9) | free;  max_lean_deg: the plan's lean limit, deg
+#     (default 0.41);  settle_s: s simulated after the plan (default 8)
+#   torque_limit: motor saturation, N m (default none)
+#   plant_scale: {BallbotParameters field: factor} on the simulated robot
+#     only (the planner and controllers keep the nominal model)
+#   gains: {ControllerGains field: value} overriding the default gains
 paper_1m:
   target_x: 1.0
   target_y: 0.0

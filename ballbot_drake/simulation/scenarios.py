@@ -42,9 +42,15 @@ class Scenario(ClosedLoopConfig):
     Eq. 9, or "free"; lean limit max_lean_deg), the settle_s simulated
     after the plan, and the simulated robot's and the gains' changes
     (plant_scale: factors on BallbotParameters fields; gains:
-    ControllerGains fields)."""
+    ControllerGains fields overriding the defaults).  The field defaults
+    are the one default move everywhere (the CLI's too): the paper's 1 m
+    move (Sec. VII-A) to (1, 0) under its 0.41 deg lean, 8 s settling.
+    RANGES bounds every number a user gives (m, deg, s)."""
+    RANGES = {
+        "target_x": (-1000.0, 1000.0), "target_y": (-1000.0, 1000.0),
+        "max_lean_deg": (0.0, 90.0), "settle_s": (0.0, 600.0)}
     target_x: float = 1.0
-    target_y: float = 1.0
+    target_y: float = 0.0
     profile: str = "sech"
     max_lean_deg: float = math.degrees(PAPER_MAX_LEAN)
     settle_s: float = 8.0
@@ -56,7 +62,7 @@ class Scenario(ClosedLoopConfig):
         """Validates the move and (ClosedLoopConfig.validate) the loop;
         ValueError naming the scenario and the bad value.  Returns
         self."""
-        for field in ("target_x", "target_y", "max_lean_deg", "settle_s"):
+        for field, (lo, hi) in self.RANGES.items():
             value = getattr(self, field)
             if not np.isfinite(value):
                 raise ValueError(f"{name}: {field} must be finite, got "
@@ -64,6 +70,10 @@ class Scenario(ClosedLoopConfig):
             if field in ("max_lean_deg", "settle_s") and value <= 0:
                 raise ValueError(f"{name}: {field} must be > 0, got "
                                  f"{value!r}")
+            if not lo <= value <= hi or (field == "max_lean_deg"
+                                         and value >= hi):
+                raise ValueError(f"{name}: {field} must be in [{lo:g}, "
+                                 f"{hi:g}], got {value!r}")
         if self.controller not in ("pid", "lqr"):
             raise ValueError(f"{name}: unknown controller "
                              f"{self.controller!r}; expected 'pid' or 'lqr'")
@@ -104,6 +114,20 @@ class Scenario(ClosedLoopConfig):
     def controller_gains(self):
         return dataclasses.replace(ControllerGains(), **self.gains)
 
+    def describe(self):
+        """One line: the move, the controller, the plan and the changes."""
+        loop = self.controller + ("" if self.tracking else
+                                  " (no tracking)") + (
+            " + feedforward" if self.feedforward else "")
+        changes = "".join(
+            f", {label} {mapping}" for label, mapping in (
+                ("plant_scale", self.plant_scale), ("gains", self.gains))
+            if mapping)
+        return (f"(0, 0) -> ({self.target_x:g}, {self.target_y:g}) m, "
+                f"{loop}, {self.profile} plan under "
+                f"{self.max_lean_deg:.3g} deg, settle {self.settle_s:g} s"
+                f"{changes}")
+
     def plan(self, parameters=None):
         """The planned move on ``parameters`` (default Table I)."""
         planner = plan_freeform_move_3d if self.profile == "free" else \
@@ -140,12 +164,17 @@ def find_scenario(name_or_file):
     for suffix in (".yaml:", ".yml:"):
         if suffix in text:
             path, name = text.rsplit(":", 1)
+    if not text.strip():
+        raise ValueError("the scenario name is empty; give a bundled name "
+                         "or FILE.yaml[:NAME]")
     if Path(path).suffix in (".yaml", ".yml"):
+        if name:
+            names = scenario_names(path)
+            if name not in names:
+                raise ValueError(f"no scenario {name!r} in {path}; it has "
+                                 f"{names}")
         scenarios = load_scenarios(path)
         if name:
-            if name not in scenarios:
-                raise ValueError(f"no scenario {name!r} in {path}; it has "
-                                 f"{sorted(scenarios)}")
             return name, scenarios[name]
         first = next(iter(scenarios))
         return first, scenarios[first]
@@ -154,6 +183,20 @@ def find_scenario(name_or_file):
         raise ValueError(f"unknown scenario {text!r}; bundled: "
                          f"{sorted(scenarios)}")
     return text, scenarios[text]
+
+
+def scenario_names(filename):
+    """The names in a scenario file, in file order, before any is
+    validated (so a missing name is reported as such)."""
+    try:
+        names = yaml_load(filename=str(filename))
+    except Exception as e:
+        raise ValueError(f"cannot read scenarios from {filename}: "
+                         f"{e}") from e
+    if not isinstance(names, dict):
+        raise ValueError(f"cannot read scenarios from {filename}: "
+                         f"expected a mapping of scenario names")
+    return list(names)
 
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,

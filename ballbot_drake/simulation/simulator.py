@@ -64,8 +64,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
             context (the diagram is not rebuilt).
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
-    peak_lean_deg, peak_torque (N m), peak_compensation_deg, fell,
-    sim_time_s, wall_time_s, integrator_steps, and the lateral planes'
+    peak_lean_deg (the body's tilt from vertical, both planes),
+    peak_plane_lean_deg ([x, y] per plane), peak_torque (N m),
+    peak_compensation_deg, fell, sim_time_s, wall_time_s, integrator_steps, and the lateral planes'
     final errors against the plan.  The peaks are of the logged samples;
     with log_period 0 those are the integrator's steps, and
     max_sample_interval_s (the longest gap between samples) says how
@@ -176,17 +177,35 @@ def _collect(closed_loop, context, parameters):
                             logs=logs, metrics={}, parameters=parameters)
 
 
+def _peak_tilt_deg(states, plane_lean):
+    """The body's largest tilt from vertical (deg): with pitch phi_x and
+    roll -phi_y, tilt = arccos(cos phi_x cos phi_y), computed as the
+    atan2 of its sine and cosine (exact for a single plane).  Planes
+    logged at different times fall back to the tilt of the per-plane
+    peaks (an upper bound)."""
+    phi = [states[plane][1] for plane in PLANES if plane in states]
+    if len(phi) == 1:
+        return plane_lean[PLANES.index(next(iter(states)))]
+    if phi[0].shape != phi[1].shape:
+        a, b = np.radians(plane_lean)
+        return float(np.degrees(np.arccos(np.cos(a) * np.cos(b))))
+    cx, cy = np.cos(phi[0]), np.cos(phi[1])
+    tilt = np.arctan2(np.sqrt(np.sin(phi[0])**2 + (cx * np.sin(phi[1]))**2),
+                      cx * cy)
+    return float(np.degrees(np.max(tilt)))
+
+
 def _metrics(result, closed_loop, fell, wall, sim_time, steps):
     final_position, final_velocity, final_lean = [0.0, 0.0], [0.0, 0.0], \
         [0.0, 0.0]
-    peak_lean, peak_torque, peak_comp = 0.0, 0.0, 0.0
+    plane_lean, peak_torque, peak_comp = [0.0, 0.0], 0.0, 0.0
     tracking_error = [0.0, 0.0]
     for plane, x in result.states.items():
         i = PLANES.index(plane)
         pos, vel = result.floor_position(plane)
         final_position[i], final_velocity[i] = float(pos[-1]), float(vel[-1])
         final_lean[i] = float(np.degrees(x[1, -1]))
-        peak_lean = max(peak_lean, float(np.degrees(np.max(np.abs(x[1])))))
+        plane_lean[i] = float(np.degrees(np.max(np.abs(x[1]))))
         peak_torque = max(peak_torque,
                           float(np.max(np.abs(result.torques[plane]))))
         if "phi_compensation" in result.logs[plane]:
@@ -199,7 +218,8 @@ def _metrics(result, closed_loop, fell, wall, sim_time, steps):
         "final_position": final_position,
         "final_velocity": final_velocity,
         "final_lean_deg": final_lean,
-        "peak_lean_deg": peak_lean,
+        "peak_lean_deg": _peak_tilt_deg(result.states, plane_lean),
+        "peak_plane_lean_deg": plane_lean,
         "peak_torque": peak_torque,
         "peak_compensation_deg": peak_comp,
         "fell": bool(fell["value"]),
