@@ -1,146 +1,115 @@
 """The ballbot-drake command line: plan and simulate moves of the ballbot.
 
-Errors in the input are reported as one line on stderr with exit code 2.
+Exit codes: 0 success (simulate: the goal was reached), 1 the run did not
+succeed (simulate: missed the goal or fell; montecarlo: samples failed or
+the cluster was lost), 2 bad input or an infeasible request (one line on
+stderr), 130 interrupted.
 """
 
 import argparse
-import dataclasses
+import contextlib
 import inspect
 import json
+import logging
 import math
+import signal
 import sys
 
 import numpy as np
 
-from ballbot_drake.simulation import INTEGRATORS, simulate
-from ballbot_drake.model import PAPER_MAX_LEAN, BallbotParameters
+from ballbot_drake.cli_checks import (
+    CommandError, bounded, integer, quiet_stdout, status)
+from ballbot_drake.cli_run import (
+    GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
+    montecarlo_command, simulate_command)
+from ballbot_drake.simulation import INTEGRATORS, Scenario, simulate
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
     name: parameter.default for name, parameter in
     inspect.signature(simulate).parameters.items()
     if name in ("integrator", "accuracy", "max_step")}
+#: The one default move (Scenario's field defaults: the paper's 1 m move).
+DEFAULT = Scenario()
 
 
-class CommandError(Exception):
-    """A user error: printed as one line, exit code 2."""
+def _tilt_deg(phi_x, phi_y):
+    """The body's tilt from vertical (deg) for plane angles (rad):
+    arccos(cos phi_x cos phi_y), as the simulate metrics compute it."""
+    cx = np.cos(phi_x)
+    return float(np.degrees(np.arctan2(
+        np.hypot(np.sin(phi_x), cx * np.sin(phi_y)), cx * np.cos(phi_y))))
 
 
-def _finite(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
-
-
-def _positive(text):
-    value = _finite(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
-
-
-def _accuracy(text):
-    value = _positive(text)
-    if value > 1:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {text!r}")
-    return value
-
-
-def _load_parameters(filename):
-    if filename is None:
-        return BallbotParameters()
-    try:
-        return BallbotParameters.load_yaml(filename)
-    except (OSError, ValueError) as e:
-        raise CommandError(str(e)) from e
-
-
-def _plan_free(args, p, distance):
-    """The plan command with --profile free."""
-    from ballbot_drake.planning import plan_freeform_move
-    if args.tf is not None:
-        raise CommandError("--tf applies to --profile sech")
-    method = "ipopt" if args.method == "nelder-mead" else args.method
-    if args.method == "nelder-mead":
-        raise CommandError("--method nelder-mead applies to --profile "
-                           "sech")
-    planar = plan_freeform_move(
-        p, 0.0, distance / p.r, max_lean=PAPER_MAX_LEAN if
-        args.max_lean_deg is None else np.radians(args.max_lean_deg),
-        max_torque=args.max_torque, method=method
-        if args.method_given else "ipopt")
+def _plan_result(args, p, planar, distance):
+    """The plan command's JSON: the plan's summary in m, m/s and deg."""
+    direction = math.atan2(args.y, args.x)
     result = planar.to_dict()
-    result.update({"tf": result["tf_s"], "target_m": [args.x, args.y],
-                   "distance_m": distance,
-                   "direction_deg": float(np.degrees(
-                       np.arctan2(args.y, args.x))),
-                   "terminal_position_error_m":
-                       p.r * planar.terminal_position_error})
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"free-form move of {distance:.3f} m: tf = "
-              f"{result['tf_s']:.3f} s, peak lean "
-              f"{result['peak_lean_deg']:.4f} deg, peak torque "
-              f"{result['peak_torque_Nm']:.3f} N m, terminal errors "
-              f"{result['terminal_position_error_rad']:.2e} rad; "
-              f"{1e3 * result['solve_time_s']:.0f} ms")
-    return 0
-
-
-def _plan(args):
-    from ballbot_drake.planning import plan_static_move
-
-    args.method_given = args.method is not None
-    if args.method is None:
-        args.method = "snopt"
-    p = _load_parameters(args.params)
-    if args.x == 0.0 and args.y == 0.0:
-        raise CommandError("the target (--x, --y) is the start (0, 0): "
-                           "nothing to plan")
-    max_lean = None if args.max_lean_deg is None else np.radians(
-        args.max_lean_deg)
-    distance = float(np.hypot(args.x, args.y))
-    if args.profile == "free":
-        return _plan_free(args, p, distance)
-    if args.tf is not None:
-        planar = plan_static_move(
-            p, 0.0, distance / p.r, tf=args.tf, method=args.method)
-    else:
-        if max_lean is None and args.max_torque is None:
-            max_lean = PAPER_MAX_LEAN
-        planar = plan_static_move(
-            p, 0.0, distance / p.r, max_lean=max_lean,
-            max_torque=args.max_torque, method=args.method)
-    direction = np.arctan2(args.y, args.x)
-    result = planar.to_dict()
+    for key in ("terminal_position_error_rad",
+                "terminal_velocity_error_rad_per_s"):
+        result.pop(key)
+    peak = planar.peak_lean
+    phi_x, phi_y = peak * math.cos(direction), peak * math.sin(direction)
     result.update({
-        "profile": "sech",
-        "tf": result["tf_s"],
-        "target_m": [args.x, args.y],
-        "distance_m": distance,
-        "direction_deg": float(np.degrees(direction)),
-        "a1_x_deg": result["a1_deg"] * np.cos(direction),
-        "a1_y_deg": result["a1_deg"] * np.sin(direction),
+        "profile": args.profile, "target_m": [args.x, args.y],
+        "distance_m": distance, "direction_deg": math.degrees(direction),
+        "peak_lean_deg": _tilt_deg(phi_x, phi_y),
+        "peak_plane_lean_deg": [abs(math.degrees(phi_x)),
+                                abs(math.degrees(phi_y))],
         "terminal_position_error_m": p.r * planar.terminal_position_error,
         "terminal_velocity_error_m_per_s": (
             p.r * planar.terminal_velocity_error),
+        "limits": {"max_lean_deg": args.max_lean_deg,
+                   "max_torque_Nm": args.max_torque, "tf_s": args.tf},
     })
+    return result
+
+
+def _plan(args):
+    from ballbot_drake.planning import plan_freeform_move, plan_static_move
+    p = load_parameters("--params", args.params)
+    if args.x == 0.0 and args.y == 0.0:
+        raise CommandError("the target (--x, --y) is the start (0, 0): "
+                           "nothing to plan")
+    if args.profile == "free" and args.tf is not None:
+        raise CommandError("--tf applies to --profile sech")
+    if args.profile == "free" and args.method == "nelder-mead":
+        raise CommandError("--method nelder-mead applies to --profile sech")
+    method = args.method or ("snopt" if args.profile == "sech" else "ipopt")
+    distance = float(np.hypot(args.x, args.y))
+    limits = dict(max_lean=np.radians(args.max_lean_deg),
+                  max_torque=args.max_torque, method=method)
+    with status(f"planning ({method})", not args.json), quiet_stdout():
+        if args.profile == "sech":
+            planar = plan_static_move(p, 0.0, distance / p.r, tf=args.tf,
+                                      **limits)
+        else:
+            planar = plan_freeform_move(p, 0.0, distance / p.r, **limits)
+    result = _plan_result(args, p, planar, distance)
     if args.json:
         print(json.dumps(result))
-    else:
-        print(f"move of {distance:.3f} m towards {result['direction_deg']:.1f}"
-              f" deg: a1 = {result['a1_deg']:.4f} deg, a2 = "
-              f"{result['a2_deg']:.4f} deg, tf = {result['tf_s']:.3f} s")
-        print(f"terminal errors {result['terminal_position_error_rad']:.2e}"
-              f" rad, {result['terminal_velocity_error_rad_per_s']:.2e} "
-              f"rad/s; peak lean {result['peak_lean_deg']:.4f} deg, peak "
-              f"torque {result['peak_torque_Nm']:.3f} N m; "
-              f"{args.method} {1e3 * result['solve_time_s']:.1f} ms")
+        return 0
+    print(f"{args.profile} move of {distance:.3f} m towards "
+          f"{result['direction_deg']:.1f} deg: tf = {result['tf_s']:.3f} s,"
+          f" peak lean {result['peak_lean_deg']:.4f} deg, peak torque "
+          f"{result['peak_torque_Nm']:.3f} N m")
+    print(f"terminal errors {result['terminal_position_error_m']:.2e} m, "
+          f"{result['terminal_velocity_error_m_per_s']:.2e} m/s; {method} "
+          f"{1e3 * result['solve_time_s']:.1f} ms")
+    if args.profile == "sech":
+        print(f"Eq. 9 shape: a1 = {result['a1_deg']:.4f} deg, a2 = "
+              f"{result['a2_deg']:.4f} deg")
+    return 0
+
+
+def _scenarios(args):
+    from ballbot_drake.simulation import load_scenarios
+    try:
+        scenarios = load_scenarios(args.file)
+    except ValueError as e:
+        raise CommandError(str(e)) from e
+    for name, scenario in scenarios.items():
+        print(f"{name}: {scenario.describe()}")
     return 0
 
 
@@ -152,154 +121,15 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _scenario(args):
-    """The run the simulate flags ask for, as a Scenario (with --scenario:
-    that one, --torque-limit still applying), and its name."""
-    from ballbot_drake.simulation import Scenario, find_scenario
-    if args.scenario:
-        name, scenario = find_scenario(args.scenario)
-        if args.torque_limit is not None:
-            scenario = dataclasses.replace(scenario,
-                                           torque_limit=args.torque_limit)
-        return name, scenario
-    if args.x == 0.0 and args.y == 0.0:
-        raise CommandError("the target (--x, --y) is the start (0, 0): "
-                           "nothing to plan")
-    if args.controller == "lqr" and args.no_tracking:
-        raise CommandError("--no-tracking applies to --controller pid")
-    return None, Scenario(
-        target_x=args.x, target_y=args.y, controller=args.controller,
-        tracking=not args.no_tracking, feedforward=args.feedforward,
-        profile=args.profile, max_lean_deg=args.max_lean_deg,
-        settle_s=args.settle, torque_limit=args.torque_limit).check(
-            "simulate")
-
-
-def _simulate(args):
-    from ballbot_drake.control import ControllerGains
-    from ballbot_drake.simulation import run_scenario
-    p = _load_parameters(args.params)
-    plant_p = _load_parameters(args.plant_params) if args.plant_params \
-        else None
-    _, scenario = _scenario(args)
-    plant_p = plant_p or scenario.plant_parameters(p)
-    gains = scenario.controller_gains()
-    if args.gains:
-        try:
-            gains = ControllerGains.load_yaml(args.gains)
-        except (OSError, ValueError) as e:
-            raise CommandError(str(e)) from e
-    metrics, result, plan = run_scenario(
-        scenario, parameters=p, plant_parameters=plant_p, gains=gains,
-        details={"scenario": args.scenario} if args.scenario else None,
-        fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
-        accuracy=args.accuracy, max_step=args.max_step)
-    metrics["files"] = [str(f) for f in _write_files(args, result, plan)]
-    if args.json:
-        print(json.dumps(metrics))
-    else:
-        _print_run(scenario, plan, metrics)
-    return 1 if metrics["fell"] else 0
-
-
-def _write_files(args, result, plan):
-    """The figures (--plots) and the animation (--html) of a run."""
-    written = []
-    if args.plots:
-        from ballbot_drake.views import (
-            plot_static_plan, save_figure, write_closed_loop_figures)
-        from pathlib import Path
-        written += write_closed_loop_figures(result, plan, args.plots)
-        written.append(save_figure(plot_static_plan(
-            plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
-            Path(args.plots) / "fig6_plan.png"))
-    if args.html:
-        from ballbot_drake.views import write_html_animation
-        written.append(write_html_animation(result, args.html, plan=plan))
-    return written
-
-
-def _print_run(scenario, plan, metrics):
-    """The simulate command's text summary."""
-    status = (f"FELL at t = {metrics['fell_at_s']:.2f} s"
-              if metrics["fell"] else "balanced throughout")
-    print(f"move (0, 0) -> ({scenario.target_x:g}, {scenario.target_y:g}) "
-          f"m, plan tf = {plan.tf:.2f} s, {scenario.controller}"
-          f"{'' if scenario.tracking else ' (no tracking)'}"
-          f"{' + feedforward' if scenario.feedforward else ''}: {status}")
-    print(f"final position ({metrics['final_position'][0]:.4f}, "
-          f"{metrics['final_position'][1]:.4f}) m, error "
-          f"{100 * metrics['final_error_m']:.2f} cm; final velocity "
-          f"({metrics['final_velocity'][0]:.4f}, "
-          f"{metrics['final_velocity'][1]:.4f}) m/s")
-    print(f"peak lean {metrics['peak_lean_deg']:.3f} deg, peak torque "
-          f"{metrics['peak_torque']:.2f} N m, peak compensation "
-          f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
-          f"{metrics['sim_time_s']:.1f} s in "
-          f"{metrics['wall_time_s']:.2f} s")
-    if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
-        print(f"note: logged at the integrator's steps, up to "
-              f"{metrics['max_sample_interval_s']:.2f} s apart; the "
-              f"peaks and figures are of those samples (the default "
-              f"integrator settings sample finely)")
-    for f in metrics["files"]:
-        print(f"wrote {f}")
-
-
-#: Above this gap between logged samples (s) the text summary says the
-#: peaks are of coarse samples.  The defaults step at most 0.1 s, and
-#: their peaks agree with a 0.01 s RK3 run to 4 digits.
-COARSE_SAMPLES_S = 0.11
-
-
-def _montecarlo(args):
-    from ballbot_drake.analysis import MonteCarloSpec, montecarlo
-    from ballbot_drake.parallel import terminal_progress
-    if args.samples < 1:
-        raise CommandError(f"--samples must be >= 1, got {args.samples}")
-    if args.workers < 1:
-        raise CommandError(f"--workers must be >= 1, got {args.workers}")
-    spec = MonteCarloSpec()
-    result = montecarlo(samples=args.samples, seed=args.seed,
-                        workers=args.workers, target=(args.x, args.y),
-                        spec=spec, progress=terminal_progress,
-                        scheduler=args.scheduler)
-    errors = result["errors"]
-    summary = {
-        "samples": result["samples"], "seed": args.seed,
-        "success_rate": result["success_rate"],
-        "fell": int(result["fell"].sum()),
-        "final_error_m": {
-            "mean": float(errors.mean()), "median": float(np.median(errors)),
-            "p95": float(np.percentile(errors, 95)),
-            "max": float(errors.max())},
-        "wall_time_s": result["wall_time_s"],
-        "samples_per_s": result["samples"] / result["wall_time_s"],
-    }
-    if args.histogram:
-        from ballbot_drake.views import pyplot, save_figure
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ax.hist(100 * errors, bins=min(40, max(5, args.samples // 5)))
-        ax.axvline(100 * spec.success_radius_m, color="r", lw=1,
-                   label="success radius")
-        ax.set_xlabel("final position error [cm]")
-        ax.set_ylabel("samples")
-        ax.set_title(f"Monte Carlo, {args.samples} samples, success "
-                     f"{100 * result['success_rate']:.1f} %")
-        ax.legend()
-        summary["histogram"] = str(save_figure(fig, args.histogram))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"{summary['samples']} samples (seed {args.seed}): success "
-              f"{100 * summary['success_rate']:.1f} % (within "
-              f"{100 * spec.success_radius_m:g} cm, never fell), "
-              f"{summary['fell']} fell; final error median "
-              f"{100 * summary['final_error_m']['median']:.2f} cm, 95th "
-              f"percentile {100 * summary['final_error_m']['p95']:.2f} cm; "
-              f"{summary['samples_per_s']:.2f} samples/s")
-    return 0
+def _add_target(command, what):
+    command.add_argument("--x", type=bounded("target"), default=None
+                         if what == "simulate" else DEFAULT.target_x,
+                         help=f"goal x, m, |x| <= 1000 (default "
+                         f"{DEFAULT.target_x:g})")
+    command.add_argument("--y", type=bounded("target"), default=None
+                         if what == "simulate" else DEFAULT.target_y,
+                         help=f"goal y, m, |y| <= 1000 (default "
+                         f"{DEFAULT.target_y:g})")
 
 
 def _add_plan_command(sub):
@@ -307,24 +137,56 @@ def _add_plan_command(sub):
     plan = sub.add_parser(
         "plan", help="plan a static-to-static move (paper Sec. IV)",
         description="Plans a static-to-static move from (0, 0) to (x, y) "
-        "with Eq. 9 in the plane of motion. Without --tf it is the "
-        "shortest move under --max-lean-deg (default 0.41 deg, about the "
-        "paper's plan) and --max-torque.")
-    plan.add_argument("--x", type=_finite, default=1.0, help="m")
-    plan.add_argument("--y", type=_finite, default=0.0, help="m")
-    plan.add_argument("--tf", type=_positive, help="fixed duration, s")
-    plan.add_argument("--max-lean-deg", type=_positive)
-    plan.add_argument("--max-torque", type=_positive, help="N m")
+        "in the plane of motion: the shortest one under --max-lean-deg "
+        "and --max-torque, or one of duration --tf under them.  Every "
+        "limit holds in the plan, or the command fails (exit 2).")
+    _add_target(plan, "plan")
+    plan.add_argument("--tf", type=bounded("tf"), help="fixed duration, "
+                      "s, in (0, 1000] (default: the shortest move)")
+    plan.add_argument("--max-lean-deg", type=bounded("max_lean_deg"),
+                      default=DEFAULT.max_lean_deg, help="lean limit, "
+                      "deg, in (0, 90) (default %(default).2f, the "
+                      "paper's)")
+    plan.add_argument("--max-torque", type=bounded("max_torque"),
+                      help="torque limit, N m, in (0, 1e5] (default none)")
     plan.add_argument("--method", choices=("snopt", "ipopt", "nelder-mead"),
-                      default=None, help="default snopt (sech), ipopt "
-                      "(free)")
+                      default=None, help="solver (default snopt for sech, "
+                      "ipopt for free)")
     plan.add_argument("--profile", choices=("sech", "free"), default="sech",
-                      help="Eq. 9 (the paper's) or a free-form minimum-time "
-                      "lean profile")
-    plan.add_argument("--params", help="YAML file of BallbotParameters")
-    plan.add_argument("--json", action="store_true")
+                      help="the lean profile: sech (Eq. 9, the paper's) "
+                      "or free (free-form, minimum time) (default "
+                      "%(default)s)")
+    plan.add_argument("--params", help="YAML file of BallbotParameters "
+                      "(default: Table I)")
+    plan.add_argument("--json", action="store_true", help="one JSON "
+                      "object on stdout, no progress")
     plan.set_defaults(run=_plan)
 
+
+def _add_move_flags(sim):
+    """simulate's flags that override a scenario's fields (default None:
+    the scenario's, or Scenario's defaults, shown)."""
+    _add_target(sim, "simulate")
+    sim.add_argument("--controller", choices=("pid", "lqr"), default=None,
+                     help=f"default {DEFAULT.controller}")
+    sim.add_argument("--no-tracking", action="store_true", default=None,
+                     help="pid only: drop the tracking loop, so nothing "
+                     "feeds the ball position back; the balancing loop "
+                     "follows the planned lean and the ball may stop "
+                     "off the goal (default: tracking on)")
+    sim.add_argument("--feedforward", action="store_true", default=None,
+                     help="add the plan's Eq. 14 torque (default off)")
+    sim.add_argument("--max-lean-deg", type=bounded("max_lean_deg"),
+                     help=f"the plan's lean limit, deg, in (0, 90) "
+                     f"(default {DEFAULT.max_lean_deg:.2f})")
+    sim.add_argument("--profile", choices=("sech", "free"),
+                     help=f"default {DEFAULT.profile}")
+    sim.add_argument("--torque-limit", type=bounded("max_torque"),
+                     help="motor saturation, N m, in (0, 1e5] (default "
+                     "none)")
+    sim.add_argument("--settle", type=bounded("settle"),
+                     help=f"s simulated after the plan ends, in (0, 600] "
+                     f"(default {DEFAULT.settle_s:g})")
 
 
 def _add_simulate_command(sub):
@@ -333,46 +195,47 @@ def _add_simulate_command(sub):
         "simulate", help="plan a move and run it in closed loop",
         description="Plans a static-to-static move of the 3D robot from "
         "(0, 0) to (x, y) and simulates it in closed loop with Coulomb "
-        "friction (exit code 1 if the robot falls).")
-    sim.add_argument("--x", type=_finite, default=1.0, help="m")
-    sim.add_argument("--y", type=_finite, default=1.0, help="m")
-    sim.add_argument("--controller", choices=("pid", "lqr"), default="pid")
-    sim.add_argument("--no-tracking", action="store_true",
-                     help="balancing loop only (feedforward tracking)")
-    sim.add_argument("--feedforward", action="store_true",
-                     help="add the Eq. 14 torque")
-    sim.add_argument("--max-lean-deg", type=_positive,
-                     default=math.degrees(PAPER_MAX_LEAN))
-    sim.add_argument("--profile", choices=("sech", "free"), default="sech")
-    sim.add_argument("--torque-limit", type=_positive, help="N m")
-    sim.add_argument("--settle", type=_positive, default=8.0,
-                     help="s simulated after the plan ends")
-    sim.add_argument("--fall-limit-deg", type=_positive, default=30.0)
+        "friction.  Values: defaults < --scenario < explicit flags.  Exit "
+        "0 if the robot ends within --goal-tolerance of the goal, slower "
+        "than --speed-tolerance, without falling; 1 otherwise.")
+    _add_move_flags(sim)
+    sim.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
+                     default=GOAL_TOLERANCE, help="m (default %(default)g)")
+    sim.add_argument("--speed-tolerance", type=bounded("speed_tolerance"),
+                     default=SPEED_TOLERANCE, help="final speed, m/s "
+                     "(default %(default)g, above the friction stick-slip "
+                     "cycle)")
+    sim.add_argument("--fall-limit-deg", type=bounded("fall_limit_deg"),
+                     default=30.0, help="the run stops as fallen beyond "
+                     "this lean, deg (default %(default)g)")
     sim.add_argument("--integrator", choices=INTEGRATORS,
                      default=_SIMULATE_DEFAULTS["integrator"],
                      help="Drake's integrator (default %(default)s)")
-    sim.add_argument("--accuracy", type=_accuracy,
+    sim.add_argument("--accuracy", type=bounded("accuracy"),
                      default=_SIMULATE_DEFAULTS["accuracy"],
                      help="the integrator's target accuracy, in (0, 1] "
                      "(default %(default)g)")
-    sim.add_argument("--max-step", type=_positive,
+    sim.add_argument("--max-step", type=bounded("max_step"),
                      default=_SIMULATE_DEFAULTS["max_step"],
-                     help="the integrator's largest step, s (default "
-                     "%(default)g)")
+                     help="the integrator's largest step, s, in [1e-6, "
+                     "10] (default %(default)g)")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
-                     "the planner and controllers use")
+                     "the planner and controllers use (default: Table I)")
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
-                     "simulated robot (default: --params)")
-    sim.add_argument("--gains", help="YAML ControllerGains")
-    sim.add_argument("--scenario", help="a bundled scenario name (see "
-                     "ballbot_drake/data/scenarios.yaml) or FILE.yaml[:NAME];"
-                     " it sets the target, controller, profile and the "
-                     "plant's and gains' changes")
-    sim.add_argument("--plots", help="directory for the figures")
-    sim.add_argument("--html", help="file for the Meshcat animation")
-    sim.add_argument("--json", action="store_true")
-    sim.set_defaults(run=_simulate)
-
+                     "simulated robot, the scenario's plant_scale applied "
+                     "to them (default: --params)")
+    sim.add_argument("--gains", help="YAML ControllerGains: the keys it "
+                     "names override the scenario's gains (default: the "
+                     "scenario's)")
+    sim.add_argument("--scenario", help="a bundled scenario name "
+                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME]")
+    sim.add_argument("--plots", help="directory for the figures "
+                     "(default none)")
+    sim.add_argument("--html", help="file for the Meshcat animation "
+                     "(default none)")
+    sim.add_argument("--json", action="store_true", help="one JSON "
+                     "object on stdout, no progress")
+    sim.set_defaults(run=simulate_command)
 
 
 def _add_montecarlo_command(sub):
@@ -381,40 +244,103 @@ def _add_montecarlo_command(sub):
         "montecarlo", help="Monte Carlo of the 3D move under model error",
         description="Runs the (0, 0) -> (x, y) move with sampled plant "
         "parameters, initial lean and sensor noise (distributions: "
-        "ballbot_drake.robustness.MonteCarloSpec) and reports the success "
-        "rate and the final errors.")
-    mc.add_argument("--samples", type=int, default=20)
-    mc.add_argument("--seed", type=int, default=0)
-    mc.add_argument("--workers", type=int, default=1)
-    mc.add_argument("--scheduler", help="Dask scheduler address tcp://...")
-    mc.add_argument("--x", type=_finite, default=1.0)
-    mc.add_argument("--y", type=_finite, default=1.0)
-    mc.add_argument("--histogram", help="PNG of the final errors")
-    mc.add_argument("--json", action="store_true")
-    mc.set_defaults(run=_montecarlo)
+        "ballbot_drake.analysis.MonteCarloSpec) and reports the success "
+        "rate and the final errors.  Exit 1 if any sample failed.")
+    mc.add_argument("--samples", type=integer(1, 100_000), default=20,
+                    help="in [1, 100000] (default %(default)s)")
+    mc.add_argument("--seed", type=integer(0), default=0,
+                    help="random seed, >= 0 (default %(default)s)")
+    mc.add_argument("--workers", type=integer(1), default=1,
+                    help="local processes, at most the samples and 4 x "
+                    "the CPUs unless --force (default %(default)s)")
+    mc.add_argument("--force", action="store_true",
+                    help="allow more than 4 workers per CPU")
+    mc.add_argument("--scheduler", help="Dask scheduler address tcp://... "
+                    "(default: local processes)")
+    mc.add_argument("--connect-timeout", type=bounded("connect_timeout"),
+                    default=5.0, help="s to reach --scheduler (default "
+                    "%(default)g)")
+    mc.add_argument("--sample-timeout", type=bounded("sample_timeout"),
+                    default=120.0, help="s per sample before it is "
+                    "retried once, then failed (default %(default)g)")
+    saved = mc.add_mutually_exclusive_group()
+    saved.add_argument("--results", help="JSON-lines file, one line per "
+                       "finished sample (default none)")
+    saved.add_argument("--resume", help="a --results file to continue: "
+                       "its samples are not run again")
+    _add_target(mc, "montecarlo")
+    mc.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
+                    default=GOAL_TOLERANCE, help="success radius, m "
+                    "(default %(default)g)")
+    mc.add_argument("--histogram", help="PNG of the final errors "
+                    "(default none)")
+    mc.add_argument("--json", action="store_true", help="one JSON "
+                    "object on stdout, no progress")
+    mc.set_defaults(run=montecarlo_command)
+
+
+def _add_scenarios_command(sub):
+    scenarios = sub.add_parser(
+        "scenarios", help="list the named scenarios, one line each")
+    scenarios.add_argument("--file", help="a scenario YAML file (default: "
+                           "the bundled ones)")
+    scenarios.set_defaults(run=_scenarios)
 
 
 def build_parser():
-    parser = _Parser(prog="ballbot-drake", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True,
-                                parser_class=_Parser)
+    parser = _Parser(prog="ballbot-drake", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser,
+                                metavar="{plan,simulate,montecarlo,"
+                                "scenarios}")
     _add_plan_command(sub)
     _add_simulate_command(sub)
     _add_montecarlo_command(sub)
+    _add_scenarios_command(sub)
     return parser
+
+
+@contextlib.contextmanager
+def _quiet_and_interruptible():
+    """Drake's warnings off (an infeasible request is one line) and
+    SIGTERM raised as KeyboardInterrupt, while a command runs."""
+    drake = logging.getLogger("drake")
+    level = drake.level
+    drake.setLevel(logging.ERROR)
+    previous = None
+    with contextlib.suppress(ValueError):  # not the main thread
+        previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        drake.setLevel(level)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
     from ballbot_drake.planning import PlanningError
+    prefix = f"ballbot-drake {args.command}"
     try:
-        return args.run(args)
+        with _quiet_and_interruptible():
+            return args.run(args)
+    except KeyboardInterrupt:
+        print(f"{prefix}: {interrupted_message(args)}", file=sys.stderr)
+        return 130
     except (CommandError, PlanningError, ValueError, KeyError, OSError,
             RuntimeError) as e:
+        if hasattr(e, "completed"):  # ClusterLostError
+            print(f"{prefix}: {str(e).splitlines()[0]}; "
+                  f"{interrupted_message(args)[len('interrupted; '):]}",
+                  file=sys.stderr)
+            return 1
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
-        print(f"ballbot-drake {args.command}: error: {message}",
-              file=sys.stderr)
+        print(f"{prefix}: error: {message}", file=sys.stderr)
         return 2
 
 
