@@ -228,7 +228,8 @@ def _add_simulate_command(sub):
                      "names override the scenario's gains (default: the "
                      "scenario's)")
     sim.add_argument("--scenario", help="a bundled scenario name "
-                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME]")
+                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME] (default "
+                     "none: the defaults shown)")
     sim.add_argument("--plots", help="directory for the figures "
                      "(default none)")
     sim.add_argument("--html", help="file for the Meshcat animation "
@@ -267,7 +268,7 @@ def _add_montecarlo_command(sub):
     saved.add_argument("--results", help="JSON-lines file, one line per "
                        "finished sample (default none)")
     saved.add_argument("--resume", help="a --results file to continue: "
-                       "its samples are not run again")
+                       "its samples are not run again (default none)")
     _add_target(mc, "montecarlo")
     mc.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
                     default=GOAL_TOLERANCE, help="success radius, m "

@@ -108,10 +108,11 @@ def verdict(metrics, goal_tolerance, speed_tolerance):
             f"({1e3 * error:.1f} mm off)")
 
 
-def run_config(args, name, scenario, gains):
+def run_config(args, name, scenario, gains, plant_parameters):
     """The configuration actually run, for the JSON's "config"."""
     return {"scenario": name, **dataclasses.asdict(scenario),
             "gains": dataclasses.asdict(gains),
+            "plant_parameters": dataclasses.asdict(plant_parameters),
             "gain_changes": scenario.gains, "params": args.params,
             "plant_params": args.plant_params, "gains_file": args.gains,
             "integrator": args.integrator, "accuracy": args.accuracy,
@@ -143,7 +144,8 @@ def simulate_command(args):
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
     headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
-    metrics["config"] = run_config(args, name, scenario, gains)
+    metrics["config"] = run_config(args, name, scenario, gains,
+                                   plant_p)
     metrics["files"] = [str(f) for f in write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))

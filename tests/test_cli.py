@@ -18,9 +18,9 @@ def test_plan_json(capsys):
     result = json.loads(out)
     np.testing.assert_allclose(result["tf_s"], 19.50, atol=0.01)
     np.testing.assert_allclose(result["a1_deg"], 0.41, atol=1e-6)
-    assert abs(result["terminal_position_error_rad"]) < 1e-9
+    assert abs(result["terminal_position_error_m"]) < 1e-9
     for key in ("a2_deg", "peak_lean_deg", "peak_torque_Nm",
-                "solve_time_s", "terminal_velocity_error_rad_per_s"):
+                "solve_time_s", "terminal_velocity_error_m_per_s"):
         assert key in result
 
 
@@ -30,9 +30,9 @@ def test_plan_free_profile_json(capsys):
     assert code == 0
     result = json.loads(out)
     assert result["profile"] == "free"
-    assert result["tf"] < 10.0  # the sech plan needs 19.5 s
+    assert result["tf_s"] < 10.0  # the sech plan needs 19.5 s
     assert result["peak_lean_deg"] <= 0.41 * (1 + 1e-6)
-    assert abs(result["terminal_position_error_rad"]) < 1e-9
+    assert abs(result["terminal_position_error_m"]) < 1e-9
 
 
 def test_plan_fixed_tf_text(capsys):
@@ -50,7 +50,7 @@ def test_simulate_json_with_plots_and_html(capsys, tmp_path):
     assert code == 0
     metrics = json.loads(out)
     assert not metrics["fell"]
-    assert metrics["final_error_m"] < 0.01
+    assert metrics["goal_error_m"] < 0.01
     for name in ("fig6_plan", "fig7_compensation", "fig8_body_tracking",
                  "fig9_ball_tracking", "fig10_floor_path"):
         assert (tmp_path / "plots" / f"{name}.png").stat().st_size > 1000
@@ -79,7 +79,7 @@ def test_simulate_with_a_fast_integrator(capsys):
                         "1e-2", "--max-step", "1", "--json")
     assert code == 0
     metrics = json.loads(out)
-    assert metrics["final_error_m"] < 0.01
+    assert metrics["goal_error_m"] < 0.01
     assert metrics["integrator_steps"] < 100
     assert metrics["max_sample_interval_s"] > 0.5
 
@@ -98,15 +98,15 @@ def test_simulate_text_notes_coarse_samples(capsys, fast, noted):
 
 @pytest.mark.parametrize("argv, message", [
     (["plan", "--x", "nan"], "must be finite"),
-    (["plan", "--x", "1", "--tf", "-3"], "must be > 0"),
+    (["plan", "--x", "1", "--tf", "-3"], "--tf: must be in (0, 1000]"),
     (["plan", "--x", "1", "--max-lean-deg", "0.001"], "likely infeasible"),
     (["plan", "--x", "0", "--y", "0"], "nothing to plan"),
     (["simulate", "--controller", "mpc"], "invalid choice: 'mpc'"),
     (["simulate", "--params", "/no/such/file.yaml"], "cannot read"),
     (["simulate", "--controller", "lqr", "--no-tracking"], "--no-tracking"),
-    (["simulate", "--accuracy", "0"], "must be > 0, got '0'"),
+    (["simulate", "--accuracy", "0"], "must be in (0, 1], got '0'"),
     (["simulate", "--accuracy", "3"], "must be in (0, 1], got '3'"),
-    (["simulate", "--max-step", "-1"], "must be > 0, got '-1'"),
+    (["simulate", "--max-step", "-1"], "must be in [1e-06, 10], got '-1'"),
     (["simulate", "--integrator", "rk4"], "invalid choice: 'rk4'"),
 ])
 def test_bad_input_is_one_line_on_stderr(capsys, argv, message):

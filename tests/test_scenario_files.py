@@ -55,4 +55,4 @@ def test_cli_runs_a_scenario_file(tmp_path, capsys):
                  "--json"]) == 0
     metrics = json.loads(capsys.readouterr().out)
     assert metrics["target_position"] == [0.3, 0.0]
-    assert metrics["final_error_m"] < 0.01
+    assert metrics["goal_error_m"] < 0.01
