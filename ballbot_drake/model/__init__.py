@@ -11,7 +11,8 @@ from ballbot_drake.model.yaml_io import (
 from ballbot_drake.model.interface import BallbotState, PlantInterface
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, ParameterView)
-from ballbot_drake.model.plant3d import BallbotPlant3D, build_ballbot_3d
+from ballbot_drake.model.plant3d import (
+    BallbotPlant3D, body_tilt, build_ballbot_3d)
 from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
 from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
 
@@ -22,5 +23,5 @@ __all__ = [
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "PARAMETER_RANGES",
     "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",
-    "read_yaml_text", "strict_yaml_load",
+    "read_yaml_text", "strict_yaml_load", "body_tilt",
 ]

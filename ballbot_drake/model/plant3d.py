@@ -68,3 +68,13 @@ def BallbotPlant3D(*, parameters=None, friction="coulomb",
     diagram = builder.Build()
     diagram.set_name("ballbot_3d")
     return diagram
+
+
+def body_tilt(phi_x, phi_y):
+    """The body's tilt from vertical (rad) for the plane angles phi_x
+    (pitch) and phi_y (roll = -phi_y): arccos(cos phi_x cos phi_y),
+    computed as atan2 of its sine and cosine (accurate near 0; exactly
+    |phi| for one plane).  Works elementwise on numpy arrays."""
+    cx = np.cos(phi_x)
+    return np.arctan2(np.hypot(np.sin(phi_x), cx * np.sin(phi_y)),
+                      cx * np.cos(phi_y))

@@ -10,7 +10,7 @@ from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
-from ballbot_drake.model import PLANES, BallbotParameters
+from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
 
 
 @dataclasses.dataclass
@@ -62,9 +62,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     millisecond steps whenever the ball is nearly stuck.
 
     The run stops at the first step past a fall; the fall time is the
-    interpolated crossing and the logs end there.  Signals the loop does not log (ClosedLoopConfig.
-    log_signals) are replayed afterwards from the integrator's steps with
-    the loop's own systems.
+    interpolated crossing and the logs end there.  Signals the loop does
+    not log (ClosedLoopConfig.log_signals) are replayed afterwards from the
+    integrator's steps with the loop's own systems.
 
     Args:
         t_final: s (default: the plan's end + settle_time), <=
@@ -87,10 +87,12 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         max_steps, max_wall_s: the run's budget (RuntimeError past it).
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
-    peak_lean_deg, peak_torque (N m), peak_compensation_deg, fell,
-    sim_time_s, wall_time_s, integrator_steps, and the lateral planes'
-    final errors against the plan.  The peaks are of the samples (the
-    integrator's steps, or the loggers' with log_period > 0), and
+    peak_lean_deg (the body's tilt from vertical, both planes),
+    peak_plane_lean_deg ([x, y] per plane), peak_torque (N m),
+    peak_compensation_deg, fell, sim_time_s, wall_time_s,
+    integrator_steps, and the lateral planes' final errors against the
+    plan.  The peaks are of the samples (the integrator's steps, or the
+    loggers' with log_period > 0), and
     max_sample_interval_s (the longest gap between samples) says how
     coarse they were: a long-step integrator can miss a peak between
     them.
@@ -308,17 +310,32 @@ class _Log:
         return self._data
 
 
+def _peak_tilt_deg(states, plane_lean):
+    """The body's largest tilt from vertical (deg): with pitch phi_x and
+    roll -phi_y, ballbot_drake.model.body_tilt (exact for a single
+    plane).  Planes
+    logged at different times fall back to the tilt of the per-plane
+    peaks (an upper bound)."""
+    phi = [states[plane][1] for plane in PLANES if plane in states]
+    if len(phi) == 1:
+        return plane_lean[PLANES.index(next(iter(states)))]
+    if phi[0].shape != phi[1].shape:
+        a, b = np.radians(plane_lean)
+        return float(np.degrees(np.arccos(np.cos(a) * np.cos(b))))
+    return float(np.degrees(np.max(body_tilt(phi[0], phi[1]))))
+
+
 def _metrics(result, closed_loop, fell, wall, sim_time, steps):
     final_position, final_velocity, final_lean = [0.0, 0.0], [0.0, 0.0], \
         [0.0, 0.0]
-    peak_lean, peak_torque, peak_comp = 0.0, 0.0, 0.0
+    plane_lean, peak_torque, peak_comp = [0.0, 0.0], 0.0, 0.0
     tracking_error = [0.0, 0.0]
     for plane, x in result.states.items():
         i = PLANES.index(plane)
         pos, vel = result.floor_position(plane)
         final_position[i], final_velocity[i] = float(pos[-1]), float(vel[-1])
         final_lean[i] = float(np.degrees(x[1, -1]))
-        peak_lean = max(peak_lean, float(np.degrees(np.max(np.abs(x[1])))))
+        plane_lean[i] = float(np.degrees(np.max(np.abs(x[1]))))
         peak_torque = max(peak_torque,
                           float(np.max(np.abs(result.torques[plane]))))
         if "phi_compensation" in result.logs[plane]:
@@ -331,7 +348,8 @@ def _metrics(result, closed_loop, fell, wall, sim_time, steps):
         "final_position": final_position,
         "final_velocity": final_velocity,
         "final_lean_deg": final_lean,
-        "peak_lean_deg": peak_lean,
+        "peak_lean_deg": _peak_tilt_deg(result.states, plane_lean),
+        "peak_plane_lean_deg": plane_lean,
         "peak_torque": peak_torque,
         "peak_compensation_deg": peak_comp,
         "fell": bool(fell["value"]),
