@@ -151,3 +151,60 @@ def test_compose_bad_input(library):
         compose(library, [(np.nan, 0.0)])
     with pytest.raises(ValueError, match="repeats"):
         compose(library, [(0.0, 0.0)])
+
+
+def _write_with_checksum(filename, payload):
+    """A hand edit with the checksum recomputed (as save() does)."""
+    import hashlib
+    payload = {k: v for k, v in payload.items() if k != "sha256"}
+    text = json.dumps(payload, sort_keys=True)
+    payload["sha256"] = hashlib.sha256(text.encode()).hexdigest()
+    filename.write_text(json.dumps(payload))
+
+
+def test_hand_edited_library_with_recomputed_checksum_is_rejected(
+        library, tmp_path):
+    filename = tmp_path / "library.json"
+    library.save(filename)
+    assert PrimitiveLibrary.load(filename) == library
+    payload = json.loads(filename.read_text())
+    payload["primitives"][1]["duration"] *= 1.01
+    _write_with_checksum(filename, payload)
+    with pytest.raises(ValueError, match=r"primitive 1 \(static, 3 m\) "
+                       r"does not reach its end state: ball angle \(rad\) "
+                       r"off by .*tolerance 1e-05"):
+        PrimitiveLibrary.load(filename)
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda pl: pl["primitives"][0].update(duration=-1.0),
+     r"primitive 0: duration must be finite and > 0, got -1.0"),
+    (lambda pl: pl["primitives"][0].update(kind="bogus"),
+     r"primitive 0: kind must be one of .*got 'bogus'"),
+    (lambda pl: pl["primitives"][1].update(colour="red"),
+     r"primitive 1: unknown field\(s\) \['colour'\]"),
+    (lambda pl: pl["primitives"][0].update(distance="2.0"),
+     r"primitive 0: distance must be a number, got '2.0'"),
+    (lambda pl: pl["primitives"][0].update(accelerations=[0.0, "x"]),
+     r"primitive 0: accelerations\[1\] must be a finite number"),
+    (lambda pl: pl["primitives"][0].pop("duration"),
+     r"primitive 0: missing field\(s\) \['duration'\]"),
+    (lambda pl: pl.update(extra=1), r"unknown keys \['extra'\]"),
+])
+def test_library_schema_errors_name_the_primitive_and_field(
+        library, tmp_path, edit, message):
+    filename = tmp_path / "library.json"
+    library.save(filename)
+    payload = json.loads(filename.read_text())
+    edit(payload)
+    _write_with_checksum(filename, payload)
+    with pytest.raises(ValueError, match=message):
+        PrimitiveLibrary.load(filename)
+
+
+def test_library_with_a_list_root_is_rejected(tmp_path):
+    filename = tmp_path / "library.json"
+    filename.write_text(json.dumps(["format", "primitives"]))
+    with pytest.raises(ValueError, match="must be a JSON object, got a "
+                       "list"):
+        PrimitiveLibrary.load(filename)

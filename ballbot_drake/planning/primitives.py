@@ -22,6 +22,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics
 from ballbot_drake.parallel import ordered_map
+from ballbot_drake.planning.ball import solve_ball_trajectory
 from ballbot_drake.planning.freeform import (
     FreeformBodyTrajectory, plan_freeform_move)
 from ballbot_drake.planning.plans import (
@@ -123,17 +124,31 @@ class PrimitiveLibrary:
         expected = parameters or BallbotParameters()
         try:
             payload = json.loads(Path(filename).read_text())
-            checksum = payload.pop("sha256")
-            text = json.dumps(payload, sort_keys=True)
-        except (OSError, ValueError, KeyError, AttributeError) as e:
+        except (OSError, ValueError) as e:
             raise ValueError(f"cannot read the primitive library "
                              f"{filename}: {e}") from e
+        if not isinstance(payload, dict):
+            raise ValueError(f"the primitive library {filename} must be a "
+                             f"JSON object, got a {type(payload).__name__}")
+        unknown = sorted(set(payload) - set(_ROOT_KEYS))
+        missing = sorted(set(_ROOT_KEYS) - set(payload))
+        if unknown or missing:
+            raise ValueError(f"the primitive library {filename}: unknown "
+                             f"keys {unknown}, missing keys {missing}; "
+                             f"expected {list(_ROOT_KEYS)}")
+        checksum = payload.pop("sha256")
+        text = json.dumps(payload, sort_keys=True)
         if hashlib.sha256(text.encode()).hexdigest() != checksum:
             raise ValueError(f"the primitive library {filename} is "
                              f"corrupted (checksum mismatch)")
         if payload.get("format") != FORMAT:
             raise ValueError(f"{filename} is not a {FORMAT} file")
-        stored = BallbotParameters(**payload["parameters"])
+        if not isinstance(payload["parameters"], dict):
+            raise ValueError(f"{filename}: 'parameters' must be an object")
+        try:
+            stored = BallbotParameters(**payload["parameters"])
+        except TypeError as e:
+            raise ValueError(f"{filename}: bad 'parameters': {e}") from e
         if stored != expected:
             changed = [name for name in dataclasses.asdict(stored)
                        if getattr(stored, name) != getattr(expected, name)]
@@ -141,9 +156,104 @@ class PrimitiveLibrary:
                 f"the primitive library {filename} is stale: planned for "
                 f"other parameters ({', '.join(changed)} differ); "
                 f"regenerate it")
-        primitives = tuple(Primitive(**{**p, "accelerations": tuple(
-            p["accelerations"])}) for p in payload["primitives"])
+        if not isinstance(payload.get("primitives"), list):
+            raise ValueError(f"{filename}: 'primitives' must be a list")
+        primitives = tuple(
+            _primitive_from_record(filename, i, record)
+            for i, record in enumerate(payload["primitives"]))
+        for i, primitive in enumerate(primitives):
+            check_primitive_terminal(stored, primitive,
+                                     f"{filename}: primitive {i}")
         return cls(parameters=stored, primitives=primitives)
+
+
+#: The largest terminal errors (rad, rad/s) a stored primitive's replayed
+#: ball trajectory and body angle may have on load: 10 x the free-form
+#: planner's terminal tolerance (1e-6).
+LOAD_TOLERANCE = 1e-5
+
+_ROOT_KEYS = ("format", "parameters", "primitives", "sha256")
+
+_FIELDS = ("distance", "max_lean", "duration", "accelerations", "kind",
+           "speed")
+
+
+def _number(where, name, value, positive):
+    """A stored number, finite and > 0 (``positive``) or >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where}: {name} must be a number, got "
+                         f"{value!r:.60}")
+    if not np.isfinite(value) or not (value > 0 if positive
+                                      else value >= 0):
+        relation = "> 0" if positive else ">= 0"
+        raise ValueError(f"{where}: {name} must be finite and {relation}, "
+                         f"got {value!r}")
+    return float(value)
+
+
+def _primitive_from_record(filename, index, record):
+    """A Primitive from one stored record, its schema checked: known
+    fields only, kind in KINDS, finite numbers, positive durations,
+    distances and leans; ValueError naming the primitive and field."""
+    where = f"{filename}: primitive {index}"
+    if not isinstance(record, dict):
+        raise ValueError(f"{where} must be an object, got "
+                         f"{type(record).__name__}")
+    unknown = sorted(set(record) - set(_FIELDS))
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown}; expected "
+                         f"{sorted(_FIELDS)}")
+    missing = sorted(set(_FIELDS) - {"kind", "speed"} - set(record))
+    if missing:
+        raise ValueError(f"{where}: missing field(s) {missing}")
+    kind = record.get("kind", "static")
+    if kind not in KINDS:
+        raise ValueError(f"{where}: kind must be one of {KINDS}, got "
+                         f"{kind!r:.60}")
+    values = {name: _number(where, name, record[name], True)
+              for name in ("distance", "max_lean", "duration")}
+    speed = _number(where, "speed", record.get("speed", 0.0),
+                    kind != "static")
+    accelerations = record["accelerations"]
+    if not isinstance(accelerations, list) or len(accelerations) < 2:
+        raise ValueError(f"{where}: accelerations must be a list of >= 2 "
+                         f"numbers")
+    accelerations = tuple(_signed(where, j, a)
+                          for j, a in enumerate(accelerations))
+    return Primitive(accelerations=accelerations, kind=kind, speed=speed,
+                     **values)
+
+
+def _signed(where, j, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not np.isfinite(value):
+        raise ValueError(f"{where}: accelerations[{j}] must be a finite "
+                         f"number, got {value!r:.60}")
+    return float(value)
+
+
+def check_primitive_terminal(parameters, primitive, where,
+                             tolerance=LOAD_TOLERANCE):
+    """Replays a primitive's ball trajectory (solve_ball_trajectory,
+    Eq. 8 by quadrature) from its body-angle knots and raises ValueError
+    naming ``where`` if it does not end at its distance and end speed,
+    upright and at rest in lean, within ``tolerance`` (rad, rad/s)."""
+    p = parameters
+    body = primitive.body()
+    ball = solve_ball_trajectory(p, body, 0.0, primitive.start_speed / p.r)
+    theta, thetadot = ball.value(body.tf).ravel()
+    phi, phidot, _ = body.evaluate(np.array([body.tf]))
+    errors = {"ball angle (rad)": theta - primitive.distance / p.r,
+              "ball rate (rad/s)": thetadot - primitive.end_speed / p.r,
+              "lean (rad)": phi[0], "lean rate (rad/s)": phidot[0]}
+    bad = {name: float(e) for name, e in errors.items()
+           if not abs(e) <= tolerance}
+    if bad:
+        text = ", ".join(f"{name} off by {e:.3g}" for name, e in bad.items())
+        raise ValueError(
+            f"{where} ({primitive.kind}, {primitive.distance:g} m) does not "
+            f"reach its end state: {text} (tolerance {tolerance:g}); the "
+            f"file was edited or is corrupted; regenerate it")
 
 
 def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
