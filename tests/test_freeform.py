@@ -93,3 +93,27 @@ def test_free_form_bad_input():
                            tf_bounds=(0.5, 5.0))
     with pytest.raises(ValueError, match="accelerations must be finite"):
         FreeformBodyTrajectory([0.0, np.inf], 1.0)
+
+
+def test_free_form_time_budget_is_enforced():
+    import time
+    for method in ("ipopt", "snopt"):
+        start = time.perf_counter()
+        with pytest.raises(PlanningError, match=r"the free-form plan \(.*\) "
+                           r"exceeded "
+                           r"its time budget max_solve_time_s = 0.01 s"):
+            plan_freeform_move(P, 0.0, 1 / P.r, max_solve_time_s=0.01,
+                               method=method, warm_start=False)
+        assert time.perf_counter() - start < 5.0
+    with pytest.raises(ValueError, match="max_solve_time_s must be > 0"):
+        plan_freeform_move(P, 0.0, 1.0, max_solve_time_s=0.0)
+    with pytest.raises(ValueError, match="max_iterations must be an "
+                       "integer >= 1"):
+        plan_freeform_move(P, 0.0, 1.0, max_iterations=2.5)
+
+
+def test_free_form_iteration_limit_is_passed_to_the_solver():
+    with pytest.raises(PlanningError, match="(Maximum_Iterations|"
+                       "Maximum Number of Iterations|info 3[12])"):
+        plan_freeform_move(P, 0.0, 1 / P.r, max_iterations=1,
+                           warm_start=False)

@@ -12,6 +12,7 @@ denser one.
 """
 
 import dataclasses
+import numbers
 
 import numpy as np
 
@@ -25,14 +26,15 @@ from ballbot_drake.planning.ball import (
 from ballbot_drake.planning.body import (
     BodyTrajectory, piecewise_polynomial_from_coefficients)
 from ballbot_drake.planning.checks import (
-    MAX_ANGLE, MAX_DISTANCE, MAX_TORQUE, PlanningError, check_finite_value,
-    check_lean, check_positive, check_tf_bounds, format_deg)
+    MAX_ANGLE, MAX_DISTANCE, MAX_DURATION, MAX_TORQUE, PlanningError,
+    check_finite_value, check_lean, check_positive, check_tf_bounds,
+    format_deg)
 from ballbot_drake.planning.plans import (
     Plan3D, PlanarPlan, PlaneResult, PlaneState, SolveInfo,
     make_planar_plan, plane_plan_from_floor)
 from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.toolkit import (
-    PEAKS, SmoothFunction, peak_rows, solve)
+    PEAKS, SmoothFunction, SolveBudget, peak_rows, solve)
 
 _DEG = np.pi / 180.0
 
@@ -224,13 +226,13 @@ class _FreeformRows:
         return np.concatenate(rows, axis=1)
 
 
-def _freeform_program(rows, bounds, max_lean_accel, tf_bounds):
+def _freeform_program(rows, bounds, max_lean_accel, tf_bounds, budget=None):
     """The min-time program under bounds = [lean, rate, torque]:
-    (prog, z, function)."""
+    (prog, z, function); its evaluations stop once ``budget`` is spent."""
     N = rows.N
     L = rows.lean_s.size
     lean_bound, rate_bound, torque_bound = bounds
-    function = SmoothFunction(rows)
+    function = SmoothFunction(rows, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(N + 2, "z")
     prog.AddLinearCost([1.0], 0.0, [z[N + 1]])
@@ -289,31 +291,37 @@ def _tightened(bounds, peaks, limits):
 
 
 def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
-                feasibility_tolerance):
+                feasibility_tolerance, budget):
     """One solve under ``bounds``, then with the ``other`` solver from the
-    same start if it fails.  Returns (result, seconds, status,
-    evaluations, z, the method that solved, the other left)."""
-    prog, z, function = _freeform_program(rows, bounds,
-                                          limits.max_lean_accel, tf_bounds)
+    same start if it fails (and the budget is not spent).  Returns
+    (result, seconds, status, evaluations, z, the method that solved, the
+    other left)."""
+    prog, z, function = _freeform_program(
+        rows, bounds, limits.max_lean_accel, tf_bounds, budget)
     result, elapsed, status = solve(prog, method, guess,
-                                    feasibility_tolerance)
+                                    feasibility_tolerance, budget=budget)
     evaluations = function.evaluations
+    if not result.is_success():
+        budget.check(f"{method}: {status}")
     if not result.is_success() and other is not None:
         first = status
         method, other = other, None
         prog, z, function = _freeform_program(
-            rows, bounds, limits.max_lean_accel, tf_bounds)
+            rows, bounds, limits.max_lean_accel, tf_bounds, budget)
         result, spent, status = solve(prog, method, guess,
-                                      feasibility_tolerance)
+                                      feasibility_tolerance, budget=budget)
         elapsed += spent
         evaluations += function.evaluations
         status = f"{first}; then {method}: {status}"
+        if not result.is_success():
+            budget.check(status)
     return result, elapsed, status, evaluations, z, method, other
 
 
 def _check_freeform_request(theta_start, theta_target, thetadot_target,
                             phif, phidotf, limits, friction,
-                            friction_velocity_scale, num_segments):
+                            friction_velocity_scale, num_segments,
+                            max_solve_time_s, max_iterations):
     if theta_target is None:
         raise ValueError("theta_target is required")
     for name, value in (("theta_start", theta_start),
@@ -327,6 +335,13 @@ def _check_freeform_request(theta_start, theta_target, thetadot_target,
     dynamics.check_friction_model(friction)
     if num_segments < 4:
         raise ValueError(f"num_segments must be >= 4, got {num_segments}")
+    check_positive("max_solve_time_s", max_solve_time_s, allow_none=False,
+                   limit=MAX_DURATION)
+    if max_iterations is not None and (
+            isinstance(max_iterations, bool) or not isinstance(
+                max_iterations, numbers.Integral) or max_iterations < 1):
+        raise ValueError(f"max_iterations must be an integer >= 1 or None, "
+                         f"got {max_iterations!r}")
 
 
 def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
@@ -339,7 +354,8 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
                        terminal_tolerance=1e-6, warm_start=True,
                        feasibility_tolerance=1e-9,
                        friction_velocity_scale=(
-                           dynamics.DEFAULT_FRICTION_VELOCITY_SCALE)):
+                           dynamics.DEFAULT_FRICTION_VELOCITY_SCALE),
+                       max_solve_time_s=30.0, max_iterations=None):
     """The shortest move of one plane from ``start`` (a PlaneState;
     default at rest at theta_start) to the ball angle ``theta_target``
     (rad) and rate ``thetadot_target``, ending with lean ``phif`` and rate
@@ -354,14 +370,21 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
 
     terminal_tolerance: the largest terminal errors (rad, rad/s) of the
     replayed plan that is returned; feasibility_tolerance: the solver's.
+    max_solve_time_s: the time budget (s, wall clock) of all the solves
+    (IPOPT's max_cpu_time and max_wall_time, SNOPT's "Time limit");
+    max_iterations: the solver's iteration limit (IPOPT max_iter, SNOPT
+    major iterations; None: their defaults).
     Returns a FreeformPlan; raises ValueError for bad input and
-    PlanningError when no plan is found."""
+    PlanningError when no plan is found (or the budget is spent)."""
     p = BallbotParameters() if parameters is None else parameters
     limits = FreeformLimits(max_lean, max_lean_rate, max_lean_accel,
                             max_torque)
     _check_freeform_request(theta_start, theta_target, thetadot_target,
                             phif, phidotf, limits, friction,
-                            friction_velocity_scale, num_segments)
+                            friction_velocity_scale, num_segments,
+                            max_solve_time_s, max_iterations)
+    budget = SolveBudget(max_solve_time_s, max_iterations,
+                         what="the free-form plan")
     start = start or PlaneState(theta=float(theta_start))
     N = int(num_segments)
     tf_min, tf_max = check_tf_bounds(tf_bounds)
@@ -376,7 +399,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
     for _ in range(4):
         result, elapsed, status, evaluations, z, method, other = \
             _solve_once(rows, bounds, limits, (tf_min, tf_max), method,
-                        other, guess, feasibility_tolerance)
+                        other, guess, feasibility_tolerance, budget)
         total_time += elapsed
         total_evaluations += evaluations
         if not result.is_success():
@@ -400,6 +423,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
         bounds = _tightened(bounds, peaks, limits)
         if bounds is None:
             break
+        budget.check("tightening its bounds")
         guess = zs
     _check_freeform_terminal(plane, terminal_tolerance, method)
     info = SolveInfo(solver=method, iterations=total_evaluations,

@@ -246,15 +246,20 @@ class SmoothFunction:
 
     _H = 1e-30
 
-    def __init__(self, F):
+    def __init__(self, F, budget=None):
         self._F = F
         self._key = None
         self.evaluations = 0
+        #: A SolveBudget: once spent, an evaluation raises (the solvers
+        #: whose own time limit is not honoured stop there).
+        self.budget = budget
 
     def value_and_jacobian(self, z):
         z = np.asarray(z, dtype=float)
         key = z.tobytes()
         if key != self._key:
+            if self.budget is not None and self.budget.is_spent():
+                raise PlanningError("time budget spent")
             self.evaluations += 1
             # Row 0: the point itself (real arithmetic in complex dtype);
             # rows 1..n: the complex-step perturbations.
@@ -280,7 +285,10 @@ class SmoothFunction:
 
 
 def _solver_with_options(method, feasibility_tolerance,
-                         optimality_tolerance):
+                         optimality_tolerance, time_limit=None,
+                         max_iterations=None):
+    """The solver and its options; ``time_limit`` (s) and
+    ``max_iterations`` (None: the solver's defaults) bound its run."""
     if method == "snopt":
         solver = SnoptSolver()
         options = SolverOptions()
@@ -297,6 +305,11 @@ def _solver_with_options(method, feasibility_tolerance,
         # No gradient check at the start (it costs an evaluation; the
         # complex-step Jacobians are tested against central differences).
         options.SetOption(sid, "Verify level", -1)
+        if time_limit is not None:
+            options.SetOption(sid, "Time limit", float(time_limit))
+        if max_iterations is not None:
+            options.SetOption(sid, "Major iterations limit",
+                              int(max_iterations))
     elif method == "ipopt":
         solver = IpoptSolver()
         options = SolverOptions()
@@ -304,6 +317,11 @@ def _solver_with_options(method, feasibility_tolerance,
         options.SetOption(sid, "tol", 1e-10)
         options.SetOption(sid, "constr_viol_tol", feasibility_tolerance)
         options.SetOption(sid, "print_level", 0)
+        if time_limit is not None:
+            options.SetOption(sid, "max_cpu_time", float(time_limit))
+            options.SetOption(sid, "max_wall_time", float(time_limit))
+        if max_iterations is not None:
+            options.SetOption(sid, "max_iter", int(max_iterations))
     else:
         raise ValueError(f"unknown method {method!r}; expected one of "
                          f"{METHODS}")
@@ -313,14 +331,24 @@ def _solver_with_options(method, feasibility_tolerance,
 
 
 def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
-          optimality_tolerance=1e-6):
+          optimality_tolerance=1e-6, budget=None):
     """Solves ``prog`` from ``guess`` with "snopt" or "ipopt"; returns
     (result, wall time s, status text).  When SNOPT stalls (info 41) IPOPT
-    finishes from where it stopped (the status says so)."""
-    solver, options = _solver_with_options(method, feasibility_tolerance,
-                                           optimality_tolerance)
+    finishes from where it stopped (the status says so).  ``budget`` (a
+    SolveBudget) bounds the solver's time and iterations."""
+    time_limit, max_iterations = (None, None) if budget is None else (
+        budget.remaining(), budget.max_iterations)
+    solver, options = _solver_with_options(
+        method, feasibility_tolerance, optimality_tolerance, time_limit,
+        max_iterations)
     start = time.perf_counter()
-    result = solver.Solve(prog, guess, options)
+    try:
+        result = solver.Solve(prog, guess, options)
+    except RuntimeError as e:
+        if budget is None or not budget.is_spent():
+            raise
+        budget.check(f"stopped during the {method} solve", e)
+        raise  # not reached: check raises once the budget is spent
     details = result.get_solver_details()
     status = (f"info {details.info}" if method == "snopt"
               else details.ConvertStatusToString())
@@ -330,11 +358,40 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
         # where SNOPT stopped, finishes the solve (the plan says so).
         retry, _, retry_status = solve(
             prog, "ipopt", result.GetSolution(), feasibility_tolerance,
-            optimality_tolerance)
+            optimality_tolerance, budget)
         status = f"{status}; then ipopt: {retry_status}"
         result = retry
     elapsed = time.perf_counter() - start
     return result, elapsed, status
+
+
+class SolveBudget:
+    """A planner's time (s, wall clock from creation) and solver
+    iteration budget; ``check(detail)`` raises PlanningError naming ``what``
+    and the budget once the time is spent."""
+
+    def __init__(self, seconds, max_iterations=None, name="max_solve_time_s",
+                 what="the plan"):
+        self.seconds, self.max_iterations = float(seconds), max_iterations
+        self.name, self.what = name, what
+        self._start = time.perf_counter()
+
+    def spent(self):
+        return time.perf_counter() - self._start
+
+    def remaining(self):
+        """Seconds left (at least 1 ms: the solvers refuse 0)."""
+        return max(1e-3, self.seconds - self.spent())
+
+    def is_spent(self):
+        return self.spent() >= self.seconds
+
+    def check(self, detail, cause=None):
+        if self.is_spent():
+            raise PlanningError(
+                f"{self.what} ({detail}) exceeded its time budget {self.name} = "
+                f"{self.seconds:g} s (spent {self.spent():.3g} s); raise "
+                f"{self.name} or simplify the request") from cause
 
 
 def penalty_cost(position_error, velocity_error, T, weights):
