@@ -117,3 +117,22 @@ def test_free_form_iteration_limit_is_passed_to_the_solver():
                        "Maximum Number of Iterations|info 3[12])"):
         plan_freeform_move(P, 0.0, 1 / P.r, max_iterations=1,
                            warm_start=False)
+
+
+def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
+    limits = dict(max_lean=10 * DEG, max_lean_rate=10 * DEG,
+                  max_lean_accel=20 * DEG)
+    plan = plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0), **limits)
+    for plane in (plan.x, plan.y):
+        assert abs(plane.terminal_position_error) < 1e-6
+        assert abs(plane.terminal_velocity_error) < 1e-6
+    # Without the correction the rotation misses (~24 mm per plane) and
+    # the final check says so.
+    import ballbot_drake.planning.freeform as freeform
+    monkeypatch.setattr(freeform, "_corrected_rotation",
+                        lambda p, a, t0, tf, *rest: FreeformBodyTrajectory(
+                            a, tf, t0=t0))
+    with pytest.raises(PlanningError, match=r"plan_freeform_move_3d "
+                       r"returned a plan whose terminal errors .* exceed "
+                       r"the tolerance 1e-06"):
+        plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0), **limits)

@@ -126,3 +126,58 @@ def test_failed_samples_are_reported_not_missing(tmp_path):
     assert out["failed"] == {0: "RuntimeError: diverged",
                              1: "RuntimeError: diverged"}
     assert out["success_rate"] == 0.0 and np.all(np.isnan(out["errors"]))
+
+
+def _slow_record_sample(args):
+    time.sleep(0.3)
+    return _record_sample(args)
+
+
+def _slow_square(x):
+    time.sleep(0.3)
+    return x * x
+
+
+@pytest.mark.slow_fault
+@time_limit(60)
+def test_interrupt_leaves_no_worker_and_keeps_finished_results(tmp_path):
+    import multiprocessing
+    path = tmp_path / "results.jsonl"
+
+    def interrupt(done, total):
+        if done >= 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        montecarlo(samples=12, workers=2, seed=3, results_file=path,
+                   sample_function=_slow_record_sample, progress=interrupt)
+    assert multiprocessing.active_children() == []
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    assert len(lines) >= 2 and all("error_m" in line for line in lines)
+
+
+@pytest.mark.slow_fault
+@time_limit(60)
+def test_lost_dask_scheduler_raises_cluster_lost_with_completed():
+    pytest.importorskip("distributed")
+    import threading
+    from distributed import Client, LocalCluster
+    from ballbot_drake.parallel import ClusterLostError
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1,
+                           processes=False, dashboard_address=":0")
+    client = Client(cluster)
+    seen = []
+    try:
+        def close_after_two(index, result):
+            seen.append(index)
+            if len(seen) == 2:
+                threading.Thread(target=cluster.close).start()
+
+        with pytest.raises(ClusterLostError, match="cluster was lost") as e:
+            ordered_map(_slow_square, list(range(40)), scheduler=client,
+                        on_result=close_after_two)
+        assert len(e.value.completed) >= 2
+        assert all(e.value.completed[i] == i * i for i in e.value.completed)
+    finally:
+        client.close()
+        cluster.close()

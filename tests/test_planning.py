@@ -388,3 +388,47 @@ def test_replayed_plan_keeps_the_velocity_scale_it_was_made_for():
     np.testing.assert_allclose(
         plan.torque(t), planned_torque(P, body, plan.ball, t, "coulomb",
                                        0.05), rtol=0, atol=1e-12)
+
+
+def test_every_planner_checks_its_terminal_error():
+    from ballbot_drake.planning import (
+        PlanningError, Waypoint, plan_static_move,
+        plan_static_move_nelder_mead, plan_waypoints)
+    from ballbot_drake import BallbotParameters
+    p = BallbotParameters()
+    miss = r"terminal errors .* exceed the tolerance 1e-16"
+    with pytest.raises(PlanningError, match=miss):
+        plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(1.0),
+                         terminal_tolerance=1e-16)
+    with pytest.raises(PlanningError, match=miss):
+        plan_static_move_nelder_mead(p, 0.0, 1 / p.r,
+                                     terminal_tolerance=1e-16)
+    with pytest.raises(PlanningError, match=miss):
+        plan_waypoints(p, [Waypoint(position=(1.0, 0.5))],
+                       max_lean=np.radians(1.0), terminal_tolerance=1e-16)
+
+
+def test_solver_chatter_is_silenced_and_folded_into_the_error(capfd,
+                                                              caplog):
+    from ballbot_drake.planning import PlanningError, plan_freeform_move
+    from ballbot_drake import BallbotParameters
+    p = BallbotParameters()
+    with pytest.raises(PlanningError, match=r"maximum iteration limit"):
+        plan_freeform_move(p, 0.0, 1 / p.r, max_iterations=1,
+                           warm_start=False)
+    with pytest.raises(PlanningError, match="no static plan"):
+        toolkit_infeasible = dict(max_lean=np.radians(0.01), tf_bounds=(
+            0.5, 2.0))
+        from ballbot_drake.planning import plan_static_move
+        plan_static_move(p, 0.0, 10 / p.r, **toolkit_infeasible)
+    out, err = capfd.readouterr()
+    assert out == "" and "WARNING" not in err and "XXX" not in err
+    assert not [r for r in caplog.records if r.name == "drake"]
+
+
+def test_quiet_solver_restores_stdout(capfd):
+    import os
+    with toolkit.quiet_solver([]):
+        os.write(1, b"XXX Singular basis\n")
+    os.write(1, b"after\n")
+    assert capfd.readouterr().out == "after\n"

@@ -6,7 +6,11 @@ complex-step Jacobian wrapper, the solver set-up with its fallback, the
 paper's Eq. 10 cost and the small-angle initial guess.
 """
 
+import contextlib
 import functools
+import logging
+import os
+import sys
 import time
 
 import numpy as np
@@ -330,6 +334,31 @@ def _solver_with_options(method, feasibility_tolerance,
     return solver, options
 
 
+@contextlib.contextmanager
+def quiet_solver(messages):
+    """Silences a solve: file descriptor 1 goes to /dev/null (SNOPT's and
+    IPOPT's own prints, e.g. "XXX Singular basis"), and the "drake"
+    logger's records are appended to ``messages`` instead of logged."""
+    def collect(record):
+        messages.append(record.getMessage())
+        return False
+
+    logger = logging.getLogger("drake")
+    logger.addFilter(collect)
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield messages
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+        logger.removeFilter(collect)
+
+
 def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
           optimality_tolerance=1e-6, budget=None):
     """Solves ``prog`` from ``guess`` with "snopt" or "ipopt"; returns
@@ -342,8 +371,10 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
         method, feasibility_tolerance, optimality_tolerance, time_limit,
         max_iterations)
     start = time.perf_counter()
+    messages = []
     try:
-        result = solver.Solve(prog, guess, options)
+        with quiet_solver(messages):
+            result = solver.Solve(prog, guess, options)
     except RuntimeError as e:
         if budget is None or not budget.is_spent():
             raise
@@ -352,6 +383,8 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
     details = result.get_solver_details()
     status = (f"info {details.info}" if method == "snopt"
               else details.ConvertStatusToString())
+    if messages and not result.is_success():
+        status += "; " + " ".join(m.split("  Hint:")[0] for m in messages)
     if method == "snopt" and not result.is_success() and details.info == 41:
         # "Current point cannot be improved": SNOPT's line search stalls
         # near round-off or where the lean-peak rows switch; IPOPT, started
