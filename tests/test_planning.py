@@ -392,17 +392,14 @@ def test_replayed_plan_keeps_the_velocity_scale_it_was_made_for():
 
 def test_every_planner_checks_its_terminal_error():
     from ballbot_drake.planning import (
-        PlanningError, Waypoint, plan_static_move,
-        plan_static_move_nelder_mead, plan_waypoints)
+        PlanningError, Waypoint, plan_static_move, plan_waypoints)
     from ballbot_drake import BallbotParameters
     p = BallbotParameters()
     miss = r"terminal errors .* exceed the tolerance 1e-16"
     with pytest.raises(PlanningError, match=miss):
         plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(1.0),
                          terminal_tolerance=1e-16)
-    with pytest.raises(PlanningError, match=miss):
-        plan_static_move_nelder_mead(p, 0.0, 1 / p.r,
-                                     terminal_tolerance=1e-16)
+    # Nelder-Mead: test_nelder_mead_budget_and_terminal_tolerance.
     with pytest.raises(PlanningError, match=miss):
         plan_waypoints(p, [Waypoint(position=(1.0, 0.5))],
                        max_lean=np.radians(1.0), terminal_tolerance=1e-16)
