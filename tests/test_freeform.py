@@ -128,7 +128,7 @@ def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
         assert abs(plane.terminal_velocity_error) < 1e-6
     # Without the correction the rotation misses (~24 mm per plane) and
     # the final check says so.
-    import ballbot_drake.planning.freeform as freeform
+    import ballbot_drake.planning.freeform_3d as freeform
     monkeypatch.setattr(freeform, "_corrected_rotation",
                         lambda p, a, t0, tf, *rest: FreeformBodyTrajectory(
                             a, tf, t0=t0))

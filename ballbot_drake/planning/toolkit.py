@@ -422,8 +422,8 @@ class SolveBudget:
     def check(self, detail, cause=None):
         if self.is_spent():
             raise PlanningError(
-                f"{self.what} ({detail}) exceeded its time budget {self.name} = "
-                f"{self.seconds:g} s (spent {self.spent():.3g} s); raise "
+                f"{self.what} ({detail}) exceeded its time budget "
+                f"{self.name} = {self.seconds:g} s (spent {self.spent():.3g} s); raise "
                 f"{self.name} or simplify the request") from cause
 
 
