@@ -125,7 +125,7 @@ def polygons_intersect(P, Q):
     return True
 
 
-def _connected_components(n, adjacent):
+def connected_components(n, adjacent):
     label = list(range(n))
 
     def find(i):
@@ -245,7 +245,7 @@ def make_map(polygons, clearance, name="map"):
     if len(polygons) == 0:
         raise MapError(f"{name} has no free polygons")
     checked = tuple(_check_polygon(i, V) for i, V in enumerate(polygons))
-    groups = _connected_components(len(checked), lambda i, j:
+    groups = connected_components(len(checked), lambda i, j:
                                    polygons_intersect(checked[i], checked[j]))
     if len(groups) > 1:
         raise MapError(f"{name}: the free polygons are disconnected; the "

@@ -1,0 +1,119 @@
+"""The route through a map: which shrunken regions the ball centre visits,
+in order, and the shortest polygonal path through them.
+
+Drake's GcsTrajectoryOptimization (a Graph of Convex Sets) solves it: one
+vertex per shrunken polygon (an HPolyhedron), a straight segment (a
+first-order Bezier curve) inside each visited region, edges wherever two
+regions meet, and the sum of segment lengths as the cost.  Within a fixed
+region sequence the shortest path in a union of convex sets is straight
+inside each set, so this is the exact shortest path subject to visiting
+each region once; GCS chooses the sequence as well (its convex relaxation
+and rounding), which is what picks one corridor over another on a map
+with several.  A graph search over region centroids would choose the
+sequence by a surrogate length and need a second step for the path.
+"""
+
+import dataclasses
+import logging
+import time
+
+import numpy as np
+
+from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
+from pydrake.planning import GcsTrajectoryOptimization
+
+from ballbot_drake.planning import PlanningError
+from ballbot_drake.planning.maps import (
+    MapError, connected_components, polygons_intersect)
+
+# Legs shorter than this (m) are dropped from the route.
+_MIN_LEG = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class Route:
+    """regions: the visited maps.Region, in order; waypoints: (M + 1, 2)
+    the start, the M - 1 points where the path passes from one region to
+    the next, and the goal (m); leg j runs inside regions[j]."""
+    regions: tuple
+    waypoints: np.ndarray
+    solve_time_s: float
+
+    @property
+    def length(self):
+        return float(np.sum(np.linalg.norm(np.diff(self.waypoints, axis=0),
+                                           axis=1)))
+
+    @property
+    def sources(self):
+        """The map polygon index of each visited region."""
+        return [region.source for region in self.regions]
+
+
+def _check_reachable(free_map, start, goal):
+    """Raises MapError when no chain of overlapping shrunken regions joins
+    start and goal (a passage narrower than twice the clearance)."""
+    regions = free_map.regions
+    groups = connected_components(len(regions), lambda i, j:
+                                   polygons_intersect(regions[i].vertices,
+                                                      regions[j].vertices))
+    first = set(free_map.region_containing(start))
+    last = set(free_map.region_containing(goal))
+    if not any(first & set(g) and last & set(g) for g in groups):
+        raise MapError(
+            f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
+            f"{goal[1]:g}) m on {free_map.name}: every way between them "
+            f"passes a gap narrower than twice the clearance "
+            f"{free_map.clearance:g} m")
+
+
+def plan_route(free_map, start, goal):
+    """The shortest route from start to goal (x, y in m) through the
+    shrunken regions of ``free_map`` (a maps.FreeSpaceMap), by GCS.
+    Raises MapError for an unusable start, goal or map, PlanningError if
+    the solver fails."""
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    free_map.check_point("start", start)
+    free_map.check_point("goal", goal)
+    _check_reachable(free_map, start, goal)
+    began = time.perf_counter()
+    gcs = GcsTrajectoryOptimization(2)
+    free = gcs.AddRegions([r.hpolyhedron() for r in free_map.regions],
+                          order=1, name="free")
+    source = gcs.AddRegions([Point(start)], order=0, name="start")
+    target = gcs.AddRegions([Point(goal)], order=0, name="goal")
+    gcs.AddEdges(source, free)
+    gcs.AddEdges(free, target)
+    gcs.AddPathLengthCost()
+    # Drake logs the rounding at INFO through Python's "drake" logger.
+    logger = logging.getLogger("drake")
+    previous = logger.level
+    logger.setLevel(logging.WARNING)
+    try:
+        trajectory, result = gcs.SolvePath(source, target,
+                                           GraphOfConvexSetsOptions())
+    finally:
+        logger.setLevel(previous)
+    if not result.is_success():
+        raise PlanningError(
+            f"GCS found no route on {free_map.name}: "
+            f"{result.get_solution_result()}")
+    index = {v.id(): i for i, v in enumerate(free.Vertices())}
+    edges = gcs.graph_of_convex_sets().GetSolutionPath(
+        source.Vertices()[0], target.Vertices()[0], result)
+    visited = [index[e.v().id()] for e in edges if e.v().id() in index]
+    # Segments 1..M of the composite trajectory are the visited regions'.
+    points = [start]
+    regions = []
+    for k, i in enumerate(visited):
+        end = trajectory.segment(k + 1).control_points()[:, -1]
+        if np.linalg.norm(end - points[-1]) > _MIN_LEG:
+            points.append(end)
+            regions.append(free_map.regions[i])
+    if not regions:  # start == goal
+        regions.append(free_map.regions[visited[0]])
+        points.append(goal)
+    points[-1] = goal
+    return Route(regions=tuple(regions), waypoints=np.array(points),
+                 solve_time_s=time.perf_counter() - began)
