@@ -1,0 +1,577 @@
+"""Minimum-time motion inside a corridor of convex regions: both planes of
+the 3D robot with one shared time, from rest to rest, the ball centre
+inside the route's regions at every time.
+
+The body angles follow the free-form parametrization of
+ballbot_drake.planning.freeform, with non-uniform knots: the route's M
+regions are M phases, phase j of duration T_j split into n_j equal
+segments, and on each segment phi_x'' and phi_y'' are linear between knot
+values (decisions), so phi is an exact piecewise cubic from phi(0) =
+phidot(0) = 0.  The ball of each plane is Eq. 8 integrated by
+Gauss-Legendre quadrature aligned with the knots (exact to round-off on
+every segment), so the terminal conditions phi = phidot = thetadot = 0,
+r theta = goal are equalities.  Constraints: |phi''| <= max_lean_accel at
+the knots (hence everywhere), the lean and lean-rate magnitudes
+sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
+per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
+nodes, and the ball centre r (theta + phi) of phase j inside region j at
+four points per segment (a phase's end knot in both its regions).  After
+solving, every bound is checked on a dense grid; a bound exceeded there
+is tightened and the problem solved again from the plan.
+
+The quadrature and the lean parametrization here duplicate, in small,
+the free-form planner's (QuadratureGrid, _piecewise_linear_integrals),
+for non-uniform knots.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+
+from pydrake.autodiffutils import (
+    ExtractGradient, ExtractValue, InitializeAutoDiff)
+from pydrake.solvers import (
+    IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions)
+from pydrake.trajectories import PiecewisePolynomial
+
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics, scalar
+from ballbot_drake.planning import (
+    PlaneTrajectories, PlanningError, plan_static_move, planned_torque)
+
+DEG = np.pi / 180.0
+# Sample fractions of each segment for the region, lean and rate rows.
+SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+NODES = 8  # Gauss-Legendre nodes per segment
+
+
+class SegmentQuadrature:
+    """Gauss-Legendre nodes x (NODES,) and weights w on [0, 1], and the
+    matrices C1[k, g] = int_0^{s_k} l_g, C2[k, g] = int_0^{s_k} (s_k - u)
+    l_g(u) du of the Lagrange basis l_g on the nodes, at fractions s_k."""
+
+    def __init__(self, fractions, nodes=NODES):
+        x, w = np.polynomial.legendre.leggauss(nodes)
+        self.x, self.w = (x + 1) / 2, w / 2
+        self.fractions = np.asarray(fractions, dtype=float)
+        # l_g(u) = sum_n L[n, g] u^n
+        L = np.linalg.inv(np.vander(self.x, nodes, increasing=True))
+        n = np.arange(nodes)[:, None]
+        s = np.asarray(fractions, dtype=float)[None, :]
+        self.C1 = ((s**(n + 1) / (n + 1)).T) @ L
+        self.C2 = ((s**(n + 2) / ((n + 1) * (n + 2))).T) @ L
+
+
+def knot_states(a, h, phi0=0.0, phidot0=0.0):
+    """phi and phidot at the K + 1 knots for knot accelerations a
+    (..., K + 1) and segment widths h (..., K): phi'' linear on each."""
+    dv = h * (a[..., :-1] + a[..., 1:]) / 2
+    zero = np.zeros(a.shape[:-1] + (1,), dtype=a.dtype)
+    phidot = phidot0 + np.concatenate([zero, np.cumsum(dv, -1)], -1)
+    dp = phidot[..., :-1] * h + h**2 * (2 * a[..., :-1] + a[..., 1:]) / 6
+    phi = phi0 + np.concatenate([zero, np.cumsum(dp, -1)], -1)
+    return phi, phidot
+
+
+def lean_on_segments(a, h, s, phi0=0.0, phidot0=0.0):
+    """(phi, phidot, phiddot) at fractions s (S,) of every segment: arrays
+    (..., K, S)."""
+    phi_k, dphi_k = knot_states(a, h, phi0, phidot0)
+    a0, a1 = a[..., :-1, None], a[..., 1:, None]
+    H = h[..., None]
+    tau = s * H
+    ddphi = a0 + (a1 - a0) * s
+    dphi = dphi_k[..., :-1, None] + a0 * tau + (a1 - a0) * s * tau / 2
+    phi = (phi_k[..., :-1, None] + dphi_k[..., :-1, None] * tau
+           + a0 * tau**2 / 2 + (a1 - a0) * s * tau**2 / 6)
+    return phi, dphi, ddphi
+
+
+def ball_on_segments(p, a, h, theta0, quadrature, thetadot0=0.0):
+    """Eq. 8 integrated along the lean of knot accelerations a: theta and
+    thetadot at the knots (..., K + 1) and at the quadrature's fractions
+    (..., K, S), and f = thetaddot at the nodes (..., K, NODES)."""
+    phi, dphi, ddphi = lean_on_segments(a, h, quadrature.x)
+    trig = (scalar.sin(phi), scalar.cos(phi))
+    f = dynamics.ball_acceleration(p, phi, dphi, ddphi, trig)
+    H = h[..., None]
+    zero = np.zeros(a.shape[:-1] + (1,), dtype=f.dtype)
+    dv = h * (f @ quadrature.w)
+    thetadot = thetadot0 + np.concatenate([zero, np.cumsum(dv, -1)], -1)
+    dtheta = thetadot[..., :-1] * h + h**2 * (f @ (quadrature.w
+                                                   * (1 - quadrature.x)))
+    theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
+    s = quadrature.fractions
+    theta_s = (theta[..., :-1, None] + thetadot[..., :-1, None] * s * H
+               + H**2 * (f @ quadrature.C2.T))
+    thetadot_s = thetadot[..., :-1, None] + H * (f @ quadrature.C1.T)
+    return theta, thetadot, theta_s, thetadot_s, f
+
+
+class PiecewiseCubicLean:
+    """phi(t) on [0, tf] with phi'' linear between knot values
+    ``accelerations`` (rad/s^2) at ``breaks`` (s), from phi = phidot = 0:
+    the body trajectory of one plane of a corridor plan.  evaluate(t)
+    returns (phi, phidot, phiddot), held at the end values outside."""
+
+    def __init__(self, breaks, accelerations):
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.accelerations = np.asarray(accelerations, dtype=float)
+        self.t0, self.tf = float(self.breaks[0]), float(self.breaks[-1])
+        h = np.diff(self.breaks)
+        self.phi_knots, self.phidot_knots = knot_states(self.accelerations,
+                                                        h)
+
+    @property
+    def duration(self):
+        return self.tf - self.t0
+
+    def evaluate(self, times):
+        t = np.clip(np.asarray(times, dtype=float), self.t0, self.tf)
+        i = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0,
+                    self.breaks.size - 2)
+        h = self.breaks[i + 1] - self.breaks[i]
+        tau = t - self.breaks[i]
+        a0, a1 = self.accelerations[i], self.accelerations[i + 1]
+        slope = (a1 - a0) / h
+        phi = (self.phi_knots[i] + self.phidot_knots[i] * tau
+               + a0 * tau**2 / 2 + slope * tau**3 / 6)
+        phidot = self.phidot_knots[i] + a0 * tau + slope * tau**2 / 2
+        phiddot = a0 + slope * tau
+        outside = (np.asarray(times) < self.t0) | (np.asarray(times)
+                                                   > self.tf)
+        return (phi, np.where(outside, 0.0, phidot),
+                np.where(outside, 0.0, phiddot))
+
+    def to_piecewise_polynomial(self):
+        """The exact piecewise cubic (1x1 Drake PiecewisePolynomial)."""
+        return PiecewisePolynomial.CubicHermite(
+            self.breaks, self.phi_knots[None], self.phidot_knots[None])
+
+
+class _ComplexStepFunction:
+    """y = F(Z) batched over rows, with the Jacobian by the complex step,
+    cached on z, as callables for MathematicalProgram constraints."""
+
+    def __init__(self, F):
+        self._F, self._key = F, None
+
+    def value_and_jacobian(self, z):
+        z = np.asarray(z, dtype=float)
+        if z.tobytes() != self._key:
+            Z = np.vstack([z[None], z[None] + 1e-30j * np.eye(z.size)])
+            Y = np.asarray(self._F(Z))
+            self._key = z.tobytes()
+            self._y, self._J = Y[0].real.copy(), (Y[1:].imag / 1e-30).T
+        return self._y, self._J
+
+    def view(self, rows):
+        def function(z):
+            if z.dtype == object:
+                y, J = self.value_and_jacobian(ExtractValue(z).ravel())
+                return InitializeAutoDiff(
+                    y[rows], J[rows] @ ExtractGradient(z)).ravel()
+            return self.value_and_jacobian(z)[0][rows]
+        return function
+
+
+@dataclasses.dataclass(frozen=True)
+class CorridorLimits:
+    """Bounds of a corridor plan: lean and lean-rate magnitudes (rad,
+    rad/s), |phi''| per plane (rad/s^2), optional |tau| per plane (N m,
+    Eq. 14)."""
+    max_lean: float = np.radians(1.0)
+    max_lean_rate: float = np.radians(2.0)
+    max_lean_accel: float = np.radians(5.0)
+    max_torque: float = None
+
+    def check(self):
+        for name in ("max_lean", "max_lean_rate", "max_lean_accel",
+                     "max_torque"):
+            value = getattr(self, name)
+            if value is None and name == "max_torque":
+                continue
+            if not (value is not None and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+class _Layout:
+    """The decision vector z = [a_x (K + 1), a_y (K + 1), T (M)] (knot
+    accelerations in deg/s^2, phase durations in s) and the rows of the
+    constraint function."""
+
+    def __init__(self, counts):
+        self.counts = np.asarray(counts, dtype=int)
+        self.M = self.counts.size
+        self.K = int(self.counts.sum())
+        self.segment_phase = np.repeat(np.arange(self.M), self.counts)
+        self.phase_end = np.cumsum(self.counts)  # knot index of each end
+        self.size = 2 * (self.K + 1) + self.M
+
+    def unpack(self, Z):
+        K = self.K
+        T = Z[:, 2 * K + 2:]
+        h = T[:, self.segment_phase] / self.counts[self.segment_phase]
+        return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
+
+
+def _constraint_function(p, layout, regions, margins, start, goal, via,
+                         with_torque, friction):
+    """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
+    rate^2 (deg units), torque^2 (optional)] and the row counts."""
+    quad = SegmentQuadrature(SAMPLES)
+    r = p.r
+
+    def F(Z):
+        ax, ay, T, h = layout.unpack(Z)
+        terminal, positions, knots, lean, rate, torque = [], [], [], [], \
+            [], []
+        for a, x0, xf in ((ax, start[0], goal[0]), (ay, start[1], goal[1])):
+            theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
+                p, a, h, x0 / r, quad)
+            phi_k, dphi_k = knot_states(a, h)
+            phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
+            terminal += [phi_k[:, -1], dphi_k[:, -1],
+                         r * theta[:, -1] - xf, thetadot[:, -1]]
+            positions.append(r * (theta_s + phi))
+            knots.append(r * (theta + phi_k))
+            lean.append(phi / DEG)
+            rate.append(dphi / DEG)
+            if with_torque:
+                trig = (scalar.sin(phi), scalar.cos(phi))
+                f = dynamics.ball_acceleration(p, phi, dphi, ddphi, trig)
+                torque.append(dynamics.feedforward_torque(
+                    p, phi, dphi, ddphi, thetadot_s, f, friction,
+                    trig=trig))
+        rows = [np.stack(terminal, axis=1)]
+        for j, point in via:
+            e = layout.phase_end[j]
+            rows.append(np.stack([knots[0][:, e] - point[0],
+                                  knots[1][:, e] - point[1]], axis=1))
+        P = np.stack(positions, axis=-1)      # (m, K, S, 2)
+        Pk = np.stack(knots, axis=-1)         # (m, K + 1, 2)
+        for j, region in enumerate(regions):
+            inside = P[:, layout.segment_phase == j].reshape(
+                Z.shape[0], -1, 2)
+            inside = np.concatenate([inside, Pk[:, layout.phase_end[j]][
+                :, None]], axis=1)
+            rows.append((inside @ region.A.T - region.b + margins[j])
+                        .reshape(Z.shape[0], -1))
+        rows.append((lean[0]**2 + lean[1]**2).reshape(Z.shape[0], -1))
+        rows.append((rate[0]**2 + rate[1]**2).reshape(Z.shape[0], -1))
+        for tau in torque:
+            rows.append((tau**2).reshape(Z.shape[0], -1))
+        return np.concatenate(rows, axis=1)
+
+    return F
+
+
+def _solve(prog, guess, method):
+    """Solves with SNOPT (IPOPT from where it stopped if it fails, or
+    IPOPT alone); returns (result, status)."""
+    solvers = {"snopt": SnoptSolver(), "ipopt": IpoptSolver()}
+    order = ["snopt", "ipopt"] if method == "snopt" else ["ipopt"]
+    status = []
+    for name in order:
+        solver = solvers[name]
+        if not solver.available():
+            status.append(f"{name} unavailable")
+            continue
+        options = SolverOptions()
+        sid = solver.solver_id()
+        if name == "snopt":
+            options.SetOption(sid, "Major feasibility tolerance", 1e-10)
+            options.SetOption(sid, "Major optimality tolerance", 1e-6)
+            options.SetOption(sid, "Verify level", -1)
+            options.SetOption(sid, "Major iterations limit", 3000)
+        else:
+            options.SetOption(sid, "tol", 1e-8)
+            options.SetOption(sid, "constr_viol_tol", 1e-10)
+            options.SetOption(sid, "print_level", 0)
+        result = solver.Solve(prog, guess, options)
+        status.append(f"{name}: {result.get_solution_result()}")
+        if result.is_success():
+            return result, "; ".join(status)
+        guess = result.GetSolution()
+    return result, "; ".join(status)
+
+
+def _program(p, layout, regions, margins, bounds, start, goal, via,
+             limits, friction, tf_bounds):
+    """The MathematicalProgram of one solve; returns (prog, z)."""
+    with_torque = limits.max_torque is not None
+    F = _constraint_function(p, layout, regions, margins, start, goal, via,
+                             with_torque, friction)
+    function = _ComplexStepFunction(F)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(layout.size, "z")
+    K, M = layout.K, layout.M
+    prog.AddLinearCost(np.ones(M), 0.0, z[2 * K + 2:])
+    prog.AddBoundingBoxConstraint(tf_bounds[0] / M, tf_bounds[1],
+                                  z[2 * K + 2:])
+    accel = limits.max_lean_accel / DEG
+    prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
+    sizes = [8, 2 * len(via)]
+    sizes += [(layout.counts[j] * SAMPLES.size + 1) * region.b.size
+              for j, region in enumerate(regions)]
+    sizes += [K * SAMPLES.size] * (2 + 2 * with_torque)
+    upper = [np.zeros(8), np.zeros(2 * len(via))]
+    lower = [np.zeros(8), np.zeros(2 * len(via))]
+    for size in sizes[2:2 + M]:
+        upper.append(np.zeros(size))
+        lower.append(np.full(size, -np.inf))
+    # lean^2 and rate^2 rows are in deg^2, torque^2 rows in (N m)^2.
+    for size, bound, scale in zip(sizes[2 + M:], bounds, (DEG, DEG, 1.0,
+                                                          1.0)):
+        upper.append(np.full(size, (bound / scale)**2))
+        lower.append(np.full(size, -np.inf))
+    row = 0
+    for size, lo, hi in zip(sizes, lower, upper):
+        if size:
+            prog.AddConstraint(function.view(slice(row, row + size)), lo,
+                               hi, z)
+        row += size
+    return prog, z
+
+
+@dataclasses.dataclass(frozen=True)
+class CorridorPlan:
+    """A corridor plan: per plane the body trajectory (PiecewiseCubicLean)
+    and the ball [theta_p; thetadot_p] (2x1 PiecewisePolynomial), the
+    regions of the phases and the phase end times (s), the limits and
+    the dense-grid results: worst_violation (lean deg, rate deg/s,
+    torque N m, region m) and min_region_depth_m (how far inside its
+    region the ball centre stays, >= 0)."""
+    bodies: dict
+    balls: dict
+    regions: tuple
+    phase_breaks: np.ndarray
+    parameters: BallbotParameters
+    friction: str
+    limits: CorridorLimits
+    worst_violation: dict
+    min_region_depth_m: float
+    peaks: dict
+    solve_time_s: float
+    status: str
+
+    @property
+    def t0(self):
+        return 0.0
+
+    @property
+    def tf(self):
+        return float(self.phase_breaks[-1])
+
+    def floor_path(self, times):
+        """The ball centre r (theta + phi) at times, (2, n) m."""
+        times = np.asarray(times, dtype=float)
+        return np.stack([self.parameters.r * (
+            self.balls[plane].vector_values(times)[0]
+            + self.bodies[plane].evaluate(times)[0]) for plane in PLANES])
+
+    def torque(self, plane, times):
+        """Eq. 14 along the plan (N m)."""
+        return planned_torque(self.parameters, self.bodies[plane],
+                              self.balls[plane], times, self.friction)
+
+    def plane_trajectories(self):
+        """{"x": PlaneTrajectories, "y": ...} for the closed loop."""
+        out = {}
+        for plane in PLANES:
+            times = np.linspace(0.0, self.tf, 40 * len(self.regions) + 201)
+            tau = self.torque(plane, times)
+            out[plane] = PlaneTrajectories(
+                self.bodies[plane].to_piecewise_polynomial(),
+                self.balls[plane],
+                PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+                    times, tau[None], np.zeros(1), np.zeros(1)))
+        return out
+
+    def dense_times(self, num=20001):
+        return np.linspace(0.0, self.tf, num)
+
+    def to_dict(self):
+        return {"move_time_s": self.tf,
+                "phases": len(self.regions),
+                "min_region_depth_m": self.min_region_depth_m,
+                "peak_lean_deg": self.peaks["lean_deg"],
+                "peak_lean_rate_deg_per_s": self.peaks["rate_deg_per_s"],
+                "peak_torque_Nm": self.peaks["torque_Nm"],
+                "worst_violation": self.worst_violation,
+                "solve_time_s": self.solve_time_s,
+                "solver": self.status}
+
+
+def _build_plan(p, layout, z, regions, start, friction, limits):
+    """Trajectories of a solution z: the exact cubic bodies and the balls
+    as cubic Hermite interpolants of theta, thetadot, thetaddot at the
+    sample points (exact there, from the aligned quadrature)."""
+    quad = SegmentQuadrature(SAMPLES)
+    ax, ay, T, h = layout.unpack(z[None])
+    breaks = np.concatenate([[0.0], np.cumsum(h[0])])
+    bodies, balls = {}, {}
+    for plane, a, x0 in (("x", ax, start[0]), ("y", ay, start[1])):
+        theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
+            p, a, h, x0 / p.r, quad)
+        phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
+        f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
+        fk = dynamics.ball_acceleration(p, *(v[0, -1:] for v in (
+            knot_states(a, h)[0], knot_states(a, h)[1], a)))
+        times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
+        times = np.concatenate([times, [breaks[-1]]])
+        values = np.stack([np.append(theta_s[0].ravel(), theta[0, -1]),
+                           np.append(thetadot_s[0].ravel(),
+                                     thetadot[0, -1])])
+        slopes = np.stack([values[1], np.append(f[0].ravel(), fk)])
+        bodies[plane] = PiecewiseCubicLean(breaks, a[0])
+        balls[plane] = PiecewisePolynomial.CubicHermite(times, values,
+                                                        slopes)
+    return bodies, balls, np.cumsum(T[0])
+
+
+def _dense_check(plan, layout):
+    """Peaks and region violations on a dense grid; returns (peaks,
+    region excess per phase (m, > 0 outside), min depth (m))."""
+    t = plan.dense_times()
+    phi = [plan.bodies[q].evaluate(t) for q in PLANES]
+    lean = float(np.max(np.hypot(phi[0][0], phi[1][0])))
+    rate = float(np.max(np.hypot(phi[0][1], phi[1][1])))
+    torque = max(float(np.max(np.abs(plan.torque(q, t)))) for q in PLANES)
+    path = plan.floor_path(t).T
+    phase = np.clip(np.searchsorted(plan.phase_breaks, t, side="left"), 0,
+                    layout.M - 1)
+    excess, depth = np.zeros(layout.M), np.inf
+    for j, region in enumerate(plan.regions):
+        d = region.depth(path[phase == j])
+        excess[j] = max(0.0, -float(np.min(d)))
+        depth = min(depth, float(np.min(d)))
+    peaks = {"lean_deg": float(np.degrees(lean)),
+             "rate_deg_per_s": float(np.degrees(rate)),
+             "torque_Nm": torque}
+    return peaks, excess, depth
+
+
+def _leg_guess(p, length, count, limits, friction):
+    """Knot accelerations (rad/s^2, count + 1) and duration of a
+    rest-to-rest straight move of ``length`` m: the sech plan under the
+    same lean bound, its lean fitted by least squares on the knots."""
+    try:
+        sech = plan_static_move(p, 0.0, length / p.r,
+                                max_lean=limits.max_lean, friction=friction)
+    except (PlanningError, ValueError):
+        return np.zeros(count + 1), 1.0
+    T = sech.tf - sech.t0
+    h = np.full((count + 1, count), T / count)
+    fine = np.linspace(0.0, 1.0, 16, endpoint=False)
+    basis = lean_on_segments(np.eye(count + 1), h, fine)[0]
+    basis = basis.reshape(count + 1, -1).T
+    times = sech.t0 + (np.arange(count)[:, None] + fine) * T / count
+    target = sech.body.value(times.ravel())
+    a = np.linalg.lstsq(basis, target, rcond=None)[0]
+    return np.clip(a, -limits.max_lean_accel, limits.max_lean_accel), T
+
+
+def _initial_guess(p, layout, waypoints, limits, friction):
+    """Stop at every waypoint: each leg the sech move along its line."""
+    ax, ay = np.zeros(layout.K + 1), np.zeros(layout.K + 1)
+    T = np.zeros(layout.M)
+    first = 0
+    for j in range(layout.M):
+        step = waypoints[j + 1] - waypoints[j]
+        length = float(np.linalg.norm(step))
+        n = layout.counts[j]
+        a, T[j] = _leg_guess(p, length, n, limits, friction)
+        c, s = step / max(length, 1e-12)
+        ax[first:first + n + 1] += c * a
+        ay[first:first + n + 1] += s * a
+        first += n
+    return np.concatenate([ax / DEG, ay / DEG, T])
+
+
+def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
+                       limits=None, via=(), friction="coulomb",
+                       segments_per_metre=4.0, tf_bounds=(0.1, 300.0),
+                       method="snopt"):
+    """The minimum-time rest-to-rest move through ``regions`` (objects
+    with A, b, depth(); e.g. the maps.Region of a route), phase j inside
+    regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
+    inner ones, where the route changes region, seed the initial guess
+    and set each phase's segment count).  ``via``: (phase j, (x, y))
+    pairs, the ball centre at the end of phase j.  Returns a
+    CorridorPlan; raises ValueError for bad input and PlanningError if
+    no plan satisfies every bound on the dense grid."""
+    p = BallbotParameters() if parameters is None else parameters
+    limits = limits or CorridorLimits()
+    limits.check()
+    dynamics.check_friction_model(friction)
+    waypoints = np.asarray(waypoints, dtype=float)
+    M = len(regions)
+    if M == 0 or waypoints.shape != (M + 1, 2) or not np.all(
+            np.isfinite(waypoints)):
+        raise ValueError(f"need M >= 1 regions and (M + 1, 2) finite "
+                         f"waypoints, got {M} regions and waypoints of "
+                         f"shape {waypoints.shape}")
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    counts = np.clip(np.ceil(segments_per_metre * lengths), 4, 16)
+    layout = _Layout(counts.astype(int))
+    start, goal = waypoints[0], waypoints[-1]
+    via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
+    guess = _initial_guess(p, layout, waypoints, limits, friction)
+    bounds = [limits.max_lean, limits.max_lean_rate]
+    if limits.max_torque is not None:
+        bounds.append(limits.max_torque)
+    margins = np.zeros(M)
+    began = time.perf_counter()
+    for _ in range(5):
+        prog, z = _program(p, layout, regions, margins, bounds, start, goal,
+                           via, limits, friction, tf_bounds)
+        result, status = _solve(prog, guess, method)
+        if not result.is_success():
+            raise PlanningError(
+                f"no corridor plan through {M} regions from "
+                f"({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
+                f"{goal[1]:g}) m with max_lean = "
+                f"{np.degrees(limits.max_lean):.3g} deg: {status}")
+        zs = result.GetSolution(z)
+        bodies, balls, ends = _build_plan(p, layout, zs, regions, start,
+                                          friction, limits)
+        plan = CorridorPlan(
+            bodies=bodies, balls=balls, regions=tuple(regions),
+            phase_breaks=ends, parameters=p, friction=friction,
+            limits=limits, worst_violation={}, min_region_depth_m=0.0,
+            peaks={}, solve_time_s=0.0, status=status)
+        peaks, excess, depth = _dense_check(plan, layout)
+        measured = [np.radians(peaks["lean_deg"]),
+                    np.radians(peaks["rate_deg_per_s"]), peaks["torque_Nm"]]
+        limit_values = [limits.max_lean, limits.max_lean_rate,
+                        limits.max_torque]
+        exceeded = False
+        for i, bound in enumerate(bounds):
+            if measured[i] > limit_values[i] * (1 + 1e-6):
+                bounds[i] = bound * limit_values[i] / measured[i] \
+                    * (1 - 1e-6)
+                exceeded = True
+        if np.any(excess > 1e-9):
+            margins = margins + np.where(excess > 1e-9, 1.5 * excess + 1e-9,
+                                         0.0)
+            exceeded = True
+        if not exceeded:
+            break
+        guess = zs
+    else:
+        raise PlanningError(
+            f"the corridor plan still exceeds a bound on the dense grid "
+            f"after tightening: peaks {peaks}, region excess "
+            f"{excess.max():.3g} m")
+    violation = {
+        "lean_deg": max(0.0, peaks["lean_deg"]
+                        - np.degrees(limits.max_lean)),
+        "lean_rate_deg_per_s": max(0.0, peaks["rate_deg_per_s"]
+                                   - np.degrees(limits.max_lean_rate)),
+        "torque_Nm": max(0.0, peaks["torque_Nm"] - limits.max_torque)
+        if limits.max_torque is not None else 0.0,
+        "region_m": float(np.max(excess))}
+    return dataclasses.replace(
+        plan, worst_violation=violation, min_region_depth_m=depth,
+        peaks=peaks, solve_time_s=time.perf_counter() - began)
