@@ -498,3 +498,21 @@ def plan_navigation(free_map, start, goal, *, limits=None,
     return NavigationPlan(free_map=free_map, route=route, plan=plan,
                           min_wall_clearance_m=clearance,
                           planning_time_s=elapsed)
+
+def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
+                      limits=None, friction="coulomb", parameters=None):
+    """The paper's circular arc (0, 0) -> (1, 1) m about (1, 0) as path
+    following: the ball centre within ``half_width`` of the circle at
+    every time (maps.annular_corridor's pieces, in order) and through
+    the paper's middle point (1 - r/sqrt(2), r/sqrt(2)) at the end of the
+    middle piece; minimum time, rest to rest.  Returns the CorridorPlan."""
+    from ballbot_drake.planning.maps import annular_corridor
+    if pieces % 2:
+        raise ValueError(f"pieces must be even (the middle point ends a "
+                         f"piece), got {pieces}")
+    regions, waypoints = annular_corridor(
+        (radius, 0.0), radius, half_width, np.pi, np.pi / 2, pieces)
+    middle = waypoints[pieces // 2]
+    return plan_corridor_move(parameters, regions, waypoints,
+                              limits=limits, friction=friction,
+                              via=[(pieces // 2 - 1, middle)])

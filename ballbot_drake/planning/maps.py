@@ -290,3 +290,41 @@ def load_map(path):
 def bundled_maps():
     """Names of the maps shipped in ballbot_drake/data/maps."""
     return sorted(p.stem for p in BUNDLED_MAPS.glob("*.yaml"))
+
+
+def annular_corridor(centre=(1.0, 0.0), radius=1.0, half_width=0.01,
+                     start_angle=np.pi, end_angle=np.pi / 2, pieces=8,
+                     overlap=0.1):
+    """A thin annulus around an arc as convex pieces, for path following:
+    piece k spans the angles of the k-th of ``pieces`` equal parts of
+    [start_angle, end_angle] (rad, about ``centre``), widened by
+    ``overlap`` of a part on each side so neighbours overlap; it is the
+    wedge cut by the inner circle's tangent at its middle angle and the
+    outer circle's chord, so it lies inside radius +- half_width (m).
+    Returns (regions, waypoints): the Region list and the (pieces + 1, 2)
+    points of the arc at the parts' ends."""
+    c = np.asarray(centre, dtype=float)
+    if not (0 < half_width < radius) or pieces < 1:
+        raise ValueError(f"need 0 < half_width < radius and pieces >= 1, "
+                         f"got {half_width!r}, {radius!r}, {pieces!r}")
+    angles = np.linspace(start_angle, end_angle, pieces + 1)
+    step = abs(angles[1] - angles[0])
+    half = step / 2 * (1 + 2 * overlap)
+    if (radius + half_width) * np.cos(half) <= radius * 1.0 \
+            or radius * np.cos(half) <= radius - half_width:
+        raise ValueError(f"{pieces} pieces are too few for half_width "
+                         f"{half_width:g} m: the arc leaves its pieces")
+    regions = []
+    for k in range(pieces):
+        mid = 0.5 * (angles[k] + angles[k + 1])
+        lo, hi = mid - half, mid + half
+        n = np.array([np.cos(mid), np.sin(mid)])
+        A = np.array([-n, n, [np.sin(lo), -np.cos(lo)],
+                      [-np.sin(hi), np.cos(hi)]])
+        offsets = np.array([-(radius - half_width),
+                            (radius + half_width) * np.cos(half), 0.0, 0.0])
+        b = offsets + A @ c
+        regions.append(Region(A=A, b=b, vertices=_polygon_vertices(A, b),
+                              source=k))
+    waypoints = c + radius * np.stack([np.cos(angles), np.sin(angles)], 1)
+    return regions, waypoints
