@@ -37,7 +37,8 @@ from ballbot_drake.planning import (
     PlaneTrajectories, PlanningError, plan_static_move, planned_torque)
 from ballbot_drake.planning.knots import (
     ComplexStepFunction, PiecewiseCubicLean, SegmentQuadrature,
-    ball_on_segments, knot_states, lean_on_segments)
+    ball_on_segments, knot_states, lean_on_segments,
+    quintic_ball_trajectory)
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
@@ -274,7 +275,7 @@ class CorridorPlan:
 
 def _build_plan(p, layout, z, regions, start, friction, limits):
     """Trajectories of a solution z: the exact cubic bodies and the balls
-    as cubic Hermite interpolants of theta, thetadot, thetaddot at the
+    as quintic Hermite interpolants of theta, thetadot, thetaddot at the
     sample points (exact there, from the aligned quadrature)."""
     quad = SegmentQuadrature(SAMPLES)
     ax, ay, T, h = layout.unpack(z[None])
@@ -289,13 +290,11 @@ def _build_plan(p, layout, z, regions, start, friction, limits):
             knot_states(a, h)[0], knot_states(a, h)[1], a)))
         times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
         times = np.concatenate([times, [breaks[-1]]])
-        values = np.stack([np.append(theta_s[0].ravel(), theta[0, -1]),
-                           np.append(thetadot_s[0].ravel(),
-                                     thetadot[0, -1])])
-        slopes = np.stack([values[1], np.append(f[0].ravel(), fk)])
         bodies[plane] = PiecewiseCubicLean(breaks, a[0])
-        balls[plane] = PiecewisePolynomial.CubicHermite(times, values,
-                                                        slopes)
+        balls[plane] = quintic_ball_trajectory(
+            times, np.append(theta_s[0].ravel(), theta[0, -1]),
+            np.append(thetadot_s[0].ravel(), thetadot[0, -1]),
+            np.append(f[0].ravel(), fk))
     return bodies, balls, np.cumsum(T[0])
 
 
@@ -360,14 +359,16 @@ def _initial_guess(p, layout, waypoints, limits, friction):
 
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                        limits=None, via=(), friction="coulomb",
-                       segments_per_metre=4.0, tf_bounds=(0.1, 300.0),
-                       method="snopt"):
+                       segments_per_metre=4.0, min_segments=4,
+                       tf_bounds=(0.1, 300.0), method="snopt"):
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
     inner ones, where the route changes region, seed the initial guess
     and set each phase's segment count).  ``via``: (phase j, (x, y))
-    pairs, the ball centre at the end of phase j.  Returns a
+    pairs, the ball centre at the end of phase j.  Phase j has
+    ceil(segments_per_metre * its leg's length) segments, at least
+    min_segments and at most 16.  Returns a
     CorridorPlan; raises ValueError for bad input and PlanningError if
     no plan satisfies every bound on the dense grid."""
     p = BallbotParameters() if parameters is None else parameters
@@ -382,7 +383,8 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                          f"waypoints, got {M} regions and waypoints of "
                          f"shape {waypoints.shape}")
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
-    counts = np.clip(np.ceil(segments_per_metre * lengths), 4, 16)
+    counts = np.clip(np.ceil(segments_per_metre * lengths),
+                     max(1, int(min_segments)), 16)
     layout = _Layout(counts.astype(int))
     start, goal = waypoints[0], waypoints[-1]
     via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
@@ -500,7 +502,8 @@ def plan_navigation(free_map, start, goal, *, limits=None,
                           planning_time_s=elapsed)
 
 def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
-                      limits=None, friction="coulomb", parameters=None):
+                      segments_per_piece=4, limits=None, friction="coulomb",
+                      parameters=None):
     """The paper's circular arc (0, 0) -> (1, 1) m about (1, 0) as path
     following: the ball centre within ``half_width`` of the circle at
     every time (maps.annular_corridor's pieces, in order) and through
@@ -515,4 +518,5 @@ def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
     middle = waypoints[pieces // 2]
     return plan_corridor_move(parameters, regions, waypoints,
                               limits=limits, friction=friction,
-                              via=[(pieces // 2 - 1, middle)])
+                              via=[(pieces // 2 - 1, middle)],
+                              min_segments=segments_per_piece)

@@ -282,7 +282,7 @@ def load_map(path):
                        f"{', '.join(bundled_maps())})")
     try:
         data = yaml_load_typed(schema=MapFile, filename=str(path))
-    except RuntimeError as e:
+    except (RuntimeError, TypeError, ValueError) as e:
         raise MapError(f"{path}: not a map file ({e})") from e
     return make_map(data.free, data.clearance, name=path.stem)
 

@@ -1,0 +1,216 @@
+"""Navigation among walls: maps, the GCS route, the corridor plan and one
+closed-loop run on the hallway map (the slow test, marked below)."""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+from ballbot_drake.cli_navigate import add_navigate_parser, run_navigate
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.planning.corridor import (
+    CorridorLimits, plan_corridor_move, plan_navigation)
+from ballbot_drake.planning.maps import (
+    MapError, annular_corridor, bundled_maps, load_map, make_map)
+from ballbot_drake.planning.route import plan_route
+
+HALLWAY = [[[-0.5, -0.5], [3.5, -0.5], [3.5, 0.5], [-0.5, 0.5]],
+           [[2.5, -0.5], [3.5, -0.5], [3.5, 2.5], [2.5, 2.5]]]
+
+
+@pytest.fixture(scope="module")
+def hallway_plan():
+    return plan_navigation(load_map("hallway"), (0.0, 0.0), (3.0, 2.0))
+
+
+def test_bundled_maps_load():
+    assert set(bundled_maps()) >= {"hallway", "room_with_box", "two_routes"}
+    for name in bundled_maps():
+        free_map = load_map(name)
+        assert free_map.regions and free_map.walls.shape[1:] == (2, 2)
+
+
+def test_wall_clearance_sees_the_inner_corner():
+    free_map = make_map(HALLWAY, 0.25)
+    # (2.6, 0.4) is 0.1 m from two edges but sqrt(0.02) m from the
+    # inner corner (2.5, 0.5); the shared edges are not walls.
+    assert_allclose(free_map.wall_clearance([[2.6, 0.4], [0.0, 0.0],
+                                             [3.0, 2.0], [5.0, 0.0]]),
+                    [np.sqrt(0.02), 0.5, 0.5, -1.5], atol=1e-12)
+
+
+@pytest.mark.parametrize("polygons, match", [
+    ([[[0, 0], [1, 0], [1, 1], [0.9, 0.2], [0, 1]]], "not convex"),
+    ([[[0, 0], [0, 1], [1, 1], [1, 0]]], "clockwise"),
+    ([[[0, 0], [1, 0], [1, 1], [0, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]],
+     "disconnected"),
+    ([[[0, 0], [1, 0]]], ">= 3"),
+    ([[[0, 0], [1, 0], [1, 0], [0, 1]]], "repeats a vertex"),
+    ([[[0, 0], [0.4, 0], [0.4, 4], [0, 4]]], "narrower than twice"),
+])
+def test_bad_maps_are_refused(polygons, match):
+    with pytest.raises(MapError, match=match):
+        make_map(polygons, 0.25)
+
+
+def test_map_file_errors(tmp_path):
+    with pytest.raises(MapError, match="no map file"):
+        load_map(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("free: 3\nclearance: 0.25\n")
+    with pytest.raises(MapError, match="not a map file"):
+        load_map(bad)
+
+
+@pytest.mark.parametrize("start, match", [
+    ((5.0, 0.0), "outside the free space"),
+    ((0.0, 0.4), "closer than the clearance"),
+])
+def test_start_must_be_clear_of_walls(start, match):
+    with pytest.raises(MapError, match=match):
+        plan_route(make_map(HALLWAY, 0.25), start, (3.0, 2.0))
+
+
+def test_two_route_map_takes_the_shorter_route():
+    free_map = load_map("two_routes")
+    route = plan_route(free_map, (0.5, 1.6), (4.5, 1.6))
+    assert route.sources == [0, 2, 1]          # west, south, east
+    north_only = make_map([free_map.polygons[i] for i in (0, 1, 3)], 0.25)
+    longer = plan_route(north_only, (0.5, 1.6), (4.5, 1.6))
+    assert longer.sources == [0, 2, 1]        # its north corridor
+    assert route.length < longer.length - 1.0
+    # The shortest path through the south corridor, by hand.
+    corner = np.hypot(0.25, 0.85)
+    assert_allclose(route.length, 2 * corner + 3.5, rtol=1e-6)
+
+
+def test_a_gap_narrower_than_the_clearance_is_an_error():
+    rooms = [[[0, 0], [2, 0], [2, 2], [0, 2]],
+             [[1.9, 0.9], [2.6, 0.9], [2.6, 1.1], [1.9, 1.1]],  # 0.2 m gap
+             [[2.5, 0], [4.5, 0], [4.5, 2], [2.5, 2]]]
+    free_map = make_map(rooms, 0.25)
+    with pytest.raises(MapError, match="gap narrower than twice the "
+                       "clearance 0.25 m"):
+        plan_navigation(free_map, (1.0, 1.0), (3.5, 1.0))
+
+
+def test_annular_corridor_pieces_lie_in_the_annulus():
+    regions, waypoints = annular_corridor(pieces=8, half_width=0.01)
+    u = np.linspace(0.0, 1.0, 201)[:, None]
+    for region in regions:
+        V = region.vertices
+        # Dense points on its boundary (a convex polygon: the boundary
+        # holds its extreme distances from the centre).
+        edges = [(1 - u) * V[i] + u * V[(i + 1) % len(V)]
+                 for i in range(len(V))]
+        rho = np.linalg.norm(np.vstack(edges) - [1.0, 0.0], axis=1)
+        assert rho.max() <= 1.01 + 1e-9 and rho.min() >= 0.99 - 1e-9
+    for k, region in enumerate(regions):
+        assert np.all(region.depth(waypoints[k:k + 2]) > 0)
+    assert_allclose(waypoints[[0, -1]], [[0, 0], [1, 1]], atol=1e-12)
+
+
+def test_hallway_plan_samples_stay_in_their_regions(hallway_plan):
+    plan = hallway_plan.plan
+    t = np.linspace(0.0, plan.tf, 50001)
+    path = plan.floor_path(t).T
+    phase = np.searchsorted(plan.phase_breaks, t, side="left")
+    for j, region in enumerate(plan.regions):
+        assert region.depth(path[phase == j]).min() >= -1e-9
+    assert hallway_plan.route.sources == [0, 1]
+
+
+def test_hallway_plan_clears_the_corner(hallway_plan):
+    free_map = hallway_plan.free_map
+    path = hallway_plan.floor_path(np.linspace(0, hallway_plan.tf,
+                                               50001)).T
+    clearance = free_map.wall_clearance(path)
+    assert clearance.min() >= free_map.clearance - 1e-9
+    assert_allclose(hallway_plan.min_wall_clearance_m, clearance.min(),
+                    atol=1e-4)
+    # It turns before the corner column x = 2.5 .. 3.5 and never crosses
+    # the inner corner's walls.
+    assert_allclose(path[-1], [3.0, 2.0], atol=1e-9)
+
+
+def test_hallway_plan_obeys_the_dynamics_and_limits(hallway_plan):
+    plan = hallway_plan.plan
+    p = plan.parameters
+    assert plan.peaks["lean_deg"] <= 1.0 + 1e-6
+    assert plan.peaks["rate_deg_per_s"] <= 2.0 + 1e-6
+    for plane, x0 in zip(PLANES, (0.0, 0.0)):
+        body = plan.bodies[plane]
+
+        def rhs(t, y, body=body):
+            phi, phidot, phiddot = body.evaluate(np.array([t]))
+            return [y[1], dynamics.ball_acceleration(p, phi, phidot,
+                                                     phiddot)[0]]
+
+        # Eq. 8 integrated independently along the body trajectory, knot
+        # to knot (phi'' has a kink at each knot).
+        state, times, states = [x0 / p.r, 0.0], [], []
+        for t0, t1 in zip(body.breaks[:-1], body.breaks[1:]):
+            ivp = solve_ivp(rhs, (t0, t1), state, method="DOP853",
+                            rtol=1e-12, atol=1e-13)
+            state = ivp.y[:, -1]
+            times.append(0.5 * (t0 + t1))
+            states.append(solve_ivp(rhs, (t0, 0.5 * (t0 + t1)), ivp.y[:, 0],
+                                    method="DOP853", rtol=1e-12,
+                                    atol=1e-13).y[:, -1])
+        times.append(plan.tf)
+        states.append(state)
+        planned = plan.balls[plane].vector_values(times)
+        assert_allclose(planned, np.array(states).T, atol=1e-9)
+        phi, phidot, _ = body.evaluate(np.array([plan.tf]))
+        assert_allclose([phi[0], phidot[0], planned[1, -1]], 0.0,
+                        atol=1e-9)
+
+
+def test_a_torque_limit_below_the_need_is_an_error():
+    free_map = make_map(HALLWAY, 0.25)
+    route = plan_route(free_map, (0.0, 0.0), (1.0, 0.0))
+    with pytest.raises(ValueError, match="max_torque must be > 0"):
+        plan_corridor_move(None, route.regions, route.waypoints,
+                           limits=CorridorLimits(max_torque=-1.0))
+
+
+def _navigate(argv):
+    parser = argparse.ArgumentParser()
+    add_navigate_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["navigate", *argv])
+    return run_navigate(args)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--map", "no_such_map", "--start", "0,0", "--goal", "3,2"],
+     "no map file"),
+    (["--map", "hallway", "--start", "9,9", "--goal", "3,2"],
+     "outside the free space"),
+])
+def test_navigate_errors_are_one_line(capsys, argv, match):
+    assert _navigate(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and match in err
+
+
+def test_navigate_map_path_relative_to_tests(capsys, tmp_path):
+    narrow = tmp_path / "narrow.yaml"
+    narrow.write_text(Path(__file__).parent.parent.joinpath(
+        "ballbot_drake", "data", "maps", "hallway.yaml").read_text()
+        .replace("clearance: 0.25", "clearance: 0.6"))
+    assert _navigate(["--map", str(narrow), "--start", "0,0",
+                      "--goal", "3,2"]) == 2
+    assert "narrower than twice the clearance" in capsys.readouterr().err
+
+
+# The one closed-loop run (about 3 s of simulation after the plan).
+def test_hallway_closed_loop_keeps_clear_of_the_walls(hallway_plan):
+    from ballbot_drake.simulation.navigation import run_navigation
+    metrics, _ = run_navigation(hallway_plan)
+    assert not metrics["fell"]
+    assert metrics["min_wall_clearance_m"] > 0.24
+    assert metrics["reached_goal"] and metrics["goal_error_m"] < 0.01
+    assert metrics["max_path_deviation_m"] < 0.01
