@@ -73,9 +73,9 @@ def _summary(metrics):
 def run_navigate(args):
     """Runs the command for parsed ``args``; returns the exit code."""
     from ballbot_drake.planning import PlanningError
-    from ballbot_drake.planning.corridor import (
-        CorridorLimits, plan_navigation)
+    from ballbot_drake.planning.corridor import CorridorLimits
     from ballbot_drake.planning.maps import MapError, load_map
+    from ballbot_drake.planning.route import plan_navigation
     from ballbot_drake.simulation.navigation import (
         executed_path, run_navigation)
     try:

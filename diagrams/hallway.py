@@ -1,35 +1,36 @@
-"""A hallway with a corner, (0, 0) -> (3, 0) -> (3, 2) m, followed with the
-motion-primitive library without stopping at the corner (the y leg starts
-while the x leg brakes), in closed loop with Coulomb friction.  Generates
-the library (or loads --library FILE, rejecting a stale or corrupted one),
-writes the floor-path figure and, with --html, the Meshcat animation."""
+"""A hallway with a corner, (0, 0) -> (3, 0) -> (3, 2) m, 1 m wide (the
+bundled map "hallway", clearance 0.25 m), in closed loop with Coulomb
+friction.  By default the corridor planner: the GCS route through the
+shrunken hallway and the minimum-time plan whose ball centre stays inside
+it; reports the planned and executed minimum wall clearance.  With
+--primitives, the motion-primitive composition instead (the y leg starts
+while the x leg brakes; it cuts the corner), with the same clearance
+measured.  Writes the floor-path figure and, with --html, the Meshcat
+animation (walls drawn)."""
 
 import argparse
 import json
 
 import numpy as np
 
-from ballbot_drake.simulation import build_closed_loop, simulate
-from ballbot_drake.views import plot_floor_path, save_figure
 from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
+from ballbot_drake.planning.corridor import CorridorLimits
+from ballbot_drake.planning.route import plan_navigation
+from ballbot_drake.planning.maps import load_map
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation.navigation import executed_path, run_navigation
+from ballbot_drake.views import plot_floor_path, save_figure
+from ballbot_drake.views.navigation import (
+    plot_navigation, write_navigation_animation)
 from ballbot_drake.analysis.robustness import terminal_progress
 
 from _common import out_dir, report
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--library", help="a saved library file")
-    parser.add_argument("--save-library", help="write the library here")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--overlap", type=float, default=0.5)
-    parser.add_argument("--lean-deg", type=float, default=1.0)
-    parser.add_argument("--out", default="out/hallway")
-    parser.add_argument("--html")
-    args = parser.parse_args()
-    out = out_dir(args.out)
+def run_primitives(args, free_map, out):
+    """The primitive composition, its executed wall clearance reported."""
     if args.library:
         library = PrimitiveLibrary.load(args.library)
     else:
@@ -40,24 +41,56 @@ def main():
               f"{seconds:.1f} s")
         if args.save_library:
             library.save(args.save_library)
-    waypoints = [(3.0, 0.0), (3.0, 2.0)]
-    path = compose(library, waypoints, max_lean=np.radians(args.lean_deg),
-                   overlap=args.overlap)
-    plans = composed_plane_trajectories(path)
-    result = simulate(build_closed_loop(plans))
+    path = compose(library, [(3.0, 0.0), (3.0, 2.0)],
+                   max_lean=np.radians(args.lean_deg), overlap=args.overlap)
+    result = simulate(build_closed_loop(composed_plane_trajectories(path)))
     metrics = dict(result.metrics)
     metrics["path_tf_s"] = path.tf
     metrics["final_error_m"] = float(np.hypot(
         metrics["final_position"][0] - 3.0,
         metrics["final_position"][1] - 2.0))
-    report(f"hallway (0,0)->(3,0)->(3,2) m, overlap {args.overlap:g}",
-           metrics)
-    print(json.dumps({"path_tf_s": path.tf,
-                      "final_error_m": metrics["final_error_m"]}))
-    save_figure(plot_floor_path(result), out / "floor_path.png")
+    metrics["min_wall_clearance_m"] = float(np.min(
+        free_map.wall_clearance(executed_path(result))))
+    report(f"hallway primitives (0,0)->(3,0)->(3,2) m, overlap "
+           f"{args.overlap:g}", metrics)
+    print(json.dumps({key: metrics[key] for key in (
+        "path_tf_s", "final_error_m", "min_wall_clearance_m")}))
+    save_figure(plot_floor_path(result), out / "floor_path_primitives.png")
+    return result
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--primitives", action="store_true",
+                        help="compose motion primitives instead")
+    parser.add_argument("--library", help="a saved library file")
+    parser.add_argument("--save-library", help="write the library here")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--overlap", type=float, default=0.5)
+    parser.add_argument("--lean-deg", type=float, default=1.0)
+    parser.add_argument("--out", default="out/hallway")
+    parser.add_argument("--html")
+    args = parser.parse_args()
+    out = out_dir(args.out)
+    free_map = load_map("hallway")
+    if args.primitives:
+        result = run_primitives(args, free_map, out)
+        if args.html:
+            from ballbot_drake.views import write_html_animation
+            write_html_animation(result, args.html)
+        return
+    plan = plan_navigation(free_map, (0.0, 0.0), (3.0, 2.0),
+                           limits=CorridorLimits(
+                               max_lean=np.radians(args.lean_deg)))
+    metrics, result = run_navigation(plan)
+    report("hallway corridor (0,0) -> (3,2) m", metrics)
+    print(json.dumps({key: metrics[key] for key in (
+        "move_time_s", "goal_error_m", "planned_min_wall_clearance_m",
+        "min_wall_clearance_m", "planning_time_s")}))
+    save_figure(plot_navigation(plan, executed_path(result), metrics),
+                out / "floor_path.png")
     if args.html:
-        from ballbot_drake.views import write_html_animation
-        write_html_animation(result, args.html)
+        write_navigation_animation(result, args.html, plan)
 
 
 if __name__ == "__main__":

@@ -10,12 +10,12 @@ from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
 from ballbot_drake.cli_navigate import add_navigate_parser, run_navigate
-from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.model import PLANES, dynamics
 from ballbot_drake.planning.corridor import (
-    CorridorLimits, plan_corridor_move, plan_navigation)
+    CorridorLimits, plan_corridor_move)
 from ballbot_drake.planning.maps import (
     MapError, annular_corridor, bundled_maps, load_map, make_map)
-from ballbot_drake.planning.route import plan_route
+from ballbot_drake.planning.route import plan_navigation, plan_route
 
 HALLWAY = [[[-0.5, -0.5], [3.5, -0.5], [3.5, 0.5], [-0.5, 0.5]],
            [[2.5, -0.5], [3.5, -0.5], [3.5, 2.5], [2.5, 2.5]]]
@@ -131,8 +131,9 @@ def test_hallway_plan_clears_the_corner(hallway_plan):
     assert clearance.min() >= free_map.clearance - 1e-9
     assert_allclose(hallway_plan.min_wall_clearance_m, clearance.min(),
                     atol=1e-4)
-    # It turns before the corner column x = 2.5 .. 3.5 and never crosses
-    # the inner corner's walls.
+    # The minimum-time plan hugs the inner corner (2.5, 0.5): the
+    # shrunken regions' corner (2.75, 0.25) is sqrt(0.125) = 0.354 m away.
+    assert np.min(np.hypot(path[:, 0] - 2.5, path[:, 1] - 0.5)) < 0.36
     assert_allclose(path[-1], [3.0, 2.0], atol=1e-9)
 
 
@@ -169,7 +170,7 @@ def test_hallway_plan_obeys_the_dynamics_and_limits(hallway_plan):
                         atol=1e-9)
 
 
-def test_a_torque_limit_below_the_need_is_an_error():
+def test_bad_limits_are_refused():
     free_map = make_map(HALLWAY, 0.25)
     route = plan_route(free_map, (0.0, 0.0), (1.0, 0.0))
     with pytest.raises(ValueError, match="max_torque must be > 0"):

@@ -447,60 +447,6 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
         plan, worst_violation=violation, min_region_depth_m=depth,
         peaks=peaks, solve_time_s=time.perf_counter() - began)
 
-
-@dataclasses.dataclass(frozen=True)
-class NavigationPlan:
-    """A move on a map: the route (route.Route), the corridor plan, its
-    minimum distance from the ball centre to a wall on the dense grid
-    (m) and the planning time (route and plan, s)."""
-    free_map: object
-    route: object
-    plan: CorridorPlan
-    min_wall_clearance_m: float
-    planning_time_s: float
-
-    @property
-    def t0(self):
-        return self.plan.t0
-
-    @property
-    def tf(self):
-        return self.plan.tf
-
-    def floor_path(self, times):
-        return self.plan.floor_path(times)
-
-    def plane_trajectories(self):
-        return self.plan.plane_trajectories()
-
-    def to_dict(self):
-        return {"map": self.free_map.name,
-                "clearance_m": self.free_map.clearance,
-                "route_regions": self.route.sources,
-                "route_length_m": self.route.length,
-                "planned_min_wall_clearance_m": self.min_wall_clearance_m,
-                "planning_time_s": self.planning_time_s,
-                **self.plan.to_dict()}
-
-
-def plan_navigation(free_map, start, goal, *, limits=None,
-                    friction="coulomb", parameters=None):
-    """Route (GCS over the map's shrunken regions) and minimum-time
-    corridor plan from start to goal (x, y in m) on ``free_map`` (a
-    maps.FreeSpaceMap).  Raises maps.MapError for an unusable map, start
-    or goal, PlanningError when no plan is found."""
-    from ballbot_drake.planning.route import plan_route
-    began = time.perf_counter()
-    route = plan_route(free_map, start, goal)
-    plan = plan_corridor_move(parameters, route.regions, route.waypoints,
-                              limits=limits, friction=friction)
-    elapsed = time.perf_counter() - began
-    clearance = float(np.min(free_map.wall_clearance(
-        plan.floor_path(plan.dense_times()).T)))
-    return NavigationPlan(free_map=free_map, route=route, plan=plan,
-                          min_wall_clearance_m=clearance,
-                          planning_time_s=elapsed)
-
 def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
                       segments_per_piece=4, limits=None, friction="coulomb",
                       parameters=None):

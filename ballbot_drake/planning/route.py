@@ -23,6 +23,7 @@ from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
 from pydrake.planning import GcsTrajectoryOptimization
 
 from ballbot_drake.planning import PlanningError
+from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
 
@@ -117,3 +118,56 @@ def plan_route(free_map, start, goal):
     points[-1] = goal
     return Route(regions=tuple(regions), waypoints=np.array(points),
                  solve_time_s=time.perf_counter() - began)
+
+
+@dataclasses.dataclass(frozen=True)
+class NavigationPlan:
+    """A move on a map: the route (route.Route), the corridor plan, its
+    minimum distance from the ball centre to a wall on the dense grid
+    (m) and the planning time (route and plan, s)."""
+    free_map: object
+    route: object
+    plan: CorridorPlan
+    min_wall_clearance_m: float
+    planning_time_s: float
+
+    @property
+    def t0(self):
+        return self.plan.t0
+
+    @property
+    def tf(self):
+        return self.plan.tf
+
+    def floor_path(self, times):
+        return self.plan.floor_path(times)
+
+    def plane_trajectories(self):
+        return self.plan.plane_trajectories()
+
+    def to_dict(self):
+        return {"map": self.free_map.name,
+                "clearance_m": self.free_map.clearance,
+                "route_regions": self.route.sources,
+                "route_length_m": self.route.length,
+                "planned_min_wall_clearance_m": self.min_wall_clearance_m,
+                "planning_time_s": self.planning_time_s,
+                **self.plan.to_dict()}
+
+
+def plan_navigation(free_map, start, goal, *, limits=None,
+                    friction="coulomb", parameters=None):
+    """Route (GCS over the map's shrunken regions) and minimum-time
+    corridor plan from start to goal (x, y in m) on ``free_map`` (a
+    maps.FreeSpaceMap).  Raises maps.MapError for an unusable map, start
+    or goal, PlanningError when no plan is found."""
+    began = time.perf_counter()
+    route = plan_route(free_map, start, goal)
+    plan = plan_corridor_move(parameters, route.regions, route.waypoints,
+                              limits=limits, friction=friction)
+    elapsed = time.perf_counter() - began
+    clearance = float(np.min(free_map.wall_clearance(
+        plan.floor_path(plan.dense_times()).T)))
+    return NavigationPlan(free_map=free_map, route=route, plan=plan,
+                          min_wall_clearance_m=clearance,
+                          planning_time_s=elapsed)

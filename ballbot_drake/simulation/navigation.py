@@ -29,7 +29,8 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="symbolic"):
     plan = navigation_plan
     free_map = plan.free_map
     result = simulate(build_closed_loop(plan, plant=plant),
-                      settle_time=settle_time)
+                      settle_time=settle_time,
+                      initial_states=_at_rest(plan, plan.route.waypoints[0]))
     path = executed_path(result)
     goal = plan.route.waypoints[-1]
     error = float(np.hypot(*(path[-1] - goal)))
@@ -49,6 +50,14 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="symbolic"):
     return metrics, result
 
 
+def _at_rest(plan, start):
+    """The plants' initial states: upright at rest at start (x, y) m."""
+    r = plan.plan.parameters.r if hasattr(plan, "plan") else \
+        plan.parameters.r
+    return {plane: [start[i] / r, 0.0, 0.0, 0.0]
+            for i, plane in enumerate(("x", "y"))}
+
+
 def _deviation(plan, result, path):
     """max |executed - planned| ball centre over the run (m)."""
     times = np.clip(result.times["x"], plan.t0, plan.tf)
@@ -62,7 +71,9 @@ def run_arc_corridor(arc_plan, *, radius=1.0, centre=(1.0, 0.0),
     closed loop.  Returns (metrics, result) with the planned and executed
     maximum distance from the circle (m), the final error from (1, 1) m
     and the move time."""
-    result = simulate(build_closed_loop(arc_plan), settle_time=settle_time)
+    result = simulate(build_closed_loop(arc_plan), settle_time=settle_time,
+                      initial_states=_at_rest(arc_plan, arc_plan.floor_path(
+                          [0.0])[:, 0]))
     path = executed_path(result)
     c = np.asarray(centre, dtype=float)
     planned = arc_plan.floor_path(arc_plan.dense_times()).T
