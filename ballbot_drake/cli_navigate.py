@@ -83,7 +83,8 @@ def run_navigate(args):
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
         plan = plan_navigation(free_map, args.start, args.goal,
                                limits=limits)
-    except (MapError, PlanningError, ValueError) as e:
+    except (MapError, PlanningError, ValueError, RuntimeError,
+            OSError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"ballbot-drake navigate: error: {message}", file=sys.stderr)
         return 2

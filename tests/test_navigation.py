@@ -113,6 +113,23 @@ def test_annular_corridor_pieces_lie_in_the_annulus():
     assert_allclose(waypoints[[0, -1]], [[0, 0], [1, 1]], atol=1e-12)
 
 
+def test_arc_corridor_plan_stays_within_1_cm_of_the_circle():
+    # A short arc (0.25 rad of the paper's circle, two pieces) through
+    # its middle point: the full arc (plan_arc_corridor, eight pieces)
+    # runs in diagrams/arc_corridor.py.
+    regions, waypoints = annular_corridor(pieces=2, start_angle=np.pi,
+                                          end_angle=np.pi - 0.25)
+    plan = plan_corridor_move(None, regions, waypoints,
+                              via=[(0, waypoints[1])])
+    t = np.linspace(0.0, plan.tf, 50001)
+    path = plan.floor_path(t).T
+    distance = np.abs(np.linalg.norm(path - [1.0, 0.0], axis=1) - 1.0)
+    assert distance.max() <= 0.01 + 1e-9
+    assert_allclose(plan.floor_path([plan.phase_breaks[0]])[:, 0],
+                    waypoints[1], atol=1e-9)
+    assert_allclose(path[-1], waypoints[-1], atol=1e-9)
+
+
 def test_hallway_plan_samples_stay_in_their_regions(hallway_plan):
     plan = hallway_plan.plan
     t = np.linspace(0.0, plan.tf, 50001)
