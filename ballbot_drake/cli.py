@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 
+from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
     CommandError, bounded, integer, quiet_stdout, status)
 from ballbot_drake.cli_run import (
@@ -298,6 +299,7 @@ def build_parser():
     _add_plan_command(sub)
     _add_simulate_command(sub)
     _add_montecarlo_command(sub)
+    add_navigate_parser(sub)
     _add_scenarios_command(sub)
     return parser
 

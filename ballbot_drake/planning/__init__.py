@@ -29,6 +29,14 @@ from ballbot_drake.planning.static import (
 from ballbot_drake.planning.waypoints import (
     circular_arc_waypoints, plan_general_move, plan_waypoints)
 
+from ballbot_drake.planning.maps import (
+    FreeSpaceMap, MapError, Region, annular_corridor, bundled_maps,
+    load_map, make_map)
+from ballbot_drake.planning.corridor import (
+    CorridorLimits, CorridorPlan, plan_arc_corridor, plan_corridor_move)
+from ballbot_drake.planning.route import (
+    NavigationPlan, Route, plan_navigation, plan_route)
+
 __all__ = [
     "SechBodyTrajectory", "SplineSechBodyTrajectory", "Plan3D",
     "PlanarPlan", "PlaneState", "PlaneTrajectories", "PlanningError",
@@ -40,4 +48,8 @@ __all__ = [
     "Primitive", "PrimitiveLibrary", "compose",
     "composed_plane_trajectories", "generate_library",
     "FreeformLimits", "QuadratureGrid", "SolveInfo", "make_planar_plan",
+    "FreeSpaceMap", "MapError", "Region", "annular_corridor",
+    "bundled_maps", "load_map", "make_map", "CorridorLimits",
+    "CorridorPlan", "plan_arc_corridor", "plan_corridor_move",
+    "NavigationPlan", "Route", "plan_navigation", "plan_route",
 ]

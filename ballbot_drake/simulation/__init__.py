@@ -19,6 +19,9 @@ from ballbot_drake.simulation.simulator import (
 from ballbot_drake.simulation.sources import (
     PlanPorts, PlanSource, plane_trajectories)
 
+from ballbot_drake.simulation.navigation import (
+    executed_path, run_arc_corridor, run_navigation)
+
 __all__ = [
     "INTEGRATORS", "ClosedLoop", "PlanSource", "SimulationResult",
     "build_closed_loop", "plane_trajectories", "simulate", "Scenario",
@@ -29,4 +32,5 @@ __all__ = [
     "PROFILES", "run_plan", "run_scenario", "DEFAULT_SETTINGS",
     "FAST_SETTINGS", "PlanPorts", "LeanSymbolicPlant",
     "build_fused_closed_loop", "fused_expressions",
+    "executed_path", "run_arc_corridor", "run_navigation",
 ]
