@@ -1,0 +1,452 @@
+"""The ballbot as a Drake MultibodyPlant: the rigid ball and body in 3D.
+
+Two variants, each a Diagram with a SceneGraph and real geometry (a ball
+sphere, a body cylinder), and the interface of BallbotPlant3D:
+
+- ``"contact"``: the full 3D robot.  Ball and body are free bodies joined
+  by a ball constraint at the ball centre (a BallRpyJoint or three
+  revolutes would be singular once the ball has rolled pi/2; 1 m is
+  9.45 rad).  The ball touches a floor (a HalfSpace) through point contact
+  with Coulomb friction mu, solved by Drake's discrete SAP solver
+  ("lagged" approximation); it may slip, spin and yaw.  The drive torque
+  acts about the body's x and y axes, [-tau_y, tau_x, 0] on the ball and
+  its reaction on the body; the ball-body friction of Eq. 5 acts on the
+  relative rotation about those axes, and D_v alone about the body's yaw
+  axis (the paper drives no yaw).
+- ``"coupler"``: the paper's planar model, exactly, as two chains (one per
+  plane): world -prismatic-> massless carrier -revolute psi-> ball
+  -revolute theta-> body, with the rolling x = r psi a coupler
+  constraint.  A cross-check of the 3D machinery against Eq. 1-5.
+
+Sign convention (that of build_ballbot_3d): plane x leans towards +x, a
+pitch +phi_x; plane y towards +y, a roll -phi_y; x = r (theta_x + phi_x),
+y = r (theta_y + phi_y).  The outputs are what an encoder and an IMU
+measure: phi from the body's z axis in world, phi_x = atan2(z_x, z_z),
+phi_y = atan2(z_y, z_z) and their exact rates; thetadot the ball's
+rotation rate relative to the body about the body's y axis (x) and -x
+axis (y), theta its time integral (a discrete integrator, as an encoder
+counts).  Every output is computed in C++ (SymbolicVectorSystem,
+MatrixGain, DiscreteTimeIntegrator), so nothing runs in Python per step.
+
+The plant is discrete-time (the MultibodyPlant's time step): the
+controllers' continuous states are integrated between its updates.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from pydrake.geometry import (
+    AddContactMaterial, Box, Cylinder, HalfSpace, ProximityProperties,
+    Sphere)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.plant import (
+    AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig)
+from pydrake.multibody.tree import (
+    FixedOffsetFrame, PrismaticJoint, RevoluteJoint, RotationalInertia, SpatialInertia)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+from ballbot_drake.model.multibody_signals import (
+    wire_contact, wire_coupler)
+from ballbot_drake.model.parameters import BallbotParameters, PLANES
+
+VARIANTS = ("contact", "coupler")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class MultibodyParameters:
+    """What the 3D model needs beyond Table I (SI units).
+
+    - body_yaw_inertia = 1.0 kg m^2: the body's moment of inertia about its
+      own vertical axis, which the paper does not give; a uniform cylinder
+      of the body's 51.7 kg and a 0.2 m radius (the CMU ballbot is about
+      0.4 m across) has m R^2 / 2 = 1.03.  It sets how fast the free yaw
+      spins up under the D_v coupling to the ball.
+    - floor_friction = 1.0: the Coulomb coefficient mu between ball and
+      floor (both geometries carry it, so Drake's combination is mu).  1.0
+      is the prototype's; 0.5 is a rubber-coated ball on a hard floor.
+    - contact_stiffness = 1e7 N/m: the point-contact stiffness; the
+      robot's 53.6 kg then sinks 53 um, far below any length of interest.
+    - contact_dissipation = 20 s/m: Hunt-Crossley dissipation; damps the
+      contact's 70 Hz bounce within a few periods.
+    - time_step = 1e-3 s: the discrete plant's step.  The ball-body
+      Coulomb friction is applied from the state (explicit in time), as a
+      stiff damper of slope D_c / v_s inside its band, so the step must
+      stay below about 2 I_eff v_s / D_c ~ 1.8 ms: 1 ms holds stiction,
+      10 ms loses it.
+    - friction_velocity_scale = 0.01 rad/s: v_s of the smoothed sgn of
+      Eq. 5, the planar plants' default.
+    - body_radius = 0.2 m: the body cylinder's radius (geometry only).
+
+    Raises:
+        ValueError: naming the field, for a value that is not finite and
+            > 0 (floor_friction may not be negative either).
+    """
+
+    body_yaw_inertia: float = 1.0
+    floor_friction: float = 1.0
+    contact_stiffness: float = 1e7
+    contact_dissipation: float = 20.0
+    time_step: float = 1e-3
+    friction_velocity_scale: float = 0.01
+    body_radius: float = 0.2
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(
+                    value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0.0:
+                raise ValueError(f"MultibodyParameters.{field.name} must be "
+                                 f"a finite number > 0, got {value!r}")
+            object.__setattr__(self, field.name, float(value))
+
+    def replace(self, **changes) -> "MultibodyParameters":
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _body_inertia(p, mp):
+    return SpatialInertia.MakeFromCentralInertia(
+        p.m_body, np.zeros(3),
+        RotationalInertia(p.I_body, p.I_body, mp.body_yaw_inertia))
+
+
+def _ball_inertia(p):
+    return SpatialInertia.MakeFromCentralInertia(
+        p.m_ball, np.zeros(3),
+        RotationalInertia(p.I_ball, p.I_ball, p.I_ball))
+
+
+def _register_geometry(plant, ball, body, p, mp, contact):
+    """The ball sphere (with three bands so its rolling shows), the body
+    cylinder and, for the contact variant, the floor's collision
+    half-space with the contact material; visual floor always."""
+    plant.RegisterVisualGeometry(ball, RigidTransform(), Sphere(p.r),
+                                 "ball", [0.8, 0.2, 0.1, 1.0])
+    for k, rpy in enumerate(([0, 0, 0], [math.pi / 2, 0, 0],
+                             [0, math.pi / 2, 0])):
+        plant.RegisterVisualGeometry(
+            ball, RigidTransform(RotationMatrix.MakeXRotation(rpy[0])
+                                 @ RotationMatrix.MakeYRotation(rpy[1])),
+            Cylinder(1.01 * p.r, 0.01 * p.r), f"ball_band_{k}",
+            [0.1, 0.1, 0.1, 1.0])
+    plant.RegisterVisualGeometry(
+        body, RigidTransform(), Cylinder(mp.body_radius, 2 * (p.l - p.r)),
+        "body", [0.3, 0.4, 0.8, 0.8])
+    if not contact:
+        return
+    properties = ProximityProperties()
+    AddContactMaterial(mp.contact_dissipation, mp.contact_stiffness,
+                       CoulombFriction(mp.floor_friction,
+                                       mp.floor_friction), properties)
+    plant.RegisterCollisionGeometry(ball, RigidTransform(), Sphere(p.r),
+                                    "ball", properties)
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(),
+                                    HalfSpace(), "floor", properties)
+
+
+def _add_floor_visual(plant):
+    plant.RegisterVisualGeometry(
+        plant.world_body(), RigidTransform([0, 0, -0.005]),
+        Box(20, 20, 0.01), "floor", [0.7, 0.7, 0.7, 1.0])
+
+
+def _add_contact_bodies(plant, p, mp):
+    """Ball and body as free bodies (each in its own model instance, so
+    the ball's generalized contact forces are its own), the ball
+    constraint and the geometry.  Returns (ball, body)."""
+    ball = plant.AddRigidBody("ball", plant.AddModelInstance("ball"),
+                              _ball_inertia(p))
+    body = plant.AddRigidBody("body", plant.AddModelInstance("body"),
+                              _body_inertia(p, mp))
+    # The body frame is at its centre of mass, l above the ball centre.
+    plant.AddBallConstraint(ball, np.zeros(3), body, [0.0, 0.0, -p.l])
+    _register_geometry(plant, ball, body, p, mp, contact=True)
+    _add_floor_visual(plant)
+    return ball, body
+
+
+#: Per plane of the coupler variant: the slide axis, the ball's rolling
+#: axis psi (x = r psi) and the theta joint's axis (body = psi - theta).
+_CHAIN_AXES = {"x": ([1., 0, 0], [0., 1, 0], [0., -1, 0]),
+               "y": ([0., 1, 0], [-1., 0, 0], [1., 0, 0])}
+
+
+def _add_coupler_chains(plant, p, mp):
+    """The two planar chains; returns {plane: (slide, psi, theta,
+    ball, body)}."""
+    chains = {}
+    for plane in PLANES:
+        slide_axis, psi_axis, theta_axis = _CHAIN_AXES[plane]
+        instance = plant.AddModelInstance(f"plane_{plane}")
+        carrier = plant.AddRigidBody(f"carrier_{plane}", instance,
+                                     SpatialInertia.Zero())
+        ball = plant.AddRigidBody(f"ball_{plane}", instance,
+                                  _ball_inertia(p))
+        body = plant.AddRigidBody(f"body_{plane}", instance,
+                                  _body_inertia(p, mp))
+        floor = plant.AddFrame(FixedOffsetFrame(
+            f"ball_centre_height_{plane}", plant.world_frame(),
+            RigidTransform([0.0, 0.0, p.r])))
+        slide = plant.AddJoint(PrismaticJoint(
+            f"slide_{plane}", floor, carrier.body_frame(), slide_axis))
+        psi = plant.AddJoint(RevoluteJoint(
+            f"psi_{plane}", carrier.body_frame(), ball.body_frame(),
+            psi_axis))
+        body_base = plant.AddFrame(FixedOffsetFrame(
+            f"body_base_{plane}", body.body_frame(),
+            RigidTransform([0.0, 0.0, -p.l])))
+        theta = plant.AddJoint(RevoluteJoint(
+            f"theta_{plane}", ball.body_frame(), body_base, theta_axis))
+        plant.AddJointActuator(f"drive_{plane}", theta)
+        plant.AddCouplerConstraint(slide, psi, p.r)
+        _register_geometry(plant, ball, body, p, mp, contact=False)
+        chains[plane] = (slide, psi, theta, ball, body)
+    _add_floor_visual(plant)
+    return chains
+
+
+class BallbotMultibody(Diagram):
+    """The ballbot as a MultibodyPlant (see the module docstring), a
+    Diagram named "ballbot_multibody" with the ports of BallbotPlant3D.
+
+    .. pydrake_system::
+
+        name: ballbot_multibody
+        input_ports:
+        - torque_x
+        - torque_y
+        - body_force_x
+        - body_force_y
+        output_ports:
+        - state_x
+        - state_y
+        - position
+        - query
+        - multibody_state
+        - yaw (contact only)
+        - slip_velocity (contact only)
+        - contact_force (contact only)
+
+    - ``torque_x``, ``torque_y``: each plane's motor torque tau (N m);
+      ``body_force_x``, ``body_force_y``: a horizontal push at the body's
+      centre of mass (N).  All four must be connected (or fixed).
+    - ``state_x``, ``state_y``: [theta, phi, thetadot, phidot] (rad,
+      rad/s) as measured (module docstring); ``position``: the ball centre
+      [x, y, xdot, ydot] (m, m/s).
+    - ``query``: the SceneGraph's query port (for a MeshcatVisualizer);
+      ``multibody_state``: the MultibodyPlant's state.
+    - ``yaw``: [body yaw, yaw rate] (rad, rad/s); ``slip_velocity``: the
+      ball's velocity at its contact point [m/s] (0 while rolling);
+      ``contact_force``: the floor's force on the ball in world [N].
+
+    Unlike the planar plants it is discrete-time (time step
+    MultibodyParameters.time_step): a Simulator's integrator advances only
+    the controllers' continuous states between its updates.
+
+    Args:
+        parameters: BallbotParameters (Table I by default).
+        multibody: MultibodyParameters (the 3D-only parameters).
+        variant: "contact" (the full 3D robot) or "coupler" (the planar
+            model as two exact chains).
+    """
+
+    #: Integrators (simulate's names) this plant cannot be run with: none
+    #: (the plant's own state is discrete).
+    refused_integrators = ()
+
+    def __init__(self, parameters=None, multibody=None, *,
+                 variant="contact"):
+        Diagram.__init__(self)
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown variant {variant!r}; expected one of "
+                             f"{VARIANTS}")
+        p = BallbotParameters() if parameters is None else parameters
+        mp = MultibodyParameters() if multibody is None else multibody
+        if not isinstance(p, BallbotParameters) or not isinstance(
+                mp, MultibodyParameters):
+            raise TypeError(f"expected BallbotParameters and "
+                            f"MultibodyParameters, got {type(p).__name__} "
+                            f"and {type(mp).__name__}")
+        self._parameters, self._multibody, self._variant = p, mp, variant
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
+            time_step=mp.time_step, contact_model="point",
+            discrete_contact_approximation="lagged"), builder)
+        if variant == "contact":
+            self._bodies = _add_contact_bodies(plant, p, mp)
+        else:
+            self._chains = _add_coupler_chains(plant, p, mp)
+            self._bodies = tuple(b for plane in PLANES
+                                 for b in self._chains[plane][3:])
+        plant.Finalize()
+        self._plant, self._encoder = plant, None
+        self._build_ports(builder, plant, scene_graph)
+        builder.BuildInto(self)
+        self.set_name("ballbot_multibody")
+        if variant == "contact":
+            self._set_default_pose()
+
+    def _build_ports(self, builder, plant, scene_graph):
+        p, mp = self._parameters, self._multibody
+        self._friction = builder.AddNamedSystem(
+            "friction", ConstantVectorSource([p.D_c, p.D_v]))
+        inputs = builder.AddNamedSystem("drive_signals",
+                                        Multiplexer([1, 1, 1, 1, 2]))
+        builder.Connect(self._friction.get_output_port(),
+                        inputs.get_input_port(4))
+        names = [f"torque_{k}" for k in PLANES] + [
+            f"body_force_{k}" for k in PLANES]
+        for i, name in enumerate(names):
+            builder.ExportInput(inputs.get_input_port(i), name)
+        v_s = mp.friction_velocity_scale
+        if self._variant == "contact":
+            self._encoder = wire_contact(
+                builder, plant, *self._bodies, p.r, mp.time_step, v_s,
+                inputs.get_output_port())
+        else:
+            wire_coupler(builder, plant, self._chains, p.l, v_s,
+                         inputs.get_output_port())
+            torques = builder.AddNamedSystem("torques", Multiplexer([1, 1]))
+            for i, plane in enumerate(PLANES):
+                builder.ConnectInput(f"torque_{plane}",
+                                     torques.get_input_port(i))
+            builder.Connect(torques.get_output_port(),
+                            plant.get_actuation_input_port())
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query")
+        builder.ExportOutput(plant.get_state_output_port(),
+                             "multibody_state")
+
+    # ---- accessors ------------------------------------------------------
+    @property
+    def default_parameters(self) -> BallbotParameters:
+        return self._parameters
+
+    @property
+    def multibody_parameters(self) -> MultibodyParameters:
+        return self._multibody
+
+    @property
+    def variant(self) -> str:
+        return self._variant
+
+    def multibody_plant(self):
+        """The MultibodyPlant inside (named "plant")."""
+        return self._plant
+
+    def _sink(self):
+        """The ball centre's static sink into the floor, m g / k (m)."""
+        p, mp = self._parameters, self._multibody
+        return (p.m_ball + p.m_body) * p.g / mp.contact_stiffness
+
+    def _set_default_pose(self):
+        ball, body = self._bodies
+        z = self._parameters.r - self._sink()
+        self._plant.SetDefaultFloatingBaseBodyPose(ball, RigidTransform([0, 0, z]))
+        self._plant.SetDefaultFloatingBaseBodyPose(
+            body, RigidTransform([0, 0, z + self._parameters.l]))
+
+    def set_planar_states(self, context, states):
+        """Sets the robot from each plane's [theta, phi, thetadot, phidot]
+        ({plane: x}; a missing plane is at rest upright): the body leans
+        (phi_x, phi_y) with no yaw, the ball rolls without slipping, the
+        encoder reads theta, the ball centre is at r (theta + phi)."""
+        x = {plane: np.zeros(4) for plane in PLANES}
+        for plane, value in states.items():
+            value = np.asarray(value, dtype=float)
+            if plane not in PLANES or value.shape != (4,) or not np.all(
+                    np.isfinite(value)):
+                raise ValueError(f"states must map 'x' / 'y' to 4 finite "
+                                 f"numbers, got {plane!r}: {value!r}")
+            x[plane] = value
+        plant_context = self.GetMutableSubsystemContext(self._plant,
+                                                        context)
+        if self._variant == "coupler":
+            self._set_chain_states(plant_context, x)
+            return
+        self._set_contact_state(plant_context, x)
+        self._encoder.set_integral_value(
+            self.GetMutableSubsystemContext(self._encoder, context),
+            [x["x"][0], x["y"][0]])
+
+    def _set_chain_states(self, plant_context, x):
+        r = self._parameters.r
+        for plane, (slide, psi, theta, _, _) in self._chains.items():
+            th, ph, thd, phd = x[plane]
+            slide.set_translation(plant_context, r * (th + ph))
+            slide.set_translation_rate(plant_context, r * (thd + phd))
+            psi.set_angle(plant_context, th + ph)
+            psi.set_angular_rate(plant_context, thd + phd)
+            theta.set_angle(plant_context, th)
+            theta.set_angular_rate(plant_context, thd)
+
+    def _set_contact_state(self, plant_context, x):
+        p = self._parameters
+        (thx, phx, thdx, phdx), (thy, phy, thdy, phdy) = x["x"], x["y"]
+        # R = R_y(a) R_x(b) has atan2(z_x, z_z) = a = phi_x and
+        # atan2(z_y, z_z) = phi_y for b = -atan(tan(phi_y) cos(phi_x)).
+        u = math.tan(phy) * math.cos(phx)
+        udot = phdy * math.cos(phx) / math.cos(phy)**2 \
+            - math.tan(phy) * math.sin(phx) * phdx
+        b, bdot = -math.atan(u), -udot / (1.0 + u * u)
+        R_y = RotationMatrix.MakeYRotation(phx)
+        R = R_y @ RotationMatrix.MakeXRotation(b)
+        w_body = phdx * np.array([0.0, 1, 0]) + bdot * R_y.col(0)
+        w_ball = w_body + R.matrix() @ np.array([-thdy, thdx, 0.0])
+        z = p.r - self._sink()
+        centre = np.array([p.r * (thx + phx), p.r * (thy + phy), z])
+        v_ball = np.cross(w_ball, [0.0, 0.0, p.r])
+        offset = R.matrix() @ np.array([0.0, 0.0, p.l])
+        ball, body = self._bodies
+        self._plant.SetFreeBodyPose(plant_context, ball,
+                                    RigidTransform(centre))
+        self._plant.SetFreeBodyPose(plant_context, body,
+                                    RigidTransform(R, centre + offset))
+        self._plant.SetFreeBodySpatialVelocity(
+            plant_context, ball, SpatialVelocity(w_ball, v_ball))
+        self._plant.SetFreeBodySpatialVelocity(
+            plant_context, body,
+            SpatialVelocity(w_body, v_ball + np.cross(w_body, offset)))
+
+    # ---- parameters -----------------------------------------------------
+    def set_ballbot_parameters(self, context, parameters):
+        """Writes BallbotParameters into this plant's context: the masses
+        and inertias (MultibodyPlant parameters) and D_c, D_v.  r, l and g
+        are built into the geometry and the plant: a change raises."""
+        if not isinstance(parameters, BallbotParameters):
+            raise TypeError(f"parameters must be BallbotParameters, got "
+                            f"{type(parameters).__name__}")
+        for name in ("r", "l", "g"):
+            if getattr(parameters, name) != getattr(self._parameters, name):
+                raise ValueError(
+                    f"the multibody plant is built for {name} = "
+                    f"{getattr(self._parameters, name)}; build a new one "
+                    f"for {name} = {getattr(parameters, name)}")
+        plant_context = self.GetMutableSubsystemContext(self._plant, context)
+        for b in self._bodies:
+            b.SetSpatialInertiaInBodyFrame(
+                plant_context, _ball_inertia(parameters)
+                if b.name().startswith("ball") else
+                _body_inertia(parameters, self._multibody))
+        self._friction.get_mutable_source_value(
+            self.GetMutableSubsystemContext(self._friction, context)
+        ).SetFromVector([parameters.D_c, parameters.D_v])
+
+    def get_ballbot_parameters(self, context) -> BallbotParameters:
+        """The BallbotParameters in this plant's context."""
+        plant_context = self.GetSubsystemContext(self._plant, context)
+        ball = [b for b in self._bodies if b.name().startswith("ball")][0]
+        body = [b for b in self._bodies if b.name().startswith("body")][0]
+        d_c, d_v = self._friction.get_source_value(
+            self.GetSubsystemContext(self._friction, context)).CopyToVector()
+        ball_inertia = ball.CalcSpatialInertiaInBodyFrame(plant_context)
+        body_inertia = body.CalcSpatialInertiaInBodyFrame(plant_context)
+        return self._parameters.replace(
+            m_ball=ball_inertia.get_mass(), m_body=body_inertia.get_mass(),
+            I_ball=ball_inertia.CalcRotationalInertia().get_moments()[0],
+            I_body=body_inertia.CalcRotationalInertia().get_moments()[0],
+            D_c=float(d_c), D_v=float(d_v))
