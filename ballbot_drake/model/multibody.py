@@ -40,15 +40,15 @@ import numpy as np
 from pydrake.geometry import (
     AddContactMaterial, Box, Cylinder, HalfSpace, ProximityProperties,
     Sphere)
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.plant import (
     AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig)
-from pydrake.multibody.tree import (
-    FixedOffsetFrame, PrismaticJoint, RevoluteJoint, RotationalInertia, SpatialInertia)
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
+from ballbot_drake.model.multibody_chain import (
+    add_contact_robot, add_coupler_chains, ball_inertia, body_inertia)
 from ballbot_drake.model.multibody_signals import (
     wire_contact, wire_coupler)
 from ballbot_drake.model.parameters import BallbotParameters, PLANES
@@ -109,18 +109,6 @@ class MultibodyParameters:
         return dataclasses.replace(self, **changes)
 
 
-def _body_inertia(p, mp):
-    return SpatialInertia.MakeFromCentralInertia(
-        p.m_body, np.zeros(3),
-        RotationalInertia(p.I_body, p.I_body, mp.body_yaw_inertia))
-
-
-def _ball_inertia(p):
-    return SpatialInertia.MakeFromCentralInertia(
-        p.m_ball, np.zeros(3),
-        RotationalInertia(p.I_ball, p.I_ball, p.I_ball))
-
-
 def _register_geometry(plant, ball, body, p, mp, contact):
     """The ball sphere (with three bands so its rolling shows), the body
     cylinder and, for the contact variant, the floor's collision
@@ -153,61 +141,6 @@ def _add_floor_visual(plant):
     plant.RegisterVisualGeometry(
         plant.world_body(), RigidTransform([0, 0, -0.005]),
         Box(20, 20, 0.01), "floor", [0.7, 0.7, 0.7, 1.0])
-
-
-def _add_contact_bodies(plant, p, mp):
-    """Ball and body as free bodies (each in its own model instance, so
-    the ball's generalized contact forces are its own), the ball
-    constraint and the geometry.  Returns (ball, body)."""
-    ball = plant.AddRigidBody("ball", plant.AddModelInstance("ball"),
-                              _ball_inertia(p))
-    body = plant.AddRigidBody("body", plant.AddModelInstance("body"),
-                              _body_inertia(p, mp))
-    # The body frame is at its centre of mass, l above the ball centre.
-    plant.AddBallConstraint(ball, np.zeros(3), body, [0.0, 0.0, -p.l])
-    _register_geometry(plant, ball, body, p, mp, contact=True)
-    _add_floor_visual(plant)
-    return ball, body
-
-
-#: Per plane of the coupler variant: the slide axis, the ball's rolling
-#: axis psi (x = r psi) and the theta joint's axis (body = psi - theta).
-_CHAIN_AXES = {"x": ([1., 0, 0], [0., 1, 0], [0., -1, 0]),
-               "y": ([0., 1, 0], [-1., 0, 0], [1., 0, 0])}
-
-
-def _add_coupler_chains(plant, p, mp):
-    """The two planar chains; returns {plane: (slide, psi, theta,
-    ball, body)}."""
-    chains = {}
-    for plane in PLANES:
-        slide_axis, psi_axis, theta_axis = _CHAIN_AXES[plane]
-        instance = plant.AddModelInstance(f"plane_{plane}")
-        carrier = plant.AddRigidBody(f"carrier_{plane}", instance,
-                                     SpatialInertia.Zero())
-        ball = plant.AddRigidBody(f"ball_{plane}", instance,
-                                  _ball_inertia(p))
-        body = plant.AddRigidBody(f"body_{plane}", instance,
-                                  _body_inertia(p, mp))
-        floor = plant.AddFrame(FixedOffsetFrame(
-            f"ball_centre_height_{plane}", plant.world_frame(),
-            RigidTransform([0.0, 0.0, p.r])))
-        slide = plant.AddJoint(PrismaticJoint(
-            f"slide_{plane}", floor, carrier.body_frame(), slide_axis))
-        psi = plant.AddJoint(RevoluteJoint(
-            f"psi_{plane}", carrier.body_frame(), ball.body_frame(),
-            psi_axis))
-        body_base = plant.AddFrame(FixedOffsetFrame(
-            f"body_base_{plane}", body.body_frame(),
-            RigidTransform([0.0, 0.0, -p.l])))
-        theta = plant.AddJoint(RevoluteJoint(
-            f"theta_{plane}", ball.body_frame(), body_base, theta_axis))
-        plant.AddJointActuator(f"drive_{plane}", theta)
-        plant.AddCouplerConstraint(slide, psi, p.r)
-        _register_geometry(plant, ball, body, p, mp, contact=False)
-        chains[plane] = (slide, psi, theta, ball, body)
-    _add_floor_visual(plant)
-    return chains
 
 
 class BallbotMultibody(Diagram):
@@ -278,9 +211,19 @@ class BallbotMultibody(Diagram):
             time_step=mp.time_step, contact_model="point",
             discrete_contact_approximation="lagged"), builder)
         if variant == "contact":
-            self._bodies = _add_contact_bodies(plant, p, mp)
+            self._joints = add_contact_robot(plant, p, mp.body_yaw_inertia,
+                                             self._sink())
+            self._bodies = (plant.GetBodyByName("ball"),
+                            plant.GetBodyByName("body"))
+            _register_geometry(plant, *self._bodies, p, mp, contact=True)
+            _add_floor_visual(plant)
         else:
-            self._chains = _add_coupler_chains(plant, p, mp)
+            self._chains = add_coupler_chains(plant, p,
+                                              mp.body_yaw_inertia)
+            for plane in PLANES:
+                _register_geometry(plant, *self._chains[plane][3:], p, mp,
+                                   contact=False)
+            _add_floor_visual(plant)
             self._bodies = tuple(b for plane in PLANES
                                  for b in self._chains[plane][3:])
         plant.Finalize()
@@ -288,8 +231,6 @@ class BallbotMultibody(Diagram):
         self._build_ports(builder, plant, scene_graph)
         builder.BuildInto(self)
         self.set_name("ballbot_multibody")
-        if variant == "contact":
-            self._set_default_pose()
 
     def _build_ports(self, builder, plant, scene_graph):
         p, mp = self._parameters, self._multibody
@@ -306,7 +247,7 @@ class BallbotMultibody(Diagram):
         v_s = mp.friction_velocity_scale
         if self._variant == "contact":
             self._encoder = wire_contact(
-                builder, plant, *self._bodies, p.r, mp.time_step, v_s,
+                builder, plant, self._joints, p, mp.time_step, v_s,
                 inputs.get_output_port())
         else:
             wire_coupler(builder, plant, self._chains, p.l, v_s,
@@ -343,13 +284,6 @@ class BallbotMultibody(Diagram):
         p, mp = self._parameters, self._multibody
         return (p.m_ball + p.m_body) * p.g / mp.contact_stiffness
 
-    def _set_default_pose(self):
-        ball, body = self._bodies
-        z = self._parameters.r - self._sink()
-        self._plant.SetDefaultFloatingBaseBodyPose(ball, RigidTransform([0, 0, z]))
-        self._plant.SetDefaultFloatingBaseBodyPose(
-            body, RigidTransform([0, 0, z + self._parameters.l]))
-
     def set_planar_states(self, context, states):
         """Sets the robot from each plane's [theta, phi, thetadot, phidot]
         ({plane: x}; a missing plane is at rest upright): the body leans
@@ -385,32 +319,33 @@ class BallbotMultibody(Diagram):
             theta.set_angular_rate(plant_context, thd)
 
     def _set_contact_state(self, plant_context, x):
-        p = self._parameters
+        p, joints = self._parameters, self._joints
         (thx, phx, thdx, phdx), (thy, phy, thdy, phdy) = x["x"], x["y"]
-        # R = R_y(a) R_x(b) has atan2(z_x, z_z) = a = phi_x and
-        # atan2(z_y, z_z) = phi_y for b = -atan(tan(phi_y) cos(phi_x)).
-        u = math.tan(phy) * math.cos(phx)
-        udot = phdy * math.cos(phx) / math.cos(phy)**2 \
-            - math.tan(phy) * math.sin(phx) * phdx
-        b, bdot = -math.atan(u), -udot / (1.0 + u * u)
-        R_y = RotationMatrix.MakeYRotation(phx)
-        R = R_y @ RotationMatrix.MakeXRotation(b)
-        w_body = phdx * np.array([0.0, 1, 0]) + bdot * R_y.col(0)
-        w_ball = w_body + R.matrix() @ np.array([-thdy, thdx, 0.0])
-        z = p.r - self._sink()
-        centre = np.array([p.r * (thx + phx), p.r * (thy + phy), z])
-        v_ball = np.cross(w_ball, [0.0, 0.0, p.r])
-        offset = R.matrix() @ np.array([0.0, 0.0, p.l])
-        ball, body = self._bodies
-        self._plant.SetFreeBodyPose(plant_context, ball,
-                                    RigidTransform(centre))
-        self._plant.SetFreeBodyPose(plant_context, body,
-                                    RigidTransform(R, centre + offset))
-        self._plant.SetFreeBodySpatialVelocity(
-            plant_context, ball, SpatialVelocity(w_ball, v_ball))
-        self._plant.SetFreeBodySpatialVelocity(
-            plant_context, body,
-            SpatialVelocity(w_body, v_ball + np.cross(w_body, offset)))
+        values = {"slide_x": (p.r * (thx + phx), None),
+                  "slide_y": (p.r * (thy + phy), None),
+                  "slide_z": (p.r - self._sink(), 0.0),
+                  "pitch": (phx, phdx), "roll": (phy, phdy),
+                  "yaw": (0.0, 0.0)}
+        R_pitch = RotationMatrix.MakeYRotation(phx)
+        R = R_pitch @ RotationMatrix.MakeXRotation(-phy)
+        w_body = phdx * np.array([0.0, 1, 0]) - phdy * R_pitch.col(0)
+        w_rel = np.array([-thdy, thdx, 0.0])
+        w_ball = w_body + R.matrix() @ w_rel
+        v_ball = np.cross(w_ball, [0.0, 0.0, p.r])  # rolling
+        values["slide_x"] = (values["slide_x"][0], v_ball[0])
+        values["slide_y"] = (values["slide_y"][0], v_ball[1])
+        for name, (q, v) in values.items():
+            if name.startswith("slide"):
+                joints[name].set_translation(plant_context, q)
+                joints[name].set_translation_rate(plant_context, v)
+            else:
+                joints[name].set_angle(plant_context, q)
+                joints[name].set_angular_rate(plant_context, v)
+        ball_joint = joints["ball"]
+        ball_joint.SetQuaternion(plant_context, Quaternion())
+        ball_joint.SetTranslation(plant_context, np.zeros(3))
+        ball_joint.set_angular_velocity(plant_context, w_rel)
+        ball_joint.set_translational_velocity(plant_context, np.zeros(3))
 
     # ---- parameters -----------------------------------------------------
     def set_ballbot_parameters(self, context, parameters):
@@ -429,9 +364,9 @@ class BallbotMultibody(Diagram):
         plant_context = self.GetMutableSubsystemContext(self._plant, context)
         for b in self._bodies:
             b.SetSpatialInertiaInBodyFrame(
-                plant_context, _ball_inertia(parameters)
+                plant_context, ball_inertia(parameters)
                 if b.name().startswith("ball") else
-                _body_inertia(parameters, self._multibody))
+                body_inertia(parameters, self._multibody.body_yaw_inertia))
         self._friction.get_mutable_source_value(
             self.GetMutableSubsystemContext(self._friction, context)
         ).SetFromVector([parameters.D_c, parameters.D_v])
@@ -443,10 +378,10 @@ class BallbotMultibody(Diagram):
         body = [b for b in self._bodies if b.name().startswith("body")][0]
         d_c, d_v = self._friction.get_source_value(
             self.GetSubsystemContext(self._friction, context)).CopyToVector()
-        ball_inertia = ball.CalcSpatialInertiaInBodyFrame(plant_context)
-        body_inertia = body.CalcSpatialInertiaInBodyFrame(plant_context)
+        of_ball = ball.CalcSpatialInertiaInBodyFrame(plant_context)
+        of_body = body.CalcSpatialInertiaInBodyFrame(plant_context)
         return self._parameters.replace(
-            m_ball=ball_inertia.get_mass(), m_body=body_inertia.get_mass(),
-            I_ball=ball_inertia.CalcRotationalInertia().get_moments()[0],
-            I_body=body_inertia.CalcRotationalInertia().get_moments()[0],
+            m_ball=of_ball.get_mass(), m_body=of_body.get_mass(),
+            I_ball=of_ball.CalcRotationalInertia().get_moments()[0],
+            I_body=of_body.CalcRotationalInertia().get_moments()[0],
             D_c=float(d_c), D_v=float(d_v))

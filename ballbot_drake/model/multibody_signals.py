@@ -12,50 +12,57 @@ state costs several times more than the same sums split in stages).
 import numpy as np
 
 from pydrake.symbolic import (
-    Expression, MakeVectorVariable, atan2, cos, tanh)
+    Expression, MakeVectorVariable, cos, sin, tanh)
 from pydrake.systems.primitives import (
     DiscreteTimeIntegrator, MatrixGain, Multiplexer, SymbolicVectorSystem)
 
 from ballbot_drake.model.parameters import PLANES
 
 
-def rotation_from_quaternion(quaternion):
-    """R_WB (3x3 object array) of an unnormalized [w, x, y, z]."""
-    w, x, y, z = quaternion
-    s = 2.0 / (w * w + x * x + y * y + z * z)
+def _rotation(axis, angle):
+    """The 3x3 rotation (object array) about a coordinate axis (0, 1, 2)
+    by ``angle``, for any scalar type."""
+    c, s = cos(angle), sin(angle)
+    i, j = [k for k in range(3) if k != axis]
+    R = np.array([[Expression(float(a == b)) for b in range(3)]
+                  for a in range(3)])
+    R[i, i], R[j, j] = c, c
+    R[i, j], R[j, i] = -s if axis != 1 else s, s if axis != 1 else -s
+    return R
+
+
+def body_rotation(pitch, roll, yaw):
+    """R_WB = R_y(pitch) R_x(-roll) R_z(yaw) of the contact variant."""
+    return _rotation(1, pitch) @ _rotation(0, -roll) @ _rotation(2, yaw)
+
+
+def slip_velocity(r, u):
+    """The ball's velocity at its contact point, v + w_ball x (-r e_z),
+    in world [m/s], from u = [xdot, ydot, pitch, roll, yaw, pitchdot,
+    rolldot, yawdot, w_rel (3, body frame)]."""
+    v, (a, b, c), (ad, bd, cd), w_rel = u[:2], u[2:5], u[5:8], u[8:]
+    R_pitch = _rotation(1, a)
+    R_lean = R_pitch @ _rotation(0, -b)
+    w_ball = ad * np.array([0.0, 1, 0]) - bd * R_pitch[:, 0] \
+        + cd * R_lean[:, 2] + R_lean @ _rotation(2, c) @ w_rel
+    return np.array([v[0] - r * w_ball[1], v[1] + r * w_ball[0]])
+
+
+def contact_drive(l, u, v_s):
+    """The contact variant's applied generalized forces [torque on the
+    ball (3, body frame; the reaction is the body's), Q_pitch, Q_roll]
+    from u = [w_rel (3), pitch, roll, tau_x, tau_y, F_x, F_y, D_c, D_v]:
+    the drive [-tau_y, tau_x, 0] minus Eq. 5's friction D_c tanh(w / v_s)
+    + D_v w about the body's x and y axes (D_v w alone about z), and the
+    push F at the body's centre of mass, l R_y(pitch) R_x(-roll) e_z above
+    the ball centre (its slide components are F itself)."""
+    w, (a, b), (tau_x, tau_y, f_x, f_y, d_c, d_v) = u[:3], u[3:5], u[5:]
     return np.array([
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]])
-
-
-def body_lean(R, w_body):
-    """[phi_x, phi_y, phidot_x, phidot_y, yaw] of the body from R_WB and
-    its angular velocity in world: phi_i = atan2(z_i, z_z) of the body's z
-    axis z = R e_z, the exact rates from zdot = w x z, and the heading
-    atan2(R_yx, R_xx)."""
-    z_axis = R[:, 2]
-    z_rate = np.cross(w_body, z_axis)
-    lean, rate = [], []
-    for i in range(2):
-        a, c = z_axis[i], z_axis[2]
-        lean.append(atan2(a, c))
-        rate.append((c * z_rate[i] - a * z_rate[2]) / (a * a + c * c))
-    return np.array(lean + rate + [atan2(R[1, 0], R[0, 0])])
-
-
-def drive_torque(R, w_rel, drive, v_s):
-    """The torque on the ball in world, R tau_B, with tau_B the drive
-    [-tau_y, tau_x, 0] minus Eq. 5's friction D_c tanh(w / v_s) + D_v w on
-    the relative rate w_rel (body frame) about the body's x and y axes and
-    D_v w alone about its z axis; the body takes the reaction.
-    drive = [tau_x, tau_y, F_x, F_y, D_c, D_v]."""
-    tau_x, tau_y, _, _, d_c, d_v = drive
-    torque_B = np.array([
-        -tau_y - d_c * tanh(w_rel[0] / v_s) - d_v * w_rel[0],
-        tau_x - d_c * tanh(w_rel[1] / v_s) - d_v * w_rel[1],
-        -d_v * w_rel[2]])
-    return R @ torque_B
+        -tau_y - d_c * tanh(w[0] / v_s) - d_v * w[0],
+        tau_x - d_c * tanh(w[1] / v_s) - d_v * w[1],
+        -d_v * w[2],
+        l * cos(b) * cos(a) * f_x,
+        l * (cos(b) * f_y - sin(b) * sin(a) * f_x)])
 
 
 def coupler_generalized_force(plant, chains, l, x, drive, v_s):
@@ -80,15 +87,6 @@ def coupler_generalized_force(plant, chains, l, x, drive, v_s):
     return force
 
 
-def free_body_slices(plant, body):
-    """(quaternion, position, angular velocity, velocity) index arrays of
-    a free body in the plant's state [q; v] (velocities in world)."""
-    q0 = body.floating_positions_start()
-    v0 = plant.num_positions() + body.floating_velocities_start_in_v()
-    return (np.arange(q0, q0 + 4), np.arange(q0 + 4, q0 + 7),
-            np.arange(v0, v0 + 3), np.arange(v0 + 3, v0 + 6))
-
-
 def rows(size, *entries):
     """A MatrixGain matrix with one row per {column: coefficient}."""
     matrix = np.zeros((len(entries), size))
@@ -104,8 +102,13 @@ def add_symbolic(builder, name, inputs, output_of):
     (output ports); returns its output port."""
     sizes = [port.size() for port in inputs]
     u = MakeVectorVariable(sum(sizes), name)
+    # A constant dummy state: a stateless SymbolicVectorSystem aborts
+    # (Drake 1.51) when a Diagram with continuous states asks it for its
+    # time derivatives.
+    dummy = MakeVectorVariable(1, f"{name}_constant")
     system = builder.AddNamedSystem(name, SymbolicVectorSystem(
-        input=u, output=output_of(np.array([Expression(v) for v in u]))))
+        state=dummy, input=u, dynamics=[Expression(0.0)],
+        output=output_of(np.array([Expression(v) for v in u]))))
     mux = builder.AddNamedSystem(f"{name}_inputs", Multiplexer(sizes))
     for i, port in enumerate(inputs):
         builder.Connect(port, mux.get_input_port(i))
@@ -127,77 +130,88 @@ def _one_hot(indices, sign=1.0):
     return [{int(i): sign} for i in indices]
 
 
-def _contact_forces(builder, plant, ball, body, drive, v_s):
-    """The drive and friction stages; returns (R, w_rel) ports."""
+def _contact_indices(plant, joints):
+    """{name: (position index, velocity index in [q; v])} of the contact
+    variant's single-dof joints, and the ball joint's angular velocity
+    indices."""
+    nq = plant.num_positions()
+    single = {name: (j.position_start(), nq + j.velocity_start())
+              for name, j in joints.items() if name != "ball"}
+    w0 = nq + joints["ball"].velocity_start()
+    return single, np.arange(w0, w0 + 3)
+
+
+def _wire_contact_forces(builder, plant, joints, l, v_s, drive):
     n, nq = plant.num_multibody_states(), plant.num_positions()
     state = plant.get_state_output_port()
-    ball_s, body_s = free_body_slices(plant, ball), free_body_slices(
-        plant, body)
-    quaternion = add_gain(builder, "body_quaternion", state,
-                          rows(n, *_one_hot(body_s[0])))
-    R = add_symbolic(builder, "body_rotation", [quaternion], lambda u:
-                     rotation_from_quaternion(u).ravel())
-    difference = add_gain(builder, "rate_difference", state, rows(
-        n, *[{i: 1.0, j: -1.0} for i, j in zip(ball_s[2], body_s[2])]))
-    w_rel = add_symbolic(builder, "relative_rate", [R, difference],
-                         lambda u: u[:9].reshape(3, 3).T @ u[9:])
-    torque = add_symbolic(builder, "drive_torque", [R, w_rel, drive],
-                          lambda u: drive_torque(u[:9].reshape(3, 3),
-                                                 u[9:12], u[12:], v_s))
-    mux = builder.AddNamedSystem("applied_inputs", Multiplexer([3, 6]))
-    builder.Connect(torque, mux.get_input_port(0))
+    index, w_rel = _contact_indices(plant, joints)
+    picked = add_gain(builder, "drive_state", state, rows(n, *_one_hot(
+        list(w_rel) + [index["pitch"][0], index["roll"][0]])))
+    forces = add_symbolic(builder, "drive", [picked, drive],
+                          lambda u: contact_drive(l, u, v_s))
+    mux = builder.AddNamedSystem("applied_inputs", Multiplexer([5, 6]))
+    builder.Connect(forces, mux.get_input_port(0))
     builder.Connect(drive, mux.get_input_port(1))
-    entries = [{}] * plant.num_velocities()
+    entries = [{} for _ in range(plant.num_velocities())]
     for k in range(3):
-        entries[ball_s[2][k] - nq] = {k: 1.0}
-        entries[body_s[2][k] - nq] = {k: -1.0}
-    for k in range(2):  # the push [F_x, F_y] at the body's centre of mass
-        entries[body_s[3][k] - nq] = {3 + 2 + k: 1.0}
+        entries[w_rel[k] - nq] = {k: 1.0}
+    for k, name in enumerate(("pitch", "roll")):
+        entries[index[name][1] - nq] = {3 + k: 1.0}
+    for k, name in enumerate(("slide_x", "slide_y")):
+        entries[index[name][1] - nq] = {5 + 2 + k: 1.0}  # F_x, F_y
     applied = add_gain(builder, "applied_force", mux.get_output_port(),
-                       rows(9, *entries))
+                       rows(11, *entries))
     builder.Connect(applied,
                     plant.get_applied_generalized_force_input_port())
-    return R, w_rel
 
 
-def wire_contact(builder, plant, ball, body, r, time_step, v_s, drive):
-    """The contact variant's stages and output ports (see BallbotMultibody)
-    around ``plant``; ``drive`` is the port of [tau_x, tau_y, F_x, F_y,
+def wire_contact(builder, plant, joints, p, time_step, v_s, drive):
+    """The contact variant's forces and output ports (see
+    BallbotMultibody) around ``plant`` with the joints of
+    add_contact_robot; ``drive`` is the port of [tau_x, tau_y, F_x, F_y,
     D_c, D_v].  Returns the encoder (a DiscreteTimeIntegrator of the
     relative rates)."""
     n = plant.num_multibody_states()
     state = plant.get_state_output_port()
-    ball_s, body_s = free_body_slices(plant, ball), free_body_slices(
-        plant, body)
-    R, w_rel = _contact_forces(builder, plant, ball, body, drive, v_s)
-    w_body = add_gain(builder, "body_rate", state,
-                      rows(n, *_one_hot(body_s[2])))
-    lean = add_symbolic(builder, "lean", [R, w_body], lambda u:
-                        body_lean(u[:9].reshape(3, 3), u[9:]))
-    rates = add_gain(builder, "encoder_rates", w_rel,
-                     rows(3, {1: 1.0}, {0: -1.0}))
+    index, w_rel = _contact_indices(plant, joints)
+    _wire_contact_forces(builder, plant, joints, p.l, v_s, drive)
+    rates = add_gain(builder, "encoder_rates", state, rows(
+        n, {w_rel[1]: 1.0}, {w_rel[0]: -1.0}))
     encoder = builder.AddNamedSystem("encoder",
                                      DiscreteTimeIntegrator(2, time_step))
     builder.Connect(rates, encoder.get_input_port())
-    measured = builder.AddNamedSystem("measured", Multiplexer([2, 5, 3, n]))
-    for i, port in enumerate((encoder.get_output_port(), lean, w_rel,
-                              state)):
-        builder.Connect(port, measured.get_input_port(i))
-    out, size, s0 = measured.get_output_port(), 10 + n, 10
+    measured = builder.AddNamedSystem("measured", Multiplexer([2, n]))
+    builder.Connect(encoder.get_output_port(), measured.get_input_port(0))
+    builder.Connect(state, measured.get_input_port(1))
+    out, size = measured.get_output_port(), n + 2
+    q = {name: i + 2 for name, (i, _) in index.items()}
+    v = {name: i + 2 for name, (_, i) in index.items()}
+    w = w_rel + 2
     add_gain(builder, "state_x", out, rows(
-        size, {0: 1.0}, {2: 1.0}, {8: 1.0}, {4: 1.0}), export=True)
+        size, {0: 1.0}, {q["pitch"]: 1.0}, {w[1]: 1.0}, {v["pitch"]: 1.0}),
+        export=True)
     add_gain(builder, "state_y", out, rows(
-        size, {1: 1.0}, {3: 1.0}, {7: -1.0}, {5: 1.0}), export=True)
+        size, {1: 1.0}, {q["roll"]: 1.0}, {w[0]: -1.0}, {v["roll"]: 1.0}),
+        export=True)
     add_gain(builder, "position", out, rows(size, *_one_hot(
-        s0 + np.r_[ball_s[1][:2], ball_s[3][:2]])), export=True)
-    add_gain(builder, "yaw", out, rows(
-        size, {6: 1.0}, {s0 + body_s[2][2]: 1.0}), export=True)
-    add_gain(builder, "slip_velocity", out, rows(
-        size, {s0 + ball_s[3][0]: 1.0, s0 + ball_s[2][1]: -r},
-        {s0 + ball_s[3][1]: 1.0, s0 + ball_s[2][0]: r}), export=True)
+        [q["slide_x"], q["slide_y"], v["slide_x"], v["slide_y"]])),
+        export=True)
+    add_gain(builder, "yaw", out, rows(size, *_one_hot([q["yaw"],
+                                                        v["yaw"]])),
+             export=True)
+    slip_inputs = add_gain(builder, "slip_state", state, rows(n, *_one_hot(
+        [index["slide_x"][1], index["slide_y"][1]]
+        + [index[k][0] for k in ("pitch", "roll", "yaw")]
+        + [index[k][1] for k in ("pitch", "roll", "yaw")] + list(w_rel))))
+    builder.ExportOutput(add_symbolic(
+        builder, "slip_velocity", [slip_inputs],
+        lambda u: slip_velocity(p.r, u)), "slip_velocity")
     add_gain(builder, "contact_force",
              plant.get_generalized_contact_forces_output_port(
-                 ball.model_instance()), rows(6, *_one_hot([3, 4, 5])),
+                 joints["ball"].model_instance()),
+             rows(plant.num_velocities(), *_one_hot(
+                 [index[k][1] - plant.num_positions()
+                  for k in ("slide_x", "slide_y", "slide_z")])),
              export=True)
     return encoder
 
@@ -221,3 +235,38 @@ def wire_coupler(builder, plant, chains, l, v_s, drive):
     add_gain(builder, "position", state, rows(n, *_one_hot(
         [j.position_start() for j in slides]
         + [nq + j.velocity_start() for j in slides])), export=True)
+
+
+#: The slip speed (m/s) above which a run is flagged as slipping: SAP's
+#: regularized friction lets a rolling ball creep at well under 1 mm/s.
+SLIP_THRESHOLD = 0.01
+
+
+def traction_metrics(contact_force, slip_velocity, times=None, *,
+                     slip_threshold=SLIP_THRESHOLD):
+    """The traction a run needed, from the logged "contact_force" (3, n)
+    [N] and "slip_velocity" (2, n) [m/s] outputs of the contact variant:
+
+    - peak_friction_demand: max |tangential| / normal force over the
+      samples in contact (the floor friction coefficient the run needs);
+    - peak_slip_speed (m/s), slipped (peak above slip_threshold) and,
+      with ``times``, slip_time_s, the time spent above it.
+    """
+    force = np.asarray(contact_force, dtype=float)
+    slip = np.asarray(slip_velocity, dtype=float)
+    if force.ndim != 2 or force.shape[0] != 3 or slip.ndim != 2 or \
+            slip.shape[0] != 2:
+        raise ValueError(f"expected contact_force (3, n) and slip_velocity "
+                         f"(2, n), got {force.shape} and {slip.shape}")
+    in_contact = force[2] > 0.0
+    demand = np.hypot(force[0, in_contact], force[1, in_contact]) \
+        / force[2, in_contact]
+    speed = np.hypot(slip[0], slip[1])
+    metrics = {
+        "peak_friction_demand": float(np.max(demand, initial=0.0)),
+        "peak_slip_speed": float(np.max(speed, initial=0.0)),
+        "slipped": bool(np.any(speed > slip_threshold))}
+    if times is not None:
+        dt = np.diff(np.asarray(times, dtype=float), append=times[-1])
+        metrics["slip_time_s"] = float(np.sum(dt[speed > slip_threshold]))
+    return metrics
