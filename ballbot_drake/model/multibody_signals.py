@@ -270,3 +270,29 @@ def traction_metrics(contact_force, slip_velocity, times=None, *,
         dt = np.diff(np.asarray(times, dtype=float), append=times[-1])
         metrics["slip_time_s"] = float(np.sum(dt[speed > slip_threshold]))
     return metrics
+
+
+def planar_friction_demand(p, states, torques, friction="coulomb"):
+    """The floor friction the planar model (exact rolling) needs along a
+    run: |F_t| / F_n per sample, from the logged states (4, n) [theta,
+    phi, thetadot, phidot] and torques (n,) (N m), with the accelerations
+    of Eq. 1 and the momentum balance of the whole robot,
+
+        F_t = (m_ball + m_body) r psi'' + m_body l (phi'' cos phi
+              - phidot^2 sin phi),                      psi = theta + phi
+        F_n = (m_ball + m_body) g - m_body l (phi'' sin phi
+              + phidot^2 cos phi).
+    """
+    from ballbot_drake.model import dynamics
+    x = np.asarray(states, dtype=float)
+    qdd = dynamics.generalized_acceleration(
+        p, x[:2], x[2:], np.asarray(torques, dtype=float), friction,
+        body_force=np.zeros(x.shape[1]))
+    phi, phidot = x[1], x[3]
+    phidd, psidd = qdd[1], qdd[0] + qdd[1]
+    m = p.m_ball + p.m_body
+    tangential = m * p.r * psidd + p.m_body * p.l * (
+        phidd * np.cos(phi) - phidot**2 * np.sin(phi))
+    normal = m * p.g - p.m_body * p.l * (
+        phidd * np.sin(phi) + phidot**2 * np.cos(phi))
+    return np.abs(tangential) / normal
