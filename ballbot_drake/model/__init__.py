@@ -5,6 +5,11 @@ from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PAPER_MAX_LEAN,
     PARAMETER_NAMES, PLANES, inertia_coefficients)
 from ballbot_drake.model.interface import BallbotState, PlantInterface
+from ballbot_drake.model.multibody import (
+    BallbotMultibody, MultibodyParameters)
+from ballbot_drake.model.multibody_chain import PlanarChain
+from ballbot_drake.model.multibody_signals import (
+    SLIP_THRESHOLD, planar_friction_demand, traction_metrics)
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, ParameterView)
 from ballbot_drake.model.plant3d import BallbotPlant3D, build_ballbot_3d
@@ -16,5 +21,7 @@ __all__ = [
     "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
-    "BallbotPlantStickSlip", "PlantInterface",
+    "BallbotPlantStickSlip", "PlantInterface", "BallbotMultibody",
+    "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
+    "planar_friction_demand", "traction_metrics",
 ]

@@ -106,6 +106,20 @@ class PlantInterface:
                 f"got shape {x.shape}")
         self._mutable_state_context(context).SetContinuousState(x)
 
+    def set_planar_states(self, context, states):
+        """set_state from {plane: x} of the one plane this plant serves
+        (the interface of plants serving several planes)."""
+        if len(states) != 1:
+            raise ValueError(f"a planar plant serves one plane; got states "
+                             f"for {sorted(states)}")
+        self.set_state(context, next(iter(states.values())))
+
+    def run_metrics(self, root_context):
+        """Metrics of a run (in the Simulator's root context) that this
+        plant's own logs add to simulate()'s (none for the planar
+        plants)."""
+        return {}
+
     def kinetic_energy(self, context):
         """dynamics.kinetic_energy at the context's state [J]."""
         x = self.get_state(context)

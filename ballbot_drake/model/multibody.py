@@ -45,12 +45,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import (
     AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig)
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+from pydrake.systems.primitives import (
+    ConstantVectorSource, LogVectorOutput, Multiplexer)
 
 from ballbot_drake.model.multibody_chain import (
     add_contact_robot, add_coupler_chains, ball_inertia, body_inertia)
 from ballbot_drake.model.multibody_signals import (
-    wire_contact, wire_coupler)
+    traction_metrics, wire_contact, wire_coupler)
 from ballbot_drake.model.parameters import BallbotParameters, PLANES
 
 VARIANTS = ("contact", "coupler")
@@ -261,6 +262,37 @@ class BallbotMultibody(Diagram):
         builder.ExportOutput(scene_graph.get_query_output_port(), "query")
         builder.ExportOutput(plant.get_state_output_port(),
                              "multibody_state")
+        self._run_logs = {}
+        if self._variant == "contact":
+            for name in ("position", "yaw", "slip_velocity",
+                         "contact_force"):
+                self._run_logs[name] = LogVectorOutput(
+                    builder.GetSubsystemByName(name).get_output_port(),
+                    builder, publish_period=mp.time_step)
+                self._run_logs[name].set_name(f"log_{name}")
+
+    def run_metrics(self, root_context):
+        """What the run in ``root_context`` (the Simulator's) did on the floor (contact variant;
+        {} for the coupler): the true final ball position [x, y] and
+        velocity (the planar metrics read the encoder, which counts slip
+        as motion), final and peak |yaw| (deg), and traction_metrics
+        (peak friction demand, slip)."""
+        if not self._run_logs:
+            return {}
+        logs = {name: logger.FindLog(root_context)
+                for name, logger in self._run_logs.items()}
+        position = logs["position"].data()
+        yaw = np.degrees(logs["yaw"].data()[0])
+        metrics = {
+            "final_position": position[:2, -1].tolist(),
+            "final_velocity": position[2:, -1].tolist(),
+            "final_yaw_deg": float(yaw[-1]),
+            "peak_yaw_deg": float(np.max(np.abs(yaw))),
+            "floor_friction": self._multibody.floor_friction}
+        metrics.update(traction_metrics(
+            logs["contact_force"].data(), logs["slip_velocity"].data(),
+            logs["slip_velocity"].sample_times()))
+        return metrics
 
     # ---- accessors ------------------------------------------------------
     @property

@@ -23,8 +23,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController)
 from ballbot_drake.model import (
-    PLANES, BallbotParameters, BallbotPlant, BallbotPlantStickSlip,
-    BallbotPlantSymbolic)
+    PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
+    BallbotPlantStickSlip, BallbotPlantSymbolic, MultibodyParameters)
 from ballbot_drake.simulation.config import ClosedLoopConfig
 from ballbot_drake.simulation.sources import PlanSource, plane_trajectories
 
@@ -170,6 +170,8 @@ def add_plants(builder, plane, planes, config, parameters):
     same System with each plane's ports.  The builder adds the plants
     plane by plane between the planes' other systems: that order is the
     continuous state's, which the integrator's numbers depend on."""
+    if config.plant == "multibody":
+        return _add_multibody(builder, planes, config, parameters)
     if config.plant == "stick_slip":
         model = BallbotPlantStickSlip(parameters)
     else:
@@ -182,6 +184,26 @@ def add_plants(builder, plane, planes, config, parameters):
         system=plant, torque=plant.GetInputPort("torque"),
         body_force=plant.GetInputPort("body_force"),
         state=plant.GetOutputPort("state"))}
+
+
+def _add_multibody(builder, planes, config, parameters):
+    """The 3D MultibodyPlant "plant_multibody" serving both planes (an
+    unbuilt plane gets zero torque and push)."""
+    plant = builder.AddNamedSystem("plant_multibody", BallbotMultibody(
+        parameters, MultibodyParameters(
+            floor_friction=config.floor_friction)))
+    ports = {}
+    for plane in PLANES:
+        ports[plane] = PlantPorts(
+            system=plant, torque=plant.GetInputPort(f"torque_{plane}"),
+            body_force=plant.GetInputPort(f"body_force_{plane}"),
+            state=plant.GetOutputPort(f"state_{plane}"))
+        if plane not in planes:
+            zero = builder.AddNamedSystem(f"idle_{plane}",
+                                          ConstantVectorSource([0.0]))
+            builder.Connect(zero.get_output_port(), ports[plane].torque)
+            builder.Connect(zero.get_output_port(), ports[plane].body_force)
+    return {plane: ports[plane] for plane in planes}
 
 
 def _wire_plane(builder, plane, plant, plane_plan, config, gains,

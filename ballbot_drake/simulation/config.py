@@ -13,7 +13,7 @@ from ballbot_drake.model import PLANES, dynamics
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "none", "custom")
 #: The plant models (see ClosedLoopConfig.plant).
-PLANT_MODELS = ("symbolic", "python", "stick_slip")
+PLANT_MODELS = ("symbolic", "python", "stick_slip", "multibody")
 #: Where break_loop can cut the loop ("": closed).
 LOOP_BREAKS = ("", "torque", "phi_compensation")
 
@@ -33,7 +33,10 @@ class ClosedLoopConfig:
     plant: "symbolic" (BallbotPlantSymbolic, evaluated in C++), "python"
         (the BallbotPlant LeafSystem), the same equations with the
         smoothed sgn; or "stick_slip" (BallbotPlantStickSlip: exact
-        Coulomb friction with stiction, hybrid; friction "coulomb").
+        Coulomb friction with stiction, hybrid; friction "coulomb");
+        or "multibody" (BallbotMultibody: the 3D rigid body on a ball
+        rolling with floor friction, both planes in one discrete plant).
+    floor_friction: the multibody plant's ball-floor Coulomb coefficient.
     friction, friction_velocity_scale: the friction model and the v_s
         (rad/s) of its smoothed sgn.
     torque_limit: saturate the motor torque at +-torque_limit (N m).
@@ -59,6 +62,7 @@ class ClosedLoopConfig:
     plant: str = "symbolic"
     friction: str = "coulomb"
     friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
+    floor_friction: float = 1.0
     torque_limit: typing.Optional[float] = None
     control_period: typing.Optional[float] = None
     sensor_noise: typing.Optional[list[float]] = None

@@ -93,8 +93,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
                 plant.GetMyMutableContextFromRoot(context), plant_parameters)
     _set_initial_states(closed_loop.planes, context, initial_states or {})
     fell = {"value": False, "time": None}
-    simulator.set_monitor(_fall_monitor(closed_loop.planes, fall_limit_deg,
-                                        fell))
+    simulator.set_monitor(_fall_monitor(closed_loop, fall_limit_deg, fell))
     start = time.perf_counter()
     simulator.AdvanceTo(t_final)
     wall = time.perf_counter() - start
@@ -102,6 +101,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    context.get_time(),
                                    integrator.get_num_steps_taken()))
+    for plant in {id(p["plant"]): p["plant"]
+                  for p in closed_loop.planes.values()}.values():
+        result.metrics.update(plant.run_metrics(context))
     return result
 
 
@@ -131,7 +133,9 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
 
 def _set_initial_states(planes, context, initial_states):
     """Writes {plane: [theta, phi, thetadot, phidot]} into the plants'
-    continuous states."""
+    states (each plant's set_planar_states: a plant may serve several
+    planes)."""
+    by_plant = {}
     for plane, x0 in initial_states.items():
         if plane not in planes:
             raise ValueError(f"initial state for unknown plane {plane!r}")
@@ -140,18 +144,23 @@ def _set_initial_states(planes, context, initial_states):
             raise ValueError(f"initial state of plane {plane} must be 4 "
                              f"finite numbers, got {x0!r}")
         plant = planes[plane]["plant"]
-        plant.GetMyMutableContextFromRoot(context).SetContinuousState(x0)
+        by_plant.setdefault(id(plant), (plant, {}))[1][plane] = x0
+    for plant, states in by_plant.values():
+        plant.set_planar_states(plant.GetMyMutableContextFromRoot(context),
+                                states)
 
 
-def _fall_monitor(planes, fall_limit_deg, fell):
-    """A Simulator monitor that stops the run once any |phi| exceeds the
-    limit (or is NaN), recording it in ``fell``."""
+def _fall_monitor(closed_loop, fall_limit_deg, fell):
+    """A Simulator monitor that stops the run once any |phi| (of the
+    diagram's state_<plane> outputs) exceeds the limit (or is NaN),
+    recording it in ``fell``."""
     limit = np.radians(fall_limit_deg)
-    plants = [(plane, part["plant"]) for plane, part in planes.items()]
+    plants = [(plane, part["plant"], closed_loop.diagram.GetOutputPort(
+        f"state_{plane}")) for plane, part in closed_loop.planes.items()]
 
     def monitor(root):
-        for plane, plant in plants:
-            x = plant.GetMyContextFromRoot(root).get_continuous_state_vector()
+        for plane, plant, state in plants:
+            x = state.Eval(root)
             if not abs(x[1]) <= limit:  # also catches NaN
                 fell["value"], fell["time"] = True, root.get_time()
                 return EventStatus.ReachedTermination(
