@@ -69,8 +69,9 @@ class MultibodyParameters:
     - floor_friction = 1.0: the Coulomb coefficient mu between ball and
       floor (both geometries carry it, so Drake's combination is mu).  1.0
       is the prototype's; 0.5 is a rubber-coated ball on a hard floor.
-    - contact_stiffness = 1e7 N/m: the point-contact stiffness; the
-      robot's 53.6 kg then sinks 53 um, far below any length of interest.
+    - contact_stiffness = 1e7 N/m: the ball-floor point-contact stiffness;
+      the robot's 54.1 kg then sinks 53 um, far below any length of
+      interest.
     - contact_dissipation = 20 s/m: Hunt-Crossley dissipation; damps the
       contact's 70 Hz bounce within a few periods.
     - time_step = 1e-3 s: the discrete plant's step.  The ball-body
@@ -129,7 +130,9 @@ def _register_geometry(plant, ball, body, p, mp, contact):
     if not contact:
         return
     properties = ProximityProperties()
-    AddContactMaterial(mp.contact_dissipation, mp.contact_stiffness,
+    # Drake combines two point stiffnesses in series, k1 k2 / (k1 + k2)
+    # (and the dissipations weighted by them): both surfaces at 2 k give k.
+    AddContactMaterial(mp.contact_dissipation, 2 * mp.contact_stiffness,
                        CoulombFriction(mp.floor_friction,
                                        mp.floor_friction), properties)
     plant.RegisterCollisionGeometry(ball, RigidTransform(), Sphere(p.r),

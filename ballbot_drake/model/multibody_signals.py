@@ -19,33 +19,23 @@ from pydrake.systems.primitives import (
 from ballbot_drake.model.parameters import PLANES
 
 
-def _rotation(axis, angle):
-    """The 3x3 rotation (object array) about a coordinate axis (0, 1, 2)
-    by ``angle``, for any scalar type."""
-    c, s = cos(angle), sin(angle)
-    i, j = [k for k in range(3) if k != axis]
-    R = np.array([[Expression(float(a == b)) for b in range(3)]
-                  for a in range(3)])
-    R[i, i], R[j, j] = c, c
-    R[i, j], R[j, i] = -s if axis != 1 else s, s if axis != 1 else -s
-    return R
-
-
-def body_rotation(pitch, roll, yaw):
-    """R_WB = R_y(pitch) R_x(-roll) R_z(yaw) of the contact variant."""
-    return _rotation(1, pitch) @ _rotation(0, -roll) @ _rotation(2, yaw)
-
-
 def slip_velocity(r, u):
     """The ball's velocity at its contact point, v + w_ball x (-r e_z),
     in world [m/s], from u = [xdot, ydot, pitch, roll, yaw, pitchdot,
-    rolldot, yawdot, w_rel (3, body frame)]."""
-    v, (a, b, c), (ad, bd, cd), w_rel = u[:2], u[2:5], u[5:8], u[8:]
-    R_pitch = _rotation(1, a)
-    R_lean = R_pitch @ _rotation(0, -b)
-    w_ball = ad * np.array([0.0, 1, 0]) - bd * R_pitch[:, 0] \
-        + cd * R_lean[:, 2] + R_lean @ _rotation(2, c) @ w_rel
-    return np.array([v[0] - r * w_ball[1], v[1] + r * w_ball[0]])
+    rolldot, yawdot, w_rel (3, body frame)], with R_WB = R_y(pitch)
+    R_x(-roll) R_z(yaw) and w_ball = w_body + R_WB w_rel (written out
+    element by element: numpy arithmetic on Drake scalars can raise
+    spurious floating-point warnings)."""
+    (xdot, ydot, a, b, c, ad, bd, cd), w = u[:8], u[8:]
+    ca, sa, cb, sb, cc, sc = cos(a), sin(a), cos(b), sin(b), cos(c), sin(c)
+    # The columns of R_y(a) R_x(-b) and R_z(c) w_rel.
+    columns = ((ca, 0.0, -sa), (-sb * sa, cb, -sb * ca),
+               (cb * sa, sb, cb * ca))
+    w_yawed = (cc * w[0] - sc * w[1], sc * w[0] + cc * w[1], w[2])
+    w_body = (-bd * ca + cd * cb * sa, ad + cd * sb, bd * sa + cd * cb * ca)
+    w_ball = [w_body[i] + sum(columns[k][i] * w_yawed[k] for k in range(3))
+              for i in range(3)]
+    return np.array([xdot - r * w_ball[1], ydot + r * w_ball[0]])
 
 
 def contact_drive(l, u, v_s):

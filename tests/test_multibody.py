@@ -1,0 +1,196 @@
+"""The ballbot as a 3D MultibodyPlant (ballbot_drake.model.multibody):
+the exact planar cross-check, open-loop falls against the planar plant,
+standing still, the sign convention in both planes, the parameters, the
+traction metrics, and the closed loop through build_closed_loop."""
+
+import numpy as np
+import pytest
+
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from ballbot_drake.model import (
+    PLANES, BallbotMultibody, BallbotParameters, BallbotPlant3D,
+    MultibodyParameters, PlanarChain, dynamics, planar_friction_demand,
+    traction_metrics)
+from ballbot_drake.simulation import build_closed_loop, simulate
+
+P = BallbotParameters()
+DEG = np.pi / 180
+
+
+def test_reduced_chain_dynamics_are_the_papers():
+    """T^T M T and T^T (C v - tau_g) of the MultibodyPlant chain equal
+    Eq. 2 and Eq. 3 + 4 at random states."""
+    chain = PlanarChain(P)
+    rng = np.random.default_rng(16)
+    for x in rng.uniform(-1, 1, (200, 4)) * [10.0, 1.2, 5.0, 3.0]:
+        M, bias = chain.reduced_dynamics(x)
+        expected_bias = dynamics.coriolis_vector(P, x[1], x[3]) \
+            + dynamics.gravity_vector(P, x[1])
+        np.testing.assert_allclose(M, dynamics.mass_matrix(P, x[1]),
+                                   rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(bias, expected_bias, rtol=1e-12,
+                                   atol=1e-12)
+
+
+def _open_loop(plant, initial, planar=False, t_final=1.0):
+    """Zero torque and push from ``initial`` ({plane: x}) on ``plant``
+    (BallbotPlant3D if ``planar``); the final state_x, state_y, position
+    and the Simulator's context."""
+    builder = DiagramBuilder()
+    builder.AddSystem(plant)
+    zero = builder.AddSystem(ConstantVectorSource([0.0]))
+    for name in ("torque_x", "torque_y") + (
+            () if planar else ("body_force_x", "body_force_y")):
+        builder.Connect(zero.get_output_port(), plant.GetInputPort(name))
+    logs = {name: LogVectorOutput(plant.GetOutputPort(name), builder)
+            for name in ("state_x", "state_y", "position")}
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    x0 = {plane: np.zeros(4) for plane in PLANES}
+    x0.update(initial)
+    if planar:
+        simulator.get_mutable_integrator().set_target_accuracy(1e-9)
+        for plane in PLANES:
+            plant.GetSubsystemByName(f"plant_{plane}").set_state(
+                plant.GetSubsystemByName(f"plant_{plane}")
+                .GetMyMutableContextFromRoot(context), x0[plane])
+    else:
+        plant.set_planar_states(plant.GetMyMutableContextFromRoot(context),
+                                x0)
+    simulator.AdvanceTo(t_final)
+    return {name: log.FindLog(context).data()[:, -1]
+            for name, log in logs.items()}, context
+
+
+FALLS = [{"x": [0, 1 * DEG, 0, 0]}, {"y": [0, 1 * DEG, 0, 0]},
+         {"x": [0, 1 * DEG, 0, 0], "y": [0, 1 * DEG, 0, 0]},
+         {"x": [0.2, 1 * DEG, 0.5, 0], "y": [-0.1, -0.5 * DEG, 0, 0.01]}]
+
+
+@pytest.mark.parametrize("variant, tolerance_deg",
+                         [("coupler", 0.012), ("contact", 0.02)])
+@pytest.mark.parametrize("initial", FALLS)
+def test_zero_torque_fall_matches_the_planar_plant(variant, tolerance_deg,
+                                                   initial):
+    """1 s of free fall from a tilt (the lean grows to 4.7-8.3 deg): both
+    variants follow BallbotPlant3D within 20 um of floor position and a
+    small lean difference: the 1 ms step's (0.005 deg per plane leaning
+    from 1 deg; 0.0008 deg at 0.1 ms), plus for the 3D robot leaning in
+    both planes their coupling, O(phi^2), 0.016 deg at 4.7 deg in each.
+    A plane not tilted stays still (the sign convention of
+    build_ballbot_3d in both planes)."""
+    planar, _ = _open_loop(BallbotPlant3D(), initial, planar=True)
+    model, _ = _open_loop(BallbotMultibody(variant=variant), initial)
+    for plane in PLANES:
+        ours, ref = model[f"state_{plane}"], planar[f"state_{plane}"]
+        assert abs(ours[1] - ref[1]) < tolerance_deg * DEG, plane
+        if plane not in initial:
+            np.testing.assert_allclose(ours, 0.0, atol=1e-12)
+    np.testing.assert_allclose(model["position"][:2],
+                               planar["position"][:2], atol=2e-5)
+    assert abs(planar["state_x"][1]) > 4 * DEG or "x" not in initial
+
+
+def test_the_3d_robot_stands_still():
+    """Upright at rest with no torque: it sinks m g / k into the floor,
+    the floor carries its weight, and nothing drifts in 1 s."""
+    plant = BallbotMultibody()
+    out, context = _open_loop(plant, {})
+    np.testing.assert_allclose(out["position"], 0.0, atol=1e-12)
+    for plane in PLANES:
+        np.testing.assert_allclose(out[f"state_{plane}"], 0.0, atol=1e-12)
+    plant_context = plant.GetMyContextFromRoot(context)
+    weight = (P.m_ball + P.m_body) * P.g
+    force = plant.GetOutputPort("contact_force").Eval(plant_context)
+    np.testing.assert_allclose(force, [0.0, 0.0, weight], rtol=1e-6,
+                               atol=1e-9)
+    mb = plant.multibody_plant()
+    height = mb.GetJointByName("slide_z").get_translation(
+        mb.GetMyContextFromRoot(context))
+    # slide_z is the body's base: it sits 61 nm below the ball centre on
+    # the ball constraint's (near-rigid) SAP compliance.
+    np.testing.assert_allclose(P.r - height, weight / 1e7, rtol=2e-3)
+
+
+def test_set_planar_states_reads_back_through_the_outputs():
+    plant = BallbotMultibody()
+    context = plant.CreateDefaultContext()
+    states = {"x": [0.3, 0.02, -0.4, 0.1], "y": [-0.2, -0.03, 0.2, 0.05]}
+    plant.set_planar_states(context, states)
+    for plane in PLANES:
+        np.testing.assert_allclose(
+            plant.GetOutputPort(f"state_{plane}").Eval(context),
+            states[plane], rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="states must map"):
+        plant.set_planar_states(context, {"z": [0, 0, 0, 0]})
+
+
+def test_parameters_live_in_the_context():
+    plant = BallbotMultibody(variant="coupler")
+    context = plant.CreateDefaultContext()
+    assert plant.get_ballbot_parameters(context) == P
+    heavier = P.scaled(m_body=1.2, I_body=1.1, D_c=0.5)
+    plant.set_ballbot_parameters(context, heavier)
+    assert plant.get_ballbot_parameters(context) == heavier
+    with pytest.raises(ValueError, match="built for r = 0.1058"):
+        plant.set_ballbot_parameters(context, P.replace(r=0.12))
+    with pytest.raises(ValueError, match="floor_friction must be"):
+        MultibodyParameters(floor_friction=0.0)
+    with pytest.raises(ValueError, match="unknown variant 'planar'"):
+        BallbotMultibody(variant="planar")
+
+
+def test_traction_metrics():
+    force = np.array([[0.0, 30.0, -80.0], [0.0, 40.0, 0.0],
+                      [0.0, 500.0, 400.0]])
+    slip = np.array([[0.0, 0.0, 0.03], [0.0, 0.001, 0.04]])
+    metrics = traction_metrics(force, slip, times=[0.0, 0.5, 1.0])
+    assert metrics["peak_friction_demand"] == pytest.approx(0.2)
+    assert metrics["peak_slip_speed"] == pytest.approx(0.05)
+    assert metrics["slipped"] and metrics["slip_time_s"] == 0.0
+    with pytest.raises(ValueError, match="expected contact_force"):
+        traction_metrics(force[:2], slip)
+
+
+def test_planar_friction_demand_at_rest_and_under_torque():
+    """Upright at rest nothing is needed; a torque tau on the resting
+    robot needs |F_t| / F_n from the momentum balance."""
+    states = np.zeros((4, 2))
+    demand = planar_friction_demand(P, states, [0.0, 20.0], "none")
+    assert demand[0] == 0.0
+    qdd = dynamics.generalized_acceleration(P, [0, 0], [0, 0], 20.0, "none")
+    m = P.m_ball + P.m_body
+    expected = abs(m * P.r * qdd.sum() + P.m_body * P.l * qdd[1]) / (m * P.g)
+    assert demand[1] == pytest.approx(expected, rel=1e-12)
+
+
+def _balance(**options):
+    loop = build_closed_loop(None, plant="multibody", **options)
+    return simulate(loop, t_final=3.0, integrator="runge_kutta3",
+                    initial_states={"x": [0.0, 2 * DEG, 0.0, 0.0]}).metrics
+
+
+def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
+    """Kp x 2 deg = 288 N m needs ~4 times the floor's mu N at mu = 0.5:
+    the ball spins (~30 m/s at its contact point, for over a second) and
+    3 s later the robot is still leaning and 0.18 m off."""
+    metrics = _balance(floor_friction=0.5)
+    assert metrics["slipped"] and metrics["peak_slip_speed"] > 5.0
+    assert metrics["slip_time_s"] > 0.5
+    assert abs(metrics["final_position"][0]) > 0.1
+    assert abs(metrics["final_lean_deg"][0]) > 1.0
+    assert metrics["peak_friction_demand"] == pytest.approx(0.5, abs=0.03)
+
+
+def test_a_torque_limit_keeps_the_2_deg_recovery_on_mu_half():
+    """With the drive capped at 25 N m (below mu m g r = 28 N m at
+    mu = 0.5) the same gains recover without spinning."""
+    metrics = _balance(floor_friction=0.5, torque_limit=25.0)
+    assert not metrics["fell"] and metrics["peak_torque"] <= 25.0
+    assert metrics["peak_friction_demand"] < 0.45
+    assert not metrics["slipped"]
+    assert abs(metrics["final_position"][0]) < 0.05
+    assert abs(metrics["final_lean_deg"][0]) < 0.1
