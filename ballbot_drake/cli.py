@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from ballbot_drake.simulation import INTEGRATORS, simulate
+from ballbot_drake.simulation import INTEGRATORS, PLANT_MODELS, simulate
 from ballbot_drake.model import PAPER_MAX_LEAN, BallbotParameters
 
 #: simulate()'s integration defaults, which the simulate command shares.
@@ -161,6 +161,8 @@ def _scenario(args):
         if args.torque_limit is not None:
             scenario = dataclasses.replace(scenario,
                                            torque_limit=args.torque_limit)
+        scenario = dataclasses.replace(
+            scenario, plant=args.plant, floor_friction=args.floor_friction)
         return name, scenario
     if args.x == 0.0 and args.y == 0.0:
         raise CommandError("the target (--x, --y) is the start (0, 0): "
@@ -171,7 +173,8 @@ def _scenario(args):
         target_x=args.x, target_y=args.y, controller=args.controller,
         tracking=not args.no_tracking, feedforward=args.feedforward,
         profile=args.profile, max_lean_deg=args.max_lean_deg,
-        settle_s=args.settle, torque_limit=args.torque_limit).check(
+        settle_s=args.settle, torque_limit=args.torque_limit,
+        plant=args.plant, floor_friction=args.floor_friction).check(
             "simulate")
 
 
@@ -193,7 +196,9 @@ def _simulate(args):
         scenario, parameters=p, plant_parameters=plant_p, gains=gains,
         details={"scenario": args.scenario} if args.scenario else None,
         fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
-        accuracy=args.accuracy, max_step=args.max_step)
+        accuracy=args.accuracy, max_step=args.max_step, initial_states={
+            "x": [0.0, math.radians(args.initial_lean_deg), 0.0, 0.0]}
+        if args.initial_lean_deg else None)
     metrics["files"] = [str(f) for f in _write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))
@@ -237,6 +242,13 @@ def _print_run(scenario, plan, metrics):
           f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
           f"{metrics['sim_time_s']:.1f} s in "
           f"{metrics['wall_time_s']:.2f} s")
+    if "peak_friction_demand" in metrics:
+        print(f"floor: peak friction demand "
+              f"{metrics['peak_friction_demand']:.3f} (mu = "
+              f"{metrics['floor_friction']:g}), peak slip "
+              f"{metrics['peak_slip_speed']:.4f} m/s"
+              f"{' (SLIPPED)' if metrics['slipped'] else ''}, peak yaw "
+              f"{metrics['peak_yaw_deg']:.2e} deg")
     if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
         print(f"note: logged at the integrator's steps, up to "
               f"{metrics['max_sample_interval_s']:.2f} s apart; the "
@@ -345,6 +357,13 @@ def _add_simulate_command(sub):
                      default=math.degrees(PAPER_MAX_LEAN))
     sim.add_argument("--profile", choices=("sech", "free"), default="sech")
     sim.add_argument("--torque-limit", type=_positive, help="N m")
+    sim.add_argument("--plant", choices=PLANT_MODELS, default="symbolic",
+                     help="multibody: the 3D rigid body on a ball rolling "
+                     "with floor friction")
+    sim.add_argument("--floor-friction", type=_positive, default=1.0,
+                     help="ball-floor mu of the multibody plant")
+    sim.add_argument("--initial-lean-deg", type=_finite, default=0.0,
+                     help="start tilted by this much in the x plane")
     sim.add_argument("--settle", type=_positive, default=8.0,
                      help="s simulated after the plan ends")
     sim.add_argument("--fall-limit-deg", type=_positive, default=30.0)
