@@ -51,7 +51,7 @@ from pydrake.systems.primitives import (
 from ballbot_drake.model.multibody_chain import (
     add_contact_robot, add_coupler_chains, ball_inertia, body_inertia)
 from ballbot_drake.model.multibody_signals import (
-    traction_metrics, wire_contact, wire_coupler)
+    floor_signals, traction_metrics, wire_contact, wire_coupler)
 from ballbot_drake.model.parameters import BallbotParameters, PLANES
 
 VARIANTS = ("contact", "coupler")
@@ -166,7 +166,6 @@ class BallbotMultibody(Diagram):
         - query
         - multibody_state
         - yaw (contact only)
-        - slip_velocity (contact only)
         - contact_force (contact only)
 
     - ``torque_x``, ``torque_y``: each plane's motor torque tau (N m);
@@ -177,9 +176,11 @@ class BallbotMultibody(Diagram):
       [x, y, xdot, ydot] (m, m/s).
     - ``query``: the SceneGraph's query port (for a MeshcatVisualizer);
       ``multibody_state``: the MultibodyPlant's state.
-    - ``yaw``: [body yaw, yaw rate] (rad, rad/s); ``slip_velocity``: the
-      ball's velocity at its contact point [m/s] (0 while rolling);
-      ``contact_force``: the floor's force on the ball in world [N].
+    - ``yaw``: [body yaw, yaw rate] (rad, rad/s); ``contact_force``: the
+      floor's force on the ball in world [N] (of the last step).  The
+      contact variant logs its state and contact force every step;
+      run_metrics reads them (the slip from
+      multibody_signals.slip_velocity, after the run).
 
     Unlike the planar plants it is discrete-time (time step
     MultibodyParameters.time_step): a Simulator's integrator advances only
@@ -265,14 +266,18 @@ class BallbotMultibody(Diagram):
         builder.ExportOutput(scene_graph.get_query_output_port(), "query")
         builder.ExportOutput(plant.get_state_output_port(),
                              "multibody_state")
-        self._run_logs = {}
+        self._floor_log = None
         if self._variant == "contact":
-            for name in ("position", "yaw", "slip_velocity",
-                         "contact_force"):
-                self._run_logs[name] = LogVectorOutput(
-                    builder.GetSubsystemByName(name).get_output_port(),
-                    builder, publish_period=mp.time_step)
-                self._run_logs[name].set_name(f"log_{name}")
+            floor = builder.AddNamedSystem("floor_signals", Multiplexer(
+                [plant.num_multibody_states(), 3]))
+            builder.Connect(plant.get_state_output_port(),
+                            floor.get_input_port(0))
+            builder.Connect(builder.GetSubsystemByName(
+                "contact_force").get_output_port(), floor.get_input_port(1))
+            self._floor_log = LogVectorOutput(
+                floor.get_output_port(), builder,
+                publish_period=mp.time_step)
+            self._floor_log.set_name("log_floor")
 
     def run_metrics(self, root_context):
         """What the run in ``root_context`` (the Simulator's) did on the floor (contact variant;
@@ -280,12 +285,15 @@ class BallbotMultibody(Diagram):
         velocity (the planar metrics read the encoder, which counts slip
         as motion), final and peak |yaw| (deg), and traction_metrics
         (peak friction demand, slip)."""
-        if not self._run_logs:
+        if self._floor_log is None:
             return {}
-        logs = {name: logger.FindLog(root_context)
-                for name, logger in self._run_logs.items()}
-        position = logs["position"].data()
-        yaw = np.degrees(logs["yaw"].data()[0])
+        log = self._floor_log.FindLog(root_context)
+        data = log.data()
+        n = self._plant.num_multibody_states()
+        floor = floor_signals(self._plant, self._joints,
+                              self._parameters.r, data[:n])
+        position = floor["position"]
+        yaw = np.degrees(floor["yaw"][0])
         metrics = {
             "final_position": position[:2, -1].tolist(),
             "final_velocity": position[2:, -1].tolist(),
@@ -293,8 +301,7 @@ class BallbotMultibody(Diagram):
             "peak_yaw_deg": float(np.max(np.abs(yaw))),
             "floor_friction": self._multibody.floor_friction}
         metrics.update(traction_metrics(
-            logs["contact_force"].data(), logs["slip_velocity"].data(),
-            logs["slip_velocity"].sample_times()))
+            data[n:], floor["slip_velocity"], log.sample_times()))
         return metrics
 
     # ---- accessors ------------------------------------------------------

@@ -11,23 +11,22 @@ state costs several times more than the same sums split in stages).
 
 import numpy as np
 
-from pydrake.symbolic import (
-    Expression, MakeVectorVariable, cos, sin, tanh)
+from pydrake.symbolic import Expression, MakeVectorVariable, cos, sin, tanh
 from pydrake.systems.primitives import (
     DiscreteTimeIntegrator, MatrixGain, Multiplexer, SymbolicVectorSystem)
 
 from ballbot_drake.model.parameters import PLANES
+from ballbot_drake.model.scalar import sin_cos
 
 
 def slip_velocity(r, u):
     """The ball's velocity at its contact point, v + w_ball x (-r e_z),
     in world [m/s], from u = [xdot, ydot, pitch, roll, yaw, pitchdot,
-    rolldot, yawdot, w_rel (3, body frame)], with R_WB = R_y(pitch)
-    R_x(-roll) R_z(yaw) and w_ball = w_body + R_WB w_rel (written out
-    element by element: numpy arithmetic on Drake scalars can raise
-    spurious floating-point warnings)."""
+    rolldot, yawdot, w_rel (3, body frame)] (floats or numpy arrays of
+    samples), with R_WB = R_y(pitch) R_x(-roll) R_z(yaw) and w_ball =
+    w_body + R_WB w_rel."""
     (xdot, ydot, a, b, c, ad, bd, cd), w = u[:8], u[8:]
-    ca, sa, cb, sb, cc, sc = cos(a), sin(a), cos(b), sin(b), cos(c), sin(c)
+    (sa, ca), (sb, cb), (sc, cc) = sin_cos(a), sin_cos(b), sin_cos(c)
     # The columns of R_y(a) R_x(-b) and R_z(c) w_rel.
     columns = ((ca, 0.0, -sa), (-sb * sa, cb, -sb * ca),
                (cb * sa, sb, cb * ca))
@@ -132,26 +131,25 @@ def _contact_indices(plant, joints):
 
 
 def _wire_contact_forces(builder, plant, joints, l, v_s, drive):
+    """The SymbolicVectorSystem "drive": the plant's applied generalized
+    force from contact_drive and the push's slide components."""
     n, nq = plant.num_multibody_states(), plant.num_positions()
     state = plant.get_state_output_port()
     index, w_rel = _contact_indices(plant, joints)
     picked = add_gain(builder, "drive_state", state, rows(n, *_one_hot(
         list(w_rel) + [index["pitch"][0], index["roll"][0]])))
-    forces = add_symbolic(builder, "drive", [picked, drive],
-                          lambda u: contact_drive(l, u, v_s))
-    mux = builder.AddNamedSystem("applied_inputs", Multiplexer([5, 6]))
-    builder.Connect(forces, mux.get_input_port(0))
-    builder.Connect(drive, mux.get_input_port(1))
-    entries = [{} for _ in range(plant.num_velocities())]
-    for k in range(3):
-        entries[w_rel[k] - nq] = {k: 1.0}
-    for k, name in enumerate(("pitch", "roll")):
-        entries[index[name][1] - nq] = {3 + k: 1.0}
-    for k, name in enumerate(("slide_x", "slide_y")):
-        entries[index[name][1] - nq] = {5 + 2 + k: 1.0}  # F_x, F_y
-    applied = add_gain(builder, "applied_force", mux.get_output_port(),
-                       rows(11, *entries))
-    builder.Connect(applied,
+
+    def applied(u):
+        forces = contact_drive(l, u, v_s)
+        out = [Expression(0.0)] * plant.num_velocities()
+        for k in range(3):
+            out[w_rel[k] - nq] = forces[k]
+        for k, name in enumerate(("pitch", "roll")):
+            out[index[name][1] - nq] = forces[3 + k]
+        for k, name in enumerate(("slide_x", "slide_y")):
+            out[index[name][1] - nq] = u[5 + 2 + k]  # F_x, F_y
+        return np.array(out)
+    builder.Connect(add_symbolic(builder, "drive", [picked, drive], applied),
                     plant.get_applied_generalized_force_input_port())
 
 
@@ -189,13 +187,6 @@ def wire_contact(builder, plant, joints, p, time_step, v_s, drive):
     add_gain(builder, "yaw", out, rows(size, *_one_hot([q["yaw"],
                                                         v["yaw"]])),
              export=True)
-    slip_inputs = add_gain(builder, "slip_state", state, rows(n, *_one_hot(
-        [index["slide_x"][1], index["slide_y"][1]]
-        + [index[k][0] for k in ("pitch", "roll", "yaw")]
-        + [index[k][1] for k in ("pitch", "roll", "yaw")] + list(w_rel))))
-    builder.ExportOutput(add_symbolic(
-        builder, "slip_velocity", [slip_inputs],
-        lambda u: slip_velocity(p.r, u)), "slip_velocity")
     add_gain(builder, "contact_force",
              plant.get_generalized_contact_forces_output_port(
                  joints["ball"].model_instance()),
@@ -204,6 +195,21 @@ def wire_contact(builder, plant, joints, p, time_step, v_s, drive):
                   for k in ("slide_x", "slide_y", "slide_z")])),
              export=True)
     return encoder
+
+
+def floor_signals(plant, joints, r, states):
+    """From logged MultibodyPlant states (n_states, samples) of the
+    contact variant: {"position": [x, y, xdot, ydot], "yaw": [yaw,
+    yawdot], "slip_velocity": [vx, vy]} (each (k, samples))."""
+    index, w_rel = _contact_indices(plant, joints)
+    x = np.asarray(states, dtype=float)
+    slides = [index[k] for k in ("slide_x", "slide_y")]
+    pick = [index["slide_x"][1], index["slide_y"][1]] + [
+        index[k][0] for k in ("pitch", "roll", "yaw")] + [
+        index[k][1] for k in ("pitch", "roll", "yaw")] + list(w_rel)
+    return {"position": x[[i for i, _ in slides] + [j for _, j in slides]],
+            "yaw": x[list(index["yaw"])],
+            "slip_velocity": slip_velocity(r, x[pick])}
 
 
 def wire_coupler(builder, plant, chains, l, v_s, drive):

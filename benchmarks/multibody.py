@@ -1,0 +1,68 @@
+"""Real-time factor of the 3D MultibodyPlant ballbot on the (1, 1) m move
+(paper Fig. 7-10) with the paper's PID cascade in C++ (Drake's
+PidController) through build_closed_loop(plant="multibody"), at the
+plant's 1 ms step, against the planar plants.
+
+Prints a table: simulated time, wall and CPU time (the CPU time is this
+process's, less sensitive to other jobs on a shared machine), the
+real-time factors, the integrator's steps and the final error.  Target:
+>= 10x real time at 1 ms.
+
+    python benchmarks/multibody.py [--repeats N]
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
+from ballbot_drake.planning import plan_static_move_3d
+from ballbot_drake.simulation import build_closed_loop, simulate
+
+#: (label, closed-loop options, simulate options)
+CASES = (
+    ("multibody mu=1, rk3", dict(plant="multibody"),
+     dict(integrator="runge_kutta3", max_step=1e-3)),
+    ("multibody mu=0.5, rk3", dict(plant="multibody", floor_friction=0.5),
+     dict(integrator="runge_kutta3", max_step=1e-3)),
+    ("multibody mu=1, radau3 (default)", dict(plant="multibody"), {}),
+    ("planar symbolic (default)", dict(plant="symbolic"), {}),
+)
+
+
+def run_case(plan, loop_options, simulate_options, settle=8.0):
+    """(sim time, wall, cpu, steps, final error) of one run (s, m)."""
+    loop = build_closed_loop(plan, **loop_options)
+    cpu = time.process_time()
+    wall = time.perf_counter()
+    result = simulate(loop, settle_time=settle, **simulate_options)
+    wall = time.perf_counter() - wall
+    cpu = time.process_time() - cpu
+    m = result.metrics
+    error = float(np.hypot(m["final_position"][0] - 1.0,
+                           m["final_position"][1] - 1.0))
+    return m["sim_time_s"], wall, cpu, m["integrator_steps"], error
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=1)
+    args = parser.parse_args()
+    p = BallbotParameters()
+    plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0),
+                               max_lean=PAPER_MAX_LEAN)
+    print(f"(1, 1) m move, plan tf = {plan.tf:.2f} s + 8 s settle")
+    print(f"{'case':34s} {'sim s':>6s} {'wall s':>7s} {'cpu s':>6s} "
+          f"{'RTF wall':>8s} {'RTF cpu':>7s} {'steps':>6s} {'error mm':>8s}")
+    for label, loop_options, simulate_options in CASES:
+        runs = [run_case(plan, loop_options, simulate_options)
+                for _ in range(args.repeats)]
+        sim, wall, cpu, steps, error = min(runs, key=lambda r: r[1])
+        print(f"{label:34s} {sim:6.1f} {wall:7.2f} {cpu:6.2f} "
+              f"{sim / wall:8.1f} {sim / cpu:7.1f} {steps:6d} "
+              f"{1e3 * error:8.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
