@@ -118,6 +118,12 @@ def test_the_3d_robot_stands_still():
 def test_set_planar_states_reads_back_through_the_outputs():
     plant = BallbotMultibody()
     context = plant.CreateDefaultContext()
+    mb = plant.multibody_plant()
+    height = mb.GetJointByName("slide_z").get_translation(
+        mb.GetMyContextFromRoot(context))
+    # The default context stands at the static sink, m g / k.
+    np.testing.assert_allclose(
+        height, P.r - (P.m_ball + P.m_body) * P.g / 1e7, rtol=1e-12)
     states = {"x": [0.3, 0.02, -0.4, 0.1], "y": [-0.2, -0.03, 0.2, 0.05]}
     plant.set_planar_states(context, states)
     for plane in PLANES:

@@ -217,7 +217,7 @@ class BallbotMultibody(Diagram):
             discrete_contact_approximation="lagged"), builder)
         if variant == "contact":
             self._joints = add_contact_robot(plant, p, mp.body_yaw_inertia,
-                                             self._sink())
+                                             p.r - self._sink())
             self._bodies = (plant.GetBodyByName("ball"),
                             plant.GetBodyByName("body"))
             _register_geometry(plant, *self._bodies, p, mp, contact=True)

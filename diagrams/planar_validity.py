@@ -1,0 +1,184 @@
+"""The validity map of the paper's planar model: the 1 m and (1, 1) m
+moves with sech (Eq. 9) and free-form plans at lean limits 0.41, 1, 2, 5
+and 10 deg, each run in closed loop (the paper's PID cascade, default
+gains) on the planar model (BallbotPlantSymbolic, exact rolling) and on
+the 3D MultibodyPlant (BallbotMultibody: one rigid body on a ball rolling
+on a floor with friction mu); the final-position and peak-lean
+differences, the 3D model's yaw drift, its peak friction demand and slip,
+and the lean above which the planar prediction differs by more than
+1 cm.  Prints a Markdown table and writes the figure (a long study: about
+20 3D runs of up to 31 s)."""
+
+import argparse
+import json
+
+import numpy as np
+
+from ballbot_drake.analysis import matched_limits
+from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
+from ballbot_drake.planning import (
+    PlanningError, plan_freeform_move, plan_freeform_move_3d,
+    plan_static_move, plan_static_move_3d)
+from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.views import pyplot, save_figure
+
+from _common import default_out, out_dir, wrote
+
+LEANS_DEG = (np.degrees(PAPER_MAX_LEAN), 1.0, 2.0, 5.0, 10.0)
+MOVES = {"1 m": (1.0, 0.0), "(1, 1) m": (1.0, 1.0)}
+#: The planar prediction "holds" while it is within this of the 3D run.
+THRESHOLD_M = 0.01
+
+
+def plan_move(p, target, profile, max_lean):
+    """The sech or free-form plan (0, 0) -> target; the free-form one under
+    the sech plan's own lean rate and acceleration (matched_limits)."""
+    distance = float(np.hypot(*target))
+    sech_planar = plan_static_move(p, 0.0, distance / p.r,
+                                   max_lean=max_lean)
+    if profile == "sech":
+        if target[1] == 0.0:
+            return sech_planar
+        return plan_static_move_3d(p, (0.0, 0.0), target,
+                                   max_lean=max_lean)
+    rate, accel = matched_limits(sech_planar)
+    options = dict(max_lean=max_lean, max_lean_rate=rate,
+                   max_lean_accel=accel)
+    if target[1] == 0.0:
+        return plan_freeform_move(p, 0.0, distance / p.r, **options)
+    return plan_freeform_move_3d(p, (0.0, 0.0), target, **options)
+
+
+def run_pair(plan, target, floor_friction, settle):
+    """The planar and the 3D run of one plan: one row of the table."""
+    planar = simulate(build_closed_loop(plan), settle_time=settle).metrics
+    full = simulate(build_closed_loop(
+        plan, plant="multibody", floor_friction=floor_friction),
+        settle_time=settle, integrator="runge_kutta3",
+        max_step=1e-3).metrics
+    difference = np.subtract(full["final_position"],
+                             planar["final_position"])
+    return {
+        "plan_tf_s": float(plan.tf - plan.t0),
+        "final_difference_m": float(np.hypot(*difference)),
+        "planar_error_m": float(np.hypot(*np.subtract(
+            planar["final_position"], target))),
+        "error_3d_m": float(np.hypot(*np.subtract(full["final_position"],
+                                                  target))),
+        "planar_peak_lean_deg": planar["peak_lean_deg"],
+        "peak_lean_3d_deg": full["peak_lean_deg"],
+        "peak_lean_difference_deg": abs(full["peak_lean_deg"]
+                                        - planar["peak_lean_deg"]),
+        "peak_yaw_deg": full["peak_yaw_deg"],
+        "peak_friction_demand": full["peak_friction_demand"],
+        "peak_slip_speed": full["peak_slip_speed"],
+        "slipped": full["slipped"],
+        "fell": bool(planar["fell"] or full["fell"]),
+        "wall_time_3d_s": full["wall_time_s"]}
+
+
+def study(floor_friction=1.0, settle=8.0, leans_deg=LEANS_DEG):
+    """Every row of the map (a dict per move, profile and lean limit)."""
+    p = BallbotParameters()
+    rows = []
+    for move, target in MOVES.items():
+        for profile in ("sech", "free"):
+            for lean in leans_deg:
+                row = {"move": move, "profile": profile,
+                       "max_lean_deg": float(lean)}
+                try:
+                    plan = plan_move(p, target, profile, np.radians(lean))
+                except PlanningError as e:
+                    row["error"] = str(e)
+                else:
+                    row.update(run_pair(plan, target, floor_friction,
+                                        settle))
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    return rows
+
+
+def holds_below(rows, move, profile):
+    """The largest lean limit up to which every run's planar prediction
+    is within THRESHOLD_M of the 3D run (None if not even the first)."""
+    last = None
+    for row in rows:
+        if row["move"] != move or row["profile"] != profile:
+            continue
+        if "error" in row or row["fell"] or \
+                row["final_difference_m"] > THRESHOLD_M:
+            break
+        last = row["max_lean_deg"]
+    return last
+
+
+def print_table(rows):
+    print("| move | profile | lean limit [deg] | tf [s] | peak lean "
+          "planar / 3D [deg] | final: planar vs 3D [mm] | error planar, "
+          "3D [mm] | peak yaw [deg] | friction demand | slip [m/s] |")
+    print("| --- | --- | ---: | ---: | --- | ---: | --- | ---: | ---: "
+          "| ---: |")
+    for r in rows:
+        head = f"| {r['move']} | {r['profile']} | {r['max_lean_deg']:.2f} |"
+        if "error" in r:
+            print(f"{head} no plan: {r['error'][:60]} |||||||")
+            continue
+        print(f"{head} {r['plan_tf_s']:.2f} | "
+              f"{r['planar_peak_lean_deg']:.3f} / "
+              f"{r['peak_lean_3d_deg']:.3f} | "
+              f"{1e3 * r['final_difference_m']:.2f} | "
+              f"{1e3 * r['planar_error_m']:.1f}, "
+              f"{1e3 * r['error_3d_m']:.1f}"
+              f"{' (fell)' if r['fell'] else ''} | "
+              f"{r['peak_yaw_deg']:.1e} | "
+              f"{r['peak_friction_demand']:.3f} | "
+              f"{r['peak_slip_speed']:.4f}"
+              f"{' (slip)' if r['slipped'] else ''} |")
+    for move in MOVES:
+        for profile in ("sech", "free"):
+            limit = holds_below(rows, move, profile)
+            print(f"- {move}, {profile}: the planar prediction is within "
+                  f"{100 * THRESHOLD_M:g} cm of the 3D model up to a lean "
+                  f"limit of {limit if limit is None else f'{limit:.2f}'}"
+                  f" deg")
+
+
+def figure(rows, path):
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for i, move in enumerate(MOVES):
+        for profile, style in (("sech", "o-"), ("free", "s--")):
+            sel = [r for r in rows if r["move"] == move and
+                   r["profile"] == profile and "error" not in r]
+            ax.semilogy([r["planar_peak_lean_deg"] for r in sel],
+                        [max(1e3 * r["final_difference_m"], 1e-3)
+                         for r in sel], style, color=f"C{i}",
+                        label=f"{move}, {profile}")
+    ax.axhline(1e3 * THRESHOLD_M, color="k", lw=0.8, ls=":",
+               label="1 cm")
+    ax.set_xlabel("peak lean of the run (planar model) [deg]")
+    ax.set_ylabel("final position, 3D minus planar [mm]")
+    ax.set_title("Where the planar model holds (default gains, mu = 1)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", default=str(default_out(__file__)),
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--floor-friction", type=float, default=1.0)
+    parser.add_argument("--figure", help="the figure's path (default: "
+                        "<out>/planar_validity.png)")
+    args = parser.parse_args()
+    out = out_dir(args.out)
+    rows = study(floor_friction=args.floor_friction)
+    (out / "planar_validity.json").write_text(json.dumps(rows, indent=1))
+    print_table(rows)
+    wrote(out / "planar_validity.json", figure(
+        rows, args.figure or out / "planar_validity.png"))
+
+
+if __name__ == "__main__":
+    main()
