@@ -14,6 +14,7 @@ from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant3D,
     MultibodyParameters, PlanarChain, dynamics, planar_friction_demand,
     traction_metrics)
+from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
 
 P = BallbotParameters()
@@ -200,3 +201,28 @@ def test_a_torque_limit_keeps_the_2_deg_recovery_on_mu_half():
     assert not metrics["slipped"]
     assert abs(metrics["final_position"][0]) < 0.05
     assert abs(metrics["final_lean_deg"][0]) < 0.1
+
+
+def test_a_diagonal_move_in_closed_loop_matches_the_planar_model():
+    """(0.3, 0.3) m under a 2 deg lean limit, default gains, mu = 0.5:
+    the 3D robot ends within 0.5 mm of the planar model (measured 0.11)
+    and 1 cm of the goal, yaws less than 0.1 deg (0.02), needs the floor
+    friction the planar model predicts (0.194 against 0.193) and never
+    slips."""
+    plan = plan_static_move_3d(P, (0.0, 0.0), (0.3, 0.3),
+                               max_lean=2 * DEG)
+    full = simulate(build_closed_loop(plan, plant="multibody",
+                                      floor_friction=0.5),
+                    settle_time=1.5, integrator="runge_kutta3",
+                    max_step=1e-3).metrics
+    planar = simulate(build_closed_loop(plan), settle_time=1.5)
+    np.testing.assert_allclose(full["final_position"],
+                               planar.metrics["final_position"], atol=5e-4)
+    np.testing.assert_allclose(full["final_position"], [0.3, 0.3],
+                               atol=1e-2)
+    assert full["peak_yaw_deg"] < 0.1 and not full["slipped"]
+    predicted = np.max(planar_friction_demand(
+        P, planar.states, {k: planar.torques[k] for k in planar.states}))
+    assert full["peak_friction_demand"] == pytest.approx(predicted,
+                                                         rel=0.05)
+    assert full["peak_friction_demand"] < 0.25

@@ -9,7 +9,8 @@ from ballbot_drake.model.multibody import (
     BallbotMultibody, MultibodyParameters)
 from ballbot_drake.model.multibody_chain import PlanarChain
 from ballbot_drake.model.multibody_signals import (
-    SLIP_THRESHOLD, planar_friction_demand, traction_metrics)
+    SLIP_THRESHOLD, planar_floor_force, planar_friction_demand,
+    traction_metrics)
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, ParameterView)
 from ballbot_drake.model.plant3d import BallbotPlant3D, build_ballbot_3d
@@ -23,5 +24,5 @@ __all__ = [
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
-    "planar_friction_demand", "traction_metrics",
+    "planar_floor_force", "planar_friction_demand", "traction_metrics",
 ]

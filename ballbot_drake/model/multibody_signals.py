@@ -268,16 +268,16 @@ def traction_metrics(contact_force, slip_velocity, times=None, *,
     return metrics
 
 
-def planar_friction_demand(p, states, torques, friction="coulomb"):
-    """The floor friction the planar model (exact rolling) needs along a
-    run: |F_t| / F_n per sample, from the logged states (4, n) [theta,
-    phi, thetadot, phidot] and torques (n,) (N m), with the accelerations
-    of Eq. 1 and the momentum balance of the whole robot,
+def planar_floor_force(p, states, torques, friction="coulomb"):
+    """(F_t, F_n - m g) [N] along a planar run (exact rolling): the floor's
+    tangential force and its normal force's excess over the weight, per
+    sample, from the logged states (4, n) [theta, phi, thetadot, phidot]
+    and torques (n,) (N m), with the accelerations of Eq. 1 and the
+    momentum balance of the whole robot,
 
         F_t = (m_ball + m_body) r psi'' + m_body l (phi'' cos phi
               - phidot^2 sin phi),                      psi = theta + phi
-        F_n = (m_ball + m_body) g - m_body l (phi'' sin phi
-              + phidot^2 cos phi).
+        F_n - m g = -m_body l (phi'' sin phi + phidot^2 cos phi).
     """
     from ballbot_drake.model import dynamics
     x = np.asarray(states, dtype=float)
@@ -286,9 +286,23 @@ def planar_friction_demand(p, states, torques, friction="coulomb"):
         body_force=np.zeros(x.shape[1]))
     phi, phidot = x[1], x[3]
     phidd, psidd = qdd[1], qdd[0] + qdd[1]
-    m = p.m_ball + p.m_body
-    tangential = m * p.r * psidd + p.m_body * p.l * (
+    tangential = (p.m_ball + p.m_body) * p.r * psidd + p.m_body * p.l * (
         phidd * np.cos(phi) - phidot**2 * np.sin(phi))
-    normal = m * p.g - p.m_body * p.l * (
-        phidd * np.sin(phi) + phidot**2 * np.cos(phi))
-    return np.abs(tangential) / normal
+    excess = -p.m_body * p.l * (phidd * np.sin(phi)
+                                + phidot**2 * np.cos(phi))
+    return tangential, excess
+
+
+def planar_friction_demand(p, states, torques, friction="coulomb"):
+    """|F_t| / F_n per sample of a planar run (planar_floor_force): the
+    floor friction the planar model needs.  ``states`` and ``torques``
+    are one plane's arrays, or {plane: array} of the planes of a 3D run
+    sampled at the same times (their tangential forces add as vectors,
+    their normal excesses as scalars)."""
+    if not isinstance(states, dict):
+        states, torques = {"x": states}, {"x": torques}
+    forces = [planar_floor_force(p, states[k], torques[k], friction)
+              for k in states]
+    tangential = np.sqrt(sum(f[0]**2 for f in forces))
+    normal = (p.m_ball + p.m_body) * p.g + sum(f[1] for f in forces)
+    return tangential / normal
