@@ -1,6 +1,6 @@
 """The validity map of the paper's planar model: the 1 m and (1, 1) m
-moves with sech (Eq. 9) and free-form plans at lean limits 0.41, 1, 2, 5
-and 10 deg, each run in closed loop (the paper's PID cascade, default
+moves with sech (Eq. 9) and free-form plans at lean limits 0.41, 1, 2, 5,
+7 and 10 deg, each run in closed loop (the paper's PID cascade, default
 gains) on the planar model (BallbotPlantSymbolic, exact rolling) and on
 the 3D MultibodyPlant (BallbotMultibody: one rigid body on a ball rolling
 on a floor with friction mu); the final-position and peak-lean
@@ -11,11 +11,13 @@ and the lean above which the planar prediction differs by more than
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
 from ballbot_drake.analysis import matched_limits
-from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
+from ballbot_drake.model import (
+    BallbotParameters, PAPER_MAX_LEAN, planar_friction_demand)
 from ballbot_drake.planning import (
     PlanningError, plan_freeform_move, plan_freeform_move_3d,
     plan_static_move, plan_static_move_3d)
@@ -24,7 +26,7 @@ from ballbot_drake.views import pyplot, save_figure
 
 from _common import default_out, out_dir, wrote
 
-LEANS_DEG = (np.degrees(PAPER_MAX_LEAN), 1.0, 2.0, 5.0, 10.0)
+LEANS_DEG = (np.degrees(PAPER_MAX_LEAN), 1.0, 2.0, 5.0, 7.0, 10.0)
 MOVES = {"1 m": (1.0, 0.0), "(1, 1) m": (1.0, 1.0)}
 #: The planar prediction "holds" while it is within this of the 3D run.
 THRESHOLD_M = 0.01
@@ -51,7 +53,11 @@ def plan_move(p, target, profile, max_lean):
 
 def run_pair(plan, target, floor_friction, settle):
     """The planar and the 3D run of one plan: one row of the table."""
-    planar = simulate(build_closed_loop(plan), settle_time=settle).metrics
+    planar_run = simulate(build_closed_loop(plan), settle_time=settle)
+    planar = planar_run.metrics
+    predicted = float(np.max(planar_friction_demand(
+        BallbotParameters(), planar_run.states,
+        {k: planar_run.torques[k] for k in planar_run.states})))
     full = simulate(build_closed_loop(
         plan, plant="multibody", floor_friction=floor_friction),
         settle_time=settle, integrator="runge_kutta3",
@@ -70,6 +76,7 @@ def run_pair(plan, target, floor_friction, settle):
         "peak_lean_difference_deg": abs(full["peak_lean_deg"]
                                         - planar["peak_lean_deg"]),
         "peak_yaw_deg": full["peak_yaw_deg"],
+        "planar_friction_demand": predicted,
         "peak_friction_demand": full["peak_friction_demand"],
         "peak_slip_speed": full["peak_slip_speed"],
         "slipped": full["slipped"],
@@ -115,8 +122,9 @@ def holds_below(rows, move, profile):
 def print_table(rows):
     print("| move | profile | lean limit [deg] | tf [s] | peak lean "
           "planar / 3D [deg] | final: planar vs 3D [mm] | error planar, "
-          "3D [mm] | peak yaw [deg] | friction demand | slip [m/s] |")
-    print("| --- | --- | ---: | ---: | --- | ---: | --- | ---: | ---: "
+          "3D [mm] | peak yaw [deg] | friction demand planar / 3D | "
+          "slip [m/s] |")
+    print("| --- | --- | ---: | ---: | --- | ---: | --- | ---: | --- "
           "| ---: |")
     for r in rows:
         head = f"| {r['move']} | {r['profile']} | {r['max_lean_deg']:.2f} |"
@@ -131,6 +139,7 @@ def print_table(rows):
               f"{1e3 * r['error_3d_m']:.1f}"
               f"{' (fell)' if r['fell'] else ''} | "
               f"{r['peak_yaw_deg']:.1e} | "
+              f"{r['planar_friction_demand']:.3f} / "
               f"{r['peak_friction_demand']:.3f} | "
               f"{r['peak_slip_speed']:.4f}"
               f"{' (slip)' if r['slipped'] else ''} |")
@@ -143,23 +152,36 @@ def print_table(rows):
                   f" deg")
 
 
-def figure(rows, path):
+def figure(rows, path, mu):
+    """Left: the 3D run's final position minus the planar one against the
+    run's peak lean; right: the friction demand, planar prediction and 3D
+    measurement, against mu."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     for i, move in enumerate(MOVES):
         for profile, style in (("sech", "o-"), ("free", "s--")):
             sel = [r for r in rows if r["move"] == move and
                    r["profile"] == profile and "error" not in r]
-            ax.semilogy([r["planar_peak_lean_deg"] for r in sel],
-                        [max(1e3 * r["final_difference_m"], 1e-3)
-                         for r in sel], style, color=f"C{i}",
-                        label=f"{move}, {profile}")
-    ax.axhline(1e3 * THRESHOLD_M, color="k", lw=0.8, ls=":",
-               label="1 cm")
-    ax.set_xlabel("peak lean of the run (planar model) [deg]")
-    ax.set_ylabel("final position, 3D minus planar [mm]")
-    ax.set_title("Where the planar model holds (default gains, mu = 1)")
-    ax.legend(fontsize=8)
+            lean = [r["planar_peak_lean_deg"] for r in sel]
+            label = f"{move}, {profile}"
+            left.semilogy(lean, [max(1e3 * r["final_difference_m"], 1e-3)
+                                 for r in sel], style, color=f"C{i}",
+                          label=label)
+            right.plot(lean, [r["peak_friction_demand"] for r in sel],
+                       style, color=f"C{i}", label=f"{label}, 3D")
+            right.plot(lean, [r["planar_friction_demand"] for r in sel],
+                       style[0], color=f"C{i}", mfc="none", ms=11,
+                       label=f"{label}, planar prediction")
+    left.axhline(1e3 * THRESHOLD_M, color="k", lw=0.8, ls=":",
+                 label="1 cm")
+    right.axhline(mu, color="k", lw=0.8, ls=":", label=f"mu = {mu:g}")
+    left.set_ylabel("final position, 3D minus planar [mm]")
+    right.set_ylabel("peak friction demand |F_t| / F_n")
+    for ax in (left, right):
+        ax.set_xlabel("peak lean of the run (planar model) [deg]")
+        ax.legend(fontsize=7)
+    fig.suptitle(f"Where the planar model holds (default gains, mu = "
+                 f"{mu:g})")
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -169,15 +191,25 @@ def main():
     parser.add_argument("--out", default=str(default_out(__file__)),
                         help="output folder (default: %(default)s)")
     parser.add_argument("--floor-friction", type=float, default=1.0)
+    parser.add_argument("--leans-deg", type=float, nargs="+",
+                        default=list(LEANS_DEG),
+                        help="lean limits (default: %(default)s)")
     parser.add_argument("--figure", help="the figure's path (default: "
                         "<out>/planar_validity.png)")
+    parser.add_argument("--from-json", help="re-plot the rows of an "
+                        "earlier run's planar_validity.json (no runs)")
     args = parser.parse_args()
     out = out_dir(args.out)
-    rows = study(floor_friction=args.floor_friction)
+    if args.from_json:
+        rows = json.loads(Path(args.from_json).read_text())
+    else:
+        rows = study(floor_friction=args.floor_friction,
+                     leans_deg=args.leans_deg)
     (out / "planar_validity.json").write_text(json.dumps(rows, indent=1))
     print_table(rows)
     wrote(out / "planar_validity.json", figure(
-        rows, args.figure or out / "planar_validity.png"))
+        rows, args.figure or out / "planar_validity.png",
+        args.floor_friction))
 
 
 if __name__ == "__main__":
