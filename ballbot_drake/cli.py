@@ -218,7 +218,13 @@ def _write_files(args, result, plan):
         written.append(save_figure(plot_static_plan(
             plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
             Path(args.plots) / "fig6_plan.png"))
-    if args.html:
+    if args.html and "multibody_state" in result.plant_samples:
+        from ballbot_drake.model import MultibodyParameters
+        from ballbot_drake.views import write_multibody_html
+        written.append(write_multibody_html(
+            result, args.html, multibody=MultibodyParameters(
+                floor_friction=args.floor_friction)))
+    elif args.html:
         from ballbot_drake.views import write_html_animation
         written.append(write_html_animation(result, args.html, plan=plan))
     return written

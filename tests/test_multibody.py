@@ -226,3 +226,21 @@ def test_a_diagonal_move_in_closed_loop_matches_the_planar_model():
     assert full["peak_friction_demand"] == pytest.approx(predicted,
                                                          rel=0.05)
     assert full["peak_friction_demand"] < 0.25
+
+
+def test_the_html_replays_the_rigid_bodies(tmp_path):
+    """A plant="multibody" run keeps its plant states (plant_samples) and
+    write_multibody_html replays them with the plant's own geometry."""
+    from ballbot_drake.views import write_multibody_html
+    result = simulate(build_closed_loop(None, plant="multibody"),
+                      t_final=0.3, integrator="runge_kutta3",
+                      initial_states={"x": [0.0, 0.5 * DEG, 0.0, 0.0]})
+    times, states = result.plant_samples["multibody_state"]
+    assert states.shape == (25, times.size) and times[-1] == pytest.approx(
+        0.3)
+    path = write_multibody_html(result, tmp_path / "run.html")
+    text = path.read_text(encoding="utf-8")
+    assert "<html" in text.lower() and len(text) > 10_000
+    planar = simulate(build_closed_loop(None), t_final=0.3)
+    with pytest.raises(ValueError, match="no multibody_state samples"):
+        write_multibody_html(planar, tmp_path / "planar.html")

@@ -279,11 +279,26 @@ class BallbotMultibody(Diagram):
                 publish_period=mp.time_step)
             self._floor_log.set_name("log_floor")
 
+    def run_samples(self, root_context):
+        """The contact variant's logged samples of the run in
+        ``root_context`` (the Simulator's): {"multibody_state": (times,
+        plant states), "ball_centre": (times, [x, y, xdot, ydot])}; {} for
+        the coupler."""
+        if self._floor_log is None:
+            return {}
+        log = self._floor_log.FindLog(root_context)
+        n = self._plant.num_multibody_states()
+        states = log.data()[:n]
+        floor = floor_signals(self._plant, self._joints, self._parameters.r,
+                              states)
+        return {"multibody_state": (log.sample_times(), states),
+                "ball_centre": (log.sample_times(), floor["position"])}
+
     def run_metrics(self, root_context):
-        """What the run in ``root_context`` (the Simulator's) did on the floor (contact variant;
-        {} for the coupler): the true final ball position [x, y] and
-        velocity (the planar metrics read the encoder, which counts slip
-        as motion), final and peak |yaw| (deg), and traction_metrics
+        """What the run in ``root_context`` did on the floor (contact
+        variant; {} for the coupler): the true final ball position [x, y]
+        and velocity (the planar metrics read the encoder, which counts
+        slip as motion), final and peak |yaw| (deg), and traction_metrics
         (peak friction demand, slip)."""
         if self._floor_log is None:
             return {}

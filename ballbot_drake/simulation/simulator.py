@@ -22,6 +22,8 @@ class SimulationResult:
     logs: dict        # plane -> {name: (times, data)}
     metrics: dict     # the JSON summary
     parameters: BallbotParameters  # the simulated robot
+    #: name -> (times, data) from the plants' own logs (run_samples)
+    plant_samples: dict = dataclasses.field(default_factory=dict)
 
     @property
     def r(self):
@@ -104,6 +106,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     for plant in {id(p["plant"]): p["plant"]
                   for p in closed_loop.planes.values()}.values():
         result.metrics.update(plant.run_metrics(context))
+        result.plant_samples.update(plant.run_samples(context))
     return result
 
 

@@ -1,6 +1,7 @@
 """Views: the paper's figures and the Meshcat animation."""
 
 from ballbot_drake.views.animation import local_meshcat, write_html_animation
+from ballbot_drake.views.multibody_animation import write_multibody_html
 from ballbot_drake.views.plotting import (
     plot_ball_tracking, plot_bode, plot_body_tracking, plot_compensation,
     plot_final_error_histogram, plot_floor_path, plot_torque,
@@ -8,7 +9,8 @@ from ballbot_drake.views.plotting import (
     plot_waypoint_plan, pyplot, save_figure, write_closed_loop_figures)
 
 __all__ = [
-    "write_html_animation", "local_meshcat", "plot_ball_tracking",
+    "write_html_animation", "local_meshcat", "write_multibody_html",
+    "plot_ball_tracking",
     "plot_compensation", "plot_final_error_histogram", "plot_torque",
     "plot_bode", "plot_body_tracking",
     "plot_floor_path", "plot_region_of_attraction", "plot_root_locus",
