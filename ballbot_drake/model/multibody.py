@@ -1,15 +1,20 @@
 """The ballbot as a Drake MultibodyPlant: the rigid ball and body in 3D.
 
 Two variants, each a Diagram with a SceneGraph and real geometry (a ball
-sphere, a body cylinder), and the interface of BallbotPlant3D:
+sphere with three bands, a body cylinder, a floor), and the interface of
+BallbotPlant3D:
 
-- ``"contact"``: the full 3D robot.  Ball and body are free bodies joined
-  by a ball constraint at the ball centre (a BallRpyJoint or three
-  revolutes would be singular once the ball has rolled pi/2; 1 m is
+- ``"contact"``: the full 3D robot (multibody_chain.add_contact_robot).
+  The body hangs on a chain from world: three slides (the ball centre)
+  and pitch (+y), roll (-x) and yaw (z) revolutes about the ball centre,
+  R_WB = R_y(pitch) R_x(-roll) R_z(yaw), singular only at a 90 deg roll.
+  The ball sits on a QuaternionFloatingJoint in the body frame, its
+  translation held at zero by a ball constraint (a BallRpyJoint or three
+  revolutes for the ball would be singular once it has rolled pi/2; 1 m is
   9.45 rad).  The ball touches a floor (a HalfSpace) through point contact
   with Coulomb friction mu, solved by Drake's discrete SAP solver
   ("lagged" approximation); it may slip, spin and yaw.  The drive torque
-  acts about the body's x and y axes, [-tau_y, tau_x, 0] on the ball and
+  acts about the body's x and y axes, [-tau_y, tau_x, 0] on the ball with
   its reaction on the body; the ball-body friction of Eq. 5 acts on the
   relative rotation about those axes, and D_v alone about the body's yaw
   axis (the paper drives no yaw).
@@ -21,15 +26,19 @@ sphere, a body cylinder), and the interface of BallbotPlant3D:
 Sign convention (that of build_ballbot_3d): plane x leans towards +x, a
 pitch +phi_x; plane y towards +y, a roll -phi_y; x = r (theta_x + phi_x),
 y = r (theta_y + phi_y).  The outputs are what an encoder and an IMU
-measure: phi from the body's z axis in world, phi_x = atan2(z_x, z_z),
-phi_y = atan2(z_y, z_z) and their exact rates; thetadot the ball's
-rotation rate relative to the body about the body's y axis (x) and -x
-axis (y), theta its time integral (a discrete integrator, as an encoder
-counts).  Every output is computed in C++ (SymbolicVectorSystem,
-MatrixGain, DiscreteTimeIntegrator), so nothing runs in Python per step.
+measure: phi_x, phi_y the body's pitch and roll (y-then-x Euler angles, so
+phi_x = atan2(z_x, z_z) of the body's z axis exactly and phi_y to second
+order in the leans) and their rates; thetadot the ball's rotation rate
+relative to the body about the body's y axis (x) and -x axis (y), theta
+its time integral (a DiscreteTimeIntegrator, as an encoder counts: slip
+counts as motion).  The outputs are MatrixGains of the plant's state; the
+drive, friction and push forces one small SymbolicVectorSystem: nothing
+runs in Python per step.
 
-The plant is discrete-time (the MultibodyPlant's time step): the
-controllers' continuous states are integrated between its updates.
+The plant is discrete-time (the MultibodyPlant's time step): a Simulator's
+integrator advances only the controllers' continuous states between its
+updates (and one constant dummy state of the SymbolicVectorSystem, which
+Drake 1.51 needs in a Diagram with continuous states).
 """
 
 import dataclasses
