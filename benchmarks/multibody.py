@@ -6,7 +6,10 @@ plant's 1 ms step, against the planar plants.
 Prints a table: simulated time, wall and CPU time (the CPU time is this
 process's, less sensitive to other jobs on a shared machine), the
 real-time factors, the integrator's steps and the final error.  Target:
->= 10x real time at 1 ms.
+>= 10x real time at 1 ms.  The plant's SAP step alone costs about 0.1 ms;
+the builder's loggers (every integrator step by default) and the
+controllers' continuous states (three derivative evaluations of the whole
+Diagram per runge_kutta3 step) cost about as much again each.
 
     python benchmarks/multibody.py [--repeats N]
 """
@@ -16,7 +19,12 @@ import time
 
 import numpy as np
 
-from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from ballbot_drake.model import (
+    BallbotMultibody, BallbotParameters, PAPER_MAX_LEAN)
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
 
@@ -25,6 +33,9 @@ CASES = (
     ("multibody mu=1, rk3", dict(plant="multibody"),
      dict(integrator="runge_kutta3", max_step=1e-3)),
     ("multibody mu=0.5, rk3", dict(plant="multibody", floor_friction=0.5),
+     dict(integrator="runge_kutta3", max_step=1e-3)),
+    ("multibody mu=1, rk3, logs 10 ms", dict(plant="multibody",
+                                            log_period=0.01),
      dict(integrator="runge_kutta3", max_step=1e-3)),
     ("multibody mu=1, radau3 (default)", dict(plant="multibody"), {}),
     ("planar symbolic (default)", dict(plant="symbolic"), {}),
@@ -45,6 +56,20 @@ def run_case(plan, loop_options, simulate_options, settle=8.0):
     return m["sim_time_s"], wall, cpu, m["integrator_steps"], error
 
 
+def plant_alone(t_final=10.0):
+    """(sim time, wall, cpu) of the contact plant alone, standing with zero
+    torque (no controllers, no continuous states but its one dummy)."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(BallbotMultibody())
+    zero = builder.AddSystem(ConstantVectorSource([0.0]))
+    for name in ("torque_x", "torque_y", "body_force_x", "body_force_y"):
+        builder.Connect(zero.get_output_port(), plant.GetInputPort(name))
+    simulator = Simulator(builder.Build())
+    cpu, wall = time.process_time(), time.perf_counter()
+    simulator.AdvanceTo(t_final)
+    return (t_final, time.perf_counter() - wall, time.process_time() - cpu)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=1)
@@ -62,6 +87,9 @@ def main():
         print(f"{label:34s} {sim:6.1f} {wall:7.2f} {cpu:6.2f} "
               f"{sim / wall:8.1f} {sim / cpu:7.1f} {steps:6d} "
               f"{1e3 * error:8.2f}", flush=True)
+    sim, wall, cpu = plant_alone()
+    print(f"{'multibody plant alone, no torque':34s} {sim:6.1f} {wall:7.2f} "
+          f"{cpu:6.2f} {sim / wall:8.1f} {sim / cpu:7.1f}")
 
 
 if __name__ == "__main__":
