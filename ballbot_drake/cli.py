@@ -25,7 +25,7 @@ from ballbot_drake.cli_run import (
     montecarlo_command, simulate_command)
 from ballbot_drake.model import body_tilt
 from ballbot_drake.simulation import (
-    FAST_SETTINGS, INTEGRATORS, Scenario, simulate)
+    FAST_SETTINGS, INTEGRATORS, PLANT_MODELS, Scenario, simulate)
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
@@ -182,6 +182,16 @@ def _add_move_flags(sim):
     sim.add_argument("--settle", type=bounded("settle"),
                      help=f"s simulated after the plan ends, in (0, 600] "
                      f"(default {DEFAULT.settle_s:g})")
+    sim.add_argument("--plant", choices=PLANT_MODELS, help="the simulated "
+                     "robot: symbolic or python (the paper's planes), "
+                     "stick_slip (exact Coulomb), multibody (the 3D rigid "
+                     f"body rolling on the floor) (default {DEFAULT.plant})")
+    sim.add_argument("--floor-friction", type=bounded("floor_friction"),
+                     help="ball-floor friction coefficient of the multibody "
+                     f"plant (default {DEFAULT.floor_friction:g})")
+    sim.add_argument("--initial-lean-deg", type=bounded("initial_lean_deg"),
+                     default=0.0, help="start tilted by this much in the x "
+                     "plane, deg (default %(default)g)")
 
 
 def _add_simulate_command(sub):

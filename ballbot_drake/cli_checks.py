@@ -29,6 +29,8 @@ RANGES = {
     "speed_tolerance": (0.0, 100.0, True, False),     # m/s
     "sample_timeout": (0.0, 86400.0, True, False),    # s
     "connect_timeout": (0.0, 600.0, True, False),     # s
+    "floor_friction": (0.0, 10.0, True, False),       # ball-floor mu
+    "initial_lean_deg": (-30.0, 30.0, False, False),  # deg
 }
 
 

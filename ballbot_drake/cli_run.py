@@ -22,7 +22,8 @@ SCENARIO_FLAGS = {
     "x": "target_x", "y": "target_y", "controller": "controller",
     "profile": "profile", "max_lean_deg": "max_lean_deg",
     "settle": "settle_s", "torque_limit": "torque_limit",
-    "feedforward": "feedforward"}
+    "feedforward": "feedforward", "plant": "plant",
+    "floor_friction": "floor_friction"}
 
 #: The final speed (m/s) below which a run counts as stopped.  Under
 #: Coulomb friction the verified runs end in a stick-slip cycle whose
@@ -144,7 +145,10 @@ def simulate_command(args):
         metrics, result, plan = run_scenario(
             scenario, parameters=p, plant_parameters=plant_p, gains=gains,
             fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
-            accuracy=args.accuracy, max_step=args.max_step)
+            accuracy=args.accuracy, max_step=args.max_step,
+            initial_states={"x": [0.0, math.radians(args.initial_lean_deg),
+                                  0.0, 0.0]}
+            if args.initial_lean_deg else None)
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
     headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
@@ -169,7 +173,13 @@ def write_files(args, result, plan):
         written.append(save_figure(plot_static_plan(
             plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
             Path(args.plots) / "fig6_plan.png"))
-    if args.html:
+    if args.html and "multibody_state" in result.plant_samples:
+        from ballbot_drake.model import MultibodyParameters
+        from ballbot_drake.views import write_multibody_html
+        written.append(write_multibody_html(
+            result, args.html, multibody=MultibodyParameters(
+                floor_friction=result.metrics["floor_friction"])))
+    elif args.html:
         from ballbot_drake.views import write_html_animation
         written.append(write_html_animation(result, args.html, plan=plan))
     return written
@@ -193,6 +203,13 @@ def print_run(headline, name, scenario, plan, metrics):
           f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
           f"{metrics['sim_time_s']:.1f} s in "
           f"{metrics['wall_time_s']:.2f} s")
+    if "peak_friction_demand" in metrics:
+        print(f"floor: peak friction demand "
+              f"{metrics['peak_friction_demand']:.3f} (mu = "
+              f"{metrics['floor_friction']:g}), peak slip "
+              f"{metrics['peak_slip_speed']:.4f} m/s"
+              f"{' (SLIPPED)' if metrics['slipped'] else ''}, peak yaw "
+              f"{metrics['peak_yaw_deg']:.2e} deg")
     if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
         print(f"note: logged at the integrator's steps, up to "
               f"{metrics['max_sample_interval_s']:.2f} s apart; the "

@@ -9,6 +9,12 @@ from ballbot_drake.model.yaml_io import (
     YamlInputError, check_yaml_text, mapping_keys, read_yaml_text,
     strict_yaml_load)
 from ballbot_drake.model.interface import BallbotState, PlantInterface
+from ballbot_drake.model.multibody import (
+    BallbotMultibody, MultibodyParameters)
+from ballbot_drake.model.multibody_chain import PlanarChain
+from ballbot_drake.model.multibody_signals import (
+    SLIP_THRESHOLD, planar_floor_force, planar_friction_demand,
+    traction_metrics)
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, ParameterView)
 from ballbot_drake.model.plant3d import (
@@ -23,5 +29,7 @@ __all__ = [
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "PARAMETER_RANGES",
     "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",
-    "read_yaml_text", "strict_yaml_load", "body_tilt",
+    "read_yaml_text", "strict_yaml_load", "body_tilt", "BallbotMultibody",
+    "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
+    "planar_floor_force", "planar_friction_demand", "traction_metrics",
 ]

@@ -22,6 +22,8 @@ class SimulationResult:
     logs: dict        # plane -> {name: (times, data)}
     metrics: dict     # the JSON summary
     parameters: BallbotParameters  # the simulated robot
+    #: name -> (times, data) from the plants' own logs (run_samples)
+    plant_samples: dict = dataclasses.field(default_factory=dict)
 
     @property
     def r(self):
@@ -130,6 +132,10 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
                                    min(context.get_time(),
                                        run["fell_at"] or np.inf),
                                    integrator.get_num_steps_taken()))
+    for plant in {id(p["plant"]): p["plant"]
+                  for p in closed_loop.planes.values()}.values():
+        result.metrics.update(plant.run_metrics(context))
+        result.plant_samples.update(plant.run_samples(context))
     return result
 
 
@@ -164,7 +170,9 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
 
 def _set_initial_states(planes, context, initial_states):
     """Writes {plane: [theta, phi, thetadot, phidot]} into the plants'
-    continuous states."""
+    states (each plant's set_planar_states: a plant may serve several
+    planes)."""
+    by_plant = {}
     for plane, x0 in initial_states.items():
         if plane not in planes:
             raise ValueError(f"initial state for unknown plane {plane!r}")
@@ -172,14 +180,22 @@ def _set_initial_states(planes, context, initial_states):
         if x0.shape != (4,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"initial state of plane {plane} must be 4 "
                              f"finite numbers, got {x0!r}")
-        planes[plane]["plant"].set_state(
-            planes[plane]["plant"].GetMyMutableContextFromRoot(context), x0)
+        plant = planes[plane]["plant"]
+        by_plant.setdefault(id(plant), (plant, {}))[1][plane] = x0
+    for plant, states in by_plant.values():
+        plant.set_planar_states(plant.GetMyMutableContextFromRoot(context),
+                                states)
 
 
 def state_indices(closed_loop):
     """{plane: the indices of its plant state [theta, phi, thetadot,
-    phidot] in the diagram's continuous state}."""
+    phidot] in the diagram's continuous state}; None when a plant's state
+    is not continuous (the discrete-time MultibodyPlant)."""
     diagram = closed_loop.diagram
+    for part in closed_loop.planes.values():
+        plant = part["plant"]
+        if plant.CreateDefaultContext().num_continuous_states() == 0:
+            return None
     context = diagram.CreateDefaultContext()
     n = context.num_continuous_states()
     context.SetContinuousState(np.arange(n, dtype=float))
@@ -198,15 +214,15 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     the budget (RuntimeError naming max_steps / max_wall_s).  Returns
     {"times", "states" (columns), "index": state_indices, "fell_at"}."""
     index = state_indices(closed_loop)
-    phi_rows = [index[plane][1] for plane in closed_loop.planes]
+    read_phi = _phi_reader(closed_loop, index)
     limit = np.radians(fall_limit_deg)
     times, states, stop = [], [], []
 
     def monitor(root):
-        x = root.get_continuous_state_vector().CopyToVector()
+        x, phi = read_phi(root)
         times.append(root.get_time())
         states.append(x)
-        if not np.all(np.abs(x[phi_rows]) <= limit):  # also catches NaN
+        if not np.all(np.abs(phi) <= limit):  # also catches NaN
             stop.append("fell")
         elif len(times) > max_steps:
             stop.append(f"more than max_steps = {max_steps} steps")
@@ -221,13 +237,38 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     if stop and stop[0] != "fell":
         raise RuntimeError(f"simulate stopped at t = {times[-1]:g} s: "
                            f"{stop[0]}")
-    times, states = np.array(times), np.array(states).T
+    times = np.array(times)
+    states = np.array(states).T if index is not None else None
     fell_at = None
-    if stop:
+    if stop and index is None:
+        fell_at = float(times[-1])
+    elif stop:
+        phi_rows = [index[plane][1] for plane in closed_loop.planes]
         fell_at, states[:, -1] = _crossing(times, states, phi_rows, limit)
         times[-1] = fell_at
     return {"times": times, "states": states, "index": index,
             "fell_at": fell_at}
+
+
+def _phi_reader(closed_loop, index):
+    """root context -> (the continuous state to record, or None; each
+    plane's phi).  With a discrete-time plant (index None) phi comes from
+    the diagram's state_<plane> outputs and nothing is recorded (such a
+    loop logs its signals: ClosedLoopConfig.logs_signals)."""
+    if index is not None:
+        rows = [index[plane][1] for plane in closed_loop.planes]
+
+        def read(root):
+            x = root.get_continuous_state_vector().CopyToVector()
+            return x, x[rows]
+        return read
+    ports = [closed_loop.diagram.GetOutputPort(f"state_{plane}")
+             for plane in closed_loop.planes]
+
+    def read(root):
+        return None, np.array([port.Eval(root)[1] for port in ports])
+    return read
+
 
 
 def _crossing(times, states, rows, limit):
