@@ -2,13 +2,14 @@
 Drake's systems framework."""
 
 from ballbot_drake.model import (
-    BallbotParameters, BallbotPlant, BallbotPlant3D, BallbotPlant_,
-    BallbotState, PARAMETER_NAMES, ParameterView, build_ballbot_3d)
+    PAPER_MAX_LEAN, BallbotParameters, BallbotPlant, BallbotPlant3D,
+    BallbotPlant_, BallbotState, PARAMETER_NAMES, ParameterView,
+    build_ballbot_3d)
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import build_closed_loop, simulate
 
 __all__ = [
-    "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant", "BallbotPlant_",
-    "BallbotPlant3D", "BallbotState", "ParameterView", "build_ballbot_3d",
+    "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
+    "BallbotPlant_", "BallbotPlant3D", "BallbotState", "ParameterView", "build_ballbot_3d",
     "SechBodyTrajectory", "build_closed_loop", "simulate",
 ]

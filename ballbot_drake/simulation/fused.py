@@ -170,6 +170,18 @@ class FusedPlant:
         values[self.rows] = x
         context.SetContinuousState(values)
 
+    def set_planar_states(self, context, states):
+        """{plane: x} of the planes this stand-in serves (its one)."""
+        for x in states.values():
+            self.set_state(context, x)
+
+    def run_metrics(self, root_context):
+        """No plant-specific metrics (see PlantInterface.run_metrics)."""
+        return {}
+
+    def run_samples(self, root_context):
+        return {}
+
     def get_ballbot_parameters(self, context):
         if not self._in_context:
             return self._parameters

@@ -189,18 +189,25 @@ def _set_initial_states(planes, context, initial_states):
 
 def state_indices(closed_loop):
     """{plane: the indices of its plant state [theta, phi, thetadot,
-    phidot] in the diagram's continuous state}; None when a plant's state
-    is not continuous (the discrete-time MultibodyPlant)."""
+    phidot] in the diagram's continuous state}; None when a plane's state
+    output is not a pick of the continuous state (the discrete-time
+    MultibodyPlant)."""
     diagram = closed_loop.diagram
-    for part in closed_loop.planes.values():
-        plant = part["plant"]
-        if plant.CreateDefaultContext().num_continuous_states() == 0:
-            return None
     context = diagram.CreateDefaultContext()
     n = context.num_continuous_states()
-    context.SetContinuousState(np.arange(n, dtype=float))
-    return {plane: diagram.GetOutputPort(f"state_{plane}").Eval(
-        context).astype(int) for plane in closed_loop.planes}
+    picks = []
+    for scale in (1.0, 2.0):
+        context.SetContinuousState(scale * np.arange(n, dtype=float) + 1.0)
+        picks.append({plane: diagram.GetOutputPort(f"state_{plane}").Eval(
+            context) for plane in closed_loop.planes})
+    index = {}
+    for plane, first in picks[0].items():
+        rows = first - 1.0
+        if not (np.array_equal(picks[1][plane], 2.0 * rows + 1.0)
+                and np.array_equal(rows, np.round(rows))):
+            return None
+        index[plane] = rows.astype(int)
+    return index
 
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
