@@ -33,9 +33,10 @@ class MonteCarloSpec:
     success_radius_m: float = 0.02
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
-    #: "fused" (build_fused_closed_loop, the parameters in the context)
-    #: or "separate" (build_closed_loop, the separate systems).
-    path: str = "separate"
+    #: "fused" (build_fused_closed_loop, each sample's parameters
+    #: substituted into expressions generated once per worker) or
+    #: "separate" (build_closed_loop, the parameters in the context).
+    path: str = "fused"
 
 
 def sample_inputs(spec, rng, nominal):
@@ -57,15 +58,17 @@ _WORKER = {}
 
 
 def _init_worker(spec, target):
-    """Builds the worker's loop once: fused (parameters in the context)
-    or separate (bake_parameters False), with or without sensor noise."""
+    """Builds the worker's loop once: fused (a FusedTemplate: each
+    sample's loop is baked by substitution, the same numbers in every
+    process) or separate (bake_parameters False: the parameters are set
+    in the context), with or without sensor noise."""
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), target)
     noise = (spec.sigma_theta, np.radians(spec.sigma_phi_deg)) \
         if spec.sensor_noise else None
     if spec.path == "fused":
         _WORKER["loop"] = build_fused_closed_loop(
-            plan, sensor_noise=noise, parameters_in_context=True)
+            plan, sensor_noise=noise, template=True)
     else:
         _WORKER["loop"] = build_closed_loop(
             plan, sensor_noise=noise, bake_parameters=False)

@@ -145,6 +145,28 @@ def fused_expressions(config, gains, parameters, plane="x",
             params)
 
 
+class FusedTemplate:
+    """Each plane's fused_expressions generated once with the plant's
+    BallbotParameters as variables; baked(plane, parameters) substitutes
+    their values (Expression.Substitute folds the constants): a
+    deterministic function of the template and the values, whichever
+    process made it or how many variables were made before."""
+
+    def __init__(self, config, gains, planes=("x", "y")):
+        self._planes = {plane: fused_expressions(
+            config, gains, BallbotParameters(), plane,
+            parameters_in_context=True) for plane in planes}
+
+    def baked(self, plane, parameters):
+        """fused_expressions(config, gains, parameters, plane) by
+        substitution (no parameter variables)."""
+        x, u, xdot, y, rows, params = self._planes[plane]
+        values = {v: Expression(float(value)) for v, value in
+                  zip(params, parameters.to_vector())}
+        return (x, u, np.array([e.Substitute(values) for e in xdot]),
+                np.array([e.Substitute(values) for e in y]), rows, [])
+
+
 class FusedPlant:
     """A fused plane's stand-in for its plant in ClosedLoop.planes: the
     SymbolicVectorSystem, whose state rows ``rows`` are the plant's."""
@@ -189,7 +211,8 @@ class FusedPlant:
 
 def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                             gains=None, plant_parameters=None,
-                            parameters_in_context=False, **overrides):
+                            parameters_in_context=False, template=None,
+                            **overrides):
     """The closed loop of build_closed_loop (the PID cascade, tracking,
     optional torque_limit, push and sensor_noise) with each plane's loop
     ONE generated SymbolicVectorSystem "fused_loop_<plane>"
@@ -199,6 +222,10 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     The parameters are baked in (simulate(plant_parameters=...) then
     rebuilds), or with parameters_in_context the system's numeric
     parameter (the BallbotParameters vector; simulate writes it).
+    ``template``: True or a FusedTemplate (of the same config, gains
+    and planes): a baked loop then substitutes the parameters into
+    expressions generated once (rebuilds in milliseconds, and the same
+    numbers in every process).
     """
     from ballbot_drake.control import ControllerGains
     from ballbot_drake.simulation import builder as separate
@@ -216,11 +243,16 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                          "disturbance_input)")
     gains = gains or ControllerGains()
     parameters = plant_parameters or BallbotParameters()
+    if template is True:
+        template = FusedTemplate(config, gains, planes)
     builder = DiagramBuilder()
     parts, loggers, ports = {}, {}, {}
     for plane in planes:
-        x, u, xdot, y, rows, params = fused_expressions(
-            config, gains, parameters, plane, parameters_in_context)
+        if template is not None and not parameters_in_context:
+            x, u, xdot, y, rows, params = template.baked(plane, parameters)
+        else:
+            x, u, xdot, y, rows, params = fused_expressions(
+                config, gains, parameters, plane, parameters_in_context)
         core = builder.AddNamedSystem(f"fused_loop_{plane}",
                                       SymbolicVectorSystem(
             state=x, input=u, parameter=params, dynamics=xdot, output=y))
@@ -250,7 +282,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     if not parameters_in_context:
         loop.rebuild = lambda p: build_fused_closed_loop(
             plan, config=config, planes=planes, gains=gains,
-            plant_parameters=p)
+            plant_parameters=p, template=template)
     return loop
 
 
