@@ -13,7 +13,14 @@ from ballbot_drake.model import BallbotParameters
 from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import (
-    build_closed_loop, build_fused_closed_loop, simulate)
+    DEFAULT_SETTINGS, build_closed_loop, build_fused_closed_loop, simulate)
+
+#: The integrator of a sample: with sensor noise runge_kutta3 1e-3 (the
+#: 10 ms noise events bound the step, and Radau3's Jacobian is redone
+#: after each); without, DEFAULT_SETTINGS (radau3 1e-3: a few hundred
+#: steps, the final position within 0.005 mm of runge_kutta3 1e-5,
+#: where runge_kutta3 1e-3 is 0.007 mm off).
+NOISE_SETTINGS = dict(integrator="runge_kutta3", accuracy=1e-3)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,8 +89,10 @@ def _run_sample(args):
         _init_worker(*key)
         _WORKER["key"] = key
     loop = _WORKER["loop"]
-    m = simulate(loop, plant_parameters=plant, seed=seed,
-                 integrator="runge_kutta3", accuracy=1e-3, initial_states={
+    settings = NOISE_SETTINGS if _WORKER["spec"].sensor_noise \
+        else DEFAULT_SETTINGS
+    m = simulate(loop, plant_parameters=plant, seed=seed, **settings,
+                 initial_states={
                      "x": [0.0, leans[0], 0.0, 0.0],
                      "y": [0.0, leans[1], 0.0, 0.0]}).metrics
     target = _WORKER["target"]
