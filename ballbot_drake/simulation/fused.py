@@ -120,8 +120,9 @@ def fused_expressions(config, gains, parameters, plane="x",
     if parameters_in_context:
         plant = symbolic.GetSubsystemByName(f"plant_{plane}")
         params = MakeVectorVariable(len(parameters.to_vector()), "p")
-        plant.GetMyMutableContextFromRoot(context).get_mutable_numeric_parameter(
-            0).SetFromVector([Expression(v) for v in params])
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        plant_context.get_mutable_numeric_parameter(0).SetFromVector(
+            [Expression(v) for v in params])
     names = ["phi_plan", "theta_plan", "body_force"] + (
         ["noise"] if config.sensor_noise is not None else [])
     inputs = []
