@@ -16,7 +16,14 @@ from ballbot_drake.model import BallbotParameters
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import (
-    build_closed_loop, build_fused_closed_loop, simulate)
+    DEFAULT_SETTINGS, build_closed_loop, build_fused_closed_loop, simulate)
+
+#: The integrator of a sample: with sensor noise runge_kutta3 1e-3 (the
+#: 10 ms noise events bound the step, and Radau3's Jacobian is redone
+#: after each); without, DEFAULT_SETTINGS (radau3 1e-3: a few hundred
+#: steps, the final position within 0.005 mm of runge_kutta3 1e-5,
+#: where runge_kutta3 1e-3 is 0.007 mm off).
+NOISE_SETTINGS = dict(integrator="runge_kutta3", accuracy=1e-3)
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
@@ -40,9 +47,10 @@ class MonteCarloSpec:
     success_radius_m: float = 0.02
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
-    #: "fused" (build_fused_closed_loop, the parameters in the context)
-    #: or "separate" (build_closed_loop, the separate systems).
-    path: str = "separate"
+    #: "fused" (build_fused_closed_loop, each sample's parameters
+    #: substituted into expressions generated once per worker) or
+    #: "separate" (build_closed_loop, the parameters in the context).
+    path: str = "fused"
 
 
 def sample_inputs(spec, rng, nominal):
@@ -64,15 +72,17 @@ _WORKER = {}
 
 
 def _init_worker(spec, target):
-    """Builds the worker's loop once: fused (parameters in the context)
-    or separate (bake_parameters False), with or without sensor noise."""
+    """Builds the worker's loop once: fused (a FusedTemplate: each
+    sample's loop is baked by substitution, the same numbers in every
+    process) or separate (bake_parameters False: the parameters are set
+    in the context), with or without sensor noise."""
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), target)
     noise = (spec.sigma_theta, np.radians(spec.sigma_phi_deg)) \
         if spec.sensor_noise else None
     if spec.path == "fused":
         _WORKER["loop"] = build_fused_closed_loop(
-            plan, sensor_noise=noise, parameters_in_context=True)
+            plan, sensor_noise=noise, template=True)
     else:
         _WORKER["loop"] = build_closed_loop(
             plan, sensor_noise=noise, bake_parameters=False)
@@ -86,8 +96,10 @@ def _run_sample(args):
         _init_worker(*key)
         _WORKER["key"] = key
     loop = _WORKER["loop"]
-    m = simulate(loop, plant_parameters=plant, seed=seed,
-                 integrator="runge_kutta3", accuracy=1e-3, initial_states={
+    settings = NOISE_SETTINGS if _WORKER["spec"].sensor_noise \
+        else DEFAULT_SETTINGS
+    m = simulate(loop, plant_parameters=plant, seed=seed, **settings,
+                 initial_states={
                      "x": [0.0, leans[0], 0.0, 0.0],
                      "y": [0.0, leans[1], 0.0, 0.0]}).metrics
     target = _WORKER["target"]
