@@ -83,7 +83,8 @@ def resolve_gains(args, scenario):
         return gains
     try:
         loaded = ControllerGains.load_yaml(args.gains)
-        keys = yaml_load(filename=str(args.gains)) or {}
+        keys = ControllerGains.from_yaml_fields(
+            yaml_load(filename=str(args.gains)) or {})
         return dataclasses.replace(
             gains, **{key: getattr(loaded, key) for key in keys})
     except (OSError, ValueError, TypeError, RuntimeError) as e:

@@ -11,8 +11,8 @@ Simulator, in one process, for three designs of the same closed loop:
 - "fused": build_fused_closed_loop (each plane's loop one generated
   SymbolicVectorSystem),
 
-each at three settings (radau3, max step 0.1 s): accuracy 1e-5 (the
-former default), 1e-3 (DEFAULT_SETTINGS), 1e-2 (FAST_SETTINGS).  Prints
+each at three settings (radau3, max step 0.1 s): accuracy 1e-5 (a
+tight setting), 1e-3 (DEFAULT_SETTINGS), 1e-2 (FAST_SETTINGS).  Prints
 integrator steps, the real-time factor (simulated / wall time of the
 whole simulate() call, the median of interleaved repeats), the largest
 floor-path error during the planned move against a reference (the fused
@@ -43,7 +43,7 @@ from ballbot_drake.simulation import (  # noqa: E402
     build_fused_closed_loop, simulate)
 
 SETTINGS = {
-    "radau3 1e-5 (former default)": dict(DEFAULT_SETTINGS, accuracy=1e-5),
+    "radau3 1e-5 (tight)": dict(DEFAULT_SETTINGS, accuracy=1e-5),
     "radau3 1e-3 (default)": DEFAULT_SETTINGS,
     "radau3 1e-2 (fast)": FAST_SETTINGS,
 }

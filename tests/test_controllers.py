@@ -412,3 +412,15 @@ def test_check_closed_loop_stable():
                                  controller="lqr", source="g.yaml")
     with pytest.raises(ValueError, match="unknown controller 'pd'"):
         check_closed_loop_stable(ControllerGains(), controller="pd")
+
+
+def test_gains_yaml_holds_angles_in_degrees(tmp_path):
+    path = tmp_path / "gains.yaml"
+    ControllerGains(compensation_limit=np.radians(3.0)).save_yaml(path)
+    text = path.read_text()
+    assert "compensation_limit_deg: 3.0" in text
+    assert "compensation_limit:" not in text
+    path.write_text("compensation_limit_deg: 1.5\n")
+    np.testing.assert_allclose(
+        ControllerGains.load_yaml(path).compensation_limit,
+        np.radians(1.5), rtol=1e-15)

@@ -62,10 +62,27 @@ class ControllerGains:
             raise ValueError(f"ControllerGains.lqr_q must be 5 numbers >= 0, "
                              f"got {self.lqr_q!r}")
 
+    def to_yaml_fields(self):
+        """The YAML file's fields: as the dataclass's, but angles in
+        degrees with a _deg suffix (compensation_limit_deg)."""
+        fields = {**dataclasses.asdict(self), "lqr_q": list(self.lqr_q)}
+        fields["compensation_limit_deg"] = float(np.degrees(
+            fields.pop("compensation_limit")))
+        return fields
+
+    @staticmethod
+    def from_yaml_fields(fields):
+        """The dataclass's fields of a YAML mapping (degrees to rad)."""
+        fields = dict(fields)
+        if "compensation_limit_deg" in fields:
+            fields["compensation_limit"] = float(np.radians(
+                fields.pop("compensation_limit_deg")))
+        return fields
+
     def save_yaml(self, filename):
-        """Writes these gains to the YAML file filename (every field)."""
-        mirror = _GainsYaml(**{**dataclasses.asdict(self),
-                               "lqr_q": list(self.lqr_q)})
+        """Writes these gains to the YAML file filename (every field;
+        angles in degrees)."""
+        mirror = _GainsYaml(**self.to_yaml_fields())
         Path(filename).write_text(yaml_dump_typed(mirror), encoding="utf-8")
 
     @classmethod
@@ -77,7 +94,7 @@ class ControllerGains:
         loaded = strict_yaml_load(_GainsYaml, filename=filename, data=data,
                                   what="ControllerGains")
         try:
-            return cls(**dataclasses.asdict(loaded))
+            return cls(**cls.from_yaml_fields(dataclasses.asdict(loaded)))
         except ValueError as e:
             raise ValueError(f"{source}: {e}") from e
 
@@ -92,7 +109,8 @@ class _GainsYaml:
     track_kp: float = ControllerGains.track_kp
     track_ki: float = ControllerGains.track_ki
     track_kd: float = ControllerGains.track_kd
-    compensation_limit: float = ControllerGains.compensation_limit
+    compensation_limit_deg: float = float(np.degrees(
+        ControllerGains.compensation_limit))
     lqr_q: list[float] = dataclasses.field(
         default_factory=lambda: list(ControllerGains.lqr_q))
     lqr_r: float = ControllerGains.lqr_r

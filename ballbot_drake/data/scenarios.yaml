@@ -10,7 +10,8 @@
 #   torque_limit: motor saturation, N m (default none)
 #   plant_scale: {BallbotParameters field: factor} on the simulated robot
 #     only (the planner and controllers keep the nominal model)
-#   gains: {ControllerGains field: value} overriding the default gains
+#   gains: {gains.yaml key: value} overriding the default gains (the keys
+#     of ControllerGains().save_yaml, angles in degrees: compensation_limit_deg)
 paper_1m:
   target_x: 1.0
   target_y: 0.0

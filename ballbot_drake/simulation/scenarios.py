@@ -83,7 +83,7 @@ class Scenario(ClosedLoopConfig):
         if unknown:
             raise ValueError(f"{name}: unknown plant parameters "
                              f"{sorted(unknown)}")
-        known = {f.name for f in dataclasses.fields(ControllerGains)}
+        known = set(ControllerGains().to_yaml_fields())
         unknown = set(self.gains) - known
         if unknown:
             raise ValueError(f"{name}: unknown gains {sorted(unknown)}")
@@ -111,7 +111,11 @@ class Scenario(ClosedLoopConfig):
         return (nominal or BallbotParameters()).scaled(**self.plant_scale)
 
     def controller_gains(self):
-        return dataclasses.replace(ControllerGains(), **self.gains)
+        """The default gains with this scenario's changes (ControllerGains
+        fields; angles in degrees with a _deg suffix, as in gains.yaml)."""
+        return dataclasses.replace(ControllerGains(),
+                                   **ControllerGains.from_yaml_fields(
+                                       self.gains))
 
     def describe(self):
         """One line: the move, the controller, the plan and the changes."""
