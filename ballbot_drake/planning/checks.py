@@ -57,6 +57,21 @@ def check_positive(name, value, allow_none=True, limit=None):
                          f"{_text(value)}")
 
 
+def floor_move(start, target):
+    """(dx, dy, distance) of a floor move start -> target ((x, y) in m,
+    each within MAX_DISTANCE); ValueError for a bad point or no move."""
+    for name, value in (("start", start), ("target", target)):
+        if len(value) != 2:
+            raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
+        for v in value:
+            check_finite_value(name, v, MAX_DISTANCE)
+    dx, dy = target[0] - start[0], target[1] - start[1]
+    distance = float(np.hypot(dx, dy))
+    if distance == 0.0:
+        raise ValueError("target equals start: nothing to plan")
+    return dx, dy, distance
+
+
 def check_lean(name, value, allow_none=True):
     """A lean limit (rad) in (0, 90 deg); messages in degrees."""
     if value is None and allow_none:

@@ -7,7 +7,7 @@ import numpy as np
 from ballbot_drake.model import BallbotParameters, PLANES
 from ballbot_drake.planning.ball import solve_ball_trajectory
 from ballbot_drake.planning.checks import (
-    MAX_DISTANCE, PlanningError, check_finite_value, check_terminal)
+    PlanningError, check_terminal, floor_move)
 from ballbot_drake.planning.freeform import (
     FreeformBodyTrajectory, freeform_shape, plan_freeform_move)
 from ballbot_drake.planning.plans import (
@@ -79,15 +79,7 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     against ``terminal_tolerance`` (default 1e-6 rad, rad/s), a miss is a
     PlanningError.  Options as plan_freeform_move.  Returns a Plan3D."""
     p = BallbotParameters() if parameters is None else parameters
-    for name, value in (("start", start), ("target", target)):
-        if len(value) != 2:
-            raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
-        for v in value:
-            check_finite_value(name, v, MAX_DISTANCE)
-    dx, dy = target[0] - start[0], target[1] - start[1]
-    distance = float(np.hypot(dx, dy))
-    if distance == 0.0:
-        raise ValueError("target equals start: nothing to plan")
+    dx, dy, distance = floor_move(start, target)
     planar = plan_freeform_move(p, 0.0, distance / p.r, **options)
     tolerance = options.get("terminal_tolerance", 1e-6)
     body = planar.body

@@ -12,9 +12,9 @@ from ballbot_drake.planning.ball import planner_grid
 from ballbot_drake.planning.body import DEFAULT_K, SechBodyTrajectory, \
     sech_basis
 from ballbot_drake.planning.checks import (
-    MAX_ANGLE, MAX_DISTANCE, MAX_DURATION, MAX_TORQUE, PlanningError,
-    check_choice, check_finite_value, check_lean, check_positive,
-    check_terminal, check_tf_bounds, format_deg)
+    MAX_ANGLE, MAX_DURATION, MAX_TORQUE, PlanningError, check_choice,
+    check_finite_value, check_lean, check_positive, check_terminal,
+    check_tf_bounds, floor_move, format_deg)
 from ballbot_drake.planning.nelder_mead import plan_static_move_nelder_mead
 from ballbot_drake.planning.plans import (
     Plan3D, PlaneState, SolveInfo, StaticPlan, make_planar_plan,
@@ -263,15 +263,7 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
         sqrt(phi_x^2 + phi_y^2) <= max_lean.
     """
     p = BallbotParameters() if parameters is None else parameters
-    for name, value in (("start", start), ("target", target)):
-        if len(value) != 2:
-            raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
-        for v in value:
-            check_finite_value(name, v, MAX_DISTANCE)
-    dx, dy = target[0] - start[0], target[1] - start[1]
-    distance = float(np.hypot(dx, dy))
-    if distance == 0.0:
-        raise ValueError("target equals start: nothing to plan")
+    dx, dy, distance = floor_move(start, target)
     starts = {plane: PlaneState.at_rest(position, p.r)
               for plane, position in zip(PLANES, start)}
     if approach == "joint":
