@@ -91,6 +91,18 @@ def resolve_gains(args, scenario):
         raise CommandError(f"--gains: {e}") from e
 
 
+def check_gains(gains, parameters, controller, source):
+    """Refuses, before any planning, gains whose linearized closed loop is
+    not stable (control.check_closed_loop_stable), naming ``source``."""
+    from ballbot_drake.control import check_closed_loop_stable
+    if controller not in ("pid", "lqr"):
+        return
+    try:
+        check_closed_loop_stable(gains, parameters, controller, source)
+    except ValueError as e:
+        raise CommandError(str(e)) from e
+
+
 def verdict(metrics, goal_tolerance, speed_tolerance):
     """Adds reached_goal, goal_error_m (replacing final_error_m) and
     final_speed_m_per_s; returns the summary's headline."""
@@ -141,6 +153,9 @@ def simulate_command(args):
     except ValueError as e:
         raise CommandError(f"plant_scale on --plant-params: {e}") from e
     gains = resolve_gains(args, scenario)
+    check_gains(gains, p, scenario.controller,
+                args.gains or f"scenario {name}" if name or args.gains
+                else "the default gains")
     with status(f"planning ({scenario.profile}) and simulating",
                 not args.json):
         metrics, result, plan = run_scenario(

@@ -63,21 +63,21 @@ def test_explicit_flags_beat_the_scenario():
 def test_gains_and_plant_params_apply_on_top_of_the_scenario(
         tmp_path, capsys):
     gains = tmp_path / "gains.yaml"
-    gains.write_text("balance_ki: 7.0\n")
+    gains.write_text("balance_ki: 4000.0\n")
     plant = tmp_path / "plant.yaml"
     plant.write_text("m_body: 40.0\n")
     name = _scenario_file(
         tmp_path, "s:\n  target_x: 0.3\n  settle_s: 3.0\n  plant_scale:\n"
-        "    m_body: 1.2\n  gains:\n    balance_kp: 4000.0\n")
+        "    m_body: 1.2\n  gains:\n    balance_kp: 8000.0\n")
     code, out, _ = _run(capsys, "simulate", "--scenario", f"{name}:s",
                         "--gains", str(gains), "--plant-params",
                         str(plant), "--json")
     config = json.loads(out)["config"]
-    assert config["gains"]["balance_kp"] == 4000.0
-    assert config["gains"]["balance_ki"] == 7.0
+    assert config["gains"]["balance_kp"] == 8000.0
+    assert config["gains"]["balance_ki"] == 4000.0
     assert config["plant_parameters"]["m_body"] == pytest.approx(48.0)
     assert (config["scenario"], config["target_x"]) == ("s", 0.3)
-    assert code == 1  # 3 s of settling with these gains: still moving
+    assert code == 0  # stabilizing gains: the 0.3 m move reaches its goal
 
 
 def test_scenarios_command_lists_every_name(capsys):
@@ -372,3 +372,16 @@ def test_fast_preset_is_run_and_reported(capsys):
             simulation.FAST_SETTINGS["accuracy"],
             simulation.FAST_SETTINGS["max_step"])
     assert code == 0
+
+
+def test_unstable_gains_are_refused_before_simulating(tmp_path, capsys):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("balance_kp: 10.0\n")
+    code, out, err = _run(capsys, "simulate", "--gains", str(gains))
+    assert code == 2 and out == ""
+    assert str(gains) in err and "balance_kp = 10," in err
+    assert "do not stabilize" in err and len(err.strip().splitlines()) == 1
+    gains.write_text("lqr_r: 1.0e-16\n")
+    code, _, err = _run(capsys, "simulate", "--controller", "lqr",
+                        "--gains", str(gains))
+    assert code == 2 and "lqr_r" in err
