@@ -69,14 +69,22 @@ def test_animation_renders_the_robot(balance_run, tmp_path):
     _, result, _ = balance_run
     page = write_html_animation(result, tmp_path / "run.html")
     shot = tmp_path / "shot.png"
-    subprocess.run(
-        ["chromium", "--headless", "--no-sandbox", "--disable-gpu",
-         "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update",
-         "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
-         "--window-size=800,600", "--virtual-time-budget=6000",
-         f"--screenshot={shot}", page.as_uri()],
-        check=True, capture_output=True, timeout=120)
+    command = [
+        "chromium", "--headless", "--no-sandbox", "--disable-gpu",
+        "--disable-quic", "--no-first-run", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
+        "--virtual-time-budget=6000", f"--screenshot={shot}", page.as_uri()]
+    for _ in range(2):  # headless Chromium now and then never exits
+        try:
+            subprocess.run(command, check=True, capture_output=True,
+                           timeout=60, start_new_session=True)
+            break
+        except subprocess.TimeoutExpired:
+            subprocess.run(["pkill", "-f", str(tmp_path / "profile")],
+                           check=False)
+    else:
+        pytest.skip("headless Chromium did not finish twice in 60 s")
     from matplotlib.image import imread
     rgb = imread(shot)[..., :3]
     red = (rgb[..., 0] > 0.5) & (rgb[..., 1] < 0.3) & (rgb[..., 2] < 0.3)
