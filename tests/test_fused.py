@@ -43,10 +43,10 @@ def test_fused_derivatives_equal_the_separate_diagram(noise):
 def test_fused_path_equals_the_separate_one():
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
-    runs = [simulate(loop, accuracy=1e-8, max_step=0.01).metrics
+    runs = [simulate(loop, accuracy=1e-7, max_step=0.01).metrics
             for loop in (build_closed_loop(plan),
                          build_fused_closed_loop(plan))]
     assert abs(runs[0]["final_position"][0]
-               - runs[1]["final_position"][0]) < 2e-8  # 0.00002 mm
+               - runs[1]["final_position"][0]) < 1e-9  # 1e-6 mm
     assert runs[0]["peak_torque"] == pytest.approx(runs[1]["peak_torque"],
                                                    rel=1e-6)
