@@ -163,7 +163,8 @@ def _add_move_flags(sim):
     the scenario's, or Scenario's defaults, shown)."""
     _add_target(sim, "simulate")
     sim.add_argument("--controller", choices=("pid", "lqr"), default=None,
-                     help=f"default {DEFAULT.controller}")
+                     help=f"the controller: pid (the paper's cascade) or "
+                     f"lqr (default {DEFAULT.controller})")
     sim.add_argument("--no-tracking", action="store_true", default=None,
                      help="pid only: drop the tracking loop, so nothing "
                      "feeds the ball position back; the balancing loop "
@@ -175,7 +176,8 @@ def _add_move_flags(sim):
                      help=f"the plan's lean limit, deg, in (0, 90) "
                      f"(default {DEFAULT.max_lean_deg:.2f})")
     sim.add_argument("--profile", choices=("sech", "free"),
-                     help=f"default {DEFAULT.profile}")
+                     help="the lean profile: sech (Eq. 9) or free "
+                     f"(free-form, minimum time) (default {DEFAULT.profile})")
     sim.add_argument("--torque-limit", type=bounded("max_torque"),
                      help="motor saturation, N m, in (0, 1e5] (default "
                      "none)")
@@ -188,10 +190,10 @@ def _add_move_flags(sim):
                      f"body rolling on the floor) (default {DEFAULT.plant})")
     sim.add_argument("--floor-friction", type=bounded("floor_friction"),
                      help="ball-floor friction coefficient of the multibody "
-                     f"plant (default {DEFAULT.floor_friction:g})")
+                     f"plant, in (0, 10] (default {DEFAULT.floor_friction:g})")
     sim.add_argument("--initial-lean-deg", type=bounded("initial_lean_deg"),
                      default=0.0, help="start tilted by this much in the x "
-                     "plane, deg (default %(default)g)")
+                     "plane, deg, in [-30, 30] (default %(default)g)")
 
 
 def _add_simulate_command(sub):
@@ -205,14 +207,15 @@ def _add_simulate_command(sub):
         "than --speed-tolerance, without falling; 1 otherwise.")
     _add_move_flags(sim)
     sim.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
-                     default=GOAL_TOLERANCE, help="m (default %(default)g)")
+                     default=GOAL_TOLERANCE, help="success radius, m, in "
+                     "(0, 1000] (default %(default)g)")
     sim.add_argument("--speed-tolerance", type=bounded("speed_tolerance"),
-                     default=SPEED_TOLERANCE, help="final speed, m/s "
-                     "(default %(default)g, above the friction stick-slip "
-                     "cycle)")
+                     default=SPEED_TOLERANCE, help="largest final speed of a "
+                     "reached goal, m/s, in (0, 100] (default %(default)g, "
+                     "above the friction stick-slip cycle)")
     sim.add_argument("--fall-limit-deg", type=bounded("fall_limit_deg"),
                      default=30.0, help="the run stops as fallen beyond "
-                     "this lean, deg (default %(default)g)")
+                     "this lean, deg, in (0, 90) (default %(default)g)")
     sim.add_argument("--integrator", choices=INTEGRATORS,
                      default=_SIMULATE_DEFAULTS["integrator"],
                      help="Drake's integrator (default %(default)s)")
@@ -225,7 +228,7 @@ def _add_simulate_command(sub):
                      help="the integrator's largest step, s, in [1e-6, "
                      "10] (default %(default)g)")
     sim.add_argument("--fast", action="store_true", help="the fast "
-                     "integration preset " + ", ".join(
+                     "integration preset: " + ", ".join(
                          f"{k} {v}" for k, v in FAST_SETTINGS.items())
                      + " (replaces the three options above)")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
@@ -257,7 +260,8 @@ def _add_montecarlo_command(sub):
         "ballbot_drake.analysis.MonteCarloSpec) and reports the success "
         "rate and the final errors.  Exit 1 if any sample failed.")
     mc.add_argument("--samples", type=integer(1, 100_000), default=20,
-                    help="in [1, 100000] (default %(default)s)")
+                    help="number of sampled runs, in [1, 100000] (default "
+                    "%(default)s)")
     mc.add_argument("--seed", type=integer(0), default=0,
                     help="random seed, >= 0 (default %(default)s)")
     mc.add_argument("--workers", type=integer(1), default=1,
@@ -280,8 +284,8 @@ def _add_montecarlo_command(sub):
                        "its samples are not run again (default none)")
     _add_target(mc, "montecarlo")
     mc.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
-                    default=GOAL_TOLERANCE, help="success radius, m "
-                    "(default %(default)g)")
+                    default=GOAL_TOLERANCE, help="success radius, m, in "
+                    "(0, 1000] (default %(default)g)")
     mc.add_argument("--no-sensor-noise", action="store_true",
                     help="sample model mismatch and initial leans only "
                     "(default: also sensor noise)")
@@ -294,7 +298,11 @@ def _add_montecarlo_command(sub):
 
 def _add_scenarios_command(sub):
     scenarios = sub.add_parser(
-        "scenarios", help="list the named scenarios, one line each")
+        "scenarios", help="list the named scenarios, one line each",
+        description="Lists the named scenarios (ballbot_drake/data/"
+        "scenarios.yaml, or --file), one line each: the move, the "
+        "controller, the plan and the changes; run one with simulate "
+        "--scenario NAME.")
     scenarios.add_argument("--file", help="a scenario YAML file (default: "
                            "the bundled ones)")
     scenarios.set_defaults(run=_scenarios)
@@ -304,8 +312,7 @@ def build_parser():
     parser = _Parser(prog="ballbot-drake", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", parser_class=_Parser,
-                                metavar="{plan,simulate,montecarlo,"
-                                "scenarios}")
+                                metavar="{plan,simulate,montecarlo,navigate,scenarios}")
     _add_plan_command(sub)
     _add_simulate_command(sub)
     _add_montecarlo_command(sub)

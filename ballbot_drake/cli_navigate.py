@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbot_drake.cli_checks import bounded
+
 
 def _point(text):
     try:
@@ -20,18 +22,6 @@ def _point(text):
     if len(values) != 2 or not all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"expected X,Y in m, got {text!r}")
     return tuple(values)
-
-
-def _positive(text):
-    try:
-        value = float(text)
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(
-            f"expected a number > 0, got {text!r}") from e
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(
-            f"expected a number > 0, got {text!r}")
-    return value
 
 
 def add_navigate_parser(subparsers):
@@ -46,14 +36,17 @@ def add_navigate_parser(subparsers):
                         help="X,Y in m")
     parser.add_argument("--goal", required=True, type=_point,
                         help="X,Y in m")
-    parser.add_argument("--max-lean-deg", type=_positive, default=1.0,
-                        help="bound on the lean magnitude (default 1)")
+    parser.add_argument("--max-lean-deg", type=bounded("max_lean_deg"),
+                        default=1.0, help="bound on the body's tilt, deg, "
+                        "in (0, 90) (default %(default)g)")
     parser.add_argument("--json", action="store_true",
                         help="print the metrics as JSON")
     parser.add_argument("--plots", metavar="DIR",
-                        help="write navigation.png (walls, regions, paths)")
+                        help="write navigation.png (walls, regions, paths) "
+                        "into DIR (default none)")
     parser.add_argument("--html", metavar="FILE",
-                        help="write the Meshcat animation, walls included")
+                        help="write the Meshcat animation, walls included "
+                        "(default none)")
     parser.set_defaults(run=run_navigate)
     return parser
 
@@ -78,8 +71,21 @@ def run_navigate(args):
     from ballbot_drake.planning.route import plan_navigation
     from ballbot_drake.simulation.navigation import (
         executed_path, run_navigation)
+    from ballbot_drake.cli_checks import (
+        CommandError, check_output_directory, check_output_file)
+    try:
+        check_output_directory("--plots", args.plots)
+        check_output_file("--html", args.html)
+    except CommandError as e:
+        print(f"ballbot-drake navigate: error: {e}", file=sys.stderr)
+        return 2
     try:
         free_map = load_map(args.map)
+    except (MapError, ValueError, OSError) as e:
+        print(f"ballbot-drake navigate: error: --map: "
+              f"{str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
+    try:
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
         plan = plan_navigation(free_map, args.start, args.goal,
                                limits=limits)

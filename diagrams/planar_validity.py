@@ -190,10 +190,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", default=str(default_out(__file__)),
                         help="output folder (default: %(default)s)")
-    parser.add_argument("--floor-friction", type=float, default=1.0)
+    parser.add_argument("--floor-friction", type=float, default=1.0,
+                        help="ball-floor mu of the 3D model (default "
+                        "%(default)g)")
     parser.add_argument("--leans-deg", type=float, nargs="+",
-                        default=list(LEANS_DEG),
-                        help="lean limits (default: %(default)s)")
+                        default=[round(float(v), 4) for v in LEANS_DEG],
+                        help="lean limits, deg (default: %(default)s)")
     parser.add_argument("--figure", help="the figure's path (default: "
                         "<out>/planar_validity.png)")
     parser.add_argument("--from-json", help="re-plot the rows of an "

@@ -191,7 +191,7 @@ def test_plan_json_and_text_share_one_format(capsys, profile):
 def test_bare_command_prints_the_usage(capsys):
     code, out, err = _run(capsys)
     assert code == 2
-    assert "{plan,simulate,montecarlo,scenarios}" in err
+    assert "{plan,simulate,montecarlo,navigate,scenarios}" in err
 
 
 def test_drake_warnings_do_not_precede_the_error(capsys, monkeypatch):
@@ -385,3 +385,18 @@ def test_unstable_gains_are_refused_before_simulating(tmp_path, capsys):
     code, _, err = _run(capsys, "simulate", "--controller", "lqr",
                         "--gains", str(gains))
     assert code == 2 and "lqr_r" in err
+
+
+def test_navigate_errors_name_the_flag_before_any_planning(capsys):
+    for argv, expected in (
+            (["--map", "nosuch"], "--map: no map file 'nosuch'"),
+            (["--map", "hallway", "--max-lean-deg", "95"], "--max-lean-deg"),
+            (["--map", "hallway", "--html", "/proc/x.html"], "--html")):
+        try:
+            code, out, err = _run(capsys, "navigate", "--start", "0,0",
+                                  "--goal", "3,2", *argv)
+        except SystemExit as e:  # argparse's usage errors
+            code = e.code
+            out, err = capsys.readouterr()
+        assert code == 2 and out == "", argv
+        assert expected in err and len(err.strip().splitlines()) == 1, err

@@ -314,9 +314,10 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
                            color=color, fontsize=8, xytext=(6, 4 + 11 * i),
                            textcoords="offset points")
         for w_g, k in m.gain_margins:
+            # |L(j w_g)| = 1 / k: the bar spans 0 dB to the curve.
             gm = -20 * np.log10(k)
-            mag.plot([w_g, w_g], [0.0, -gm], color=color, lw=2.5)
-            mag.annotate(f"GM k = {k:.3g}", (w_g, -gm), color=color,
+            mag.plot([w_g, w_g], [0.0, gm], color=color, lw=2.5)
+            mag.annotate(f"GM k = {k:.3g}", (w_g, gm), color=color,
                          fontsize=8, xytext=(6, -12 - 11 * i),
                          textcoords="offset points")
     mag.axhline(0.0, color="grey", lw=0.8)
@@ -327,7 +328,7 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
     mag.legend(fontsize=8)
     for ax in (mag, phase):
         ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(title + ": gain margins (k at -180 deg) and phase "
+    fig.suptitle(title + ":\ngain margins (k at -180 deg) and phase "
                  "margins marked")
     return fig
 
