@@ -177,9 +177,9 @@ def figure(rows, path, mu):
     right.axhline(mu, color="k", lw=0.8, ls=":", label=f"mu = {mu:g}")
     left.set_ylabel("final position, 3D minus planar [mm]")
     right.set_ylabel("peak friction demand |F_t| / F_n")
-    for ax in (left, right):
+    for ax, where in ((left, "best"), (right, "upper left")):
         ax.set_xlabel("peak lean of the run (planar model) [deg]")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc=where)
     fig.suptitle(f"Where the planar model holds (default gains, mu = "
                  f"{mu:g})")
     fig.tight_layout()
