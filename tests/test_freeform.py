@@ -126,6 +126,7 @@ def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
     for plane in (plan.x, plan.y):
         assert abs(plane.terminal_position_error) < 1e-6
         assert abs(plane.terminal_velocity_error) < 1e-6
+    assert plan.peak_lean <= 10 * DEG * (1 + 1e-9)
     # Without the correction the rotation misses (~24 mm per plane) and
     # the final check says so.
     import ballbot_drake.planning.freeform_3d as freeform
@@ -136,3 +137,23 @@ def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
                        r"returned a plan whose terminal errors .* exceed "
                        r"the tolerance 1e-06"):
         plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0), **limits)
+
+
+def test_free_form_3d_tilt_holds_the_lean_limit(monkeypatch):
+    """At 3 deg on the diagonal the per-plane correction leans 3.0009 deg;
+    the planner plans again under a tightened limit and holds 3 deg."""
+    import ballbot_drake.planning.freeform_3d as freeform
+    tilts = []
+    rotated = freeform._rotated_plan
+
+    def spy(*args):
+        plan = rotated(*args)
+        tilts.append(plan.peak_lean)
+        return plan
+    monkeypatch.setattr(freeform, "_rotated_plan", spy)
+    plan = plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0),
+                                 max_lean=3 * DEG)
+    assert len(tilts) >= 2 and tilts[0] > 3 * DEG * (1 + 1e-5)
+    assert plan.peak_lean <= 3 * DEG * (1 + 1e-9)
+    assert plan.peak_lean > 3 * DEG * (1 - 1e-4)
+

@@ -2,6 +2,8 @@
 vertical plane through start and target, rotated into the x and y planes
 and corrected in each plane to its exact terminal state."""
 
+import inspect
+
 import numpy as np
 
 from ballbot_drake.model import BallbotParameters, PLANES
@@ -77,9 +79,29 @@ def plan_freeform_move_3d(parameters=None, start=(0.0, 0.0),
     duration to its exact terminal state (Newton in two shape modes that
     keep the end lean); each plane's replayed terminal error is checked
     against ``terminal_tolerance`` (default 1e-6 rad, rad/s), a miss is a
-    PlanningError.  Options as plan_freeform_move.  Returns a Plan3D."""
+    PlanningError.  The correction can lean the body slightly past
+    ``max_lean`` at large leans: then the planar move is planned again
+    under a limit tightened by the excess (at most three times), so the
+    plan's tilt sqrt(phi_x^2 + phi_y^2) holds the limit.  Options as
+    plan_freeform_move.  Returns a Plan3D."""
     p = BallbotParameters() if parameters is None else parameters
     dx, dy, distance = floor_move(start, target)
+    max_lean = options.pop("max_lean", inspect.signature(
+        plan_freeform_move).parameters["max_lean"].default)
+    limit = max_lean
+    for _ in range(4):
+        plan = _rotated_plan(p, start, target, dx, dy, distance,
+                             dict(options, max_lean=limit))
+        if plan.peak_lean <= max_lean * (1 + 1e-9):
+            return plan
+        limit *= max_lean / plan.peak_lean
+    raise PlanningError(
+        f"the rotated free-form plan leans {np.degrees(plan.peak_lean):.4f}"
+        f" deg, past max_lean = {np.degrees(max_lean):.4f} deg")
+
+
+def _rotated_plan(p, start, target, dx, dy, distance, options):
+    """The planar free-form plan rotated into both planes and corrected."""
     planar = plan_freeform_move(p, 0.0, distance / p.r, **options)
     tolerance = options.get("terminal_tolerance", 1e-6)
     body = planar.body
