@@ -8,7 +8,8 @@ from ballbot_drake.model.parameters import (
 from ballbot_drake.model.yaml_io import (
     YamlInputError, check_yaml_text, mapping_keys, read_yaml_text,
     strict_yaml_load)
-from ballbot_drake.model.interface import BallbotState, PlantInterface
+from ballbot_drake.model.interface import (
+    BallbotState, DiagramPlantInterface, PlantInterface)
 from ballbot_drake.model.multibody import (
     BallbotMultibody, MultibodyParameters)
 from ballbot_drake.model.multibody_chain import PlanarChain
@@ -27,7 +28,8 @@ __all__ = [
     "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
-    "BallbotPlantStickSlip", "PlantInterface", "PARAMETER_RANGES",
+    "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
+    "PARAMETER_RANGES",
     "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",
     "read_yaml_text", "strict_yaml_load", "body_tilt", "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",

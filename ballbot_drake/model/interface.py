@@ -143,3 +143,18 @@ class PlantInterface:
         """Kinetic plus potential energy [J]."""
         return (self.kinetic_energy(context)
                 + self.potential_energy(context))
+
+
+class DiagramPlantInterface(PlantInterface):
+    """PlantInterface for a Diagram plant whose [theta, phi, thetadot,
+    phidot] is the continuous state of its subsystem ``self._core`` and
+    whose energies read get_ballbot_parameters."""
+
+    def _state_context(self, context):
+        return self.GetSubsystemContext(self._core, context)
+
+    def _mutable_state_context(self, context):
+        return self.GetMutableSubsystemContext(self._core, context)
+
+    def _model_parameters(self, context):
+        return self.get_ballbot_parameters(context)

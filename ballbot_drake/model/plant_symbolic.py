@@ -11,13 +11,13 @@ from pydrake.systems.primitives import (
 
 from ballbot_drake.model import dynamics
 from ballbot_drake.model.interface import (
-    PlantInterface, check_parameters, check_velocity_scale,
+    DiagramPlantInterface, check_parameters, check_velocity_scale,
     require_parameters)
 from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients)
 
 
-class SymbolicPlantDiagram(Diagram, PlantInterface):
+class SymbolicPlantDiagram(Diagram, DiagramPlantInterface):
     """The C++-evaluated plants: a Diagram with BallbotPlant's interface
     (PlantInterface).
 
@@ -79,15 +79,6 @@ class SymbolicPlantDiagram(Diagram, PlantInterface):
         self._record = builder.AddNamedSystem(
             "parameters", ConstantVectorSource(parameters.to_vector()))
         builder.BuildInto(self)
-
-    def _state_context(self, context):
-        return self.GetSubsystemContext(self._core, context)
-
-    def _mutable_state_context(self, context):
-        return self.GetMutableSubsystemContext(self._core, context)
-
-    def _model_parameters(self, context):
-        return self.get_ballbot_parameters(context)
 
     def set_ballbot_parameters(self, context, parameters):
         """Writes BallbotParameters into this plant's context (the model

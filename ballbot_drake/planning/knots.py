@@ -16,6 +16,8 @@ from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import dynamics, scalar
+from ballbot_drake.planning.body import (
+    piecewise_polynomial_from_coefficients, quintic_hermite_coefficients)
 
 NODES = 8  # Gauss-Legendre nodes per segment
 
@@ -152,21 +154,10 @@ class ComplexStepFunction:
 
 def quintic_ball_trajectory(times, theta, thetadot, thetaddot):
     """[theta; thetadot] as a 2x1 PiecewisePolynomial: theta the quintic
-    Hermite interpolant of theta, thetadot, thetaddot at ``times``, and
-    thetadot its derivative (the planning core's construction of the
-    ball trajectory, repeated here)."""
-    h = np.diff(times)
-    y0, y1 = theta[:-1], theta[1:]
-    d0, d1 = thetadot[:-1], thetadot[1:]
-    s0, s1 = thetaddot[:-1], thetaddot[1:]
-    c3 = (20 * (y1 - y0) - (8 * d1 + 12 * d0) * h
-          - (3 * s0 - s1) * h**2) / (2 * h**3)
-    c4 = (30 * (y0 - y1) + (14 * d1 + 16 * d0) * h
-          + (3 * s0 - 2 * s1) * h**2) / (2 * h**4)
-    c5 = (12 * (y1 - y0) - 6 * (d1 + d0) * h
-          - (s0 - s1) * h**2) / (2 * h**5)
-    c = np.stack([y0, d0, s0 / 2, c3, c4, c5], axis=-1)
-    dc = c[:, 1:] * np.arange(1, 6)
-    polynomials = [np.array([[Polynomial(ci)], [Polynomial(di)]])
-                   for ci, di in zip(c, dc)]
-    return PiecewisePolynomial(polynomials, list(times))
+    Hermite interpolant of theta, thetadot, thetaddot at ``times``
+    (body.quintic_hermite_coefficients), and thetadot its derivative."""
+    c = quintic_hermite_coefficients(times, theta[None], thetadot[None],
+                                     thetaddot[None])[0]
+    dc = np.concatenate([c[:, 1:] * np.arange(1, 6),
+                         np.zeros((len(c), 1))], axis=1)
+    return piecewise_polynomial_from_coefficients(times, np.stack([c, dc]))

@@ -22,11 +22,11 @@ from pydrake.systems.primitives import (
     SymbolicVectorSystem)
 
 from ballbot_drake.model import (
-    BallbotParameters, ModelCoefficients, PlantInterface)
+    BallbotParameters, DiagramPlantInterface, ModelCoefficients)
 from ballbot_drake.model import dynamics
 
 
-class LeanSymbolicPlant(Diagram, PlantInterface):
+class LeanSymbolicPlant(Diagram, DiagramPlantInterface):
     """The planar plant of BallbotPlantSymbolic (the same
     dynamics.state_derivative, evaluated once on symbolic variables) as
     a bare SymbolicVectorSystem "dynamics" behind a [tau, F] mux, the
@@ -64,15 +64,6 @@ class LeanSymbolicPlant(Diagram, PlantInterface):
         builder.BuildInto(self)
         self._core = core
         self.set_name("ballbot_plant_lean")
-
-    def _state_context(self, context):
-        return self.GetSubsystemContext(self._core, context)
-
-    def _mutable_state_context(self, context):
-        return self.GetMutableSubsystemContext(self._core, context)
-
-    def _model_parameters(self, context):
-        return self.get_ballbot_parameters(context)
 
     def set_ballbot_parameters(self, context, parameters):
         """Writes BallbotParameters into this plant's context; r must be

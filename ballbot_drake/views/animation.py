@@ -123,6 +123,14 @@ def write_html_animation(result, filename, *, plan=None, fps=30.0,
             RigidTransform([0.0, 0.0, parameters_l])), t)
     meshcat.StopRecording()
     meshcat.PublishRecording()
+    return write_static_html(meshcat, filename)
+
+
+def write_static_html(meshcat, filename):
+    """Writes meshcat's scene and recording as a self-contained page (to a
+    temporary name, then renamed, so a failure leaves no partial file);
+    returns the path."""
+    filename = Path(filename)
     filename.parent.mkdir(parents=True, exist_ok=True)
     temporary = filename.with_name(filename.name + ".partial")
     temporary.write_text(meshcat.StaticHtml(), encoding="utf-8")

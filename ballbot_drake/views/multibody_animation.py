@@ -12,7 +12,8 @@ from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import DiagramBuilder
 
 from ballbot_drake.model import BallbotMultibody, MultibodyParameters
-from ballbot_drake.views.animation import frame_camera, local_meshcat
+from ballbot_drake.views.animation import (
+    frame_camera, local_meshcat, write_static_html)
 
 
 def write_multibody_html(result, filename, *, multibody=None, fps=30.0):
@@ -50,8 +51,4 @@ def write_multibody_html(result, filename, *, multibody=None, fps=30.0):
             diagram.ForcedPublish(context)
         visualizer.StopRecording()
         visualizer.PublishRecording()
-        filename.parent.mkdir(parents=True, exist_ok=True)
-        temporary = filename.with_name(filename.name + ".partial")
-        temporary.write_text(meshcat.StaticHtml(), encoding="utf-8")
-        temporary.replace(filename)
-    return filename
+        return write_static_html(meshcat, filename)

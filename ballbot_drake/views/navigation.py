@@ -3,14 +3,14 @@ shrunken regions) with the planned and executed ball-centre paths, the
 arc corridor beside the paper's arc, and walls in the Meshcat animation.
 """
 
-from pathlib import Path
 
 import numpy as np
 
-from pydrake.geometry import Box, Meshcat, Rgba
+from pydrake.geometry import Box, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
-from ballbot_drake.views.animation import write_html_animation
+from ballbot_drake.views.animation import (
+    local_meshcat, write_html_animation, write_static_html)
 from ballbot_drake.views.plotting import pyplot
 
 WALL_HEIGHT = 0.5   # m, in the animation
@@ -138,10 +138,8 @@ def write_navigation_animation(result, filename, navigation_plan):
     """The Meshcat replay of write_html_animation with the map's walls:
     the replay is recorded first (it clears the scene), then the walls
     are added and the page exported again."""
-    meshcat = Meshcat()
-    write_html_animation(result, filename, plan=navigation_plan,
-                         meshcat=meshcat)
-    add_walls(meshcat, navigation_plan.free_map)
-    filename = Path(filename)
-    filename.write_text(meshcat.StaticHtml(), encoding="utf-8")
-    return filename
+    with local_meshcat() as meshcat:
+        write_html_animation(result, filename, plan=navigation_plan,
+                             meshcat=meshcat)
+        add_walls(meshcat, navigation_plan.free_map)
+        return write_static_html(meshcat, filename)
