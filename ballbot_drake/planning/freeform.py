@@ -27,8 +27,8 @@ from ballbot_drake.planning.body import (
     BodyTrajectory, piecewise_polynomial_from_coefficients)
 from ballbot_drake.planning.checks import (
     MAX_ANGLE, MAX_DURATION, MAX_TORQUE, PlanningError,
-    check_finite_value, check_lean, check_positive, check_tf_bounds,
-    format_deg)
+    check_finite_value, check_lean, check_positive, check_terminal,
+    check_tf_bounds, format_deg)
 from ballbot_drake.planning.plans import (
     PlanarPlan, PlaneResult, PlaneState, SolveInfo, make_planar_plan)
 from ballbot_drake.planning.static import plan_static_move
@@ -424,21 +424,11 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
             break
         budget.check("tightening its bounds")
         guess = zs
-    _check_freeform_terminal(plane, terminal_tolerance, method)
+    check_terminal(plane, terminal_tolerance, method)
     info = SolveInfo(solver=method, iterations=total_evaluations,
                      solve_time=total_time, status=status)
     return FreeformPlan(plane=plane, tf=body.tf, t0=t0, info=info,
                         limits=limits.as_dict(), worst_violation=violation)
-
-
-def _check_freeform_terminal(plane, terminal_tolerance, method):
-    errors = (abs(plane.terminal_position_error),
-              abs(plane.terminal_velocity_error))
-    if max(errors) > terminal_tolerance:
-        raise PlanningError(
-            f"{method} returned a free-form plan whose terminal errors "
-            f"({errors[0]:.3g} rad, {errors[1]:.3g} rad/s) exceed the "
-            f"tolerance {terminal_tolerance:g}")
 
 
 def _initial_guess(p, start, theta_target, max_lean, N, tf_bounds,
