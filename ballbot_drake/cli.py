@@ -19,7 +19,7 @@ import numpy as np
 
 from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
-    CommandError, bounded, integer, quiet_stdout, status)
+    CommandError, bounded, integer, quiet_stdout, status, torque_limit)
 from ballbot_drake.cli_run import (
     GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
@@ -158,6 +158,11 @@ def _add_plan_command(sub):
     plan.set_defaults(run=_plan)
 
 
+def _torque_limit_text(limit):
+    """A torque limit as the flag reads it: "25 N m" or "none"."""
+    return "none" if limit is None else f"{limit:g} N m"
+
+
 def _add_move_flags(sim):
     """simulate's flags that override a scenario's fields (default None:
     the scenario's, or Scenario's defaults, shown)."""
@@ -178,9 +183,11 @@ def _add_move_flags(sim):
     sim.add_argument("--profile", choices=("sech", "free"),
                      help="the lean profile: sech (Eq. 9) or free "
                      f"(free-form, minimum time) (default {DEFAULT.profile})")
-    sim.add_argument("--torque-limit", type=bounded("max_torque"),
-                     help="motor saturation, N m, in (0, 1e5] (default "
-                     "none)")
+    sim.add_argument("--torque-limit", type=torque_limit,
+                     help=f"motor saturation, N m, in (0, 1e5], or none "
+                     f"(the paper's unlimited drive: the stiff gains need "
+                     f"~4x the floor friction a rubber ball has) (default "
+                     f"{_torque_limit_text(DEFAULT.torque_limit)})")
     sim.add_argument("--settle", type=bounded("settle"),
                      help=f"s simulated after the plan ends, in (0, 600] "
                      f"(default {DEFAULT.settle_s:g})")

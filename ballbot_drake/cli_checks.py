@@ -65,6 +65,22 @@ def bounded(name):
     return parse
 
 
+#: simulate's --torque-limit none: the paper's unlimited drive
+#: (ClosedLoopConfig.torque_limit None).
+UNLIMITED_TORQUE = "none"
+
+
+def torque_limit(text):
+    """An argparse type: a motor torque limit, N m, in RANGES["max_torque"],
+    or "none" (UNLIMITED_TORQUE)."""
+    if text.strip().lower() == UNLIMITED_TORQUE:
+        return UNLIMITED_TORQUE
+    try:
+        return bounded("max_torque")(text)
+    except argparse.ArgumentTypeError as e:
+        raise argparse.ArgumentTypeError(f"{e} (or 'none')") from None
+
+
 def integer(lo, hi=None):
     """An argparse type: an integer >= lo (and <= hi)."""
     def parse(text):

@@ -181,10 +181,11 @@ def _balance(**options):
 
 
 def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
-    """Kp x 2 deg = 288 N m needs ~4 times the floor's mu N at mu = 0.5:
-    the ball spins (~30 m/s at its contact point, for over a second) and
-    3 s later the robot is still leaning and 0.18 m off."""
-    metrics = _balance(floor_friction=0.5)
+    """With the paper's unlimited drive (torque_limit None), Kp x 2 deg =
+    288 N m needs ~4 times the floor's mu N at mu = 0.5: the ball spins
+    (~30 m/s at its contact point, for over a second) and 3 s later the
+    robot is still leaning and 0.18 m off."""
+    metrics = _balance(floor_friction=0.5, torque_limit=None)
     assert metrics["slipped"] and metrics["peak_slip_speed"] > 5.0
     assert metrics["slip_time_s"] > 0.5
     assert abs(metrics["final_position"][0]) > 0.1

@@ -56,20 +56,32 @@ def test_largest_push_at_rest_is_the_survival_boundary():
 
 
 def test_sample_and_hold_beyond_the_delay_margin_fails():
-    """The balancing loop's delay margin is 24.5 ms; a 25 Hz sample and
-    hold (about 1.5 periods = 60 ms of delay) loses the robot, 200 Hz
-    does not."""
+    """The balancing loop's delay margin is 24.5 ms; with the paper's
+    unlimited drive a 25 Hz sample and hold (about 1.5 periods = 60 ms
+    of delay) loses the robot, 200 Hz does not.  With the default 25 N m
+    drive limit the 25 Hz loop does not fall but never settles: the
+    saturation bounds an oscillation of the lean (3.1 deg peak to
+    peak over the last 4 s, measured)."""
     delay_margin = margins(broken_loop(loop="balancing")).delay_margin_s
     np.testing.assert_allclose(delay_margin, 0.0245, atol=5e-5)
     assert 1.5 * 0.005 < delay_margin < 1.5 * 0.04
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=PAPER_MAX_LEAN)
-    fast = simulate(build_closed_loop(plan, control_period=0.005),
-                    integrator="runge_kutta3", accuracy=1e-4).metrics
-    slow = simulate(build_closed_loop(plan, control_period=0.04),
-                    integrator="runge_kutta3", accuracy=1e-4).metrics
+
+    def run(period, torque_limit):
+        return simulate(build_closed_loop(plan, control_period=period,
+                                          torque_limit=torque_limit),
+                        integrator="runge_kutta3", accuracy=1e-4)
+    fast = run(0.005, None).metrics
+    slow = run(0.04, None).metrics
     assert not fast["fell"] and abs(fast["final_position"][0] - 0.3) < 0.01
     assert slow["fell"]
+    limited = run(0.04, 25.0)
+    lean = limited.states["x"][1]
+    late = limited.times["x"] > limited.times["x"][-1] - 4.0
+    assert not limited.metrics["fell"]
+    assert np.degrees(np.ptp(lean[late])) > 1.0
+    assert limited.metrics["peak_torque"] == pytest.approx(25.0)
 
 
 def test_montecarlo_is_reproducible_and_worker_independent():

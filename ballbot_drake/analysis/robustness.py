@@ -7,7 +7,8 @@ import numpy as np
 
 from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
 from ballbot_drake.planning import plan_static_move, plan_static_move_3d
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, simulate)
 
 MISMATCH_FIELDS = ("m_body", "I_body", "l", "D_c")
 
@@ -43,12 +44,14 @@ def mismatch_study(*, fractions=(-0.2, 0.2), fields=MISMATCH_FIELDS,
 
 def max_push(*, during_move=False, duration=0.1, upper=2000.0,
              tolerance=1.0, controller="pid", parameters=None,
-             torque_limit=None):
+             torque_limit=ClosedLoopConfig.torque_limit):
     """The largest push (N, held for ``duration`` s, so impulse = F
     duration N s) on the body that the loop survives, by bisection on the
     force: at rest (push at t = 1 s) or mid-move (the 1 m move, pushed
     forward at the plan's peak speed, t = tf / 2).  "Survives": never past
-    30 deg and back within 0.5 deg of the plan's lean at the end."""
+    30 deg and back within 0.5 deg of the plan's lean at the end.
+    torque_limit: the drive's saturation, N m (default the closed loop's
+    traction-feasible 25 N m; None: the paper's unlimited drive)."""
     p = parameters or BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN) \
         if during_move else None

@@ -28,7 +28,11 @@ class ControllerGains:
     agree).  Achieved closed-loop poles (1/s): -40.0, -9.87, -3.29,
     -0.869 +- 0.488j, -0.473.  The LQR weights favour a stiff ball
     position: with Coulomb friction the stick-slip cycle around the goal
-    has an amplitude ~ D_c over the position stiffness.
+    has an amplitude ~ D_c over the position stiffness.  The balancing
+    gains are stiff (a 2 deg lean asks Kp x 2 deg = 288 N m, ~4x what a
+    rubber ball's floor friction carries); the closed loop's default
+    torque limit (ClosedLoopConfig.torque_limit, 25 N m) keeps them
+    traction-feasible (docs/control.md).
     """
     balance_kp: float = 8255.56
     balance_ki: float = 4689.44

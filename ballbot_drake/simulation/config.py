@@ -40,6 +40,13 @@ class ClosedLoopConfig:
     friction, friction_velocity_scale: the friction model and the v_s
         (rad/s) of its smoothed sgn.
     torque_limit: saturate the motor torque at +-torque_limit (N m).
+        Default 25 N m, the traction-feasible drive: the 2 deg balance
+        recovery then needs a floor friction of 0.42 (25 N m / r over
+        the weight is 0.445), below the mu = 0.5 of a rubber-coated ball
+        on a hard floor (mu m g r = 28.1 N m), and the verified moves
+        never reach it (peak 8.4 N m).  None: the paper's unlimited
+        drive (stiff gains need ~4x the floor friction a rubber ball
+        has: 288 N m and a demand of 4.36 at 2 deg).
     control_period: the controllers see the state through a zero-order
         hold at this period (s) and their torque is held likewise.
     sensor_noise: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
@@ -75,7 +82,7 @@ class ClosedLoopConfig:
     friction: str = "coulomb"
     friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
     floor_friction: float = 1.0
-    torque_limit: typing.Optional[float] = None
+    torque_limit: typing.Optional[float] = 25.0
     control_period: typing.Optional[float] = None
     sensor_noise: typing.Optional[list[float]] = None
     push: dict[str, list[float]] = dataclasses.field(
