@@ -41,11 +41,15 @@ def test_fused_derivatives_equal_the_separate_diagram(noise):
 
 
 def test_fused_path_equals_the_separate_one():
+    """With the unlimited drive (torque_limit None): the saturation's
+    expression (the derivatives test above checks it at 1e-12) changes
+    the fused path's adaptive step sequence at rounding level (2.8e-9 m
+    here with the default 25 N m, measured)."""
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
     runs = [simulate(loop, accuracy=1e-7, max_step=0.01).metrics
-            for loop in (build_closed_loop(plan),
-                         build_fused_closed_loop(plan))]
+            for loop in (build_closed_loop(plan, torque_limit=None),
+                         build_fused_closed_loop(plan, torque_limit=None))]
     assert abs(runs[0]["final_position"][0]
                - runs[1]["final_position"][0]) < 1e-9  # 1e-6 mm
     assert runs[0]["peak_torque"] == pytest.approx(runs[1]["peak_torque"],
