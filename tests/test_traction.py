@@ -90,8 +90,9 @@ def test_a_bad_torque_limit_names_the_value(text, message):
         torque_limit(text)
 
 
-def test_the_torque_limit_help_names_the_default_and_none():
-    text = " ".join(build_parser()._subparsers._group_actions[0]
-                    .choices["simulate"].format_help().split())
+def test_the_torque_limit_help_names_the_default_and_none(capsys):
+    with pytest.raises(SystemExit, match="0"):
+        build_parser().parse_args(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
     assert "or none (the paper's unlimited drive" in text
     assert "(default 25 N m)" in text
