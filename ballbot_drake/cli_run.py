@@ -13,7 +13,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load
 
 from ballbot_drake.cli_checks import (
-    CommandError, check_output_directory, check_output_file, status)
+    UNLIMITED_TORQUE, CommandError, check_output_directory,
+    check_output_file, status)
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import Scenario, find_scenario
 
@@ -63,6 +64,8 @@ def resolve_scenario(args):
     given = {field: getattr(args, flag)
              for flag, field in SCENARIO_FLAGS.items()
              if getattr(args, flag) is not None}
+    if given.get("torque_limit") == UNLIMITED_TORQUE:
+        given["torque_limit"] = None  # the paper's unlimited drive
     if args.no_tracking:
         given["tracking"] = False
     scenario = dataclasses.replace(scenario, **given)

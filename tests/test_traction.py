@@ -96,3 +96,16 @@ def test_the_torque_limit_help_names_the_default_and_none(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "or none (the paper's unlimited drive" in text
     assert "(default 25 N m)" in text
+
+
+@pytest.mark.parametrize("flags, expected", [
+    ([], 25.0), (["--torque-limit", "none"], None),
+    (["--torque-limit", "40"], 40.0)])
+def test_simulate_runs_the_torque_limit_it_is_given(capsys, flags,
+                                                    expected):
+    from ballbot_drake.cli import main
+    import json
+    code = main(["simulate", "--x", "0.3", "--settle", "1", "--json",
+                 *flags])
+    config = json.loads(capsys.readouterr().out)["config"]
+    assert code == 0 and config["torque_limit"] == expected

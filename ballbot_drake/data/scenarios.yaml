@@ -7,7 +7,7 @@
 #     the body follows the planned lean open loop);  feedforward: bool
 #   profile: sech (Eq. 9) | free;  max_lean_deg: the plan's lean limit, deg
 #     (default 0.41);  settle_s: s simulated after the plan (default 8)
-#   torque_limit: motor saturation, N m (default none)
+#   torque_limit: motor saturation, N m (default 25; null: unlimited)
 #   plant_scale: {BallbotParameters field: factor} on the simulated robot
 #     only (the planner and controllers keep the nominal model)
 #   gains: {gains.yaml key: value} overriding the default gains (the keys

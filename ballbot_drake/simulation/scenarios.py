@@ -248,10 +248,14 @@ def settle_time(times, phi, band_deg=0.1):
 
 def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
                 controller="pid", gains=None, parameters=None,
-                plant_parameters=None, torque_limit=None):
+                plant_parameters=None,
+                torque_limit=ClosedLoopConfig.torque_limit):
     """Pure balancing (phi_d = 0, station keeping at theta = 0) from an
     initial lean, optionally with a push (start_s, duration_s, force_N) on
-    the body.  Adds settle_time_s (|phi| last above 0.1 deg)."""
+    the body.  Adds settle_time_s (|phi| last above 0.1 deg).
+    torque_limit (here and in run_move_1m, run_move_3d): the drive's
+    saturation, N m, default the config's 25 N m; None: the paper's
+    unlimited drive."""
     p = parameters or BallbotParameters()
     config = ClosedLoopConfig(
         controller=controller, torque_limit=torque_limit,
@@ -270,7 +274,7 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
 def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
                 gains=None, parameters=None, plant_parameters=None,
                 distance=1.0, max_lean=PAPER_MAX_LEAN, settle=8.0,
-                torque_limit=None):
+                torque_limit=ClosedLoopConfig.torque_limit):
     """The 1 m move of Sec. VII-A in one plane (shortest sech plan under
     the paper's 0.41 deg lean), planned on ``parameters`` and simulated on
     ``plant_parameters`` (default: the same)."""
@@ -287,7 +291,8 @@ def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
 def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
                 feedforward=False, gains=None, parameters=None,
                 plant_parameters=None, max_lean=PAPER_MAX_LEAN, settle=8.0,
-                approach="rotate", torque_limit=None):
+                approach="rotate",
+                torque_limit=ClosedLoopConfig.torque_limit):
     """The (0, 0) -> target move of the 3D robot (Fig. 7-10): both planes,
     one tf."""
     p = parameters or BallbotParameters()
