@@ -1,6 +1,11 @@
-"""Shared argument handling of the diagram scripts."""
+"""Shared argument handling of the diagram scripts: the parser (the
+module docstring as its description), checked number types, the common
+--json and --html options, the summary printout and the output folder."""
 
+import argparse
 import json
+import math
+import operator
 from pathlib import Path
 
 
@@ -44,3 +49,49 @@ def wrote(*paths):
     for path in flat:
         print(f"wrote {path}")
     return flat
+
+
+def make_parser(doc):
+    """The script's ArgumentParser: its module docstring, line breaks
+    kept, as the description (the first paragraph says what the script
+    runs, prints and writes)."""
+    return argparse.ArgumentParser(
+        description=doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def number(*, minimum=None, above=None, maximum=None, integer=False):
+    """An argparse type: a finite number (an integer if ``integer``)
+    >= minimum, > above, <= maximum; anything else is refused with a
+    one-line error that argparse prefixes with the flag (exit 2)."""
+    kind = "an integer" if integer else "a number"
+
+    def parse(text):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"not {kind}: {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+        for bound, relation, holds in ((minimum, ">=", operator.ge),
+                                       (above, ">", operator.gt),
+                                       (maximum, "<=", operator.le)):
+            if bound is not None and not holds(value, bound):
+                raise argparse.ArgumentTypeError(
+                    f"must be {relation} {bound:g}, got {text!r}")
+        return value
+    parse.__name__ = "integer" if integer else "number"
+    return parse
+
+
+def add_json_flag(parser):
+    parser.add_argument("--json", action="store_true",
+                        help="print each run's summary as one JSON line "
+                        "instead of the indented list")
+
+
+def add_html_option(parser):
+    parser.add_argument("--html", metavar="FILE",
+                        help="also write the Meshcat replay to this HTML "
+                        "file (default: none written)")

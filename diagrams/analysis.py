@@ -1,10 +1,16 @@
-"""Controller analysis: margins of the balancing and tracking loops (Bode
-and root-locus plots), the Coulomb-friction describing function against
-simulation, and the region of attraction of balancing (simulated grid and
-the LQR cost-to-go certificate) with the torque saturated at a stated
-motor limit."""
+"""Controller analysis: runs the loop-margin, stick-slip and region-of-
+attraction studies (several minutes of simulation); prints the summary as
+indented JSON and writes five PNG figures into --out (out/analysis/).
 
-import argparse
+The margins of the balancing and tracking loops (Bode and root-locus
+plots), the Coulomb-friction describing function against simulation, and
+the region of attraction of balancing (simulated grid and the LQR
+cost-to-go certificate) with the torque saturated at a stated motor limit.
+
+Figures: bode.png, root_locus_balancing.png, root_locus_tracking.png,
+roa_pid.png, roa_lqr.png (docs/analysis.md; docs/bode.png and
+docs/roa_lqr.png are copies)."""
+
 import json
 
 import numpy as np
@@ -16,7 +22,7 @@ from ballbot_drake.views import (
     plot_bode, plot_region_of_attraction, plot_root_locus, save_figure)
 from ballbot_drake.simulation import run_balance
 
-from _common import out_dir
+from _common import make_parser, number, out_dir
 
 
 def loop_margins(summary, figures):
@@ -103,13 +109,25 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
     return summary, figures
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--torque-limit", type=float, default=50.0,
-                        help="motor limit, N m")
-    parser.add_argument("--grid", type=int, default=15)
-    parser.add_argument("--out", default="out/analysis")
-    args = parser.parse_args()
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--torque-limit", type=number(above=0.0),
+                        default=50.0, metavar="N_M",
+                        help="motor torque limit of the region-of-attraction"
+                        " runs, N m (default: %(default)g)")
+    parser.add_argument("--grid", type=number(minimum=2, integer=True),
+                        default=15, metavar="N",
+                        help="points per axis of the simulated (lean, lean "
+                        "rate) grid, +-16 deg by +-60 deg/s "
+                        "(default: %(default)s)")
+    parser.add_argument("--out", default="out/analysis", metavar="DIR",
+                        help="output folder of the figures "
+                        "(default: %(default)s)")
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     summary, figures = analyse(torque_limit=args.torque_limit,
                                grid=args.grid)

@@ -1,29 +1,48 @@
-"""Verified run 4: the circular arc of the paper's Fig. 11-12, (0, 0) ->
-(1, 1) m through a non-static middle configuration, run in closed loop
-(the paper planned it but never ran it).  Reports the deviation from the
-planned floor path and the final error; writes the figures."""
+"""Verified run 4, the paper's circular arc: runs the (0, 0) -> (1, 1) m
+arc of Fig. 11-12 in closed loop; prints its summary (deviation from the
+planned floor path, final error) and writes the figures into --out
+(out/arc/).
 
-import argparse
+The arc passes through a non-static middle configuration; the paper
+planned it but never ran it.  Coulomb friction on.
+
+Figures: fig7_compensation.png, fig8_body_tracking.png,
+fig9_ball_tracking.png, fig10_floor_path.png (paper Fig. 7-10 for the
+arc) and fig11_12_plan.png (the plan, paper Fig. 11-12); with --html, the
+Meshcat replay.  The run's numbers: docs/control.md, verified runs."""
+
+import numpy as np
 
 from ballbot_drake.planning import circular_arc_waypoints
 from ballbot_drake.views import (
     plot_waypoint_plan, save_figure, write_closed_loop_figures)
 from ballbot_drake.simulation import run_arc
 
-from _common import default_out, out_dir, report, wrote
+from _common import (
+    add_html_option, add_json_flag, default_out, make_parser, number,
+    out_dir, report, wrote)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--speed", type=float, default=0.1,
-                        help="speed through the middle point, m/s")
-    parser.add_argument("--max-lean-deg", type=float, default=1.0)
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--speed", type=number(above=0.0), default=0.1,
+                        metavar="M_S",
+                        help="speed through the middle point, m/s "
+                        "(default: %(default)g)")
+    parser.add_argument("--max-lean-deg", type=number(above=0.0),
+                        default=1.0, metavar="DEG",
+                        help="lean limit of the plan, deg "
+                        "(default: %(default)g)")
     parser.add_argument("--out", default=str(default_out(__file__)),
+                        metavar="DIR",
                         help="output folder (default: %(default)s)")
-    parser.add_argument("--html")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
-    import numpy as np
+    add_html_option(parser)
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     metrics, result, plan = run_arc(speed=args.speed,
                                     max_lean=np.radians(args.max_lean_deg))
