@@ -1,30 +1,42 @@
-"""The circular arc (0, 0) -> (1, 1) m about (1, 0) twice: the paper's
-three-configuration plan (Fig. 11-12) and the path-following corridor
-plan (the ball centre within 1 cm of the circle at every time, through
-the paper's middle point), each run in closed loop with Coulomb friction.
-Prints both runs' distance from the circle and writes one figure."""
+"""The paper's arc against the corridor arc: runs the circular arc
+(0, 0) -> (1, 1) m about (1, 0) twice in closed loop; prints both runs'
+distance from the circle as one JSON line and writes one figure,
+<--out>/arc_corridor.png (out/arc_corridor/).
 
-import argparse
+The two plans: the paper's three-configuration plan (Fig. 11-12) and the
+path-following corridor plan (the ball centre within --half-width of the
+circle at every time, through the paper's middle point), each run with
+Coulomb friction.  docs/navigation.md shows the figure (its copy
+docs/navigation_arc.png) and the numbers."""
+
 import json
 
 import numpy as np
 
-from ballbot_drake.planning.corridor import CorridorLimits, plan_arc_corridor
-from ballbot_drake.simulation import run_arc
-from ballbot_drake.simulation.navigation import executed_path, run_arc_corridor
-from ballbot_drake.views import save_figure
-from ballbot_drake.views.navigation import plot_arc_comparison
+from ballbot_drake.planning import CorridorLimits, plan_arc_corridor
+from ballbot_drake.simulation import executed_path, run_arc, run_arc_corridor
+from ballbot_drake.views import plot_arc_comparison, save_figure
 
-from _common import out_dir
+from _common import make_parser, number, out_dir
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--max-lean-deg", type=float, default=1.0)
-    parser.add_argument("--half-width", type=float, default=0.01,
-                        help="corridor half width, m")
-    parser.add_argument("--out", default="out/arc_corridor")
-    args = parser.parse_args()
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--max-lean-deg", type=number(above=0.0),
+                        default=1.0, metavar="DEG",
+                        help="lean limit of both plans, deg "
+                        "(default: %(default)g)")
+    parser.add_argument("--half-width", type=number(above=0.0),
+                        default=0.01, metavar="M",
+                        help="corridor half width about the circle, m "
+                        "(default: %(default)g)")
+    parser.add_argument("--out", default="out/arc_corridor", metavar="DIR",
+                        help="output folder (default: %(default)s)")
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     lean = np.radians(args.max_lean_deg)
     _, paper_result, paper_plan = run_arc(max_lean=lean)

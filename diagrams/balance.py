@@ -1,9 +1,15 @@
-"""Verified run 1: pure balancing (phi_d = 0) from a 2 deg lean and after
-a push on the body, Coulomb friction on, the drive saturated at the
-default torque limit (ClosedLoopConfig.torque_limit, 25 N m; --torque-limit
-none: the paper's unlimited drive).  Reports settle time (|phi| last above
-0.1 deg), peak lean, peak torque and the floor friction the run needs,
-and writes the figures."""
+"""Verified run 1, balancing: runs pure balancing (phi_d = 0) from a lean
+and after a push on the body; prints each run's summary (settle time,
+peak lean, peak torque, floor friction demand) and writes two figures
+into --out (out/balance/).
+
+Coulomb friction on, the drive saturated at the default torque limit
+(ClosedLoopConfig.torque_limit, 25 N m; --torque-limit none: the paper's
+unlimited drive).  The settle time is when |phi| was last above 0.1 deg;
+the friction demand is the planar model's peak |F_t| / F_n.
+
+Figures: lean_recovery.png, push_recovery.png.  The numbers:
+docs/control.md, verified runs."""
 
 import argparse
 
@@ -13,11 +19,18 @@ from ballbot_drake.model import BallbotParameters, planar_friction_demand
 from ballbot_drake.views import plot_body_tracking, save_figure
 from ballbot_drake.simulation import ClosedLoopConfig, run_balance
 
-from _common import default_out, out_dir, report, wrote
+from _common import (
+    add_json_flag, default_out, make_parser, number, out_dir, report, wrote)
 
 
 def _limit(text):
-    return None if text.lower() == "none" else float(text)
+    """--torque-limit: N m (> 0), or none (the unlimited drive)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        return number(above=0.0)(text)
+    except argparse.ArgumentTypeError as e:
+        raise argparse.ArgumentTypeError(f"{e} (or 'none')") from None
 
 
 def _with_demand(metrics, result):
@@ -27,18 +40,35 @@ def _with_demand(metrics, result):
     return {**metrics, "peak_friction_demand": float(np.max(demand))}
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--lean-deg", type=float, default=2.0)
-    parser.add_argument("--push-newtons", type=float, default=100.0)
-    parser.add_argument("--push-seconds", type=float, default=0.1)
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--lean-deg", type=number(minimum=-30.0,
+                                                  maximum=30.0),
+                        default=2.0, metavar="DEG",
+                        help="initial lean of the first run, deg, in "
+                        "[-30, 30] (default: %(default)g)")
+    parser.add_argument("--push-newtons", type=number(), default=100.0,
+                        metavar="N",
+                        help="force of the push on the body at t = 1 s, N "
+                        "(default: %(default)g)")
+    parser.add_argument("--push-seconds", type=number(above=0.0),
+                        default=0.1, metavar="S",
+                        help="duration of the push, s (default: "
+                        "%(default)g)")
     parser.add_argument("--torque-limit", type=_limit,
                         default=ClosedLoopConfig.torque_limit,
-                        help="N m, or none (default %(default)s)")
+                        metavar="N_M",
+                        help="drive torque limit, N m, or none: the "
+                        "paper's unlimited drive (default: %(default)s)")
     parser.add_argument("--out", default=str(default_out(__file__)),
+                        metavar="DIR",
                         help="output folder (default: %(default)s)")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     metrics, result, _ = run_balance(initial_lean_deg=args.lean_deg,
                                      torque_limit=args.torque_limit)

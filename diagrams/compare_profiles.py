@@ -1,24 +1,32 @@
-"""Sech vs free-form lean profiles for 0.5, 1, 2 and 4 m at lean limits of
-0.5, 1, 2 and 5 deg (the free-form plan also bounded by the sech plan's
-own peak lean rate and acceleration, or 2 deg/s and 5 deg/s^2 if larger):
-move time, peak lean, peak torque and the closed-loop final error with
-Coulomb friction.  Prints a Markdown table and writes a figure."""
+"""Sech vs free-form lean profiles: plans and runs 16 moves in closed loop
+(0.5, 1, 2 and 4 m at lean limits of 0.5, 1, 2 and 5 deg, each profile);
+prints a Markdown table and writes one figure, <--out>/move_time.png
+(out/compare_profiles/).
 
-import argparse
+The free-form plan is also bounded by the sech plan's own peak lean rate
+and acceleration, or 2 deg/s and 5 deg/s^2 if larger.  The table: move
+time, peak lean, peak torque and the closed-loop final error with Coulomb
+friction (its copy: docs/profile_comparison.md; the figure's:
+docs/profile_move_time.png, shown in docs/fast_motion.md)."""
 
 import numpy as np
 
 from ballbot_drake.views import pyplot, save_figure
 from ballbot_drake.analysis import compare
 
-from _common import default_out, out_dir, wrote
+from _common import default_out, make_parser, out_dir, wrote
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
+def build_parser():
+    parser = make_parser(__doc__)
     parser.add_argument("--out", default=str(default_out(__file__)),
+                        metavar="DIR",
                         help="output folder (default: %(default)s)")
-    args = parser.parse_args()
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     rows = [compare(d, np.radians(lean)) for d in (0.5, 1.0, 2.0, 4.0)
             for lean in (0.5, 1.0, 2.0, 5.0)]

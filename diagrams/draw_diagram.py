@@ -1,32 +1,45 @@
-"""Draws the closed-loop Diagram (planar, PID balancing + tracking) with
-Drake's Graphviz output: writes the .dot file and, where Graphviz's `dot`
-is installed, a PNG (by default into out/draw_diagram/; the copy in docs/
-was made with `--out docs/closed_loop_diagram`)."""
+"""Draws the closed-loop Diagram: builds the planar closed loop of the
+1 m move (PID balancing + tracking, Eq. 14 feedforward) and writes its
+Graphviz .dot file and, where Graphviz's `dot` is installed, a PNG, at
+--out (out/draw_diagram/closed_loop_diagram.dot, .png); prints each path.
 
-import argparse
+The copy docs/closed_loop_diagram.{dot,png} (shown in docs/control.md)
+was made with `--out docs/closed_loop_diagram`."""
+
 import shutil
 import subprocess
 from pathlib import Path
-
 
 from ballbot_drake.model import PAPER_MAX_LEAN, BallbotParameters
 from ballbot_drake.simulation import build_closed_loop
 from ballbot_drake.planning import plan_static_move
 
+from _common import make_parser, number
+
 
 def closed_loop_graphviz(*, max_depth=1):
+    """The Graphviz source of the 1 m move's closed loop (Eq. 14
+    feedforward on), nested Diagrams drawn to ``max_depth``."""
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN)
     loop = build_closed_loop(plan, feedforward=True)
     return loop.diagram.GetGraphvizString(max_depth=max_depth)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="out/draw_diagram/closed_loop_diagram",
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--out", metavar="PATH",
+                        default="out/draw_diagram/closed_loop_diagram",
                         help="path without suffix (default: %(default)s)")
-    parser.add_argument("--max-depth", type=int, default=1)
-    args = parser.parse_args()
+    parser.add_argument("--max-depth", type=number(minimum=0, integer=True),
+                        default=1, metavar="N",
+                        help="levels of nested Diagrams drawn, 0: the loop "
+                        "as one block (default: %(default)s)")
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     dot_file = out.with_suffix(".dot")
