@@ -1,6 +1,9 @@
-"""A controller of your own in the closed loop: a PD on the lean phi plus
-a PD on the ball error theta, built from Drake's Adder and MatrixGain,
-balancing the robot through the paper's 1 m move (Coulomb friction on).
+"""A controller of your own in the closed loop: runs a move (the paper's
+1 m by default, Coulomb friction on) balanced by a PD on the lean phi
+plus a PD on the ball error theta, built from Drake's Adder and
+MatrixGain; prints the linearized closed loop's poles and the run's
+summary (writes no files; README.md, "a controller of your own", shows
+the same use).
 
 Any System with input ports "state" (the measured [theta, phi, thetadot,
 phidot]) and "plan_state" (the planned one, same order) and output port
@@ -21,8 +24,6 @@ the Coulomb friction leaves a small offset: the 1 m move ends 2.1 mm past
 its goal (the paper's PID cascade: 2.6 mm short), leaning at most
 0.411 deg.
 """
-
-import argparse
 
 import numpy as np
 
@@ -93,12 +94,21 @@ def run(*, distance=1.0, settle=8.0):
     return metrics, result, plan
 
 
-def main():
+def build_parser():
+    """The command line (diagrams/ on the path, as when run as a script)."""
+    from _common import add_json_flag, make_parser, number
+    parser = make_parser(__doc__.split("\n\n")[0])
+    parser.add_argument("--distance", type=number(), default=1.0,
+                        metavar="M",
+                        help="length of the move along x, m "
+                        "(default: %(default)g)")
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv=None):
     from _common import report
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--distance", type=float, default=1.0, help="m")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+    args = build_parser().parse_args(argv)
     print("linearized closed-loop poles:", np.round(closed_loop_poles(), 3))
     metrics, _, _ = run(distance=args.distance)
     report(f"{args.distance:g} m, a user's PD + PD controller", metrics,

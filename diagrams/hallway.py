@@ -1,14 +1,18 @@
-"""A hallway with a corner, (0, 0) -> (3, 0) -> (3, 2) m, 1 m wide (the
-bundled map "hallway", clearance 0.25 m), in closed loop with Coulomb
-friction.  By default the corridor planner: the GCS route through the
-shrunken hallway and the minimum-time plan whose ball centre stays inside
-it; reports the planned and executed minimum wall clearance.  With
---primitives, the motion-primitive composition instead (the y leg starts
-while the x leg brakes; it cuts the corner), with the same clearance
-measured.  Writes the floor-path figure and, with --html, the Meshcat
-animation (walls drawn)."""
+"""The hallway with a corner: plans (0, 0) -> (3, 0) -> (3, 2) m through
+the bundled map "hallway" and runs it in closed loop; prints the run's
+summary and one JSON line (move time, goal error, wall clearance) and
+writes the floor-path figure into --out (out/hallway/).
 
-import argparse
+The hallway is 1 m wide (clearance 0.25 m); Coulomb friction on.  By
+default the corridor planner: the GCS route through the shrunken hallway
+and the minimum-time plan whose ball centre stays inside it; reports the
+planned and executed minimum wall clearance; figure floor_path.png.
+With --primitives, the motion-primitive composition instead (the y leg
+starts while the x leg brakes; it cuts the corner), with the same
+clearance measured; figure floor_path_primitives.png.  With --html, the
+Meshcat replay (walls drawn for the corridor plan).  The numbers of both:
+docs/fast_motion.md ("The hallway") and docs/navigation.md."""
+
 import json
 
 import numpy as np
@@ -24,7 +28,7 @@ from ballbot_drake.views import (
     plot_floor_path, plot_navigation, save_figure,
     write_navigation_animation)
 
-from _common import out_dir, report
+from _common import add_html_option, make_parser, number, out_dir, report
 
 
 def run_primitives(args, free_map, out):
@@ -57,18 +61,38 @@ def run_primitives(args, free_map, out):
     return result
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
+def build_parser():
+    parser = make_parser(__doc__)
     parser.add_argument("--primitives", action="store_true",
-                        help="compose motion primitives instead")
-    parser.add_argument("--library", help="a saved library file")
-    parser.add_argument("--save-library", help="write the library here")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--overlap", type=float, default=0.5)
-    parser.add_argument("--lean-deg", type=float, default=1.0)
-    parser.add_argument("--out", default="out/hallway")
-    parser.add_argument("--html")
-    args = parser.parse_args()
+                        help="compose motion primitives instead of the "
+                        "corridor plan")
+    parser.add_argument("--library", metavar="FILE",
+                        help="with --primitives: a saved primitive library "
+                        "(default: none, generate one)")
+    parser.add_argument("--save-library", metavar="FILE",
+                        help="with --primitives: write the generated "
+                        "library here (default: not saved)")
+    parser.add_argument("--workers", type=number(minimum=1, integer=True),
+                        default=2, metavar="N",
+                        help="processes generating the library "
+                        "(default: %(default)s)")
+    parser.add_argument("--overlap", type=number(minimum=0.0, maximum=1.0),
+                        default=0.5, metavar="FRACTION",
+                        help="with --primitives: the next leg starts when "
+                        "the current one is (1 - overlap) done, in [0, 1]; "
+                        "0 stops at the corner (default: %(default)g)")
+    parser.add_argument("--lean-deg", type=number(above=0.0), default=1.0,
+                        metavar="DEG",
+                        help="lean limit of the plan, deg "
+                        "(default: %(default)g)")
+    parser.add_argument("--out", default="out/hallway", metavar="DIR",
+                        help="output folder (default: %(default)s)")
+    add_html_option(parser)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     free_map = load_map("hallway")
     if args.primitives:
