@@ -1,33 +1,45 @@
-"""Navigation among walls on the three bundled maps: the GCS route, the
-minimum-time corridor plan and its closed-loop run (Coulomb friction).
-Prints one row per map (move time, planned and executed minimum wall
-clearance, goal error, planning time) and writes each map's figure."""
+"""Navigation among walls: plans and runs one move on each of the three
+bundled maps (the GCS route, the minimum-time corridor plan, its
+closed-loop run); prints a Markdown table, one row per map, and writes
+each map's figure into --out (out/navigate/).
 
-import argparse
+Coulomb friction on.  The row: move time, planned and executed minimum
+wall clearance, goal error, planning time.  Figures: hallway.png,
+room_with_box.png, two_routes.png (docs/navigation.md, "Measured on the
+bundled maps"; copies docs/navigation_hallway.png,
+docs/navigation_room_with_box.png, docs/navigation_two_routes.png)."""
+
 import json
 
 import numpy as np
 
-from ballbot_drake.planning.corridor import CorridorLimits
-from ballbot_drake.planning.route import plan_navigation
-from ballbot_drake.planning.maps import load_map
-from ballbot_drake.simulation.navigation import executed_path, run_navigation
-from ballbot_drake.views import save_figure
-from ballbot_drake.views.navigation import plot_navigation
+from ballbot_drake.planning import CorridorLimits, load_map, plan_navigation
+from ballbot_drake.simulation import executed_path, run_navigation
+from ballbot_drake.views import plot_navigation, save_figure
 
-from _common import out_dir
+from _common import make_parser, number, out_dir
 
 MOVES = (("hallway", (0.0, 0.0), (3.0, 2.0)),
          ("room_with_box", (0.5, 2.0), (3.5, 1.6)),
          ("two_routes", (0.5, 1.6), (4.5, 1.6)))
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--max-lean-deg", type=float, default=1.0)
-    parser.add_argument("--out", default="out/navigate")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--max-lean-deg", type=number(above=0.0),
+                        default=1.0, metavar="DEG",
+                        help="lean limit of every plan, deg "
+                        "(default: %(default)g)")
+    parser.add_argument("--out", default="out/navigate", metavar="DIR",
+                        help="output folder (default: %(default)s)")
+    parser.add_argument("--json", action="store_true",
+                        help="also print each run's metrics as one JSON "
+                        "line before its row")
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
     print("| map | start -> goal (m) | route regions | move time (s) | "

@@ -1,21 +1,29 @@
-"""Verified run 5: the Eq. 14 feedforward torque of the 1 m plan alone,
-no feedback.  The upright is unstable, so the robot falls, as the paper
-found on the real robot; the run stops at the 30 deg fall limit."""
+"""Verified run 5, open loop: runs the Eq. 14 feedforward torque of the
+1 m plan alone, no feedback; prints the run's summary and writes
+<--out>/open_loop_lean.png (out/open_loop/).
 
-import argparse
+The upright is unstable, so the robot falls, as the paper found on the
+real robot; the run stops at the 30 deg fall limit.  The numbers:
+docs/control.md, verified runs."""
 
 from ballbot_drake.views import plot_body_tracking, save_figure
 from ballbot_drake.simulation import run_open_loop
 
-from _common import default_out, out_dir, report, wrote
+from _common import (
+    add_json_flag, default_out, make_parser, out_dir, report, wrote)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
+def build_parser():
+    parser = make_parser(__doc__)
     parser.add_argument("--out", default=str(default_out(__file__)),
+                        metavar="DIR",
                         help="output folder (default: %(default)s)")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+    add_json_flag(parser)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     metrics, result, _ = run_open_loop()
     report("open-loop Eq. 14 torque", metrics, as_json=args.json)
