@@ -1,7 +1,12 @@
-"""Plans the paper's 1 m move (Sec. VII-A) and its circular arc (Sec.
-VII-B) and writes Fig. 6 and Fig. 11-12 style PNGs; prints the plans."""
+"""The paper's plans: plans the 1 m move (Sec. VII-A; the minimum-time
+plan under 0.41 deg and the paper's tf = 19.54 s) and the circular arc
+(Sec. VII-B) without simulating; prints the plans as indented JSON and
+writes two PNGs into --out (out/plan_paper_move/).
 
-import argparse
+Figures: fig6_plan.png (the tf = 19.54 s plan, paper Fig. 6) and
+fig11_12_arc_plan.png (the arc, paper Fig. 11-12); docs/planning.md
+describes them."""
+
 import json
 from pathlib import Path
 
@@ -12,6 +17,8 @@ from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
 from ballbot_drake.views import (
     plot_static_plan, plot_waypoint_plan, save_figure)
+
+from _common import default_out, make_parser
 
 
 def plan_paper_moves(*, parameters=None, max_lean_deg=0.41,
@@ -27,12 +34,16 @@ def plan_paper_moves(*, parameters=None, max_lean_deg=0.41,
     return min_time, fixed, arc
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path,
-                        default=Path("out") / Path(__file__).stem,
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        default=default_out(__file__),
                         help="output folder (default: %(default)s)")
-    args = parser.parse_args()
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     min_time, fixed, arc = plan_paper_moves()
     for path in (
             save_figure(plot_static_plan(fixed, "1 m move, tf = 19.54 s "

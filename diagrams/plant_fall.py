@@ -1,8 +1,11 @@
-"""Open-loop fall of the planar ballbot from a small lean (no controller):
-the upright equilibrium is unstable, so the body falls and the ball rolls
-back under it. Writes a plot of lean angle and ball position."""
+"""Open-loop fall of the planar ballbot: simulates the unactuated plant
+(no controller) from a small lean; prints the final lean and writes a
+plot of lean angle and ball position to --out
+(out/plant_fall/plant_fall.png).
 
-import argparse
+The upright equilibrium is unstable, so the body falls and the ball
+rolls back under it (Coulomb friction on)."""
+
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +15,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from ballbot_drake import BallbotParameters, BallbotPlant
+
+from _common import make_parser, number
 
 
 def simulate_fall(*, initial_lean_deg=2.0, t_final=1.5, friction="coulomb",
@@ -34,14 +39,24 @@ def simulate_fall(*, initial_lean_deg=2.0, t_final=1.5, friction="coulomb",
     return states.sample_times(), states.data()[1], positions.data()[0]
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--lean-deg", type=float, default=2.0)
-    parser.add_argument("--t-final", type=float, default=1.5)
-    parser.add_argument("--out", type=Path,
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--lean-deg", type=number(minimum=-90.0,
+                                                  maximum=90.0),
+                        default=2.0, metavar="DEG",
+                        help="initial lean, deg, in [-90, 90] "
+                        "(default: %(default)g)")
+    parser.add_argument("--t-final", type=number(above=0.0), default=1.5,
+                        metavar="S",
+                        help="simulated duration, s (default: %(default)g)")
+    parser.add_argument("--out", type=Path, metavar="FILE",
                         default=Path("out/plant_fall/plant_fall.png"),
                         help="the PNG to write (default: %(default)s)")
-    args = parser.parse_args()
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
