@@ -38,7 +38,9 @@ runs in Python per step.
 The plant is discrete-time (the MultibodyPlant's time step): a Simulator's
 integrator advances only the controllers' continuous states between its
 updates (and one constant dummy state of the SymbolicVectorSystem, which
-Drake 1.51 needs in a Diagram with continuous states).
+Drake 1.51 needs in a Diagram with continuous states; discrete_only=True
+leaves it out, for a digital controller: build_closed_loop's PID
+cascade on this plant).
 """
 
 import dataclasses
@@ -75,9 +77,9 @@ class MultibodyParameters:
       of the body's 51.7 kg and a 0.2 m radius (the CMU ballbot is about
       0.4 m across) has m R^2 / 2 = 1.03.  It sets how fast the free yaw
       spins up under the D_v coupling to the ball.
-    - floor_friction = 1.0: the Coulomb coefficient mu between ball and
-      floor (both geometries carry it, so Drake's combination is mu).  1.0
-      is the prototype's; 0.5 is a rubber-coated ball on a hard floor.
+    - floor_friction = 0.5: the Coulomb coefficient mu between ball and
+      floor (both geometries carry it, so Drake's combination is mu): a
+      rubber-coated ball on a hard floor (the prototype had 1.0).
     - contact_stiffness = 1e7 N/m: the ball-floor point-contact stiffness;
       the robot's 54.1 kg then sinks 53 um, far below any length of
       interest.
@@ -98,7 +100,7 @@ class MultibodyParameters:
     """
 
     body_yaw_inertia: float = 1.0
-    floor_friction: float = 1.0
+    floor_friction: float = 0.5
     contact_stiffness: float = 1e7
     contact_dissipation: float = 20.0
     time_step: float = 1e-3
@@ -200,6 +202,11 @@ class BallbotMultibody(Diagram):
         multibody: MultibodyParameters (the 3D-only parameters).
         variant: "contact" (the full 3D robot) or "coupler" (the planar
             model as two exact chains).
+        discrete_only: the plant will sit only in Diagrams without
+            continuous states (a digital controller): its drive system
+            then carries no dummy continuous state (module docstring), so
+            a Simulator takes only the discrete steps, about twice as
+            fast.  In a Diagram with continuous states it aborts.
     """
 
     #: Integrators (simulate's names) this plant cannot be run with: none
@@ -207,7 +214,7 @@ class BallbotMultibody(Diagram):
     refused_integrators = ()
 
     def __init__(self, parameters=None, multibody=None, *,
-                 variant="contact"):
+                 variant="contact", discrete_only=False):
         Diagram.__init__(self)
         if variant not in VARIANTS:
             raise ValueError(f"unknown variant {variant!r}; expected one of "
@@ -220,6 +227,7 @@ class BallbotMultibody(Diagram):
                             f"MultibodyParameters, got {type(p).__name__} "
                             f"and {type(mp).__name__}")
         self._parameters, self._multibody, self._variant = p, mp, variant
+        self._dummy_state = not discrete_only
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
             time_step=mp.time_step, contact_model="point",
@@ -262,10 +270,10 @@ class BallbotMultibody(Diagram):
         if self._variant == "contact":
             self._encoder = wire_contact(
                 builder, plant, self._joints, p, mp.time_step, v_s,
-                inputs.get_output_port())
+                inputs.get_output_port(), self._dummy_state)
         else:
             wire_coupler(builder, plant, self._chains, p.l, v_s,
-                         inputs.get_output_port())
+                         inputs.get_output_port(), self._dummy_state)
             torques = builder.AddNamedSystem("torques", Multiplexer([1, 1]))
             for i, plane in enumerate(PLANES):
                 builder.ConnectInput(f"torque_{plane}",

@@ -85,19 +85,26 @@ def rows(size, *entries):
     return matrix
 
 
-def add_symbolic(builder, name, inputs, output_of):
+def add_symbolic(builder, name, inputs, output_of, dummy_state=True):
     """A SymbolicVectorSystem named ``name`` whose output is
     output_of(input expressions), fed by a Multiplexer of ``inputs``
-    (output ports); returns its output port."""
+    (output ports); returns its output port.
+
+    A stateless SymbolicVectorSystem aborts (Drake 1.51) when a Diagram
+    with continuous states asks it for its time derivatives: with
+    ``dummy_state`` it carries one constant continuous state (which makes
+    a Simulator integrate the Diagram between discrete updates); without,
+    it may only sit in Diagrams without continuous states."""
     sizes = [port.size() for port in inputs]
     u = MakeVectorVariable(sum(sizes), name)
-    # A constant dummy state: a stateless SymbolicVectorSystem aborts
-    # (Drake 1.51) when a Diagram with continuous states asks it for its
-    # time derivatives.
-    dummy = MakeVectorVariable(1, f"{name}_constant")
-    system = builder.AddNamedSystem(name, SymbolicVectorSystem(
-        state=dummy, input=u, dynamics=[Expression(0.0)],
-        output=output_of(np.array([Expression(v) for v in u]))))
+    output = output_of(np.array([Expression(v) for v in u]))
+    if dummy_state:
+        system = SymbolicVectorSystem(
+            state=MakeVectorVariable(1, f"{name}_constant"), input=u,
+            dynamics=[Expression(0.0)], output=output)
+    else:
+        system = SymbolicVectorSystem(input=u, output=output)
+    system = builder.AddNamedSystem(name, system)
     mux = builder.AddNamedSystem(f"{name}_inputs", Multiplexer(sizes))
     for i, port in enumerate(inputs):
         builder.Connect(port, mux.get_input_port(i))
@@ -130,7 +137,8 @@ def _contact_indices(plant, joints):
     return single, np.arange(w0, w0 + 3)
 
 
-def _wire_contact_forces(builder, plant, joints, l, v_s, drive):
+def _wire_contact_forces(builder, plant, joints, l, v_s, drive,
+                         dummy_state):
     """The SymbolicVectorSystem "drive": the plant's applied generalized
     force from contact_drive and the push's slide components."""
     n, nq = plant.num_multibody_states(), plant.num_positions()
@@ -149,20 +157,23 @@ def _wire_contact_forces(builder, plant, joints, l, v_s, drive):
         for k, name in enumerate(("slide_x", "slide_y")):
             out[index[name][1] - nq] = u[5 + 2 + k]  # F_x, F_y
         return np.array(out)
-    builder.Connect(add_symbolic(builder, "drive", [picked, drive], applied),
+    builder.Connect(add_symbolic(builder, "drive", [picked, drive], applied,
+                                 dummy_state),
                     plant.get_applied_generalized_force_input_port())
 
 
-def wire_contact(builder, plant, joints, p, time_step, v_s, drive):
+def wire_contact(builder, plant, joints, p, time_step, v_s, drive,
+                 dummy_state=True):
     """The contact variant's forces and output ports (see
     BallbotMultibody) around ``plant`` with the joints of
     add_contact_robot; ``drive`` is the port of [tau_x, tau_y, F_x, F_y,
-    D_c, D_v].  Returns the encoder (a DiscreteTimeIntegrator of the
-    relative rates)."""
+    D_c, D_v]; dummy_state as add_symbolic's.  Returns the encoder (a
+    DiscreteTimeIntegrator of the relative rates)."""
     n = plant.num_multibody_states()
     state = plant.get_state_output_port()
     index, w_rel = _contact_indices(plant, joints)
-    _wire_contact_forces(builder, plant, joints, p.l, v_s, drive)
+    _wire_contact_forces(builder, plant, joints, p.l, v_s, drive,
+                         dummy_state)
     rates = add_gain(builder, "encoder_rates", state, rows(
         n, {w_rel[1]: 1.0}, {w_rel[0]: -1.0}))
     encoder = builder.AddNamedSystem("encoder",
@@ -212,14 +223,15 @@ def floor_signals(plant, joints, r, states):
             "slip_velocity": slip_velocity(r, x[pick])}
 
 
-def wire_coupler(builder, plant, chains, l, v_s, drive):
+def wire_coupler(builder, plant, chains, l, v_s, drive, dummy_state=True):
     """The coupler variant's friction and push forces and output ports;
-    ``drive`` as wire_contact (the torques go to the actuators)."""
+    ``drive`` and dummy_state as wire_contact's (the torques go to the
+    actuators)."""
     n, nq = plant.num_multibody_states(), plant.num_positions()
     state = plant.get_state_output_port()
-    forces = add_symbolic(builder, "drive", [state, drive], lambda u:
-                          coupler_generalized_force(plant, chains, l, u[:n],
-                                                    u[n:], v_s))
+    forces = add_symbolic(
+        builder, "drive", [state, drive], lambda u: coupler_generalized_force(
+            plant, chains, l, u[:n], u[n:], v_s), dummy_state)
     builder.Connect(forces, plant.get_applied_generalized_force_input_port())
     for plane, (slide, psi, theta, _, _) in chains.items():
         t, s = theta.position_start(), psi.position_start()

@@ -24,8 +24,9 @@ from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
-    BallbotPlantStickSlip, BallbotPlantSymbolic, MultibodyParameters)
+    BallbotPlantStickSlip, BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.digital import add_digital_pid_cascade
 from ballbot_drake.simulation.fused import LeanSymbolicPlant
 from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
 
@@ -222,10 +223,12 @@ def add_plants(builder, plane, planes, config, parameters):
 
 def _add_multibody(builder, planes, config, parameters):
     """The 3D MultibodyPlant "plant_multibody" serving both planes (an
-    unbuilt plane gets zero torque and push)."""
+    unbuilt plane gets zero torque and push).  With the digital PID
+    cascade (or no controller) the loop has no continuous state: the
+    plant is built discrete_only."""
     plant = builder.AddNamedSystem("plant_multibody", BallbotMultibody(
-        parameters, MultibodyParameters(
-            floor_friction=config.floor_friction)))
+        parameters, config.multibody_parameters(),
+        discrete_only=config.controller in ("pid", "none")))
     ports = {}
     for plane in PLANES:
         ports[plane] = PlantPorts(
@@ -310,7 +313,13 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
     (Eq. 15; tracking=False: phi_d = phi_p), the balancing PID on phi
     gives the torque.  With break_loop "phi_compensation", phi_c is the
     output break_out_<plane> and the sum takes the input break_in_<plane>.
-    Returns the torque OutputPort."""
+    Returns the torque OutputPort.
+
+    With plant "multibody" (discrete-time) the cascade is digital, at the
+    plant's time step (simulation/digital.py)."""
+    if config.plant == "multibody":
+        return _add_digital_cascade(builder, plane, state, source, config,
+                                    gains, part, log)
     balancing = builder.AddNamedSystem(f"balancing_controller_{plane}",
                                        BalancingController(gains))
     part["balancing_controller"] = balancing
@@ -344,6 +353,28 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
         builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
         log.add("phi_desired", phi_desired)
     return balancing.GetOutputPort("torque")
+
+
+def _add_digital_cascade(builder, plane, state, source, config, gains,
+                         part, log):
+    """add_pid_cascade's digital cascade (the same ports, logs and loop
+    break); part["balancing_controller"] / ["tracking_controller"] are
+    its LinearSystems."""
+    out = add_digital_pid_cascade(
+        builder, plane, state, source, gains,
+        config.multibody_parameters().time_step, tracking=config.tracking,
+        break_loop=config.break_loop)
+    part["balancing_controller"] = builder.GetSubsystemByName(
+        f"balancing_pid_{plane}")
+    if config.tracking:
+        part["tracking_controller"] = builder.GetSubsystemByName(
+            f"tracking_pid_{plane}")
+        log.add("phi_compensation", out["phi_compensation"])
+    if "break_in" in out:
+        builder.ExportOutput(out["phi_compensation"], f"break_out_{plane}")
+        builder.ExportInput(out["break_in"], f"break_in_{plane}")
+    log.add("phi_desired", out["phi_desired"])
+    return out["torque"]
 
 
 def add_controller(builder, plane, state, source, make_controller, part,

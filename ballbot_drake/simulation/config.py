@@ -8,7 +8,7 @@ import numpy as np
 
 from pydrake.common.yaml import yaml_load_typed
 
-from ballbot_drake.model import PLANES, dynamics
+from ballbot_drake.model import PLANES, MultibodyParameters, dynamics
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "none", "custom")
@@ -36,7 +36,16 @@ class ClosedLoopConfig:
         Coulomb friction with stiction, hybrid; friction "coulomb");
         or "multibody" (BallbotMultibody: the 3D rigid body on a ball
         rolling with floor friction, both planes in one discrete plant).
-    floor_friction: the multibody plant's ball-floor Coulomb coefficient.
+    floor_friction: the multibody plant's ball-floor Coulomb coefficient
+        (default 0.5, MultibodyParameters' default: a rubber-coated ball
+        on a hard floor).
+    multibody: the multibody plant's other MultibodyParameters fields by
+        name, e.g. {time_step: 5e-4, body_yaw_inertia: 2.0} (the rest
+        keep their defaults; floor_friction is the field above).  See
+        multibody_parameters().  With plant "multibody" the PID cascade
+        is digital: discrete-time at the plant's time_step
+        (simulation/digital.py), a modelling change from the planar
+        loops' continuous PIDs (a 1 kHz controller at the default 1 ms).
     friction, friction_velocity_scale: the friction model and the v_s
         (rad/s) of its smoothed sgn.
     torque_limit: saturate the motor torque at +-torque_limit (N m).
@@ -74,7 +83,8 @@ class ClosedLoopConfig:
     plant: str = "symbolic"
     friction: str = "coulomb"
     friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
-    floor_friction: float = 1.0
+    floor_friction: float = 0.5
+    multibody: dict[str, float] = dataclasses.field(default_factory=dict)
     torque_limit: typing.Optional[float] = None
     control_period: typing.Optional[float] = None
     sensor_noise: typing.Optional[list[float]] = None
@@ -94,6 +104,20 @@ class ClosedLoopConfig:
                     or self.break_loop or self.disturbance_input
                     or self.controller == "custom"
                     or self.plant == "multibody")
+
+    def multibody_parameters(self) -> MultibodyParameters:
+        """The MultibodyParameters of the multibody plant: ``multibody``
+        and floor_friction.  ValueError naming a bad or unknown field."""
+        fields = {f.name for f in dataclasses.fields(MultibodyParameters)}
+        unknown = sorted(set(self.multibody) - (fields - {"floor_friction"}))
+        if unknown:
+            raise ValueError(
+                f"unknown multibody parameter(s) {unknown}; expected "
+                f"MultibodyParameters fields "
+                f"{sorted(fields - {'floor_friction'})} (floor_friction "
+                f"is ClosedLoopConfig.floor_friction)")
+        return MultibodyParameters(floor_friction=self.floor_friction,
+                                   **self.multibody)
 
     @classmethod
     def load_yaml(cls, filename, child_name=None):
@@ -137,6 +161,7 @@ class ClosedLoopConfig:
         if self.controller == "none" and not has_plan:
             raise ValueError("controller='none' plays the plan's "
                              "feedforward torque and needs a plan")
+        self.multibody_parameters()
         v_s = self.friction_velocity_scale
         if not (np.isfinite(v_s) and v_s > 0):
             raise ValueError(f"friction_velocity_scale must be > 0, got "

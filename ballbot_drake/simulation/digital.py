@@ -1,0 +1,105 @@
+"""The paper's PID cascade (Sec. VI, Fig. 5) as a digital controller:
+discrete-time LinearSystems at a fixed sample period h, for the
+discrete-time MultibodyPlant (build_closed_loop wires it for
+plant="multibody" at the plant's time step).
+
+The same laws as ballbot_drake.control's BalancingController and
+TrackingController (Drake PidControllers), with each integral a forward
+Euler sum sampled with the state at t_n = n h:
+
+    e_t[n] = theta_p - theta,   z_t[n+1] = z_t[n] + h e_t[n]
+    phi_c[n] = sat(Kp_t e_t[n] + Ki_t z_t[n] + Kd_t (thetadot_p - thetadot))
+    e_b[n] = phi_p + phi_c[n] - phi,   z_b[n+1] = z_b[n] + h e_b[n]
+    tau[n] = -Kp e_b[n] - Ki z_b[n] - Kd (phidot_p - phidot)      (Eq. 15)
+
+(sat: the clip to +-compensation_limit; the signs are those of
+control/pid.py's module docstring: tau = Kp (phi - phi_d) + ...).  The
+torque at t_n depends on the state at t_n (no delay): a 1/h Hz digital
+controller whose zero-order-held output drives the plant's step from t_n.
+The loop then has no continuous state of its own, so a Simulator only
+takes the discrete steps.
+"""
+
+import numpy as np
+
+from pydrake.systems.primitives import (
+    LinearSystem, MatrixGain, Multiplexer, Saturation)
+
+#: Columns of the tracking stage's input [theta, phi, thetadot, phidot,
+#: theta_p, thetadot_p].
+_TRACK_ERROR = np.array([-1.0, 0, 0, 0, 1, 0])       # e_t
+_TRACK_RATE_ERROR = np.array([0.0, 0, -1, 0, 0, 1])  # thetadot_p - thetadot
+#: Columns of the balancing stage's input [theta, phi, thetadot, phidot,
+#: phi_p, phidot_p, phi_c].
+_BALANCE_ERROR = np.array([0.0, -1, 0, 0, 1, 0, 1])      # e_b
+_BALANCE_RATE_ERROR = np.array([0.0, 0, 0, -1, 0, 1, 0])  # phidot_p - phidot
+
+
+def _pid_stage(error, rate_error, kp, ki, kd, period):
+    """One discrete PID stage: the LinearSystem z[n+1] = z[n] + h e[n],
+    y[n] = ki z[n] + kp e[n] + kd edot[n], with e and edot the rows
+    ``error`` and ``rate_error`` of its input."""
+    return LinearSystem(
+        A=np.ones((1, 1)), B=period * error[None, :],
+        C=np.array([[ki]]), D=(kp * error + kd * rate_error)[None, :],
+        time_period=period)
+
+
+def _mux(builder, name, ports):
+    mux = builder.AddNamedSystem(name, Multiplexer(
+        [port.size() for port in ports]))
+    for i, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(i))
+    return mux.get_output_port()
+
+
+def add_digital_pid_cascade(builder, plane, state, source, gains, period,
+                            tracking=True, break_loop=""):
+    """Wires the digital cascade of one plane (module docstring) on the
+    measured ``state`` port and the plan (``source``, a PlanPorts) into
+    ``builder``, as "tracking_pid_<plane>" (tracking only) and
+    "balancing_pid_<plane>" (LinearSystems of period ``period``), and
+    returns {name: OutputPort} of "torque", "phi_desired" ([phi_p + phi_c,
+    phidot_p]), "phi_compensation" (tracking only) and, with break_loop
+    "phi_compensation", "break_in" (an InputPort [phi_c] replacing the
+    tracking stage's output)."""
+    out, g = {}, gains
+    phi_c = None
+    if tracking:
+        track = builder.AddNamedSystem(
+            f"tracking_pid_{plane}", _pid_stage(
+                _TRACK_ERROR, _TRACK_RATE_ERROR, g.track_kp, g.track_ki,
+                g.track_kd, period))
+        builder.Connect(_mux(builder, f"tracking_inputs_{plane}", [
+            state, source.port("theta_plan")]), track.get_input_port())
+        limit = g.compensation_limit
+        saturation = builder.AddNamedSystem(
+            f"compensation_saturation_{plane}",
+            Saturation([-limit], [limit]))
+        builder.Connect(track.get_output_port(),
+                        saturation.get_input_port())
+        phi_c = out["phi_compensation"] = saturation.get_output_port()
+    columns = slice(None) if tracking else slice(0, 6)
+    balance = builder.AddNamedSystem(
+        f"balancing_pid_{plane}", _pid_stage(
+            _BALANCE_ERROR[columns], _BALANCE_RATE_ERROR[columns],
+            -g.balance_kp, -g.balance_ki, -g.balance_kd, period))
+    inputs = [state, source.port("phi_plan")]
+    if break_loop == "phi_compensation":
+        lift = builder.AddNamedSystem(f"break_lift_{plane}",
+                                      MatrixGain(np.ones((1, 1))))
+        out["break_in"] = lift.get_input_port()
+        inputs.append(lift.get_output_port())
+    elif tracking:
+        inputs.append(phi_c)
+    balance_inputs = _mux(builder, f"balancing_inputs_{plane}", inputs)
+    builder.Connect(balance_inputs, balance.get_input_port())
+    out["torque"] = balance.get_output_port()
+    desired = np.zeros((2, 7))
+    desired[0, [4, 6]] = 1.0
+    desired[1, 5] = 1.0
+    phi_desired = builder.AddNamedSystem(
+        f"phi_desired_{plane}", MatrixGain(desired[:, columns]))
+    builder.Connect(balance_inputs, phi_desired.get_input_port())
+    out["phi_desired"] = phi_desired.get_output_port()
+    return out
