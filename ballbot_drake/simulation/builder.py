@@ -16,8 +16,8 @@ import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder, ConstantVectorSource, LogVectorOutput, MatrixGain, RandomSource,
-    Saturation, TrajectorySource, ZeroOrderHold)
+    Adder, ConstantVectorSource, MatrixGain, RandomSource, Saturation,
+    TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import (
@@ -26,7 +26,8 @@ from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
-from ballbot_drake.simulation.digital import add_digital_pid_cascade
+from ballbot_drake.simulation.digital import add_digital_cascade
+from ballbot_drake.simulation.logs import Logs, MuxedLogs
 from ballbot_drake.simulation.fused import LeanSymbolicPlant
 from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
 
@@ -143,11 +144,14 @@ def _build(plan, config, planes, gains, plant_parameters,
                                      plant_parameters))
         plan_ports = PlanPorts(builder, plane, sources.get(plane),
                                external=external)
-        log = Logs(builder, plane, config.log_period,
-                   config.logs_signals() and not external)
+        log = (MuxedLogs if config.plant == "multibody" else Logs)(
+            builder, plane, config.log_period,
+            config.logs_signals() and not external)
         parts[plane] = _wire_plane(builder, plane, plants[plane],
                                    plan_ports, config, gains,
                                    make_controller, log)
+        if isinstance(log, MuxedLogs):
+            log.finish()
         loggers[plane], ports[plane] = log.loggers, log.ports
     diagram = builder.Build()
     diagram.set_name("ballbot_closed_loop")
@@ -318,8 +322,8 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
     With plant "multibody" (discrete-time) the cascade is digital, at the
     plant's time step (simulation/digital.py)."""
     if config.plant == "multibody":
-        return _add_digital_cascade(builder, plane, state, source, config,
-                                    gains, part, log)
+        return add_digital_cascade(builder, plane, state, source, config,
+                                   gains, part, log)
     balancing = builder.AddNamedSystem(f"balancing_controller_{plane}",
                                        BalancingController(gains))
     part["balancing_controller"] = balancing
@@ -353,28 +357,6 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
         builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
         log.add("phi_desired", phi_desired)
     return balancing.GetOutputPort("torque")
-
-
-def _add_digital_cascade(builder, plane, state, source, config, gains,
-                         part, log):
-    """add_pid_cascade's digital cascade (the same ports, logs and loop
-    break); part["balancing_controller"] / ["tracking_controller"] are
-    its LinearSystems."""
-    out = add_digital_pid_cascade(
-        builder, plane, state, source, gains,
-        config.multibody_parameters().time_step, tracking=config.tracking,
-        break_loop=config.break_loop)
-    part["balancing_controller"] = builder.GetSubsystemByName(
-        f"balancing_pid_{plane}")
-    if config.tracking:
-        part["tracking_controller"] = builder.GetSubsystemByName(
-            f"tracking_pid_{plane}")
-        log.add("phi_compensation", out["phi_compensation"])
-    if "break_in" in out:
-        builder.ExportOutput(out["phi_compensation"], f"break_out_{plane}")
-        builder.ExportInput(out["break_in"], f"break_in_{plane}")
-    log.add("phi_desired", out["phi_desired"])
-    return out["torque"]
 
 
 def add_controller(builder, plane, state, source, make_controller, part,
@@ -472,30 +454,6 @@ def add_push(builder, plane, plant, push):
         pusher = builder.AddNamedSystem(f"push_{plane}",
                                         ConstantVectorSource([0.0]))
     builder.Connect(pusher.get_output_port(), plant.body_force)
-
-
-class Logs:
-    """The loggers of one plane, by name ("log_<name>_<plane>"); period 0
-    logs every integrator step.  With ``enabled`` False nothing is logged
-    and ``ports`` keeps each signal's port (replayed by simulate)."""
-
-    def __init__(self, builder, plane, period, enabled=True):
-        self._builder, self._plane, self._period = builder, plane, period
-        self._enabled = enabled
-        self.loggers, self.ports = {}, {}
-
-    def add(self, name, port):
-        if not self._enabled:
-            self.ports[name] = port
-            return None
-        if self._period:
-            logger = LogVectorOutput(port, self._builder,
-                                     publish_period=self._period)
-        else:
-            logger = LogVectorOutput(port, self._builder)
-        logger.set_name(f"log_{name}_{self._plane}")
-        self.loggers[name] = logger
-        return logger
 
 
 def open_plane_diagram(config, gains, parameters, plane):

@@ -103,3 +103,25 @@ def add_digital_pid_cascade(builder, plane, state, source, gains, period,
     builder.Connect(balance_inputs, phi_desired.get_input_port())
     out["phi_desired"] = phi_desired.get_output_port()
     return out
+
+
+def add_digital_cascade(builder, plane, state, source, config, gains,
+                        part, log):
+    """add_pid_cascade's digital cascade (the same ports, logs and loop
+    break); part["balancing_controller"] / ["tracking_controller"] are
+    its LinearSystems."""
+    out = add_digital_pid_cascade(
+        builder, plane, state, source, gains,
+        config.multibody_parameters().time_step, tracking=config.tracking,
+        break_loop=config.break_loop)
+    part["balancing_controller"] = builder.GetSubsystemByName(
+        f"balancing_pid_{plane}")
+    if config.tracking:
+        part["tracking_controller"] = builder.GetSubsystemByName(
+            f"tracking_pid_{plane}")
+        log.add("phi_compensation", out["phi_compensation"])
+    if "break_in" in out:
+        builder.ExportOutput(out["phi_compensation"], f"break_out_{plane}")
+        builder.ExportInput(out["break_in"], f"break_in_{plane}")
+    log.add("phi_desired", out["phi_desired"])
+    return out["torque"]
