@@ -1,0 +1,154 @@
+"""build_closed_loop(plant="multibody"): the digital PID cascade against
+the continuous one, the MultibodyParameters a ClosedLoopConfig carries
+(from YAML too), the defaults, and the LQR and a user's controller run
+unchanged on the 3D plant."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from ballbot_drake.control import (
+    BalancingController, ControllerGains, TrackingController)
+from ballbot_drake.model import MultibodyParameters
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, simulate)
+from ballbot_drake.simulation.digital import add_digital_pid_cascade
+
+DEG = np.pi / 180
+SCRIPT = Path(__file__).parent.parent / "diagrams" / "custom_controller.py"
+
+
+class _Plan:
+    """The PlanPorts interface of add_digital_pid_cascade, constant."""
+
+    def __init__(self, builder, theta_plan, phi_plan):
+        self._ports = {
+            name: builder.AddSystem(ConstantVectorSource(value))
+            .get_output_port() for name, value in (
+                ("theta_plan", theta_plan), ("phi_plan", phi_plan))}
+
+    def port(self, name):
+        return self._ports[name]
+
+
+def _torques(state, theta_plan, phi_plan, integrals, h=1e-3):
+    """(digital, continuous) torque of the cascade at one input, with the
+    integrals [z_t, z_b] in both controllers' states."""
+    gains = ControllerGains()
+    builder = DiagramBuilder()
+    plan = _Plan(builder, theta_plan, phi_plan)
+    x = builder.AddSystem(ConstantVectorSource(state)).get_output_port()
+    digital = add_digital_pid_cascade(builder, "x", x, plan, gains, h)
+    builder.ExportOutput(digital["torque"], "digital")
+    track = builder.AddNamedSystem("track", TrackingController(gains))
+    balance = builder.AddNamedSystem("balance", BalancingController(gains))
+    builder.Connect(plan.port("theta_plan"), track.GetInputPort(
+        "theta_plan"))
+    builder.Connect(plan.port("phi_plan"), track.GetInputPort("phi_plan"))
+    builder.Connect(x, track.GetInputPort("state"))
+    builder.Connect(track.GetOutputPort("phi_desired"),
+                    balance.GetInputPort("phi_desired"))
+    builder.Connect(x, balance.GetInputPort("state"))
+    builder.ExportOutput(balance.GetOutputPort("torque"), "continuous")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    for name, z in (("tracking_pid_x", integrals[0]),
+                    ("balancing_pid_x", integrals[1])):
+        diagram.GetSubsystemByName(name).GetMyMutableContextFromRoot(
+            context).SetDiscreteState([z])
+    # Drake's PidController integrates q_d - q: the balancing one's
+    # integral is z_b as the digital stage's.
+    for system, z in ((track, integrals[0]), (balance, integrals[1])):
+        system.GetMyMutableContextFromRoot(context).SetContinuousState(
+            [z])
+    return (diagram.GetOutputPort("digital").Eval(context)[0],
+            diagram.GetOutputPort("continuous").Eval(context)[0])
+
+
+@pytest.mark.parametrize("state, theta_plan, phi_plan, integrals", [
+    ([0.3, 1 * DEG, 0.5, -0.02], [0.25, 0.4], [0.5 * DEG, 0.01], [0, 0]),
+    ([-1.0, -2 * DEG, 0.1, 0.3], [-0.2, 0.0], [0.0, 0.0], [0.3, -1e-3]),
+    # A ball error large enough to saturate the compensation.
+    ([5.0, 0.2 * DEG, 0.0, 0.0], [0.0, 0.0], [0.1 * DEG, 0.0],
+     [2.0, 4e-4])])
+def test_the_digital_cascade_is_the_continuous_one_sampled(
+        state, theta_plan, phi_plan, integrals):
+    digital, continuous = _torques(state, theta_plan, phi_plan, integrals)
+    assert digital == pytest.approx(continuous, rel=1e-12, abs=1e-9)
+    assert abs(digital) > 1.0
+
+
+def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
+    """A time_step of 0.5 ms and a yaw inertia in the YAML reach the
+    MultibodyPlant and the digital cascade (which then leaves the
+    Simulator no continuous state to integrate); the LQR (a continuous
+    integral) keeps its state."""
+    path = tmp_path / "loop.yaml"
+    path.write_text("plant: multibody\nfloor_friction: 0.8\nmultibody: "
+                    "{time_step: 0.0005, body_yaw_inertia: 2.0}\n")
+    config = ClosedLoopConfig.load_yaml(path)
+    loop = build_closed_loop(None, config=config)
+    assert loop.diagram.CreateDefaultContext().num_continuous_states() == 0
+    plant = loop.plant("x")
+    assert plant.multibody_plant().time_step() == 5e-4
+    assert plant.multibody_parameters == MultibodyParameters(
+        time_step=5e-4, body_yaw_inertia=2.0, floor_friction=0.8)
+    assert loop.planes["x"]["balancing_controller"].time_period() == 5e-4
+    assert loop.planes["x"]["tracking_controller"].time_period() == 5e-4
+    lqr = build_closed_loop(None, plant="multibody", controller="lqr")
+    assert lqr.diagram.CreateDefaultContext().num_continuous_states() > 0
+
+
+@pytest.mark.parametrize("multibody, match", [
+    ({"time_step": -1e-3}, "MultibodyParameters.time_step must be"),
+    ({"contact_stiffnes": 1e6}, r"unknown multibody parameter\(s\) "
+     r"\['contact_stiffnes'\]"),
+    ({"floor_friction": 0.3}, "floor_friction is ClosedLoopConfig"),
+])
+def test_bad_multibody_parameters_are_named(multibody, match):
+    with pytest.raises(ValueError, match=match):
+        ClosedLoopConfig(plant="multibody", multibody=multibody).validate()
+
+
+def test_the_default_floor_is_rubber_on_a_hard_floor():
+    assert MultibodyParameters().floor_friction == 0.5
+    assert ClosedLoopConfig().multibody_parameters() == MultibodyParameters()
+    plant = build_closed_loop(None, plant="multibody").plant("x")
+    assert plant.multibody_parameters.floor_friction == 0.5
+
+
+def _custom_controller():
+    spec = importlib.util.spec_from_file_location("custom_controller",
+                                                  SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.PdPd
+
+
+@pytest.mark.parametrize("controller", ["lqr", "custom"])
+def test_other_controllers_balance_the_3d_robot(controller):
+    """The LQR and a user's controller (diagrams/custom_controller.py's
+    PD-PD of Drake MatrixGains) run unchanged on the 3D plant: from a
+    0.1 deg tilt in x and 0.05 deg in y they are upright within 0.03 deg
+    and 3 mm of the start after 2 s without slipping on mu = 0.5.  (From
+    1 deg both ask more torque than the floor can take, about 200 N m
+    against mu m g r = 28 N m: the ball slips, and their positive
+    feedback of the ball rate spins it up within milliseconds.)"""
+    options = {"controller": "lqr"} if controller == "lqr" else {
+        "make_controller": lambda plane: _custom_controller()()}
+    loop = build_closed_loop(None, planes=("x", "y"), plant="multibody",
+                             **options)
+    metrics = simulate(loop, t_final=2.0, integrator="runge_kutta3",
+                       max_step=1e-3, initial_states={
+                           "x": [0.0, 0.1 * DEG, 0.0, 0.0],
+                           "y": [0.0, 0.05 * DEG, 0.0, 0.0]}).metrics
+    assert metrics["controller"] == controller
+    assert not metrics["fell"] and not metrics["slipped"]
+    assert max(abs(v) for v in metrics["final_lean_deg"]) < 0.03
+    assert max(abs(v) for v in metrics["final_position"]) < 3e-3
+    assert metrics["peak_friction_demand"] < 0.45
