@@ -1,15 +1,21 @@
 """Real-time factor of the 3D MultibodyPlant ballbot on the (1, 1) m move
-(paper Fig. 7-10) with the paper's PID cascade in C++ (Drake's
-PidController) through build_closed_loop(plant="multibody"), at the
-plant's 1 ms step, against the planar plants.
+(paper Fig. 7-10) with the paper's PID cascade through
+build_closed_loop(plant="multibody"), at the plant's 1 ms step, against
+the planar plants.
 
 Prints a table: simulated time, wall and CPU time (the CPU time is this
 process's, less sensitive to other jobs on a shared machine), the
 real-time factors, the integrator's steps and the final error.  Target:
->= 10x real time at 1 ms.  The plant's SAP step alone costs about 0.1 ms;
-the builder's loggers (every integrator step by default) and the
-controllers' continuous states (three derivative evaluations of the whole
-Diagram per runge_kutta3 step) cost about as much again each.
+>= 10x real time at 1 ms.
+
+On this plant the cascade is digital (discrete at the plant's step,
+simulation/digital.py), so the loop has no continuous state and a
+Simulator takes only the 1 ms discrete steps (no integrator steps; the
+integrator options do nothing).  Where a step goes: the MultibodyPlant's
+SAP step (with its one contact and one ball constraint) about 70 us, the
+plant's signal chain and floor log about 15 us, the two planes' plan
+sources, controllers and loggers about 40 us, and simulate()'s per-step
+Python monitor the rest ("bare Simulator" runs the same loop without it).
 
     python benchmarks/multibody.py [--repeats N]
 """
@@ -28,23 +34,26 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
 
-#: (label, closed-loop options, simulate options)
+#: (label, closed-loop options, simulate options; None: bare Simulator)
 CASES = (
-    ("multibody mu=1, rk3", dict(plant="multibody"),
+    ("multibody mu=0.5 (default)", dict(plant="multibody"), {}),
+    ("multibody mu=1", dict(plant="multibody", floor_friction=1.0), {}),
+    ("multibody mu=0.5, logs 10 ms", dict(plant="multibody",
+                                         log_period=0.01), {}),
+    ("multibody mu=0.5, bare Simulator", dict(plant="multibody"), None),
+    ("multibody, LQR (continuous), rk3", dict(
+        plant="multibody", controller="lqr"),
      dict(integrator="runge_kutta3", max_step=1e-3)),
-    ("multibody mu=0.5, rk3", dict(plant="multibody", floor_friction=0.5),
-     dict(integrator="runge_kutta3", max_step=1e-3)),
-    ("multibody mu=1, rk3, logs 10 ms", dict(plant="multibody",
-                                            log_period=0.01),
-     dict(integrator="runge_kutta3", max_step=1e-3)),
-    ("multibody mu=1, radau3 (default)", dict(plant="multibody"), {}),
     ("planar symbolic (default)", dict(plant="symbolic"), {}),
 )
 
 
 def run_case(plan, loop_options, simulate_options, settle=8.0):
-    """(sim time, wall, cpu, steps, final error) of one run (s, m)."""
+    """(sim time, wall, cpu, steps, final error) of one run (s, m);
+    simulate_options None: a bare Simulator's AdvanceTo."""
     loop = build_closed_loop(plan, **loop_options)
+    if simulate_options is None:
+        return run_bare(loop, plan.tf + settle)
     cpu = time.process_time()
     wall = time.perf_counter()
     result = simulate(loop, settle_time=settle, **simulate_options)
@@ -56,11 +65,27 @@ def run_case(plan, loop_options, simulate_options, settle=8.0):
     return m["sim_time_s"], wall, cpu, m["integrator_steps"], error
 
 
+def run_bare(loop, t_final):
+    """run_case of the loop in a bare Simulator (no monitor): the final
+    error from the plant's ball-centre output."""
+    simulator = Simulator(loop.diagram)
+    simulator.Initialize()
+    cpu, wall = time.process_time(), time.perf_counter()
+    simulator.AdvanceTo(t_final)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    plant = loop.plant("x")
+    x, y = plant.GetOutputPort("position").Eval(
+        plant.GetMyContextFromRoot(simulator.get_context()))[:2]
+    return (t_final, wall, cpu,
+            simulator.get_integrator().get_num_steps_taken(),
+            float(np.hypot(x - 1.0, y - 1.0)))
+
+
 def plant_alone(t_final=10.0):
     """(sim time, wall, cpu) of the contact plant alone, standing with zero
-    torque (no controllers, no continuous states but its one dummy)."""
+    torque (no controllers, no continuous state)."""
     builder = DiagramBuilder()
-    plant = builder.AddSystem(BallbotMultibody())
+    plant = builder.AddSystem(BallbotMultibody(discrete_only=True))
     zero = builder.AddSystem(ConstantVectorSource([0.0]))
     for name in ("torque_x", "torque_y", "body_force_x", "body_force_y"):
         builder.Connect(zero.get_output_port(), plant.GetInputPort(name))

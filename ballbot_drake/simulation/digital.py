@@ -16,8 +16,11 @@ Euler sum sampled with the state at t_n = n h:
 control/pid.py's module docstring: tau = Kp (phi - phi_d) + ...).  The
 torque at t_n depends on the state at t_n (no delay): a 1/h Hz digital
 controller whose zero-order-held output drives the plant's step from t_n.
-The loop then has no continuous state of its own, so a Simulator only
-takes the discrete steps.
+(The MultibodyPlant's step is an unrestricted update, which a Simulator
+applies before the discrete updates of the same time: the sums take the
+errors at the state the plant's step from t_n reached, as the encoder's
+sum does, and the plant's positions.)  The loop then has no continuous
+state of its own, so a Simulator only takes the discrete steps.
 """
 
 import numpy as np
