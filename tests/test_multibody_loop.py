@@ -109,6 +109,7 @@ def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
     ({"contact_stiffnes": 1e6}, r"unknown multibody parameter\(s\) "
      r"\['contact_stiffnes'\]"),
     ({"floor_friction": 0.3}, "floor_friction is ClosedLoopConfig"),
+    (MultibodyParameters(), "multibody must map MultibodyParameters"),
 ])
 def test_bad_multibody_parameters_are_named(multibody, match):
     with pytest.raises(ValueError, match=match):

@@ -109,6 +109,9 @@ class ClosedLoopConfig:
         """The MultibodyParameters of the multibody plant: ``multibody``
         and floor_friction.  ValueError naming a bad or unknown field."""
         fields = {f.name for f in dataclasses.fields(MultibodyParameters)}
+        if not isinstance(self.multibody, dict):
+            raise ValueError(f"multibody must map MultibodyParameters field "
+                             f"names to values, got {self.multibody!r}")
         unknown = sorted(set(self.multibody) - (fields - {"floor_friction"}))
         if unknown:
             raise ValueError(
