@@ -16,16 +16,18 @@ import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder, ConstantVectorSource, LogVectorOutput, MatrixGain, RandomSource,
-    Saturation, TrajectorySource, ZeroOrderHold)
+    Adder, ConstantVectorSource, MatrixGain, RandomSource, Saturation,
+    TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
-    BallbotPlantStickSlip, BallbotPlantSymbolic, MultibodyParameters)
+    BallbotPlantStickSlip, BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.digital import add_digital_cascade
+from ballbot_drake.simulation.logs import Logs, MuxedLogs
 from ballbot_drake.simulation.fused import LeanSymbolicPlant
 from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
 
@@ -142,11 +144,14 @@ def _build(plan, config, planes, gains, plant_parameters,
                                      plant_parameters))
         plan_ports = PlanPorts(builder, plane, sources.get(plane),
                                external=external)
-        log = Logs(builder, plane, config.log_period,
-                   config.logs_signals() and not external)
+        log = (MuxedLogs if config.plant == "multibody" else Logs)(
+            builder, plane, config.log_period,
+            config.logs_signals() and not external)
         parts[plane] = _wire_plane(builder, plane, plants[plane],
                                    plan_ports, config, gains,
                                    make_controller, log)
+        if isinstance(log, MuxedLogs):
+            log.finish()
         loggers[plane], ports[plane] = log.loggers, log.ports
     diagram = builder.Build()
     diagram.set_name("ballbot_closed_loop")
@@ -222,10 +227,12 @@ def add_plants(builder, plane, planes, config, parameters):
 
 def _add_multibody(builder, planes, config, parameters):
     """The 3D MultibodyPlant "plant_multibody" serving both planes (an
-    unbuilt plane gets zero torque and push)."""
+    unbuilt plane gets zero torque and push).  With the digital PID
+    cascade (or no controller) the loop has no continuous state: the
+    plant is built discrete_only."""
     plant = builder.AddNamedSystem("plant_multibody", BallbotMultibody(
-        parameters, MultibodyParameters(
-            floor_friction=config.floor_friction)))
+        parameters, config.multibody_parameters(),
+        discrete_only=config.controller in ("pid", "none")))
     ports = {}
     for plane in PLANES:
         ports[plane] = PlantPorts(
@@ -310,7 +317,13 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
     (Eq. 15; tracking=False: phi_d = phi_p), the balancing PID on phi
     gives the torque.  With break_loop "phi_compensation", phi_c is the
     output break_out_<plane> and the sum takes the input break_in_<plane>.
-    Returns the torque OutputPort."""
+    Returns the torque OutputPort.
+
+    With plant "multibody" (discrete-time) the cascade is digital, at the
+    plant's time step (simulation/digital.py)."""
+    if config.plant == "multibody":
+        return add_digital_cascade(builder, plane, state, source, config,
+                                   gains, part, log)
     balancing = builder.AddNamedSystem(f"balancing_controller_{plane}",
                                        BalancingController(gains))
     part["balancing_controller"] = balancing
@@ -441,30 +454,6 @@ def add_push(builder, plane, plant, push):
         pusher = builder.AddNamedSystem(f"push_{plane}",
                                         ConstantVectorSource([0.0]))
     builder.Connect(pusher.get_output_port(), plant.body_force)
-
-
-class Logs:
-    """The loggers of one plane, by name ("log_<name>_<plane>"); period 0
-    logs every integrator step.  With ``enabled`` False nothing is logged
-    and ``ports`` keeps each signal's port (replayed by simulate)."""
-
-    def __init__(self, builder, plane, period, enabled=True):
-        self._builder, self._plane, self._period = builder, plane, period
-        self._enabled = enabled
-        self.loggers, self.ports = {}, {}
-
-    def add(self, name, port):
-        if not self._enabled:
-            self.ports[name] = port
-            return None
-        if self._period:
-            logger = LogVectorOutput(port, self._builder,
-                                     publish_period=self._period)
-        else:
-            logger = LogVectorOutput(port, self._builder)
-        logger.set_name(f"log_{name}_{self._plane}")
-        self.loggers[name] = logger
-        return logger
 
 
 def open_plane_diagram(config, gains, parameters, plane):
