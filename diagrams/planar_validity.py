@@ -9,7 +9,6 @@ and the lean above which the planar prediction differs by more than
 1 cm.  Prints a Markdown table and writes the figure (a long study: about
 20 3D runs of up to 31 s)."""
 
-import argparse
 import json
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from ballbot_drake.planning import (
 from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.views import pyplot, save_figure
 
-from _common import default_out, out_dir, wrote
+from _common import default_out, make_parser, number, out_dir, wrote
 
 LEANS_DEG = (np.degrees(PAPER_MAX_LEAN), 1.0, 2.0, 5.0, 7.0, 10.0)
 MOVES = {"1 m": (1.0, 0.0), "(1, 1) m": (1.0, 1.0)}
@@ -186,21 +185,31 @@ def figure(rows, path, mu):
     return save_figure(fig, path)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
+def build_parser():
+    parser = make_parser(__doc__)
     parser.add_argument("--out", default=str(default_out(__file__)),
+                        metavar="DIR",
                         help="output folder (default: %(default)s)")
-    parser.add_argument("--floor-friction", type=float, default=1.0,
+    parser.add_argument("--floor-friction", type=number(above=0.0),
+                        default=1.0, metavar="MU",
                         help="ball-floor mu of the 3D model (default "
                         "%(default)g)")
-    parser.add_argument("--leans-deg", type=float, nargs="+",
+    parser.add_argument("--leans-deg", type=number(above=0.0), nargs="+",
                         default=[round(float(v), 4) for v in LEANS_DEG],
+                        metavar="DEG",
                         help="lean limits, deg (default: %(default)s)")
-    parser.add_argument("--figure", help="the figure's path (default: "
+    parser.add_argument("--figure", metavar="FILE",
+                        help="the figure's path (default: "
                         "<out>/planar_validity.png)")
-    parser.add_argument("--from-json", help="re-plot the rows of an "
-                        "earlier run's planar_validity.json (no runs)")
-    args = parser.parse_args()
+    parser.add_argument("--from-json", metavar="FILE",
+                        help="re-plot the rows of an earlier run's "
+                        "planar_validity.json, no runs (default: none, "
+                        "run the study)")
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     out = out_dir(args.out)
     if args.from_json:
         rows = json.loads(Path(args.from_json).read_text())

@@ -21,7 +21,7 @@ SCRIPTS = sorted(p.name for p in DIAGRAMS.glob("*.py")
                  if not p.name.startswith("_"))
 #: Owned by another change: its --from-json states no default and its
 #: --floor-friction takes NaN; checked for exit 0 only until that lands.
-NOT_YET_CHECKED = {"planar_validity.py"}
+NOT_YET_CHECKED = set()
 CHECKED = [s for s in SCRIPTS if s not in NOT_YET_CHECKED]
 
 #: Options that must refuse a negative value (durations, counts, limits).
