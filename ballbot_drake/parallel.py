@@ -1,9 +1,11 @@
 """Local process pools for the embarrassingly parallel studies."""
 
+import concurrent.futures
 import contextlib
 import dataclasses
 import multiprocessing
 import os
+import threading
 import time
 
 # Each worker runs one single-threaded solve or simulation at a time; BLAS
@@ -49,16 +51,19 @@ class Failed:
 
 def ordered_map(function, items, *, workers=1, scheduler=None,
                 progress=None, timeout=None, retries=1, on_result=None,
-                connect_timeout=5.0):
+                connect_timeout=5.0, threads=False):
     """[function(item) for item in items], in order, computed in this
     process (workers = 1), on a local process pool (at most
-    len(items) processes) or on a Dask cluster (``scheduler``: an address
-    "tcp://..." or a distributed.Client).
+    len(items) processes), on local threads (``threads``: for a function
+    that releases the GIL, such as Drake's AdvanceTo without Python
+    systems) or on a Dask cluster (``scheduler``: an address "tcp://..."
+    or a distributed.Client).
 
-    ``timeout`` (s, pool and Dask only): an item running longer is
-    stopped (its pool restarted; on Dask its future cancelled) and
-    resubmitted up to ``retries`` times, then given as Failed("timed
-    out").  An item whose function raises is Failed("<error>").
+    ``timeout`` (s, threads, pool and Dask only): an item running longer
+    is stopped (its pool restarted; on Dask its future cancelled; a
+    thread cannot be stopped: it is abandoned, its result ignored, so
+    the function should bound its own time) and resubmitted up to
+    ``retries`` times, then given as Failed("timed out").  An item whose function raises is Failed("<error>").
     ``on_result(index, result)`` and ``progress(done, total)`` are called
     as results arrive.  On KeyboardInterrupt the pool's processes are
     terminated before it propagates.  A Dask scheduler not reached within
@@ -78,7 +83,8 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
         for index, item in enumerate(items):
             tracker.finish(index, _call(function, item))
     else:
-        _run_scheduled(_PoolBackend(function, min(workers, len(items))),
+        backend = _ThreadBackend if threads else _PoolBackend
+        _run_scheduled(backend(function, min(workers, len(items))),
                        items, tracker, timeout, retries)
     return [tracker.results[i] for i in range(len(items))]
 
@@ -175,6 +181,38 @@ class _PoolBackend:
         self._pool.terminate()
         self._pool.join()
         self._stack.close()
+
+
+class _ThreadBackend:
+    """Daemon threads of this process, one per item in flight; a late
+    item is abandoned (its thread runs on, its result is dropped)."""
+
+    def __init__(self, function, workers):
+        self._function, self._workers = function, workers
+
+    def slots(self):
+        return self._workers
+
+    def submit(self, item):
+        future = concurrent.futures.Future()
+
+        def work():
+            future.set_result(_call(self._function, item))
+        threading.Thread(target=work, daemon=True).start()
+        return future
+
+    def wait(self, running, seconds):
+        futures = {h: i for i, (h, _) in running.items()}
+        done, _ = concurrent.futures.wait(
+            futures, timeout=seconds,
+            return_when=concurrent.futures.FIRST_COMPLETED)
+        return [(futures[f], f.result()) for f in done]
+
+    def stop(self, running, late):
+        return []
+
+    def close(self):
+        pass
 
 
 class _DaskBackend:

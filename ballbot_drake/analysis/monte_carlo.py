@@ -1,8 +1,8 @@
 """Monte Carlo over plant parameters, initial lean and sensor noise: the
 3D move under sampled conditions, on local processes or a Dask cluster
 (ballbot_drake.parallel.ordered_map).  The planner and controllers use the
-nominal BallbotParameters; each sample's plant parameters are set in a
-fresh context of a Diagram built once per worker."""
+nominal BallbotParameters; each worker (a thread by default) builds its
+loop once and runs each sample on it (analysis/sample_runner.py)."""
 
 import dataclasses
 import json
@@ -14,16 +14,7 @@ import numpy as np
 
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
-from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import (
-    DEFAULT_SETTINGS, build_closed_loop, build_fused_closed_loop, simulate)
-
-#: The integrator of a sample: with sensor noise runge_kutta3 1e-3 (the
-#: 10 ms noise events bound the step, and Radau3's Jacobian is redone
-#: after each); without, DEFAULT_SETTINGS (radau3 1e-3: a few hundred
-#: steps, the final position within 0.005 mm of runge_kutta3 1e-5,
-#: where runge_kutta3 1e-3 is 0.007 mm off).
-NOISE_SETTINGS = dict(integrator="runge_kutta3", accuracy=1e-3)
+from ballbot_drake.analysis.sample_runner import nominal_plan, run_sample
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
@@ -48,8 +39,9 @@ class MonteCarloSpec:
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
     #: "fused" (build_fused_closed_loop, each sample's parameters
-    #: substituted into expressions generated once per worker) or
-    #: "separate" (build_closed_loop, the parameters in the context).
+    #: substituted into expressions generated once per worker, run lean)
+    #: or "separate" (build_closed_loop, the parameters in the context,
+    #: run by simulate: the reference).
     path: str = "fused"
 
 
@@ -68,63 +60,28 @@ def sample_inputs(spec, rng, nominal):
     return nominal.scaled(**factors), leans, int(rng.integers(2**31))
 
 
-_WORKER = {}
-
-
-def _init_worker(spec, target):
-    """Builds the worker's loop once: fused (a FusedTemplate: each
-    sample's loop is baked by substitution, the same numbers in every
-    process) or separate (bake_parameters False: the parameters are set
-    in the context), with or without sensor noise."""
-    p = BallbotParameters()
-    plan = plan_static_move_3d(p, (0.0, 0.0), target)
-    noise = (spec.sigma_theta, np.radians(spec.sigma_phi_deg)) \
-        if spec.sensor_noise else None
-    if spec.path == "fused":
-        _WORKER["loop"] = build_fused_closed_loop(
-            plan, sensor_noise=noise, template=True)
-    else:
-        _WORKER["loop"] = build_closed_loop(
-            plan, sensor_noise=noise, bake_parameters=False)
-    _WORKER["spec"], _WORKER["target"] = spec, target
-
-
-def _run_sample(args):
-    plant, leans, seed, key = args
-    if _WORKER.get("key") != key:
-        # Once per worker process (or in this one): build the Diagram.
-        _init_worker(*key)
-        _WORKER["key"] = key
-    loop = _WORKER["loop"]
-    settings = NOISE_SETTINGS if _WORKER["spec"].sensor_noise \
-        else DEFAULT_SETTINGS
-    m = simulate(loop, plant_parameters=plant, seed=seed, **settings,
-                 initial_states={
-                     "x": [0.0, leans[0], 0.0, 0.0],
-                     "y": [0.0, leans[1], 0.0, 0.0]}).metrics
-    target = _WORKER["target"]
-    error = float(np.hypot(m["final_position"][0] - target[0],
-                           m["final_position"][1] - target[1]))
-    return error, bool(m["fell"])
-
-
 def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
                spec=None, progress=None, scheduler=None, sample_timeout=120.0,
                results_file=None, resume=False, connect_timeout=5.0,
-               force_workers=False, sample_function=None):
+               force_workers=False, sample_function=None, threads=None):
     """The 3D move to ``target`` under sampled plant parameters, initial
     leans and sensor noise (MonteCarloSpec), on ``workers`` local
-    processes (never more than there are samples to run; at most
-    MAX_WORKERS_PER_CPU x os.cpu_count() unless ``force_workers``), or on
-    a Dask cluster when ``scheduler`` is given (an address "tcp://..."
-    reached within ``connect_timeout`` s, or a distributed.Client); each
-    worker builds the Diagram once and runs every sample in a fresh
-    context.  The same seed gives the same samples and numbers.
+    threads (``threads``; the default unless ``sample_function`` is
+    given: Drake's AdvanceTo runs without the GIL) or processes (never
+    more than there are samples to run; at most MAX_WORKERS_PER_CPU x
+    os.cpu_count() unless ``force_workers``), or on a Dask cluster when
+    ``scheduler`` is given (an address "tcp://..." reached within
+    ``connect_timeout`` s, or a distributed.Client); each worker builds
+    its loop once (sample_runner.SampleRunner).  The same seed gives the
+    same samples and numbers on any worker count, threads, processes or
+    Dask.
 
-    Faults: a sample running longer than ``sample_timeout`` s (local pool
-    and Dask; with workers = 1 the samples run in this process) is
-    resubmitted once, then reported failed ("timed out"), as is a sample
-    that raises.  ``results_file``: one JSON line per finished sample
+    Faults: a sample running longer than ``sample_timeout`` s (threads,
+    local pool and Dask; with workers = 1 the samples run in this
+    process) is resubmitted once, then reported failed ("timed out"), as
+    is a sample that raises; a sample also stops itself past 1.1 x
+    sample_timeout + 1 s (TimeoutError: a thread cannot be stopped from
+    outside).  ``results_file``: one JSON line per finished sample
     ({"index", "error_m", "fell"} or {"index", "failed"}), appended and
     flushed as each finishes; with ``resume`` the indices already there
     are not run again.  A lost Dask scheduler raises ClusterLostError
@@ -143,11 +100,16 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     done = read_results_file(results_file) if resume else {}
     todo = [i for i in range(samples) if i not in done]
     start = time.perf_counter()
-    key = (spec, tuple(target))
+    budget = None if sample_timeout is None else 1.1 * sample_timeout + 1
+    key = (spec, tuple(target), budget)
+    if threads is None:
+        threads = sample_function is None
+    if threads and sample_function is None and scheduler is None:
+        nominal_plan(target)  # here, before the threads start
     writer = _ResultsWriter(results_file)
     try:
-        ordered_map(sample_function or _run_sample,
-                    [inputs[i] + (key,) for i in todo],
+        ordered_map(sample_function or run_sample,
+                    [inputs[i] + (key,) for i in todo], threads=threads,
                     workers=workers, scheduler=scheduler, progress=progress,
                     timeout=sample_timeout, connect_timeout=connect_timeout,
                     on_result=lambda j, result: done.__setitem__(
