@@ -16,6 +16,8 @@ from ballbot_drake.analysis.robustness import max_push, mismatch_study
 from ballbot_drake.analysis.monte_carlo import (
     ClusterLostError, MonteCarloSpec, montecarlo, read_results_file,
     sample_inputs)
+from ballbot_drake.analysis.sample_runner import (
+    NOISE_SETTINGS, QUIET_SETTINGS, SampleRunner, sample_settings)
 
 __all__ = [
     "LimitCycle", "LinearModel", "LyapunovCertificate", "Margins",
@@ -25,5 +27,6 @@ __all__ = [
     "predict_friction_limit_cycle", "roa_grid", "compare",
     "matched_limits", "MonteCarloSpec", "max_push", "mismatch_study",
     "montecarlo", "friction_loop", "sample_inputs", "ClusterLostError",
-    "read_results_file",
+    "read_results_file", "NOISE_SETTINGS", "QUIET_SETTINGS",
+    "SampleRunner", "sample_settings",
 ]

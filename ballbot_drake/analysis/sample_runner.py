@@ -26,13 +26,15 @@ from ballbot_drake.simulation import (
 
 #: The integrator of a sample with sensor noise: runge_kutta3 1e-3 (the
 #: 10 ms noise events bound the step, and Radau3's Jacobian is redone
-#: after each): the final position within 0.001 mm of runge_kutta3 1e-8.
+#: after each): the final position within 0.008 mm of runge_kutta3 1e-7
+#: (max step 0.01) over 6 samples; 3e-3 is 0.10 mm off.
 NOISE_SETTINGS = dict(integrator="runge_kutta3", accuracy=1e-3,
                       max_step=0.1)
-#: Without sensor noise: runge_kutta3 1e-4 (measured faster than radau3
-#: 1e-3, whose finite-difference Jacobians cost ~30 derivative
-#: evaluations per step, and closer to runge_kutta3 1e-8: docs/
-#: analysis.md#monte-carlo).
+#: Without sensor noise: runge_kutta3 1e-4: within 0.0016 mm of
+#: runge_kutta3 1e-8 (max step 0.01) over 12 samples with 14,151
+#: derivative evaluations per sample, where radau3 1e-3 (simulate's
+#: default; ~30 evaluations per step for its finite-difference
+#: Jacobians) is 0.034 mm off with 22,149 and runge_kutta3 1e-3 0.038 mm.
 QUIET_SETTINGS = dict(integrator="runge_kutta3", accuracy=1e-4,
                       max_step=0.1)
 #: simulate()'s defaults the sample runs with.
@@ -105,8 +107,8 @@ class SampleRunner:
         without recording: the final [x, y] ball position, or None if
         it fell (|phi| past the limit or NaN at a step)."""
         loop = self.loop.rebuild(plant)
-        context, simulator = self._start(loop, RandomGenerator(int(seed)),
-                                         initial)
+        context, simulator = self.start_simulator(
+            loop, RandomGenerator(int(seed)), initial)
         stop = []
         simulator.set_monitor(_monitor(self._rows, deadline, stop))
         simulator.AdvanceTo(loop.end_time + SETTLE_TIME_S)
@@ -120,7 +122,7 @@ class SampleRunner:
         return [loop.parameters.r * (x[theta] + x[phi])
                 for theta, phi in (self._rows[p] for p in ("x", "y"))]
 
-    def _start(self, loop, generator, initial):
+    def start_simulator(self, loop, generator, initial):
         """A Simulator of ``loop`` set up as simulate() does."""
         simulator = Simulator(loop.diagram)
         context = simulator.get_mutable_context()
