@@ -63,7 +63,8 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
     is stopped (its pool restarted; on Dask its future cancelled; a
     thread cannot be stopped: it is abandoned, its result ignored, so
     the function should bound its own time) and resubmitted up to
-    ``retries`` times, then given as Failed("timed out").  An item whose function raises is Failed("<error>").
+    ``retries`` times, then given as Failed("timed out").  An item whose
+    function raises is Failed("<error>").
     ``on_result(index, result)`` and ``progress(done, total)`` are called
     as results arrive.  On KeyboardInterrupt the pool's processes are
     terminated before it propagates.  A Dask scheduler not reached within

@@ -165,8 +165,7 @@ def stages(seed, samples=4):
             loop = runner.loop.rebuild(plant)
             acc.setdefault("new: rebuild", []).append(cpu() - t)
             t = cpu()
-            context, simulator = runner.start_simulator(loop, RandomGenerator(s),
-                                               initial)
+            runner.start_simulator(loop, RandomGenerator(s), initial)
             acc.setdefault("new: Simulator + context", []).append(
                 cpu() - t)
             t = cpu()
