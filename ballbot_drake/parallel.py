@@ -67,7 +67,8 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
     function raises is Failed("<error>").
     ``on_result(index, result)`` and ``progress(done, total)`` are called
     as results arrive.  On KeyboardInterrupt the pool's processes are
-    terminated before it propagates.  A Dask scheduler not reached within
+    terminated before it propagates (threads, daemons, end their items
+    in the background).  A Dask scheduler not reached within
     ``connect_timeout`` s, or lost during the run, is a ClusterLostError
     carrying what completed."""
     items = list(items)

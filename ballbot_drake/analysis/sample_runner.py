@@ -187,16 +187,23 @@ def _monitor(rows, deadline, stop):
     return monitor
 
 
-_LOCAL = threading.local()
+_RUNNERS, _RUNNERS_LOCK = {}, threading.Lock()
 
 
 def run_sample(args):
     """montecarlo's sample function: (plant BallbotParameters, leans,
-    seed, key = (spec, target, budget_s)) -> (error m, fell), on this
-    thread's SampleRunner (built on its first sample of that key)."""
+    seed, key = (spec, target, budget_s)) -> (error m, fell), on a
+    SampleRunner of that (spec, target) not in use by another thread
+    (built when there is none: as many per process as samples ran at
+    once)."""
     plant, leans, seed, key = args
-    runner = getattr(_LOCAL, "runner", None)
-    if runner is None or _LOCAL.key != key[:2]:
-        runner = _LOCAL.runner = SampleRunner(*key[:2])
-        _LOCAL.key = key[:2]
-    return runner.run(plant, leans, seed, key[2])
+    with _RUNNERS_LOCK:
+        free = _RUNNERS.setdefault(key[:2], [])
+        runner = free.pop() if free else None
+    if runner is None:
+        runner = SampleRunner(*key[:2])
+    try:
+        return runner.run(plant, leans, seed, key[2])
+    finally:
+        with _RUNNERS_LOCK:
+            _RUNNERS[key[:2]].append(runner)
