@@ -20,7 +20,8 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import (
     PlanningError, plan_freeform_move, plan_freeform_move_3d,
     plan_static_move, plan_static_move_3d)
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, simulate)
 from ballbot_drake.views import pyplot, save_figure
 
 from _common import default_out, make_parser, number, out_dir, wrote
@@ -179,8 +180,15 @@ def figure(rows, path, mu):
     for ax, where in ((left, "best"), (right, "upper left")):
         ax.set_xlabel("peak lean of the run (planar model) [deg]")
         ax.legend(fontsize=7, loc=where)
-    fig.suptitle(f"Where the planar model holds (default gains, mu = "
-                 f"{mu:g})")
+    limits = [holds_below(rows, move, profile) for move in MOVES
+              for profile in ("sech", "free")]
+    held = ("nowhere" if None in limits else
+            f"up to a {min(limits):g} deg lean limit")
+    drive = ClosedLoopConfig.torque_limit
+    fig.suptitle(f"The planar model is within {100 * THRESHOLD_M:g} cm of "
+                 f"the 3D robot {held} (default gains, "
+                 f"{'unlimited' if drive is None else f'{drive:g} N m'} "
+                 f"drive, mu = {mu:g})")
     fig.tight_layout()
     return save_figure(fig, path)
 
