@@ -1,13 +1,28 @@
 """The plan as Drake sources: each plane's trajectories (Eq. 9 body,
-Eq. 8 ball, Eq. 14 torque) played by TrajectorySources."""
+Eq. 8 ball, Eq. 14 torque) played by TrajectorySources, the body and
+ball ones also stacked into one (stacked_plan)."""
 
 import numpy as np
 
+from pydrake.polynomial import Polynomial
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     ConstantVectorSource, MatrixGain, Multiplexer, TrajectorySource)
+from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.planning import PlaneTrajectories
+
+#: Body and ball breaks this close (s, relative above 1 s) are the same
+#: breaks (the planners' differ by rounding, ~4e-15 s).
+BREAK_TOLERANCE = 1e-9
+#: How long (s) the stacked plan's held segments last before its start
+#: and after its end (past them it is held all the same).
+HOLD_S = 1e6
+#: The rows of stacked_plan: [phi_p, phidot_p, theta_p, thetadot_p].
+STACKED_ROWS = ("phi_p", "phidot_p", "theta_p", "thetadot_p")
+#: The rows of plan_state ([theta_p, phi_p, thetadot_p, phidot_p]) in
+#: stacked_plan's.
+PLAN_STATE_ROWS = (2, 0, 3, 1)
 
 
 def plane_trajectories(plan):
@@ -22,6 +37,58 @@ def plane_trajectories(plan):
         raise TypeError(f"cannot play a plan of type "
                         f"{type(plan).__name__}")
     return plan.plane_trajectories()
+
+
+def stacked_plan(plane_plan, rows=(0, 1, 2, 3)):
+    """One PiecewisePolynomial of the plane's [phi_p, phidot_p, theta_p,
+    thetadot_p] (STACKED_ROWS; ``rows`` picks and orders them) that
+    equals the separate sources exactly: TrajectorySource(body,
+    output_derivative_order=1) and TrajectorySource(ball), segment by
+    segment (the same polynomials), held past the ends as they hold
+    (the angles and theta's rate row at their end values, phidot_p
+    zero).  ValueError if the body and ball breaks differ (beyond
+    BREAK_TOLERANCE) or they are not PiecewisePolynomials."""
+    body, ball = plane_plan.body, plane_plan.ball
+    if not all(isinstance(f, PiecewisePolynomial) for f in (body, ball)):
+        raise ValueError(
+            f"stacked_plan needs PiecewisePolynomial body and ball "
+            f"trajectories, got {type(body).__name__} and "
+            f"{type(ball).__name__}")
+    breaks = np.asarray(body.get_segment_times())
+    other = np.asarray(ball.get_segment_times())
+    if breaks.shape != other.shape or np.any(
+            np.abs(breaks - other) > BREAK_TOLERANCE * np.maximum(
+                1.0, np.abs(breaks))):
+        raise ValueError(
+            f"the body and ball trajectories have different breaks "
+            f"({breaks.size} and {other.size}); stack them only on "
+            f"shared breaks")
+    rate = body.derivative(1)
+
+    def held(t, trajectory):
+        column = trajectory.value(t)[:, 0]
+        values = [column[0], 0.0] if trajectory is body else list(column)
+        return _column([Polynomial(float(v)) for v in values])
+
+    first = [held(body.start_time(), body), held(ball.start_time(), ball)]
+    last = [held(body.end_time(), body), held(ball.end_time(), ball)]
+    segments = [np.vstack(first)]
+    for k in range(body.get_number_of_segments()):
+        segments.append(_column([
+            body.getPolynomial(k, 0, 0), rate.getPolynomial(k, 0, 0),
+            ball.getPolynomial(k, 0, 0), ball.getPolynomial(k, 1, 0)]))
+    segments.append(np.vstack(last))
+    times = np.concatenate([
+        [breaks[0] - HOLD_S], breaks[:-1],
+        [np.nextafter(breaks[-1], np.inf), breaks[-1] + HOLD_S]])
+    return PiecewisePolynomial(
+        [segment[list(rows)] for segment in segments], list(times))
+
+
+def _column(polynomials):
+    column = np.empty((len(polynomials), 1), dtype=object)
+    column[:, 0] = polynomials
+    return column
 
 
 def PlanSource(plane_plan=None, theta_hold=0.0):
@@ -78,8 +145,11 @@ def PlanSource(plane_plan=None, theta_hold=0.0):
 class PlanPorts:
     """One plane's plan in a closed-loop builder, added only as far as it
     is used: "phi_plan" (a TrajectorySource of phi_p with its rate),
-    "theta_plan", "feedforward_torque" (TrajectorySources) and
-    "plan_state" (their [theta_p, phi_p, thetadot_p, phidot_p]).  With
+    "theta_plan", "feedforward_torque" (TrajectorySources), "plan"
+    ([phi_p, phidot_p, theta_p, thetadot_p]) and "plan_state" ([theta_p,
+    phi_p, thetadot_p, phidot_p]), each of the last two ONE
+    TrajectorySource of stacked_plan (a mux of phi_plan and theta_plan
+    where the body and ball breaks differ, or without a plan).  With
     ``external`` each is instead the diagram input "<name>_<plane>" (the
     closed loop opened at its plan, for the fused path)."""
 
@@ -111,6 +181,22 @@ class PlanPorts:
     def _add(self, name):
         builder, plan = self._builder, self._plan
         system_name = f"{name}_source_{self._plane}"
+        if name in ("plan", "plan_state") and plan is not None:
+            rows = PLAN_STATE_ROWS if name == "plan_state" else (0, 1, 2, 3)
+            try:
+                trajectory = stacked_plan(plan, rows)
+            except ValueError:
+                trajectory = None  # different breaks: the mux below
+            if trajectory is not None:
+                return builder.AddNamedSystem(
+                    system_name, TrajectorySource(trajectory)
+                ).get_output_port()
+        if name == "plan":
+            mux = builder.AddNamedSystem(f"plan_mux_{self._plane}",
+                                         Multiplexer([2, 2]))
+            builder.Connect(self.port("phi_plan"), mux.get_input_port(0))
+            builder.Connect(self.port("theta_plan"), mux.get_input_port(1))
+            return mux.get_output_port()
         if name == "plan_state":
             mux = builder.AddNamedSystem(f"plan_state_mux_{self._plane}",
                                          Multiplexer([2, 2]))
