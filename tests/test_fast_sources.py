@@ -5,7 +5,8 @@ import pytest
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.planning import PlaneTrajectories, plan_static_move_3d
-from ballbot_drake.simulation import plane_trajectories, stacked_plan
+from ballbot_drake.simulation import plane_trajectories
+from ballbot_drake.simulation.sources import stacked_plan
 from ballbot_drake.simulation.sources import PLAN_STATE_ROWS
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial

@@ -17,7 +17,7 @@ from ballbot_drake.simulation.simulator import (
     DEFAULT_SETTINGS, FAST_SETTINGS, INTEGRATORS, SimulationResult,
     simulate)
 from ballbot_drake.simulation.sources import (
-    PlanPorts, PlanSource, plane_trajectories, stacked_plan)
+    PlanPorts, PlanSource, plane_trajectories)
 
 from ballbot_drake.simulation.navigation import (
     executed_path, run_arc_corridor, run_navigation)
@@ -33,5 +33,4 @@ __all__ = [
     "FAST_SETTINGS", "PlanPorts", "LeanSymbolicPlant",
     "build_fused_closed_loop", "fused_expressions",
     "executed_path", "run_arc_corridor", "run_navigation",
-    "stacked_plan",
 ]
