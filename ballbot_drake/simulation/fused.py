@@ -18,7 +18,7 @@ from pydrake.common import RandomDistribution
 from pydrake.symbolic import Expression, MakeVectorVariable
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
-    Demultiplexer, MatrixGain, Multiplexer, RandomSource,
+    Demultiplexer, LogVectorOutput, MatrixGain, Multiplexer, RandomSource,
     SymbolicVectorSystem)
 
 from ballbot_drake.model import (
@@ -149,14 +149,81 @@ class FusedTemplate:
             config, gains, BallbotParameters(), plane,
             parameters_in_context=True) for plane in planes}
 
-    def baked(self, plane, parameters):
+    def inputs(self, plane):
+        """The plane's input variables (fused_expressions' order)."""
+        return self._planes[plane][1]
+
+    def baked(self, plane, parameters, fixed=None):
         """fused_expressions(config, gains, parameters, plane) by
-        substitution (no parameter variables)."""
+        substitution (no parameter variables); ``fixed``: {input
+        variable: value} substituted in the same pass."""
         x, u, xdot, y, rows, params = self._planes[plane]
         values = {v: Expression(float(value)) for v, value in
                   zip(params, parameters.to_vector())}
+        values.update(fixed or {})
         return (x, u, np.array([e.Substitute(values) for e in xdot]),
                 np.array([e.Substitute(values) for e in y]), rows, [])
+
+
+#: The fused system's output: the plant state, then these signals, then
+#: the plan it is fed ([phi_p, phidot_p, theta_p, thetadot_p]).
+FUSED_SIGNALS = (("state", 4), ("torque", 1), ("phi_compensation", 1),
+                 ("phi_desired", 2), ("phi_plan", 2), ("theta_plan", 2))
+
+
+def fused_plane_system(config, gains, parameters, plane,
+                       parameters_in_context=False, template=None):
+    """The SymbolicVectorSystem of one plane's fused loop and its plant
+    state rows: fused_expressions (or the template's), the push input F
+    substituted by 0 where the plane has no push (its input is then the
+    stacked plan [phi_p, phidot_p, theta_p, thetadot_p] alone, else
+    [plan, F, noise] as configured), its output FUSED_SIGNALS (the plan
+    echoed, so one logger records the run)."""
+    if template is not None and not parameters_in_context:
+        x, u, xdot, y, rows, params = template.baked(
+            plane, parameters,
+            _push_free(config, plane, template.inputs(plane)))
+    else:
+        x, u, xdot, y, rows, params = fused_expressions(
+            config, gains, parameters, plane, parameters_in_context)
+        fixed = _push_free(config, plane, u)
+        if fixed:
+            xdot = np.array([e.Substitute(fixed) for e in xdot])
+            y = np.array([e.Substitute(fixed) for e in y])
+    if config.push.get(plane) is None:
+        u = np.delete(u, 4)  # F
+    output = np.concatenate([y, [Expression(v) for v in u[:4]]])
+    return SymbolicVectorSystem(state=x, input=u, parameter=params,
+                                dynamics=xdot, output=output), rows
+
+
+def _push_free(config, plane, u):
+    """{F: 0} (F = u[4]) if the plane has no push, else {}."""
+    if config.push.get(plane) is not None:
+        return {}
+    return {u[4]: Expression(0.0)}
+
+
+class LogRows:
+    """Rows of a VectorLogSink's log, read like a logger (FindLog)."""
+
+    def __init__(self, logger, rows):
+        self.logger, self.rows = logger, rows
+
+    def FindLog(self, context):
+        log = self.logger.FindLog(context)
+        return _RowsLog(log.sample_times(), log.data()[self.rows])
+
+
+class _RowsLog:
+    def __init__(self, times, data):
+        self._times, self._data = times, data
+
+    def sample_times(self):
+        return self._times
+
+    def data(self):
+        return self._data
 
 
 class FusedPlant:
@@ -213,6 +280,23 @@ class FusedPlant:
                              "simulate(plant_parameters=...) rebuilds it")
 
 
+def fused_refusal(config):
+    """Why ``config`` has no fused path ("" if it has one): the fused loop
+    is the PID cascade with tracking around the smoothed symbolic plant,
+    without feedforward, control_period, break_loop or
+    disturbance_input."""
+    refused = [(config.controller != "pid",
+                f"controller {config.controller!r}"),
+               (not config.tracking, "tracking off"),
+               (config.feedforward, "feedforward"),
+               (config.plant != "symbolic", f"plant {config.plant!r}"),
+               (bool(config.control_period), "control_period"),
+               (bool(config.break_loop), "break_loop"),
+               (config.disturbance_input, "disturbance_input")]
+    given = [name for wrong, name in refused if wrong]
+    return f"got {', '.join(given)}" if given else ""
+
+
 def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                             gains=None, plant_parameters=None,
                             parameters_in_context=False, template=None,
@@ -220,9 +304,12 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     """The closed loop of build_closed_loop (the PID cascade, tracking,
     optional torque_limit, push and sensor_noise) with each plane's loop
     ONE generated SymbolicVectorSystem "fused_loop_<plane>"
-    (fused_expressions), fed by the plan's TrajectorySources, the push
-    and the noise source; a ClosedLoop that simulate runs like the
-    separate one (same logs and metrics, same state order per plane).
+    (fused_plane_system), fed by ONE TrajectorySource of the stacked
+    plan (sources.stacked_plan; a mux with the push and the noise source
+    where configured) and logged by ONE VectorLogSink; a ClosedLoop that
+    simulate runs like the separate one (same logs and metrics, same
+    state order per plane).  fused_refusal(config) says why a config
+    cannot be fused (ValueError here).
     The parameters are baked in (simulate(plant_parameters=...) then
     rebuilds), or with parameters_in_context the system's numeric
     parameter (the BallbotParameters vector; simulate writes it).
@@ -239,50 +326,33 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     sources = plane_trajectories(plan) if plan is not None else {}
     planes = tuple(planes or sources or ("x",))
     config.validate(planes, has_plan=plan is not None)
-    if config.controller != "pid" or config.control_period or (
-            config.break_loop or config.disturbance_input or
-            config.plant != "symbolic"):
-        raise ValueError("the fused path is the PID cascade around the "
-                         "smoothed plant (no control_period, break_loop, "
-                         "disturbance_input)")
+    reason = fused_refusal(config)
+    if reason:
+        raise ValueError(f"the fused path is the PID cascade with tracking "
+                         f"around the smoothed symbolic plant; {reason}")
     gains = gains or ControllerGains()
     parameters = plant_parameters or BallbotParameters()
     if template is True:
         template = FusedTemplate(config, gains, planes)
     builder = DiagramBuilder()
-    parts, loggers, ports = {}, {}, {}
+    parts, loggers = {}, {}
     for plane in planes:
-        if template is not None and not parameters_in_context:
-            x, u, xdot, y, rows, params = template.baked(plane, parameters)
-        else:
-            x, u, xdot, y, rows, params = fused_expressions(
-                config, gains, parameters, plane, parameters_in_context)
-        core = builder.AddNamedSystem(f"fused_loop_{plane}",
-                                      SymbolicVectorSystem(
-            state=x, input=u, parameter=params, dynamics=xdot, output=y))
-        plan_ports = PlanPorts(builder, plane, sources.get(plane))
-        split = builder.AddNamedSystem(f"fused_signals_{plane}",
-                                       Demultiplexer([4, 1, 1, 2]))
-        builder.Connect(core.get_output_port(), split.get_input_port())
-        builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
-        _feed_fused(builder, plane, core, plan_ports, config)
-        log = separate.Logs(builder, plane, config.log_period,
-                            config.logs_signals())
-        for name, port in (("state", 0), ("torque", 1),
-                           ("phi_compensation", 2), ("phi_desired", 3)):
-            log.add(name, split.get_output_port(port))
-        for name in ("phi_plan", "theta_plan"):
-            log.add(name, plan_ports.port(name))
+        system, rows = fused_plane_system(config, gains, parameters, plane,
+                                          parameters_in_context, template)
+        core = builder.AddNamedSystem(f"fused_loop_{plane}", system)
+        _feed_fused(builder, plane, core, PlanPorts(
+            builder, plane, sources.get(plane), theta_hold=0.0), config)
+        loggers[plane] = _export_and_log(builder, plane, core,
+                                         config.log_period)
         parts[plane] = {"plant": FusedPlant(core, rows, parameters,
                                             parameters_in_context),
                         "fused_loop": core}
-        loggers[plane], ports[plane] = log.loggers, log.ports
     diagram = builder.Build()
     diagram.set_name("ballbot_fused_closed_loop")
     loop = separate.ClosedLoop(
         diagram=diagram, planes=parts, loggers=loggers,
         end_time=max((s.end_time for s in sources.values()), default=0.0),
-        parameters=parameters, config=config, signal_ports=ports)
+        parameters=parameters, config=config)
     if not parameters_in_context:
         loop.rebuild = lambda p: build_fused_closed_loop(
             plan, config=config, planes=planes, gains=gains,
@@ -290,22 +360,49 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     return loop
 
 
+def _export_and_log(builder, plane, core, log_period):
+    """Exports the plant state as state_<plane> and logs the fused
+    system's whole output with ONE VectorLogSink (every step with
+    log_period 0); returns {name: LogRows} of FUSED_SIGNALS."""
+    split = builder.AddNamedSystem(f"fused_signals_{plane}", Demultiplexer(
+        [size for _, size in FUSED_SIGNALS]))
+    builder.Connect(core.get_output_port(), split.get_input_port())
+    builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
+    if log_period:
+        logger = LogVectorOutput(core.get_output_port(), builder,
+                                 publish_period=log_period)
+    else:
+        logger = LogVectorOutput(core.get_output_port(), builder)
+    logger.set_name(f"log_fused_{plane}")
+    logs, row = {}, 0
+    for name, size in FUSED_SIGNALS:
+        logs[name] = LogRows(logger, slice(row, row + size))
+        row += size
+    return logs
+
+
 def _feed_fused(builder, plane, core, plan_ports, config):
-    """The fused system's input [phi_plan, theta_plan, F, noise]: the
-    plan's sources, the push (add_push) and the RandomSource."""
+    """The fused system's input: the stacked plan alone (PlanPorts'
+    "plan") or, with a push or sensor noise, [plan, F (add_push), noise
+    (a RandomSource of 2 unit normals every 10 ms)] through a mux."""
     from ballbot_drake.simulation import builder as separate
     noise = config.sensor_noise is not None
-    mux = builder.AddNamedSystem(f"fused_input_{plane}", Multiplexer(
-        [2, 2, 1] + ([2] if noise else [])))
+    push = config.push.get(plane)
+    if push is None and not noise:
+        plan_ports.connect("plan", core.get_input_port())
+        return
+    sizes = [4] + ([1] if push is not None else []) + ([2] if noise else [])
+    mux = builder.AddNamedSystem(f"fused_input_{plane}", Multiplexer(sizes))
     builder.Connect(mux.get_output_port(), core.get_input_port())
-    plan_ports.connect("phi_plan", mux.get_input_port(0))
-    plan_ports.connect("theta_plan", mux.get_input_port(1))
-    separate.add_push(builder, plane, _Port(mux.get_input_port(2)),
-                      config.push.get(plane))
+    plan_ports.connect("plan", mux.get_input_port(0))
+    if push is not None:
+        separate.add_push(builder, plane, _Port(mux.get_input_port(1)),
+                          push)
     if noise:
         source = builder.AddNamedSystem(f"sensor_noise_{plane}", RandomSource(
             RandomDistribution.kGaussian, 2, 0.01))
-        builder.Connect(source.get_output_port(), mux.get_input_port(3))
+        builder.Connect(source.get_output_port(),
+                        mux.get_input_port(len(sizes) - 1))
 
 
 class _Port:

@@ -149,7 +149,8 @@ class PlanPorts:
     ([phi_p, phidot_p, theta_p, thetadot_p]) and "plan_state" ([theta_p,
     phi_p, thetadot_p, phidot_p]), each of the last two ONE
     TrajectorySource of stacked_plan (a mux of phi_plan and theta_plan
-    where the body and ball breaks differ, or without a plan).  With
+    where the body and ball breaks differ).  Without a plan each is a
+    ConstantVectorSource (phi_p = 0, theta_p = theta_hold).  With
     ``external`` each is instead the diagram input "<name>_<plane>" (the
     closed loop opened at its plan, for the fused path)."""
 
@@ -191,13 +192,13 @@ class PlanPorts:
                 return builder.AddNamedSystem(
                     system_name, TrajectorySource(trajectory)
                 ).get_output_port()
-        if name == "plan":
+        if name == "plan" and plan is not None:
             mux = builder.AddNamedSystem(f"plan_mux_{self._plane}",
                                          Multiplexer([2, 2]))
             builder.Connect(self.port("phi_plan"), mux.get_input_port(0))
             builder.Connect(self.port("theta_plan"), mux.get_input_port(1))
             return mux.get_output_port()
-        if name == "plan_state":
+        if name == "plan_state" and plan is not None:
             mux = builder.AddNamedSystem(f"plan_state_mux_{self._plane}",
                                          Multiplexer([2, 2]))
             order = builder.AddNamedSystem(
@@ -210,7 +211,9 @@ class PlanPorts:
             return order.get_output_port()
         if plan is None:
             value = {"phi_plan": [0.0, 0.0], "theta_plan": [self._hold, 0.0],
-                     "feedforward_torque": [0.0]}[name]
+                     "feedforward_torque": [0.0],
+                     "plan": [0.0, 0.0, self._hold, 0.0],
+                     "plan_state": [self._hold, 0.0, 0.0, 0.0]}[name]
             system = ConstantVectorSource(value)
         elif name == "phi_plan":
             system = TrajectorySource(plan.body, output_derivative_order=1)
