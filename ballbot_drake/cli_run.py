@@ -137,6 +137,11 @@ def run_config(args, name, scenario, gains, plant_parameters):
 
 
 def simulate_command(args):
+    """The simulate command.  --fast: FAST_SETTINGS, and the fused path
+    (design "auto": each plane's loop one generated system) where the
+    configuration has one (the PID cascade with tracking around the
+    symbolic plant, no feedforward), else the lean diagram; the JSON's
+    config names the design run."""
     from ballbot_drake.simulation import FAST_SETTINGS, run_scenario
     if args.fast:
         args.integrator = FAST_SETTINGS["integrator"]
@@ -162,14 +167,17 @@ def simulate_command(args):
             scenario, parameters=p, plant_parameters=plant_p, gains=gains,
             fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
             accuracy=args.accuracy, max_step=args.max_step,
+            design="auto" if args.fast else "lean",
             initial_states={"x": [0.0, math.radians(args.initial_lean_deg),
                                   0.0, 0.0]}
             if args.initial_lean_deg else None)
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
+    design = metrics.pop("design")
     headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
     metrics["config"] = run_config(args, name, scenario, gains,
                                    plant_p)
+    metrics["config"]["design"] = design
     metrics["files"] = [str(f) for f in write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))

@@ -9,6 +9,7 @@ from ballbot_drake.planning import plan_static_move
 from ballbot_drake.simulation import (
     ClosedLoopConfig, build_closed_loop, build_fused_closed_loop,
     fused_expressions, simulate)
+from ballbot_drake.simulation import simulator
 from ballbot_drake.simulation.builder import open_plane_diagram
 from pydrake.symbolic import Evaluate
 
@@ -40,7 +41,10 @@ def test_fused_derivatives_equal_the_separate_diagram(noise):
         np.testing.assert_allclose(fused, separate, rtol=1e-12, atol=1e-12)
 
 
-def test_fused_path_equals_the_separate_one():
+def test_fused_path_equals_the_separate_one(monkeypatch):
+    # In one AdvanceTo, as the separate loop (chunk boundaries perturb a
+    # tight run's steps: 1e-7 then takes 20x more).
+    monkeypatch.setattr(simulator, "CHUNK_S", np.inf)
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
     runs = [simulate(loop, accuracy=1e-7, max_step=0.01).metrics

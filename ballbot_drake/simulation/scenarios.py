@@ -26,7 +26,14 @@ from ballbot_drake.planning import (
     plan_static_move_3d, plan_waypoints)
 from ballbot_drake.simulation.builder import build_closed_loop
 from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.fused import (
+    build_fused_closed_loop, fused_refusal)
 from ballbot_drake.simulation.simulator import simulate
+
+#: run_plan's designs: "lean" (build_closed_loop), "fused"
+#: (build_fused_closed_loop) and "auto" (fused where the configuration
+#: has a fused path, fused_refusal, else lean).
+DESIGNS = ("lean", "fused", "auto")
 
 BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 
@@ -202,19 +209,35 @@ def scenario_names(filename):
 
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
-             plant_parameters=None, settle=8.0, details=None,
+             plant_parameters=None, settle=8.0, details=None, design=None,
              **simulate_options):
     """Simulates ``plan`` in the closed loop of ``config`` (controllers on
     ``parameters``, the robot ``plant_parameters``, default the same)
-    for the plan and ``settle`` s more.  The metrics add target_position,
-    ``details`` (a dict) and final_error_m (m, to the target).  Returns
-    (metrics, SimulationResult, plan)."""
+    for the plan and ``settle`` s more, built as ``design`` (one of
+    DESIGNS; None: "lean", and the metrics do not name it).  The metrics
+    add target_position, ``details`` (a dict), design (the one built,
+    when given) and final_error_m (m, to the target).  Returns (metrics,
+    SimulationResult, plan)."""
     p = parameters or BallbotParameters()
-    loop = build_closed_loop(plan, config=config, gains=gains,
-                             plant_parameters=plant_parameters or p,
-                             controller_parameters=p)
+    config = config or ClosedLoopConfig()
+    built = "lean" if design is None else design
+    if built not in DESIGNS:
+        raise ValueError(f"unknown design {design!r}; expected one of "
+                         f"{DESIGNS}")
+    if built == "auto":
+        built = "lean" if fused_refusal(config) else "fused"
+    if built == "fused":
+        loop = build_fused_closed_loop(
+            plan, config=config, gains=gains,
+            plant_parameters=plant_parameters or p)
+    else:
+        loop = build_closed_loop(plan, config=config, gains=gains,
+                                 plant_parameters=plant_parameters or p,
+                                 controller_parameters=p)
     result = simulate(loop, settle_time=settle, **simulate_options)
     metrics = dict(result.metrics)
+    if design is not None:
+        metrics["design"] = built
     metrics["target_position"] = list(target)
     metrics.update(details or {})
     metrics["final_error_m"] = float(np.hypot(
@@ -227,8 +250,9 @@ def run_scenario(scenario, *, parameters=None, plant_parameters=None,
                  gains=None, details=None, **simulate_options):
     """Plans and runs a Scenario: the plan on ``parameters`` (default
     Table I), the robot ``plant_parameters`` (default: the scenario's
-    plant_scale on ``parameters``), ``gains`` (default: the scenario's).
-    The metrics add plan_tf_s, profile and ``details``."""
+    plant_scale on ``parameters``), ``gains`` (default: the scenario's);
+    simulate_options may hold run_plan's design.  The metrics add
+    plan_tf_s, profile and ``details``."""
     p = parameters or BallbotParameters()
     plan = scenario.plan(p)
     return run_plan(

@@ -131,7 +131,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    min(context.get_time(),
                                        run["fell_at"] or np.inf),
-                                   integrator.get_num_steps_taken()))
+                                   run["steps"]))
     for plant in {id(p["plant"]): p["plant"]
                   for p in closed_loop.planes.values()}.values():
         result.metrics.update(plant.run_metrics(context))
@@ -212,14 +212,24 @@ def state_indices(closed_loop):
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
             deadline):
-    """Advances to t_final in one AdvanceTo.  A monitor records the
-    diagram's continuous state at every step (Drake's dense output would
-    be the C++ way, but with Radau3 it aborts on a rejected first step in
-    pydrake 1.51, and stopping in chunks adds a step per chunk), ends the
-    run at the first step with |phi| > the limit (or NaN) in any plane
-    (the fall time is the crossing interpolated in that step) and keeps
-    the budget (RuntimeError naming max_steps / max_wall_s).  Returns
-    {"times", "states" (columns), "index": state_indices, "fell_at"}."""
+    """Advances to t_final, ending the run at the first step with |phi|
+    > the limit (or NaN) in any plane (the fall time is the crossing
+    interpolated in that step) and keeping the budget (RuntimeError
+    naming max_steps / max_wall_s).  A loop that logs its state in C++
+    (a "state" logger in every plane: the fused path, or a loop that
+    logs its signals) advances in chunks (advance_in_chunks), checked
+    between them; otherwise (the lean diagram, whose signals are
+    replayed from the diagram's whole state, or a separate loop that
+    logs its signals: with a sample-and-hold a fallen robot can spin up
+    and take millions of steps before a chunk ends) a Python monitor
+    records the continuous state at every step (Drake's dense output would be
+    the C++ way, but with Radau3 it aborts on a rejected first step in
+    pydrake 1.51).  Returns {"times", "states" (columns; None when
+    logged), "index": state_indices, "fell_at", "steps"}."""
+    if _chunked(closed_loop):
+        return advance_in_chunks(simulator, closed_loop, t_final,
+                                 np.radians(fall_limit_deg), max_steps,
+                                 deadline)
     index = state_indices(closed_loop)
     read_phi = _phi_reader(closed_loop, index)
     limit = np.radians(fall_limit_deg)
@@ -254,7 +264,82 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
         fell_at, states[:, -1] = _crossing(times, states, phi_rows, limit)
         times[-1] = fell_at
     return {"times": times, "states": states, "index": index,
-            "fell_at": fell_at}
+            "fell_at": fell_at,
+            "steps": simulator.get_integrator().get_num_steps_taken()}
+
+
+def _chunked(closed_loop):
+    """Whether advance() runs the loop in chunks (see there)."""
+    planes = closed_loop.planes
+    if not all("state" in closed_loop.loggers.get(plane, {})
+               for plane in planes) or closed_loop.config.log_period:
+        return False
+    return all("fused_loop" in planes[plane] for plane in planes) or (
+        state_indices(closed_loop) is None)
+
+
+#: advance_in_chunks' chunk (s of simulated time): boundaries on a grid
+#: of CHUNK_S from the start (an AdvanceTo per chunk; docs/benchmarks.md
+#: measures what chunking costs in steps).
+CHUNK_S = 2.0
+#: A chunk that took more steps than this shortens the next in
+#: proportion (deterministic: the step count, not the wall time), so the
+#: budget is checked about every CHUNK_STEPS steps.
+CHUNK_STEPS = 4096
+#: Once a chunk's largest |phi| passes NEAR_FALL of the fall limit the
+#: chunks shorten to NEAR_FALL_CHUNK_S (s), so a run that falls is not
+#: simulated long past the fall (a fallen robot can spin up and take
+#: millions of steps).
+NEAR_FALL, NEAR_FALL_CHUNK_S = 0.1, 0.02
+
+
+def advance_in_chunks(simulator, closed_loop, t_final, limit, max_steps,
+                      deadline):
+    """advance() for a loop whose "state" loggers record every step:
+    AdvanceTo in chunks (CHUNK_S; shorter after a chunk of more than
+    CHUNK_STEPS steps or near a fall, NEAR_FALL), no Python in the loop; between chunks the new
+    samples' phi are checked against ``limit`` (rad; NaN falls too), the
+    steps against max_steps and the clock against ``deadline``.  A fall
+    ends the run; its time is the crossing interpolated between the
+    samples around it (the logs end there)."""
+    context = simulator.get_context()
+    integrator = simulator.get_integrator()
+    logs = [closed_loop.loggers[plane]["state"]
+            for plane in closed_loop.planes]
+    start, chunk, checked, steps = context.get_time(), CHUNK_S, 0, 0
+    while context.get_time() < t_final:
+        now = context.get_time()
+        k = np.floor((now - start) / chunk + 1e-9) + 1
+        simulator.AdvanceTo(min(t_final, start + k * chunk))
+        taken = integrator.get_num_steps_taken() - steps
+        steps += taken
+        found = [log.FindLog(context) for log in logs]
+        times = found[0].sample_times()
+        phi = np.vstack([f.data()[1] for f in found])
+        over = ~np.all(np.abs(phi[:, checked:]) <= limit, axis=0)
+        if np.any(over):
+            k = checked + int(np.argmax(over))
+            states = np.vstack([f.data()[:, max(k - 1, 0):k + 1]
+                                for f in found])
+            fell_at, _ = _crossing(times[max(k - 1, 0):k + 1], states,
+                                   list(range(1, states.shape[0], 4)),
+                                   limit)
+            return {"times": None, "states": None, "index": None,
+                    "fell_at": fell_at, "steps": k}
+        checked = phi.shape[1]
+        if steps > max_steps or time.perf_counter() > deadline:
+            reason = (f"more than max_steps = {max_steps} steps"
+                      if steps > max_steps else
+                      "over its wall-time budget max_wall_s")
+            raise RuntimeError(f"simulate stopped at t = "
+                               f"{context.get_time():g} s: {reason}")
+        wanted = min(CHUNK_S, CHUNK_S * CHUNK_STEPS / max(taken, 1))
+        if np.max(np.abs(phi[:, -(taken + 1):])) > NEAR_FALL * limit:
+            wanted = min(wanted, NEAR_FALL_CHUNK_S)
+        if wanted != chunk:
+            start, chunk = context.get_time(), max(wanted, MIN_MAX_STEP)
+    return {"times": None, "states": None, "index": None, "fell_at": None,
+            "steps": steps}
 
 
 def _phi_reader(closed_loop, index):
