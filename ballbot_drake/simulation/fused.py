@@ -364,8 +364,9 @@ def _export_and_log(builder, plane, core, log_period):
     """Exports the plant state as state_<plane> and logs the fused
     system's whole output with ONE VectorLogSink (every step with
     log_period 0); returns {name: LogRows} of FUSED_SIGNALS."""
-    split = builder.AddNamedSystem(f"fused_signals_{plane}", Demultiplexer(
-        [size for _, size in FUSED_SIGNALS]))
+    state = FUSED_SIGNALS[0][1]  # a two-way split: fewer trackers
+    split = builder.AddNamedSystem(f"fused_state_{plane}", Demultiplexer(
+        [state, core.get_output_port().size() - state]))
     builder.Connect(core.get_output_port(), split.get_input_port())
     builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
     if log_period:
