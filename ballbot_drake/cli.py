@@ -237,7 +237,11 @@ def _add_simulate_command(sub):
     sim.add_argument("--fast", action="store_true", help="the fast "
                      "integration preset: " + ", ".join(
                          f"{k} {v}" for k, v in FAST_SETTINGS.items())
-                     + " (replaces the three options above)")
+                     + " (replaces the three options above), run on the "
+                     "fused path (each plane's loop one generated system) "
+                     "where the configuration has one (PID with tracking, "
+                     "symbolic plant, no feedforward), else the lean "
+                     "diagram; the JSON config names it (\"design\")")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
                      "the planner and controllers use (default: Table I)")
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
