@@ -1,8 +1,8 @@
 """One Monte Carlo sample, run lean: the fused closed loop (generated
 once per worker, each sample's plant parameters baked in by
-substitution), no loggers, no replay, one AdvanceTo with a small
-per-step monitor (fall and wall-time budget only), and only the final
-ball position read back.  A sample that falls is run again with
+substitution), advanced as simulate() advances it (simulation.advance:
+chunks, no Python per step, the fall and the budget checked between
+chunks), no metrics, and only the final ball position read back.  A sample that falls is run again with
 simulate(), whose interpolated fall is the reported result; the
 "separate" path is simulate() on the separate-systems Diagram (the
 reference).  Either way the run is simulate()'s integration: the same
@@ -16,13 +16,12 @@ import numpy as np
 
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import EventStatus
 
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import (
-    build_closed_loop, build_fused_closed_loop, plane_trajectories,
-    simulate)
+    MAX_STEPS, advance, build_closed_loop, build_fused_closed_loop,
+    plane_trajectories, simulate)
 
 #: The integrator of a sample with sensor noise: runge_kutta3 1e-3 (the
 #: 10 ms noise events bound the step, and Radau3's Jacobian is redone
@@ -103,20 +102,22 @@ class SampleRunner:
                               position[1] - self.target[1]))
 
     def _advance(self, plant, initial, seed, deadline):
-        """simulate()'s run of the fused loop baked for ``plant``,
-        without recording: the final [x, y] ball position, or None if
-        it fell (|phi| past the limit or NaN at a step)."""
+        """simulate()'s run of the fused loop baked for ``plant``
+        (simulation.advance, the same chunks and steps), without its
+        metrics: the final [x, y] ball position, or None if it fell
+        (|phi| past the limit or NaN)."""
         loop = self.loop.rebuild(plant)
         context, simulator = self.start_simulator(
             loop, RandomGenerator(int(seed)), initial)
-        stop = []
-        simulator.set_monitor(_monitor(self._rows, deadline, stop))
-        simulator.AdvanceTo(loop.end_time + SETTLE_TIME_S)
-        simulator.clear_monitor()
-        if stop and stop[0] == "budget":
-            raise TimeoutError("timed out (over the sample's wall-time "
-                               "budget)")
-        if stop:
+        try:
+            run = advance(simulator, loop, loop.end_time + SETTLE_TIME_S,
+                          FALL_LIMIT_DEG, MAX_STEPS, deadline)
+        except RuntimeError as e:
+            if "max_wall_s" in str(e):
+                raise TimeoutError("timed out (over the sample's "
+                                   "wall-time budget)") from e
+            raise
+        if run["fell_at"] is not None:
             return None
         x = context.get_continuous_state_vector().CopyToVector()
         return [loop.parameters.r * (x[theta] + x[phi])
@@ -164,27 +165,6 @@ def _state_rows(loop):
     context.SetContinuousState(np.arange(n, dtype=float))
     return {plane: tuple(int(v) for v in loop.diagram.GetOutputPort(
         f"state_{plane}").Eval(context)[:2]) for plane in loop.planes}
-
-
-def _monitor(rows, deadline, stop):
-    """The per-step monitor: stops at |phi| > FALL_LIMIT_DEG (or NaN) in
-    any plane of ``rows``, and past ``deadline`` (checked every 256 steps)."""
-    limit = np.radians(FALL_LIMIT_DEG)
-    phi = [phi for _, phi in rows.values()]
-    nothing = EventStatus.DidNothing()
-    count = [0]
-
-    def monitor(root):
-        x = root.get_continuous_state_vector()
-        if not all(abs(x.GetAtIndex(i)) <= limit for i in phi):
-            stop.append("fell")
-            return EventStatus.ReachedTermination(None, "fell")
-        count[0] += 1
-        if count[0] % 256 == 0 and time.perf_counter() > deadline:
-            stop.append("budget")
-            return EventStatus.ReachedTermination(None, "budget")
-        return nothing
-    return monitor
 
 
 _RUNNERS, _RUNNERS_LOCK = {}, threading.Lock()

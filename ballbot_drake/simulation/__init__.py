@@ -14,8 +14,8 @@ from ballbot_drake.simulation.scenarios import (
     run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
-    DEFAULT_SETTINGS, FAST_SETTINGS, INTEGRATORS, SimulationResult,
-    simulate)
+    DEFAULT_SETTINGS, FAST_SETTINGS, INTEGRATORS, MAX_STEPS,
+    SimulationResult, advance, simulate)
 from ballbot_drake.simulation.sources import (
     PlanPorts, PlanSource, plane_trajectories, stacked_plan)
 
@@ -33,5 +33,5 @@ __all__ = [
     "FAST_SETTINGS", "PlanPorts", "LeanSymbolicPlant",
     "build_fused_closed_loop", "fused_expressions",
     "executed_path", "run_arc_corridor", "run_navigation",
-    "stacked_plan",
+    "stacked_plan", "advance", "MAX_STEPS",
 ]
