@@ -24,6 +24,7 @@ from pydrake.systems.primitives import (
 from ballbot_drake.model import (
     BallbotParameters, DiagramPlantInterface, ModelCoefficients)
 from ballbot_drake.model import dynamics
+from ballbot_drake.simulation.logs import RowsLogger
 
 
 class LeanSymbolicPlant(Diagram, DiagramPlantInterface):
@@ -204,28 +205,6 @@ def _push_free(config, plane, u):
     return {u[4]: Expression(0.0)}
 
 
-class LogRows:
-    """Rows of a VectorLogSink's log, read like a logger (FindLog)."""
-
-    def __init__(self, logger, rows):
-        self.logger, self.rows = logger, rows
-
-    def FindLog(self, context):
-        log = self.logger.FindLog(context)
-        return _RowsLog(log.sample_times(), log.data()[self.rows])
-
-
-class _RowsLog:
-    def __init__(self, times, data):
-        self._times, self._data = times, data
-
-    def sample_times(self):
-        return self._times
-
-    def data(self):
-        return self._data
-
-
 class FusedPlant:
     """A fused plane's stand-in for its plant in ClosedLoop.planes: the
     SymbolicVectorSystem, whose state rows ``rows`` are the plant's."""
@@ -363,7 +342,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
 def _export_and_log(builder, plane, core, log_period):
     """Exports the plant state as state_<plane> and logs the fused
     system's whole output with ONE VectorLogSink (every step with
-    log_period 0); returns {name: LogRows} of FUSED_SIGNALS."""
+    log_period 0); returns {name: RowsLogger} of FUSED_SIGNALS."""
     state = FUSED_SIGNALS[0][1]  # a two-way split: fewer trackers
     split = builder.AddNamedSystem(f"fused_state_{plane}", Demultiplexer(
         [state, core.get_output_port().size() - state]))
@@ -377,7 +356,7 @@ def _export_and_log(builder, plane, core, log_period):
     logger.set_name(f"log_fused_{plane}")
     logs, row = {}, 0
     for name, size in FUSED_SIGNALS:
-        logs[name] = LogRows(logger, slice(row, row + size))
+        logs[name] = RowsLogger(logger, slice(row, row + size))
         row += size
     return logs
 

@@ -69,22 +69,27 @@ class MuxedLogs(Logs):
 
 
 class RowsLogger:
-    """Some rows of a MuxedLogs' logger, read as a logger of their own:
-    FindLog(context) gives sample_times() and data() of those rows."""
+    """Some rows of a logger, read as a logger of their own:
+    FindLog(context) gives a LogData of those rows.  ``source`` is a
+    VectorLogSink or a MuxedLogs (whose logger is wired at finish)."""
 
-    def __init__(self, logs, rows):
-        self._logs, self._rows = logs, rows
+    def __init__(self, source, rows):
+        self._source, self._rows = source, rows
 
     def FindLog(self, context):
-        return _Rows(self._logs.logger.FindLog(context), self._rows)
+        logger = getattr(self._source, "logger", self._source)
+        log = logger.FindLog(context)
+        return LogData(log.sample_times(), log.data()[self._rows])
 
 
-class _Rows:
-    def __init__(self, log, rows):
-        self._log, self._rows = log, rows
+class LogData:
+    """A log's sample_times() and data() (as a VectorLog gives them)."""
+
+    def __init__(self, times, data):
+        self._times, self._data = times, data
 
     def sample_times(self):
-        return self._log.sample_times()
+        return self._times
 
     def data(self):
-        return self._log.data()[self._rows]
+        return self._data

@@ -11,6 +11,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
 from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
+from ballbot_drake.simulation.logs import LogData
 
 
 @dataclasses.dataclass
@@ -424,23 +425,12 @@ def _logged(closed_loop, context, parameters, fell_at=None):
         logs[plane] = {name: (f.sample_times()[f.sample_times() <= end],
                               f.data()[:, f.sample_times() <= end])
                        for name, f in found.items()}
-        found = {name: _Log(*value) for name, value in logs[plane].items()}
+        found = {name: LogData(*value) for name, value in logs[plane].items()}
         times[plane] = found["state"].sample_times()
         states[plane] = found["state"].data()
         torques[plane] = found["torque"].data()[0]
     return SimulationResult(times=times, states=states, torques=torques,
                             logs=logs, metrics={}, parameters=parameters)
-
-
-class _Log:
-    def __init__(self, times, data):
-        self._times, self._data = times, data
-
-    def sample_times(self):
-        return self._times
-
-    def data(self):
-        return self._data
 
 
 def _peak_tilt_deg(states, plane_lean):
