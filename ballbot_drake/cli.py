@@ -12,6 +12,7 @@ import inspect
 import json
 import logging
 import math
+import os
 import signal
 import sys
 
@@ -185,8 +186,9 @@ def _add_move_flags(sim):
                      f"(free-form, minimum time) (default {DEFAULT.profile})")
     sim.add_argument("--torque-limit", type=torque_limit,
                      help=f"motor saturation, N m, in (0, 1e5], or none "
-                     f"(the paper's unlimited drive: the stiff gains need "
-                     f"~4x the floor friction a rubber ball has) (default "
+                     f"(the paper's unlimited drive: the default gains' "
+                     f"2 deg recovery then needs a floor friction of 4.4, "
+                     f"9x a rubber ball's 0.5) (default "
                      f"{_torque_limit_text(DEFAULT.torque_limit)})")
     sim.add_argument("--settle", type=bounded("settle"),
                      help=f"s simulated after the plan ends, in (0, 600] "
@@ -221,8 +223,9 @@ def _add_simulate_command(sub):
                      "reached goal, m/s, in (0, 100] (default %(default)g, "
                      "above the friction stick-slip cycle)")
     sim.add_argument("--fall-limit-deg", type=bounded("fall_limit_deg"),
-                     default=30.0, help="the run stops as fallen beyond "
-                     "this lean, deg, in (0, 90) (default %(default)g)")
+                     default=30.0, help="the run stops as fallen once "
+                     "either plane's lean passes this, deg, in (0, 90) "
+                     "(default %(default)g)")
     sim.add_argument("--integrator", choices=INTEGRATORS,
                      default=_SIMULATE_DEFAULTS["integrator"],
                      help="Drake's integrator (default %(default)s)")
@@ -364,6 +367,9 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"{prefix}: {interrupted_message(args)}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (e.g. head) closed the output
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports it
     except (CommandError, PlanningError, ValueError, KeyError, OSError,
             RuntimeError) as e:
         if hasattr(e, "completed"):  # ClusterLostError

@@ -71,6 +71,10 @@ def resolve_scenario(args):
     scenario = dataclasses.replace(scenario, **given)
     if scenario.controller != "pid" and not scenario.tracking:
         raise CommandError("--no-tracking applies to --controller pid")
+    if "floor_friction" in given and scenario.plant != "multibody":
+        raise CommandError(f"--floor-friction applies to --plant "
+                           f"multibody (the {scenario.plant} plant rolls "
+                           f"without slip)")
     if scenario.target == (0.0, 0.0):
         raise CommandError("the target (--x, --y) is the start (0, 0): "
                            "nothing to plan")

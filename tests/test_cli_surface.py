@@ -400,3 +400,25 @@ def test_navigate_errors_name_the_flag_before_any_planning(capsys):
             out, err = capsys.readouterr()
         assert code == 2 and out == "", argv
         assert expected in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_floor_friction_is_refused_on_a_planar_plant(capsys):
+    from ballbot_drake.cli import main
+    code = main(["simulate", "--x", "0.3", "--floor-friction", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--floor-friction applies to --plant multibody" \
+        in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_closed_pipe_is_not_reported_as_bad_input():
+    import subprocess
+    import sys
+    with subprocess.Popen(
+            [sys.executable, "-m", "ballbot_drake.cli", "plan", "--x",
+             "0.3"], stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE) as process:
+        process.stdout.close()  # the reader is gone before the output
+        err = process.stderr.read().decode()
+        code = process.wait(timeout=120)
+    assert code == 141, err
+    assert "error" not in err

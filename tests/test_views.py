@@ -124,6 +124,21 @@ def test_floor_path_shows_plan_and_final_error():
                for label in labels), labels
 
 
+def test_floor_path_of_a_fall_measures_to_the_goal():
+    # A 1 N m drive cannot hold the 1 m move: the robot falls part way,
+    # and the legend gives its distance to the plan's end, not to the
+    # plan's value at the fall.
+    metrics, result, plan = run_move_1m(settle=1.0, torque_limit=1.0)
+    assert metrics["fell"]
+    fig = plot_floor_path(result, plan.plane)
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    error_mm = 1e3 * abs(metrics["final_position"][0] - 1.0)
+    assert error_mm > 100
+    assert any(f"{error_mm:.1f} mm from the goal (fell at t = "
+               f"{metrics['fell_at_s']:.2f} s)" in label
+               for label in labels), labels
+
+
 def test_histogram_counts_are_integers():
     fig = plot_final_error_histogram([0.001, 0.002, 0.0021], "three")
     ticks = fig.axes[0].get_yticks()

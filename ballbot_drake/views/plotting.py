@@ -224,12 +224,16 @@ def plot_floor_path(result, plan=None, title=None, target=None):
     planned = {plane: result.r * v for plane, v in
                _planned_floor(plan, times).items()}
     end = np.array([actual[p][-1] for p in planes])
-    if target is None and planned:
-        target = [planned[p][-1] for p in planes]
+    if target is None and planned:  # the plan's end, not its value at
+        # the last sample (a run that fell ends before the plan does)
+        goal = _planned_floor(plan, np.array([np.inf]))
+        target = [result.r * goal[p][-1] for p in planes]
     error = None if target is None else float(np.linalg.norm(
         end - np.asarray(target, dtype=float)))
     error_label = "" if error is None else \
         f", {1e3 * error:.1f} mm from the goal"
+    if result.metrics.get("fell"):
+        error_label += f" (fell at t = {result.metrics['fell_at_s']:.2f} s)"
     fig, ax = plt.subplots(figsize=(6, 5) if len(planes) == 2 else (7, 4))
     if len(planes) == 2:
         xs = [actual["x"], actual["y"]]
