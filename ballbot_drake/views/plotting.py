@@ -45,7 +45,15 @@ def plot_static_plan(plan, title="Planned trajectories (paper Fig. 6)"):
     axes[1].set_title("(b) planned ball angle (Eq. 11)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.suptitle(title)
+    r = plane.parameters.r if hasattr(plane, "parameters") else None
+    summary = f"{plane.tf - plane.t0:.2f} s, peak lean " \
+        f"{np.degrees(np.max(np.abs(plane.body.value(t)))):.2f} deg"
+    if r is not None:
+        distance = r * (plane.ball.value(plane.tf)[0, 0]
+                        - plane.ball.value(plane.t0)[0, 0])
+        summary = f"{distance:.2f} m in " + summary
+    fig.suptitle(f"{title}: {summary}")
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return fig
 
 
