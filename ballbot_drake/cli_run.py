@@ -332,7 +332,10 @@ def write_histogram(args, spec, result):
 
 def print_montecarlo(summary, spec):
     errors = summary["final_error_m"]
-    print(f"{summary['samples']} samples (seed {summary['seed']}): success "
+    x, y = summary["target_m"]
+    print(f"(0, 0) -> ({x:g}, {y:g}) m, "
+          f"{'with' if spec.sensor_noise else 'without'} sensor noise: "
+          f"{summary['samples']} samples (seed {summary['seed']}): success "
           f"{100 * summary['success_rate']:.1f} % (within "
           f"{100 * spec.success_radius_m:g} cm, never fell), "
           f"{summary['fell']} fell, {summary['failed']} failed; final "
