@@ -30,7 +30,8 @@ class _Plan:
         self._ports = {
             name: builder.AddSystem(ConstantVectorSource(value))
             .get_output_port() for name, value in (
-                ("theta_plan", theta_plan), ("phi_plan", phi_plan))}
+                ("theta_plan", theta_plan), ("phi_plan", phi_plan),
+                ("plan", list(phi_plan) + list(theta_plan)))}
 
     def port(self, name):
         return self._ports[name]

@@ -27,7 +27,7 @@ from ballbot_drake.model import (
     BallbotPlantStickSlip, BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
 from ballbot_drake.simulation.digital import add_digital_cascade
-from ballbot_drake.simulation.logs import Logs, MuxedLogs
+from ballbot_drake.simulation.logs import Logs, MuxedLogs, RowsLogger
 from ballbot_drake.simulation.fused import LeanSymbolicPlant
 from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
 
@@ -257,8 +257,7 @@ def _wire_plane(builder, plane, plant, source, config, gains,
                            source.external)
     log.add("state", plant.state)
     if not source.external:
-        log.add("phi_plan", source.port("phi_plan"))
-        log.add("theta_plan", source.port("theta_plan"))
+        add_plan_logs(log, source, config)
     if config.controller == "pid":
         torque = add_pid_cascade(builder, plane, measured, source, config,
                                  gains, part, log)
@@ -276,6 +275,20 @@ def _wire_plane(builder, plane, plant, source, config, gains,
     else:
         add_push(builder, plane, plant, config.push.get(plane))
     return part
+
+
+def add_plan_logs(log, source, config):
+    """Logs "phi_plan" and "theta_plan": for the multibody loop, as rows
+    of the plan's one stacked source (PlanPorts "plan", which its
+    digital cascade reads too), else from their own sources."""
+    if config.plant == "multibody" and config.logs_signals():
+        plan = log.add("plan", source.port("plan"))
+        log.loggers.pop("plan")
+        for name, start in (("phi_plan", 0), ("theta_plan", 2)):
+            log.loggers[name] = RowsLogger(plan, slice(start, start + 2))
+        return
+    log.add("phi_plan", source.port("phi_plan"))
+    log.add("theta_plan", source.port("theta_plan"))
 
 
 def add_sensing(builder, plane, state, config, external=False):

@@ -29,13 +29,12 @@ from pydrake.systems.primitives import (
     LinearSystem, MatrixGain, Multiplexer, Saturation)
 
 #: Columns of the tracking stage's input [theta, phi, thetadot, phidot,
-#: theta_p, thetadot_p].
-_TRACK_ERROR = np.array([-1.0, 0, 0, 0, 1, 0])       # e_t
-_TRACK_RATE_ERROR = np.array([0.0, 0, -1, 0, 0, 1])  # thetadot_p - thetadot
-#: Columns of the balancing stage's input [theta, phi, thetadot, phidot,
-#: phi_p, phidot_p, phi_c].
-_BALANCE_ERROR = np.array([0.0, -1, 0, 0, 1, 0, 1])      # e_b
-_BALANCE_RATE_ERROR = np.array([0.0, 0, 0, -1, 0, 1, 0])  # phidot_p - phidot
+#: phi_p, phidot_p, theta_p, thetadot_p] (the state and PlanPorts "plan").
+_TRACK_ERROR = np.array([-1.0, 0, 0, 0, 0, 0, 1, 0])       # e_t
+_TRACK_RATE_ERROR = np.array([0.0, 0, -1, 0, 0, 0, 0, 1])  # thetadot_p - ..
+#: Columns of the balancing stage's input, the tracking stage's and phi_c.
+_BALANCE_ERROR = np.array([0.0, -1, 0, 0, 1, 0, 0, 0, 1])      # e_b
+_BALANCE_RATE_ERROR = np.array([0.0, 0, 0, -1, 0, 1, 0, 0, 0])  # phidot_p - ..
 
 
 def _pid_stage(error, rate_error, kp, ki, kd, period):
@@ -59,7 +58,8 @@ def _mux(builder, name, ports):
 def add_digital_pid_cascade(builder, plane, state, source, gains, period,
                             tracking=True, break_loop=""):
     """Wires the digital cascade of one plane (module docstring) on the
-    measured ``state`` port and the plan (``source``, a PlanPorts) into
+    measured ``state`` port and the plan (``source``, a PlanPorts: its
+    "plan" [phi_p, phidot_p, theta_p, thetadot_p]) into
     ``builder``, as "tracking_pid_<plane>" (tracking only) and
     "balancing_pid_<plane>" (LinearSystems of period ``period``), and
     returns {name: OutputPort} of "torque", "phi_desired" ([phi_p + phi_c,
@@ -74,7 +74,7 @@ def add_digital_pid_cascade(builder, plane, state, source, gains, period,
                 _TRACK_ERROR, _TRACK_RATE_ERROR, g.track_kp, g.track_ki,
                 g.track_kd, period))
         builder.Connect(_mux(builder, f"tracking_inputs_{plane}", [
-            state, source.port("theta_plan")]), track.get_input_port())
+            state, source.port("plan")]), track.get_input_port())
         limit = g.compensation_limit
         saturation = builder.AddNamedSystem(
             f"compensation_saturation_{plane}",
@@ -82,12 +82,12 @@ def add_digital_pid_cascade(builder, plane, state, source, gains, period,
         builder.Connect(track.get_output_port(),
                         saturation.get_input_port())
         phi_c = out["phi_compensation"] = saturation.get_output_port()
-    columns = slice(None) if tracking else slice(0, 6)
+    columns = slice(None) if tracking else slice(0, 8)
     balance = builder.AddNamedSystem(
         f"balancing_pid_{plane}", _pid_stage(
             _BALANCE_ERROR[columns], _BALANCE_RATE_ERROR[columns],
             -g.balance_kp, -g.balance_ki, -g.balance_kd, period))
-    inputs = [state, source.port("phi_plan")]
+    inputs = [state, source.port("plan")]
     if break_loop == "phi_compensation":
         lift = builder.AddNamedSystem(f"break_lift_{plane}",
                                       MatrixGain(np.ones((1, 1))))
@@ -98,8 +98,8 @@ def add_digital_pid_cascade(builder, plane, state, source, gains, period,
     balance_inputs = _mux(builder, f"balancing_inputs_{plane}", inputs)
     builder.Connect(balance_inputs, balance.get_input_port())
     out["torque"] = balance.get_output_port()
-    desired = np.zeros((2, 7))
-    desired[0, [4, 6]] = 1.0
+    desired = np.zeros((2, 9))
+    desired[0, [4, 8]] = 1.0
     desired[1, 5] = 1.0
     phi_desired = builder.AddNamedSystem(
         f"phi_desired_{plane}", MatrixGain(desired[:, columns]))
