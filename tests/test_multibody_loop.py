@@ -17,7 +17,8 @@ from ballbot_drake.control import (
 from ballbot_drake.model import MultibodyParameters
 from ballbot_drake.simulation import (
     ClosedLoopConfig, build_closed_loop, simulate)
-from ballbot_drake.simulation.digital import add_digital_pid_cascade
+from ballbot_drake.simulation.digital import (
+    add_digital_pid_cascade, cascade_diagram, digital_cascade_system)
 
 DEG = np.pi / 180
 SCRIPT = Path(__file__).parent.parent / "diagrams" / "custom_controller.py"
@@ -84,6 +85,52 @@ def test_the_digital_cascade_is_the_continuous_one_sampled(
     assert abs(digital) > 1.0
 
 
+def _update_and_output(system, context, u, z):
+    """(discrete update, output) of a cascade System at input u, state z
+    (its groups, one per integral, or one of all)."""
+    system.get_input_port().FixValue(context, u)
+    state = context.get_mutable_discrete_state()
+    sizes = [state.get_vector(i).size() for i in range(state.num_groups())]
+    for i, part in enumerate(np.split(z, np.cumsum(sizes)[:-1])):
+        state.get_mutable_vector(i).SetFromVector(part)
+    update = system.EvalUniquePeriodicDiscreteUpdate(context)
+    return (np.concatenate([update.get_vector(i).CopyToVector()
+                            for i in range(update.num_groups())]),
+            system.get_output_port().Eval(context))
+
+
+@pytest.mark.parametrize("tracking, torque_limit", [
+    (True, 50.0), (True, None), (False, 50.0)])
+def test_the_fused_cascade_is_the_digital_one(tracking, torque_limit):
+    """The one SymbolicVectorSystem (digital_cascade_system) equals the
+    cascade's Systems (cascade_diagram) to 1e-12 at random inputs and
+    integrals, with the compensation and torque saturated and not."""
+    gains, h = ControllerGains(), 1e-3
+    split = cascade_diagram(gains, h, tracking, torque_limit)
+    fused = digital_cascade_system(gains, h, tracking, torque_limit)
+    contexts = split.CreateDefaultContext(), fused.CreateDefaultContext()
+    rng = np.random.default_rng(1)
+    scale = np.array([1.0, 2 * DEG, 1.0, 0.1, 2 * DEG, 0.1, 1.0, 1.0])
+    clipped = {"torque": 0, "compensation": 0}
+    for _ in range(200):
+        u = scale * rng.normal(size=8) * rng.choice([0.01, 0.1, 1.0])
+        z = rng.normal(size=2 if tracking else 1) * [0.1, 1e-3][
+            -(2 if tracking else 1):]
+        (update, out), (fused_update, fused_out) = (
+            _update_and_output(system, context, u, z)
+            for system, context in zip((split, fused), contexts))
+        np.testing.assert_allclose(fused_update, update, rtol=1e-12,
+                                   atol=1e-15)
+        np.testing.assert_allclose(fused_out, out, rtol=1e-12, atol=1e-15)
+        clipped["torque"] += torque_limit is not None and abs(
+            out[0]) == torque_limit
+        clipped["compensation"] += tracking and abs(out[3]) == \
+            gains.compensation_limit
+    assert all(0 < n < 200 for name, n in clipped.items()
+               if name == "compensation" and tracking
+               or name == "torque" and torque_limit is not None)
+
+
 def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
     """A time_step of 0.5 ms and a yaw inertia in the YAML reach the
     MultibodyPlant and the digital cascade (which then leaves the
@@ -99,8 +146,10 @@ def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
     assert plant.multibody_plant().time_step() == 5e-4
     assert plant.multibody_parameters == MultibodyParameters(
         time_step=5e-4, body_yaw_inertia=2.0, floor_friction=0.8)
-    assert loop.planes["x"]["balancing_controller"].time_period() == 5e-4
-    assert loop.planes["x"]["tracking_controller"].time_period() == 5e-4
+    for name in ("balancing_controller", "tracking_controller"):
+        system = loop.planes["x"][name]
+        assert system.GetUniquePeriodicDiscreteUpdateAttribute() \
+            .period_sec() == 5e-4
     lqr = build_closed_loop(None, plant="multibody", controller="lqr")
     assert lqr.diagram.CreateDefaultContext().num_continuous_states() > 0
 

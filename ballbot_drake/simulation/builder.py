@@ -26,7 +26,8 @@ from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, BallbotPlantSymbolic)
 from ballbot_drake.simulation.config import ClosedLoopConfig
-from ballbot_drake.simulation.digital import add_digital_cascade
+from ballbot_drake.simulation.digital import (
+    add_digital_cascade, folds_torque_limit)
 from ballbot_drake.simulation.logs import Logs, MuxedLogs, RowsLogger
 from ballbot_drake.simulation.fused import LeanSymbolicPlant
 from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
@@ -267,7 +268,8 @@ def _wire_plane(builder, plane, plant, source, config, gains,
         torque = add_controller(builder, plane, measured, source,
                                 make_controller, part,
                                 config.controller == "lqr")
-    torque = add_actuation(builder, plane, torque, source, config)
+    torque = add_actuation(builder, plane, torque, source, config,
+                           saturate=not folds_torque_limit(config))
     log.add("torque", torque)
     connect_plant_torque(builder, plane, torque, plant, config)
     if source.external:
@@ -394,10 +396,11 @@ def add_controller(builder, plane, state, source, make_controller, part,
     return controller.GetOutputPort(CONTROLLER_OUTPUT)
 
 
-def add_actuation(builder, plane, torque, source, config):
+def add_actuation(builder, plane, torque, source, config, saturate=True):
     """The motor torque command: the controller's torque (None: none) plus
     the plan's Eq. 14 torque (feedforward, or controller "none"), held at
-    control_period and saturated at torque_limit, as configured."""
+    control_period and saturated at torque_limit, as configured (not
+    ``saturate``: the torque is saturated already)."""
     torques = [] if torque is None else [torque]
     if config.feedforward or config.controller == "none":
         if source.external:
@@ -420,7 +423,7 @@ def add_actuation(builder, plane, torque, source, config):
             ZeroOrderHold(config.control_period, 1))
         builder.Connect(torque, hold.get_input_port())
         torque = hold.get_output_port()
-    if config.torque_limit is not None:
+    if config.torque_limit is not None and saturate:
         limit = config.torque_limit
         saturation = builder.AddNamedSystem(
             f"torque_limit_{plane}", Saturation([-limit], [limit]))
