@@ -12,9 +12,9 @@ On this plant the cascade is digital (discrete at the plant's step,
 simulation/digital.py), so the loop has no continuous state and a
 Simulator takes only the 1 ms discrete steps (no integrator steps; the
 integrator options do nothing).  Where a step goes: the MultibodyPlant's
-SAP step (with its one contact and one ball constraint) about 65 us, the
-plant's signal chain and floor log about 15 us; per plane the plan is one
-stacked TrajectorySource and the cascade one SymbolicVectorSystem
+SAP step (with its one contact and one ball constraint), its signal
+chain and floor log about 80 us (the plant alone); per plane the plan
+is one stacked TrajectorySource and the cascade one SymbolicVectorSystem
 (simulation/digital.py), a few us each, and the loggers about 2 us in
 all; simulate()'s chunked advance adds little ("bare Simulator" runs the
 same loop without it).  On a shared machine compare variants in lockstep
