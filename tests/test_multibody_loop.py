@@ -203,3 +203,9 @@ def test_other_controllers_balance_the_3d_robot(controller):
     assert max(abs(v) for v in metrics["final_lean_deg"]) < 0.03
     assert max(abs(v) for v in metrics["final_position"]) < 3e-3
     assert metrics["peak_friction_demand"] < 0.45
+
+
+def test_a_multibody_loop_without_logs_is_refused():
+    from ballbot_drake.simulation import build_closed_loop
+    with pytest.raises(ValueError, match="log_signals=False applies"):
+        build_closed_loop(None, plant="multibody", log_signals=False)

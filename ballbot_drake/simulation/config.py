@@ -165,6 +165,11 @@ class ClosedLoopConfig:
                 self.controller == "pid" and self.tracking):
             raise ValueError("break_loop='phi_compensation' needs the pid "
                              "controller with tracking")
+        if self.plant == "multibody" and self.log_signals is False:
+            raise ValueError("plant='multibody' logs its signals (its state "
+                             "is discrete: nothing to replay them from); "
+                             "log_signals=False applies to the planar "
+                             "plants")
         if self.plant == "stick_slip" and self.friction != "coulomb":
             raise ValueError("plant='stick_slip' models Coulomb friction; "
                              f"got friction={self.friction!r}")
