@@ -91,6 +91,13 @@ def add_json_flag(parser):
                         "instead of the indented list")
 
 
+def add_out_option(parser, script_file):
+    """--out DIR, default out/<script name> (default_out)."""
+    parser.add_argument("--out", default=str(default_out(script_file)),
+                        metavar="DIR",
+                        help="output folder (default: %(default)s)")
+
+
 def add_html_option(parser):
     parser.add_argument("--html", metavar="FILE",
                         help="also write the Meshcat replay to this HTML "

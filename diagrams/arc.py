@@ -19,7 +19,7 @@ from ballbot_drake.views import (
 from ballbot_drake.simulation import run_arc
 
 from _common import (
-    add_html_option, add_json_flag, default_out, make_parser, number,
+    add_html_option, add_json_flag, add_out_option, make_parser, number,
     out_dir, report, wrote)
 
 
@@ -33,9 +33,7 @@ def build_parser():
                         default=1.0, metavar="DEG",
                         help="lean limit of the plan, deg "
                         "(default: %(default)g)")
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     add_html_option(parser)
     add_json_flag(parser)
     return parser

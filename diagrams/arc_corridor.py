@@ -17,7 +17,7 @@ from ballbot_drake.planning import CorridorLimits, plan_arc_corridor
 from ballbot_drake.simulation import executed_path, run_arc, run_arc_corridor
 from ballbot_drake.views import plot_arc_comparison, save_figure
 
-from _common import make_parser, number, out_dir
+from _common import add_out_option, make_parser, number, out_dir
 
 
 def build_parser():
@@ -30,8 +30,7 @@ def build_parser():
                         default=0.01, metavar="M",
                         help="corridor half width about the circle, m "
                         "(default: %(default)g)")
-    parser.add_argument("--out", default="out/arc_corridor", metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     return parser
 
 

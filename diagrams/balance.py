@@ -20,7 +20,7 @@ from ballbot_drake.views import plot_body_tracking, save_figure
 from ballbot_drake.simulation import ClosedLoopConfig, run_balance
 
 from _common import (
-    add_json_flag, default_out, make_parser, number, out_dir, report, wrote)
+    add_json_flag, add_out_option, make_parser, number, out_dir, report, wrote)
 
 
 def _limit(text):
@@ -60,9 +60,7 @@ def build_parser():
                         metavar="N_M",
                         help="drive torque limit, N m, or none: the "
                         "paper's unlimited drive (default: %(default)s)")
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     add_json_flag(parser)
     return parser
 

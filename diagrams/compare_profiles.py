@@ -14,14 +14,12 @@ import numpy as np
 from ballbot_drake.views import pyplot, save_figure
 from ballbot_drake.analysis import compare
 
-from _common import default_out, make_parser, out_dir, wrote
+from _common import add_out_option, make_parser, out_dir, wrote
 
 
 def build_parser():
     parser = make_parser(__doc__)
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     return parser
 
 

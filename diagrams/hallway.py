@@ -28,7 +28,8 @@ from ballbot_drake.views import (
     plot_floor_path, plot_navigation, save_figure,
     write_navigation_animation)
 
-from _common import add_html_option, make_parser, number, out_dir, report
+from _common import (
+    add_html_option, add_out_option, make_parser, number, out_dir, report)
 
 
 def run_primitives(args, free_map, out):
@@ -85,8 +86,7 @@ def build_parser():
                         metavar="DEG",
                         help="lean limit of the plan, deg "
                         "(default: %(default)g)")
-    parser.add_argument("--out", default="out/hallway", metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     add_html_option(parser)
     return parser
 

@@ -16,14 +16,12 @@ from ballbot_drake.views import (
 from ballbot_drake.simulation import run_move_1m
 
 from _common import (
-    add_json_flag, default_out, make_parser, out_dir, report, wrote)
+    add_json_flag, add_out_option, make_parser, out_dir, report, wrote)
 
 
 def build_parser():
     parser = make_parser(__doc__)
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     add_json_flag(parser)
     return parser
 

@@ -16,7 +16,7 @@ from ballbot_drake.views import (
 from ballbot_drake.simulation import run_move_3d
 
 from _common import (
-    add_html_option, add_json_flag, default_out, make_parser, number,
+    add_html_option, add_json_flag, add_out_option, make_parser, number,
     out_dir, report, wrote)
 
 
@@ -30,9 +30,7 @@ def build_parser():
                         default="pid",
                         help="the paper's PID cascade or the LQR "
                         "alternative (default: %(default)s)")
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     add_html_option(parser)
     add_json_flag(parser)
     return parser

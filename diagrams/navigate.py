@@ -17,7 +17,7 @@ from ballbot_drake.planning import CorridorLimits, load_map, plan_navigation
 from ballbot_drake.simulation import executed_path, run_navigation
 from ballbot_drake.views import plot_navigation, save_figure
 
-from _common import make_parser, number, out_dir
+from _common import add_out_option, make_parser, number, out_dir
 
 MOVES = (("hallway", (0.0, 0.0), (3.0, 2.0)),
          ("room_with_box", (0.5, 2.0), (3.5, 1.6)),
@@ -30,8 +30,7 @@ def build_parser():
                         default=1.0, metavar="DEG",
                         help="lean limit of every plan, deg "
                         "(default: %(default)g)")
-    parser.add_argument("--out", default="out/navigate", metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     parser.add_argument("--json", action="store_true",
                         help="also print each run's metrics as one JSON "
                         "line before its row")

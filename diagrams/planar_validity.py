@@ -24,7 +24,7 @@ from ballbot_drake.simulation import (
     ClosedLoopConfig, build_closed_loop, simulate)
 from ballbot_drake.views import pyplot, save_figure
 
-from _common import default_out, make_parser, number, out_dir, wrote
+from _common import add_out_option, make_parser, number, out_dir, wrote
 
 LEANS_DEG = (np.degrees(PAPER_MAX_LEAN), 1.0, 2.0, 5.0, 7.0, 10.0)
 MOVES = {"1 m": (1.0, 0.0), "(1, 1) m": (1.0, 1.0)}
@@ -195,9 +195,7 @@ def figure(rows, path, mu):
 
 def build_parser():
     parser = make_parser(__doc__)
-    parser.add_argument("--out", default=str(default_out(__file__)),
-                        metavar="DIR",
-                        help="output folder (default: %(default)s)")
+    add_out_option(parser, __file__)
     parser.add_argument("--floor-friction", type=number(above=0.0),
                         default=1.0, metavar="MU",
                         help="ball-floor mu of the 3D model (default "
