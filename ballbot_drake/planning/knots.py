@@ -12,7 +12,6 @@ import numpy as np
 
 from pydrake.autodiffutils import (
     ExtractGradient, ExtractValue, InitializeAutoDiff)
-from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import dynamics, scalar
