@@ -205,11 +205,8 @@ def write_files(args, result, plan):
             plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
             Path(args.plots) / "fig6_plan.png"))
     if args.html and "multibody_state" in result.plant_samples:
-        from ballbot_drake.model import MultibodyParameters
         from ballbot_drake.views import write_multibody_html
-        written.append(write_multibody_html(
-            result, args.html, multibody=MultibodyParameters(
-                floor_friction=result.metrics["floor_friction"])))
+        written.append(write_multibody_html(result, args.html))
     elif args.html:
         from ballbot_drake.views import write_html_animation
         written.append(write_html_animation(result, args.html, plan=plan))

@@ -58,3 +58,30 @@ def test_fused_path_equals_the_separate_one(monkeypatch):
                - runs[1]["final_position"][0]) < 1e-9  # 1e-6 mm
     assert runs[0]["peak_torque"] == pytest.approx(runs[1]["peak_torque"],
                                                    rel=1e-6)
+
+
+def test_a_rebuild_reuses_the_stacked_plan(monkeypatch):
+    """A baked loop's rebuild (a Monte Carlo sample) plays the first
+    build's stacked plan, not a new stacking of it, and its source gives
+    the same values."""
+    from ballbot_drake.simulation import sources
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
+    loop = build_fused_closed_loop(plan, template=True)
+    calls = []
+    real = sources.stacked_plan
+    monkeypatch.setattr(sources, "stacked_plan",
+                        lambda *a, **k: calls.append(a) or real(*a, **k))
+    rebuilt = loop.rebuild(BallbotParameters().scaled(m_body=1.1))
+    assert calls == []
+    for built in (loop, rebuilt):
+        source = built.diagram.GetSubsystemByName("plan_source_x")
+        context = source.CreateDefaultContext()
+        values = []
+        for t in (0.0, 0.5 * plan.tf, plan.tf + 1.0):
+            context.SetTime(t)
+            values.append(source.get_output_port().Eval(context))
+        if built is loop:
+            first = values
+    np.testing.assert_array_equal(values, first)
+    assert not np.allclose(first[0], first[1])

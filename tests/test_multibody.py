@@ -245,3 +245,26 @@ def test_the_html_replays_the_rigid_bodies(tmp_path):
     planar = simulate(build_closed_loop(None), t_final=0.3)
     with pytest.raises(ValueError, match="no multibody_state samples"):
         write_multibody_html(planar, tmp_path / "planar.html")
+
+
+def test_the_html_replay_draws_the_geometry_the_run_used(tmp_path,
+                                                          monkeypatch):
+    """A run's metrics name its MultibodyParameters, and the replay builds
+    its plant with them (a custom body radius and friction), not the
+    defaults."""
+    from ballbot_drake.views import multibody_animation
+    result = simulate(build_closed_loop(
+        None, plant="multibody", floor_friction=0.8,
+        multibody={"body_radius": 0.15}), t_final=0.05,
+        integrator="runge_kutta3")
+    used = result.metrics["multibody_parameters"]
+    assert used["body_radius"] == 0.15 and used["floor_friction"] == 0.8
+    built = []
+    real = multibody_animation.BallbotMultibody
+
+    def spy(parameters, multibody):
+        built.append(multibody)
+        return real(parameters, multibody)
+    monkeypatch.setattr(multibody_animation, "BallbotMultibody", spy)
+    multibody_animation.write_multibody_html(result, tmp_path / "run.html")
+    assert built[0].body_radius == 0.15 and built[0].floor_friction == 0.8

@@ -316,7 +316,9 @@ class BallbotMultibody(Diagram):
         variant; {} for the coupler): the true final ball position [x, y]
         and velocity (the planar metrics read the encoder, which counts
         slip as motion), final and peak |yaw| (deg), and traction_metrics
-        (peak friction demand, slip)."""
+        (peak friction demand, slip); "multibody_parameters": the
+        MultibodyParameters it ran with (a dict), so a replay draws the
+        same geometry."""
         if self._floor_log is None:
             return {}
         log = self._floor_log.FindLog(root_context)
@@ -331,7 +333,8 @@ class BallbotMultibody(Diagram):
             "final_velocity": position[2:, -1].tolist(),
             "final_yaw_deg": float(yaw[-1]),
             "peak_yaw_deg": float(np.max(np.abs(yaw))),
-            "floor_friction": self._multibody.floor_friction}
+            "floor_friction": self._multibody.floor_friction,
+            "multibody_parameters": dataclasses.asdict(self._multibody)}
         metrics.update(traction_metrics(
             data[n:], floor["slip_velocity"], log.sample_times()))
         return metrics

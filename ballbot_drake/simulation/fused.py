@@ -279,7 +279,7 @@ def fused_refusal(config):
 def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                             gains=None, plant_parameters=None,
                             parameters_in_context=False, template=None,
-                            **overrides):
+                            stacked=None, **overrides):
     """The closed loop of build_closed_loop (the PID cascade, tracking,
     optional torque_limit, push and sensor_noise) with each plane's loop
     ONE generated SymbolicVectorSystem "fused_loop_<plane>"
@@ -295,7 +295,10 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     ``template``: True or a FusedTemplate (of the same config, gains
     and planes): a baked loop then substitutes the parameters into
     expressions generated once (rebuilds in milliseconds, and the same
-    numbers in every process).
+    numbers in every process).  ``stacked``: {plane: {"plan":
+    PiecewisePolynomial}} of this plan made before (PlanPorts; rebuilds
+    pass the first build's, so a Monte Carlo sample does not stack the
+    plan again).
     """
     from ballbot_drake.control import ControllerGains
     from ballbot_drake.simulation import builder as separate
@@ -314,13 +317,16 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     if template is True:
         template = FusedTemplate(config, gains, planes)
     builder = DiagramBuilder()
-    parts, loggers = {}, {}
+    parts, loggers, made = {}, {}, {}
     for plane in planes:
         system, rows = fused_plane_system(config, gains, parameters, plane,
                                           parameters_in_context, template)
         core = builder.AddNamedSystem(f"fused_loop_{plane}", system)
-        _feed_fused(builder, plane, core, PlanPorts(
-            builder, plane, sources.get(plane), theta_hold=0.0), config)
+        plan_ports = PlanPorts(builder, plane, sources.get(plane),
+                               theta_hold=0.0,
+                               stacked=(stacked or {}).get(plane))
+        _feed_fused(builder, plane, core, plan_ports, config)
+        made[plane] = plan_ports.stacked_trajectories()
         loggers[plane] = _export_and_log(builder, plane, core,
                                          config.log_period)
         parts[plane] = {"plant": FusedPlant(core, rows, parameters,
@@ -335,7 +341,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     if not parameters_in_context:
         loop.rebuild = lambda p: build_fused_closed_loop(
             plan, config=config, planes=planes, gains=gains,
-            plant_parameters=p, template=template)
+            plant_parameters=p, template=template, stacked=made)
     return loop
 
 

@@ -38,9 +38,9 @@ class SimulationResult:
 INTEGRATORS = ("radau3", "runge_kutta3", "runge_kutta5", "implicit_euler")
 
 #: simulate's defaults: a floor-path error during the 3D (1, 1) m move of
-#: about 0.002 mm against a tight reference (docs/benchmarks.md).
+#: about 0.003 mm against a tight reference (docs/benchmarks.md).
 DEFAULT_SETTINGS = dict(integrator="radau3", accuracy=1e-3, max_step=0.1)
-#: The fast preset (simulate --fast): about 0.03 mm.
+#: The fast preset (simulate --fast): about 0.05 mm.
 FAST_SETTINGS = dict(integrator="radau3", accuracy=1e-2, max_step=0.1)
 #: The budget of one run: simulate refuses a max_step below MIN_MAX_STEP
 #: or a t_final above MAX_T_FINAL and stops with a RuntimeError naming

@@ -152,14 +152,23 @@ class PlanPorts:
     where the body and ball breaks differ).  Without a plan each is a
     ConstantVectorSource (phi_p = 0, theta_p = theta_hold).  With
     ``external`` each is instead the diagram input "<name>_<plane>" (the
-    closed loop opened at its plan, for the fused path)."""
+    closed loop opened at its plan, for the fused path).  ``stacked``:
+    {"plan" or "plan_state": its stacked_plan of this plane_plan} made
+    before (a rebuild reuses them; stacked_trajectories() returns those
+    made or reused here)."""
 
     def __init__(self, builder, plane, plane_plan=None, theta_hold=0.0,
-                 external=False):
+                 external=False, stacked=None):
         self._builder, self._plane = builder, plane
         self._plan, self._hold = plane_plan, float(theta_hold)
         self.external = external
         self._ports, self._inputs = {}, set()
+        self._stacked = dict(stacked or {})
+
+    def stacked_trajectories(self):
+        """{name: PiecewisePolynomial} of the stacked sources made so far
+        (for the ``stacked`` of a rebuild on the same plan)."""
+        return dict(self._stacked)
 
     def port(self, name):
         """The OutputPort of ``name`` (not with external)."""
@@ -184,11 +193,14 @@ class PlanPorts:
         system_name = f"{name}_source_{self._plane}"
         if name in ("plan", "plan_state") and plan is not None:
             rows = PLAN_STATE_ROWS if name == "plan_state" else (0, 1, 2, 3)
-            try:
-                trajectory = stacked_plan(plan, rows)
-            except ValueError:
-                trajectory = None  # different breaks: the mux below
+            trajectory = self._stacked.get(name)
+            if trajectory is None:
+                try:
+                    trajectory = stacked_plan(plan, rows)
+                except ValueError:
+                    trajectory = None  # different breaks: the mux below
             if trajectory is not None:
+                self._stacked[name] = trajectory
                 return builder.AddNamedSystem(
                     system_name, TrajectorySource(trajectory)
                 ).get_output_port()

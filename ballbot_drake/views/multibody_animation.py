@@ -20,15 +20,18 @@ def write_multibody_html(result, filename, *, multibody=None, fps=30.0):
     """Writes an HTML file replaying ``result`` (a SimulationResult of a
     plant="multibody" run, whose plant_samples hold "multibody_state"):
     a fresh BallbotMultibody of result.parameters (``multibody``: its
-    MultibodyParameters, for the geometry) is set to each logged state at
-    ``fps`` and published to a Meshcat recording.  Returns the path."""
+    MultibodyParameters, for the geometry; by default those the run
+    used, from its metrics) is set to each logged state at ``fps`` and
+    published to a Meshcat recording.  Returns the path."""
     if "multibody_state" not in result.plant_samples:
         raise ValueError("the run has no multibody_state samples (it was "
                          "not a plant='multibody' contact run)")
     times, states = result.plant_samples["multibody_state"]
     filename = Path(filename)
-    plant = BallbotMultibody(result.parameters,
-                             multibody or MultibodyParameters())
+    if multibody is None:
+        multibody = MultibodyParameters(
+            **result.metrics.get("multibody_parameters", {}))
+    plant = BallbotMultibody(result.parameters, multibody)
     with local_meshcat() as meshcat:
         builder = DiagramBuilder()
         builder.AddSystem(plant)
