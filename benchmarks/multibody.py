@@ -5,20 +5,25 @@ the planar plants.
 
 Prints a table: simulated time, wall and CPU time (the CPU time is this
 process's, less sensitive to other jobs on a shared machine), the
-real-time factors, the integrator's steps and the final error.  Target:
->= 10x real time at 1 ms.
+real-time factors, the integrator's steps and the final error; then the
+plant alone and the bare MultibodyPlant, each with its cost per 1 ms
+step.
 
 On this plant the cascade is digital (discrete at the plant's step,
 simulation/digital.py), so the loop has no continuous state and a
 Simulator takes only the 1 ms discrete steps (no integrator steps; the
-integrator options do nothing).  Where a step goes: the MultibodyPlant's
-SAP step (with its one contact and one ball constraint), its signal
-chain and floor log about 80 us (the plant alone); per plane the plan
-is one stacked TrajectorySource and the cascade one SymbolicVectorSystem
-(simulation/digital.py), a few us each, and the loggers about 2 us in
-all; simulate()'s chunked advance adds little ("bare Simulator" runs the
-same loop without it).  On a shared machine compare variants in lockstep
-(alternate short AdvanceTo chunks), not run after run.
+integrator options do nothing).  Where a step goes: Drake's SAP step of
+the MultibodyPlant with its one contact and one ball constraint ("bare
+MultibodyPlant": about 90 us; perf shows about a fifth of it building
+the SAP model and its context afresh each step); with the drive and
+ball-body friction system, the signal chain and the floor log ("plant
+alone") about 95-100 us; per plane the plan is one stacked
+TrajectorySource and the cascade one SymbolicVectorSystem
+(simulation/digital.py), and the loggers record every step; the whole
+loop about 130-150 us.  simulate()'s chunked advance adds little ("bare
+Simulator" runs the same loop without it).  On a shared machine compare
+variants in lockstep (alternate short AdvanceTo chunks), not run after
+run.
 
     python benchmarks/multibody.py [--repeats N]
 """
@@ -32,8 +37,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+
 from ballbot_drake.model import (
-    BallbotMultibody, BallbotParameters, PAPER_MAX_LEAN)
+    BallbotMultibody, BallbotParameters, MultibodyParameters,
+    PAPER_MAX_LEAN)
+from ballbot_drake.model.multibody import register_geometry
+from ballbot_drake.model.multibody_chain import add_contact_robot
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
 
@@ -98,6 +108,30 @@ def plant_alone(t_final=10.0):
     return (t_final, time.perf_counter() - wall, time.process_time() - cpu)
 
 
+def bare_multibody_plant(t_final=10.0):
+    """(sim time, wall, cpu) of the robot's MultibodyPlant and SceneGraph
+    alone (BallbotMultibody's ball, body, ball constraint and floor
+    contact, the same MultibodyPlantConfig), standing, with no drive,
+    ball-body friction, signal chain or log: the cost of Drake's SAP step
+    itself, the floor under any loop on this model."""
+    p, mp = BallbotParameters(), MultibodyParameters()
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+        time_step=mp.time_step, contact_model="point",
+        discrete_contact_approximation="lagged"), builder)
+    add_contact_robot(plant, p, mp.body_yaw_inertia,
+                      p.r - (p.m_ball + p.m_body) * p.g
+                      / mp.contact_stiffness)
+    register_geometry(plant, plant.GetBodyByName("ball"),
+                      plant.GetBodyByName("body"), p, mp, contact=True)
+    plant.Finalize()
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    cpu, wall = time.process_time(), time.perf_counter()
+    simulator.AdvanceTo(t_final)
+    return (t_final, time.perf_counter() - wall, time.process_time() - cpu)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=1)
@@ -115,9 +149,14 @@ def main():
         print(f"{label:34s} {sim:6.1f} {wall:7.2f} {cpu:6.2f} "
               f"{sim / wall:8.1f} {sim / cpu:7.1f} {steps:6d} "
               f"{1e3 * error:8.2f}", flush=True)
-    sim, wall, cpu = plant_alone()
-    print(f"{'multibody plant alone, no torque':34s} {sim:6.1f} {wall:7.2f} "
-          f"{cpu:6.2f} {sim / wall:8.1f} {sim / cpu:7.1f}")
+    for label, run in (("multibody plant alone, no torque", plant_alone),
+                       ("bare MultibodyPlant (SAP step)",
+                        bare_multibody_plant)):
+        sim, wall, cpu = min((run() for _ in range(args.repeats)),
+                             key=lambda r: r[1])
+        print(f"{label:34s} {sim:6.1f} {wall:7.2f} {cpu:6.2f} "
+              f"{sim / wall:8.1f} {sim / cpu:7.1f}  "
+              f"({1e6 * wall / (sim / 1e-3):.0f} us per 1 ms step)")
 
 
 if __name__ == "__main__":

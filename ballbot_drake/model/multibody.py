@@ -122,7 +122,7 @@ class MultibodyParameters:
         return dataclasses.replace(self, **changes)
 
 
-def _register_geometry(plant, ball, body, p, mp, contact):
+def register_geometry(plant, ball, body, p, mp, contact):
     """The ball sphere (with three bands so its rolling shows), the body
     cylinder and, for the contact variant, the floor's collision
     half-space with the contact material; visual floor always."""
@@ -237,13 +237,13 @@ class BallbotMultibody(Diagram):
                                              p.r - self._sink())
             self._bodies = (plant.GetBodyByName("ball"),
                             plant.GetBodyByName("body"))
-            _register_geometry(plant, *self._bodies, p, mp, contact=True)
+            register_geometry(plant, *self._bodies, p, mp, contact=True)
             _add_floor_visual(plant)
         else:
             self._chains = add_coupler_chains(plant, p,
                                               mp.body_yaw_inertia)
             for plane in PLANES:
-                _register_geometry(plant, *self._chains[plane][3:], p, mp,
+                register_geometry(plant, *self._chains[plane][3:], p, mp,
                                    contact=False)
             _add_floor_visual(plant)
             self._bodies = tuple(b for plane in PLANES
