@@ -79,12 +79,13 @@ def run_case(plan, loop_options, simulate_options, settle=8.0):
 
 
 def run_bare(loop, t_final):
-    """run_case of the loop in a bare Simulator (no monitor): the final
-    error from the plant's ball-centre output."""
+    """run_case of the loop in a bare Simulator (no monitor; one
+    AdvanceTo without pydrake's per-step Ctrl-C check, as simulate()'s
+    chunks): the final error from the plant's ball-centre output."""
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
     cpu, wall = time.process_time(), time.perf_counter()
-    simulator.AdvanceTo(t_final)
+    simulator.AdvanceTo(t_final, interruptible=False)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     plant = loop.plant("x")
     x, y = plant.GetOutputPort("position").Eval(
@@ -104,7 +105,7 @@ def plant_alone(t_final=10.0):
         builder.Connect(zero.get_output_port(), plant.GetInputPort(name))
     simulator = Simulator(builder.Build())
     cpu, wall = time.process_time(), time.perf_counter()
-    simulator.AdvanceTo(t_final)
+    simulator.AdvanceTo(t_final, interruptible=False)
     return (t_final, time.perf_counter() - wall, time.process_time() - cpu)
 
 
@@ -128,7 +129,7 @@ def bare_multibody_plant(t_final=10.0):
     simulator = Simulator(builder.Build())
     simulator.Initialize()
     cpu, wall = time.process_time(), time.perf_counter()
-    simulator.AdvanceTo(t_final)
+    simulator.AdvanceTo(t_final, interruptible=False)
     return (t_final, time.perf_counter() - wall, time.process_time() - cpu)
 
 

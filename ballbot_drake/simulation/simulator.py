@@ -311,6 +311,8 @@ def advance_in_chunks(simulator, closed_loop, t_final, limit, max_steps,
     while context.get_time() < t_final:
         now = context.get_time()
         k = np.floor((now - start) / chunk + 1e-9) + 1
+        # No per-step GIL for pydrake's Ctrl-C check: Python takes
+        # Ctrl-C between chunks.
         simulator.AdvanceTo(min(t_final, start + k * chunk),
                             interruptible=False)
         taken = integrator.get_num_steps_taken() - steps
