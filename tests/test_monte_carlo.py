@@ -32,7 +32,9 @@ def test_lean_sample_is_simulates_run_to_the_bit(noise):
     runner = SampleRunner(spec, TARGET)
     plant, leans, seed = _sample(spec=spec)
     error, fell = runner.run(plant, leans, seed)
-    m = simulate(runner.loop.rebuild(plant), plant_parameters=plant,
+    with pytest.raises(ValueError, match="logs only the plant state"):
+        simulate(runner.loop.rebuild(plant))
+    m = simulate(runner.simulated_loop(plant), plant_parameters=plant,
                  seed=seed, initial_states={
                      "x": [0.0, leans[0], 0.0, 0.0],
                      "y": [0.0, leans[1], 0.0, 0.0]},

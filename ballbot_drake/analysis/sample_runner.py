@@ -1,8 +1,9 @@
 """One Monte Carlo sample, run lean: the fused closed loop (generated
 once per worker, each sample's plant parameters baked in by
-substitution), advanced as simulate() advances it (simulation.advance:
-chunks, no Python per step, the fall and the budget checked between
-chunks), no metrics, and only the final ball position read back.  A sample that falls is run again with
+substitution, its system outputting and logging only the plant state),
+advanced as simulate() advances it (simulation.advance: chunks, no
+Python per step, the fall and the budget checked between chunks), no
+metrics, and only the final ball position read back.  A sample that falls is run again with
 simulate(), whose interpolated fall is the reported result; the
 "separate" path is simulate() on the separate-systems Diagram (the
 reference).  Either way the run is simulate()'s integration: the same
@@ -17,11 +18,13 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import (
-    MAX_STEPS, advance, build_closed_loop, build_fused_closed_loop,
-    plane_trajectories, simulate)
+    MAX_STEPS, ClosedLoopConfig, advance, build_closed_loop,
+    build_fused_closed_loop, plane_trajectories, simulate)
+from ballbot_drake.simulation.fused import FusedTemplate
 
 #: The integrator of a sample with sensor noise: runge_kutta3 1e-3 (the
 #: 10 ms noise events bound the step, and Radau3's Jacobian is redone
@@ -61,9 +64,12 @@ class SampleRunner:
             self.loop = build_closed_loop(
                 self._plan, sensor_noise=self._noise, bake_parameters=False)
             return
+        self._template = FusedTemplate(
+            ClosedLoopConfig(sensor_noise=self._noise, log_signals=False),
+            ControllerGains(), tuple(self._plan))
         self.loop = build_fused_closed_loop(
-            self._plan, sensor_noise=self._noise, template=True,
-            log_signals=False)
+            self._plan, sensor_noise=self._noise, template=self._template,
+            log_signals=False, state_only=True)
         self._rows = _state_rows(self.loop)
 
     def run(self, plant, leans, seed, budget_s=None):
@@ -78,9 +84,7 @@ class SampleRunner:
             if position is not None:
                 return self._error(position), False
             # Fell: simulate() gives the interpolated fall.
-            loop = build_fused_closed_loop(
-                self._plan, sensor_noise=self._noise,
-                plant_parameters=plant, log_signals=False)
+            loop = self.simulated_loop(plant)
         else:
             loop = self.loop
         wall = 600.0 if budget_s is None else max(
@@ -96,6 +100,13 @@ class SampleRunner:
                 raise TimeoutError(f"timed out after {budget_s:g} s") from e
             raise
         return self._error(m["final_position"]), bool(m["fell"])
+
+    def simulated_loop(self, plant):
+        """The fused loop of ``plant`` that simulate() runs: the sample's
+        own (the same template and numbers) with its signals logged."""
+        return build_fused_closed_loop(
+            self._plan, sensor_noise=self._noise, plant_parameters=plant,
+            template=self._template, log_signals=False)
 
     def _error(self, position):
         return float(np.hypot(position[0] - self.target[0],

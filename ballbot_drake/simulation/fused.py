@@ -173,13 +173,15 @@ FUSED_SIGNALS = (("state", 4), ("torque", 1), ("phi_compensation", 1),
 
 
 def fused_plane_system(config, gains, parameters, plane,
-                       parameters_in_context=False, template=None):
+                       parameters_in_context=False, template=None,
+                       state_only=False):
     """The SymbolicVectorSystem of one plane's fused loop and its plant
     state rows: fused_expressions (or the template's), the push input F
     substituted by 0 where the plane has no push (its input is then the
     stacked plan [phi_p, phidot_p, theta_p, thetadot_p] alone, else
     [plan, F, noise] as configured), its output FUSED_SIGNALS (the plan
-    echoed, so one logger records the run)."""
+    echoed, so one logger records the run), or with ``state_only`` the
+    plant state alone."""
     if template is not None and not parameters_in_context:
         x, u, xdot, y, rows, params = template.baked(
             plane, parameters,
@@ -193,7 +195,8 @@ def fused_plane_system(config, gains, parameters, plane,
             y = np.array([e.Substitute(fixed) for e in y])
     if config.push.get(plane) is None:
         u = np.delete(u, 4)  # F
-    output = np.concatenate([y, [Expression(v) for v in u[:4]]])
+    output = y[:FUSED_SIGNALS[0][1]] if state_only else np.concatenate(
+        [y, [Expression(v) for v in u[:4]]])
     return SymbolicVectorSystem(state=x, input=u, parameter=params,
                                 dynamics=xdot, output=output), rows
 
@@ -279,7 +282,8 @@ def fused_refusal(config):
 def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                             gains=None, plant_parameters=None,
                             parameters_in_context=False, template=None,
-                            stacked=None, **overrides):
+                            stacked=None, state_only=False,
+                            **overrides):
     """The closed loop of build_closed_loop (the PID cascade, tracking,
     optional torque_limit, push and sensor_noise) with each plane's loop
     ONE generated SymbolicVectorSystem "fused_loop_<plane>"
@@ -298,7 +302,10 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     numbers in every process).  ``stacked``: {plane: {"plan":
     PiecewisePolynomial}} of this plan made before (PlanPorts; rebuilds
     pass the first build's, so a Monte Carlo sample does not stack the
-    plan again).
+    plan again).  ``state_only``: each system outputs and its logger
+    records only the plant state (the state loggers alone): for batch
+    runs that read nothing else (a Monte Carlo sample's advance);
+    simulate() refuses such a loop (its metrics need the signals).
     """
     from ballbot_drake.control import ControllerGains
     from ballbot_drake.simulation import builder as separate
@@ -320,7 +327,8 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     parts, loggers, made = {}, {}, {}
     for plane in planes:
         system, rows = fused_plane_system(config, gains, parameters, plane,
-                                          parameters_in_context, template)
+                                          parameters_in_context, template,
+                                          state_only)
         core = builder.AddNamedSystem(f"fused_loop_{plane}", system)
         plan_ports = PlanPorts(builder, plane, sources.get(plane),
                                theta_hold=0.0,
@@ -328,7 +336,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
         _feed_fused(builder, plane, core, plan_ports, config)
         made[plane] = plan_ports.stacked_trajectories()
         loggers[plane] = _export_and_log(builder, plane, core,
-                                         config.log_period)
+                                         config.log_period, state_only)
         parts[plane] = {"plant": FusedPlant(core, rows, parameters,
                                             parameters_in_context),
                         "fused_loop": core}
@@ -341,19 +349,25 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     if not parameters_in_context:
         loop.rebuild = lambda p: build_fused_closed_loop(
             plan, config=config, planes=planes, gains=gains,
-            plant_parameters=p, template=template, stacked=made)
+            plant_parameters=p, template=template, stacked=made,
+            state_only=state_only)
     return loop
 
 
-def _export_and_log(builder, plane, core, log_period):
+def _export_and_log(builder, plane, core, log_period, state_only=False):
     """Exports the plant state as state_<plane> and logs the fused
     system's whole output with ONE VectorLogSink (every step with
-    log_period 0); returns {name: RowsLogger} of FUSED_SIGNALS."""
+    log_period 0); returns {name: RowsLogger} of FUSED_SIGNALS (of the
+    state alone with ``state_only``, whose system outputs only it)."""
     state = FUSED_SIGNALS[0][1]  # a two-way split: fewer trackers
-    split = builder.AddNamedSystem(f"fused_state_{plane}", Demultiplexer(
-        [state, core.get_output_port().size() - state]))
-    builder.Connect(core.get_output_port(), split.get_input_port())
-    builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
+    if state_only:
+        builder.ExportOutput(core.get_output_port(), f"state_{plane}")
+    else:
+        split = builder.AddNamedSystem(
+            f"fused_state_{plane}", Demultiplexer(
+                [state, core.get_output_port().size() - state]))
+        builder.Connect(core.get_output_port(), split.get_input_port())
+        builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
     if log_period:
         logger = LogVectorOutput(core.get_output_port(), builder,
                                  publish_period=log_period)
@@ -361,7 +375,7 @@ def _export_and_log(builder, plane, core, log_period):
         logger = LogVectorOutput(core.get_output_port(), builder)
     logger.set_name(f"log_fused_{plane}")
     logs, row = {}, 0
-    for name, size in FUSED_SIGNALS:
+    for name, size in FUSED_SIGNALS[:1] if state_only else FUSED_SIGNALS:
         logs[name] = RowsLogger(logger, slice(row, row + size))
         row += size
     return logs
