@@ -279,12 +279,13 @@ def _add_montecarlo_command(sub):
     mc.add_argument("--seed", type=integer(0), default=0,
                     help="random seed, >= 0 (default %(default)s)")
     mc.add_argument("--workers", type=integer(1), default=1,
-                    help="local processes, at most the samples and 4 x "
-                    "the CPUs unless --force (default %(default)s)")
+                    help="local worker threads, at most the samples "
+                    "and 4 x the CPUs unless --force (default "
+                    "%(default)s)")
     mc.add_argument("--force", action="store_true",
                     help="allow more than 4 workers per CPU")
     mc.add_argument("--scheduler", help="Dask scheduler address tcp://... "
-                    "(default: local processes)")
+                    "(default: local worker threads)")
     mc.add_argument("--connect-timeout", type=bounded("connect_timeout"),
                     default=5.0, help="s to reach --scheduler (default "
                     "%(default)g)")

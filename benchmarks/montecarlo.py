@@ -5,9 +5,11 @@ MonteCarloSpec), in one process, interleaved:
 
 - "old": the design before the lean runner, kept here as the baseline:
   a spawn process pool, each worker building the FusedTemplate once and
-  running each sample with simulate() (loggers or per-step state
-  recording and replay, the plan re-interpolated per sample; no noise
-  on radau3 1e-3);
+  running each sample with simulate() on the fused loop with all its
+  signals logged (no noise on radau3 1e-3); its rebuilds now share the
+  library's fused builder (the stacked plan reused, chunks without
+  pydrake's per-step Ctrl-C check), so "x old" shows what the lean
+  runner, its state-only loop and the threads add;
 - "new": montecarlo() as it is (thread workers, analysis/sample_runner);
 - "separate": the separate-systems Diagram with simulate() (the
   reference of the last column), 1 worker.
@@ -150,7 +152,7 @@ def stages(seed, samples=4):
                        "y": [0.0, leans[1], 0.0, 0.0]}
             t = cpu()
             loop = old.rebuild(plant)
-            acc.setdefault("old: rebuild (plan re-interpolated)",
+            acc.setdefault("old: rebuild",
                            []).append(cpu() - t)
             t = cpu()
             m = simulate(loop, plant_parameters=plant, seed=s,

@@ -14,13 +14,13 @@ simulation/digital.py), so the loop has no continuous state and a
 Simulator takes only the 1 ms discrete steps (no integrator steps; the
 integrator options do nothing).  Where a step goes: Drake's SAP step of
 the MultibodyPlant with its one contact and one ball constraint ("bare
-MultibodyPlant": about 90 us; perf shows about a fifth of it building
-the SAP model and its context afresh each step); with the drive and
-ball-body friction system, the signal chain and the floor log ("plant
-alone") about 95-100 us; per plane the plan is one stacked
+MultibodyPlant": 72-87 us in three runs; perf shows about a fifth of it
+building the SAP model and its context afresh each step); with the drive
+and ball-body friction system, the signal chain and the floor log
+("plant alone") 87-92 us; per plane the plan is one stacked
 TrajectorySource and the cascade one SymbolicVectorSystem
 (simulation/digital.py), and the loggers record every step; the whole
-loop about 130-150 us.  simulate()'s chunked advance adds little ("bare
+loop about 110-150 us.  simulate()'s chunked advance adds little ("bare
 Simulator" runs the same loop without it).  On a shared machine compare
 variants in lockstep (alternate short AdvanceTo chunks), not run after
 run.

@@ -85,3 +85,29 @@ def test_a_rebuild_reuses_the_stacked_plan(monkeypatch):
             first = values
     np.testing.assert_array_equal(values, first)
     assert not np.allclose(first[0], first[1])
+
+
+def test_a_state_only_loop_outputs_the_state_and_simulate_refuses_it():
+    """build_fused_closed_loop(state_only=True): each system's output is
+    the plant state alone (the full loop's first rows, to the bit at a
+    random point) and simulate() refuses the loop by name."""
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=np.radians(0.41))
+    full = build_fused_closed_loop(plan, template=True)
+    lean = build_fused_closed_loop(plan, template=True, state_only=True)
+    assert lean.state_only and not full.state_only
+    assert set(lean.loggers["x"]) == {"state"}
+    outputs = []
+    for loop in (full, lean):
+        system = loop.diagram.GetSubsystemByName("fused_loop_x")
+        context = system.CreateDefaultContext()
+        context.SetContinuousState(np.linspace(0.1, 0.6, 6))
+        system.get_input_port().FixValue(context, [0.01, 0.02, 0.3, 0.4])
+        context.SetTime(1.0)
+        outputs.append(system.get_output_port().Eval(context))
+    assert outputs[1].size == 4 and outputs[0].size > 4
+    np.testing.assert_array_equal(outputs[1], outputs[0][:4])
+    with pytest.raises(ValueError, match="logs only the plant state"):
+        simulate(lean)
+    with pytest.raises(ValueError, match="logs only the plant state"):
+        simulate(lean.rebuild(p.scaled(m_body=1.1)))

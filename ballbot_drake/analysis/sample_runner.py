@@ -103,7 +103,9 @@ class SampleRunner:
 
     def simulated_loop(self, plant):
         """The fused loop of ``plant`` that simulate() runs: the sample's
-        own (the same template and numbers) with its signals logged."""
+        own (the same template, so the same numbers) with every signal
+        output and logged (the fused path logs them whatever
+        log_signals, which here only matches the template's config)."""
         return build_fused_closed_loop(
             self._plan, sensor_noise=self._noise, plant_parameters=plant,
             template=self._template, log_signals=False)

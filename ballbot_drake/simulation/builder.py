@@ -60,6 +60,9 @@ class ClosedLoop:
     signal_ports: dict = dataclasses.field(default_factory=dict)
     #: f(plant_parameters) -> the same loop built for other parameters.
     rebuild: object = None
+    #: Only the plant state is output and logged (a fused loop built with
+    #: state_only, for batch runs): simulate() refuses it.
+    state_only: bool = False
 
     @property
     def controller(self):

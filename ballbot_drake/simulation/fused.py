@@ -154,11 +154,13 @@ class FusedTemplate:
         """The plane's input variables (fused_expressions' order)."""
         return self._planes[plane][1]
 
-    def baked(self, plane, parameters, fixed=None):
+    def baked(self, plane, parameters, fixed=None, outputs=None):
         """fused_expressions(config, gains, parameters, plane) by
         substitution (no parameter variables); ``fixed``: {input
-        variable: value} substituted in the same pass."""
+        variable: value} substituted in the same pass; ``outputs``: only
+        the first so many outputs (all by default)."""
         x, u, xdot, y, rows, params = self._planes[plane]
+        y = y[:outputs]
         values = {v: Expression(float(value)) for v, value in
                   zip(params, parameters.to_vector())}
         values.update(fixed or {})
@@ -185,7 +187,8 @@ def fused_plane_system(config, gains, parameters, plane,
     if template is not None and not parameters_in_context:
         x, u, xdot, y, rows, params = template.baked(
             plane, parameters,
-            _push_free(config, plane, template.inputs(plane)))
+            _push_free(config, plane, template.inputs(plane)),
+            FUSED_SIGNALS[0][1] if state_only else None)
     else:
         x, u, xdot, y, rows, params = fused_expressions(
             config, gains, parameters, plane, parameters_in_context)
@@ -345,7 +348,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     loop = separate.ClosedLoop(
         diagram=diagram, planes=parts, loggers=loggers,
         end_time=max((s.end_time for s in sources.values()), default=0.0),
-        parameters=parameters, config=config)
+        parameters=parameters, config=config, state_only=state_only)
     if not parameters_in_context:
         loop.rebuild = lambda p: build_fused_closed_loop(
             plan, config=config, planes=planes, gains=gains,

@@ -160,8 +160,7 @@ def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
-    if any("state" in logs and "torque" not in logs
-           for logs in closed_loop.loggers.values()):
+    if getattr(closed_loop, "state_only", False):
         raise ValueError(
             "this loop logs only the plant state (build_fused_closed_loop("
             "state_only=True), for batch runs); simulate() needs its "
