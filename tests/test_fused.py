@@ -99,7 +99,7 @@ def test_a_state_only_loop_outputs_the_state_and_simulate_refuses_it():
     assert set(lean.loggers["x"]) == {"state"}
     outputs = []
     for loop in (full, lean):
-        system = loop.diagram.GetSubsystemByName("fused_loop_x")
+        system = loop.diagram.GetSubsystemByName("fused_loop")
         context = system.CreateDefaultContext()
         context.SetContinuousState(np.linspace(0.1, 0.6, 6))
         system.get_input_port().FixValue(context, [0.01, 0.02, 0.3, 0.4])

@@ -174,16 +174,17 @@ FUSED_SIGNALS = (("state", 4), ("torque", 1), ("phi_compensation", 1),
                  ("phi_desired", 2), ("phi_plan", 2), ("theta_plan", 2))
 
 
-def fused_plane_system(config, gains, parameters, plane,
-                       parameters_in_context=False, template=None,
-                       state_only=False):
-    """The SymbolicVectorSystem of one plane's fused loop and its plant
-    state rows: fused_expressions (or the template's), the push input F
-    substituted by 0 where the plane has no push (its input is then the
-    stacked plan [phi_p, phidot_p, theta_p, thetadot_p] alone, else
-    [plan, F, noise] as configured), its output FUSED_SIGNALS (the plan
-    echoed, so one logger records the run), or with ``state_only`` the
-    plant state alone."""
+def fused_plane_expressions(config, gains, parameters, plane,
+                            parameters_in_context=False, template=None,
+                            state_only=False):
+    """One plane's fused loop as (state variables, input variables,
+    time derivatives, outputs, plant state rows, parameter variables):
+    fused_expressions (or the template's), the push input F substituted
+    by 0 where the plane has no push (its input is then the stacked plan
+    [phi_p, phidot_p, theta_p, thetadot_p] alone, else [plan, F, noise]
+    as configured), its outputs FUSED_SIGNALS (the plan echoed, so one
+    logger records the run), or with ``state_only`` the plant state
+    alone."""
     if template is not None and not parameters_in_context:
         x, u, xdot, y, rows, params = template.baked(
             plane, parameters,
@@ -200,8 +201,35 @@ def fused_plane_system(config, gains, parameters, plane,
         u = np.delete(u, 4)  # F
     output = y[:FUSED_SIGNALS[0][1]] if state_only else np.concatenate(
         [y, [Expression(v) for v in u[:4]]])
-    return SymbolicVectorSystem(state=x, input=u, parameter=params,
-                                dynamics=xdot, output=output), rows
+    return x, u, xdot, output, rows, params
+
+
+def fused_system(parts):
+    """ONE SymbolicVectorSystem of the planes' fused loops ``parts``
+    ({plane: fused_plane_expressions}, in order): their states, inputs,
+    time derivatives and outputs stacked plane after plane (the planes
+    share no variable: each is its own block), the parameter variables
+    of the first (the others' substituted by them: every plane has the
+    same plant).  Returns (system, {plane: (state offset, input offset,
+    input size, output offset, output size)})."""
+    state, inputs, dynamics, outputs, layout = [], [], [], [], {}
+    shared = None
+    for plane, (x, u, xdot, y, rows, params) in parts.items():
+        if shared is None:
+            shared = list(params)
+        elif len(params):
+            same = {v: Expression(w) for v, w in zip(params, shared)}
+            xdot = np.array([e.Substitute(same) for e in xdot])
+            y = np.array([e.Substitute(same) for e in y])
+        layout[plane] = (len(state), len(inputs), len(u), len(outputs),
+                         len(y))
+        state += list(x)
+        inputs += list(u)
+        dynamics += list(xdot)
+        outputs += list(y)
+    return SymbolicVectorSystem(
+        state=state, input=inputs, parameter=shared or [],
+        dynamics=dynamics, output=outputs), layout
 
 
 def _push_free(config, plane, u):
@@ -288,9 +316,11 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
                             stacked=None, state_only=False,
                             **overrides):
     """The closed loop of build_closed_loop (the PID cascade, tracking,
-    optional torque_limit, push and sensor_noise) with each plane's loop
-    ONE generated SymbolicVectorSystem "fused_loop_<plane>"
-    (fused_plane_system), fed by ONE TrajectorySource of the stacked
+    optional torque_limit, push and sensor_noise) with every plane's
+    loop generated (fused_plane_expressions) into ONE
+    SymbolicVectorSystem "fused_loop" (fused_system: the planes' blocks
+    stacked; one system evaluates faster than one per plane), each plane
+    fed by ONE TrajectorySource of the stacked
     plan (sources.stacked_plan; a mux with the push and the noise source
     where configured) and logged by ONE VectorLogSink; a ClosedLoop that
     simulate runs like the separate one (same logs and metrics, same
@@ -305,8 +335,8 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     numbers in every process).  ``stacked``: {plane: {"plan":
     PiecewisePolynomial}} of this plan made before (PlanPorts; rebuilds
     pass the first build's, so a Monte Carlo sample does not stack the
-    plan again).  ``state_only``: each system outputs and its logger
-    records only the plant state (the state loggers alone): for batch
+    plan again).  ``state_only``: the system outputs and its logger
+    records only each plant's state (the state loggers alone): for batch
     runs that read nothing else (a Monte Carlo sample's advance);
     simulate() refuses such a loop (its metrics need the signals).
     """
@@ -327,19 +357,40 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     if template is True:
         template = FusedTemplate(config, gains, planes)
     builder = DiagramBuilder()
+    expressions = {plane: fused_plane_expressions(
+        config, gains, parameters, plane, parameters_in_context, template,
+        state_only) for plane in planes}
+    system, layout = fused_system(expressions)
+    core = builder.AddNamedSystem("fused_loop", system)
+    if len(planes) == 1:
+        feeds = [core.get_input_port()]
+    else:
+        inputs = builder.AddNamedSystem("fused_inputs", Multiplexer(
+            [layout[plane][2] for plane in planes]))
+        builder.Connect(inputs.get_output_port(), core.get_input_port())
+        feeds = [inputs.get_input_port(k) for k in range(len(planes))]
+    outputs = builder.AddNamedSystem("fused_outputs", Demultiplexer(
+        [size for plane in planes for size in _split(layout[plane][4])]))
+    builder.Connect(core.get_output_port(), outputs.get_input_port())
+    if config.log_period:
+        logger = LogVectorOutput(core.get_output_port(), builder,
+                                 publish_period=config.log_period)
+    else:
+        logger = LogVectorOutput(core.get_output_port(), builder)
+    logger.set_name("log_fused")
     parts, loggers, made = {}, {}, {}
-    for plane in planes:
-        system, rows = fused_plane_system(config, gains, parameters, plane,
-                                          parameters_in_context, template,
-                                          state_only)
-        core = builder.AddNamedSystem(f"fused_loop_{plane}", system)
+    for k, plane in enumerate(planes):
+        state_row, _, _, output_row, _ = layout[plane]
         plan_ports = PlanPorts(builder, plane, sources.get(plane),
                                theta_hold=0.0,
                                stacked=(stacked or {}).get(plane))
-        _feed_fused(builder, plane, core, plan_ports, config)
+        _feed_fused(builder, plane, feeds[k], plan_ports, config)
         made[plane] = plan_ports.stacked_trajectories()
-        loggers[plane] = _export_and_log(builder, plane, core,
-                                         config.log_period, state_only)
+        builder.ExportOutput(outputs.get_output_port(
+            sum(len(_split(layout[q][4])) for q in planes[:k])),
+            f"state_{plane}")
+        loggers[plane] = _rows_loggers(logger, output_row, state_only)
+        rows = state_row + np.asarray(expressions[plane][4])
         parts[plane] = {"plant": FusedPlant(core, rows, parameters,
                                             parameters_in_context),
                         "fused_loop": core}
@@ -357,46 +408,38 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     return loop
 
 
-def _export_and_log(builder, plane, core, log_period, state_only=False):
-    """Exports the plant state as state_<plane> and logs the fused
-    system's whole output with ONE VectorLogSink (every step with
-    log_period 0); returns {name: RowsLogger} of FUSED_SIGNALS (of the
-    state alone with ``state_only``, whose system outputs only it)."""
-    state = FUSED_SIGNALS[0][1]  # a two-way split: fewer trackers
-    if state_only:
-        builder.ExportOutput(core.get_output_port(), f"state_{plane}")
-    else:
-        split = builder.AddNamedSystem(
-            f"fused_state_{plane}", Demultiplexer(
-                [state, core.get_output_port().size() - state]))
-        builder.Connect(core.get_output_port(), split.get_input_port())
-        builder.ExportOutput(split.get_output_port(0), f"state_{plane}")
-    if log_period:
-        logger = LogVectorOutput(core.get_output_port(), builder,
-                                 publish_period=log_period)
-    else:
-        logger = LogVectorOutput(core.get_output_port(), builder)
-    logger.set_name(f"log_fused_{plane}")
-    logs, row = {}, 0
+def _split(size):
+    """A plane's output split [plant state, the rest] (the state alone
+    when that is all it outputs)."""
+    state = FUSED_SIGNALS[0][1]
+    return [state] if size == state else [state, size - state]
+
+
+def _rows_loggers(logger, row, state_only=False):
+    """{name: RowsLogger} of FUSED_SIGNALS (of the state alone with
+    ``state_only``) in the fused system's ONE logger, the plane's
+    outputs from ``row``."""
+    logs = {}
     for name, size in FUSED_SIGNALS[:1] if state_only else FUSED_SIGNALS:
         logs[name] = RowsLogger(logger, slice(row, row + size))
         row += size
     return logs
 
 
-def _feed_fused(builder, plane, core, plan_ports, config):
-    """The fused system's input: the stacked plan alone (PlanPorts'
-    "plan") or, with a push or sensor noise, [plan, F (add_push), noise
-    (a RandomSource of 2 unit normals every 10 ms)] through a mux."""
+def _feed_fused(builder, plane, input_port, plan_ports, config):
+    """A plane's part of the fused system's input (``input_port``): the
+    stacked plan alone (PlanPorts' "plan") or, with a push or sensor
+    noise, [plan, F (add_push), noise (a RandomSource of 2 unit normals
+    every 10 ms)] through a mux."""
     from ballbot_drake.simulation import builder as separate
     noise = config.sensor_noise is not None
     push = config.push.get(plane)
     if push is None and not noise:
-        plan_ports.connect("plan", core.get_input_port())
+        plan_ports.connect("plan", input_port)
         return
     sizes = [4] + ([1] if push is not None else []) + ([2] if noise else [])
     mux = builder.AddNamedSystem(f"fused_input_{plane}", Multiplexer(sizes))
-    builder.Connect(mux.get_output_port(), core.get_input_port())
+    builder.Connect(mux.get_output_port(), input_port)
     plan_ports.connect("plan", mux.get_input_port(0))
     if push is not None:
         separate.add_push(builder, plane, _Port(mux.get_input_port(1)),
