@@ -241,7 +241,7 @@ def _add_simulate_command(sub):
                      "integration preset: " + ", ".join(
                          f"{k} {v}" for k, v in FAST_SETTINGS.items())
                      + " (replaces the three options above), run on the "
-                     "fused path (each plane's loop one generated system) "
+                     "fused path (the planes' loops one generated system) "
                      "where the configuration has one (PID with tracking, "
                      "symbolic plant, no feedforward), else the lean "
                      "diagram; the JSON config names it (\"design\")")

@@ -145,7 +145,7 @@ def run_config(args, name, scenario, gains, plant_parameters):
 
 def simulate_command(args):
     """The simulate command.  --fast: FAST_SETTINGS, and the fused path
-    (design "auto": each plane's loop one generated system) where the
+    (design "auto": the planes' loops one generated system) where the
     configuration has one (the PID cascade with tracking around the
     symbolic plant, no feedforward), else the lean diagram; the JSON's
     config names the design run."""

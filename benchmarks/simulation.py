@@ -8,9 +8,10 @@ Simulator, in one process, for three designs of the same closed loop:
   lean diagram),
 - "lean": build_closed_loop's defaults (coefficients baked, only the
   state logged, the other signals replayed),
-- "fused": build_fused_closed_loop (each plane's loop one generated
-  SymbolicVectorSystem fed by ONE stacked-plan TrajectorySource, its
-  output logged by ONE VectorLogSink; simulate advances it in 2 s
+- "fused": build_fused_closed_loop (the planes' generated loops ONE
+  SymbolicVectorSystem, each plane fed by ONE stacked-plan
+  TrajectorySource, its output logged by ONE VectorLogSink; simulate
+  advances it in 2 s
   chunks with no per-step Python monitor and no replay),
 
 each at three settings (radau3, max step 0.1 s): accuracy 1e-5 (a
