@@ -362,13 +362,16 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
         state_only) for plane in planes}
     system, layout = fused_system(expressions)
     core = builder.AddNamedSystem("fused_loop", system)
-    if len(planes) == 1:
-        feeds = [core.get_input_port()]
-    else:
-        inputs = builder.AddNamedSystem("fused_inputs", Multiplexer(
-            [layout[plane][2] for plane in planes]))
+    pieces = {plane: _input_pieces(config, plane) for plane in planes}
+    sizes = [size for plane in planes for _, size in pieces[plane]]
+    if len(sizes) == 1:
+        feeds = {planes[0]: [core.get_input_port()]}
+    else:  # ONE mux of every plane's pieces (no mux of muxes)
+        inputs = builder.AddNamedSystem("fused_inputs", Multiplexer(sizes))
         builder.Connect(inputs.get_output_port(), core.get_input_port())
-        feeds = [inputs.get_input_port(k) for k in range(len(planes))]
+        ports = iter(range(len(sizes)))
+        feeds = {plane: [inputs.get_input_port(next(ports))
+                         for _ in pieces[plane]] for plane in planes}
     outputs = builder.AddNamedSystem("fused_outputs", Demultiplexer(
         [size for plane in planes for size in _split(layout[plane][4])]))
     builder.Connect(core.get_output_port(), outputs.get_input_port())
@@ -384,7 +387,7 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
         plan_ports = PlanPorts(builder, plane, sources.get(plane),
                                theta_hold=0.0,
                                stacked=(stacked or {}).get(plane))
-        _feed_fused(builder, plane, feeds[k], plan_ports, config)
+        _feed_fused(builder, plane, feeds[plane], plan_ports, config)
         made[plane] = plan_ports.stacked_trajectories()
         builder.ExportOutput(outputs.get_output_port(
             sum(len(_split(layout[q][4])) for q in planes[:k])),
@@ -426,29 +429,31 @@ def _rows_loggers(logger, row, state_only=False):
     return logs
 
 
-def _feed_fused(builder, plane, input_port, plan_ports, config):
-    """A plane's part of the fused system's input (``input_port``): the
-    stacked plan alone (PlanPorts' "plan") or, with a push or sensor
-    noise, [plan, F (add_push), noise (a RandomSource of 2 unit normals
-    every 10 ms)] through a mux."""
+def _input_pieces(config, plane):
+    """[(name, size)] of a plane's part of the fused system's input: the
+    stacked plan, then F (with a push) and the noise (with sensor
+    noise), fused_plane_expressions' input order."""
+    return [("plan", 4)] + (
+        [("push", 1)] if config.push.get(plane) is not None else []) + (
+        [("noise", 2)] if config.sensor_noise is not None else [])
+
+
+def _feed_fused(builder, plane, ports, plan_ports, config):
+    """Feeds a plane's _input_pieces into ``ports`` (input ports, one a
+    piece): the stacked plan (PlanPorts' "plan"), F (add_push) and the
+    noise (a RandomSource of 2 unit normals every 10 ms)."""
     from ballbot_drake.simulation import builder as separate
-    noise = config.sensor_noise is not None
-    push = config.push.get(plane)
-    if push is None and not noise:
-        plan_ports.connect("plan", input_port)
-        return
-    sizes = [4] + ([1] if push is not None else []) + ([2] if noise else [])
-    mux = builder.AddNamedSystem(f"fused_input_{plane}", Multiplexer(sizes))
-    builder.Connect(mux.get_output_port(), input_port)
-    plan_ports.connect("plan", mux.get_input_port(0))
-    if push is not None:
-        separate.add_push(builder, plane, _Port(mux.get_input_port(1)),
-                          push)
-    if noise:
-        source = builder.AddNamedSystem(f"sensor_noise_{plane}", RandomSource(
-            RandomDistribution.kGaussian, 2, 0.01))
-        builder.Connect(source.get_output_port(),
-                        mux.get_input_port(len(sizes) - 1))
+    for (name, _), port in zip(_input_pieces(config, plane), ports):
+        if name == "plan":
+            plan_ports.connect("plan", port)
+        elif name == "push":
+            separate.add_push(builder, plane, _Port(port),
+                              config.push[plane])
+        else:
+            source = builder.AddNamedSystem(
+                f"sensor_noise_{plane}", RandomSource(
+                    RandomDistribution.kGaussian, 2, 0.01))
+            builder.Connect(source.get_output_port(), port)
 
 
 class _Port:
