@@ -111,3 +111,23 @@ def test_a_state_only_loop_outputs_the_state_and_simulate_refuses_it():
         simulate(lean)
     with pytest.raises(ValueError, match="logs only the plant state"):
         simulate(lean.rebuild(p.scaled(m_body=1.1)))
+
+
+def test_one_plan_source_for_the_planes_runs_as_one_source_each(
+        monkeypatch):
+    """The 3D fused loop plays both planes' stacked plans from ONE
+    TrajectorySource (their rows stacked, the same segments); the run is
+    the same to the bit as with one source per plane."""
+    from ballbot_drake.planning import plan_static_move_3d
+    from ballbot_drake.simulation import fused
+    plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (0.3, 0.2))
+    merged = build_fused_closed_loop(plan)
+    names = {s.get_name() for s in merged.diagram.GetSystems()}
+    assert "plan_source" in names and "plan_source_x" not in names
+    monkeypatch.setattr(fused, "_merged_plan", lambda *args: None)
+    separate_sources = build_fused_closed_loop(plan)
+    names = {s.get_name() for s in separate_sources.diagram.GetSystems()}
+    assert {"plan_source_x", "plan_source_y"} <= names
+    runs = [simulate(loop, t_final=4.0).metrics["final_position"]
+            for loop in (merged, separate_sources)]
+    assert runs[0] == runs[1]

@@ -19,7 +19,7 @@ from pydrake.symbolic import Expression, MakeVectorVariable
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Demultiplexer, LogVectorOutput, MatrixGain, Multiplexer, RandomSource,
-    SymbolicVectorSystem)
+    SymbolicVectorSystem, TrajectorySource)
 
 from ballbot_drake.model import (
     BallbotParameters, DiagramPlantInterface, ModelCoefficients)
@@ -208,12 +208,13 @@ def fused_system(parts):
     """ONE SymbolicVectorSystem of the planes' fused loops ``parts``
     ({plane: fused_plane_expressions}, in order): their states, inputs,
     time derivatives and outputs stacked plane after plane (the planes
-    share no variable: each is its own block), the parameter variables
-    of the first (the others' substituted by them: every plane has the
-    same plant).  Returns (system, {plane: (state offset, input offset,
-    input size, output offset, output size)})."""
+    share no variable: each is its own block; the input is every plane's
+    stacked plan, then every plane's other inputs), the parameter
+    variables of the first (the others' substituted by them: every plane
+    has the same plant).  Returns (system, {plane: (state offset, output
+    offset, output size)})."""
     state, inputs, dynamics, outputs, layout = [], [], [], [], {}
-    shared = None
+    extras, shared = [], None
     for plane, (x, u, xdot, y, rows, params) in parts.items():
         if shared is None:
             shared = list(params)
@@ -221,14 +222,14 @@ def fused_system(parts):
             same = {v: Expression(w) for v, w in zip(params, shared)}
             xdot = np.array([e.Substitute(same) for e in xdot])
             y = np.array([e.Substitute(same) for e in y])
-        layout[plane] = (len(state), len(inputs), len(u), len(outputs),
-                         len(y))
+        layout[plane] = (len(state), len(outputs), len(y))
         state += list(x)
-        inputs += list(u)
+        inputs += list(u[:4])
+        extras += list(u[4:])
         dynamics += list(xdot)
         outputs += list(y)
     return SymbolicVectorSystem(
-        state=state, input=inputs, parameter=shared or [],
+        state=state, input=inputs + extras, parameter=shared or [],
         dynamics=dynamics, output=outputs), layout
 
 
@@ -362,18 +363,16 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
         state_only) for plane in planes}
     system, layout = fused_system(expressions)
     core = builder.AddNamedSystem("fused_loop", system)
-    pieces = {plane: _input_pieces(config, plane) for plane in planes}
-    sizes = [size for plane in planes for _, size in pieces[plane]]
-    if len(sizes) == 1:
-        feeds = {planes[0]: [core.get_input_port()]}
-    else:  # ONE mux of every plane's pieces (no mux of muxes)
-        inputs = builder.AddNamedSystem("fused_inputs", Multiplexer(sizes))
-        builder.Connect(inputs.get_output_port(), core.get_input_port())
-        ports = iter(range(len(sizes)))
-        feeds = {plane: [inputs.get_input_port(next(ports))
-                         for _ in pieces[plane]] for plane in planes}
+    plan_ports = {plane: PlanPorts(builder, plane, sources.get(plane),
+                                   theta_hold=0.0,
+                                   stacked=(stacked or {}).get(plane))
+                  for plane in planes}
+    merged = (stacked or {}).get(planes) if len(planes) > 1 else None
+    if merged is None and len(planes) > 1:
+        merged = _merged_plan(plan_ports, planes)
+    _wire_inputs(builder, core, planes, plan_ports, merged, config)
     outputs = builder.AddNamedSystem("fused_outputs", Demultiplexer(
-        [size for plane in planes for size in _split(layout[plane][4])]))
+        [size for plane in planes for size in _split(layout[plane][2])]))
     builder.Connect(core.get_output_port(), outputs.get_input_port())
     if config.log_period:
         logger = LogVectorOutput(core.get_output_port(), builder,
@@ -381,16 +380,15 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     else:
         logger = LogVectorOutput(core.get_output_port(), builder)
     logger.set_name("log_fused")
-    parts, loggers, made = {}, {}, {}
+    parts, loggers = {}, {}
+    made = {plane: plan_ports[plane].stacked_trajectories()
+            for plane in planes}
+    if merged is not None:
+        made[planes] = merged
     for k, plane in enumerate(planes):
-        state_row, _, _, output_row, _ = layout[plane]
-        plan_ports = PlanPorts(builder, plane, sources.get(plane),
-                               theta_hold=0.0,
-                               stacked=(stacked or {}).get(plane))
-        _feed_fused(builder, plane, feeds[plane], plan_ports, config)
-        made[plane] = plan_ports.stacked_trajectories()
+        state_row, output_row, _ = layout[plane]
         builder.ExportOutput(outputs.get_output_port(
-            sum(len(_split(layout[q][4])) for q in planes[:k])),
+            sum(len(_split(layout[q][2])) for q in planes[:k])),
             f"state_{plane}")
         loggers[plane] = _rows_loggers(logger, output_row, state_only)
         rows = state_row + np.asarray(expressions[plane][4])
@@ -438,22 +436,60 @@ def _input_pieces(config, plane):
         [("noise", 2)] if config.sensor_noise is not None else [])
 
 
-def _feed_fused(builder, plane, ports, plan_ports, config):
-    """Feeds a plane's _input_pieces into ``ports`` (input ports, one a
-    piece): the stacked plan (PlanPorts' "plan"), F (add_push) and the
-    noise (a RandomSource of 2 unit normals every 10 ms)."""
-    from ballbot_drake.simulation import builder as separate
-    for (name, _), port in zip(_input_pieces(config, plane), ports):
-        if name == "plan":
-            plan_ports.connect("plan", port)
-        elif name == "push":
-            separate.add_push(builder, plane, _Port(port),
-                              config.push[plane])
-        else:
-            source = builder.AddNamedSystem(
-                f"sensor_noise_{plane}", RandomSource(
-                    RandomDistribution.kGaussian, 2, 0.01))
+def _wire_inputs(builder, core, planes, plan_ports, merged, config):
+    """Feeds the fused system's input, in its order: the planes' stacked
+    plans (ONE source of ``merged`` where it is not None), then each
+    plane's push and noise, through ONE mux (no mux of muxes)."""
+    pieces = ([(planes, "plan", 4 * len(planes))] if merged is not None
+              else [(plane, "plan", 4) for plane in planes]) + [
+        (plane, name, size) for plane in planes
+        for name, size in _input_pieces(config, plane)[1:]]
+    if len(pieces) == 1:
+        ports = [core.get_input_port()]
+    else:
+        inputs = builder.AddNamedSystem("fused_inputs", Multiplexer(
+            [size for _, _, size in pieces]))
+        builder.Connect(inputs.get_output_port(), core.get_input_port())
+        ports = [inputs.get_input_port(k) for k in range(len(pieces))]
+    for (plane, name, _), port in zip(pieces, ports):
+        if plane == planes:
+            source = builder.AddNamedSystem("plan_source",
+                                            TrajectorySource(merged))
             builder.Connect(source.get_output_port(), port)
+        else:
+            _feed_piece(builder, plane, name, port, plan_ports[plane],
+                        config)
+
+
+def _feed_piece(builder, plane, name, port, plan_ports, config):
+    """Feeds one of a plane's _input_pieces into ``port``: the stacked
+    plan (PlanPorts' "plan"), F (add_push) or the noise (a RandomSource
+    of 2 unit normals every 10 ms)."""
+    from ballbot_drake.simulation import builder as separate
+    if name == "plan":
+        plan_ports.connect("plan", port)
+    elif name == "push":
+        separate.add_push(builder, plane, _Port(port), config.push[plane])
+    else:
+        source = builder.AddNamedSystem(f"sensor_noise_{plane}", RandomSource(
+            RandomDistribution.kGaussian, 2, 0.01))
+        builder.Connect(source.get_output_port(), port)
+
+
+def _merged_plan(plan_ports, planes):
+    """ONE PiecewisePolynomial of every plane's stacked plan (rows plane
+    after plane; ONE source for the planes: a segment found once per
+    evaluation), or None where a plane has no stacked plan or the
+    planes' breaks differ."""
+    from ballbot_drake.simulation.sources import stack_rows
+    trajectories = [plan_ports[plane].stacked_plan("plan")
+                    for plane in planes]
+    if any(t is None for t in trajectories):
+        return None
+    try:
+        return stack_rows(trajectories)
+    except ValueError:
+        return None
 
 
 class _Port:

@@ -85,6 +85,21 @@ def stacked_plan(plane_plan, rows=(0, 1, 2, 3)):
         [segment[list(rows)] for segment in segments], list(times))
 
 
+def stack_rows(trajectories):
+    """ONE PiecewisePolynomial of the ``trajectories``' rows stacked in
+    order, segment by segment (the same polynomials, so the same values);
+    ValueError if their breaks differ."""
+    breaks = trajectories[0].get_segment_times()
+    for trajectory in trajectories[1:]:
+        if trajectory.get_segment_times() != breaks:
+            raise ValueError("stack_rows needs trajectories with the same "
+                             "breaks")
+    return PiecewisePolynomial(
+        [np.vstack([t.getPolynomialMatrix(k) for t in trajectories])
+         for k in range(trajectories[0].get_number_of_segments())],
+        list(breaks))
+
+
 def _column(polynomials):
     column = np.empty((len(polynomials), 1), dtype=object)
     column[:, 0] = polynomials
@@ -165,6 +180,21 @@ class PlanPorts:
         self._ports, self._inputs = {}, set()
         self._stacked = dict(stacked or {})
 
+    def stacked_plan(self, name):
+        """The stacked PiecewisePolynomial of ``name`` ("plan" or
+        "plan_state") this plane plays (made, or reused from
+        ``stacked``), or None (no plan, or the body and ball breaks
+        differ); no source is added."""
+        if self._plan is None or name not in ("plan", "plan_state"):
+            return None
+        if name not in self._stacked:
+            rows = PLAN_STATE_ROWS if name == "plan_state" else (0, 1, 2, 3)
+            try:
+                self._stacked[name] = stacked_plan(self._plan, rows)
+            except ValueError:
+                return None
+        return self._stacked[name]
+
     def stacked_trajectories(self):
         """{name: PiecewisePolynomial} of the stacked sources made so far
         (for the ``stacked`` of a rebuild on the same plan)."""
@@ -192,15 +222,8 @@ class PlanPorts:
         builder, plan = self._builder, self._plan
         system_name = f"{name}_source_{self._plane}"
         if name in ("plan", "plan_state") and plan is not None:
-            rows = PLAN_STATE_ROWS if name == "plan_state" else (0, 1, 2, 3)
-            trajectory = self._stacked.get(name)
-            if trajectory is None:
-                try:
-                    trajectory = stacked_plan(plan, rows)
-                except ValueError:
-                    trajectory = None  # different breaks: the mux below
+            trajectory = self.stacked_plan(name)  # None: the mux below
             if trajectory is not None:
-                self._stacked[name] = trajectory
                 return builder.AddNamedSystem(
                     system_name, TrajectorySource(trajectory)
                 ).get_output_port()
