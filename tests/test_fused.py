@@ -131,3 +131,28 @@ def test_one_plan_source_for_the_planes_runs_as_one_source_each(
     runs = [simulate(loop, t_final=4.0).metrics["final_position"]
             for loop in (merged, separate_sources)]
     assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("push", [{"y": [1.0, 0.1, 5.0]},
+                                  {"x": [1.0, 0.1, 5.0],
+                                   "y": [1.5, 0.1, -5.0]}])
+def test_a_3d_fused_loop_with_pushes_runs_as_the_separate_one(
+        monkeypatch, push):
+    """Pushes on one or both planes of a 3D fused loop (each plane's F in
+    the one system's input, after the plans): the run is the separate
+    diagram's to rounding (the unlimited drive, as in
+    test_fused_path_equals_the_separate_one)."""
+    from ballbot_drake.planning import plan_static_move_3d
+    monkeypatch.setattr(simulator, "CHUNK_S", np.inf)
+    plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (0.3, 0.2))
+    runs = [simulate(loop, t_final=3.0, accuracy=1e-7,
+                     max_step=0.01).metrics["final_position"]
+            for loop in (build_closed_loop(plan, push=push,
+                                           torque_limit=None),
+                         build_fused_closed_loop(plan, push=push,
+                                                 torque_limit=None))]
+    np.testing.assert_allclose(runs[1], runs[0], rtol=0, atol=1e-9)
+    still = simulate(build_fused_closed_loop(plan, torque_limit=None),
+                     t_final=3.0, accuracy=1e-7, max_step=0.01).metrics
+    assert np.max(np.abs(np.subtract(still["final_position"],
+                                     runs[1]))) > 1e-4

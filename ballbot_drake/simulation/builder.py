@@ -478,7 +478,9 @@ def add_push(builder, plane, plant, push):
 def open_plane_diagram(config, gains, parameters, plane):
     """One plane's closed loop of build_closed_loop with plant "python"
     and the plan, push and sensor noise as diagram inputs
-    "<name>_<plane>" (for generating the fused path; no loggers)."""
-    config = config.replace(plant="python", log_signals=False)
+    "<name>_<plane>" (for generating the fused path; no loggers; of
+    config.push only this plane's, which the diagram takes as an input)."""
+    config = config.replace(plant="python", log_signals=False, push={
+        k: v for k, v in config.push.items() if k == plane})
     return _build(None, config, (plane,), gains, parameters, None, None,
                   {}, external=True)
