@@ -254,8 +254,8 @@ def _add_simulate_command(sub):
                      "names override the scenario's gains (default: the "
                      "scenario's)")
     sim.add_argument("--scenario", help="a bundled scenario name "
-                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME] (default "
-                     "none: the defaults shown)")
+                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME] "
+                     "(default none: the defaults shown)")
     sim.add_argument("--plots", help="directory for the figures "
                      "(default none)")
     sim.add_argument("--html", help="file for the Meshcat animation "
@@ -326,8 +326,9 @@ def _add_scenarios_command(sub):
 def build_parser():
     parser = _Parser(prog="ballbot-drake", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser,
-                                metavar="{plan,simulate,montecarlo,navigate,scenarios}")
+    sub = parser.add_subparsers(
+        dest="command", parser_class=_Parser,
+        metavar="{plan,simulate,montecarlo,navigate,scenarios}")
     _add_plan_command(sub)
     _add_simulate_command(sub)
     _add_montecarlo_command(sub)

@@ -1,8 +1,9 @@
 """Monte Carlo over plant parameters, initial lean and sensor noise: the
 3D move under sampled conditions, on local threads or processes or a
-Dask cluster (ballbot_drake.parallel.ordered_map).  The planner and controllers use the
-nominal BallbotParameters; each worker (a thread by default) builds its
-loop once and runs each sample on it (analysis/sample_runner.py)."""
+Dask cluster (ballbot_drake.parallel.ordered_map).  The planner and
+controllers use the nominal BallbotParameters; each worker (a thread by
+default) builds its loop once and runs each sample on it
+(analysis/sample_runner.py)."""
 
 import dataclasses
 import json

@@ -3,13 +3,15 @@ once per worker, each sample's plant parameters baked in by
 substitution, its system outputting and logging only the plant state),
 advanced as simulate() advances it (simulation.advance: chunks, no
 Python per step, the fall and the budget checked between chunks), no
-metrics, and only the final ball position read back.  A sample that falls is run again with
-simulate(), whose interpolated fall is the reported result; the
-"separate" path is simulate() on the separate-systems Diagram (the
-reference).  Either way the run is simulate()'s integration: the same
-integrator, settings, seed and initial state, so the lean run's final
-position is simulate()'s to the bit (tests/test_monte_carlo.py)."""
+metrics, and only the final ball position read back.  A sample that
+falls is run again with simulate(), whose interpolated fall is the
+reported result; the "separate" path is simulate() on the
+separate-systems Diagram (the reference).  Either way the run is
+simulate()'s integration: the same integrator, settings, seed and
+initial state, so the lean run's final position is simulate()'s to the
+bit (tests/test_monte_carlo.py)."""
 
+import contextlib
 import threading
 import time
 
@@ -87,18 +89,15 @@ class SampleRunner:
             loop = self.simulated_loop(plant)
         else:
             loop = self.loop
-        wall = 600.0 if budget_s is None else max(
+        limit = 600.0 if budget_s is None else budget_s
+        wall = limit if budget_s is None else max(
             1e-3, deadline - time.perf_counter())
-        try:
+        with _budget(f"timed out after {limit:g} s"):
             m = simulate(loop, plant_parameters=plant, seed=seed,
                          initial_states=initial, max_wall_s=wall,
                          settle_time=SETTLE_TIME_S,
                          fall_limit_deg=FALL_LIMIT_DEG,
                          **self.settings).metrics
-        except RuntimeError as e:
-            if "max_wall_s" in str(e):
-                raise TimeoutError(f"timed out after {budget_s:g} s") from e
-            raise
         return self._error(m["final_position"]), bool(m["fell"])
 
     def simulated_loop(self, plant):
@@ -122,14 +121,9 @@ class SampleRunner:
         loop = self.loop.rebuild(plant)
         context, simulator = self.start_simulator(
             loop, RandomGenerator(int(seed)), initial)
-        try:
+        with _budget("timed out (over the sample's wall-time budget)"):
             run = advance(simulator, loop, loop.end_time + SETTLE_TIME_S,
                           FALL_LIMIT_DEG, MAX_STEPS, deadline)
-        except RuntimeError as e:
-            if "max_wall_s" in str(e):
-                raise TimeoutError("timed out (over the sample's "
-                                   "wall-time budget)") from e
-            raise
         if run["fell_at"] is not None:
             return None
         x = context.get_continuous_state_vector().CopyToVector()
@@ -152,6 +146,18 @@ class SampleRunner:
                 plant.GetMyMutableContextFromRoot(context),
                 {plane: initial[plane]})
         return context, simulator
+
+
+@contextlib.contextmanager
+def _budget(message):
+    """simulate()'s and advance()'s stop over max_wall_s as a
+    TimeoutError(message); any other RuntimeError as it is."""
+    try:
+        yield
+    except RuntimeError as e:
+        if "max_wall_s" in str(e):
+            raise TimeoutError(message) from e
+        raise
 
 
 _PLANS, _PLAN_LOCK = {}, threading.Lock()

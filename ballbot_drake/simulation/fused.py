@@ -339,10 +339,11 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
     numbers in every process).  ``stacked``: {plane: {"plan":
     PiecewisePolynomial}, planes: the merged plan} of this plan made
     before (PlanPorts; rebuilds pass the first build's, so a Monte Carlo
-    sample does not stack the plan again).  ``state_only``: the system outputs and its logger
-    records only each plant's state (the state loggers alone): for batch
-    runs that read nothing else (a Monte Carlo sample's advance);
-    simulate() refuses such a loop (its metrics need the signals).
+    sample does not stack the plan again).  ``state_only``: the system
+    outputs and its logger records only each plant's state (the state
+    loggers alone): for batch runs that read nothing else (a Monte Carlo
+    sample's advance); simulate() refuses such a loop (its metrics need
+    the signals).
     """
     from ballbot_drake.control import ControllerGains
     from ballbot_drake.simulation import builder as separate
@@ -388,11 +389,11 @@ def build_fused_closed_loop(plan=None, *, config=None, planes=None,
             for plane in planes}
     if merged is not None:
         made[planes] = merged
-    for k, plane in enumerate(planes):
-        state_row, output_row, _ = layout[plane]
-        builder.ExportOutput(outputs.get_output_port(
-            sum(len(_split(layout[q][2])) for q in planes[:k])),
-            f"state_{plane}")
+    port = 0  # each plane's first output port of the split: its state
+    for plane in planes:
+        state_row, output_row, size = layout[plane]
+        builder.ExportOutput(outputs.get_output_port(port), f"state_{plane}")
+        port += len(_split(size))
         loggers[plane] = _rows_loggers(logger, output_row, state_only)
         rows = state_row + np.asarray(expressions[plane][4])
         parts[plane] = {"plant": FusedPlant(core, rows, parameters,

@@ -228,9 +228,9 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     replayed from the diagram's whole state, or a separate loop that
     logs its signals: with a sample-and-hold a fallen robot can spin up
     and take millions of steps before a chunk ends) a Python monitor
-    records the continuous state at every step (Drake's dense output would be
-    the C++ way, but with Radau3 it aborts on a rejected first step in
-    pydrake 1.51).  Returns {"times", "states" (columns; None when
+    records the continuous state at every step (Drake's dense output
+    would be the C++ way, but with Radau3 it aborts on a rejected first
+    step in pydrake 1.51).  Returns {"times", "states" (columns; None when
     logged), "index": state_indices, "fell_at", "steps"}."""
     if _chunked(closed_loop):
         return advance_in_chunks(simulator, closed_loop, t_final,
@@ -303,9 +303,10 @@ def advance_in_chunks(simulator, closed_loop, t_final, limit, max_steps,
                       deadline):
     """advance() for a loop whose "state" loggers record every step:
     AdvanceTo in chunks (CHUNK_S; shorter after a chunk of more than
-    CHUNK_STEPS steps or near a fall, NEAR_FALL), no Python in the loop; between chunks the new
-    samples' phi are checked against ``limit`` (rad; NaN falls too), the
-    steps against max_steps and the clock against ``deadline``.  A fall
+    CHUNK_STEPS steps or near a fall, NEAR_FALL), no Python in the loop;
+    between chunks the new samples' phi are checked against ``limit``
+    (rad; NaN falls too), the steps against max_steps and the clock
+    against ``deadline``.  A fall
     ends the run; its time is the crossing interpolated between the
     samples around it (the logs end there)."""
     context = simulator.get_context()
