@@ -8,7 +8,6 @@ stderr), 130 interrupted.
 
 import argparse
 import contextlib
-import inspect
 import json
 import logging
 import math
@@ -24,15 +23,18 @@ from ballbot_drake.cli_checks import (
 from ballbot_drake.cli_run import (
     GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
+from pydrake.systems.analysis import GetIntegrationSchemes
+
 from ballbot_drake.model import body_tilt
 from ballbot_drake.simulation import (
-    FAST_SETTINGS, INTEGRATORS, PLANT_MODELS, Scenario, simulate)
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, PATHS, PLANT_MODELS,
+    Scenario)
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
-    name: parameter.default for name, parameter in
-    inspect.signature(simulate).parameters.items()
-    if name in ("integrator", "accuracy", "max_step")}
+    "integrator": DEFAULT_SIMULATOR_CONFIG.integration_scheme,
+    "accuracy": DEFAULT_SIMULATOR_CONFIG.accuracy,
+    "max_step": DEFAULT_SIMULATOR_CONFIG.max_step_size}
 #: The one default move (Scenario's field defaults: the paper's 1 m move).
 DEFAULT = Scenario()
 
@@ -226,7 +228,7 @@ def _add_simulate_command(sub):
                      default=30.0, help="the run stops as fallen once "
                      "either plane's lean passes this, deg, in (0, 90) "
                      "(default %(default)g)")
-    sim.add_argument("--integrator", choices=INTEGRATORS,
+    sim.add_argument("--integrator", choices=GetIntegrationSchemes(),
                      default=_SIMULATE_DEFAULTS["integrator"],
                      help="Drake's integrator (default %(default)s)")
     sim.add_argument("--accuracy", type=bounded("accuracy"),
@@ -238,13 +240,17 @@ def _add_simulate_command(sub):
                      help="the integrator's largest step, s, in [1e-6, "
                      "10] (default %(default)g)")
     sim.add_argument("--fast", action="store_true", help="the fast "
-                     "integration preset: " + ", ".join(
-                         f"{k} {v}" for k, v in FAST_SETTINGS.items())
-                     + " (replaces the three options above), run on the "
-                     "fused path (the planes' loops one generated system) "
-                     "where the configuration has one (PID with tracking, "
-                     "symbolic plant, no feedforward), else the lean "
-                     "diagram; the JSON config names it (\"design\")")
+                     "integration preset: "
+                     f"{FAST_SIMULATOR_CONFIG.integration_scheme} at "
+                     f"accuracy {FAST_SIMULATOR_CONFIG.accuracy:g}, max "
+                     f"step {FAST_SIMULATOR_CONFIG.max_step_size:g} s "
+                     "(replaces the three options above)")
+    sim.add_argument("--path", choices=PATHS, default="auto",
+                     help="the loop's path: the separate systems, their "
+                     "generated system (the planar plant with Drake's "
+                     "controllers), or auto: generated where the loop "
+                     "has that path (default %(default)s; the JSON "
+                     "config names the one run)")
     sim.add_argument("--params", help="YAML BallbotParameters of the model "
                      "the planner and controllers use (default: Table I)")
     sim.add_argument("--plant-params", help="YAML BallbotParameters of the "

@@ -144,16 +144,14 @@ def run_config(args, name, scenario, gains, plant_parameters):
 
 
 def simulate_command(args):
-    """The simulate command.  --fast: FAST_SETTINGS, and the fused path
-    (design "auto": the planes' loops one generated system) where the
-    configuration has one (the PID cascade with tracking around the
-    symbolic plant, no feedforward), else the lean diagram; the JSON's
-    config names the design run."""
-    from ballbot_drake.simulation import FAST_SETTINGS, run_scenario
+    """The simulate command (--fast: FAST_SIMULATOR_CONFIG) on --path;
+    the JSON's config names the path run ("generated" or "separate")."""
+    from pydrake.systems.analysis import SimulatorConfig
+    from ballbot_drake.simulation import FAST_SIMULATOR_CONFIG, run_scenario
     if args.fast:
-        args.integrator = FAST_SETTINGS["integrator"]
-        args.accuracy = FAST_SETTINGS["accuracy"]
-        args.max_step = FAST_SETTINGS["max_step"]
+        args.integrator = FAST_SIMULATOR_CONFIG.integration_scheme
+        args.accuracy = FAST_SIMULATOR_CONFIG.accuracy
+        args.max_step = FAST_SIMULATOR_CONFIG.max_step_size
     check_output_directory("--plots", args.plots)
     check_output_file("--html", args.html)
     p = load_parameters("--params", args.params)
@@ -172,19 +170,21 @@ def simulate_command(args):
                 not args.json):
         metrics, result, plan = run_scenario(
             scenario, parameters=p, plant_parameters=plant_p, gains=gains,
-            fall_limit_deg=args.fall_limit_deg, integrator=args.integrator,
-            accuracy=args.accuracy, max_step=args.max_step,
-            design="auto" if args.fast else "lean",
+            fall_limit_deg=args.fall_limit_deg,
+            simulator_config=SimulatorConfig(
+                integration_scheme=args.integrator, accuracy=args.accuracy,
+                max_step_size=args.max_step),
+            path=args.path,
             initial_states={"x": [0.0, math.radians(args.initial_lean_deg),
                                   0.0, 0.0]}
             if args.initial_lean_deg else None)
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
-    design = metrics.pop("design")
+    generated = metrics.pop("generated")
     headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
     metrics["config"] = run_config(args, name, scenario, gains,
                                    plant_p)
-    metrics["config"]["design"] = design
+    metrics["config"]["path"] = "generated" if generated else "separate"
     metrics["files"] = [str(f) for f in write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))

@@ -21,7 +21,7 @@ def friction_loop(gains=None, parameters=None, controller="pid"):
     closed = build_closed_loop(
         None, controller=controller, gains=gains,
         plant_parameters=parameters, controller_parameters=parameters,
-        friction="viscous", plant="python", disturbance_input=True)
+        friction="viscous", plant="planar", disturbance_input=True)
     model = port_linearization(closed, "torque_disturbance_x", "state_x")
     thetadot = slice(2, 3)
     return LinearModel(model.A, model.B, model.C[thetadot],

@@ -35,7 +35,7 @@ def broken_loop(*, loop="balancing", controller="pid", tracking=True,
     closed = build_closed_loop(
         None, controller=controller, tracking=tracking, gains=gains,
         plant_parameters=parameters, controller_parameters=parameters,
-        friction=friction, plant="python", break_loop=LOOP_BREAKS[loop])
+        friction=friction, plant="planar", break_loop=LOOP_BREAKS[loop])
     return port_linearization(closed, "break_in_x", "break_out_x")
 
 

@@ -39,11 +39,9 @@ class MonteCarloSpec:
     success_radius_m: float = 0.02
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
-    #: "fused" (build_fused_closed_loop, each sample's parameters
-    #: substituted into expressions generated once per worker, run lean)
-    #: or "separate" (build_closed_loop, the parameters in the context,
-    #: run by simulate: the reference).
-    path: str = "fused"
+    #: The loop's path (simulation.build_loop): "generated" or "separate"
+    #: (the reference), the sample's parameters in its context.
+    path: str = "generated"
 
 
 def sample_inputs(spec, rng, nominal):

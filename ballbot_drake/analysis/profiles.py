@@ -3,7 +3,9 @@ under the same limits, planned and run in closed loop."""
 
 import numpy as np
 
-from ballbot_drake.simulation import build_closed_loop, simulate
+from pydrake.systems.analysis import SimulatorConfig
+
+from ballbot_drake.simulation import build_loop, simulate
 from ballbot_drake.planning import plan_freeform_move
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning import plan_static_move
@@ -35,8 +37,10 @@ def compare(distance, max_lean, *, parameters=None, closed_loop=True,
         row[f"{name}_peak_lean_deg"] = float(np.degrees(plan.peak_lean))
         row[f"{name}_peak_torque_Nm"] = float(plan.peak_torque)
         if closed_loop:
-            m = simulate(build_closed_loop(plan), settle_time=settle,
-                         integrator="runge_kutta3").metrics
+            m = simulate(build_loop(plan), settle_time=settle,
+                         simulator_config=SimulatorConfig(
+                             integration_scheme="runge_kutta3",
+                             accuracy=1e-3)).metrics
             row[f"{name}_final_error_m"] = float(abs(
                 m["final_position"][0] - distance))
             row[f"{name}_fell"] = m["fell"]

@@ -7,8 +7,10 @@ import numpy as np
 
 from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
 from ballbot_drake.planning import plan_static_move, plan_static_move_3d
+from pydrake.systems.analysis import SimulatorConfig
+
 from ballbot_drake.simulation import (
-    ClosedLoopConfig, build_closed_loop, simulate)
+    ClosedLoopConfig, build_loop, simulate)
 
 MISMATCH_FIELDS = ("m_body", "I_body", "l", "D_c")
 
@@ -25,8 +27,8 @@ def mismatch_study(*, fractions=(-0.2, 0.2), fields=MISMATCH_FIELDS,
         "(1, 1) m": plan_static_move_3d(p, (0, 0), (1, 1)),
     }
     targets = {"1 m": (1.0, 0.0), "(1, 1) m": (1.0, 1.0)}
-    loops = {name: build_closed_loop(plan, plant_parameters=p,
-                                     controller_parameters=p)
+    loops = {name: build_loop(plan, plant_parameters=p,
+                              controller_parameters=p)
              for name, plan in plans.items()}
     rows = []
     for field in fields:
@@ -59,11 +61,11 @@ def max_push(*, during_move=False, duration=0.1, upper=2000.0,
     t_final = (plan.tf + 8.0) if during_move else 10.0
 
     def survives(force):
-        loop = build_closed_loop(plan, controller=controller,
+        loop = build_loop(plan, controller=controller,
                                  torque_limit=torque_limit,
                                  push={"x": (t_push, duration, force)})
-        m = simulate(loop, t_final=t_final, integrator="runge_kutta3",
-                     accuracy=1e-4).metrics
+        m = simulate(loop, t_final=t_final, simulator_config=SimulatorConfig(
+            integration_scheme="runge_kutta3", accuracy=1e-4)).metrics
         return (not m["fell"]) and abs(m["final_lean_deg"][0]) < 0.5
 
     lo, hi = 0.0, upper

@@ -17,17 +17,16 @@ from ballbot_drake.model.multibody_signals import (
     SLIP_THRESHOLD, planar_floor_force, planar_friction_demand,
     traction_metrics)
 from ballbot_drake.model.plant import (
-    BallbotPlant, BallbotPlant_, ParameterView)
+    BallbotPlant, BallbotPlant_, CoefficientView, coefficients_vector)
 from ballbot_drake.model.plant3d import (
     BallbotPlant3D, body_tilt, build_ballbot_3d)
-from ballbot_drake.model.plant_symbolic import BallbotPlantSymbolic
 from ballbot_drake.model.stick_slip import BallbotPlantStickSlip
 
 __all__ = [
     "BallbotParameters", "COEFFICIENT_NAMES", "ModelCoefficients",
     "PAPER_MAX_LEAN", "PARAMETER_NAMES", "PLANES", "inertia_coefficients",
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
-    "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
+    "CoefficientView", "coefficients_vector", "build_ballbot_3d",
     "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
     "PARAMETER_RANGES",
     "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",

@@ -13,11 +13,18 @@ from ballbot_drake.model.interface import (
     PlantInterface, check_parameters, check_velocity_scale,
     require_parameters)
 from ballbot_drake.model.parameters import (
-    BallbotParameters, PARAMETER_NAMES)
+    COEFFICIENT_NAMES, ModelCoefficients)
 
-#: A view of the plant's numeric-parameter vector with the fields of
-#: BallbotParameters, for any scalar type.
-ParameterView = namedview("ParameterView", PARAMETER_NAMES)
+#: A view of the plant's numeric-parameter vector: the ModelCoefficients
+#: fields (alpha, beta, gamma, g, r, l, D_c, D_v), for any scalar type.
+CoefficientView = namedview("CoefficientView", COEFFICIENT_NAMES)
+
+
+def coefficients_vector(parameters):
+    """The plant's numeric-parameter vector of BallbotParameters: its
+    ModelCoefficients in COEFFICIENT_NAMES order."""
+    return np.array(ModelCoefficients.of(require_parameters(parameters)),
+                    dtype=float)
 
 
 @TemplateSystem.define("BallbotPlant_")
@@ -50,9 +57,12 @@ def BallbotPlant_(T):
         - ``position``: [x, xdot] of the ball centre on the floor, with
           x = r (theta + phi) (m, m/s).
 
-        The physical parameters are a numeric parameter of the context (in
-        PARAMETER_NAMES order), so one plant can be simulated with other
-        parameters without rebuilding; they default to ``parameters``.
+        The model coefficients of the physical parameters
+        (ModelCoefficients: alpha, beta, gamma of Eq. 2 and g, r, l, D_c,
+        D_v, what Eq. 1-5 depend on) are a numeric parameter of the
+        context, so one plant can be simulated with other parameters
+        without rebuilding (set_ballbot_parameters); they default to
+        those of ``parameters``.
         The rest of the interface (port accessors, get_state, energies) is
         PlantInterface's.
 
@@ -76,7 +86,7 @@ def BallbotPlant_(T):
 
             state_index = self.DeclareContinuousState(2, 2, 0)
             self._parameter_index = self.DeclareNumericParameter(
-                BasicVector_[T](parameters.to_vector()))
+                BasicVector_[T](coefficients_vector(parameters)))
             self._torque_port = self.DeclareVectorInputPort("torque", 1)
             self._force_port = self.DeclareVectorInputPort("body_force", 1)
             self.DeclareStateOutputPort("state", state_index)
@@ -93,21 +103,22 @@ def BallbotPlant_(T):
                 converter=converter)
 
         # ---- the parameters in a context --------------------------
-        def get_parameters(self, context) -> ParameterView:
-            """The context's parameters as a ParameterView of T."""
-            return ParameterView(context.get_numeric_parameter(
+        def get_parameters(self, context) -> CoefficientView:
+            """The context's model coefficients as a CoefficientView of
+            T."""
+            return CoefficientView(context.get_numeric_parameter(
                 self._parameter_index).CopyToVector())
 
-        def set_ballbot_parameters(self, context,
-                                   parameters: BallbotParameters):
-            """Writes BallbotParameters into this plant's context."""
-            require_parameters(parameters)
+        def set_ballbot_parameters(self, context, parameters):
+            """Writes the model coefficients of BallbotParameters into
+            this plant's context."""
             context.get_mutable_numeric_parameter(
-                self._parameter_index).SetFromVector(parameters.to_vector())
+                self._parameter_index).SetFromVector(
+                    coefficients_vector(parameters))
 
-        def get_ballbot_parameters(self, context) -> BallbotParameters:
-            """The BallbotParameters in this plant's context (float)."""
-            return BallbotParameters.from_vector(np.asarray(
+        def get_coefficients(self, context) -> ModelCoefficients:
+            """The ModelCoefficients in this plant's context (float)."""
+            return ModelCoefficients(*np.asarray(
                 self.get_parameters(context)[:], dtype=float))
 
         # PlantInterface: the state and the parameters the energies read.
@@ -117,7 +128,7 @@ def BallbotPlant_(T):
         _mutable_state_context = _state_context
 
         def _model_parameters(self, context):
-            return self.get_parameters(context)
+            return ModelCoefficients(*self.get_parameters(context)[:])
 
         # ---- computations ---------------------------------------------
         @staticmethod
@@ -128,9 +139,8 @@ def BallbotPlant_(T):
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
-            p = self.get_parameters(context)
             xdot = dynamics.state_derivative(
-                p, x, self._input(self._torque_port, context),
+                self._model_parameters(context), x, self._input(self._torque_port, context),
                 self._friction, self._velocity_scale,
                 self._input(self._force_port, context))
             derivatives.get_mutable_vector().SetFromVector(xdot)
@@ -138,7 +148,7 @@ def BallbotPlant_(T):
         def _calc_position(self, context, output):
             x = context.get_continuous_state_vector().CopyToVector()
             r = context.get_numeric_parameter(
-                self._parameter_index).GetAtIndex(PARAMETER_NAMES.index("r"))
+                self._parameter_index).GetAtIndex(COEFFICIENT_NAMES.index("r"))
             output.SetFromVector([r * (x[0] + x[1]), r * (x[2] + x[3])])
 
     return Impl

@@ -1,37 +1,37 @@
 """The simulation layer: the plan as sources, the closed-loop Diagram
-(ClosedLoopConfig, build_closed_loop), its simulation with Drake's
-Simulator, and the named scenarios."""
+(ClosedLoopConfig, build_closed_loop) and its generated path (generate),
+its simulation with Drake's Simulator, and the named scenarios."""
 
 from ballbot_drake.simulation.builder import (
     CONTROLLER_INPUTS, CONTROLLER_OUTPUT, ClosedLoop, PlantPorts,
     add_plants, build_closed_loop)
 from ballbot_drake.simulation.config import (
     CONTROLLERS, LOOP_BREAKS, PLANT_MODELS, ClosedLoopConfig)
-from ballbot_drake.simulation.fused import (
-    LeanSymbolicPlant, build_fused_closed_loop, fused_expressions)
+from ballbot_drake.simulation.generated import (
+    PATHS, build_loop, generate, generation_refusal)
 from ballbot_drake.simulation.scenarios import (
-    PROFILES, Scenario, find_scenario, load_scenarios, run_arc,
-    run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
+    PROFILES, Scenario, find_scenario, load_scenarios,
+    run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
-    DEFAULT_SETTINGS, FAST_SETTINGS, INTEGRATORS, MAX_STEPS,
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, MAX_STEPS,
     SimulationResult, advance, simulate)
 from ballbot_drake.simulation.sources import (
-    PlanPorts, PlanSource, plane_trajectories, stacked_plan)
+    plan_source, plane_trajectories, stacked_plan)
 
 from ballbot_drake.simulation.navigation import (
     executed_path, run_arc_corridor, run_navigation)
 
 __all__ = [
-    "INTEGRATORS", "ClosedLoop", "PlanSource", "SimulationResult",
-    "build_closed_loop", "plane_trajectories", "simulate", "Scenario",
+    "ClosedLoop", "SimulationResult", "build_closed_loop", "generate",
+    "generation_refusal", "build_loop", "PATHS",
+    "plane_trajectories", "simulate", "Scenario",
     "find_scenario", "load_scenarios", "run_arc", "run_balance",
     "run_move_1m", "run_move_3d", "run_open_loop", "settle_time",
     "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
     "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
-    "PROFILES", "run_plan", "run_scenario", "DEFAULT_SETTINGS",
-    "FAST_SETTINGS", "PlanPorts", "LeanSymbolicPlant",
-    "build_fused_closed_loop", "fused_expressions",
+    "PROFILES", "run_plan", "run_scenario", "DEFAULT_SIMULATOR_CONFIG",
+    "FAST_SIMULATOR_CONFIG", "plan_source",
     "executed_path", "run_arc_corridor", "run_navigation",
     "stacked_plan", "advance", "MAX_STEPS",
 ]

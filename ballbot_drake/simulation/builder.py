@@ -1,12 +1,14 @@
-"""The closed-loop Diagram of the paper's Fig. 5 (Sec. VI-VII), per plane:
+"""The closed-loop Diagram of the paper's Fig. 5 (Sec. VI-VII):
 
-    trajectory_source -> controller -> torque (+ feedforward, Eq. 14)
-    -> plant -> state -> sensing -> controller
+    plan_source, push, noise -> inputs -> loop -> outputs -> logger
 
-build_closed_loop wires it from a ClosedLoopConfig with one small helper
-per job: plants, sensing, the controller (the PID cascade in one place;
-the LQR and a user's controller through make_controller), actuation,
-the plant's torque (loop breaks, disturbance), push, logging.
+The "loop" subsystem holds, per plane, the plant, the sensing, the
+controller (the PID cascade, the LQR or a user's), the actuation and the
+push; its ONE input port "inputs" is every plane's plan (and, as
+configured, feedforward torque, push force and unit sensor noise), its
+ONE output port "outputs" every plane's logged signals, recorded by ONE
+VectorLogSink in C++.  The generated path (simulation/generated.py)
+replaces that subsystem by its symbolic conversion and keeps the rest.
 """
 
 import dataclasses
@@ -16,53 +18,59 @@ import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    Adder, ConstantVectorSource, MatrixGain, RandomSource, Saturation,
-    TrajectorySource, ZeroOrderHold)
+    Adder, ConstantVectorSource, Demultiplexer, LogVectorOutput, MatrixGain,
+    Multiplexer, RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
-    BallbotPlantStickSlip, BallbotPlantSymbolic)
+    BallbotPlantStickSlip, coefficients_vector)
 from ballbot_drake.simulation.config import ClosedLoopConfig
 from ballbot_drake.simulation.digital import (
     add_digital_cascade, folds_torque_limit)
-from ballbot_drake.simulation.logs import Logs, MuxedLogs, RowsLogger
-from ballbot_drake.simulation.fused import LeanSymbolicPlant
-from ballbot_drake.simulation.sources import PlanPorts, plane_trajectories
+from ballbot_drake.simulation.sources import plan_source, plane_trajectories
 
 #: The ports a make_controller(plane) System must have.
 CONTROLLER_INPUTS = ("state", "plan_state")
 CONTROLLER_OUTPUT = "torque"
+#: The rows of a plane's plan input: [phi_p, phidot_p, theta_p,
+#: thetadot_p]; the named views of it the controllers read.
+PLAN_VIEWS = {"plan": (0, 1, 2, 3), "phi_plan": (0, 1),
+              "theta_plan": (2, 3), "plan_state": (2, 0, 3, 1)}
 
 
 @dataclasses.dataclass
 class ClosedLoop:
-    """A built closed loop: the Diagram, its named parts per plane, the
-    loggers (per plane: "state", "torque", "phi_desired",
-    "phi_compensation", "phi_plan", "theta_plan") and the config.
+    """A built closed loop.
 
-    The Diagram exports each plane's true state as output state_<plane>
-    (and the ports of config.break_loop / disturbance_input).  Only the
-    logged signals have loggers (config.log_signals); the others are in
-    signal_ports.  ``planes[plane]["plant"]`` has set_ballbot_parameters;
-    a baked plant (config.bake_parameters) accepts only ``parameters``,
-    and simulate(plant_parameters=...) then uses rebuild."""
+    diagram: the Diagram, exporting each plane's true plant state as
+    output state_<plane> (and the ports of config.break_loop /
+    disturbance_input).  loop: its "loop" subsystem (a Diagram of
+    separate systems, or the generated SymbolicVectorSystem).  planes:
+    {plane: {name: System}} of the separate systems ("plant",
+    "balancing_controller", "tracking_controller", "lqr_controller",
+    "controller"; empty for a generated loop).  layout: {plane: {signal:
+    slice}} of the loop's output logged by ``logger`` ("state" [theta,
+    phi, thetadot, phidot], "torque", and as the controller has them
+    "phi_compensation", "phi_desired", "phi_plan", "theta_plan").
+    inputs: [(plane, piece, size)] of the loop's input, in order.
+    state_rows: {plane: the rows of its plant state in the loop's
+    continuous state} (generated loops).
+    """
     diagram: object
+    loop: object
     planes: dict
-    loggers: dict
+    layout: dict
+    logger: object
+    inputs: list
     end_time: float
     parameters: BallbotParameters
     config: ClosedLoopConfig
-    #: plane -> {name: OutputPort} of the signals not logged (replayed
-    #: from the state by simulate; see ClosedLoopConfig.log_signals).
-    signal_ports: dict = dataclasses.field(default_factory=dict)
-    #: f(plant_parameters) -> the same loop built for other parameters.
-    rebuild: object = None
-    #: Only the plant state is output and logged (a fused loop built with
-    #: state_only, for batch runs): simulate() refuses it.
-    state_only: bool = False
+    plan: dict
+    generated: bool = False
+    state_rows: dict = None
 
     @property
     def controller(self):
@@ -77,12 +85,71 @@ class ClosedLoop:
         return self.config.feedforward
 
     def plant(self, plane="x"):
+        """The plane's plant System (ValueError on a generated loop, whose
+        plant is rows of its one system)."""
+        if self.generated:
+            raise ValueError("a generated loop has no plant System: its "
+                             "plants are rows of its 'loop' system")
         return self.planes[plane]["plant"]
+
+    def plants(self):
+        """The distinct plant Systems (a plant may serve two planes)."""
+        return list({id(part["plant"]): part["plant"]
+                     for part in self.planes.values()}.values())
+
+    def set_parameters(self, root_context, parameters):
+        """Writes the simulated robot's BallbotParameters into a context
+        of the diagram (no rebuild)."""
+        if self.generated:
+            self.loop.GetMyMutableContextFromRoot(
+                root_context).get_mutable_numeric_parameter(0).SetFromVector(
+                    coefficients_vector(parameters))
+            return
+        for plant in self.plants():
+            plant.set_ballbot_parameters(
+                plant.GetMyMutableContextFromRoot(root_context), parameters)
+
+    def set_states(self, root_context, states):
+        """Writes {plane: [theta, phi, thetadot, phidot]} into the plants'
+        states in a context of the diagram."""
+        states = {plane: _checked_state(plane, x, self.layout)
+                  for plane, x in states.items()}
+        if self.generated:
+            context = self.loop.GetMyMutableContextFromRoot(root_context)
+            values = context.get_continuous_state_vector().CopyToVector()
+            for plane, x in states.items():
+                values[self.state_rows[plane]] = x
+            context.SetContinuousState(values)
+            return
+        for plant in self.plants():
+            mine = {plane: x for plane, x in states.items()
+                    if self.planes[plane]["plant"] is plant}
+            if mine:
+                plant.set_planar_states(
+                    plant.GetMyMutableContextFromRoot(root_context), mine)
+
+    def log(self, root_context):
+        """{plane: {signal: (times, data)}} of the logger in a context."""
+        found = self.logger.FindLog(root_context)
+        times, data = found.sample_times(), found.data()
+        return {plane: {name: (times, data[rows])
+                        for name, rows in signals.items()}
+                for plane, signals in self.layout.items()}
+
+
+def _checked_state(plane, x, layout):
+    if plane not in layout:
+        raise ValueError(f"initial state for unknown plane {plane!r}")
+    x = np.asarray(x, dtype=float)
+    if x.shape != (4,) or not np.all(np.isfinite(x)):
+        raise ValueError(f"initial state of plane {plane} must be 4 finite "
+                         f"numbers, got {x!r}")
+    return x
 
 
 @dataclasses.dataclass
 class PlantPorts:
-    """One plane's plant: the System (a later 3D plant may serve both
+    """One plane's plant: the System (the multibody plant serves both
     planes) and the ports the builder wires."""
     system: object
     torque: object      # InputPort [tau] (N m)
@@ -93,19 +160,22 @@ class PlantPorts:
 def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                       plant_parameters=None, controller_parameters=None,
                       make_controller=None, **overrides):
-    """Builds the closed loop of the paper's Fig. 5 (per plane).
+    """Builds the closed loop of the paper's Fig. 5 (per plane) as
+    separate systems.
 
     Args:
         plan: a plan of ballbot_drake.planning (its plane_trajectories())
-            or {plane: PlaneTrajectories}; None: pure balancing, phi_d = 0.
+            or {plane: PlaneTrajectories}; None: balancing in place.
         config: a ClosedLoopConfig (default: its defaults); ``overrides``
             are its field names (controller="lqr", torque_limit=50.0,
             ...) replacing those of config; an unknown one is a TypeError.
         planes: the planes to build ("x",) or ("x", "y"); default from the
             plan (no plan: ("x",)).
         gains: ControllerGains (default: the designed defaults).
-        plant_parameters: the simulated robot (default Table I);
-            controller_parameters: the model the LQR is designed on.
+        plant_parameters: the simulated robot's default (Table I); any
+            other can be written into a context (ClosedLoop.
+            set_parameters); controller_parameters: the model the LQR is
+            designed on.
         make_controller: f(plane) -> System with input ports "state" (the
             measured [theta, phi, thetadot, phidot]) and "plan_state" (the
             planned one, same order) and output port "torque" [tau]; the
@@ -113,56 +183,24 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
             same.
     Returns a ClosedLoop.
     """
-    loop = _build(plan, config, planes, gains, plant_parameters,
-                  controller_parameters, make_controller, overrides)
-    if loop.config.plant == "symbolic" and loop.config.bake_parameters:
-        def rebuild(parameters):
-            return _build(plan, loop.config, planes, gains, parameters,
-                          controller_parameters, make_controller, {})
-        loop.rebuild = rebuild
-    return loop
-
-
-def _build(plan, config, planes, gains, plant_parameters,
-           controller_parameters, make_controller, overrides,
-           external=False):
-    """build_closed_loop's work; ``external``: the plan, push and sensor
-    noise are diagram inputs "<name>_<plane>" instead of sources."""
     config, make_controller = _resolve_config(config, make_controller,
                                               overrides)
-    sources = plane_trajectories(plan) if plan is not None else {}
-    planes = _check_planes(planes, sources, plan is not None)
+    plans = plane_trajectories(plan) if plan is not None else {}
+    planes = _check_planes(planes, plans, plan is not None)
     config.validate(planes, has_plan=plan is not None)
     gains = ControllerGains() if gains is None else gains
-    plant_parameters = plant_parameters or BallbotParameters()
+    parameters = plant_parameters or BallbotParameters()
     if config.controller == "lqr":
         design = controller_parameters or BallbotParameters()
 
         def make_controller(plane):
             return LqrController(design, gains)
-    builder = DiagramBuilder()
-    parts, loggers, plants, ports = {}, {}, {}, {}
-    for plane in planes:
-        if plane not in plants:  # a plant may serve several planes
-            plants.update(add_plants(builder, plane, planes, config,
-                                     plant_parameters))
-        plan_ports = PlanPorts(builder, plane, sources.get(plane),
-                               external=external)
-        log = (MuxedLogs if config.plant == "multibody" else Logs)(
-            builder, plane, config.log_period,
-            config.logs_signals() and not external)
-        parts[plane] = _wire_plane(builder, plane, plants[plane],
-                                   plan_ports, config, gains,
-                                   make_controller, log)
-        if isinstance(log, MuxedLogs):
-            log.finish()
-        loggers[plane], ports[plane] = log.loggers, log.ports
-    diagram = builder.Build()
-    diagram.set_name("ballbot_closed_loop")
-    end_time = max((s.end_time for s in sources.values()), default=0.0)
-    return ClosedLoop(diagram=diagram, planes=parts, loggers=loggers,
-                      end_time=end_time, parameters=plant_parameters,
-                      config=config, signal_ports=ports)
+    inputs = input_pieces(config, planes)
+    loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
+                                        parameters, make_controller)
+    return assemble(loop, planes=planes, parts=parts, layout=layout,
+                    inputs=inputs, plans=plans, config=config,
+                    parameters=parameters)
 
 
 def _resolve_config(config, make_controller, overrides):
@@ -176,6 +214,9 @@ def _resolve_config(config, make_controller, overrides):
         make_controller = overrides.pop("controller")
     config = config.replace(**overrides)
     if make_controller is not None:
+        if not callable(make_controller):
+            raise TypeError(f"make_controller must be callable, got "
+                            f"{make_controller!r}")
         if config.controller not in ("pid", "custom") or (
                 "controller" in overrides):
             raise ValueError(f"make_controller replaces the controller; "
@@ -186,17 +227,205 @@ def _resolve_config(config, make_controller, overrides):
     return config, make_controller
 
 
-def _check_planes(planes, sources, has_plan):
+def _check_planes(planes, plans, has_plan):
     if planes is None:
-        planes = tuple(sources) if sources else ("x",)
+        planes = tuple(plans) if plans else ("x",)
     planes = tuple(planes)
     for plane in planes:
         if plane not in PLANES:
             raise ValueError(f"unknown plane {plane!r}; expected one of "
                              f"{PLANES}")
-        if has_plan and plane not in sources:
+        if has_plan and plane not in plans:
             raise ValueError(f"the plan has no plane {plane!r}")
     return planes
+
+
+def input_pieces(config, planes):
+    """[(plane, piece, size)] of the loop's input: every plane's plan
+    [phi_p, phidot_p, theta_p, thetadot_p] first (one source can feed
+    them all), then per plane its Eq. 14 torque (feedforward, or
+    controller "none"), push force and 2 unit sensor noises, as
+    configured."""
+    pieces = [(plane, "plan", 4) for plane in planes]
+    for plane in planes:
+        if config.feedforward or config.controller == "none":
+            pieces.append((plane, "feedforward_torque", 1))
+        if config.push.get(plane) is not None:
+            pieces.append((plane, "push", 1))
+        if config.sensor_noise is not None:
+            pieces.append((plane, "noise", 2))
+    return pieces
+
+
+class LoopInputs:
+    """The loop Diagram's pieces of its input port, by plane: port(name)
+    gives "plan" and its PLAN_VIEWS (MatrixGains, added when first
+    used) and the other pieces; connect(name, input_port) feeds one."""
+
+    def __init__(self, builder, pieces):
+        self._builder = builder
+        split = builder.AddNamedSystem("input_pieces", Demultiplexer(
+            [size for _, _, size in pieces]))
+        builder.ExportInput(split.get_input_port(), "inputs")
+        self._ports = {(plane, name): split.get_output_port(k)
+                       for k, (plane, name, _) in enumerate(pieces)}
+
+    def plane(self, plane):
+        return _PlaneInputs(self, plane)
+
+    def port(self, plane, name):
+        key = (plane, name)
+        if key not in self._ports:
+            if name not in PLAN_VIEWS:
+                raise KeyError(f"the loop has no input {name!r} for plane "
+                               f"{plane!r}")
+            rows = PLAN_VIEWS[name]
+            select = np.zeros((len(rows), 4))
+            select[range(len(rows)), rows] = 1.0
+            view = self._builder.AddNamedSystem(f"{name}_{plane}",
+                                                MatrixGain(select))
+            self._builder.Connect(self._ports[plane, "plan"],
+                                  view.get_input_port())
+            self._ports[key] = view.get_output_port()
+        return self._ports[key]
+
+
+class _PlaneInputs:
+    """LoopInputs of one plane (the ``source`` the wiring helpers take)."""
+
+    def __init__(self, inputs, plane):
+        self._inputs, self._plane = inputs, plane
+
+    def port(self, name):
+        return self._inputs.port(self._plane, name)
+
+    def has(self, name):
+        try:
+            self.port(name)
+        except KeyError:
+            return False
+        return True
+
+    def connect(self, name, input_port):
+        self._inputs._builder.Connect(self.port(name), input_port)
+
+
+class Signals:
+    """A plane's signals to log: add(name, port) records an OutputPort
+    (in order); the loop's output stacks them plane after plane."""
+
+    def __init__(self):
+        self.ports = {}
+
+    def add(self, name, port):
+        self.ports[name] = port
+        return port
+
+
+def _loop_diagram(config, planes, pieces, gains, parameters,
+                  make_controller):
+    """The "loop" Diagram: its input "inputs" (``pieces``), per plane the
+    plant, sensing, controller, actuation and push, its output "outputs"
+    (each plane's signals stacked); and the parts and layout."""
+    builder = DiagramBuilder()
+    inputs = LoopInputs(builder, pieces)
+    plants, parts, signals = {}, {}, {}
+    for plane in planes:
+        if plane not in plants:  # a plant may serve several planes
+            plants.update(add_plants(builder, plane, planes, config,
+                                     parameters))
+        signals[plane] = Signals()
+        parts[plane] = _wire_plane(builder, plane, plants[plane],
+                                   inputs.plane(plane), config, gains,
+                                   make_controller, signals[plane])
+    ports = [port for plane in planes
+             for port in signals[plane].ports.values()]
+    mux = builder.AddNamedSystem("outputs_mux", Multiplexer(
+        [port.size() for port in ports]))
+    for k, port in enumerate(ports):
+        builder.Connect(port, mux.get_input_port(k))
+    builder.ExportOutput(mux.get_output_port(), "outputs")
+    layout, row = {}, 0
+    for plane in planes:
+        layout[plane] = {}
+        for name, port in signals[plane].ports.items():
+            layout[plane][name] = slice(row, row + port.size())
+            row += port.size()
+    loop = builder.Build()
+    loop.set_name("loop")
+    return loop, parts, layout
+
+
+def assemble(loop, *, planes, parts, layout, inputs, plans, config,
+             parameters, generated=False, state_rows=None):
+    """The closed loop around ``loop`` (the separate systems' Diagram or
+    its generated system, with the same input and output): the plan
+    source and the push and noise sources into its input, one logger of
+    its output, state_<plane> exported; and the loop's other ports
+    (break_loop, disturbance_input) exported under their names."""
+    builder = DiagramBuilder()
+    core = builder.AddNamedSystem("loop", loop)
+    # A generated loop's one input and output are the Diagram's "inputs"
+    # and "outputs".
+    loop_in, loop_out = (core.get_input_port(), core.get_output_port()) \
+        if generated else (core.GetInputPort("inputs"),
+                           core.GetOutputPort("outputs"))
+    sources = plan_source(builder, plans, planes, config)
+    pieces = list(inputs)
+    if (planes, "plan") in sources:  # one port feeds every plane's plan
+        pieces = [(planes, "plan", 4 * len(planes))] + pieces[len(planes):]
+    if len(pieces) == 1:
+        feeds = [loop_in]
+    else:
+        mux = builder.AddNamedSystem("inputs_mux", Multiplexer(
+            [size for _, _, size in pieces]))
+        builder.Connect(mux.get_output_port(), loop_in)
+        feeds = [mux.get_input_port(k) for k in range(len(pieces))]
+    for feed, (plane, name, _) in zip(feeds, pieces):
+        if name == "push":
+            port = _push_source(builder, plane, config.push[plane])
+        elif name == "noise":
+            port = builder.AddNamedSystem(
+                f"sensor_noise_{plane}", RandomSource(
+                    RandomDistribution.kGaussian, 2, 0.01)).get_output_port()
+        else:
+            port = sources[plane, name]
+        builder.Connect(port, feed)
+    sizes, names = [], []
+    for plane in planes:
+        state = layout[plane]["state"]
+        end = max(s.stop for s in layout[plane].values())
+        sizes += [4] + ([end - state.stop] if end > state.stop else [])
+        names += [f"state_{plane}"] + ([None] if end > state.stop else [])
+    split = builder.AddNamedSystem("outputs", Demultiplexer(sizes))
+    builder.Connect(loop_out, split.get_input_port())
+    for k, name in enumerate(names):
+        if name is not None:
+            builder.ExportOutput(split.get_output_port(k), name)
+    for port in _ports(core.get_input_port, loop.num_input_ports()):
+        if port != loop_in:
+            builder.ExportInput(port, port.get_name())
+    for port in _ports(core.get_output_port, loop.num_output_ports()):
+        if port != loop_out:
+            builder.ExportOutput(port, port.get_name())
+    if config.log_period:
+        logger = LogVectorOutput(loop_out, builder,
+                                 publish_period=config.log_period)
+    else:
+        logger = LogVectorOutput(loop_out, builder)
+    logger.set_name("logger")
+    diagram = builder.Build()
+    diagram.set_name("ballbot_closed_loop")
+    return ClosedLoop(
+        diagram=diagram, loop=core, planes=parts, layout=layout,
+        logger=logger, inputs=inputs,
+        end_time=max((p.end_time for p in plans.values()), default=0.0),
+        parameters=parameters, config=config, plan=plans,
+        generated=generated, state_rows=state_rows)
+
+
+def _ports(get, count):
+    return [get(k) for k in range(count)]
 
 
 def add_plants(builder, plane, planes, config, parameters):
@@ -204,24 +433,16 @@ def add_plants(builder, plane, planes, config, parameters):
     returns {plane: PlantPorts} for every plane it serves.
 
     The planar models (config.plant) serve one plane each, "plant_<plane>"
-    with ports "torque", "body_force" -> "state".  A plant of both planes
-    (one System with inputs "torque_x", "torque_y", ...) would return the
-    same System with each plane's ports.  The builder adds the plants
-    plane by plane between the planes' other systems: that order is the
-    continuous state's, which the integrator's numbers depend on."""
+    with ports "torque", "body_force" -> "state"; the multibody plant
+    serves both planes (inputs "torque_x", "torque_y", ...)."""
     if config.plant == "multibody":
         return _add_multibody(builder, planes, config, parameters)
     if config.plant == "stick_slip":
         model = BallbotPlantStickSlip(parameters)
-    elif config.plant == "symbolic" and config.bake_parameters:
-        model = LeanSymbolicPlant(
-            parameters, friction=config.friction,
-            friction_velocity_scale=config.friction_velocity_scale)
     else:
-        make = BallbotPlantSymbolic if config.plant == "symbolic" \
-            else BallbotPlant
-        model = make(parameters=parameters, friction=config.friction,
-                     friction_velocity_scale=config.friction_velocity_scale)
+        model = BallbotPlant(
+            parameters=parameters, friction=config.friction,
+            friction_velocity_scale=config.friction_velocity_scale)
     plant = builder.AddNamedSystem(f"plant_{plane}", model)
     return {plane: PlantPorts(
         system=plant, torque=plant.GetInputPort("torque"),
@@ -253,15 +474,11 @@ def _add_multibody(builder, planes, config, parameters):
 
 def _wire_plane(builder, plane, plant, source, config, gains,
                 make_controller, log):
-    """Everything of one plane around its plant (source: its PlanPorts);
-    its parts."""
-    part = {"plant": plant.system, "trajectory_source": source}
-    builder.ExportOutput(plant.state, f"state_{plane}")
-    measured = add_sensing(builder, plane, plant.state, config,
-                           source.external)
+    """Everything of one plane around its plant (source: its loop
+    inputs, log: its Signals); its parts."""
+    part = {"plant": plant.system}
     log.add("state", plant.state)
-    if not source.external:
-        add_plan_logs(log, source, config)
+    measured = add_sensing(builder, plane, plant.state, source, config)
     if config.controller == "pid":
         torque = add_pid_cascade(builder, plane, measured, source, config,
                                  gains, part, log)
@@ -275,31 +492,21 @@ def _wire_plane(builder, plane, plant, source, config, gains,
                            saturate=not folds_torque_limit(config))
     log.add("torque", torque)
     connect_plant_torque(builder, plane, torque, plant, config)
-    if source.external:
-        builder.ExportInput(plant.body_force, f"body_force_{plane}")
+    if source.has("push"):
+        builder.Connect(source.port("push"), plant.body_force)
     else:
-        add_push(builder, plane, plant, config.push.get(plane))
+        zero = builder.AddNamedSystem(f"no_push_{plane}",
+                                      ConstantVectorSource([0.0]))
+        builder.Connect(zero.get_output_port(), plant.body_force)
+    log.add("phi_plan", source.port("phi_plan"))
+    log.add("theta_plan", source.port("theta_plan"))
     return part
 
 
-def add_plan_logs(log, source, config):
-    """Logs "phi_plan" and "theta_plan": for the multibody loop, as rows
-    of the plan's one stacked source (PlanPorts "plan", which its
-    digital cascade reads too), else from their own sources."""
-    if config.plant == "multibody" and config.logs_signals():
-        plan = log.add("plan", source.port("plan"))
-        log.loggers.pop("plan")
-        for name, start in (("phi_plan", 0), ("theta_plan", 2)):
-            log.loggers[name] = RowsLogger(plan, slice(start, start + 2))
-        return
-    log.add("phi_plan", source.port("phi_plan"))
-    log.add("theta_plan", source.port("theta_plan"))
-
-
-def add_sensing(builder, plane, state, config, external=False):
+def add_sensing(builder, plane, state, source, config):
     """The measured state: the true one plus sensor noise on [theta, phi]
-    (Drake RandomSource, resampled every 10 ms; external: the diagram
-    input noise_<plane> of unit normals) and through a zero-order hold at
+    (the loop input "noise" of 2 unit normals scaled by
+    config.sensor_noise) and through a zero-order hold at
     control_period, as configured.  Returns its OutputPort."""
     if config.sensor_noise is not None:
         sigma_theta, sigma_phi = config.sensor_noise
@@ -308,14 +515,7 @@ def add_sensing(builder, plane, state, config, external=False):
             [[sigma_theta, 0.0], [0.0, sigma_phi], [0.0, 0.0], [0.0, 0.0]])))
         measured = builder.AddNamedSystem(f"measured_state_{plane}",
                                           Adder(2, 4))
-        if external:
-            builder.ExportInput(scale.get_input_port(), f"noise_{plane}")
-        else:
-            noise = builder.AddNamedSystem(
-                f"sensor_noise_{plane}", RandomSource(
-                    RandomDistribution.kGaussian, 2, 0.01))
-            builder.Connect(noise.get_output_port(),
-                            scale.get_input_port())
+        source.connect("noise", scale.get_input_port())
         builder.Connect(scale.get_output_port(), measured.get_input_port(0))
         builder.Connect(state, measured.get_input_port(1))
         state = measured.get_output_port()
@@ -346,7 +546,7 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
                                        BalancingController(gains))
     part["balancing_controller"] = balancing
     builder.Connect(state, balancing.GetInputPort("state"))
-    phi_desired = None  # the plan's
+    phi_desired = source.port("phi_plan")
     if config.tracking:
         track = builder.AddNamedSystem(f"tracking_controller_{plane}",
                                        TrackingController(gains))
@@ -367,13 +567,8 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
             source.connect("phi_plan", total.get_input_port(0))
             builder.Connect(lift.get_output_port(), total.get_input_port(1))
             phi_desired = total.get_output_port()
-    if phi_desired is None:
-        source.connect("phi_plan", balancing.GetInputPort("phi_desired"))
-        if not source.external:
-            log.add("phi_desired", source.port("phi_plan"))
-    else:
-        builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
-        log.add("phi_desired", phi_desired)
+    builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
+    log.add("phi_desired", phi_desired)
     return balancing.GetOutputPort("torque")
 
 
@@ -383,6 +578,10 @@ def add_controller(builder, plane, state, source, make_controller, part,
     plan_state; named "lqr_controller_<plane>" (lqr) or
     "controller_<plane>".  Returns its torque OutputPort."""
     system = make_controller(plane)
+    if not all(hasattr(system, name) for name in (
+            "HasInputPort", "HasOutputPort")):
+        raise TypeError(f"make_controller({plane!r}) must return a Drake "
+                        f"System, got {system!r}")
     for name in CONTROLLER_INPUTS:
         if not system.HasInputPort(name):
             raise ValueError(f"make_controller({plane!r}) gave a System "
@@ -405,14 +604,8 @@ def add_actuation(builder, plane, torque, source, config, saturate=True):
     control_period and saturated at torque_limit, as configured (not
     ``saturate``: the torque is saturated already)."""
     torques = [] if torque is None else [torque]
-    if config.feedforward or config.controller == "none":
-        if source.external:
-            adder = builder.AddNamedSystem(f"feedforward_{plane}",
-                                           Adder(1, 1))
-            source.connect("feedforward_torque", adder.get_input_port(0))
-            torques.append(adder.get_output_port())
-        else:
-            torques.append(source.port("feedforward_torque"))
+    if source.has("feedforward_torque"):
+        torques.append(source.port("feedforward_torque"))
     torque = torques[0]
     if len(torques) > 1:
         total = builder.AddNamedSystem(f"torque_sum_{plane}",
@@ -459,28 +652,12 @@ def connect_plant_torque(builder, plane, torque, plant, config):
         builder.ExportInput(free, f"break_in_{plane}")
 
 
-def add_push(builder, plane, plant, push):
-    """The body force: the push (start_s, duration_s, force_N) as a pulse,
-    or zero."""
-    if push is not None:
-        t0, duration, force = push
-        pulse = PiecewisePolynomial.ZeroOrderHold(
-            [0.0, t0, t0 + duration, t0 + duration + 1.0],
-            [[0.0, force, 0.0, 0.0]])
-        pusher = builder.AddNamedSystem(f"push_{plane}",
-                                        TrajectorySource(pulse))
-    else:
-        pusher = builder.AddNamedSystem(f"push_{plane}",
-                                        ConstantVectorSource([0.0]))
-    builder.Connect(pusher.get_output_port(), plant.body_force)
-
-
-def open_plane_diagram(config, gains, parameters, plane):
-    """One plane's closed loop of build_closed_loop with plant "python"
-    and the plan, push and sensor noise as diagram inputs
-    "<name>_<plane>" (for generating the fused path; no loggers; of
-    config.push only this plane's, which the diagram takes as an input)."""
-    config = config.replace(plant="python", log_signals=False, push={
-        k: v for k, v in config.push.items() if k == plane})
-    return _build(None, config, (plane,), gains, parameters, None, None,
-                  {}, external=True)
+def _push_source(builder, plane, push):
+    """The body force of the push (start_s, duration_s, force_N) as a
+    pulse; its OutputPort."""
+    t0, duration, force = push
+    pulse = PiecewisePolynomial.ZeroOrderHold(
+        [0.0, t0, t0 + duration, t0 + duration + 1.0],
+        [[0.0, force, 0.0, 0.0]])
+    return builder.AddNamedSystem(f"push_{plane}", TrajectorySource(
+        pulse)).get_output_port()

@@ -13,7 +13,7 @@ from ballbot_drake.model import PLANES, MultibodyParameters, dynamics
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "none", "custom")
 #: The plant models (see ClosedLoopConfig.plant).
-PLANT_MODELS = ("symbolic", "python", "stick_slip", "multibody")
+PLANT_MODELS = ("planar", "stick_slip", "multibody")
 #: Where break_loop can cut the loop ("": closed).
 LOOP_BREAKS = ("", "torque", "phi_compensation")
 
@@ -30,9 +30,9 @@ class ClosedLoopConfig:
     tracking: with "pid", close the tracking loop (False: the paper's
         feedforward tracking, phi_d = phi_p).
     feedforward: add the plan's Eq. 14 torque to the controller's.
-    plant: "symbolic" (BallbotPlantSymbolic, evaluated in C++), "python"
-        (the BallbotPlant LeafSystem), the same equations with the
-        smoothed sgn; or "stick_slip" (BallbotPlantStickSlip: exact
+    plant: "planar" (the BallbotPlant LeafSystem, Eq. 1-5 with the
+        smoothed sgn; its generated path evaluates them in C++, see
+        simulation/generated.py); or "stick_slip" (BallbotPlantStickSlip: exact
         Coulomb friction with stiction, hybrid; friction "coulomb");
         or "multibody" (BallbotMultibody: the 3D rigid body on a ball
         rolling with floor friction, both planes in one discrete plant).
@@ -71,23 +71,11 @@ class ClosedLoopConfig:
         phi_p + [break_in_<plane>, 0]): the loop opened for analysis.
     disturbance_input: add the diagram input torque_disturbance_<plane>
         to the torque the plant receives.
-    bake_parameters: with plant "symbolic", the model coefficients are
-        constants of the plant's expressions (cheaper to evaluate);
-        simulate(plant_parameters=...) then rebuilds the loop for other
-        parameters, and the plant's set_ballbot_parameters accepts only
-        the built ones.  False: they are context parameters
-        (set_ballbot_parameters on a context, no rebuild).
-    log_signals: log torque, phi_desired, phi_compensation and the plan
-        at every step (True) or log only the state and recompute them
-        afterwards with the same systems (False).  None: False unless
-        the loop has what a state alone cannot replay (sensor noise,
-        control_period, break_loop, disturbance_input or a custom
-        controller).
     """
     controller: str = "pid"
     tracking: bool = True
     feedforward: bool = False
-    plant: str = "symbolic"
+    plant: str = "planar"
     friction: str = "coulomb"
     friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
     floor_friction: float = 0.5
@@ -100,17 +88,6 @@ class ClosedLoopConfig:
     log_period: float = 0.0
     break_loop: str = ""
     disturbance_input: bool = False
-    bake_parameters: bool = True
-    log_signals: typing.Optional[bool] = None
-
-    def logs_signals(self):
-        """Whether the loop logs its signals (log_signals resolved)."""
-        if self.log_signals is not None:
-            return bool(self.log_signals)
-        return bool(self.sensor_noise is not None or self.control_period
-                    or self.break_loop or self.disturbance_input
-                    or self.controller == "custom"
-                    or self.plant == "multibody")
 
     def multibody_parameters(self) -> MultibodyParameters:
         """The MultibodyParameters of the multibody plant: ``multibody``
@@ -165,11 +142,6 @@ class ClosedLoopConfig:
                 self.controller == "pid" and self.tracking):
             raise ValueError("break_loop='phi_compensation' needs the pid "
                              "controller with tracking")
-        if self.plant == "multibody" and self.log_signals is False:
-            raise ValueError("plant='multibody' logs its signals (its state "
-                             "is discrete: nothing to replay them from); "
-                             "log_signals=False applies to the planar "
-                             "plants")
         if self.plant == "stick_slip" and self.friction != "coulomb":
             raise ValueError("plant='stick_slip' models Coulomb friction; "
                              f"got friction={self.friction!r}")

@@ -36,7 +36,6 @@ from pydrake.systems.primitives import (
     LinearSystem, MatrixGain, Multiplexer, PassThrough, Saturation,
     SymbolicVectorSystem)
 
-from ballbot_drake.simulation.logs import RowsLogger
 
 #: Columns of the tracking stage's input [theta, phi, thetadot, phidot,
 #: phi_p, phidot_p, theta_p, thetadot_p] (the state and PlanPorts "plan").
@@ -153,16 +152,9 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
     outputs = cascade.get_output_port()
     names = ["phi_desired"] + (["phi_compensation"] if config.tracking
                                else [])
-    logged = None
-    if config.logs_signals():
-        logged = log.add("digital_cascade", outputs)
-        log.loggers.pop("digital_cascade")
     for name in names:
-        rows = CASCADE_ROWS[name]
-        if logged is not None:
-            log.loggers[name] = RowsLogger(logged, rows)
-        else:  # replayed: a gain of the rows
-            log.add(name, _rows(builder, f"{name}_{plane}", outputs, rows))
+        log.add(name, _rows(builder, f"{name}_{plane}", outputs,
+                            CASCADE_ROWS[name]))
     return _rows(builder, f"digital_torque_{plane}", outputs,
                  CASCADE_ROWS["torque"])
 

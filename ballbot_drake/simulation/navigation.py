@@ -20,7 +20,7 @@ def executed_path(result):
     return np.stack([x, y], axis=1)
 
 
-def run_navigation(navigation_plan, *, settle_time=8.0, plant="symbolic"):
+def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar"):
     """Plays a planning NavigationPlan in closed loop (pid cascade,
     Coulomb friction).  Returns (metrics, result): the simulation's
     metrics plus min_wall_clearance_m of the executed path (m, its

@@ -24,16 +24,9 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
     plan_static_move_3d, plan_waypoints)
-from ballbot_drake.simulation.builder import build_closed_loop
 from ballbot_drake.simulation.config import ClosedLoopConfig
-from ballbot_drake.simulation.fused import (
-    build_fused_closed_loop, fused_refusal)
+from ballbot_drake.simulation.generated import build_loop
 from ballbot_drake.simulation.simulator import simulate
-
-#: run_plan's designs: "lean" (build_closed_loop), "fused"
-#: (build_fused_closed_loop) and "auto" (fused where the configuration
-#: has a fused path, fused_refusal, else lean).
-DESIGNS = ("lean", "fused", "auto")
 
 BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 
@@ -209,35 +202,20 @@ def scenario_names(filename):
 
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
-             plant_parameters=None, settle=8.0, details=None, design=None,
+             plant_parameters=None, settle=8.0, details=None, path="auto",
              **simulate_options):
     """Simulates ``plan`` in the closed loop of ``config`` (controllers on
     ``parameters``, the robot ``plant_parameters``, default the same)
-    for the plan and ``settle`` s more, built as ``design`` (one of
-    DESIGNS; None: "lean", and the metrics do not name it).  The metrics
-    add target_position, ``details`` (a dict), design (the one built,
-    when given) and final_error_m (m, to the target).  Returns (metrics,
+    for the plan and ``settle`` s more, built on ``path`` (one of PATHS;
+    build_loop).  The metrics add target_position, ``details`` (a dict)
+    and final_error_m (m, to the target).  Returns (metrics,
     SimulationResult, plan)."""
     p = parameters or BallbotParameters()
-    config = config or ClosedLoopConfig()
-    built = "lean" if design is None else design
-    if built not in DESIGNS:
-        raise ValueError(f"unknown design {design!r}; expected one of "
-                         f"{DESIGNS}")
-    if built == "auto":
-        built = "lean" if fused_refusal(config) else "fused"
-    if built == "fused":
-        loop = build_fused_closed_loop(
-            plan, config=config, gains=gains,
-            plant_parameters=plant_parameters or p)
-    else:
-        loop = build_closed_loop(plan, config=config, gains=gains,
-                                 plant_parameters=plant_parameters or p,
-                                 controller_parameters=p)
+    loop = build_loop(plan, path=path, config=config or ClosedLoopConfig(),
+                      gains=gains, plant_parameters=plant_parameters or p,
+                      controller_parameters=p)
     result = simulate(loop, settle_time=settle, **simulate_options)
     metrics = dict(result.metrics)
-    if design is not None:
-        metrics["design"] = built
     metrics["target_position"] = list(target)
     metrics.update(details or {})
     metrics["final_error_m"] = float(np.hypot(
@@ -251,7 +229,7 @@ def run_scenario(scenario, *, parameters=None, plant_parameters=None,
     """Plans and runs a Scenario: the plan on ``parameters`` (default
     Table I), the robot ``plant_parameters`` (default: the scenario's
     plant_scale on ``parameters``), ``gains`` (default: the scenario's);
-    simulate_options may hold run_plan's design.  The metrics add
+    simulate_options may hold run_plan's path.  The metrics add
     plan_tf_s, profile and ``details``."""
     p = parameters or BallbotParameters()
     plan = scenario.plan(p)
@@ -284,9 +262,9 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
     config = ClosedLoopConfig(
         controller=controller, torque_limit=torque_limit,
         push={} if push is None else {"x": list(push)})
-    loop = build_closed_loop(None, config=config, gains=gains,
-                             plant_parameters=plant_parameters or p,
-                             controller_parameters=p)
+    loop = build_loop(None, config=config, gains=gains,
+                      plant_parameters=plant_parameters or p,
+                      controller_parameters=p)
     result = simulate(loop, t_final=t_final, initial_states={
         "x": [0.0, np.radians(initial_lean_deg), 0.0, 0.0]})
     metrics = dict(result.metrics)
@@ -359,6 +337,6 @@ def run_open_loop(*, parameters=None, t_final=None):
     fall limit)."""
     p = parameters or BallbotParameters()
     plan = plan_static_move(p, 0.0, 1.0 / p.r, max_lean=PAPER_MAX_LEAN)
-    loop = build_closed_loop(plan, controller="none")
+    loop = build_loop(plan, controller="none")
     result = simulate(loop, t_final=t_final or plan.tf)
     return dict(result.metrics), result, plan

@@ -1,13 +1,12 @@
-"""The plan as Drake sources: each plane's trajectories (Eq. 9 body,
-Eq. 8 ball, Eq. 14 torque) played by TrajectorySources, the body and
-ball ones also stacked into one (stacked_plan)."""
+"""The plan as Drake sources: every plane's body (Eq. 9) and ball
+(Eq. 8) trajectories stacked into one TrajectorySource where they share
+breaks (stacked_plan, stack_rows), and the Eq. 14 torque."""
 
 import numpy as np
 
 from pydrake.polynomial import Polynomial
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    ConstantVectorSource, MatrixGain, Multiplexer, TrajectorySource)
+    ConstantVectorSource, Multiplexer, TrajectorySource)
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.planning import PlaneTrajectories
@@ -20,9 +19,6 @@ BREAK_TOLERANCE = 1e-9
 HOLD_S = 1e6
 #: The rows of stacked_plan: [phi_p, phidot_p, theta_p, thetadot_p].
 STACKED_ROWS = ("phi_p", "phidot_p", "theta_p", "thetadot_p")
-#: The rows of plan_state ([theta_p, phi_p, thetadot_p, phidot_p]) in
-#: stacked_plan's.
-PLAN_STATE_ROWS = (2, 0, 3, 1)
 
 
 def plane_trajectories(plan):
@@ -106,153 +102,60 @@ def _column(polynomials):
     return column
 
 
-def PlanSource(plane_plan=None, theta_hold=0.0):
-    """The trajectory source of one plane, a Diagram named
-    "trajectory_source" (Drake TrajectorySources inside).
-
-    .. pydrake_system::
-
-        name: trajectory_source
-        output_ports:
-        - phi_plan
-        - theta_plan
-        - plan_state
-        - feedforward_torque
-
-    phi_plan: [phi_p, phidot_p]; theta_plan: [theta_p, thetadot_p];
-    plan_state: [theta_p, phi_p, thetadot_p, phidot_p]; feedforward_torque:
-    [tau] of Eq. 14.  Past the plan's end the angles hold and the rates
-    and torque are zero.  Without a plan (pure balancing) it outputs
-    phi_p = 0 and theta_p = theta_hold at rest.
-    """
-    builder = DiagramBuilder()
-    if plane_plan is None:
-        body = builder.AddNamedSystem("body", ConstantVectorSource([0., 0.]))
-        ball = builder.AddNamedSystem(
-            "ball", ConstantVectorSource([float(theta_hold), 0.0]))
-        torque = builder.AddNamedSystem("torque", ConstantVectorSource([0.]))
+def plan_source(builder, plans, planes, config):
+    """Adds the sources of the plans ({plane: PlaneTrajectories}; none:
+    balancing in place, [0, 0, 0, 0]) for ``planes``: ONE TrajectorySource
+    "plan_source" of every plane's stacked_plan where they share breaks,
+    else one per plane (a mux of the body and ball sources where a
+    plane's own breaks differ); and each plane's Eq. 14 torque where
+    config feeds it forward.  Returns {(planes or plane, "plan" or
+    "feedforward_torque"): OutputPort}: the key (planes, "plan") when
+    one port feeds all planes' plans."""
+    ports = {}
+    if not plans:
+        ports[planes, "plan"] = builder.AddNamedSystem(
+            "plan_source", ConstantVectorSource(np.zeros(4 * len(planes)))
+        ).get_output_port()
     else:
-        body = builder.AddNamedSystem(
-            "body", TrajectorySource(plane_plan.body,
-                                     output_derivative_order=1))
-        # [theta_p, thetadot_p] held after the end: thetadot_p(tf) ~ 0 by
-        # the plan's terminal condition.
-        ball = builder.AddNamedSystem("ball",
-                                      TrajectorySource(plane_plan.ball))
-        torque = builder.AddNamedSystem(
-            "torque", TrajectorySource(plane_plan.torque))
-    mux = builder.AddNamedSystem("plan_state_mux", Multiplexer([2, 2]))
-    # [phi, phidot, theta, thetadot] -> [theta, phi, thetadot, phidot]
-    order = builder.AddNamedSystem("plan_state_order", MatrixGain(np.array(
-        [[0., 0, 1, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 1, 0, 0]])))
+        stacked = []
+        for plane in planes:
+            try:
+                stacked.append(stacked_plan(plans[plane]))
+            except ValueError:
+                stacked.append(None)
+        merged = None
+        if all(s is not None for s in stacked):
+            try:
+                merged = stack_rows(stacked)
+            except ValueError:
+                pass
+        if merged is not None:
+            ports[planes, "plan"] = builder.AddNamedSystem(
+                "plan_source", TrajectorySource(merged)).get_output_port()
+        else:
+            for plane, trajectory in zip(planes, stacked):
+                ports[plane, "plan"] = _plane_source(
+                    builder, plane, plans[plane], trajectory)
+    if config.feedforward or config.controller == "none":
+        for plane in planes:
+            ports[plane, "feedforward_torque"] = builder.AddNamedSystem(
+                f"feedforward_source_{plane}",
+                TrajectorySource(plans[plane].torque)).get_output_port()
+    return ports
+
+
+def _plane_source(builder, plane, plane_plan, stacked):
+    """One plane's [phi_p, phidot_p, theta_p, thetadot_p] source: its
+    stacked plan, or a mux of the body and ball sources."""
+    if stacked is not None:
+        return builder.AddNamedSystem(f"plan_source_{plane}",
+                                      TrajectorySource(stacked)
+                                      ).get_output_port()
+    body = builder.AddNamedSystem(f"body_source_{plane}", TrajectorySource(
+        plane_plan.body, output_derivative_order=1))
+    ball = builder.AddNamedSystem(f"ball_source_{plane}",
+                                  TrajectorySource(plane_plan.ball))
+    mux = builder.AddNamedSystem(f"plan_mux_{plane}", Multiplexer([2, 2]))
     builder.Connect(body.get_output_port(), mux.get_input_port(0))
     builder.Connect(ball.get_output_port(), mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(), order.get_input_port())
-    builder.ExportOutput(body.get_output_port(), "phi_plan")
-    builder.ExportOutput(ball.get_output_port(), "theta_plan")
-    builder.ExportOutput(order.get_output_port(), "plan_state")
-    builder.ExportOutput(torque.get_output_port(), "feedforward_torque")
-    diagram = builder.Build()
-    diagram.set_name("trajectory_source")
-    return diagram
-
-
-class PlanPorts:
-    """One plane's plan in a closed-loop builder, added only as far as it
-    is used: "phi_plan" (a TrajectorySource of phi_p with its rate),
-    "theta_plan", "feedforward_torque" (TrajectorySources), "plan"
-    ([phi_p, phidot_p, theta_p, thetadot_p]) and "plan_state" ([theta_p,
-    phi_p, thetadot_p, phidot_p]), each of the last two ONE
-    TrajectorySource of stacked_plan (a mux of phi_plan and theta_plan
-    where the body and ball breaks differ).  Without a plan each is a
-    ConstantVectorSource (phi_p = 0, theta_p = theta_hold).  With
-    ``external`` each is instead the diagram input "<name>_<plane>" (the
-    closed loop opened at its plan, for the fused path).  ``stacked``:
-    {"plan" or "plan_state": its stacked_plan of this plane_plan} made
-    before (a rebuild reuses them; stacked_trajectories() returns those
-    made or reused here)."""
-
-    def __init__(self, builder, plane, plane_plan=None, theta_hold=0.0,
-                 external=False, stacked=None):
-        self._builder, self._plane = builder, plane
-        self._plan, self._hold = plane_plan, float(theta_hold)
-        self.external = external
-        self._ports, self._inputs = {}, set()
-        self._stacked = dict(stacked or {})
-
-    def stacked_plan(self, name):
-        """The stacked PiecewisePolynomial of ``name`` ("plan" or
-        "plan_state") this plane plays (made, or reused from
-        ``stacked``), or None (no plan, or the body and ball breaks
-        differ); no source is added."""
-        if self._plan is None or name not in ("plan", "plan_state"):
-            return None
-        if name not in self._stacked:
-            rows = PLAN_STATE_ROWS if name == "plan_state" else (0, 1, 2, 3)
-            try:
-                self._stacked[name] = stacked_plan(self._plan, rows)
-            except ValueError:
-                return None
-        return self._stacked[name]
-
-    def stacked_trajectories(self):
-        """{name: PiecewisePolynomial} of the stacked sources made so far
-        (for the ``stacked`` of a rebuild on the same plan)."""
-        return dict(self._stacked)
-
-    def port(self, name):
-        """The OutputPort of ``name`` (not with external)."""
-        if name not in self._ports:
-            self._ports[name] = self._add(name)
-        return self._ports[name]
-
-    def connect(self, name, input_port):
-        """Feeds ``name`` into input_port."""
-        if not self.external:
-            self._builder.Connect(self.port(name), input_port)
-            return
-        exported = f"{name}_{self._plane}"
-        if exported in self._inputs:
-            self._builder.ConnectInput(exported, input_port)
-        else:
-            self._builder.ExportInput(input_port, exported)
-            self._inputs.add(exported)
-
-    def _add(self, name):
-        builder, plan = self._builder, self._plan
-        system_name = f"{name}_source_{self._plane}"
-        if name in ("plan", "plan_state") and plan is not None:
-            trajectory = self.stacked_plan(name)  # None: the mux below
-            if trajectory is not None:
-                return builder.AddNamedSystem(
-                    system_name, TrajectorySource(trajectory)
-                ).get_output_port()
-        if name == "plan" and plan is not None:
-            mux = builder.AddNamedSystem(f"plan_mux_{self._plane}",
-                                         Multiplexer([2, 2]))
-            builder.Connect(self.port("phi_plan"), mux.get_input_port(0))
-            builder.Connect(self.port("theta_plan"), mux.get_input_port(1))
-            return mux.get_output_port()
-        if name == "plan_state" and plan is not None:
-            mux = builder.AddNamedSystem(f"plan_state_mux_{self._plane}",
-                                         Multiplexer([2, 2]))
-            order = builder.AddNamedSystem(
-                f"plan_state_order_{self._plane}", MatrixGain(np.array(
-                    [[0., 0, 1, 0], [1, 0, 0, 0], [0, 0, 0, 1],
-                     [0, 1, 0, 0]])))
-            builder.Connect(self.port("phi_plan"), mux.get_input_port(0))
-            builder.Connect(self.port("theta_plan"), mux.get_input_port(1))
-            builder.Connect(mux.get_output_port(), order.get_input_port())
-            return order.get_output_port()
-        if plan is None:
-            value = {"phi_plan": [0.0, 0.0], "theta_plan": [self._hold, 0.0],
-                     "feedforward_torque": [0.0],
-                     "plan": [0.0, 0.0, self._hold, 0.0],
-                     "plan_state": [self._hold, 0.0, 0.0, 0.0]}[name]
-            system = ConstantVectorSource(value)
-        elif name == "phi_plan":
-            system = TrajectorySource(plan.body, output_derivative_order=1)
-        else:
-            system = TrajectorySource(
-                plan.ball if name == "theta_plan" else plan.torque)
-        return builder.AddNamedSystem(system_name, system).get_output_port()
+    return mux.get_output_port()

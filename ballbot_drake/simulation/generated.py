@@ -1,0 +1,114 @@
+"""The generated path: a built closed loop's "loop" subsystem (the
+separate systems: plants, sensing, controllers, actuation) converted with
+ToSymbolic() and evaluated once on symbolic state, input and model
+coefficients, handed to ONE SymbolicVectorSystem with the same input and
+output; the plants' model coefficients are its numeric parameter, so one
+built loop serves every set of plant parameters.  Nothing of it is
+written by hand: it is the separate loop to rounding
+(tests/test_generated.py)."""
+
+import numpy as np
+
+from pydrake.symbolic import Expression, MakeVectorVariable, Variable
+from pydrake.systems.primitives import SymbolicVectorSystem
+
+from ballbot_drake.model import COEFFICIENT_NAMES
+from ballbot_drake.simulation.builder import assemble, build_closed_loop
+
+
+def generation_refusal(loop):
+    """Why the closed loop ``loop`` has no generated path ("" if it has
+    one): its "loop" subsystem must have continuous state only, the ports
+    "inputs" and "outputs" only and convert to symbolic (the planar
+    BallbotPlant and Drake's controller systems; not the stick-slip or
+    multibody plant, a control_period's sample-and-hold, break_loop or
+    disturbance_input ports, or a user's System without a symbolic
+    conversion)."""
+    config = loop.config
+    refused = [(config.plant != "planar", f"plant {config.plant!r}"),
+               (bool(config.control_period), "control_period"),
+               (bool(config.break_loop), "break_loop"),
+               (config.disturbance_input, "disturbance_input")]
+    given = [name for wrong, name in refused if wrong]
+    if given:
+        return f"got {', '.join(given)}"
+    if loop.generated:
+        return "the loop is generated already"
+    try:
+        loop.loop.ToSymbolic()
+    except RuntimeError as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        return f"its systems do not convert to symbolic ({first})"
+    return ""
+
+
+def generate(loop):
+    """The generated path of the built ClosedLoop ``loop`` (ValueError
+    with generation_refusal's reason if it has none): the same diagram
+    with its "loop" subsystem replaced by a SymbolicVectorSystem of the
+    same input, output and continuous state (in the same order); the
+    model coefficients of the plants are its numeric parameter (one
+    vector: every plane's plant has the same robot; ClosedLoop.
+    set_parameters writes it)."""
+    reason = generation_refusal(loop)
+    if reason:
+        raise ValueError(f"this loop has no generated path: {reason}")
+    symbolic = loop.loop.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
+    x = MakeVectorVariable(context.num_continuous_states(), "x")
+    context.SetContinuousState([Expression(v) for v in x])
+    c = MakeVectorVariable(len(COEFFICIENT_NAMES), "c")
+    for part in loop.planes.values():
+        plant = symbolic.GetSubsystemByName(part["plant"].get_name())
+        plant.GetMyMutableContextFromRoot(
+            context).get_mutable_numeric_parameter(0).SetFromVector(
+                [Expression(v) for v in c])
+    port = symbolic.GetInputPort("inputs")
+    u = MakeVectorVariable(port.size(), "u")
+    port.FixValue(context, [Expression(v) for v in u])
+    xdot = symbolic.EvalTimeDerivatives(context).CopyToVector()
+    y = symbolic.GetOutputPort("outputs").Eval(context)
+    rows = {plane: _rows(x, symbolic, part["plant"].get_name(), context)
+            for plane, part in loop.planes.items()}
+    system = SymbolicVectorSystem(
+        state=x, input=u, parameter=c, dynamics=xdot, output=y)
+    system.set_name("loop")
+    return assemble(
+        system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
+        layout=loop.layout, inputs=loop.inputs, plans=loop.plan,
+        config=loop.config, parameters=loop.parameters, generated=True,
+        state_rows=rows)
+
+
+def _rows(x, symbolic, plant_name, context):
+    """The rows of x that the plant ``plant_name``'s continuous state is
+    (its state in the symbolic context is x's variables)."""
+    plant = symbolic.GetSubsystemByName(plant_name)
+    state = plant.GetMyContextFromRoot(
+        context).get_continuous_state_vector().CopyToVector()
+    index = {v.get_id(): k for k, v in enumerate(x)}
+    rows = []
+    for e in state:
+        variables = list(e.GetVariables())
+        if len(variables) != 1 or not e.EqualTo(Expression(variables[0])):
+            raise ValueError(f"the state of {plant_name!r} is not a pick of "
+                             f"the loop's continuous state")
+        rows.append(index[Variable.get_id(variables[0])])
+    return np.array(rows)
+
+
+#: build_loop's paths: "separate" (build_closed_loop), "generated"
+#: (generate of it; ValueError where it has none) and "auto" (generated
+#: where the loop has that path, generation_refusal, else separate).
+PATHS = ("separate", "generated", "auto")
+
+
+def build_loop(plan=None, *, path="auto", **options):
+    """build_closed_loop(plan, **options), run on ``path`` (one of
+    PATHS)."""
+    if path not in PATHS:
+        raise ValueError(f"unknown path {path!r}; expected one of {PATHS}")
+    loop = build_closed_loop(plan, **options)
+    if path == "separate" or (path == "auto" and generation_refusal(loop)):
+        return loop
+    return generate(loop)
