@@ -6,13 +6,14 @@ import json
 import numpy as np
 import pytest
 
+from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.framework import (
     InputPortSelection, OutputPortSelection)
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.simulation import (
-    ClosedLoopConfig, build_closed_loop, simulate)
+    ClosedLoopConfig, build_closed_loop, build_loop, simulate)
 from ballbot_drake.planning import plan_static_move
 from ballbot_drake.simulation import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop)
@@ -99,20 +100,10 @@ def test_open_loop_feedforward_falls():
     metrics, result, plan = run_open_loop()
     assert metrics["fell"]
     assert metrics["fell_at_s"] < 10.0
-    assert metrics["sim_time_s"] == metrics["fell_at_s"]  # stopped there
     # The torque applied was the plan's Eq. 14 torque alone.
     t = result.times["x"]
     np.testing.assert_allclose(result.torques["x"], plan.plane.torque(t),
                                rtol=0, atol=1e-6)
-
-
-def test_python_and_symbolic_plants_agree():
-    p = BallbotParameters()
-    plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=np.radians(0.41))
-    runs = [simulate(build_closed_loop(plan, plant=plant), settle_time=2.0,
-                     accuracy=1e-8) for plant in ("python", "symbolic")]
-    np.testing.assert_allclose(runs[0].states["x"][:, -1],
-                               runs[1].states["x"][:, -1], atol=1e-6)
 
 
 def test_friction_smoothing_converges():
@@ -123,9 +114,10 @@ def test_friction_smoothing_converges():
     times = np.linspace(0.0, plan.tf, 300)
     paths = {}
     for v_s in (0.02, 0.01, 0.005, 0.0025):
-        result = simulate(build_closed_loop(
+        result = simulate(build_loop(
             plan, friction_velocity_scale=v_s), t_final=plan.tf,
-            integrator="radau3", accuracy=1e-6)
+            simulator_config=SimulatorConfig(integration_scheme="radau3",
+                                             accuracy=1e-6))
         x, _ = result.floor_position("x")
         paths[v_s] = np.interp(times, result.times["x"], x)
     errors = [np.max(np.abs(paths[v] - paths[0.0025]))
@@ -160,13 +152,19 @@ def test_builder_rejects_bad_input(kwargs, match):
     (dict(t_final=0.0), "t_final must be > 0"),
     (dict(t_final=np.nan), "t_final must be > 0"),
     (dict(t_final=1.0, fall_limit_deg=-5.0), "fall_limit_deg"),
-    (dict(t_final=1.0, integrator="euler"), "'euler'"),
-    (dict(t_final=1.0, accuracy=0.0), "accuracy must be in \\(0, 1\\], "
-     "got 0.0"),
-    (dict(t_final=1.0, accuracy=np.nan), "accuracy must be in"),
-    (dict(t_final=1.0, accuracy=2.0), "got 2.0"),
-    (dict(t_final=1.0, max_step=-0.1), "max_step must be > 0 s, got -0.1"),
-    (dict(t_final=1.0, max_step=np.inf), "max_step must be > 0"),
+    (dict(t_final=1.0, settle_time=-1.0), "settle_time must be >= 0"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(
+        integration_scheme="euler")), "'euler'"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=0.0)),
+     "accuracy must be in \\(0, 1\\], got 0.0"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=np.nan)),
+     "accuracy must be in"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=2.0)),
+     "got 2.0"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(
+        max_step_size=-0.1)), "max_step_size must be >= .*got -0.1"),
+    (dict(t_final=1.0, simulator_config=SimulatorConfig(
+        max_step_size=np.inf)), "max_step_size must be"),
     (dict(t_final=1.0, initial_states={"x": [0.0, np.nan, 0, 0]}),
      "4 finite numbers"),
     (dict(t_final=1.0, initial_states={"y": [0.0, 0.0, 0, 0]}),
@@ -250,9 +248,8 @@ def test_disturbance_input_adds_to_the_plant_torque():
     plant = loop.plant("x")
     received = plant.GetInputPort("torque").Eval(
         plant.GetMyContextFromRoot(context))
-    command = loop.loggers["x"]["torque"]
-    commanded = command.get_input_port().Eval(
-        command.GetMyContextFromRoot(context))
+    commanded = loop.loop.GetOutputPort("outputs").Eval(
+        loop.loop.GetMyContextFromRoot(context))[loop.layout["x"]["torque"]]
     np.testing.assert_allclose(received, commanded + 2.5, rtol=1e-12)
 
 

@@ -7,7 +7,6 @@ from ballbot_drake import BallbotParameters
 from ballbot_drake.planning import PlaneTrajectories, plan_static_move_3d
 from ballbot_drake.simulation import plane_trajectories
 from ballbot_drake.simulation.sources import stacked_plan
-from ballbot_drake.simulation.sources import PLAN_STATE_ROWS
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -34,7 +33,6 @@ def test_stacked_plan_equals_the_separate_sources(planes, plane):
     separate = [TrajectorySource(plan.body, output_derivative_order=1),
                 TrajectorySource(plan.ball)]
     stacked = [TrajectorySource(stacked_plan(plan))]
-    ordered = [TrajectorySource(stacked_plan(plan, PLAN_STATE_ROWS))]
     breaks = np.asarray(plan.body.get_segment_times())
     times = np.concatenate([
         np.linspace(-2.0, plan.end_time + 50.0, 1501), breaks,
@@ -43,9 +41,6 @@ def test_stacked_plan_equals_the_separate_sources(planes, plane):
     for t in times:
         expected = _outputs(separate, t)
         np.testing.assert_allclose(_outputs(stacked, t), expected,
-                                   rtol=0, atol=1e-12)
-        np.testing.assert_allclose(_outputs(ordered, t),
-                                   expected[list(PLAN_STATE_ROWS)],
                                    rtol=0, atol=1e-12)
         past += t > plan.end_time
     assert past > 100

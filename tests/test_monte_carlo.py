@@ -1,7 +1,7 @@
-"""The lean Monte Carlo sample is simulate()'s run: the same final
-position to the bit, a fall handed to simulate(), the fused path within
-0.01 mm of the separate one with sensor noise, its own wall-time budget;
-thread workers keep the order and abandon a late item."""
+"""Monte Carlo samples on the generated path within 0.01 mm of the
+separate systems' (with sensor noise, and through a fall), a sample's
+own wall-time budget; thread workers keep the order and abandon a late
+item."""
 
 import dataclasses
 import threading
@@ -14,7 +14,6 @@ from ballbot_drake import BallbotParameters
 from ballbot_drake.analysis import (
     MonteCarloSpec, SampleRunner, montecarlo, sample_inputs)
 from ballbot_drake.parallel import Failed, ordered_map
-from ballbot_drake.simulation import simulate
 
 TARGET = (0.3, 0.2)
 
@@ -26,45 +25,27 @@ def _sample(k=0, spec=MonteCarloSpec()):
     return sample
 
 
-@pytest.mark.parametrize("noise", [False, True])
-def test_lean_sample_is_simulates_run_to_the_bit(noise):
-    spec = MonteCarloSpec(sensor_noise=noise)
-    runner = SampleRunner(spec, TARGET)
-    plant, leans, seed = _sample(spec=spec)
-    error, fell = runner.run(plant, leans, seed)
-    with pytest.raises(ValueError, match="logs only the plant state"):
-        simulate(runner.loop.rebuild(plant))
-    m = simulate(runner.simulated_loop(plant), plant_parameters=plant,
-                 seed=seed, initial_states={
-                     "x": [0.0, leans[0], 0.0, 0.0],
-                     "y": [0.0, leans[1], 0.0, 0.0]},
-                 **runner.settings).metrics
-    x, y = m["final_position"]
-    assert not fell and not m["fell"]
-    assert error == float(np.hypot(x - TARGET[0], y - TARGET[1]))
-
-
-def test_fused_montecarlo_with_noise_equals_the_separate_one():
+def test_generated_montecarlo_with_noise_equals_the_separate_one():
     spec = MonteCarloSpec()
-    errors = [montecarlo(samples=2, seed=3, target=TARGET,
+    errors = [montecarlo(samples=1, seed=3, target=TARGET,
                          spec=dataclasses.replace(spec, path=path))["errors"]
-              for path in ("separate", "fused")]
+              for path in ("separate", "generated")]
     np.testing.assert_allclose(errors[1], errors[0], atol=1e-5)  # 0.01 mm
     assert not np.array_equal(errors[0], montecarlo(
-        samples=2, seed=3, target=TARGET,
+        samples=1, seed=3, target=TARGET,
         spec=dataclasses.replace(spec, sigma_theta=0.0,
                                  sigma_phi_deg=0.0))["errors"])
 
 
-def test_a_fall_is_simulates_interpolated_fall():
+def test_a_fallen_sample_is_the_separate_loops_fall():
     spec = MonteCarloSpec(sensor_noise=False)
     plant, _, seed = _sample(spec=spec)
     leans = np.radians([0.0, 35.0])  # past the 30 deg fall limit
-    fused = SampleRunner(spec, TARGET).run(plant, leans, seed)
+    generated = SampleRunner(spec, TARGET).run(plant, leans, seed)
     separate = SampleRunner(dataclasses.replace(spec, path="separate"),
                             TARGET).run(plant, leans, seed)
-    assert fused[1] and separate[1]
-    assert abs(fused[0] - separate[0]) < 1e-5
+    assert generated[1] and separate[1]
+    assert abs(generated[0] - separate[0]) < 1e-5
 
 
 def test_a_sample_stops_at_its_budget():

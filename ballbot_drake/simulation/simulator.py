@@ -9,6 +9,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import (
     ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig)
+from pydrake.systems.framework import EventStatus
 
 from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
 
@@ -68,9 +69,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     whenever the ball is nearly stuck.
 
     The loop's logger records every integrator step (or every log_period)
-    in C++; the run advances in chunks, and between chunks the logged
-    leans are checked: the run ends at the first step past a fall, whose
-    time is the crossing interpolated in that step (the logs end there).
+    in C++; the run ends at the first step past a fall, whose time is the
+    crossing interpolated in that step (the logs end there; advance).
 
     Args:
         t_final: s (default: the plan's end + settle_time), <=
@@ -167,77 +167,63 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
                     f"use runge_kutta3, radau3 or implicit_euler")
 
 
-#: advance's chunk (s of simulated time): boundaries on a grid of
-#: CHUNK_S from the start (an AdvanceTo per chunk).
-CHUNK_S = 2.0
-#: A chunk that took more steps than this shortens the next in
-#: proportion (deterministic: the step count, not the wall time), so the
-#: budget is checked about every CHUNK_STEPS steps.
-CHUNK_STEPS = 4096
-#: Once a chunk's largest |phi| passes NEAR_FALL of the fall limit the
-#: chunks shorten to NEAR_FALL_CHUNK_S (s), so a run that falls is not
-#: simulated long past the fall.
-NEAR_FALL, NEAR_FALL_CHUNK_S = 0.1, 0.02
+#: advance checks the wall clock every CLOCK_STEPS integrator steps.
+CLOCK_STEPS = 64
 
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
             deadline):
-    """Advances to t_final in chunks (CHUNK_S; shorter after a chunk of
-    more than CHUNK_STEPS steps or near a fall, NEAR_FALL), no Python in
-    the loop; between chunks the newly logged phi of every plane are
-    checked against the fall limit (NaN falls too), the steps against
-    max_steps and the clock against ``deadline`` (RuntimeError naming
-    the budget).  Returns {"fell_at": the interpolated crossing time or
-    None, "steps"}."""
+    """Advances to t_final in one AdvanceTo, with a monitor after every
+    integrator step: the run ends at the first step with |phi| past the
+    fall limit (or NaN) in any plane (the fall time is the crossing
+    interpolated in that step), and stops with a RuntimeError naming the
+    budget past max_steps steps or, checked every CLOCK_STEPS steps, the
+    wall-clock ``deadline``.  An interrupt (SIGINT) raises
+    KeyboardInterrupt from within the step.  Returns {"fell_at": the
+    crossing time or None, "steps"}."""
     limit = np.radians(fall_limit_deg)
-    context = simulator.get_context()
-    integrator = simulator.get_integrator()
-    phi_rows = [closed_loop.layout[plane]["state"].start + 1
-                for plane in closed_loop.layout]
-    start, chunk, checked, steps = context.get_time(), CHUNK_S, 0, 0
-    while context.get_time() < t_final:
-        now = context.get_time()
-        k = np.floor((now - start) / chunk + 1e-9) + 1
-        # No per-step GIL for pydrake's Ctrl-C check: Python takes
-        # Ctrl-C between chunks.
-        simulator.AdvanceTo(min(t_final, start + k * chunk),
-                            interruptible=False)
-        taken = integrator.get_num_steps_taken() - steps
-        steps += taken
-        log = closed_loop.logger.FindLog(context)
-        times, phi = log.sample_times(), log.data()[phi_rows]
-        over = ~np.all(np.abs(phi[:, checked:]) <= limit, axis=0)
-        if np.any(over):
-            k = checked + int(np.argmax(over))
-            fell_at = _crossing(times[max(k - 1, 0):k + 1],
-                                phi[:, max(k - 1, 0):k + 1], limit)
-            return {"fell_at": fell_at, "steps": steps}
-        checked = phi.shape[1]
-        if steps > max_steps or time.perf_counter() > deadline:
-            reason = (f"more than max_steps = {max_steps} steps"
-                      if steps > max_steps else
-                      "over its wall-time budget max_wall_s")
-            raise RuntimeError(f"simulate stopped at t = "
-                               f"{context.get_time():g} s: {reason}")
-        wanted = min(CHUNK_S, CHUNK_S * CHUNK_STEPS / max(taken, 1))
-        if phi.shape[1] and np.max(
-                np.abs(phi[:, -(taken + 1):])) > NEAR_FALL * limit:
-            wanted = min(wanted, NEAR_FALL_CHUNK_S)
-        if wanted != chunk:
-            start, chunk = context.get_time(), max(wanted, MIN_MAX_STEP)
-    return {"fell_at": None, "steps": steps}
+    ports = [closed_loop.diagram.GetOutputPort(f"state_{plane}")
+             for plane in closed_loop.layout]
+    last, stop, count = [None, None], [], [0]
+
+    def monitor(root):
+        phi = np.array([port.Eval(root)[1] for port in ports])
+        count[0] += 1
+        if not np.all(np.abs(phi) <= limit):  # also catches NaN
+            stop.append(_crossing(last[0], last[1], root.get_time(), phi,
+                                  limit))
+        elif count[0] > max_steps:
+            stop.append(f"more than max_steps = {max_steps} steps")
+        elif count[0] % CLOCK_STEPS == 0 and time.perf_counter() > deadline:
+            stop.append("over its wall-time budget max_wall_s")
+        else:
+            last[:] = root.get_time(), phi
+            return EventStatus.DidNothing()
+        return EventStatus.ReachedTermination(None, "stopped")
+    simulator.set_monitor(monitor)
+    try:
+        simulator.AdvanceTo(t_final)
+    finally:
+        simulator.clear_monitor()
+    steps = simulator.get_integrator().get_num_steps_taken()
+    if stop and isinstance(stop[0], str):
+        raise RuntimeError(f"simulate stopped at t = "
+                           f"{simulator.get_context().get_time():g} s: "
+                           f"{stop[0]}")
+    return {"fell_at": stop[0] if stop else None, "steps": steps}
 
 
-def _crossing(times, phi, limit):
-    """The time where the last sample first reaches |phi| = limit (rows:
-    the planes), interpolated linearly from the sample before."""
-    if times.size < 2 or not np.all(np.isfinite(phi[:, -1])):
-        return float(times[-1])
-    a, b = np.abs(phi[:, -2]), np.abs(phi[:, -1])
+def _crossing(t0, phi0, t1, phi1, limit):
+    """The time in [t0, t1] where the planes' |phi| first reaches
+    ``limit``, interpolated linearly (t1 without a finite sample
+    before)."""
+    if t0 is None or not np.all(np.isfinite(phi1)):
+        return float(t1)
+    a, b = np.abs(phi0), np.abs(phi1)
     over = b > limit
     s = float(np.clip(np.min((limit - a[over]) / (b[over] - a[over])),
                       0.0, 1.0))
-    return float(times[-2] + s * (times[-1] - times[-2]))
+    return float(t0 + s * (t1 - t0))
 
 
 def collect(closed_loop, context, parameters, fell_at=None):

@@ -35,9 +35,9 @@ def plane_trajectories(plan):
     return plan.plane_trajectories()
 
 
-def stacked_plan(plane_plan, rows=(0, 1, 2, 3)):
+def stacked_plan(plane_plan):
     """One PiecewisePolynomial of the plane's [phi_p, phidot_p, theta_p,
-    thetadot_p] (STACKED_ROWS; ``rows`` picks and orders them) that
+    thetadot_p] (STACKED_ROWS) that
     equals the separate sources exactly: TrajectorySource(body,
     output_derivative_order=1) and TrajectorySource(ball), segment by
     segment (the same polynomials), held past the ends as they hold
@@ -78,7 +78,7 @@ def stacked_plan(plane_plan, rows=(0, 1, 2, 3)):
         [breaks[0] - HOLD_S], breaks[:-1],
         [np.nextafter(breaks[-1], np.inf), breaks[-1] + HOLD_S]])
     return PiecewisePolynomial(
-        [segment[list(rows)] for segment in segments], list(times))
+        segments, list(times))
 
 
 def stack_rows(trajectories):
@@ -140,7 +140,8 @@ def plan_source(builder, plans, planes, config):
         for plane in planes:
             ports[plane, "feedforward_torque"] = builder.AddNamedSystem(
                 f"feedforward_source_{plane}",
-                TrajectorySource(plans[plane].torque)).get_output_port()
+                TrajectorySource(plans[plane].torque) if plans
+                else ConstantVectorSource([0.0])).get_output_port()
     return ports
 
 
