@@ -2,6 +2,7 @@
 SimulationResult (logs and the metrics summary)."""
 
 import dataclasses
+import functools
 import time
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import (
     ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig)
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
 
@@ -181,17 +182,16 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     wall-clock ``deadline``.  An interrupt (SIGINT) raises
     KeyboardInterrupt from within the step.  Returns {"fell_at": the
     crossing time or None, "steps"}."""
-    limit = np.radians(fall_limit_deg)
-    ports = [closed_loop.diagram.GetOutputPort(f"state_{plane}")
-             for plane in closed_loop.layout]
+    limit = float(np.radians(fall_limit_deg))
+    readers = _phi_readers(closed_loop, simulator.get_context())
     last, stop, count = [None, None], [], [0]
 
     def monitor(root):
-        phi = np.array([port.Eval(root)[1] for port in ports])
+        phi = [read() for read in readers]
         count[0] += 1
-        if not np.all(np.abs(phi) <= limit):  # also catches NaN
-            stop.append(_crossing(last[0], last[1], root.get_time(), phi,
-                                  limit))
+        if not all(-limit <= v <= limit for v in phi):  # NaN falls too
+            stop.append(_crossing(last[0], last[1], root.get_time(),
+                                  np.array(phi), limit))
         elif count[0] > max_steps:
             stop.append(f"more than max_steps = {max_steps} steps")
         elif count[0] % CLOCK_STEPS == 0 and time.perf_counter() > deadline:
@@ -213,13 +213,36 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     return {"fell_at": stop[0] if stop else None, "steps": steps}
 
 
+def _phi_readers(closed_loop, root):
+    """One function per plane reading its plant's phi in the context
+    ``root``: from the continuous state where the plant's state is (a
+    generated loop's rows, a LeafSystem plant's own), else the diagram's
+    state_<plane> output."""
+    if closed_loop.generated:
+        x = closed_loop.loop.GetMyContextFromRoot(
+            root).get_continuous_state_vector()
+        return [functools.partial(x.GetAtIndex, int(rows[1]))
+                for rows in closed_loop.state_rows.values()]
+    readers = []
+    for plane, part in closed_loop.planes.items():
+        plant = part["plant"]
+        if isinstance(plant, LeafSystem) and (
+                plant.num_continuous_states() == 4):
+            x = plant.GetMyContextFromRoot(root).get_continuous_state_vector()
+            readers.append(functools.partial(x.GetAtIndex, 1))
+        else:
+            port = closed_loop.diagram.GetOutputPort(f"state_{plane}")
+            readers.append(lambda port=port: port.Eval(root)[1])
+    return readers
+
+
 def _crossing(t0, phi0, t1, phi1, limit):
     """The time in [t0, t1] where the planes' |phi| first reaches
     ``limit``, interpolated linearly (t1 without a finite sample
     before)."""
     if t0 is None or not np.all(np.isfinite(phi1)):
         return float(t1)
-    a, b = np.abs(phi0), np.abs(phi1)
+    a, b = np.abs(np.asarray(phi0)), np.abs(phi1)
     over = b > limit
     s = float(np.clip(np.min((limit - a[over]) / (b[over] - a[over])),
                       0.0, 1.0))
