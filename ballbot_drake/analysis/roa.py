@@ -6,8 +6,11 @@ import dataclasses
 
 import numpy as np
 
+from pydrake.common import Parallelism
+from pydrake.systems.analysis import BatchEvalTimeDerivatives
+
 from ballbot_drake.control import lqr_gain
-from ballbot_drake.model import BallbotParameters, dynamics
+from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import build_closed_loop, simulate
 
 
@@ -67,19 +70,54 @@ def _largest_level(ok):
     return lo
 
 
+def loop_derivatives(loop):
+    """f(X) -> Xdot for the rows X (N x 5) of [theta, phi, thetadot,
+    phidot, z] of the built one-plane LQR loop ``loop`` (z the
+    LqrController's integral): the time derivatives of its Diagram
+    (Drake's BatchEvalTimeDerivatives), so the certificate checks the
+    simulated law, saturation and plant."""
+    diagram = loop.diagram
+    context = diagram.CreateDefaultContext()
+    if context.num_continuous_states() != 5:
+        raise ValueError(f"the LQR loop has {context.num_continuous_states()}"
+                         f" continuous states; expected the plant's 4 and "
+                         f"the LQR integral")
+    # Where each of [x, z] sits in the Diagram's state: probe it.
+    loop.plant("x").GetMyMutableContextFromRoot(context) \
+        .SetContinuousState([0.0, 1, 2, 3])
+    loop.planes["x"]["lqr_controller"].GetMyMutableContextFromRoot(
+        context).SetContinuousState([4.0])
+    order = context.get_continuous_state_vector().CopyToVector().astype(int)
+
+    def f(X):
+        n = len(X)
+        derivatives = BatchEvalTimeDerivatives(
+            diagram, context, np.zeros((1, n)),
+            np.asfortranarray(X[:, order].T), np.zeros((0, n), order="F"),
+            parallelize=Parallelism(False))
+        Xdot = np.empty_like(X)
+        Xdot[:, order] = derivatives.T
+        return Xdot
+    return f
+
+
 def lqr_lyapunov_certificate(*, parameters=None, gains=None,
                              torque_limit=50.0, samples=20000, margin=0.01,
                              seed=0, friction="viscous"):
     """An inner estimate of the LQR balancing loop's region of attraction:
-    the LQR cost-to-go V = x^T S x (Drake's LinearQuadraticRegulator on the
-    upright linearization with the integral of the ball error) and the
-    largest sublevel set {V <= rho} on which every one of ``samples``
-    states (drawn uniformly on ellipsoid shells) satisfies Vdot <= -margin V
-    for the nonlinear plant with the torque saturated at torque_limit.
-    Sampled, not proved: a dense-sampling certificate with a margin."""
+    the LQR cost-to-go V = x^T S x (lqr_gain, the LqrController's design)
+    and the largest sublevel set {V <= rho} on which every one of
+    ``samples`` states (drawn uniformly on ellipsoid shells) satisfies
+    Vdot <= -margin V, Vdot from the simulated loop (build_closed_loop
+    with the LQR and the torque saturated at torque_limit;
+    loop_derivatives).  Sampled, not proved: a dense-sampling
+    certificate with a margin."""
     p = BallbotParameters() if parameters is None else parameters
-    K, S = lqr_gain(p, gains)
-    K = K.ravel()
+    _, S = lqr_gain(p, gains)
+    f = loop_derivatives(build_closed_loop(
+        None, controller="lqr", gains=gains, plant_parameters=p,
+        controller_parameters=p, friction=friction,
+        torque_limit=torque_limit))
     rng = np.random.default_rng(seed)
     # Directions on the unit V-ellipsoid: x = L^-T u / |u|, S = L L^T.
     L = np.linalg.cholesky(S)
@@ -87,20 +125,12 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
     u /= np.linalg.norm(u, axis=1)[:, None]
     directions = np.linalg.solve(L.T, u.T).T   # V(direction) = 1
     radii = rng.uniform(0.0, 1.0, samples)**(1 / 5)
-
-    def vdot(x):
-        tau = np.clip(-x @ K, -torque_limit, torque_limit)
-        xd = dynamics.state_derivative(p, x[:4], tau, friction)
-        full = np.concatenate([xd, [-x[0]]])
-        return 2 * x @ S @ full
+    inside = radii > 0
 
     def ok(rho):
-        for d, s in zip(directions, radii):
-            x = d * np.sqrt(rho) * s
-            v = s**2 * rho
-            if v > 0 and vdot(x) > -margin * v:
-                return False
-        return True
+        X = directions[inside] * (np.sqrt(rho) * radii[inside])[:, None]
+        vdot = 2 * np.einsum("ij,jk,ik->i", X, S, f(X))
+        return bool(np.all(vdot <= -margin * rho * radii[inside]**2))
 
     return LyapunovCertificate(S=S, rho=float(_largest_level(ok)),
                                samples_checked=samples, margin=margin)

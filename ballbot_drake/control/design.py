@@ -1,6 +1,7 @@
 """Gain design from the model: the upright linearization (written once;
-the analysis imports it), the PID cascade's closed-loop matrix, and pole
-placement for the paper's two PIDs (Sec. VI).
+the analysis imports it), the PID cascade's closed-loop matrix (Drake's
+Linearize of the plant and pid.PidCascade wired), and pole placement
+for the paper's two PIDs (Sec. VI).
 
 State x = [theta, phi, thetadot, phidot] (rad, rad/s), input u = tau
 (N m); poles in 1/s, given as the positive w of each factor (s + w).
@@ -8,9 +9,12 @@ State x = [theta, phi, thetadot, phidot] (rad, rad/s), input u = tau
 
 import numpy as np
 
+from pydrake.systems.framework import (
+    DiagramBuilder, InputPortSelection, OutputPortSelection)
 from pydrake.systems.primitives import Linearize
 
 from ballbot_drake.control.gains import ControllerGains
+from ballbot_drake.control.pid import PidCascade
 from ballbot_drake.model import BallbotParameters, BallbotPlant
 
 # Chosen by simulating the 1 m move with Coulomb friction: slower designs
@@ -44,68 +48,71 @@ def upright_linearization(parameters=None, friction="viscous"):
     return linear.A(), linear.B()
 
 
-def pid_closed_loop_matrix(A, B, gains, tracking=True):
-    """The closed-loop A of plant + balancing PID (+ tracking PID) at
-    upright, regulating to rest (planned trajectory zero): the paper's PID
-    cascade (Sec. VI, Figs. 4 and 5) as a linear map.
+def closed_loop_matrix(controller, parameters=None, friction="viscous"):
+    """The A of the planar plant at upright rest in closed loop with
+    ``controller`` (a System with the input "state" and the output
+    "torque"; its other inputs, the plan, and the plant's body force
+    held at zero): Drake's Linearize of the wired Diagram.  Its state is
+    the Diagram's: the plant's x (4), then the controller's."""
+    p = BallbotParameters() if parameters is None else parameters
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", BallbotPlant(
+        parameters=p, friction=friction))
+    controller = builder.AddNamedSystem("controller", controller)
+    builder.Connect(plant.get_state_output_port(),
+                    controller.GetInputPort("state"))
+    builder.Connect(controller.GetOutputPort("torque"),
+                    plant.get_torque_input_port())
+    held = [plant.get_body_force_input_port()] + [
+        controller.get_input_port(i)
+        for i in range(controller.num_input_ports())
+        if controller.get_input_port(i).get_name() != "state"]
+    for port in held:
+        builder.ExportInput(port, f"{port.get_system().get_name()}_"
+                                  f"{port.get_name()}")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    for port in held:
+        diagram.GetInputPort(f"{port.get_system().get_name()}_"
+                             f"{port.get_name()}").FixValue(
+            context, np.zeros(port.size()))
+    return Linearize(diagram, context,
+                     input_port_index=InputPortSelection.kNoInput,
+                     output_port_index=OutputPortSelection.kNoOutput).A()
 
-    State [x (4), z_b = int(phi_d - phi), z_t = int(theta_p - theta)]
-    (z_t only with tracking).  With the plan at rest,
-        phi_d = phi_c = -Kp_t theta - Kd_t thetadot + Ki_t z_t  (Eq. 15),
-        tau = Kp (phi - phi_d) - Ki z_b + Kd phidot,
-    the compensation limit inactive and phidot_d = 0 (pid.py).
-    """
-    g = gains
-    n = 6 if tracking else 5
-    Acl = np.zeros((n, n))
-    Acl[:4, :4] = A
-    # phi_d as a row over the closed-loop state.
-    phi_d = np.zeros(n)
-    if tracking:
-        phi_d[0] = -g.track_kp
-        phi_d[2] = -g.track_kd
-        phi_d[5] = g.track_ki
-    tau = -g.balance_kp * phi_d
-    tau[1] += g.balance_kp
-    tau[3] += g.balance_kd
-    tau[4] -= g.balance_ki
-    Acl[:4] += np.outer(B[:, 0], tau)
-    Acl[4] = phi_d
-    Acl[4, 1] -= 1.0
-    if tracking:
-        Acl[5, 0] = -1.0
-    return Acl
+
+def pid_closed_loop_matrix(gains, parameters=None, tracking=True,
+                           friction="viscous"):
+    """closed_loop_matrix of the PidCascade (the paper's cascade, Sec.
+    VI, Figs. 4 and 5; tracking or the balancing PID alone) with the plan
+    at rest, where the compensation limit is inactive: the state [x,
+    z_b = int(phi_d - phi)(, z_t = int(theta_p - theta))]."""
+    return closed_loop_matrix(PidCascade(gains, tracking), parameters,
+                              friction)
 
 
 def inner_loop_gains(parameters, poles):
     """[Kp, Ki, Kd] of the balancing PID placing `poles` exactly for the
-    body angle alone, phi'' = lambda^2 phi - b tau: the phi row of the
-    frictionless upright linearization (Eq. 1 at rest, M(0) qdd = [tau,
-    0] + [0, beta g / r phi]), with det = alpha gamma - beta^2,
-    b = (alpha + beta) / det and lambda^2 = alpha beta g / (r det):
+    body angle alone, phi'' = lambda^2 phi - b tau, the phi row of the
+    frictionless upright linearization (lambda^2 = A[3, 1], b = -B[3]):
         s^3 + b Kd s^2 + (b Kp - lambda^2) s + b Ki = prod (s + pole).
     Without friction the phi row has no coupling to theta, so the
-    placement is exact on the full five-state balancing loop (tested
-    against upright_linearization).  b and lambda^2 come from the
-    parameters, not from A and B, so that design_gains, whose fit is
-    flat in one direction, reproduces the default gains to every digit.
+    placement is exact on the full five-state balancing loop (tested).
     """
-    p = parameters
-    det = p.alpha * p.gamma - p.beta**2
-    b = (p.alpha + p.beta) / det
-    lam2 = p.alpha * p.beta * p.g / (p.r * det)
+    A, B = upright_linearization(parameters, "none")
+    b, lam2 = -B[3, 0], A[3, 1]
     c = np.poly([-w for w in poles])
     return np.array([(c[2] + lam2) / b, c[3] / b, c[1] / b])
 
 
-def _outer_gains(A, B, inner, pole):
+def _outer_gains(p, inner, pole):
     """Tracking PID placing a triple pole at -pole of the full six-state
     loop with the balancing gains fixed: the characteristic polynomial is
     affine in the tracking gains, so this is a 3x3 linear solve."""
     def closed(k):
-        return pid_closed_loop_matrix(A, B, ControllerGains(
+        return pid_closed_loop_matrix(ControllerGains(
             balance_kp=inner[0], balance_ki=inner[1], balance_kd=inner[2],
-            track_kp=k[0], track_ki=k[1], track_kd=k[2]))
+            track_kp=k[0], track_ki=k[1], track_kd=k[2]), p)
     p0 = np.poly(closed(np.zeros(3)))
     Q = [np.poly(closed(e)) - p0 for e in np.eye(3)]
 
@@ -115,7 +122,7 @@ def _outer_gains(A, B, inner, pole):
     return np.linalg.solve(M, -np.array([at(p0, d) for d in range(3)]))
 
 
-def _fit_poles(A, B, x0, poles, compensation_limit):
+def _fit_poles(p, x0, poles, compensation_limit):
     """Least squares on the log-gains log(k / x0) matching the six-state
     characteristic polynomial to prod(s + pole), coefficient by
     coefficient relative to the target's; the fitted ControllerGains."""
@@ -130,7 +137,7 @@ def _fit_poles(A, B, x0, poles, compensation_limit):
             compensation_limit=compensation_limit)
 
     def residual(x):
-        c = np.poly(pid_closed_loop_matrix(A, B, make(x))).real
+        c = np.poly(pid_closed_loop_matrix(make(x), p)).real
         return (c[1:] - target[1:]) / target[1:]
 
     solution = least_squares(residual, np.zeros(6), xtol=1e-15, ftol=1e-15,
@@ -171,15 +178,14 @@ def design_gains(parameters=None, *, balance_poles=DEFAULT_BALANCE_POLES,
     if len(poles) != 6 or not all(np.isfinite(w) and w > 0 for w in poles):
         raise ValueError(f"need three balance and three track poles > 0, "
                          f"got {balance_poles!r}, {track_poles!r}")
-    A, B = upright_linearization(p, "viscous")
     inner = inner_loop_gains(p, _START_BALANCE_POLES)
-    outer = _outer_gains(A, B, inner, _START_TRACK_POLE)
+    outer = _outer_gains(p, inner, _START_TRACK_POLE)
     x0 = np.concatenate([inner, outer])
     if np.any(x0 <= 0):
         raise ValueError(f"the starting design has a non-positive gain: "
                          f"{x0!r}")
-    gains = _fit_poles(A, B, x0, poles, compensation_limit)
-    if np.max(np.linalg.eigvals(pid_closed_loop_matrix(A, B, gains)).real) \
+    gains = _fit_poles(p, x0, poles, compensation_limit)
+    if np.max(np.linalg.eigvals(pid_closed_loop_matrix(gains, p)).real) \
             >= 0:
         raise ValueError(f"no stabilizing PID gains near the poles "
                          f"{poles!r}")
@@ -189,6 +195,5 @@ def design_gains(parameters=None, *, balance_poles=DEFAULT_BALANCE_POLES,
 def closed_loop_poles(gains, parameters=None, tracking=True):
     """Eigenvalues of the linearized PID cascade at upright (viscous),
     sorted (numpy.sort_complex); 1/s."""
-    A, B = upright_linearization(parameters, "viscous")
     return np.sort_complex(np.linalg.eigvals(
-        pid_closed_loop_matrix(A, B, gains, tracking)))
+        pid_closed_loop_matrix(gains, parameters, tracking)))

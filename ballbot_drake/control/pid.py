@@ -16,15 +16,26 @@ saturated at +-compensation_limit and added to the planned body angle:
 phi_d = phi_p + phi_c (Eq. 15).  Here Drake's signs are the paper's
 (kp = Kp_t, ...).
 
+PidCascade wires the two (Fig. 5).  Each takes time_period: None (the
+default) keeps Drake's continuous PidController; h > 0 samples it, the
+controller then its zero-order-hold discretization (Drake's
+DiscreteTimeApproximation of the PidController's LinearSystem, which
+Linearize gives exactly: the PID is linear), a digital controller whose
+integral is the sum z[n+1] = z[n] + h e[n] and whose output at t_n is
+the continuous law's at the sampled input.
+
 Plant state x = [theta, phi, thetadot, phidot]; units: angles rad, rates
 rad/s, torques N m.
 """
 
 import numpy as np
 
+from pydrake.systems.analysis import DiscreteTimeApproximation
 from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, MatrixGain, Saturation
+from pydrake.systems.primitives import (
+    Adder, LinearSystem, Linearize, MatrixGain, Multiplexer, PassThrough,
+    Saturation)
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import ControllerGains, as_gains
@@ -33,6 +44,37 @@ from ballbot_drake.control.gains import ControllerGains, as_gains
 # feeds back as its [q, qdot].
 SELECT_PHI = np.array([[0.0, 1, 0, 0], [0, 0, 0, 1]])
 SELECT_THETA = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0]])
+
+
+def _add_pid(builder, name, time_period, **pid_arguments):
+    """Adds Drake's PidController(**pid_arguments) named ``name`` (None
+    time_period), or its zero-order-hold discretization at time_period
+    (module docstring) behind a Multiplexer "<name>_inputs".  Returns
+    its (desired_state, estimated_state) InputPorts and control
+    OutputPort."""
+    pid = PidController(**pid_arguments)
+    if time_period is None:
+        pid = builder.AddNamedSystem(name, pid)
+        return (pid.get_input_port_desired_state(),
+                pid.get_input_port_estimated_state(),
+                pid.get_output_port_control())
+    inputs = (pid.get_input_port_desired_state(),
+              pid.get_input_port_estimated_state())
+    context = pid.CreateDefaultContext()
+    for port in inputs:
+        port.FixValue(context, np.zeros(port.size()))
+    parts = [Linearize(pid, context, input_port_index=port.get_index(),
+                       output_port_index=pid.get_output_port_control()
+                       .get_index()) for port in inputs]
+    linear = LinearSystem(parts[0].A(), np.hstack([p.B() for p in parts]),
+                          parts[0].C(), np.hstack([p.D() for p in parts]))
+    sampled = builder.AddNamedSystem(
+        name, DiscreteTimeApproximation(linear, time_period))
+    mux = builder.AddNamedSystem(f"{name}_inputs", Multiplexer(
+        [port.size() for port in inputs]))
+    builder.Connect(mux.get_output_port(), sampled.get_input_port())
+    return (mux.get_input_port(0), mux.get_input_port(1),
+            sampled.get_output_port())
 
 
 class BalancingController(ControllerDiagram):
@@ -55,22 +97,21 @@ class BalancingController(ControllerDiagram):
 
     phi_desired: [phi_d, phidot_d] (rad, rad/s); state: the plant's
     [theta, phi, thetadot, phidot]; torque: [tau] (N m).  The integral of
-    phi_d - phi is the one continuous state (of Drake's PidController
-    "phi_pid", whose gains are -Kp, -Ki, -Kd; see the module docstring).
+    phi_d - phi is the one state (of Drake's PidController "phi_pid",
+    whose gains are -Kp, -Ki, -Kd, see the module docstring; continuous,
+    or discrete of period time_period).
     """
 
-    def __init__(self, gains: ControllerGains):
+    def __init__(self, gains: ControllerGains, time_period=None):
         super().__init__()
         g = as_gains(gains)
         builder = DiagramBuilder()
-        pid = builder.AddNamedSystem(
-            "phi_pid", PidController(
-                state_projection=SELECT_PHI, kp=[-g.balance_kp],
-                ki=[-g.balance_ki], kd=[-g.balance_kd]))
-        builder.ExportInput(pid.get_input_port_desired_state(),
-                            "phi_desired")
-        builder.ExportInput(pid.get_input_port_estimated_state(), "state")
-        builder.ExportOutput(pid.get_output_port_control(), "torque")
+        desired, state, torque = _add_pid(
+            builder, "phi_pid", time_period, state_projection=SELECT_PHI,
+            kp=[-g.balance_kp], ki=[-g.balance_ki], kd=[-g.balance_kd])
+        builder.ExportInput(desired, "phi_desired")
+        builder.ExportInput(state, "state")
+        builder.ExportOutput(torque, "torque")
         self.finish(builder, "balancing_controller", g)
 
     def get_phi_desired_input_port(self):
@@ -106,17 +147,20 @@ class TrackingController(ControllerDiagram):
     the plant's state; phi_compensation: [phi_c]; phi_desired: [phi_p +
     phi_c, phidot_p] (rad, rad/s).  The rate of phi_c is not fed forward,
     so the balancing PID's D term acts on the measured rate for the
-    compensation part.  The integral of e is the one continuous state.
+    compensation part.  The integral of e is the one state (continuous,
+    or discrete of period time_period).  With break_compensation the loop
+    is opened at phi_c: the sum takes phi_c from an input port
+    "phi_compensation_in" ([phi_c], after the others) instead.
     """
 
-    def __init__(self, gains: ControllerGains):
+    def __init__(self, gains: ControllerGains, time_period=None,
+                 break_compensation=False):
         super().__init__()
         g = as_gains(gains)
         builder = DiagramBuilder()
-        pid = builder.AddNamedSystem(
-            "theta_pid", PidController(
-                state_projection=SELECT_THETA, kp=[g.track_kp],
-                ki=[g.track_ki], kd=[g.track_kd]))
+        plan, state, control = _add_pid(
+            builder, "theta_pid", time_period, state_projection=SELECT_THETA,
+            kp=[g.track_kp], ki=[g.track_ki], kd=[g.track_kd])
         limit = g.compensation_limit
         saturation = builder.AddNamedSystem(
             "compensation_saturation", Saturation([-limit], [limit]))
@@ -124,13 +168,16 @@ class TrackingController(ControllerDiagram):
         lift = builder.AddNamedSystem(
             "compensation_lift", MatrixGain(np.array([[1.0], [0.0]])))
         adder = builder.AddNamedSystem("eq15_sum", Adder(2, 2))
-        builder.Connect(pid.get_output_port_control(),
-                        saturation.get_input_port())
-        builder.Connect(saturation.get_output_port(), lift.get_input_port())
+        builder.Connect(control, saturation.get_input_port())
         builder.Connect(lift.get_output_port(), adder.get_input_port(0))
-        builder.ExportInput(pid.get_input_port_desired_state(), "theta_plan")
+        builder.ExportInput(plan, "theta_plan")
         builder.ExportInput(adder.get_input_port(1), "phi_plan")
-        builder.ExportInput(pid.get_input_port_estimated_state(), "state")
+        builder.ExportInput(state, "state")
+        if break_compensation:
+            builder.ExportInput(lift.get_input_port(), "phi_compensation_in")
+        else:
+            builder.Connect(saturation.get_output_port(),
+                            lift.get_input_port())
         builder.ExportOutput(adder.get_output_port(), "phi_desired")
         builder.ExportOutput(saturation.get_output_port(),
                              "phi_compensation")
@@ -147,3 +194,63 @@ class TrackingController(ControllerDiagram):
 
     def get_phi_compensation_output_port(self):
         return self.GetOutputPort("phi_compensation")
+
+
+class PidCascade(ControllerDiagram):
+    """The paper's cascade (Fig. 5), a Diagram named "pid_cascade": the
+    TrackingController's phi_desired drives the BalancingController
+    (tracking=False: phi_d = phi_p, the balancing PID alone), both of
+    period time_period (None: continuous), the tracking loop opened at
+    phi_c with break_compensation (see TrackingController).
+
+    .. pydrake_system::
+
+        name: pid_cascade
+        input_ports:
+        - theta_plan (tracking only)
+        - phi_plan
+        - state
+        - phi_compensation_in (break_compensation only)
+        output_ports:
+        - torque
+        - phi_desired
+        - phi_compensation (tracking only)
+
+    The ports are the two controllers' (their docstrings).
+    """
+
+    def __init__(self, gains: ControllerGains, tracking=True,
+                 time_period=None, break_compensation=False):
+        super().__init__()
+        g = as_gains(gains)
+        if break_compensation and not tracking:
+            raise ValueError("break_compensation opens the tracking loop: "
+                             "it needs tracking=True")
+        builder = DiagramBuilder()
+        balance = builder.AddNamedSystem(
+            "balancing_controller", BalancingController(g, time_period))
+        if tracking:
+            track = builder.AddNamedSystem(
+                "tracking_controller",
+                TrackingController(g, time_period, break_compensation))
+            builder.ExportInput(track.get_theta_plan_input_port(),
+                                "theta_plan")
+            builder.ExportInput(track.get_phi_plan_input_port(), "phi_plan")
+            builder.ExportInput(track.get_state_input_port(), "state")
+            phi_desired = track.get_phi_desired_output_port()
+            builder.ConnectInput("state", balance.get_state_input_port())
+        else:
+            plan = builder.AddNamedSystem("phi_plan", PassThrough(2))
+            builder.ExportInput(plan.get_input_port(), "phi_plan")
+            builder.ExportInput(balance.get_state_input_port(), "state")
+            phi_desired = plan.get_output_port()
+        if break_compensation:
+            builder.ExportInput(track.GetInputPort("phi_compensation_in"),
+                                "phi_compensation_in")
+        builder.Connect(phi_desired, balance.get_phi_desired_input_port())
+        builder.ExportOutput(balance.get_torque_output_port(), "torque")
+        builder.ExportOutput(phi_desired, "phi_desired")
+        if tracking:
+            builder.ExportOutput(track.get_phi_compensation_output_port(),
+                                 "phi_compensation")
+        self.finish(builder, "pid_cascade", g)

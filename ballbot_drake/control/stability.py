@@ -1,14 +1,14 @@
 """Checks that designed gains stabilize the upright linearization: the
-PID cascade's closed-loop matrix (design.pid_closed_loop_matrix) or the
-LQR's A - B K, refused with the gains named when an eigenvalue is not in
-the open left half-plane."""
+closed-loop matrix of the PID cascade or the LQR controller
+(design.closed_loop_matrix), refused with the gains named when an
+eigenvalue is not in the open left half-plane."""
 
 import numpy as np
 
 from ballbot_drake.control.design import (
-    pid_closed_loop_matrix, upright_linearization)
+    closed_loop_matrix, pid_closed_loop_matrix)
 from ballbot_drake.control.gains import as_gains
-from ballbot_drake.control.lqr import augmented_system, lqr_gain
+from ballbot_drake.control.lqr import LqrController
 from ballbot_drake.model import BallbotParameters
 
 CONTROLLERS = ("pid", "lqr")
@@ -41,17 +41,15 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
     where = f"{source}: " if source is not None else ""
     if controller == "lqr":
         try:
-            K, _ = lqr_gain(p, g)
+            lqr = LqrController(p, g)
         except ValueError as e:
             raise ValueError(f"{where}{e}") from e
-        return _lqr_eigenvalues(p, K)
+        return np.linalg.eigvals(closed_loop_matrix(lqr, p))
     if controller != "pid":
         raise ValueError(f"unknown controller {controller!r}; expected one "
                          f"of {CONTROLLERS}")
-    A, B = upright_linearization(p, "viscous")
     tracking = any(getattr(g, name) != 0 for name in _PID_GAINS[3:])
-    eigenvalues = np.linalg.eigvals(pid_closed_loop_matrix(A, B, g,
-                                                           tracking))
+    eigenvalues = np.linalg.eigvals(pid_closed_loop_matrix(g, p, tracking))
     # Without the tracking loop nothing holds the ball angle or its rate:
     # two structural zero eigenvalues.
     allowed_zero = 0 if tracking else 2
@@ -66,9 +64,3 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
             f"< 0)")
     return eigenvalues
 
-
-def _lqr_eigenvalues(p, K):
-    """Eigenvalues of the augmented LQR closed loop A_a - B_a K."""
-    A, B = upright_linearization(p, "viscous")
-    Aa, Ba = augmented_system(A, B)
-    return np.linalg.eigvals(Aa - Ba @ np.asarray(K))
