@@ -17,9 +17,9 @@ from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.simulation import PlanSource, build_closed_loop
 from ballbot_drake.control import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
-    ControllerGains, LqrController, TrackingController, closed_loop_poles,
-    design_gains, inner_loop_gains, lqr_gain, pid_closed_loop_matrix,
-    upright_linearization)
+    ControllerGains, LqrController, PidCascade, TrackingController,
+    closed_loop_matrix, closed_loop_poles, design_gains, inner_loop_gains,
+    lqr_gain, pid_closed_loop_matrix, upright_linearization)
 from ballbot_drake.planning import plan_static_move
 
 G = ControllerGains()
@@ -81,8 +81,7 @@ def test_design_fits_a_repeated_pole_through_the_polynomial():
     of a triple root are ill-conditioned, the polynomial is not)."""
     poles = (3.0, 10.0, 40.0, 0.3, 0.3, 0.3)
     gains = design_gains(balance_poles=poles[:3], track_poles=poles[3:])
-    A, B = upright_linearization()
-    np.testing.assert_allclose(np.poly(pid_closed_loop_matrix(A, B, gains)),
+    np.testing.assert_allclose(np.poly(pid_closed_loop_matrix(gains)),
                                np.poly([-w for w in poles]), rtol=1e-9)
 
 
@@ -94,9 +93,8 @@ def test_inner_loop_gains_place_the_poles_exactly_without_friction():
     poles = (3.0, 10.0, 40.0)
     kp, ki, kd = inner_loop_gains(p, poles)
     gains = ControllerGains(balance_kp=kp, balance_ki=ki, balance_kd=kd)
-    A, B = upright_linearization(p, "none")
-    characteristic = np.poly(pid_closed_loop_matrix(A, B, gains,
-                                                    tracking=False))
+    characteristic = np.poly(pid_closed_loop_matrix(
+        gains, p, tracking=False, friction="none"))
     expected = np.poly([-3.0, -10.0, -40.0, 0.0, 0.0])
     np.testing.assert_allclose(characteristic, expected, rtol=1e-9,
                                atol=1e-9 * np.abs(expected).max())
@@ -116,11 +114,54 @@ def test_separately_designed_loops_are_unstable_together():
     assert np.max(closed_loop_poles(gains).real) > 1.0
 
 
+def _closed_loop_by_hand(A, B, g, tracking):
+    """The cascade's closed-loop A at upright from the controllers'
+    docstring equations with the plan at rest and the compensation limit
+    inactive, on [x, z_b = int(phi_d - phi), z_t = int(theta_p - theta)]:
+        phi_d = -Kp_t theta - Kd_t thetadot + Ki_t z_t,
+        tau = Kp (phi - phi_d) - Ki z_b + Kd phidot."""
+    n = 6 if tracking else 5
+    phi_d = np.zeros(n)
+    if tracking:
+        phi_d[[0, 2, 5]] = -g.track_kp, -g.track_kd, g.track_ki
+    tau = -g.balance_kp * phi_d
+    tau[[1, 3, 4]] += g.balance_kp, g.balance_kd, -g.balance_ki
+    Acl = np.zeros((n, n))
+    Acl[:4, :4] = A
+    Acl[:4] += np.outer(B[:, 0], tau)
+    Acl[4] = phi_d - np.eye(n)[1]
+    if tracking:
+        Acl[5, 0] = -1.0
+    return Acl
+
+
+@pytest.mark.parametrize("friction, tracking", [
+    ("viscous", True), ("viscous", False), ("none", True)])
+@pytest.mark.parametrize("gains", [G, ControllerGains(
+    balance_kp=300.0, balance_ki=20.0, balance_kd=90.0, track_kp=0.3,
+    track_ki=0.05, track_kd=0.4)])
+def test_closed_loop_matrix_is_the_docstring_equations(friction, tracking,
+                                                       gains):
+    """The design's closed-loop matrix (Drake's Linearize of plant +
+    PidCascade) entry by entry against the equations by hand on the
+    plant's A, B; the LQR's against A_a - B_a K."""
+    A, B = upright_linearization(None, friction)
+    np.testing.assert_allclose(
+        pid_closed_loop_matrix(gains, None, tracking, friction),
+        _closed_loop_by_hand(A, B, gains, tracking), rtol=1e-12,
+        atol=1e-12)
+    K, _ = lqr_gain(None, G)
+    Aa = np.block([[A, np.zeros((4, 1))], [-np.eye(5)[0]]])
+    Ba = np.vstack([B, [[0.0]]])
+    np.testing.assert_allclose(closed_loop_matrix(LqrController(), None,
+                                                  friction),
+                               Aa - Ba @ K, rtol=1e-12, atol=1e-9)
+
+
 @pytest.mark.parametrize("plant", ["python", "symbolic"])
-def test_diagram_linearization_matches_hand_computed_poles(plant):
-    """Drake's Linearize of the wired Diagram (plant + PidControllers +
-    saturation + sums) against the poles from the plant's A, B and the
-    gains by hand."""
+def test_diagram_linearization_matches_the_design_poles(plant):
+    """Drake's Linearize of build_closed_loop's Diagram (its own wiring
+    of the controllers, saturation and sums) has the design's poles."""
     loop = build_closed_loop(None, friction="viscous", plant=plant)
     np.testing.assert_allclose(_linearized_poles(loop),
                                closed_loop_poles(G), rtol=1e-6, atol=1e-9)
@@ -160,7 +201,43 @@ def test_controllers_are_named_diagrams(make, name, inputs, outputs):
             system.GetOutputPort(port).get_index()
 
 
+@pytest.mark.parametrize("kwargs, inputs, outputs", [
+    (dict(), ["theta_plan", "phi_plan", "state"],
+     ["torque", "phi_desired", "phi_compensation"]),
+    (dict(tracking=False, time_period=1e-3), ["phi_plan", "state"],
+     ["torque", "phi_desired"]),
+])
+def test_pid_cascade_ports(kwargs, inputs, outputs):
+    system = PidCascade(G, **kwargs)
+    assert system.get_name() == "pid_cascade"
+    assert [system.get_input_port(i).get_name()
+            for i in range(system.num_input_ports())] == inputs
+    assert [system.get_output_port(i).get_name()
+            for i in range(system.num_output_ports())] == outputs
+
+
+def test_pid_cascade_opened_at_the_compensation():
+    """With break_compensation the balancing PID follows the input phi_c,
+    tau = Kp (0 - phi_c) at rest, while the output phi_c is the tracking
+    PID's (here saturated by a 5 rad ball error)."""
+    cascade = PidCascade(G, break_compensation=True)
+    context = cascade.CreateDefaultContext()
+    for name, value in (("theta_plan", [0.0, 0.0]), ("phi_plan", [0.0, 0.0]),
+                        ("state", [5.0, 0.0, 0.0, 0.0]),
+                        ("phi_compensation_in", [1e-3])):
+        cascade.GetInputPort(name).FixValue(context, value)
+    np.testing.assert_allclose(
+        cascade.GetOutputPort("torque").Eval(context), [-G.balance_kp * 1e-3],
+        rtol=1e-12)
+    np.testing.assert_allclose(
+        cascade.GetOutputPort("phi_compensation").Eval(context),
+        [-G.compensation_limit])
+    with pytest.raises(ValueError, match="needs tracking=True"):
+        PidCascade(G, tracking=False, break_compensation=True)
+
+
 @pytest.mark.parametrize("make", [BalancingController, TrackingController,
+                                  PidCascade,
                                   lambda g: LqrController(None, g)])
 def test_controllers_refuse_what_is_not_gains(make):
     with pytest.raises(TypeError, match="gains must be ControllerGains, "

@@ -1,5 +1,6 @@
 """build_closed_loop(plant="multibody"): the digital PID cascade against
-the continuous one, the MultibodyParameters a ClosedLoopConfig carries
+the continuous one (at a sample and over a short run), the
+MultibodyParameters a ClosedLoopConfig carries
 (from YAML too), the defaults, and the LQR and a user's controller run
 unchanged on the 3D plant."""
 
@@ -9,80 +10,108 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
-from ballbot_drake.control import (
-    BalancingController, ControllerGains, TrackingController)
+from ballbot_drake import BallbotPlant
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import MultibodyParameters
 from ballbot_drake.simulation import (
     ClosedLoopConfig, build_closed_loop, simulate)
 from ballbot_drake.simulation.digital import (
-    add_digital_pid_cascade, cascade_diagram, digital_cascade_system)
+    cascade_diagram, digital_cascade_system)
 
 DEG = np.pi / 180
 SCRIPT = Path(__file__).parent.parent / "diagrams" / "custom_controller.py"
 
 
-class _Plan:
-    """The PlanPorts interface of add_digital_pid_cascade, constant."""
-
-    def __init__(self, builder, theta_plan, phi_plan):
-        self._ports = {
-            name: builder.AddSystem(ConstantVectorSource(value))
-            .get_output_port() for name, value in (
-                ("theta_plan", theta_plan), ("phi_plan", phi_plan),
-                ("plan", list(phi_plan) + list(theta_plan)))}
-
-    def port(self, name):
-        return self._ports[name]
-
-
-def _torques(state, theta_plan, phi_plan, integrals, h=1e-3):
-    """(digital, continuous) torque of the cascade at one input, with the
-    integrals [z_t, z_b] in both controllers' states."""
-    gains = ControllerGains()
-    builder = DiagramBuilder()
-    plan = _Plan(builder, theta_plan, phi_plan)
-    x = builder.AddSystem(ConstantVectorSource(state)).get_output_port()
-    digital = add_digital_pid_cascade(builder, "x", x, plan, gains, h)
-    builder.ExportOutput(digital["torque"], "digital")
-    track = builder.AddNamedSystem("track", TrackingController(gains))
-    balance = builder.AddNamedSystem("balance", BalancingController(gains))
-    builder.Connect(plan.port("theta_plan"), track.GetInputPort(
-        "theta_plan"))
-    builder.Connect(plan.port("phi_plan"), track.GetInputPort("phi_plan"))
-    builder.Connect(x, track.GetInputPort("state"))
-    builder.Connect(track.GetOutputPort("phi_desired"),
-                    balance.GetInputPort("phi_desired"))
-    builder.Connect(x, balance.GetInputPort("state"))
-    builder.ExportOutput(balance.GetOutputPort("torque"), "continuous")
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    for name, z in (("tracking_pid_x", integrals[0]),
-                    ("balancing_pid_x", integrals[1])):
-        diagram.GetSubsystemByName(name).GetMyMutableContextFromRoot(
-            context).SetDiscreteState([z])
-    # Drake's PidController integrates q_d - q: the balancing one's
-    # integral is z_b as the digital stage's.
-    for system, z in ((track, integrals[0]), (balance, integrals[1])):
-        system.GetMyMutableContextFromRoot(context).SetContinuousState(
-            [z])
-    return (diagram.GetOutputPort("digital").Eval(context)[0],
-            diagram.GetOutputPort("continuous").Eval(context)[0])
+def _set_integrals(diagram, context, z_t, z_b):
+    """Puts the integrals z_t, z_b in a cascade_diagram's context (the
+    discrete state of the digital one, the continuous of the other)."""
+    cascade = diagram.GetSubsystemByName("pid_cascade")
+    for name, z in (("tracking_controller", z_t),
+                    ("balancing_controller", z_b)):
+        system = cascade.GetSubsystemByName(name)
+        sub = system.GetMyMutableContextFromRoot(context)
+        if sub.num_continuous_states():
+            sub.SetContinuousState([z])
+        else:
+            sub.SetDiscreteState([z])
 
 
-@pytest.mark.parametrize("state, theta_plan, phi_plan, integrals", [
-    ([0.3, 1 * DEG, 0.5, -0.02], [0.25, 0.4], [0.5 * DEG, 0.01], [0, 0]),
-    ([-1.0, -2 * DEG, 0.1, 0.3], [-0.2, 0.0], [0.0, 0.0], [0.3, -1e-3]),
+@pytest.mark.parametrize("state, plan, integrals", [
+    ([0.3, 1 * DEG, 0.5, -0.02], [0.5 * DEG, 0.01, 0.25, 0.4], [0, 0]),
+    ([-1.0, -2 * DEG, 0.1, 0.3], [0.0, 0.0, -0.2, 0.0], [0.3, -1e-3]),
     # A ball error large enough to saturate the compensation.
-    ([5.0, 0.2 * DEG, 0.0, 0.0], [0.0, 0.0], [0.1 * DEG, 0.0],
+    ([5.0, 0.2 * DEG, 0.0, 0.0], [0.1 * DEG, 0.0, 0.0, 0.0],
      [2.0, 4e-4])])
 def test_the_digital_cascade_is_the_continuous_one_sampled(
-        state, theta_plan, phi_plan, integrals):
-    digital, continuous = _torques(state, theta_plan, phi_plan, integrals)
-    assert digital == pytest.approx(continuous, rel=1e-12, abs=1e-9)
-    assert abs(digital) > 1.0
+        state, plan, integrals):
+    """At a sample the digital cascade's outputs are the continuous
+    cascade's and its integrals step by h times the continuous ones'
+    derivatives (the zero-order hold of an integrator is exact)."""
+    gains, h = ControllerGains(), 1e-3
+    outputs, steps = [], []
+    for period in (h, None):
+        diagram = cascade_diagram(gains, period)
+        context = diagram.CreateDefaultContext()
+        diagram.get_input_port().FixValue(context, state + plan)
+        _set_integrals(diagram, context, *integrals)
+        outputs.append(diagram.get_output_port().Eval(context))
+        if period is None:
+            # Both states are [z_b, z_t] (the cascade's order).
+            rates = diagram.EvalTimeDerivatives(context).CopyToVector()
+            steps.append(np.array(integrals[::-1]) + h * rates)
+        else:
+            update = diagram.EvalUniquePeriodicDiscreteUpdate(context)
+            steps.append([update.get_vector(i)[0] for i in range(2)])
+    np.testing.assert_allclose(outputs[0], outputs[1], rtol=1e-12,
+                               atol=1e-15)
+    np.testing.assert_allclose(steps[0], steps[1], rtol=1e-12, atol=1e-15)
+    assert abs(outputs[0][0]) > 1.0
+
+
+def _balance_on_the_planar_plant(period, t_final=0.5):
+    """The state after t_final of the viscous planar plant balancing from
+    a 1 deg lean with cascade_diagram(period) (None: continuous)."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", BallbotPlant(
+        friction="viscous"))
+    cascade = builder.AddNamedSystem("cascade", cascade_diagram(
+        ControllerGains(), period))
+    at_rest_plan = builder.AddNamedSystem("inputs", MatrixGain(
+        np.vstack([np.eye(4), np.zeros((4, 4))])))
+    torque = builder.AddNamedSystem("torque", MatrixGain(np.eye(4)[:1]))
+    force = builder.AddNamedSystem("force", ConstantVectorSource([0.0]))
+    builder.Connect(plant.get_state_output_port(),
+                    at_rest_plan.get_input_port())
+    builder.Connect(at_rest_plan.get_output_port(),
+                    cascade.GetInputPort("inputs"))
+    builder.Connect(cascade.GetOutputPort("outputs"),
+                    torque.get_input_port())
+    builder.Connect(torque.get_output_port(), plant.get_torque_input_port())
+    builder.Connect(force.get_output_port(),
+                    plant.get_body_force_input_port())
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant_context.SetContinuousState([0.0, 1 * DEG, 0.0, 0.0])
+    simulator.get_mutable_integrator().set_target_accuracy(1e-8)
+    simulator.AdvanceTo(t_final)
+    return plant_context.get_continuous_state_vector().CopyToVector()
+
+
+def test_the_sampled_loop_converges_to_the_continuous_one():
+    """Over a short run the digital cascade's loop deviates from the
+    continuous one at first order in the period (the zero-order hold's
+    mean delay h / 2): halving h halves the deviation, and at 1 ms the
+    lean is within 0.1 % of the start's 1 deg."""
+    continuous = _balance_on_the_planar_plant(None)
+    coarse, fine = (np.abs(_balance_on_the_planar_plant(h) - continuous)
+                    for h in (1e-3, 5e-4))
+    np.testing.assert_allclose(coarse / fine, 2.0, rtol=0.1)
+    assert coarse[1] < 1e-3 * DEG
 
 
 def _update_and_output(system, context, u, z):
@@ -114,8 +143,9 @@ def test_the_fused_cascade_is_the_digital_one(tracking, torque_limit):
     clipped = {"torque": 0, "compensation": 0}
     for _ in range(200):
         u = scale * rng.normal(size=8) * rng.choice([0.01, 0.1, 1.0])
-        z = rng.normal(size=2 if tracking else 1) * [0.1, 1e-3][
-            -(2 if tracking else 1):]
+        # [z_b, z_t] (z_b only without tracking)
+        z = rng.normal(size=2 if tracking else 1) * [1e-3, 0.1][
+            :2 if tracking else 1]
         (update, out), (fused_update, fused_out) = (
             _update_and_output(system, context, u, z)
             for system, context in zip((split, fused), contexts))
