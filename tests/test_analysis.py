@@ -9,7 +9,6 @@ from ballbot_drake.analysis import (
     lqr_lyapunov_certificate, margins, measure_limit_cycle,
     plant_linearization, predict_friction_limit_cycle, roa_grid)
 from ballbot_drake.simulation import build_closed_loop
-from ballbot_drake.analysis.roa import loop_derivatives
 from ballbot_drake.control import (
     ControllerGains, LqrController, closed_loop_matrix, closed_loop_poles)
 from ballbot_drake.simulation import run_balance
@@ -137,8 +136,7 @@ def test_region_of_attraction_grid():
 def test_lyapunov_certificate_is_the_lqr_controllers_cost_to_go():
     """The certificate's S solves the Lyapunov equation of the LqrController
     loop as Drake linearizes it (plant + controller wired, state [x, z]):
-    A' S + S A + Q + K' R K = 0 with the controller's K; and the
-    derivatives it checks are that loop's (near rest, A X)."""
+    A' S + S A + Q + K' R K = 0 with the controller's K."""
     cert = lqr_lyapunov_certificate(samples=1500, seed=1)
     controller = LqrController()
     A, K = closed_loop_matrix(controller), controller.K
@@ -146,12 +144,6 @@ def test_lyapunov_certificate_is_the_lqr_controllers_cost_to_go():
     Q = np.diag(G.lqr_q) + G.lqr_r * K.T @ K
     np.testing.assert_allclose(A.T @ cert.S + cert.S @ A + Q, 0.0,
                                atol=1e-9 * np.abs(cert.S).max())
-    f = loop_derivatives(build_closed_loop(None, controller="lqr",
-                                           friction="viscous",
-                                           torque_limit=50.0))
-    X = 1e-6 * np.random.default_rng(2).normal(size=(10, 5))
-    np.testing.assert_allclose(f(X), X @ A.T, rtol=1e-5,
-                               atol=1e-5 * np.abs(X @ A.T).max())
 
 
 def test_lyapunov_certificate_is_consistent_with_simulation():

@@ -8,8 +8,9 @@ import numpy as np
 
 from pydrake.common import Parallelism
 from pydrake.systems.analysis import BatchEvalTimeDerivatives
+from pydrake.systems.framework import InputPortSelection
 
-from ballbot_drake.control import lqr_gain
+from ballbot_drake.control import LqrController, closed_loop, lqr_gain
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import build_closed_loop, simulate
 
@@ -70,37 +71,6 @@ def _largest_level(ok):
     return lo
 
 
-def loop_derivatives(loop):
-    """f(X) -> Xdot for the rows X (N x 5) of [theta, phi, thetadot,
-    phidot, z] of the built one-plane LQR loop ``loop`` (z the
-    LqrController's integral): the time derivatives of its Diagram
-    (Drake's BatchEvalTimeDerivatives), so the certificate checks the
-    simulated law, saturation and plant."""
-    diagram = loop.diagram
-    context = diagram.CreateDefaultContext()
-    if context.num_continuous_states() != 5:
-        raise ValueError(f"the LQR loop has {context.num_continuous_states()}"
-                         f" continuous states; expected the plant's 4 and "
-                         f"the LQR integral")
-    # Where each of [x, z] sits in the Diagram's state: probe it.
-    loop.plant("x").GetMyMutableContextFromRoot(context) \
-        .SetContinuousState([0.0, 1, 2, 3])
-    loop.planes["x"]["lqr_controller"].GetMyMutableContextFromRoot(
-        context).SetContinuousState([4.0])
-    order = context.get_continuous_state_vector().CopyToVector().astype(int)
-
-    def f(X):
-        n = len(X)
-        derivatives = BatchEvalTimeDerivatives(
-            diagram, context, np.zeros((1, n)),
-            np.asfortranarray(X[:, order].T), np.zeros((0, n), order="F"),
-            parallelize=Parallelism(False))
-        Xdot = np.empty_like(X)
-        Xdot[:, order] = derivatives.T
-        return Xdot
-    return f
-
-
 def lqr_lyapunov_certificate(*, parameters=None, gains=None,
                              torque_limit=50.0, samples=20000, margin=0.01,
                              seed=0, friction="viscous"):
@@ -108,16 +78,21 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
     the LQR cost-to-go V = x^T S x (lqr_gain, the LqrController's design)
     and the largest sublevel set {V <= rho} on which every one of
     ``samples`` states (drawn uniformly on ellipsoid shells) satisfies
-    Vdot <= -margin V, Vdot from the simulated loop (build_closed_loop
-    with the LQR and the torque saturated at torque_limit;
-    loop_derivatives).  Sampled, not proved: a dense-sampling
-    certificate with a margin."""
+    Vdot <= -margin V, Vdot the time derivatives of the plant and the
+    LqrController with the torque saturated at torque_limit
+    (control.closed_loop, state [x, z]; Drake's BatchEvalTimeDerivatives).
+    Sampled, not proved: a dense-sampling certificate with a margin."""
     p = BallbotParameters() if parameters is None else parameters
     _, S = lqr_gain(p, gains)
-    f = loop_derivatives(build_closed_loop(
-        None, controller="lqr", gains=gains, plant_parameters=p,
-        controller_parameters=p, friction=friction,
-        torque_limit=torque_limit))
+    loop, context = closed_loop(LqrController(p, gains), p, friction,
+                                torque_limit)
+
+    def f(X):
+        return BatchEvalTimeDerivatives(
+            loop, context, np.zeros((1, len(X))), np.asfortranarray(X.T),
+            np.zeros((0, len(X)), order="F"),
+            input_port_index=InputPortSelection.kNoInput,
+            parallelize=Parallelism(False)).T
     rng = np.random.default_rng(seed)
     # Directions on the unit V-ellipsoid: x = L^-T u / |u|, S = L L^T.
     L = np.linalg.cholesky(S)

@@ -11,11 +11,12 @@ import numpy as np
 
 from pydrake.systems.framework import (
     DiagramBuilder, InputPortSelection, OutputPortSelection)
-from pydrake.systems.primitives import Linearize
+from pydrake.systems.primitives import Linearize, Saturation
 
 from ballbot_drake.control.gains import ControllerGains
 from ballbot_drake.control.pid import PidCascade
-from ballbot_drake.model import BallbotParameters, BallbotPlant
+from ballbot_drake.model import (
+    BallbotParameters, BallbotPlant, BallbotPlantSymbolic)
 
 # Chosen by simulating the 1 m move with Coulomb friction: slower designs
 # (e.g. (2, 5, 20) and 0.5) leave a stick-slip cycle of +-2.6 cm around
@@ -48,34 +49,46 @@ def upright_linearization(parameters=None, friction="viscous"):
     return linear.A(), linear.B()
 
 
-def closed_loop_matrix(controller, parameters=None, friction="viscous"):
-    """The A of the planar plant at upright rest in closed loop with
-    ``controller`` (a System with the input "state" and the output
-    "torque"; its other inputs, the plan, and the plant's body force
-    held at zero): Drake's Linearize of the wired Diagram.  Its state is
-    the Diagram's: the plant's x (4), then the controller's."""
+def closed_loop(controller, parameters=None, friction="viscous",
+                torque_limit=None):
+    """The planar plant (BallbotPlantSymbolic, BallbotPlant's equations
+    evaluated in C++) in closed loop with ``controller`` (a System with
+    the input "state" and the output "torque", saturated at
+    +-torque_limit by a Saturation unless None) as a Diagram, and its
+    default context (upright rest) with the controller's other inputs
+    (the plan) and the plant's body force held at zero.  Its continuous
+    state is the plant's x (4), then the controller's."""
     p = BallbotParameters() if parameters is None else parameters
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", BallbotPlant(
+    plant = builder.AddNamedSystem("plant", BallbotPlantSymbolic(
         parameters=p, friction=friction))
     controller = builder.AddNamedSystem("controller", controller)
-    builder.Connect(plant.get_state_output_port(),
+    builder.Connect(plant.GetOutputPort("state"),
                     controller.GetInputPort("state"))
-    builder.Connect(controller.GetOutputPort("torque"),
-                    plant.get_torque_input_port())
-    held = [plant.get_body_force_input_port()] + [
+    torque = controller.GetOutputPort("torque")
+    if torque_limit is not None:
+        limit = builder.AddNamedSystem("torque_limit", Saturation(
+            [-torque_limit], [torque_limit]))
+        builder.Connect(torque, limit.get_input_port())
+        torque = limit.get_output_port()
+    builder.Connect(torque, plant.GetInputPort("torque"))
+    held = [plant.GetInputPort("body_force")] + [
         controller.get_input_port(i)
         for i in range(controller.num_input_ports())
         if controller.get_input_port(i).get_name() != "state"]
-    for port in held:
-        builder.ExportInput(port, f"{port.get_system().get_name()}_"
-                                  f"{port.get_name()}")
+    for i, port in enumerate(held):
+        builder.ExportInput(port, f"held_{i}")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    for port in held:
-        diagram.GetInputPort(f"{port.get_system().get_name()}_"
-                             f"{port.get_name()}").FixValue(
-            context, np.zeros(port.size()))
+    for i, port in enumerate(held):
+        diagram.get_input_port(i).FixValue(context, np.zeros(port.size()))
+    return diagram, context
+
+
+def closed_loop_matrix(controller, parameters=None, friction="viscous"):
+    """The A of closed_loop(controller, parameters, friction) at upright
+    rest: Drake's Linearize of the wired Diagram."""
+    diagram, context = closed_loop(controller, parameters, friction)
     return Linearize(diagram, context,
                      input_port_index=InputPortSelection.kNoInput,
                      output_port_index=OutputPortSelection.kNoOutput).A()

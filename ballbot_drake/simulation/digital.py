@@ -47,13 +47,12 @@ def _mux(builder, name, ports):
 def cascade_diagram(gains, period, tracking=True, torque_limit=None,
                     break_compensation=False):
     """One plane's digital cascade (PidCascade of period ``period``; None:
-    the continuous cascade) and
-    the torque saturation at +-torque_limit (None: none) as a Diagram
-    with the input "inputs" [theta, phi, thetadot, phidot, phi_p,
-    phidot_p, theta_p, thetadot_p] (the state and PlanPorts "plan"), with
-    break_compensation also "phi_compensation_in" [phi_c], and the output
-    "outputs" [tau, phi_d, phidot_d(, phi_c with tracking)]
-    (CASCADE_ROWS)."""
+    the continuous cascade) and the torque saturation at +-torque_limit
+    (None: none) as a Diagram with the input "inputs" [theta, phi,
+    thetadot, phidot, phi_p, phidot_p, theta_p, thetadot_p] (the state
+    and PlanPorts "plan"), with break_compensation also
+    "phi_compensation_in" [phi_c], and the output "outputs" [tau, phi_d,
+    phidot_d(, phi_c with tracking)] (CASCADE_ROWS)."""
     builder = DiagramBuilder()
     inputs = builder.AddNamedSystem("inputs", Demultiplexer([4, 2, 2]))
     cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
