@@ -16,8 +16,8 @@ from ballbot_drake.control.stability import check_closed_loop_stable
 __all__ = [
     "BalancingController", "ControllerGains", "DEFAULT_BALANCE_POLES",
     "DEFAULT_TRACK_POLES", "LqrController", "PidCascade",
-    "TrackingController", "closed_loop", "closed_loop_matrix", "closed_loop_poles",
-    "design_gains", "inner_loop_gains", "lqr_gain",
+    "TrackingController", "closed_loop", "closed_loop_matrix",
+    "closed_loop_poles", "design_gains", "inner_loop_gains", "lqr_gain",
     "pid_closed_loop_matrix", "upright_linearization",
     "check_closed_loop_stable",
 ]

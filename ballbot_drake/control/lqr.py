@@ -10,8 +10,7 @@ import numpy as np
 
 from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder, Integrator, MatrixGain, Multiplexer)
+from pydrake.systems.primitives import LinearSystem, Multiplexer
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.design import upright_linearization
@@ -19,11 +18,14 @@ from ballbot_drake.control.gains import as_gains
 from ballbot_drake.model import BallbotParameters
 
 
+#: z' = theta_p - theta = INTEGRAND (x - x_p): the integral's law, of the
+#: design (augmented_system) and of the controller.
+INTEGRAND = -np.eye(4)[:1]
+
+
 def augmented_system(A, B):
-    """(A_a, B_a) of the LQR's state [x - x_p, z], z' = -(x - x_p)[0]."""
-    Aa = np.zeros((5, 5))
-    Aa[:4, :4] = A
-    Aa[4, 0] = -1.0
+    """(A_a, B_a) of the LQR's state [x - x_p, z], z' = INTEGRAND (x - x_p)."""
+    Aa = np.block([[A, np.zeros((4, 1))], [INTEGRAND, np.zeros((1, 1))]])
     return Aa, np.vstack([B, [[0.0]]])
 
 
@@ -80,7 +82,7 @@ class LqrController(ControllerDiagram):
 
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
     state: the plant's x; torque: [tau] (N m).  z is the one continuous
-    state (the Integrator "theta_error_integral").
+    state (of the LinearSystem "lqr_law").
     """
 
     def __init__(self, parameters=None, gains=None):
@@ -88,26 +90,17 @@ class LqrController(ControllerDiagram):
         K, _ = lqr_gain(parameters, gains)
         self._K = K
         builder = DiagramBuilder()
-        # error = x - x_p
-        error = builder.AddNamedSystem("state_error", Adder(2, 4))
-        negate = builder.AddNamedSystem("negate_plan",
-                                        MatrixGain(-np.eye(4)))
-        builder.Connect(negate.get_output_port(), error.get_input_port(1))
-        integrand = builder.AddNamedSystem(
-            "theta_error", MatrixGain(np.array([[-1.0, 0, 0, 0]])))
-        integrator = builder.AddNamedSystem("theta_error_integral",
-                                            Integrator(1))
-        builder.Connect(error.get_output_port(), integrand.get_input_port())
-        builder.Connect(integrand.get_output_port(),
-                        integrator.get_input_port())
-        mux = builder.AddNamedSystem("lqr_mux", Multiplexer([4, 1]))
-        builder.Connect(error.get_output_port(), mux.get_input_port(0))
-        builder.Connect(integrator.get_output_port(), mux.get_input_port(1))
-        gain = builder.AddNamedSystem("lqr_gain", MatrixGain(-K))
-        builder.Connect(mux.get_output_port(), gain.get_input_port())
-        builder.ExportInput(negate.get_input_port(), "plan_state")
-        builder.ExportInput(error.get_input_port(0), "state")
-        builder.ExportOutput(gain.get_output_port(), "torque")
+        inputs = builder.AddNamedSystem("lqr_inputs", Multiplexer([4, 4]))
+        # On [x_p, x]: x - x_p, and the law z' = INTEGRAND (x - x_p),
+        # tau = -K [x - x_p, z].
+        error = np.hstack([-np.eye(4), np.eye(4)])
+        law = builder.AddNamedSystem("lqr_law", LinearSystem(
+            A=np.zeros((1, 1)), B=INTEGRAND @ error, C=-K[:, 4:],
+            D=-K[:, :4] @ error))
+        builder.Connect(inputs.get_output_port(), law.get_input_port())
+        builder.ExportInput(inputs.get_input_port(0), "plan_state")
+        builder.ExportInput(inputs.get_input_port(1), "state")
+        builder.ExportOutput(law.get_output_port(), "torque")
         self.finish(builder, "lqr_controller", gains)
 
     @property

@@ -34,8 +34,9 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
     (viscous friction) is asymptotically stable: every eigenvalue with
     real part < 0.  "pid": the cascade of Sec. VI (without the tracking
     loop when all its gains are 0: then the two zero eigenvalues of the
-    free ball angle and rate are allowed); "lqr": the LQR designed from the gains'
-    weights (lqr_gain checks it).  Returns the eigenvalues (1/s)."""
+    free ball angle and rate are allowed); "lqr": the LqrController of
+    the gains' weights (lqr_gain checks its design).  Returns the
+    eigenvalues (1/s)."""
     g = as_gains(gains)
     p = BallbotParameters() if parameters is None else parameters
     where = f"{source}: " if source is not None else ""
