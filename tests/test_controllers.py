@@ -237,6 +237,15 @@ def test_pid_cascade_opened_at_the_compensation():
 
 
 @pytest.mark.parametrize("make", [BalancingController, TrackingController,
+                                  PidCascade])
+@pytest.mark.parametrize("time_period", [0.0, -1e-3, float("nan")])
+def test_a_sampled_pid_needs_a_positive_period(make, time_period):
+    with pytest.raises(ValueError, match=r"time_period must be > 0 s .*"
+                       rf"got {time_period!r}"):
+        make(G, time_period=time_period)
+
+
+@pytest.mark.parametrize("make", [BalancingController, TrackingController,
                                   PidCascade,
                                   lambda g: LqrController(None, g)])
 def test_controllers_refuse_what_is_not_gains(make):

@@ -51,8 +51,11 @@ def _add_pid(builder, name, time_period, **pid_arguments):
     time_period), or its zero-order-hold discretization at time_period
     (module docstring) behind a Multiplexer "<name>_inputs".  Returns
     its (desired_state, estimated_state) InputPorts and control
-    OutputPort."""
+    OutputPort; a ValueError for a time_period that is not > 0."""
     pid = PidController(**pid_arguments)
+    if time_period is not None and not time_period > 0:
+        raise ValueError(f"time_period must be > 0 s (or None: "
+                         f"continuous), got {time_period!r}")
     if time_period is None:
         pid = builder.AddNamedSystem(name, pid)
         return (pid.get_input_port_desired_state(),
