@@ -6,8 +6,12 @@ import dataclasses
 
 import numpy as np
 
-from ballbot_drake.control import lqr_gain
-from ballbot_drake.model import BallbotParameters, dynamics
+from pydrake.common import Parallelism
+from pydrake.systems.analysis import BatchEvalTimeDerivatives
+from pydrake.systems.framework import InputPortSelection
+
+from ballbot_drake.control import LqrController, closed_loop, lqr_gain
+from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import build_closed_loop, simulate
 
 
@@ -71,15 +75,24 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
                              torque_limit=50.0, samples=20000, margin=0.01,
                              seed=0, friction="viscous"):
     """An inner estimate of the LQR balancing loop's region of attraction:
-    the LQR cost-to-go V = x^T S x (Drake's LinearQuadraticRegulator on the
-    upright linearization with the integral of the ball error) and the
-    largest sublevel set {V <= rho} on which every one of ``samples``
-    states (drawn uniformly on ellipsoid shells) satisfies Vdot <= -margin V
-    for the nonlinear plant with the torque saturated at torque_limit.
+    the LQR cost-to-go V = x^T S x (lqr_gain, the LqrController's design)
+    and the largest sublevel set {V <= rho} on which every one of
+    ``samples`` states (drawn uniformly on ellipsoid shells) satisfies
+    Vdot <= -margin V, Vdot the time derivatives of the plant and the
+    LqrController with the torque saturated at torque_limit
+    (control.closed_loop, state [x, z]; Drake's BatchEvalTimeDerivatives).
     Sampled, not proved: a dense-sampling certificate with a margin."""
     p = BallbotParameters() if parameters is None else parameters
-    K, S = lqr_gain(p, gains)
-    K = K.ravel()
+    _, S = lqr_gain(p, gains)
+    loop, context = closed_loop(LqrController(p, gains), p, friction,
+                                torque_limit)
+
+    def f(X):
+        return BatchEvalTimeDerivatives(
+            loop, context, np.zeros((1, len(X))), np.asfortranarray(X.T),
+            np.zeros((0, len(X)), order="F"),
+            input_port_index=InputPortSelection.kNoInput,
+            parallelize=Parallelism(False)).T
     rng = np.random.default_rng(seed)
     # Directions on the unit V-ellipsoid: x = L^-T u / |u|, S = L L^T.
     L = np.linalg.cholesky(S)
@@ -87,20 +100,12 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
     u /= np.linalg.norm(u, axis=1)[:, None]
     directions = np.linalg.solve(L.T, u.T).T   # V(direction) = 1
     radii = rng.uniform(0.0, 1.0, samples)**(1 / 5)
-
-    def vdot(x):
-        tau = np.clip(-x @ K, -torque_limit, torque_limit)
-        xd = dynamics.state_derivative(p, x[:4], tau, friction)
-        full = np.concatenate([xd, [-x[0]]])
-        return 2 * x @ S @ full
+    inside = radii > 0
 
     def ok(rho):
-        for d, s in zip(directions, radii):
-            x = d * np.sqrt(rho) * s
-            v = s**2 * rho
-            if v > 0 and vdot(x) > -margin * v:
-                return False
-        return True
+        X = directions[inside] * (np.sqrt(rho) * radii[inside])[:, None]
+        vdot = 2 * np.einsum("ij,jk,ik->i", X, S, f(X))
+        return bool(np.all(vdot <= -margin * rho * radii[inside]**2))
 
     return LyapunovCertificate(S=S, rho=float(_largest_level(ok)),
                                samples_checked=samples, margin=margin)
