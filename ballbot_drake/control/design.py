@@ -16,7 +16,7 @@ from pydrake.systems.primitives import Linearize, Saturation
 from ballbot_drake.control.gains import ControllerGains
 from ballbot_drake.control.pid import PidCascade
 from ballbot_drake.model import (
-    BallbotParameters, BallbotPlant, BallbotPlantSymbolic)
+    BallbotParameters, BallbotPlant)
 
 # Chosen by simulating the 1 m move with Coulomb friction: slower designs
 # (e.g. (2, 5, 20) and 0.5) leave a stick-slip cycle of +-2.6 cm around
@@ -51,8 +51,7 @@ def upright_linearization(parameters=None, friction="viscous"):
 
 def closed_loop(controller, parameters=None, friction="viscous",
                 torque_limit=None):
-    """The planar plant (BallbotPlantSymbolic, BallbotPlant's equations
-    evaluated in C++) in closed loop with ``controller`` (a System with
+    """The planar plant (BallbotPlant) in closed loop with ``controller`` (a System with
     the input "state" and the output "torque", saturated at
     +-torque_limit by a Saturation unless None) as a Diagram, and its
     default context (upright rest) with the controller's other inputs
@@ -60,7 +59,7 @@ def closed_loop(controller, parameters=None, friction="viscous",
     state is the plant's x (4), then the controller's."""
     p = BallbotParameters() if parameters is None else parameters
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", BallbotPlantSymbolic(
+    plant = builder.AddNamedSystem("plant", BallbotPlant(
         parameters=p, friction=friction))
     controller = builder.AddNamedSystem("controller", controller)
     builder.Connect(plant.GetOutputPort("state"),

@@ -1,5 +1,5 @@
-"""What the three planar plants share: BallbotPlant (a LeafSystem),
-BallbotPlantSymbolic and BallbotPlantStickSlip (Diagrams) all derive from
+"""What the planar plants share: BallbotPlant (a LeafSystem) and
+BallbotPlantStickSlip (a Diagram) both derive from
 PlantInterface, so a caller never branches on the plant's type; and the
 argument checks their constructors share."""
 

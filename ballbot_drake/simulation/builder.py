@@ -22,8 +22,7 @@ from pydrake.systems.primitives import (
     Multiplexer, RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.control import (
-    BalancingController, ControllerGains, LqrController, TrackingController)
+from ballbot_drake.control import ControllerGains, LqrController, PidCascade
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
@@ -49,9 +48,9 @@ class ClosedLoop:
     output state_<plane> (and the ports of config.break_loop /
     disturbance_input).  loop: its "loop" subsystem (a Diagram of
     separate systems, or the generated SymbolicVectorSystem).  planes:
-    {plane: {name: System}} of the separate systems ("plant",
-    "balancing_controller", "tracking_controller", "lqr_controller",
-    "controller"; empty for a generated loop).  layout: {plane: {signal:
+    {plane: {name: System}} of the separate systems ("plant", and
+    "pid_cascade", "lqr_controller" or "controller"; empty for a
+    generated loop).  layout: {plane: {signal:
     slice}} of the loop's output logged by ``logger`` ("state" [theta,
     phi, thetadot, phidot], "torque", and as the controller has them
     "phi_compensation", "phi_desired", "phi_plan", "theta_plan").
@@ -530,46 +529,36 @@ def add_sensing(builder, plane, state, source, config):
 
 def add_pid_cascade(builder, plane, state, source, config, gains, part,
                     log):
-    """The paper's PID cascade (Sec. VI, Fig. 5), the one place it is
-    wired: the tracking PID on theta gives phi_d = phi_p + [phi_c, 0]
-    (Eq. 15; tracking=False: phi_d = phi_p), the balancing PID on phi
-    gives the torque.  With break_loop "phi_compensation", phi_c is the
-    output break_out_<plane> and the sum takes the input break_in_<plane>.
-    Returns the torque OutputPort.
+    """The paper's PID cascade (Sec. VI, Fig. 5), the control.PidCascade
+    "pid_cascade_<plane>" (part["pid_cascade"]): the tracking PID on
+    theta gives phi_d = phi_p + [phi_c, 0] (Eq. 15; tracking=False:
+    phi_d = phi_p), the balancing PID on phi gives the torque.  With
+    break_loop "phi_compensation", phi_c is the output break_out_<plane>
+    and the sum takes the input break_in_<plane>.  Returns the torque
+    OutputPort.
 
     With plant "multibody" (discrete-time) the cascade is digital, at the
     plant's time step (simulation/digital.py)."""
     if config.plant == "multibody":
         return add_digital_cascade(builder, plane, state, source, config,
                                    gains, part, log)
-    balancing = builder.AddNamedSystem(f"balancing_controller_{plane}",
-                                       BalancingController(gains))
-    part["balancing_controller"] = balancing
-    builder.Connect(state, balancing.GetInputPort("state"))
-    phi_desired = source.port("phi_plan")
+    opened = config.break_loop == "phi_compensation"
+    cascade = builder.AddNamedSystem(f"pid_cascade_{plane}", PidCascade(
+        gains, tracking=config.tracking, break_compensation=opened))
+    part["pid_cascade"] = cascade
+    builder.Connect(state, cascade.GetInputPort("state"))
+    source.connect("phi_plan", cascade.GetInputPort("phi_plan"))
     if config.tracking:
-        track = builder.AddNamedSystem(f"tracking_controller_{plane}",
-                                       TrackingController(gains))
-        part["tracking_controller"] = track
-        for name in ("theta_plan", "phi_plan"):
-            source.connect(name, track.GetInputPort(name))
-        builder.Connect(state, track.GetInputPort("state"))
-        compensation = track.GetOutputPort("phi_compensation")
-        phi_desired = track.GetOutputPort("phi_desired")
-        log.add("phi_compensation", compensation)
-        if config.break_loop == "phi_compensation":
-            builder.ExportOutput(compensation, f"break_out_{plane}")
-            lift = builder.AddNamedSystem(f"break_lift_{plane}", MatrixGain(
-                np.array([[1.0], [0.0]])))
-            builder.ExportInput(lift.get_input_port(), f"break_in_{plane}")
-            total = builder.AddNamedSystem(f"break_phi_desired_{plane}",
-                                           Adder(2, 2))
-            source.connect("phi_plan", total.get_input_port(0))
-            builder.Connect(lift.get_output_port(), total.get_input_port(1))
-            phi_desired = total.get_output_port()
-    builder.Connect(phi_desired, balancing.GetInputPort("phi_desired"))
-    log.add("phi_desired", phi_desired)
-    return balancing.GetOutputPort("torque")
+        source.connect("theta_plan", cascade.GetInputPort("theta_plan"))
+        log.add("phi_compensation",
+                cascade.GetOutputPort("phi_compensation"))
+    if opened:
+        builder.ExportOutput(cascade.GetOutputPort("phi_compensation"),
+                             f"break_out_{plane}")
+        builder.ExportInput(cascade.GetInputPort("phi_compensation_in"),
+                            f"break_in_{plane}")
+    log.add("phi_desired", cascade.GetOutputPort("phi_desired"))
+    return cascade.GetOutputPort("torque")
 
 
 def add_controller(builder, plane, state, source, make_controller, part,

@@ -49,7 +49,7 @@ def cascade_diagram(gains, period, tracking=True, torque_limit=None,
     the continuous cascade) and the torque saturation at +-torque_limit
     (None: none) as a Diagram with the input "inputs" [theta, phi,
     thetadot, phidot, phi_p, phidot_p, theta_p, thetadot_p] (the state
-    and PlanPorts "plan"), with break_compensation also
+    and the plan [phi_p, phidot_p, theta_p, thetadot_p]), with break_compensation also
     "phi_compensation_in" [phi_c], and the output "outputs" [tau, phi_d,
     phidot_d(, phi_c with tracking)] (CASCADE_ROWS)."""
     builder = DiagramBuilder()
