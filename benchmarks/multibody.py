@@ -11,19 +11,13 @@ step.
 
 On this plant the cascade is digital (discrete at the plant's step,
 simulation/digital.py), so the loop has no continuous state and a
-Simulator takes only the 1 ms discrete steps (no integrator steps; the
-integrator options do nothing).  Where a step goes: Drake's SAP step of
-the MultibodyPlant with its one contact and one ball constraint ("bare
-MultibodyPlant": 72-87 us in three runs; perf shows about a fifth of it
-building the SAP model and its context afresh each step); with the drive
-and ball-body friction system, the signal chain and the floor log
-("plant alone") 87-92 us; per plane the plan is one stacked
-TrajectorySource and the cascade one SymbolicVectorSystem
-(simulation/digital.py), and the loggers record every step; the whole
-loop about 110-150 us.  simulate()'s chunked advance adds little ("bare
-Simulator" runs the same loop without it).  On a shared machine compare
-variants in lockstep (alternate short AdvanceTo chunks), not run after
-run.
+Simulator takes only the 1 ms discrete steps (the integrator options do
+nothing).  The rows split the cost of a step: the bare MultibodyPlant
+(Drake's SAP step with the robot's one contact and one ball
+constraint), the plant alone (with its drive and ball-body friction
+system, signal chain and floor log), and the whole loop, with and
+without simulate()'s per-step monitor ("bare Simulator").  On a shared
+machine compare variants in lockstep, not run after run.
 
     python benchmarks/multibody.py [--repeats N]
 """
@@ -33,7 +27,7 @@ import time
 
 import numpy as np
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -45,7 +39,7 @@ from ballbot_drake.model import (
 from ballbot_drake.model.multibody import register_geometry
 from ballbot_drake.model.multibody_chain import add_contact_robot
 from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import build_loop, simulate
 
 #: (label, closed-loop options, simulate options; None: bare Simulator)
 CASES = (
@@ -56,15 +50,17 @@ CASES = (
     ("multibody mu=0.5, bare Simulator", dict(plant="multibody"), None),
     ("multibody, LQR (continuous), rk3", dict(
         plant="multibody", controller="lqr"),
-     dict(integrator="runge_kutta3", max_step=1e-3)),
-    ("planar symbolic (default)", dict(plant="symbolic"), {}),
+     dict(simulator_config=SimulatorConfig(
+         integration_scheme="runge_kutta3", accuracy=1e-3,
+         max_step_size=1e-3))),
+    ("planar, generated (default)", dict(plant="planar"), {}),
 )
 
 
 def run_case(plan, loop_options, simulate_options, settle=8.0):
     """(sim time, wall, cpu, steps, final error) of one run (s, m);
     simulate_options None: a bare Simulator's AdvanceTo."""
-    loop = build_closed_loop(plan, **loop_options)
+    loop = build_loop(plan, **loop_options)
     if simulate_options is None:
         return run_bare(loop, plan.tf + settle)
     cpu = time.process_time()
@@ -80,8 +76,8 @@ def run_case(plan, loop_options, simulate_options, settle=8.0):
 
 def run_bare(loop, t_final):
     """run_case of the loop in a bare Simulator (no monitor; one
-    AdvanceTo without pydrake's per-step Ctrl-C check, as simulate()'s
-    chunks): the final error from the plant's ball-centre output."""
+    AdvanceTo without pydrake's per-step Ctrl-C check): the final error
+    from the plant's ball-centre output."""
     simulator = Simulator(loop.diagram)
     simulator.Initialize()
     cpu, wall = time.process_time(), time.perf_counter()

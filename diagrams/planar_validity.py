@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pydrake.systems.analysis import SimulatorConfig
+
 from ballbot_drake.analysis import matched_limits
 from ballbot_drake.model import (
     BallbotParameters, PAPER_MAX_LEAN, planar_friction_demand)
@@ -60,8 +62,9 @@ def run_pair(plan, target, floor_friction, settle):
         {k: planar_run.torques[k] for k in planar_run.states})))
     full = simulate(build_closed_loop(
         plan, plant="multibody", floor_friction=floor_friction),
-        settle_time=settle, integrator="runge_kutta3",
-        max_step=1e-3).metrics
+        settle_time=settle, simulator_config=SimulatorConfig(
+            integration_scheme="runge_kutta3", accuracy=1e-3,
+            max_step_size=1e-3)).metrics
     difference = np.subtract(full["final_position"],
                              planar["final_position"])
     return {

@@ -14,7 +14,7 @@ from pydrake.systems.framework import (
 from pydrake.systems.primitives import ConstantVectorSource, Linearize
 
 from ballbot_drake import BallbotParameters, BallbotPlant
-from ballbot_drake.simulation import PlanSource, build_closed_loop
+from ballbot_drake.simulation import build_closed_loop
 from ballbot_drake.control import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, BalancingController,
     ControllerGains, LqrController, PidCascade, TrackingController,
@@ -158,14 +158,13 @@ def test_closed_loop_matrix_is_the_docstring_equations(friction, tracking,
                                Aa - Ba @ K, rtol=1e-12, atol=1e-9)
 
 
-@pytest.mark.parametrize("plant", ["python", "symbolic"])
-def test_diagram_linearization_matches_the_design_poles(plant):
+def test_diagram_linearization_matches_the_design_poles():
     """Drake's Linearize of build_closed_loop's Diagram (its own wiring
     of the controllers, saturation and sums) has the design's poles."""
-    loop = build_closed_loop(None, friction="viscous", plant=plant)
+    loop = build_closed_loop(None, friction="viscous")
     np.testing.assert_allclose(_linearized_poles(loop),
                                closed_loop_poles(G), rtol=1e-6, atol=1e-9)
-    no_tracking = build_closed_loop(None, friction="viscous", plant=plant,
+    no_tracking = build_closed_loop(None, friction="viscous",
                                     tracking=False)
     np.testing.assert_allclose(
         _linearized_poles(no_tracking),
@@ -408,31 +407,28 @@ def test_lqr_closed_loop_is_the_riccati_design():
     assert np.max(expected.real) < 0
 
 
-def test_plan_source_plays_the_plan():
+def test_the_loop_is_fed_the_plan():
+    """The loop's input plays the plan: [phi_p, phidot_p, theta_p,
+    thetadot_p] held past its end (the rate zero), then Eq. 14."""
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=np.radians(0.41))
-    source = PlanSource(plan.plane_trajectories()["x"])
-    context = source.CreateDefaultContext()
+    loop = build_closed_loop(plan, feedforward=True)
+    assert [name for _, name, _ in loop.inputs] == ["plan",
+                                                    "feedforward_torque"]
+    context = loop.diagram.CreateDefaultContext()
+    inputs = loop.loop.GetInputPort("inputs")
     for t in (0.0, 4.9, 12.0, plan.tf, plan.tf + 5):
         context.SetTime(t)
+        u = inputs.Eval(loop.loop.GetMyContextFromRoot(context))
         tc = min(t, plan.tf)
         phi, phidot, _ = plan.body.evaluate(np.array(tc))
         ball = plan.ball.value(tc).ravel()
         # The rate is the derivative of the quintic Hermite conversion.
         np.testing.assert_allclose(
-            source.GetOutputPort("phi_plan").Eval(context),
-            [phi, phidot if t <= plan.tf else 0.0], atol=1e-9)
-        np.testing.assert_allclose(
-            source.GetOutputPort("theta_plan").Eval(context), ball,
-            atol=1e-10)
-        np.testing.assert_allclose(
-            source.GetOutputPort("plan_state").Eval(context),
-            [ball[0], phi, ball[1], phidot if t <= plan.tf else 0.0],
-            atol=1e-9)
-    context.SetTime(4.9)
-    np.testing.assert_allclose(
-        source.GetOutputPort("feedforward_torque").Eval(context),
-        plan.plane.torque(np.array([4.9])), rtol=1e-6)
+            u[:4], [phi, phidot if t <= plan.tf else 0.0, *ball], atol=1e-9)
+        if t == 4.9:
+            np.testing.assert_allclose(
+                u[4], plan.plane.torque(np.array([4.9])), rtol=1e-6)
 
 
 def test_gains_yaml_round_trip(tmp_path):
