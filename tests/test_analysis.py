@@ -47,7 +47,7 @@ def test_broken_loop_closed_again_is_the_wired_closed_loop(loop,
     Diagram (and, for the PID cascade, the design's poles by hand)."""
     model = broken_loop(loop=loop, controller=controller)
     closed = closed_loop_linearization(build_closed_loop(
-        None, controller=controller, friction="viscous", plant="python"))
+        None, controller=controller, friction="viscous", plant="planar"))
     poles = np.sort_complex(np.linalg.eigvals(
         closed_loop_with_gain(model, 1.0)))
     np.testing.assert_allclose(poles, closed.eigenvalues, atol=1e-8)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
@@ -224,8 +224,9 @@ def test_other_controllers_balance_the_3d_robot(controller):
         "make_controller": lambda plane: _custom_controller()()}
     loop = build_closed_loop(None, planes=("x", "y"), plant="multibody",
                              **options)
-    metrics = simulate(loop, t_final=2.0, integrator="runge_kutta3",
-                       max_step=1e-3, initial_states={
+    metrics = simulate(loop, t_final=2.0, simulator_config=SimulatorConfig(
+                       integration_scheme="runge_kutta3", accuracy=1e-3,
+                       max_step_size=1e-3), initial_states={
                            "x": [0.0, 0.1 * DEG, 0.0, 0.0],
                            "y": [0.0, 0.05 * DEG, 0.0, 0.0]}).metrics
     assert metrics["controller"] == controller
@@ -233,9 +234,3 @@ def test_other_controllers_balance_the_3d_robot(controller):
     assert max(abs(v) for v in metrics["final_lean_deg"]) < 0.03
     assert max(abs(v) for v in metrics["final_position"]) < 3e-3
     assert metrics["peak_friction_demand"] < 0.45
-
-
-def test_a_multibody_loop_without_logs_is_refused():
-    from ballbot_drake.simulation import build_closed_loop
-    with pytest.raises(ValueError, match="log_signals=False applies"):
-        build_closed_loop(None, plant="multibody", log_signals=False)

@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 
 from pydrake.common import Parallelism
-from pydrake.systems.analysis import BatchEvalTimeDerivatives
+from pydrake.systems.analysis import (
+    BatchEvalTimeDerivatives, SimulatorConfig)
 from pydrake.systems.framework import InputPortSelection
 
 from ballbot_drake.control import LqrController, closed_loop, lqr_gain
 from ballbot_drake.model import BallbotParameters
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import build_loop, simulate
 
 
 def roa_grid(phi_deg, phidot_deg_s, *, controller="pid", torque_limit=50.0,
@@ -23,17 +24,17 @@ def roa_grid(phi_deg, phidot_deg_s, *, controller="pid", torque_limit=50.0,
     Returns a boolean array [i_phi, i_phidot]: recovered (never fell,
     |phi| < success_lean_deg at t_final).  One Diagram is built; each
     start is a fresh context."""
-    loop = build_closed_loop(None, controller=controller, gains=gains,
-                             plant_parameters=parameters,
-                             controller_parameters=parameters,
-                             friction=friction, torque_limit=torque_limit)
+    loop = build_loop(None, controller=controller, gains=gains,
+                      plant_parameters=parameters,
+                      controller_parameters=parameters,
+                      friction=friction, torque_limit=torque_limit)
     ok = np.zeros((len(phi_deg), len(phidot_deg_s)), dtype=bool)
     for i, phi in enumerate(phi_deg):
         for j, rate in enumerate(phidot_deg_s):
             result = simulate(loop, t_final=t_final, initial_states={
                 "x": [0.0, np.radians(phi), 0.0, np.radians(rate)]},
-                fall_limit_deg=60.0, integrator="runge_kutta3",
-                accuracy=1e-4)
+                fall_limit_deg=60.0, simulator_config=SimulatorConfig(
+                    integration_scheme="runge_kutta3", accuracy=1e-4))
             m = result.metrics
             ok[i, j] = (not m["fell"]) and abs(
                 m["final_lean_deg"][0]) < success_lean_deg
