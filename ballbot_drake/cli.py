@@ -20,7 +20,7 @@ import numpy as np
 
 from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
-    CommandError, bounded, integer, quiet_stdout, status, torque_limit)
+    CommandError, bounded, quiet_stdout, status, torque_limit)
 from ballbot_drake.cli_run import (
     GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
@@ -273,12 +273,12 @@ def _add_montecarlo_command(sub):
         "parameters, initial lean and sensor noise (distributions: "
         "ballbot_drake.analysis.MonteCarloSpec) and reports the success "
         "rate and the final errors.  Exit 1 if any sample failed.")
-    mc.add_argument("--samples", type=integer(1, 100_000), default=20,
+    mc.add_argument("--samples", type=bounded("samples"), default=20,
                     help="number of sampled runs, in [1, 100000] (default "
                     "%(default)s)")
-    mc.add_argument("--seed", type=integer(0), default=0,
+    mc.add_argument("--seed", type=bounded("seed"), default=0,
                     help="random seed, >= 0 (default %(default)s)")
-    mc.add_argument("--workers", type=integer(1), default=1,
+    mc.add_argument("--workers", type=bounded("workers"), default=1,
                     help="local worker threads, at most the samples "
                     "and 4 x the CPUs unless --force (default "
                     "%(default)s)")

@@ -1,10 +1,10 @@
-"""The command line's input checks: bounded numbers (argparse types whose
-errors argparse prefixes with the flag), output paths checked before any
-work, and a status line on a terminal for long work."""
+"""The command line's input checks: bounded numbers (argparse types of
+the range table, model.ranges, whose errors argparse prefixes with the
+flag), output paths checked before any work, and a status line on a
+terminal for long work."""
 
 import argparse
 import contextlib
-import math
 import os
 import sys
 import tempfile
@@ -12,57 +12,23 @@ import threading
 import time
 from pathlib import Path
 
-from ballbot_drake.simulation import Scenario
+from ballbot_drake.model.ranges import number
 
-#: The sane range of every bounded option: (low, high, low open, high
-#: open), in the option's unit (the scenario fields' from Scenario.RANGES).
-RANGES = {
-    "target": (*Scenario.RANGES["target_x"], False, False),     # m
-    "tf": (0.0, 1000.0, True, False),                 # s
-    "max_torque": (0.0, 1e5, True, False),            # N m
-    "max_lean_deg": (*Scenario.RANGES["max_lean_deg"], True, True),
-    "settle": (*Scenario.RANGES["settle_s"], True, False),      # s
-    "max_step": (1e-6, 10.0, False, False),           # s
-    "accuracy": (0.0, 1.0, True, False),
-    "fall_limit_deg": (0.0, 90.0, True, False),       # deg
-    "goal_tolerance": (0.0, 1000.0, True, False),     # m
-    "speed_tolerance": (0.0, 100.0, True, False),     # m/s
-    "sample_timeout": (0.0, 86400.0, True, False),    # s
-    "connect_timeout": (0.0, 600.0, True, False),     # s
-    "floor_friction": (0.0, 10.0, True, False),       # ball-floor mu
-    "initial_lean_deg": (-30.0, 30.0, False, False),  # deg
-}
+#: The range-table entry (model.ranges.RANGES) of each bounded option.
+OPTION_RANGES = {
+    "target": "Scenario.target_x", "max_lean_deg": "Scenario.max_lean_deg",
+    "settle": "Scenario.settle_s",
+    "floor_friction": "MultibodyParameters.floor_friction"}
 
 
 class CommandError(Exception):
     """A user error: printed as one line, exit code 2."""
 
 
-def _interval(lo, hi, lo_open, hi_open):
-    return (f"{'(' if lo_open else '['}{lo:g}, {hi:g}"
-            f"{')' if hi_open else ']'}")
-
-
 def bounded(name):
-    """An argparse type: a finite number in RANGES[name]."""
-    lo, hi, lo_open, hi_open = RANGES[name]
-
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"not a number: {text!r}") from None
-        if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-        if value < lo or value > hi or (lo_open and value == lo) or (
-                hi_open and value == hi):
-            raise argparse.ArgumentTypeError(
-                f"must be in {_interval(lo, hi, lo_open, hi_open)}, got "
-                f"{text!r}")
-        return value
-    parse.__name__ = name  # argparse names the type in its messages
-    return parse
+    """An argparse type: a finite number in the range-table entry of the
+    option ``name`` (OPTION_RANGES, else "--name" with dashes)."""
+    return number(OPTION_RANGES.get(name, "--" + name.replace("_", "-")))
 
 
 #: simulate's --torque-limit none: the paper's unlimited drive
@@ -71,31 +37,14 @@ UNLIMITED_TORQUE = "none"
 
 
 def torque_limit(text):
-    """An argparse type: a motor torque limit, N m, in RANGES["max_torque"],
-    or "none" (UNLIMITED_TORQUE)."""
+    """An argparse type: a motor torque limit, N m, in the range of
+    --max-torque, or "none" (UNLIMITED_TORQUE)."""
     if text.strip().lower() == UNLIMITED_TORQUE:
         return UNLIMITED_TORQUE
     try:
         return bounded("max_torque")(text)
     except argparse.ArgumentTypeError as e:
         raise argparse.ArgumentTypeError(f"{e} (or 'none')") from None
-
-
-def integer(lo, hi=None):
-    """An argparse type: an integer >= lo (and <= hi)."""
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"not an integer: {text!r}") from None
-        if value < lo:
-            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {text!r}")
-        if hi is not None and value > hi:
-            raise argparse.ArgumentTypeError(f"must be <= {hi}, got {text!r}")
-        return value
-    parse.__name__ = "integer"
-    return parse
 
 
 def _writable_directory(flag, directory):

@@ -11,6 +11,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
 from ballbot_drake.model import strict_yaml_load
+from ballbot_drake.model.ranges import check
 
 
 @dataclasses.dataclass(kw_only=True)
@@ -45,26 +46,16 @@ class ControllerGains:
     lqr_r: float = 1e-2
 
     def __post_init__(self):
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            values = value if isinstance(value, (tuple, list)) else [value]
-            for v in values:
-                if not np.isfinite(v):
-                    raise ValueError(f"ControllerGains.{field.name} must be "
-                                     f"finite, got {value!r}")
-        for name in ("balance_kp", "balance_kd", "compensation_limit",
-                     "lqr_r"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"ControllerGains.{name} must be > 0, got "
-                                 f"{getattr(self, name)!r}")
-        for name in ("balance_ki", "track_kp", "track_ki", "track_kd"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"ControllerGains.{name} must be >= 0, got "
-                                 f"{getattr(self, name)!r}")
-        self.lqr_q = tuple(float(v) for v in self.lqr_q)
-        if len(self.lqr_q) != 5 or min(self.lqr_q) < 0:
+        self.lqr_q = tuple(check("ControllerGains.lqr_q", v)
+                           for v in self.lqr_q)
+        if len(self.lqr_q) != 5:
             raise ValueError(f"ControllerGains.lqr_q must be 5 numbers >= 0, "
                              f"got {self.lqr_q!r}")
+        for field in dataclasses.fields(self):
+            if field.name != "lqr_q":
+                setattr(self, field.name, check(
+                    f"ControllerGains.{field.name}",
+                    getattr(self, field.name)))
 
     def to_yaml_fields(self):
         """The YAML file's fields: as the dataclass's, but angles in
@@ -91,12 +82,11 @@ class ControllerGains:
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None):
-        """Loads with the strict reader (model.strict_yaml_load: no
-        duplicate keys, no quoted numbers, errors with file, line and
-        column; missing keys keep the defaults) and validates."""
+        """Loads with the strict reader (model.yaml_io: errors with file,
+        line and column; missing keys keep the defaults) and validates."""
         source = "<string>" if data is not None else filename
         loaded = strict_yaml_load(_GainsYaml, filename=filename, data=data,
-                                  what="ControllerGains")
+                                  what="cannot read ControllerGains")
         try:
             return cls(**cls.from_yaml_fields(dataclasses.asdict(loaded)))
         except ValueError as e:

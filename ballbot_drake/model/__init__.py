@@ -3,11 +3,10 @@
 
 from ballbot_drake.model.parameters import (
     BallbotParameters, COEFFICIENT_NAMES, ModelCoefficients, PAPER_MAX_LEAN,
-    PARAMETER_NAMES, PARAMETER_RANGES, PLANES, check_real,
-    inertia_coefficients)
+    PARAMETER_NAMES, PLANES, inertia_coefficients)
+from ballbot_drake.model.ranges import RANGES, Range
 from ballbot_drake.model.yaml_io import (
-    YamlInputError, check_yaml_text, mapping_keys, read_yaml_text,
-    strict_yaml_load)
+    YamlInputError, read_text, strict_yaml_load, yaml_mapping_keys)
 from ballbot_drake.model.interface import (
     BallbotState, DiagramPlantInterface, PlantInterface)
 from ballbot_drake.model.multibody import (
@@ -29,9 +28,8 @@ __all__ = [
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
-    "PARAMETER_RANGES",
-    "check_real", "YamlInputError", "check_yaml_text", "mapping_keys",
-    "read_yaml_text", "strict_yaml_load", "body_tilt", "BallbotMultibody",
+    "RANGES", "Range", "YamlInputError", "read_text", "strict_yaml_load",
+    "yaml_mapping_keys", "body_tilt", "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
     "planar_floor_force", "planar_friction_demand", "traction_metrics",
 ]

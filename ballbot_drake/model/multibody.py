@@ -64,6 +64,7 @@ from ballbot_drake.model.multibody_chain import (
 from ballbot_drake.model.multibody_signals import (
     floor_signals, traction_metrics, wire_contact, wire_coupler)
 from ballbot_drake.model.parameters import BallbotParameters, PLANES
+from ballbot_drake.model.ranges import check
 
 VARIANTS = ("contact", "coupler")
 
@@ -95,8 +96,8 @@ class MultibodyParameters:
     - body_radius = 0.2 m: the body cylinder's radius (geometry only).
 
     Raises:
-        ValueError: naming the field, for a value that is not finite and
-            > 0 (floor_friction may not be negative either).
+        ValueError: naming the field and the value, for a value that is
+            not a finite number in its range (model.ranges.RANGES).
     """
 
     body_yaw_inertia: float = 1.0
@@ -109,13 +110,9 @@ class MultibodyParameters:
 
     def __post_init__(self):
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(
-                    value, (int, float)) or not math.isfinite(value) \
-                    or value <= 0.0:
-                raise ValueError(f"MultibodyParameters.{field.name} must be "
-                                 f"a finite number > 0, got {value!r}")
-            object.__setattr__(self, field.name, float(value))
+            name = f"MultibodyParameters.{field.name}"
+            object.__setattr__(self, field.name, check(
+                name, getattr(self, field.name)))
 
     def replace(self, **changes) -> "MultibodyParameters":
         """A copy with some fields changed (validated)."""

@@ -5,12 +5,12 @@ All quantities are SI: kg, m, kg m^2, N m, N m s/rad, m/s^2.
 
 import dataclasses
 import math
-import numbers
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from pydrake.common.yaml import yaml_dump_typed
 
+from ballbot_drake.model.ranges import check, real
 from ballbot_drake.model.yaml_io import strict_yaml_load
 
 #: Plane names of the 3D robot, in order: "x" (sagittal, x-z) and "y"
@@ -24,20 +24,6 @@ PAPER_MAX_LEAN = math.radians(0.41)
 PARAMETER_NAMES = (
     "m_body", "m_ball", "r", "l", "I_body", "I_ball", "D_c", "D_v", "g")
 
-#: The accepted range of each field, (low, high, unit, low_open): a robot
-#: outside them is refused on construction (see BallbotParameters).
-PARAMETER_RANGES = {
-    "m_body": (1e-3, 1e4, "kg", False),
-    "m_ball": (1e-3, 1e4, "kg", False),
-    "r": (1e-3, 10.0, "m", False),
-    "l": (1e-3, 10.0, "m", False),
-    "I_body": (0.0, 1e6, "kg m^2", True),
-    "I_ball": (0.0, 1e6, "kg m^2", True),
-    "D_c": (0.0, 1e3, "N m", False),
-    "D_v": (0.0, 1e3, "N m s/rad", False),
-    "g": (0.1, 100.0, "m/s^2", False),
-}
-
 #: I_ball <= BALL_INERTIA_FACTOR m_ball r^2 and I_body <= m_body
 #: BODY_RADIUS_OF_GYRATION^2: loose consistency bounds (a solid ball has
 #: 0.4 m r^2, a thin shell 0.67 m r^2; the margin admits a ball with
@@ -45,34 +31,6 @@ PARAMETER_RANGES = {
 #: masses and lengths.
 BALL_INERTIA_FACTOR = 4.0
 BODY_RADIUS_OF_GYRATION = 10.0
-
-
-def check_real(owner, name, value):
-    """float(value) for a finite real number (Python or numpy, not bool);
-    ValueError naming ``owner.name`` otherwise."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) \
-            or type(value).__name__ == "bool_":
-        raise ValueError(f"{owner}.{name} must be a real number, got "
-                         f"{value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    return value
-
-
-def _check_range(name, value):
-    low, high, unit, low_open = PARAMETER_RANGES[name]
-    below = value <= low if low_open else value < low
-    if not below and value <= high:
-        return
-    left = "(" if low_open else "["
-    accepted = f"{left}{low:g}, {high:g}] {unit}"
-    sign = ">= 0" if low == 0.0 and not low_open else "> 0"
-    if value <= 0.0 and not (sign == ">= 0" and value == 0.0):
-        raise ValueError(f"BallbotParameters.{name} must be {sign}, got "
-                         f"{value!r} (accepted: {accepted})")
-    raise ValueError(f"BallbotParameters.{name} must be in {accepted}, got "
-                     f"{value!r}")
 
 
 def _check_consistency(p):
@@ -140,7 +98,7 @@ class BallbotParameters:
     (about the body's centre of mass and the ball's centre); D_c (Coulomb
     friction torque) [N m]; D_v (viscous friction) [N m s/rad]; g [m/s^2].
 
-    Accepted ranges (PARAMETER_RANGES; Table I in brackets):
+    Accepted ranges (model.ranges.RANGES; Table I in brackets):
         m_body, m_ball in [1e-3, 1e4] kg (51.663, 2.437);
         r, l in [1e-3, 10] m (0.1058, 0.69);
         I_body, I_ball in (0, 1e6] kg m^2 (37.1873, 0.0174), with
@@ -167,10 +125,8 @@ class BallbotParameters:
 
     def __post_init__(self):
         for name in PARAMETER_NAMES:
-            value = check_real("BallbotParameters", name,
-                               getattr(self, name))
-            _check_range(name, value)
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, check(
+                f"BallbotParameters.{name}", getattr(self, name)))
         _check_consistency(self)
 
     @property
@@ -213,8 +169,8 @@ class BallbotParameters:
         unknown field or a non-finite factor is a ValueError naming it."""
         _check_names(factors)
         return self.replace(**{
-            name: getattr(self, name) * check_real(
-                "BallbotParameters.scaled", name, factor)
+            name: getattr(self, name) * real(
+                f"BallbotParameters.scaled.{name}", factor)
             for name, factor in factors.items()})
 
     def save_yaml(self, filename) -> None:
@@ -223,17 +179,9 @@ class BallbotParameters:
     @classmethod
     def load_yaml(cls, filename=None, *, data=None) -> "BallbotParameters":
         """Loads from a YAML file (or string `data`) with the strict reader
-        (model.yaml_io: no duplicate keys, no quoted numbers, errors with
-        file, line and column); missing keys keep the Table I defaults;
-        unknown keys and values out of range raise ValueError."""
-        source = "<string>" if data is not None else filename
-        loaded = strict_yaml_load(
-            _MutableParameters, filename=filename, data=data,
-            what="BallbotParameters", allow_schema_with_no_yaml=True)
-        try:
-            return cls(**dataclasses.asdict(loaded))
-        except ValueError as e:
-            raise ValueError(f"{source}: {e}") from e
+        (model.yaml_io); missing keys keep the Table I defaults; unknown
+        keys and values out of range raise ValueError."""
+        return strict_yaml_load(cls, filename=filename, data=data)
 
 
 def _check_names(fields):
@@ -242,11 +190,3 @@ def _check_names(fields):
         raise ValueError(
             f"unknown BallbotParameters field(s) {', '.join(unknown)}; "
             f"expected some of {', '.join(PARAMETER_NAMES)}")
-
-
-# yaml_load_typed assigns fields one by one, which a frozen dataclass forbids;
-# it loads into this mutable mirror (same fields, same defaults) instead.
-_MutableParameters = dataclasses.make_dataclass(
-    "_MutableParameters",
-    [(f.name, float, dataclasses.field(default=f.default))
-     for f in dataclasses.fields(BallbotParameters)])

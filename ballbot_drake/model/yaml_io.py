@@ -1,29 +1,58 @@
-"""The strict YAML reader of every input file (parameters, gains,
-scenarios): Drake's yaml_load_typed does the typing; a pre-pass over the
-raw node tree first rejects what it would silently accept.
+"""The one strict reader of every YAML file the tool reads (parameters,
+gains, scenarios, closed-loop configurations, maps) and the size-limited
+text reader under it (the Monte Carlo results and primitive files too).
 
-Refused, with the file, line and column: a duplicate key in a mapping
-(YAML would keep the last one), a number written as a quoted string
-("51.6"), any explicit tag other than YAML's standard ones (in particular
-!!python/object), and malformed YAML.
+A file is read at most MAX_FILE_BYTES (more is refused), parsed by
+PyYAML's composer (the parser under pydrake.common.yaml; nothing is
+constructed by PyYAML) and typed here against the schema's type hints
+(dataclasses, dict[str, ...], list[...], Optional, float, int, bool,
+str); the dataclass is then built with its own checks.  Plain scalars
+are read one way, YAML 1.2's core schema: ``1e1`` is the number 10,
+``true``/``false`` the booleans, ``null``/``~``/empty nothing, all else a
+string.
 
-The node tree comes from PyYAML's composer, the parser under
-pydrake.common.yaml (PyYAML is a declared dependency of the drake
-package); nothing is constructed from it here.
+Refused, as one line "FILE:LINE:COLUMN: <what>: <problem>"
+(YamlInputError, a ValueError): malformed YAML, several documents, any
+explicit tag (``!!python/object``, ``!Custom``), aliases, a duplicate key,
+a number written as a quoted string ("51.6"), a plain scalar that
+YAML 1.1 reads as another value than YAML 1.2 (sexagesimal ``1:30``, hex
+``0x33``, octal ``010``, ``1_000``, ``yes``/``no``/``on``/``off``), an
+unknown key, a value of the wrong type, and what the dataclass refuses.
 """
 
+import dataclasses
 import math
+import re
+import types
+import typing
 from pathlib import Path
 
 import yaml
-from pydrake.common.yaml import yaml_load_typed
 
-_STANDARD_TAGS = {f"tag:yaml.org,2002:{name}" for name in (
-    "str", "int", "float", "bool", "null", "map", "seq")}
+#: The largest file the tool reads (bytes).
+MAX_FILE_BYTES = 1 << 20
+
+_NULL = {"", "~", "null", "Null", "NULL"}
+_BOOL = {"true": True, "True": True, "TRUE": True,
+         "false": False, "False": False, "FALSE": False}
+_INT = re.compile(r"[-+]?[0-9]+$")
+_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$")
+_SPECIAL = re.compile(r"([-+]?)\.(inf|Inf|INF)$|\.(nan|NaN|NAN)$")
+#: Plain scalars YAML 1.1 (PyYAML) and YAML 1.2 read differently.
+_AMBIGUOUS = re.compile(
+    r"[-+]?0[0-9_]+$|[-+]?0[xXoObB][0-9a-fA-F_]*$"       # 010, 0x33, 0o7
+    r"|[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?$"      # 1:30
+    r"|[-+]?[0-9_.]*[0-9][0-9_.]*_[0-9_.]*([eE][-+]?[0-9]+)?$"  # 1_000
+    r"|[-+]?[0-9_.]*_[0-9_.]*[0-9][0-9_.]*([eE][-+]?[0-9]+)?$"
+    r"|yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF$")
 
 
 class YamlInputError(ValueError):
-    """A YAML input file that is malformed or ambiguous (a ValueError)."""
+    """An input file that is unreadable, malformed or ambiguous: one line
+    "FILE:LINE:COLUMN: message" (a ValueError)."""
+
+    def __init__(self, message):
+        super().__init__(" ".join(str(message).split("\n")))
 
 
 def _where(source, mark):
@@ -33,88 +62,226 @@ def _where(source, mark):
     return f"{source}:{mark.line + 1}:{mark.column + 1}"
 
 
-def _looks_like_number(text):
+def read_text(filename, limit=MAX_FILE_BYTES):
+    """The UTF-8 text of a file of at most ``limit`` bytes (at most limit
+    + 1 are read); YamlInputError naming the file otherwise."""
     try:
-        value = float(text)
-    except ValueError:
-        return False
-    return math.isfinite(value) or text.strip().lower() in (
-        "nan", "inf", "-inf", "+inf", "infinity", "-infinity")
+        with open(filename, "rb") as f:
+            raw = f.read(limit + 1)
+    except OSError as e:
+        raise YamlInputError(f"{filename}: {e.strerror or e}") from e
+    if len(raw) > limit:
+        raise YamlInputError(f"{filename}: larger than {limit} bytes; "
+                             f"refused")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise YamlInputError(f"{filename}: not UTF-8 text (byte "
+                             f"{e.start})") from e
 
 
-def _check_node(node, source):
-    """Raises YamlInputError for a duplicate key, a quoted number or a
-    non-standard tag anywhere under ``node``."""
-    if node.tag not in _STANDARD_TAGS:
-        raise YamlInputError(
-            f"{_where(source, node.start_mark)}: the tag {node.tag!r} is "
-            f"not allowed")
-    if isinstance(node, yaml.ScalarNode):
-        if node.style in ("'", '"') and _looks_like_number(node.value):
+class _Composer(yaml.SafeLoader):
+    """PyYAML's composer, refusing explicit tags and aliases."""
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
             raise YamlInputError(
-                f"{_where(source, node.start_mark)}: {node.value!r} is a "
-                f"quoted string; write a number without quotes")
-    elif isinstance(node, yaml.SequenceNode):
-        for item in node.value:
-            _check_node(item, source)
-    elif isinstance(node, yaml.MappingNode):
-        seen = {}
-        for key, value in node.value:
-            _check_node(key, source)
-            if key.value in seen:
-                raise YamlInputError(
-                    f"{_where(source, key.start_mark)}: duplicate key "
-                    f"{key.value!r} (first at line {seen[key.value]})")
-            seen[key.value] = key.start_mark.line + 1
-            _check_node(value, source)
+                f"{_where(self.source, event.start_mark)}: the alias "
+                f"*{event.anchor} is not allowed; write the value out")
+        if getattr(event, "tag", None) is not None:
+            raise YamlInputError(
+                f"{_where(self.source, event.start_mark)}: the tag "
+                f"{event.tag!r} is not allowed")
+        return super().compose_node(parent, index)
 
 
-def read_yaml_text(filename=None, data=None):
-    """(text, source name) of a file or a string."""
-    if data is not None:
-        return data, "<string>"
+def _compose(text, source):
+    """The root node of one YAML document (None if empty)."""
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+        raise YamlInputError(f"{source}: larger than {MAX_FILE_BYTES} "
+                             f"bytes; refused")
+    loader = None
     try:
-        return Path(filename).read_text(encoding="utf-8"), str(filename)
-    except (OSError, UnicodeDecodeError) as e:
-        raise YamlInputError(f"cannot read {filename}: {e}") from e
-
-
-def check_yaml_text(text, source):
-    """The raw node tree of ``text`` after the strict checks (None for an
-    empty document); parse errors name the file, line and column."""
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        loader = _Composer(text)
+        loader.source = source
+        return loader.get_single_node()
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
-        problem = e.problem or e.context or "malformed YAML"
-        raise YamlInputError(f"{_where(source, mark)}: {problem}") from e
+        raise YamlInputError(f"{_where(source, mark)}: " + "; ".join(
+            text for text in (e.context, e.problem) if text)) from e
+    except yaml.reader.ReaderError as e:
+        line = text.count("\n", 0, e.position) + 1
+        column = e.position - (text.rfind("\n", 0, e.position) + 1) + 1
+        raise YamlInputError(f"{source}:{line}:{column}: the character "
+                             f"#x{e.character:04x} is not allowed") from e
     except yaml.YAMLError as e:
         raise YamlInputError(f"{source}: malformed YAML: {e}") from e
-    if root is not None:
-        _check_node(root, source)
-    return root
+    except RecursionError as e:
+        raise YamlInputError(f"{source}: nested too deeply") from e
+    finally:
+        if loader is not None:
+            loader.dispose()
 
 
-def mapping_keys(root, source):
-    """The keys of a top-level mapping node (YamlInputError otherwise)."""
-    if not isinstance(root, yaml.MappingNode) or not root.value:
-        raise YamlInputError(f"{source}: expected a non-empty mapping")
-    return [key.value for key, _ in root.value]
+def _scalar(node, where):
+    """The value of a scalar node, YAML 1.2 core schema."""
+    text = node.value
+    if node.style:  # quoted or block: a string
+        try:
+            float(text)
+        except ValueError:
+            return text
+        raise YamlInputError(f"{where}: {text!r} is a quoted string; "
+                             f"write a number without quotes")
+    if _AMBIGUOUS.match(text):
+        raise YamlInputError(
+            f"{where}: {text!r} reads differently in YAML 1.1 and 1.2; "
+            f"write a decimal number, true/false, or quote a string")
+    if text in _NULL:
+        return None
+    if text in _BOOL:
+        return _BOOL[text]
+    if _INT.match(text):
+        return int(text)
+    if _FLOAT.match(text):
+        return float(text)
+    special = _SPECIAL.match(text)
+    if special:
+        sign = -1.0 if special.group(1) == "-" else 1.0
+        return math.nan if special.group(3) else sign * math.inf
+    return text
+
+
+def _kind(node):
+    """A node for a message: "a mapping", "a list" or the scalar as
+    written."""
+    if not isinstance(node, yaml.ScalarNode):
+        return "a mapping" if isinstance(node, yaml.MappingNode) else "a list"
+    return repr(node.value) if node.style else node.value or "null"
+
+
+def _typed(node, hint, source, label):
+    """The value of ``node`` as the type hint ``hint`` (YamlInputError
+    naming ``label`` and the node's line and column otherwise)."""
+    where = _where(source, node.start_mark)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if isinstance(node, yaml.ScalarNode) and not node.style and \
+                node.value in _NULL and type(None) in args:
+            return None
+        hint = next(a for a in args if a is not type(None))
+        origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if dataclasses.is_dataclass(hint) or origin is dict or hint is dict:
+        if not isinstance(node, yaml.MappingNode):
+            raise YamlInputError(f"{where}: {label} must be a mapping, got "
+                                 f"{_kind(node)}")
+        return _mapping(node, hint, source, label)
+    if origin in (list, tuple) or hint in (list, tuple):
+        if not isinstance(node, yaml.SequenceNode):
+            raise YamlInputError(f"{where}: {label} must be a list, got "
+                                 f"{_kind(node)}")
+        item = args[0] if args else typing.Any
+        return [_typed(n, item, source, f"{label}[{i}]")
+                for i, n in enumerate(node.value)]
+    if not isinstance(node, yaml.ScalarNode):
+        if hint is typing.Any:
+            return _typed(node, list if isinstance(
+                node, yaml.SequenceNode) else dict, source, label)
+        raise YamlInputError(f"{where}: {label} must be a single value, "
+                             f"got {_kind(node)}")
+    value = _scalar(node, where)
+    if hint is float and isinstance(value, (int, float)) and not \
+            isinstance(value, bool):
+        return float(value)
+    if hint is typing.Any or type(value) is hint:
+        return value
+    expected = {float: "a number", int: "an integer", bool: "true or false",
+                str: "a string"}.get(hint, getattr(hint, "__name__", hint))
+    raise YamlInputError(f"{where}: {label} must be {expected}, got "
+                         f"{_kind(node)}")
+
+
+def _mapping(node, hint, source, label):
+    """A dict (string keys, no duplicates) or a dataclass of a mapping."""
+    fields = typing.get_type_hints(hint) if dataclasses.is_dataclass(
+        hint) else None
+    if fields is not None:
+        fields = {f.name: fields[f.name] for f in dataclasses.fields(hint)}
+    values, seen = {}, {}
+    for key_node, value_node in node.value:
+        where = _where(source, key_node.start_mark)
+        key = _scalar(key_node, where) if isinstance(
+            key_node, yaml.ScalarNode) else None
+        if not isinstance(key, str):
+            raise YamlInputError(f"{where}: a key must be a name, "
+                                 f"got {_kind(key_node)}")
+        if key in seen:
+            raise YamlInputError(f"{where}: duplicate key {key!r} (first "
+                                 f"at line {seen[key]})")
+        seen[key] = key_node.start_mark.line + 1
+        if fields is not None and key not in fields:
+            raise YamlInputError(
+                f"{where}: unknown key {key!r} in {label or hint.__name__}; "
+                f"expected some of {', '.join(fields)}")
+        item = fields[key] if fields is not None else (
+            typing.get_args(hint)[1] if typing.get_args(hint)
+            else typing.Any)
+        name = key if fields is not None or not label else f"{label}.{key}"
+        values[key] = _typed(value_node, item, source, name)
+    if fields is None:
+        return values
+    try:
+        return hint(**values)
+    except (ValueError, TypeError) as e:
+        raise YamlInputError(
+            f"{_where(source, node.start_mark)}: {e}") from e
+
+
+def _document(filename, data, source):
+    """(root node, source name) of a file or string; the root must be a
+    mapping."""
+    if data is None:
+        text, source = read_text(filename), source or str(filename)
+    else:
+        text, source = data, source or "<string>"
+    root = _compose(text, source)
+    if root is None:
+        raise YamlInputError(f"{source}:1:1: the document is empty")
+    if not isinstance(root, yaml.MappingNode):
+        raise YamlInputError(f"{_where(source, root.start_mark)}: expected "
+                             f"a mapping of names to values, got "
+                             f"{_kind(root)}")
+    return root, source
+
+
+def yaml_mapping_keys(filename=None, *, data=None, what="the file"):
+    """The top-level keys of a YAML file, in file order, after the strict
+    checks and before any value is typed."""
+    return list(strict_yaml_load(dict, filename=filename, data=data,
+                                 what=f"cannot read {what}"))
 
 
 def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
-                     what=None, source=None, **options):
-    """yaml_load_typed(schema, ...) of a file or string after the strict
-    checks; any failure is a ValueError "cannot read <what> from <file>:
-    <file:line:column>: <problem>" (``source`` names a string's file)."""
-    what = what or schema.__name__
-    text, name = read_yaml_text(filename, data)
-    source = source or name
+                     what=None, source=None):
+    """An instance of ``schema`` (a dataclass or dict[str, ...]) read from
+    a YAML file or string (``source`` names a string's file; missing keys
+    keep the dataclass's defaults); with ``child_name``, from the mapping
+    under that top-level key.  Any failure is a YamlInputError "FILE:LINE:
+    COLUMN: <what>: <problem>" (what: "cannot read <schema>")."""
+    what = what or f"cannot read {getattr(schema, '__name__', 'the file')}"
     try:
-        root = check_yaml_text(text, source)
-        if root is None:
-            raise YamlInputError(f"{source}: the document is empty")
-        return yaml_load_typed(schema=schema, data=text,
-                               child_name=child_name, **options)
-    except Exception as e:
-        raise ValueError(f"cannot read {what} from {source}: {e}") from e
+        root, source = _document(filename, data, source)
+        if child_name is not None:
+            found = [v for k, v in root.value if k.value == child_name]
+            if not found:
+                raise YamlInputError(f"{_where(source, root.start_mark)}: "
+                                     f"no key {child_name!r}")
+            root = found[0]
+        return _typed(root, schema, source, child_name or "")
+    except RecursionError as e:
+        raise YamlInputError(f"{source or filename}: {what}: nested too "
+                             f"deeply") from e
+    except YamlInputError as e:
+        location, _, problem = str(e).partition(": ")
+        raise YamlInputError(f"{location}: {what}: {problem}") from e

@@ -4,18 +4,20 @@ raises (ValueError naming the value) and what an infeasible one raises
 
 import numpy as np
 
+from ballbot_drake.model.ranges import RANGES
+
 
 class PlanningError(RuntimeError):
     """A plan could not be found (infeasible request or solver failure)."""
 
 
-#: The largest magnitudes the planners accept (beyond them the programs'
-#: squares overflow or the move is not a ballbot move): durations (s),
-#: torques (N m), floor distances (m) and ball angles (rad).
-MAX_DURATION = 1e4
-MAX_TORQUE = 1e6
-MAX_DISTANCE = 1e4
-MAX_ANGLE = 1e6
+#: The largest magnitudes the planners accept (their entries of
+#: model.ranges.RANGES): durations (s), torques (N m), floor distances (m)
+#: and ball angles (rad).
+MAX_DURATION = RANGES["planner duration"].high
+MAX_TORQUE = RANGES["planner torque"].high
+MAX_DISTANCE = RANGES["planner distance"].high
+MAX_ANGLE = RANGES["planner ball angle"].high
 
 
 def _text(value):

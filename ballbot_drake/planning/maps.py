@@ -1,6 +1,6 @@
 """Maps of the free floor: a union of convex polygons (m) and a clearance.
 
-A map file is YAML read with Drake's yaml_load_typed::
+A map file is YAML read with the strict reader (model.yaml_io)::
 
     free:                 # convex polygons, vertices counter-clockwise
       - [[-0.5, -0.5], [3.5, -0.5], [3.5, 0.5], [-0.5, 0.5]]
@@ -21,8 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry.optimization import HPolyhedron
+
+from ballbot_drake.model import strict_yaml_load
+from ballbot_drake.model.ranges import check
 
 BUNDLED_MAPS = Path(__file__).parent.parent / "data" / "maps"
 
@@ -239,9 +241,10 @@ def _wall_segments(polygons):
 def make_map(polygons, clearance, name="map"):
     """A FreeSpaceMap from polygons (lists of [x, y] vertices, m) and the
     clearance (m).  Raises MapError naming the bad polygon or value."""
-    if not (np.isfinite(clearance) and clearance >= 0):
-        raise MapError(f"clearance must be a finite number >= 0 m, got "
-                       f"{clearance!r}")
+    try:
+        check("map clearance", clearance, "clearance")
+    except ValueError as e:
+        raise MapError(str(e)) from e
     if len(polygons) == 0:
         raise MapError(f"{name} has no free polygons")
     checked = tuple(_check_polygon(i, V) for i, V in enumerate(polygons))
@@ -281,9 +284,10 @@ def load_map(path):
         raise MapError(f"no map file {str(path)!r} (bundled maps: "
                        f"{', '.join(bundled_maps())})")
     try:
-        data = yaml_load_typed(schema=MapFile, filename=str(path))
-    except (RuntimeError, TypeError, ValueError) as e:
-        raise MapError(f"{path}: not a map file ({e})") from e
+        data = strict_yaml_load(MapFile, filename=path,
+                                what="not a map file")
+    except ValueError as e:
+        raise MapError(str(e)) from e
     return make_map(data.free, data.clearance, name=path.stem)
 
 

@@ -1,14 +1,13 @@
-"""ClosedLoopConfig: what build_closed_loop wires, as data (loadable with
-Drake's yaml_load_typed, like Drake's SimulatorConfig)."""
+"""ClosedLoopConfig: what build_closed_loop wires, as data (loadable from
+YAML with the strict reader, like Drake's SimulatorConfig)."""
 
 import dataclasses
 import typing
 
 import numpy as np
 
-from pydrake.common.yaml import yaml_load_typed
-
-from ballbot_drake.model import PLANES, MultibodyParameters, dynamics
+from ballbot_drake.model import (
+    PLANES, MultibodyParameters, dynamics, strict_yaml_load)
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "none", "custom")
@@ -132,10 +131,10 @@ class ClosedLoopConfig:
     @classmethod
     def load_yaml(cls, filename, child_name=None):
         """A ClosedLoopConfig from a YAML file (a mapping of its fields,
-        or the mapping under child_name), validated."""
-        config = yaml_load_typed(schema=cls, filename=str(filename),
-                                 child_name=child_name)
-        return config.validate()
+        or the mapping under child_name) read with the strict reader
+        (model.yaml_io), validated."""
+        return strict_yaml_load(cls, filename=filename,
+                                child_name=child_name).validate()
 
     def replace(self, **overrides):
         """A copy with fields replaced; TypeError naming an unknown one."""

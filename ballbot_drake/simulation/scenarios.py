@@ -19,8 +19,9 @@ import numpy as np
 
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import (
-    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, check_yaml_text,
-    mapping_keys, read_yaml_text, strict_yaml_load)
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, strict_yaml_load,
+    yaml_mapping_keys)
+from ballbot_drake.model.ranges import check
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
     plan_static_move_3d, plan_waypoints)
@@ -51,10 +52,7 @@ class Scenario(ClosedLoopConfig):
     ControllerGains fields overriding the defaults).  The field defaults
     are the one default move everywhere (the CLI's too): the paper's 1 m
     move (Sec. VII-A) to (1, 0) under its 0.41 deg lean, 8 s settling.
-    RANGES bounds every number a user gives (m, deg, s)."""
-    RANGES = {
-        "target_x": (-1000.0, 1000.0), "target_y": (-1000.0, 1000.0),
-        "max_lean_deg": (0.0, 90.0), "settle_s": (0.0, 600.0)}
+    model.ranges.RANGES bounds every number a user gives (m, deg, s)."""
     target_x: float = 1.0
     target_y: float = 0.0
     profile: str = "sech"
@@ -68,18 +66,12 @@ class Scenario(ClosedLoopConfig):
         """Validates the move and (ClosedLoopConfig.validate) the loop;
         ValueError naming the scenario and the bad value.  Returns
         self."""
-        for field, (lo, hi) in self.RANGES.items():
-            value = getattr(self, field)
-            if not np.isfinite(value):
-                raise ValueError(f"{name}: {field} must be finite, got "
-                                 f"{value!r}")
-            if field in ("max_lean_deg", "settle_s") and value <= 0:
-                raise ValueError(f"{name}: {field} must be > 0, got "
-                                 f"{value!r}")
-            if not lo <= value <= hi or (field == "max_lean_deg"
-                                         and value >= hi):
-                raise ValueError(f"{name}: {field} must be in [{lo:g}, "
-                                 f"{hi:g}], got {value!r}")
+        try:
+            for field in ("target_x", "target_y", "max_lean_deg",
+                          "settle_s"):
+                check(f"Scenario.{field}", getattr(self, field), field)
+        except ValueError as e:
+            raise ValueError(f"{name}: {e}") from e
         if self.controller not in ("pid", "lqr"):
             raise ValueError(f"{name}: unknown controller "
                              f"{self.controller!r}; expected 'pid' or 'lqr'")
@@ -149,21 +141,14 @@ class Scenario(ClosedLoopConfig):
 def load_scenarios(filename=None):
     """{name: Scenario} from a YAML mapping (default: the bundled file);
     every scenario validated.  Read with the strict reader
-    (model.strict_yaml_load: no duplicate keys, no quoted numbers, no
-    tags); malformed YAML or bad values raise ValueError naming the file
-    (line and column where the YAML is at fault), the scenario and the
-    value."""
+    (model.yaml_io); malformed YAML or bad values raise ValueError naming
+    the file (line and column where the YAML is at fault), the scenario
+    and the value."""
     filename = BUNDLED if filename is None else Path(filename)
-    try:
-        text, source = read_yaml_text(filename)
-        names = mapping_keys(check_yaml_text(text, source), source)
-    except ValueError as e:
-        raise ValueError(f"cannot read scenarios from {filename}: "
-                         f"{e}") from e
-    loaded = {name: strict_yaml_load(Scenario, data=text, child_name=name,
-                                     what=f"scenario {name!r}",
-                                     source=source)
-              for name in names}
+    loaded = strict_yaml_load(typing.Dict[str, Scenario], filename=filename,
+                              what="cannot read scenarios")
+    if not loaded:
+        raise ValueError(f"{filename}: no scenarios in the file")
     return {name: scenario.check(f"{filename}: {name}")
             for name, scenario in loaded.items()}
 
@@ -200,12 +185,7 @@ def find_scenario(name_or_file):
 def scenario_names(filename):
     """The names in a scenario file, in file order, before any is
     validated (so a missing name is reported as such)."""
-    try:
-        text, source = read_yaml_text(filename)
-        return mapping_keys(check_yaml_text(text, source), source)
-    except ValueError as e:
-        raise ValueError(f"cannot read scenarios from {filename}: "
-                         f"{e}") from e
+    return yaml_mapping_keys(filename, what="scenarios")
 
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
