@@ -100,7 +100,8 @@ def test_physical_ranges(field, value, match):
 def test_ranges_checked_on_load(tmp_path):
     path = tmp_path / "m.yaml"
     path.write_text("m_body: 1e308\n")
-    with pytest.raises(ValueError, match=r"m\.yaml: .*m_body must be in"):
+    with pytest.raises(ValueError, match=r"m\.yaml:1:1: cannot read BallbotParameters: "
+                       r"BallbotParameters\.m_body must be in"):
         BallbotParameters.load_yaml(path)
 
 
@@ -125,11 +126,12 @@ def test_scaled_rejects_unknown_field_and_bad_factor():
 
 @pytest.mark.parametrize("text, match", [
     ("m_body: 50.0\nm_body: 60.0\n",
-     r"<string>:2:1: duplicate key 'm_body' \(first at line 1\)"),
-    ('m_body: "51.6"\n', r"<string>:1:9: '51.6' is a quoted string"),
+     r"<string>:2:1: cannot read BallbotParameters: duplicate key 'm_body' "
+     r"\(first at line 1\)"),
+    ('m_body: "51.6"\n', r"<string>:1:9: .*'51.6' is a quoted string"),
     ("m_body: [1,\n", r"<string>:2:1: "),
     ("m_body: !!python/object:os.system x\n",
-     r"<string>:1:9: the tag 'tag:yaml.org,2002:python/object:os.system'"
+     r"<string>:1:9: .*the tag 'tag:yaml.org,2002:python/object:os.system'"
      r" is not allowed"),
     ("!!python/object/apply:os.system [ls]\n", "is not allowed"),
     ("", "the document is empty"),
@@ -142,7 +144,7 @@ def test_strict_yaml(text, match):
 def test_strict_yaml_names_the_file(tmp_path):
     path = tmp_path / "p.yaml"
     path.write_text("m_ball: 2.0\nD_c: 1.0\nD_c: 2.0\n")
-    with pytest.raises(ValueError, match=r"p\.yaml:3:1: duplicate key"):
+    with pytest.raises(ValueError, match=r"p\.yaml:3:1: .*duplicate key"):
         BallbotParameters.load_yaml(path)
 
 
@@ -155,8 +157,8 @@ def test_strict_yaml_gains_and_scenarios(tmp_path):
         ControllerGains.load_yaml(data="balance_kp: '8000'\n")
     path = tmp_path / "s.yaml"
     path.write_text("a:\n  target: [1.0, 0.0]\na:\n  target: [2.0, 0.0]\n")
-    with pytest.raises(ValueError, match=r"s\.yaml:3:1: duplicate key 'a'"):
+    with pytest.raises(ValueError, match=r"s\.yaml:3:1: .*duplicate key 'a'"):
         load_scenarios(path)
-    path.write_text("a:\n  target: [1.0, '0.5']\n")
-    with pytest.raises(ValueError, match=r"s\.yaml:2:17: '0.5' is a quoted"):
+    path.write_text("a:\n  sensor_noise: [1.0, '0.5']\n")
+    with pytest.raises(ValueError, match=r"s\.yaml:2:23: .*'0.5' is a quoted"):
         load_scenarios(path)

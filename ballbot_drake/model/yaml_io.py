@@ -35,16 +35,15 @@ MAX_FILE_BYTES = 1 << 20
 _NULL = {"", "~", "null", "Null", "NULL"}
 _BOOL = {"true": True, "True": True, "TRUE": True,
          "false": False, "False": False, "FALSE": False}
-_INT = re.compile(r"[-+]?[0-9]+$")
-_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$")
-_SPECIAL = re.compile(r"([-+]?)\.(inf|Inf|INF)$|\.(nan|NaN|NAN)$")
+_INT = re.compile(r"[-+]?[0-9]+")
+_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?")
+_SPECIAL = re.compile(r"([-+]?)\.(inf|Inf|INF)|\.(nan|NaN|NAN)")
 #: Plain scalars YAML 1.1 (PyYAML) and YAML 1.2 read differently.
 _AMBIGUOUS = re.compile(
-    r"[-+]?0[0-9_]+$|[-+]?0[xXoObB][0-9a-fA-F_]*$"       # 010, 0x33, 0o7
-    r"|[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?$"      # 1:30
-    r"|[-+]?[0-9_.]*[0-9][0-9_.]*_[0-9_.]*([eE][-+]?[0-9]+)?$"  # 1_000
-    r"|[-+]?[0-9_.]*_[0-9_.]*[0-9][0-9_.]*([eE][-+]?[0-9]+)?$"
-    r"|yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF$")
+    r"[-+]?0[0-9_]+|[-+]?0[xXoObB][0-9a-fA-F_]*"          # 010, 0x33, 0o7
+    r"|[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?"      # 1:30
+    r"|[-+]?[0-9][0-9.]*_[0-9_.]*([eE][-+]?[0-9]+)?"       # 1_000
+    r"|yes|Yes|YES|no|No|NO|on|On|ON|off|Off|OFF")
 
 
 class YamlInputError(ValueError):
@@ -134,7 +133,7 @@ def _scalar(node, where):
             return text
         raise YamlInputError(f"{where}: {text!r} is a quoted string; "
                              f"write a number without quotes")
-    if _AMBIGUOUS.match(text):
+    if _AMBIGUOUS.fullmatch(text):
         raise YamlInputError(
             f"{where}: {text!r} reads differently in YAML 1.1 and 1.2; "
             f"write a decimal number, true/false, or quote a string")
@@ -142,11 +141,11 @@ def _scalar(node, where):
         return None
     if text in _BOOL:
         return _BOOL[text]
-    if _INT.match(text):
+    if _INT.fullmatch(text):
         return int(text)
-    if _FLOAT.match(text):
+    if _FLOAT.fullmatch(text):
         return float(text)
-    special = _SPECIAL.match(text)
+    special = _SPECIAL.fullmatch(text)
     if special:
         sign = -1.0 if special.group(1) == "-" else 1.0
         return math.nan if special.group(3) else sign * math.inf
@@ -202,40 +201,50 @@ def _typed(node, hint, source, label):
                          f"{_kind(node)}")
 
 
-def _mapping(node, hint, source, label):
-    """A dict (string keys, no duplicates) or a dataclass of a mapping."""
-    fields = typing.get_type_hints(hint) if dataclasses.is_dataclass(
-        hint) else None
-    if fields is not None:
-        fields = {f.name: fields[f.name] for f in dataclasses.fields(hint)}
-    values, seen = {}, {}
-    for key_node, value_node in node.value:
+def _keys(node, source, fields, label):
+    """The keys of a mapping node: names, no duplicate, each a field of
+    ``fields`` (None: any name)."""
+    keys, seen = [], {}
+    for key_node, _ in node.value:
         where = _where(source, key_node.start_mark)
         key = _scalar(key_node, where) if isinstance(
             key_node, yaml.ScalarNode) else None
         if not isinstance(key, str):
-            raise YamlInputError(f"{where}: a key must be a name, "
-                                 f"got {_kind(key_node)}")
+            raise YamlInputError(f"{where}: a key must be a name, got "
+                                 f"{_kind(key_node)}")
         if key in seen:
             raise YamlInputError(f"{where}: duplicate key {key!r} (first "
                                  f"at line {seen[key]})")
         seen[key] = key_node.start_mark.line + 1
         if fields is not None and key not in fields:
-            raise YamlInputError(
-                f"{where}: unknown key {key!r} in {label or hint.__name__}; "
-                f"expected some of {', '.join(fields)}")
-        item = fields[key] if fields is not None else (
-            typing.get_args(hint)[1] if typing.get_args(hint)
-            else typing.Any)
-        name = key if fields is not None or not label else f"{label}.{key}"
-        values[key] = _typed(value_node, item, source, name)
+            raise YamlInputError(f"{where}: unknown key {key!r} in {label}; "
+                                 f"expected some of {', '.join(fields)}")
+        keys.append(key)
+    return keys
+
+
+def _mapping(node, hint, source, label):
+    """A dict (string keys) or a dataclass of a mapping node."""
+    fields = None
+    if dataclasses.is_dataclass(hint):
+        hints = typing.get_type_hints(hint)
+        fields = {f.name: hints[f.name] for f in dataclasses.fields(hint)}
+    keys = _keys(node, source, fields, label or hint.__name__)
+    item = (typing.get_args(hint) or (None, typing.Any))[1]
+    values = {key: _typed(value, fields[key] if fields else item, source,
+                          key if fields or not label else f"{label}.{key}")
+              for key, (_, value) in zip(keys, node.value)}
     if fields is None:
         return values
     try:
         return hint(**values)
-    except (ValueError, TypeError) as e:
-        raise YamlInputError(
-            f"{_where(source, node.start_mark)}: {e}") from e
+    except (ValueError, TypeError) as e:  # located at the key it names
+        named = [(match.start(), key_node.start_mark)
+                 for key_node, _ in node.value for match in [re.search(
+                     rf"\b{re.escape(key_node.value)}\b", str(e))] if match]
+        mark = min(named, key=lambda pair: pair[0])[1] if named else \
+            node.start_mark
+        raise YamlInputError(f"{_where(source, mark)}: {e}") from e
 
 
 def _document(filename, data, source):
