@@ -10,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pydrake.common.yaml import yaml_load
 
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
     check_output_file, status)
-from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import Scenario, find_scenario
 
 #: simulate flag (argparse dest) -> the Scenario field it overrides.
@@ -91,7 +90,7 @@ def resolve_gains(args, scenario):
     try:
         loaded = ControllerGains.load_yaml(args.gains)
         keys = ControllerGains.from_yaml_fields(
-            yaml_load(filename=str(args.gains)) or {})
+            strict_yaml_load(dict, filename=args.gains))
         return dataclasses.replace(
             gains, **{key: getattr(loaded, key) for key in keys})
     except (OSError, ValueError, TypeError, RuntimeError) as e:

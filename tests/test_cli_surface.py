@@ -9,7 +9,7 @@ import logging
 import numpy as np
 import pytest
 
-from ballbot_drake import analysis, simulation
+from ballbot_drake import analysis, planning, simulation
 from ballbot_drake.cli import build_parser, main
 from ballbot_drake.cli_checks import status
 from ballbot_drake.cli_run import check_montecarlo, resolve_scenario
@@ -195,10 +195,10 @@ def test_bare_command_prints_the_usage(capsys):
 
 
 def test_drake_warnings_do_not_precede_the_error(capsys, monkeypatch):
-    def noisy(args):
+    def noisy(*args, **kwargs):
         logging.getLogger("drake").warning("IPOPT terminated ...")
         raise PlanningError("no plan: the request is likely infeasible")
-    monkeypatch.setattr("ballbot_drake.cli._plan", noisy)
+    monkeypatch.setattr(planning, "plan_static_move", noisy)
     code, _, err = _run(capsys, "plan")
     assert code == 2
     assert err.splitlines() == [
@@ -216,7 +216,8 @@ def test_drake_warnings_do_not_precede_the_error(capsys, monkeypatch):
     (["plan", "--max-lean-deg", "90"], "argument --max-lean-deg: must be "
      "in (0, 90), got '90'"),
     (["montecarlo", "--seed", "-1"], "argument --seed: must be >= 0"),
-    (["montecarlo", "--samples", "0"], "argument --samples: must be >= 1"),
+    (["montecarlo", "--samples", "0"], "argument --samples: must be in [1, "
+     "100000], got '0'"),
     (["simulate", "--scenario", ""], "--scenario: the scenario name is "
      "empty"),
     (["montecarlo", "--samples", "100", "--workers", "1000"],

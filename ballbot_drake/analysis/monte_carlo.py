@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model import BallbotParameters, read_json_lines
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.analysis.sample_runner import nominal_plan, run_sample
 
@@ -177,18 +177,10 @@ def read_results_file(filename):
     ValueError naming the file and line)."""
     if filename is None or not os.path.exists(filename):
         return {}
-    records = {}
-    with open(filename, encoding="utf-8") as f:
-        for number, line in enumerate(f, start=1):
-            if not line.strip():
-                continue
-            try:
-                record = json.loads(line)
-                records[int(record["index"])] = record
-            except (ValueError, KeyError, TypeError) as e:
-                raise ValueError(f"{filename}:{number}: not a Monte Carlo "
-                                 f"result line: {line.strip()[:80]}") from e
-    return records
+    rows = read_json_lines(filename, {"index": int, "error_m": float,
+                                      "fell": bool, "failed": str},
+                           required=("index",))
+    return {record["index"]: record for _, record in rows}
 
 
 def _summary(records, samples, spec, wall):

@@ -6,7 +6,8 @@ from ballbot_drake.model.parameters import (
     PARAMETER_NAMES, PLANES, inertia_coefficients)
 from ballbot_drake.model.ranges import RANGES, Range
 from ballbot_drake.model.yaml_io import (
-    YamlInputError, read_text, strict_yaml_load, yaml_mapping_keys)
+    YamlInputError, read_json_lines, read_text, strict_yaml_load,
+    yaml_mapping_keys)
 from ballbot_drake.model.interface import (
     BallbotState, DiagramPlantInterface, PlantInterface)
 from ballbot_drake.model.multibody import (
@@ -28,7 +29,8 @@ __all__ = [
     "BallbotPlant", "BallbotPlant3D", "BallbotPlant_", "BallbotState",
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
-    "RANGES", "Range", "YamlInputError", "read_text", "strict_yaml_load",
+    "RANGES", "Range", "YamlInputError", "read_json_lines", "read_text",
+    "strict_yaml_load",
     "yaml_mapping_keys", "body_tilt", "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
     "planar_floor_force", "planar_friction_demand", "traction_metrics",

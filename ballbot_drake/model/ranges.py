@@ -28,8 +28,9 @@ class Range(NamedTuple):
 
     def interval(self, unit=True):
         """'(0, 1000] s', as the messages and docs/refusals.md show it."""
+        closed = not self.high_open and math.isfinite(self.high)
         text = (f"{'(' if self.low_open else '['}{self.low:g}, "
-                f"{self.high:g}{')' if self.high_open else ']'}")
+                f"{self.high:g}{']' if closed else ')'}")
         return f"{text} {self.unit if unit else ''}".rstrip()
 
     def holds(self, value):
@@ -41,8 +42,6 @@ class Range(NamedTuple):
 _ROBOT = "not a ballbot: the integration overflows or the robot ends km away"
 _SIGN = "a negative gain pushes the robot over instead of back"
 _PLAN = "the programs' squared terms overflow; not a move the robot makes"
-_CONTACT = ("the 3D model's contact and drive are explicit in time per "
-            "step: outside this the ball sinks, bounces or loses stiction")
 
 RANGES = {
     # BallbotParameters (paper Table I).
@@ -80,13 +79,15 @@ RANGES = {
         1e5, 1e10, "N/m", "below, the robot sinks > 5 mm into the floor; "
         "above, stiffer than steel on steel", ),
     "MultibodyParameters.contact_dissipation": Range(
-        0.0, 1e3, "s/m", _CONTACT, low_open=True),
+        0.0, 1e3, "s/m", "Hunt-Crossley dissipation: at 0 the ball bounces "
+        "for ever, past 1e3 s/m the floor is glue", low_open=True),
     "MultibodyParameters.time_step": Range(
         1e-5, 2e-3, "s", "the ball-body Coulomb friction is explicit in "
         "time: stiction is lost past about 1.8 ms; below 1e-5 s a run "
         "takes millions of steps"),
     "MultibodyParameters.friction_velocity_scale": Range(
-        1e-5, 1.0, "rad/s", _CONTACT),
+        1e-5, 1.0, "rad/s", "v_s of Eq. 5's smoothed sgn: below, a jump the "
+        "explicit step rings on; above, not Coulomb friction"),
     "MultibodyParameters.body_radius": Range(
         0.01, 2.0, "m", "the body cylinder (geometry only)"),
     # Scenario (and the simulate command's flags).
@@ -102,10 +103,9 @@ RANGES = {
     "planner torque": Range(0.0, 1e6, "N m", _PLAN, low_open=True),
     "planner distance": Range(-1e4, 1e4, "m", _PLAN),
     "planner ball angle": Range(-1e6, 1e6, "rad", _PLAN),
-    "free-form max_lean_rate": Range(0.0, 1e3, "rad/s", _PLAN,
-                                     low_open=True),
-    "free-form max_lean_accel": Range(0.0, 1e4, "rad/s^2", _PLAN,
-                                      low_open=True),
+    "planner lean rate": Range(0.0, 1e3, "rad/s", _PLAN, low_open=True),
+    "planner lean acceleration": Range(0.0, 1e4, "rad/s^2", _PLAN,
+                                       low_open=True),
     "map clearance": Range(0.0, 100.0, "m", "the robot's footprint radius "
                            "plus a margin"),
     # Command-line options (the rest share the entries above).

@@ -1,6 +1,7 @@
 """The one strict reader of every YAML file the tool reads (parameters,
-gains, scenarios, closed-loop configurations, maps) and the size-limited
-text reader under it (the Monte Carlo results and primitive files too).
+gains, scenarios, closed-loop configurations, maps), the size-limited
+text reader under it (the primitive libraries' JSON too) and the strict
+reader of JSON-lines files (the Monte Carlo results).
 
 A file is read at most MAX_FILE_BYTES (more is refused), parsed by
 PyYAML's composer (the parser under pydrake.common.yaml; nothing is
@@ -21,6 +22,7 @@ unknown key, a value of the wrong type, and what the dataclass refuses.
 """
 
 import dataclasses
+import json
 import math
 import re
 import types
@@ -294,3 +296,45 @@ def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
     except YamlInputError as e:
         location, _, problem = str(e).partition(": ")
         raise YamlInputError(f"{location}: {what}: {problem}") from e
+
+
+def _unique_keys(pairs):
+    keys = [key for key, _ in pairs]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise ValueError(f"duplicate key {key!r}")
+    return dict(pairs)
+
+
+def read_json_lines(filename, fields, required=(), limit=64 * MAX_FILE_BYTES):
+    """[(line number, record)] of a JSON-lines file of at most ``limit``
+    bytes, each record an object of some of ``fields`` ({name: type}; an
+    int is accepted for a float) with every ``required`` name; blank lines
+    skipped.  YamlInputError "FILE:LINE:COLUMN: problem" otherwise."""
+    rows = []
+    for number, line in enumerate(read_text(filename, limit).splitlines(),
+                                  start=1):
+        if not line.strip():
+            continue
+        where = f"{filename}:{number}"
+        try:
+            record = json.loads(line, object_pairs_hook=_unique_keys)
+        except json.JSONDecodeError as e:
+            raise YamlInputError(f"{where}:{e.colno}: not a JSON line: "
+                                 f"{e.msg}") from e
+        except (ValueError, RecursionError) as e:
+            raise YamlInputError(f"{where}:1: {e}") from e
+        if not isinstance(record, dict) or not set(required) <= set(
+                record) or not set(record) <= set(fields):
+            raise YamlInputError(
+                f"{where}:1: expected an object of {', '.join(fields)} "
+                f"(with {', '.join(required)}), got {line.strip()[:80]}")
+        for key, value in record.items():
+            kind = fields[key]
+            if isinstance(value, bool) != (kind is bool) or not isinstance(
+                    value, (int, float) if kind is float else kind):
+                raise YamlInputError(
+                    f"{where}:1: {key} must be {kind.__name__}, got "
+                    f"{value!r:.40}")
+        rows.append((number, record))
+    return rows

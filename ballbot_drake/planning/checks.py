@@ -84,6 +84,19 @@ def check_lean(name, value, allow_none=True):
                          f"{np.degrees(float(value)):g} deg")
 
 
+def check_limits(limits):
+    """The bounds of a free-form or corridor move (FreeformLimits,
+    CorridorLimits): max_lean in (0, 90 deg), max_lean_rate,
+    max_lean_accel and max_torque (None: unbounded) > 0 and within their
+    RANGES entries; ValueError naming the field and the value."""
+    check_lean("max_lean", limits.max_lean, allow_none=False)
+    for name, entry in (("max_lean_rate", "planner lean rate"),
+                        ("max_lean_accel", "planner lean acceleration")):
+        check_positive(name, getattr(limits, name), allow_none=False,
+                       limit=RANGES[entry].high)
+    check_positive("max_torque", limits.max_torque, limit=MAX_TORQUE)
+
+
 def check_tf_bounds(tf_bounds):
     """(min, max) as floats, 0 < min < max <= MAX_DURATION; else
     ValueError."""

@@ -34,7 +34,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics, scalar
 from ballbot_drake.planning.ball import planned_torque
-from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.planning.checks import PlanningError, check_limits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.knots import (
@@ -58,13 +58,7 @@ class CorridorLimits:
     max_torque: float = None
 
     def check(self):
-        for name in ("max_lean", "max_lean_rate", "max_lean_accel",
-                     "max_torque"):
-            value = getattr(self, name)
-            if value is None and name == "max_torque":
-                continue
-            if not (value is not None and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be > 0, got {value!r}")
+        check_limits(self)
 
 
 class _Layout:

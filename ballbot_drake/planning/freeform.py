@@ -26,8 +26,8 @@ from ballbot_drake.planning.ball import (
 from ballbot_drake.planning.body import (
     BodyTrajectory, piecewise_polynomial_from_coefficients)
 from ballbot_drake.planning.checks import (
-    MAX_ANGLE, MAX_DURATION, MAX_TORQUE, PlanningError,
-    check_finite_value, check_lean, check_positive, check_terminal,
+    MAX_ANGLE, MAX_DURATION, PlanningError, check_finite_value,
+    check_limits, check_positive, check_terminal,
     check_tf_bounds, format_deg)
 from ballbot_drake.planning.plans import (
     PlanarPlan, PlaneResult, PlaneState, SolveInfo, make_planar_plan)
@@ -160,12 +160,7 @@ class FreeformLimits:
     max_torque: float = None
 
     def check(self):
-        check_lean("max_lean", self.max_lean, allow_none=False)
-        check_positive("max_lean_rate", self.max_lean_rate,
-                       allow_none=False, limit=1e3)
-        check_positive("max_lean_accel", self.max_lean_accel,
-                       allow_none=False, limit=1e4)
-        check_positive("max_torque", self.max_torque, limit=MAX_TORQUE)
+        check_limits(self)
 
     def as_dict(self):
         return dataclasses.asdict(self)

@@ -20,7 +20,7 @@ import numpy as np
 
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics, read_text
 from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning.ball import solve_ball_trajectory
 from ballbot_drake.planning.freeform import (
@@ -123,7 +123,7 @@ class PrimitiveLibrary:
         ValueError."""
         expected = parameters or BallbotParameters()
         try:
-            payload = json.loads(Path(filename).read_text())
+            payload = json.loads(read_text(filename))
         except (OSError, ValueError) as e:
             raise ValueError(f"cannot read the primitive library "
                              f"{filename}: {e}") from e
