@@ -100,8 +100,9 @@ def test_physical_ranges(field, value, match):
 def test_ranges_checked_on_load(tmp_path):
     path = tmp_path / "m.yaml"
     path.write_text("m_body: 1e308\n")
-    with pytest.raises(ValueError, match=r"m\.yaml:1:1: cannot read BallbotParameters: "
-                       r"BallbotParameters\.m_body must be in"):
+    with pytest.raises(ValueError, match=r"m\.yaml:1:1: cannot read "
+                       r"BallbotParameters: BallbotParameters\.m_body must "
+                       r"be in"):
         BallbotParameters.load_yaml(path)
 
 

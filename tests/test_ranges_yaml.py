@@ -262,7 +262,8 @@ _WORDS = st.sampled_from([
     "5.", "'2.0'", '"x"', "!!str 1", "!Tag 2", "*a", "&a 3", "?", "-", ":",
     "[", "]", "{", "}", ",", "#", "%", "---", "...", "|", ">", "\t", "@"])
 _SCALAR = st.one_of(_WORDS, st.floats(allow_nan=True).map(repr),
-                    st.integers(-10**30, 10**30).map(str))
+                    st.integers(-10**30, 10**30).map(str),
+                    st.sampled_from(["9" * 5000, "1" + "0" * 400, "1e400"]))
 _VALUE = st.recursive(
     _SCALAR, lambda inner: st.one_of(
         st.lists(inner, max_size=3).map(lambda v: f"[{', '.join(v)}]"),

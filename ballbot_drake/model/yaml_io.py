@@ -27,7 +27,6 @@ import math
 import re
 import types
 import typing
-from pathlib import Path
 
 import yaml
 
@@ -53,7 +52,7 @@ class YamlInputError(ValueError):
     "FILE:LINE:COLUMN: message" (a ValueError)."""
 
     def __init__(self, message):
-        super().__init__(" ".join(str(message).split("\n")))
+        super().__init__(" ".join(str(message).splitlines()))
 
 
 def _where(source, mark):
@@ -143,10 +142,10 @@ def _scalar(node, where):
         return None
     if text in _BOOL:
         return _BOOL[text]
-    if _INT.fullmatch(text):
+    if _INT.fullmatch(text) and len(text) <= 300:
         return int(text)
     if _FLOAT.fullmatch(text):
-        return float(text)
+        return float(text)  # (an integer of over 300 digits overflows)
     special = _SPECIAL.fullmatch(text)
     if special:
         sign = -1.0 if special.group(1) == "-" else 1.0

@@ -1,8 +1,8 @@
 """The named closed-loop runs (paper Sec. VI-VII and beyond).
 
 A Scenario is a ClosedLoopConfig plus the move of the 3D robot from
-(0, 0): data read from YAML with Drake's yaml_load_typed (the bundled
-ones in ballbot_drake/data/scenarios.yaml).  run_scenario runs one (the
+(0, 0): data read from YAML with the strict reader, model.yaml_io (the
+bundled ones in ballbot_drake/data/scenarios.yaml).  run_scenario runs one (the
 CLI's simulate command is a Scenario too); run_plan is the one run
 function every move shares.  The verified runs of the paper (run_balance,
 run_move_1m, ...) are keyword-only functions returning (metrics dict,
