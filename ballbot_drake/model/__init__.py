@@ -6,8 +6,7 @@ from ballbot_drake.model.parameters import (
     PARAMETER_NAMES, PLANES, inertia_coefficients)
 from ballbot_drake.model.ranges import RANGES, Range
 from ballbot_drake.model.yaml_io import (
-    YamlInputError, read_json_lines, read_text, strict_yaml_load,
-    yaml_mapping_keys)
+    YamlInputError, read_json_lines, read_text, strict_yaml_load)
 from ballbot_drake.model.interface import (
     BallbotState, DiagramPlantInterface, PlantInterface)
 from ballbot_drake.model.multibody import (
@@ -30,8 +29,7 @@ __all__ = [
     "ParameterView", "build_ballbot_3d", "BallbotPlantSymbolic",
     "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
     "RANGES", "Range", "YamlInputError", "read_json_lines", "read_text",
-    "strict_yaml_load",
-    "yaml_mapping_keys", "body_tilt", "BallbotMultibody",
+    "strict_yaml_load", "body_tilt", "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
     "planar_floor_force", "planar_friction_demand", "traction_metrics",
 ]

@@ -265,19 +265,12 @@ def _document(filename, data, source):
     return root, source
 
 
-def yaml_mapping_keys(filename=None, *, data=None, what="the file"):
-    """The top-level keys of a YAML file, in file order, after the strict
-    checks and before any value is typed."""
-    return list(strict_yaml_load(dict, filename=filename, data=data,
-                                 what=f"cannot read {what}"))
-
-
 def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
                      what=None, source=None):
-    """An instance of ``schema`` (a dataclass or dict[str, ...]) read from
-    a YAML file or string (``source`` names a string's file; missing keys
-    keep the dataclass's defaults); with ``child_name``, from the mapping
-    under that top-level key.  Any failure is a YamlInputError "FILE:LINE:
+    """An instance of ``schema`` (a dataclass, or dict / dict[str, ...]:
+    the top-level names in file order) read from a YAML file or string
+    (``source`` names a string's file; missing keys keep the dataclass's
+    defaults); with ``child_name``, from the mapping under that key.  Any failure is a YamlInputError "FILE:LINE:
     COLUMN: <what>: <problem>" (what: "cannot read <schema>")."""
     what = what or f"cannot read {getattr(schema, '__name__', 'the file')}"
     try:

@@ -19,8 +19,7 @@ import numpy as np
 
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import (
-    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, strict_yaml_load,
-    yaml_mapping_keys)
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, strict_yaml_load)
 from ballbot_drake.model.ranges import check
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
@@ -185,7 +184,8 @@ def find_scenario(name_or_file):
 def scenario_names(filename):
     """The names in a scenario file, in file order, before any is
     validated (so a missing name is reported as such)."""
-    return yaml_mapping_keys(filename, what="scenarios")
+    return list(strict_yaml_load(dict, filename=filename,
+                                 what="cannot read scenarios"))
 
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
