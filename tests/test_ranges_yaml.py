@@ -306,3 +306,22 @@ def test_a_json_file_is_yaml(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text(json.dumps({"a": {"target_x": 0.5}}) + "\n")
     assert load_scenarios(path)["a"].target_x == 0.5
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["simulate", "--gains", "{}"], "lqr_r: 1.0\nlqr_r: 2.0\n"),
+    (["simulate", "--scenario", "{}"], "a: {}\na: {}\n"),
+    (["scenarios", "--file", "{}"], "a: {}\na: {}\n"),
+    (["navigate", "--start", "0,0", "--goal", "1,1", "--map", "{}"],
+     "clearance: 0.2\nclearance: 0.3\n"),
+    (["montecarlo", "--samples", "2", "--resume", "{}"],
+     '{"index": 0, "fell": false}\n{"index": 1, "index": 1}\n'),
+])
+def test_every_file_flag_is_one_line_with_the_location(
+        tmp_path, capsys, argv, text):
+    path = tmp_path / "input.yaml"
+    path.write_text(text)
+    code, out, err = _run(capsys, *[a.format(path) for a in argv])
+    assert code == 2 and out == ""
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{path}:2:" in err and "duplicate key" in err
