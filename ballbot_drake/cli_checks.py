@@ -18,7 +18,9 @@ from ballbot_drake.model.ranges import number
 OPTION_RANGES = {
     "target": "Scenario.target_x", "max_lean_deg": "Scenario.max_lean_deg",
     "settle": "Scenario.settle_s",
-    "floor_friction": "MultibodyParameters.floor_friction"}
+    "floor_friction": "MultibodyParameters.floor_friction",
+    **{name: f"simulate.{name}"
+       for name in ("max_step", "accuracy", "fall_limit_deg")}}
 
 
 class CommandError(Exception):

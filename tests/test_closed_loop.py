@@ -158,15 +158,15 @@ def test_builder_rejects_bad_input(kwargs, match):
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(t_final=0.0), "t_final must be > 0"),
-    (dict(t_final=np.nan), "t_final must be > 0"),
+    (dict(t_final=np.nan), "t_final must be finite, got nan"),
     (dict(t_final=1.0, fall_limit_deg=-5.0), "fall_limit_deg"),
     (dict(t_final=1.0, integrator="euler"), "'euler'"),
-    (dict(t_final=1.0, accuracy=0.0), "accuracy must be in \\(0, 1\\], "
-     "got 0.0"),
-    (dict(t_final=1.0, accuracy=np.nan), "accuracy must be in"),
+    (dict(t_final=1.0, accuracy=0.0), "accuracy must be > 0, got 0.0 "
+     "\\(accepted: \\(0, 1\\]\\)"),
+    (dict(t_final=1.0, accuracy=np.nan), "accuracy must be finite"),
     (dict(t_final=1.0, accuracy=2.0), "got 2.0"),
-    (dict(t_final=1.0, max_step=-0.1), "max_step must be > 0 s, got -0.1"),
-    (dict(t_final=1.0, max_step=np.inf), "max_step must be > 0"),
+    (dict(t_final=1.0, max_step=-0.1), "max_step must be > 0, got -0.1"),
+    (dict(t_final=1.0, max_step=np.inf), "max_step must be finite"),
     (dict(t_final=1.0, initial_states={"x": [0.0, np.nan, 0, 0]}),
      "4 finite numbers"),
     (dict(t_final=1.0, initial_states={"y": [0.0, 0.0, 0, 0]}),

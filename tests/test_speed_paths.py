@@ -66,5 +66,5 @@ def test_budget_stops_a_run_quickly(plan, options, match):
 
 
 def test_budget_refuses_a_tiny_max_step(plan):
-    with pytest.raises(ValueError, match="MIN_MAX_STEP"):
+    with pytest.raises(ValueError, match=r"max_step must be in \[1e-06, "):
         simulate(build_closed_loop(plan), max_step=1e-7)

@@ -98,6 +98,16 @@ RANGES = {
         low_open=True, high_open=True),
     "Scenario.settle_s": Range(0.0, 600.0, "s", "a run's wall-time budget",
                                low_open=True),
+    # simulate() (and the simulate command's flags).
+    "simulate.t_final": Range(0.0, 1e5, "s", "a run's step budget",
+                              low_open=True),
+    "simulate.max_step": Range(1e-6, 10.0, "s", "the integrator's largest "
+                               "step: below, a run never ends"),
+    "simulate.accuracy": Range(0.0, 1.0, "", "the integrator's relative "
+                               "accuracy", low_open=True),
+    "simulate.fall_limit_deg": Range(0.0, 90.0, "deg", "past 90 deg the "
+                                     "robot lies on the floor",
+                                     low_open=True),
     # The planners (planning.checks).
     "planner duration": Range(0.0, 1e4, "s", _PLAN, low_open=True),
     "planner torque": Range(0.0, 1e6, "N m", _PLAN, low_open=True),
@@ -111,11 +121,6 @@ RANGES = {
     # Command-line options (the rest share the entries above).
     "--tf": Range(0.0, 1000.0, "s", _PLAN, low_open=True),
     "--max-torque": Range(0.0, 1e5, "N m", _PLAN, low_open=True),
-    "--max-step": Range(1e-6, 10.0, "s", "the integrator's largest step"),
-    "--accuracy": Range(0.0, 1.0, "", "the integrator's relative accuracy",
-                        low_open=True),
-    "--fall-limit-deg": Range(0.0, 90.0, "deg", "a lean the robot cannot "
-                              "recover from", low_open=True),
     "--goal-tolerance": Range(0.0, 1000.0, "m", "success radius",
                               low_open=True),
     "--speed-tolerance": Range(0.0, 100.0, "m/s", "final speed of a "

@@ -11,6 +11,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
 from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
+from ballbot_drake.model.ranges import RANGES, check
 from ballbot_drake.simulation.logs import LogData
 
 
@@ -43,9 +44,11 @@ DEFAULT_SETTINGS = dict(integrator="radau3", accuracy=1e-3, max_step=0.1)
 #: The fast preset (simulate --fast): about 0.05 mm.
 FAST_SETTINGS = dict(integrator="radau3", accuracy=1e-2, max_step=0.1)
 #: The budget of one run: simulate refuses a max_step below MIN_MAX_STEP
-#: or a t_final above MAX_T_FINAL and stops with a RuntimeError naming
-#: the limit after max_steps integrator steps or max_wall_s seconds.
-MIN_MAX_STEP, MAX_T_FINAL = 1e-6, 1e5
+#: or a t_final above MAX_T_FINAL (model.ranges.RANGES) and stops with a
+#: RuntimeError naming the limit after max_steps integrator steps or
+#: max_wall_s seconds.
+MIN_MAX_STEP = RANGES["simulate.max_step"].low
+MAX_T_FINAL = RANGES["simulate.t_final"].high
 MAX_STEPS, MAX_WALL_S = 5_000_000, 600.0
 
 
@@ -74,11 +77,12 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
             MAX_T_FINAL.
         initial_states: {plane: [theta, phi, thetadot, phidot]}.
         fall_limit_deg: the run stops, with fell = True, once any |phi|
-            exceeds this.
+            exceeds this, in (0, 90].
         accuracy: the integrator's target accuracy, in (0, 1]; also the
             context's accuracy, which sets how tightly witness functions
             (the stick-slip plant's mode switches) are isolated.
-        max_step: the integrator's largest step (s), >= MIN_MAX_STEP.
+        max_step: the integrator's largest step (s), in [MIN_MAX_STEP,
+            10].
             With the implicit integrators it matters as much as accuracy:
             their error estimate misses the stiff friction band on long
             steps (see docs/benchmarks.md for measured trade-offs).
@@ -143,20 +147,13 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
 def _check_run(closed_loop, t_final, fall_limit_deg, integrator, accuracy,
                max_step, max_steps=MAX_STEPS, max_wall_s=MAX_WALL_S):
     """ValueError naming a bad simulate() option."""
-    if not (np.isfinite(t_final) and 0 < t_final <= MAX_T_FINAL):
-        raise ValueError(f"t_final must be > 0 and <= {MAX_T_FINAL:g} s, "
-                         f"got {t_final!r}")
-    if not (np.isfinite(fall_limit_deg) and fall_limit_deg > 0):
-        raise ValueError(f"fall_limit_deg must be > 0, got "
-                         f"{fall_limit_deg!r}")
+    for name, value in (("t_final", t_final), ("max_step", max_step),
+                        ("accuracy", accuracy),
+                        ("fall_limit_deg", fall_limit_deg)):
+        check(f"simulate.{name}", value, name)
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; expected one "
                          f"of {INTEGRATORS}")
-    if not (np.isfinite(accuracy) and 0 < accuracy <= 1):
-        raise ValueError(f"accuracy must be in (0, 1], got {accuracy!r}")
-    if not (np.isfinite(max_step) and max_step >= MIN_MAX_STEP):
-        raise ValueError(f"max_step must be > 0 s, got {max_step!r} (and "
-                         f">= MIN_MAX_STEP = {MIN_MAX_STEP:g} s)")
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
