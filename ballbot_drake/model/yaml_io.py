@@ -270,8 +270,9 @@ def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
     """An instance of ``schema`` (a dataclass, or dict / dict[str, ...]:
     the top-level names in file order) read from a YAML file or string
     (``source`` names a string's file; missing keys keep the dataclass's
-    defaults); with ``child_name``, from the mapping under that key.  Any failure is a YamlInputError "FILE:LINE:
-    COLUMN: <what>: <problem>" (what: "cannot read <schema>")."""
+    defaults); with ``child_name``, from the mapping under that key.
+    Any failure is a YamlInputError "FILE:LINE:COLUMN: <what>: <problem>"
+    (what: "cannot read <schema>")."""
     what = what or f"cannot read {getattr(schema, '__name__', 'the file')}"
     try:
         root, source = _document(filename, data, source)
