@@ -98,14 +98,10 @@ class BallbotParameters:
     (about the body's centre of mass and the ball's centre); D_c (Coulomb
     friction torque) [N m]; D_v (viscous friction) [N m s/rad]; g [m/s^2].
 
-    Accepted ranges (model.ranges.RANGES; Table I in brackets):
-        m_body, m_ball in [1e-3, 1e4] kg (51.663, 2.437);
-        r, l in [1e-3, 10] m (0.1058, 0.69);
-        I_body, I_ball in (0, 1e6] kg m^2 (37.1873, 0.0174), with
-            I_ball <= 4 m_ball r^2 and I_body <= m_body (10 m)^2;
-        D_c in [0, 1e3] N m, D_v in [0, 1e3] N m s/rad (4.39, 0.1772);
-        g in [0.1, 100] m/s^2 (9.81).
-    Any Python or numpy real number is accepted (stored as float).
+    Each field must lie in its range of model.ranges.RANGES
+    (docs/refusals.md), with I_ball <= 4 m_ball r^2 and I_body <= m_body
+    (10 m)^2.  Any Python or numpy real number is accepted (stored as
+    float).
 
     Raises:
         ValueError: naming the field and the value, for a value that is
