@@ -325,3 +325,16 @@ def test_every_file_flag_is_one_line_with_the_location(
     assert code == 2 and out == ""
     assert len(err.splitlines()) == 1 and "Traceback" not in err
     assert f"{path}:2:" in err and "duplicate key" in err
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(name=st.sampled_from(sorted(RANGES)), value=st.floats())
+def test_check_returns_a_value_inside_or_names_it(name, value):
+    entry = RANGES[name]
+    try:
+        result = check(name, value)
+    except ValueError as e:
+        assert not (math.isfinite(value) and entry.holds(value))
+        assert str(e).startswith(f"{name} must be ") and repr(value) in str(e)
+        return
+    assert result == value and entry.holds(value)
