@@ -175,6 +175,14 @@ def test_results_rows_are_typed(tmp_path, line, message):
         1: {"index": 1, "failed": "timed out"}}
 
 
+def test_a_loop_file_names_itself_in_its_refusal(tmp_path):
+    path = tmp_path / "loop.yaml"
+    path.write_text("break_loop: plant\n")
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: "
+                       r"unknown break_loop 'plant'"):
+        ClosedLoopConfig.load_yaml(path)
+
+
 @pytest.mark.parametrize("multibody, message", [
     ("{time_step: 1e-9}", "MultibodyParameters.time_step must be in "
      "[1e-05, 0.002] s, got 1e-09"),

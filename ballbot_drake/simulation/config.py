@@ -132,9 +132,13 @@ class ClosedLoopConfig:
     def load_yaml(cls, filename, child_name=None):
         """A ClosedLoopConfig from a YAML file (a mapping of its fields,
         or the mapping under child_name) read with the strict reader
-        (model.yaml_io), validated."""
-        return strict_yaml_load(cls, filename=filename,
-                                child_name=child_name).validate()
+        (model.yaml_io), validated (a ValueError naming the file)."""
+        config = strict_yaml_load(cls, filename=filename,
+                                  child_name=child_name)
+        try:
+            return config.validate()
+        except ValueError as e:
+            raise ValueError(f"{filename}: {e}") from e
 
     def replace(self, **overrides):
         """A copy with fields replaced; TypeError naming an unknown one."""
