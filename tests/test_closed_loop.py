@@ -150,21 +150,21 @@ def test_builder_rejects_bad_input(kwargs, match):
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(t_final=0.0), "t_final must be > 0"),
-    (dict(t_final=np.nan), "t_final must be > 0"),
+    (dict(t_final=np.nan), "t_final must be finite, got nan"),
     (dict(t_final=1.0, fall_limit_deg=-5.0), "fall_limit_deg"),
     (dict(t_final=1.0, settle_time=-1.0), "settle_time must be >= 0"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(
         integration_scheme="euler")), "'euler'"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=0.0)),
-     "accuracy must be in \\(0, 1\\], got 0.0"),
+     "accuracy must be > 0, got 0.0 \\(accepted: \\(0, 1\\]\\)"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=np.nan)),
-     "accuracy must be in"),
+     "accuracy must be finite"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(accuracy=2.0)),
      "got 2.0"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(
-        max_step_size=-0.1)), "max_step_size must be >= .*got -0.1"),
+        max_step_size=-0.1)), "max_step_size must be > 0, got -0.1"),
     (dict(t_final=1.0, simulator_config=SimulatorConfig(
-        max_step_size=np.inf)), "max_step_size must be"),
+        max_step_size=np.inf)), "max_step_size must be finite"),
     (dict(t_final=1.0, initial_states={"x": [0.0, np.nan, 0, 0]}),
      "4 finite numbers"),
     (dict(t_final=1.0, initial_states={"y": [0.0, 0.0, 0, 0]}),

@@ -60,7 +60,8 @@ def test_budget_stops_a_run_quickly(plan, path, options, match):
 
 
 def test_budget_refuses_a_tiny_max_step(plan):
-    with pytest.raises(ValueError, match="MIN_MAX_STEP"):
+    with pytest.raises(ValueError, match=r"max_step_size must be in "
+                       r"\[1e-06, 10\] s, got 1e-07"):
         simulate(build_loop(plan), simulator_config=SimulatorConfig(
             max_step_size=1e-7))
 

@@ -4,18 +4,20 @@ raises (ValueError naming the value) and what an infeasible one raises
 
 import numpy as np
 
+from ballbot_drake.model.ranges import RANGES
+
 
 class PlanningError(RuntimeError):
     """A plan could not be found (infeasible request or solver failure)."""
 
 
-#: The largest magnitudes the planners accept (beyond them the programs'
-#: squares overflow or the move is not a ballbot move): durations (s),
-#: torques (N m), floor distances (m) and ball angles (rad).
-MAX_DURATION = 1e4
-MAX_TORQUE = 1e6
-MAX_DISTANCE = 1e4
-MAX_ANGLE = 1e6
+#: The largest magnitudes the planners accept (their entries of
+#: model.ranges.RANGES): durations (s), torques (N m), floor distances (m)
+#: and ball angles (rad).
+MAX_DURATION = RANGES["planner duration"].high
+MAX_TORQUE = RANGES["planner torque"].high
+MAX_DISTANCE = RANGES["planner distance"].high
+MAX_ANGLE = RANGES["planner ball angle"].high
 
 
 def _text(value):
@@ -80,6 +82,19 @@ def check_lean(name, value, allow_none=True):
     if value >= np.pi / 2:
         raise ValueError(f"{name} must be < 90 deg, got "
                          f"{np.degrees(float(value)):g} deg")
+
+
+def check_limits(limits):
+    """The bounds of a free-form or corridor move (FreeformLimits,
+    CorridorLimits): max_lean in (0, 90 deg), max_lean_rate,
+    max_lean_accel and max_torque (None: unbounded) > 0 and within their
+    RANGES entries; ValueError naming the field and the value."""
+    check_lean("max_lean", limits.max_lean, allow_none=False)
+    for name, entry in (("max_lean_rate", "planner lean rate"),
+                        ("max_lean_accel", "planner lean acceleration")):
+        check_positive(name, getattr(limits, name), allow_none=False,
+                       limit=RANGES[entry].high)
+    check_positive("max_torque", limits.max_torque, limit=MAX_TORQUE)
 
 
 def check_tf_bounds(tf_bounds):

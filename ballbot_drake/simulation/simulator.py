@@ -13,6 +13,7 @@ from pydrake.systems.analysis import (
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
+from ballbot_drake.model.ranges import RANGES, check
 
 
 @dataclasses.dataclass
@@ -49,10 +50,11 @@ DEFAULT_SIMULATOR_CONFIG = _config("radau3", 1e-3)
 #: The fast preset (simulate --fast): accuracy 1e-2.
 FAST_SIMULATOR_CONFIG = _config("radau3", 1e-2)
 #: The budget of one run: simulate refuses a max_step_size below
-#: MIN_MAX_STEP or a t_final above MAX_T_FINAL and stops with a
-#: RuntimeError naming the limit after max_steps integrator steps or
-#: max_wall_s seconds.
-MIN_MAX_STEP, MAX_T_FINAL = 1e-6, 1e5
+#: MIN_MAX_STEP or a t_final above MAX_T_FINAL (model.ranges.RANGES) and
+#: stops with a RuntimeError naming the limit after max_steps integrator
+#: steps or max_wall_s seconds.
+MIN_MAX_STEP = RANGES["simulate.max_step"].low
+MAX_T_FINAL = RANGES["simulate.t_final"].high
 MAX_STEPS, MAX_WALL_S = 5_000_000, 600.0
 
 
@@ -79,10 +81,10 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         settle_time: s >= 0 after the plan's end.
         initial_states: {plane: [theta, phi, thetadot, phidot]}.
         fall_limit_deg: the run stops, with fell = True, once any |phi|
-            exceeds this.
+            exceeds this, in (0, 90].
         simulator_config: Drake's SimulatorConfig (integration_scheme,
-            accuracy in (0, 1], max_step_size >= MIN_MAX_STEP); its
-            accuracy is also the context's, which sets how tightly
+            accuracy in (0, 1], max_step_size in [MIN_MAX_STEP, 10] s);
+            its accuracy is also the context's, which sets how tightly
             witness functions (the stick-slip plant's mode switches) are
             isolated.
         seed: seeds the context's random state (sensor noise).
@@ -135,26 +137,19 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
 def _check_run(closed_loop, t_final, fall_limit_deg, config,
                max_steps=MAX_STEPS, max_wall_s=MAX_WALL_S):
     """ValueError naming a bad simulate() option."""
-    if not (np.isfinite(t_final) and 0 < t_final <= MAX_T_FINAL):
-        raise ValueError(f"t_final must be > 0 and <= {MAX_T_FINAL:g} s, "
-                         f"got {t_final!r}")
-    if not (np.isfinite(fall_limit_deg) and fall_limit_deg > 0):
-        raise ValueError(f"fall_limit_deg must be > 0, got "
-                         f"{fall_limit_deg!r}")
     if not isinstance(config, SimulatorConfig):
         raise TypeError(f"simulator_config must be a SimulatorConfig, got "
                         f"{type(config).__name__}")
+    for name, value, label in (
+            ("t_final", t_final, "t_final"),
+            ("max_step", config.max_step_size, "max_step_size"),
+            ("accuracy", config.accuracy, "accuracy"),
+            ("fall_limit_deg", fall_limit_deg, "fall_limit_deg")):
+        check(f"simulate.{name}", value, label)
     if config.integration_scheme not in GetIntegrationSchemes():
         raise ValueError(f"unknown integration_scheme "
                          f"{config.integration_scheme!r}; expected one of "
                          f"{GetIntegrationSchemes()}")
-    if not (np.isfinite(config.accuracy) and 0 < config.accuracy <= 1):
-        raise ValueError(f"accuracy must be in (0, 1], got "
-                         f"{config.accuracy!r}")
-    if not (np.isfinite(config.max_step_size)
-            and config.max_step_size >= MIN_MAX_STEP):
-        raise ValueError(f"max_step_size must be >= MIN_MAX_STEP = "
-                         f"{MIN_MAX_STEP:g} s, got {config.max_step_size!r}")
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
