@@ -8,6 +8,7 @@ repeated runs in one process; prints a table and the speed ratios.
 """
 
 import argparse
+import functools
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from pydrake.solvers import SnoptSolver
 from _timing import median_time
 from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.model import PAPER_MAX_LEAN
+from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_static_move, plan_waypoints)
 
@@ -115,7 +117,7 @@ def main():
     for workers in (1, 2):
         library, seconds = generate_library(
             distances=(0.5, 1.0, 2.0, 3.0, 4.0), leans_deg=(0.5, 1.0, 2.0),
-            workers=workers)
+            map=functools.partial(ordered_map, workers=workers))
         print(f"primitive library, {len(library.primitives)} plans on "
               f"{workers} worker(s): {seconds:.2f} s, "
               f"{len(library.primitives) / seconds:.2f} plans/s")

@@ -13,6 +13,7 @@ clearance measured; figure floor_path_primitives.png.  With --html, the
 Meshcat replay (walls drawn for the corridor plan).  The numbers of both:
 docs/fast_motion.md ("The hallway") and docs/navigation.md."""
 
+import functools
 import json
 
 import numpy as np
@@ -20,7 +21,7 @@ import numpy as np
 from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
-from ballbot_drake.parallel import terminal_progress
+from ballbot_drake.parallel import ordered_map, terminal_progress
 from ballbot_drake.planning import CorridorLimits, load_map, plan_navigation
 from ballbot_drake.simulation import (
     build_closed_loop, executed_path, run_navigation, simulate)
@@ -38,8 +39,9 @@ def run_primitives(args, free_map, out):
         library = PrimitiveLibrary.load(args.library)
     else:
         library, seconds = generate_library(
-            leans_deg=(0.5, args.lean_deg, 2.0), workers=args.workers,
-            progress=terminal_progress)
+            leans_deg=(0.5, args.lean_deg, 2.0), map=functools.partial(
+                ordered_map, workers=args.workers,
+                progress=terminal_progress))
         print(f"generated {len(library.primitives)} primitives in "
               f"{seconds:.1f} s")
         if args.save_library:

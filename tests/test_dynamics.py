@@ -138,27 +138,6 @@ def test_unknown_friction_rejected():
         dynamics.friction_torque(BallbotParameters(), 1.0, "stribeck")
 
 
-@pytest.mark.parametrize("name", ["sin", "cos", "tanh"])
-def test_complex_step_fast_path_matches_numpy(name):
-    """The planners' complex-step batches (rows sharing a real part, tiny
-    imaginary parts) take a fast path; it must equal numpy's."""
-    rng = np.random.default_rng(3)
-    x = np.tile(rng.uniform(-40, 40, 50), (4, 1)).astype(complex)
-    x[np.arange(4), np.arange(4)] += 1e-30j
-    # One block of rows, and two (the planners' two planes in one batch).
-    for batch in (x, np.vstack([x, x + 0.5])):
-        ours = getattr(scalar, name)(batch)
-        exact = getattr(np, name)(batch)
-        np.testing.assert_allclose(ours.real, exact.real, rtol=1e-15,
-                                   atol=1e-300)
-        np.testing.assert_allclose(ours.imag, exact.imag, rtol=1e-12,
-                                   atol=1e-300)
-    # Not a batch (rows differ): the general path.
-    y = x + np.arange(4)[:, None]
-    np.testing.assert_array_equal(getattr(scalar, name)(y),
-                                  getattr(np, name)(y))
-
-
 def test_sin_cos_matches_sin_and_cos():
     rng = np.random.default_rng(4)
     x = np.tile(rng.uniform(-5, 5, 30), (6, 1)).astype(complex)

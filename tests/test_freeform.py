@@ -26,22 +26,40 @@ def one_metre():
     return sech, free, (rate, accel)
 
 
-def test_piecewise_cubic_body_is_exact():
+@pytest.mark.parametrize("breaks", [None, [1.0, 1.5, 3.2, 4.0]])
+def test_piecewise_cubic_body_is_exact(breaks):
+    """Uniform knots (the free-form planner's) and non-uniform ones (the
+    corridor planner's phases)."""
     body = FreeformBodyTrajectory([1.0, -2.0, 0.5, 3.0], 4.0, t0=1.0,
-                                  phi0=0.1, phidot0=0.2)
+                                  phi0=0.1, phidot0=0.2, breaks=breaks)
     t = np.linspace(1.05, 3.95, 31)
     h = 1e-6
-    np.testing.assert_allclose(body.derivative(t, 1),
-                               (body.value(t + h) - body.value(t - h)) /
-                               (2 * h), rtol=1e-7, atol=1e-9)
+    for order in (1, 2):
+        np.testing.assert_allclose(
+            body.derivative(t, order),
+            (body.derivative(t + h, order - 1)
+             - body.derivative(t - h, order - 1)) / (2 * h),
+            rtol=1e-7, atol=1e-8)
     # phi'' is the piecewise-linear interpolant of the knot accelerations.
-    knots = np.array([1.0, 2.0, 3.0, 4.0])
+    knots = np.array(breaks or [1.0, 2.0, 3.0, 4.0])
     np.testing.assert_allclose(body.derivative(knots, 2),
                                [1.0, -2.0, 0.5, 3.0], atol=1e-12)
     pp = body.to_piecewise_polynomial()
     np.testing.assert_allclose(pp.vector_values(t)[0], body.value(t),
                                atol=1e-14)
+    np.testing.assert_allclose(pp.MakeDerivative(1).vector_values(t)[0],
+                               body.derivative(t, 1), atol=1e-13)
     np.testing.assert_allclose(body.evaluate(np.array(1.0))[:2], [0.1, 0.2])
+
+
+@pytest.mark.parametrize("breaks", [[1.0, 2.0, 4.0], [1.0, 3.0, 2.0, 4.0],
+                                    [0.0, 2.0, 3.0, 4.0]])
+def test_piecewise_cubic_body_needs_increasing_breaks_from_t0_to_tf(
+        breaks):
+    with pytest.raises(ValueError, match="breaks must be 4 increasing "
+                       "times from t0 to tf"):
+        FreeformBodyTrajectory([1.0, -2.0, 0.5, 3.0], 4.0, t0=1.0,
+                               breaks=breaks)
 
 
 def test_free_form_limits_hold_on_a_dense_grid(one_metre):
@@ -119,7 +137,7 @@ def test_free_form_iteration_limit_is_passed_to_the_solver():
                            warm_start=False)
 
 
-def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
+def test_free_form_3d_is_exact_at_a_large_lean():
     limits = dict(max_lean=10 * DEG, max_lean_rate=10 * DEG,
                   max_lean_accel=20 * DEG)
     plan = plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0), **limits)
@@ -127,33 +145,23 @@ def test_free_form_3d_is_exact_at_a_large_lean(monkeypatch):
         assert abs(plane.terminal_position_error) < 1e-6
         assert abs(plane.terminal_velocity_error) < 1e-6
     assert plan.peak_lean <= 10 * DEG * (1 + 1e-9)
-    # Without the correction the rotation misses (~24 mm per plane) and
-    # the final check says so.
-    import ballbot_drake.planning.freeform_3d as freeform
-    monkeypatch.setattr(freeform, "_corrected_rotation",
-                        lambda p, a, t0, tf, *rest: FreeformBodyTrajectory(
-                            a, tf, t0=t0))
-    with pytest.raises(PlanningError, match=r"plan_freeform_move_3d "
-                       r"returned a plan whose terminal errors .* exceed "
-                       r"the tolerance 1e-06"):
-        plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0), **limits)
+    # The planar plan merely rotated into the planes misses (~24 mm per
+    # plane): the correction is what makes the plan exact.
+    planar = plan_freeform_move(P, 0.0, np.hypot(3.0, 3.0) / P.r, **limits)
+    rotated = FreeformBodyTrajectory(planar.body.accelerations / np.sqrt(2),
+                                     planar.tf, t0=planar.t0)
+    end = solve_ball_trajectory(P, rotated).value(rotated.tf)[0, 0]
+    assert abs(P.r * end - 3.0) > 0.01
 
 
-def test_free_form_3d_tilt_holds_the_lean_limit(monkeypatch):
-    """At 3 deg on the diagonal the per-plane correction leans 3.0009 deg;
-    the planner plans again under a tightened limit and holds 3 deg."""
-    import ballbot_drake.planning.freeform_3d as freeform
-    tilts = []
-    rotated = freeform._rotated_plan
-
-    def spy(*args):
-        plan = rotated(*args)
-        tilts.append(plan.peak_lean)
-        return plan
-    monkeypatch.setattr(freeform, "_rotated_plan", spy)
+def test_free_form_3d_tilt_holds_the_lean_limit():
+    """At 3 deg on the diagonal the per-plane correction leans past the
+    limit; the planner plans again under a tightened limit, so the plan
+    holds 3 deg and takes longer than the planar plan at 3 deg."""
     plan = plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0),
                                  max_lean=3 * DEG)
-    assert len(tilts) >= 2 and tilts[0] > 3 * DEG * (1 + 1e-5)
     assert plan.peak_lean <= 3 * DEG * (1 + 1e-9)
     assert plan.peak_lean > 3 * DEG * (1 - 1e-4)
-
+    planar = plan_freeform_move(P, 0.0, np.hypot(3.0, 3.0) / P.r,
+                                max_lean=3 * DEG)
+    assert plan.tf - plan.t0 > (planar.tf - planar.t0) * (1 + 1e-6)

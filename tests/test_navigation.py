@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ballbot_drake.cli_navigate import add_navigate_parser, run_navigate
 from ballbot_drake.model import PLANES, dynamics
+from ballbot_drake.planning import PlanningError
 from ballbot_drake.planning.corridor import (
     CorridorLimits, plan_corridor_move)
 from ballbot_drake.planning.maps import (
@@ -193,6 +194,24 @@ def test_bad_limits_are_refused():
     with pytest.raises(ValueError, match="max_torque must be > 0"):
         plan_corridor_move(None, route.regions, route.waypoints,
                            limits=CorridorLimits(max_torque=-1.0))
+
+
+def test_a_tiny_time_budget_stops_the_corridor_plan_naming_it():
+    """The corridor plan's solves share one wall-time budget; spent, the
+    plan stops with a PlanningError naming it."""
+    import time
+    free_map = make_map(HALLWAY, 0.25)
+    route = plan_route(free_map, (0.0, 0.0), (3.0, 2.0))
+    start = time.perf_counter()
+    with pytest.raises(PlanningError, match=r"the corridor plan \(.*\) "
+                       r"exceeded its time budget max_solve_time_s = "
+                       r"0.01 s"):
+        plan_corridor_move(None, route.regions, route.waypoints,
+                           max_solve_time_s=0.01)
+    assert time.perf_counter() - start < 10.0
+    with pytest.raises(ValueError, match="max_solve_time_s must be > 0"):
+        plan_corridor_move(None, route.regions, route.waypoints,
+                           max_solve_time_s=0.0)
 
 
 def _navigate(argv):

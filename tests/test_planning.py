@@ -14,9 +14,13 @@ from ballbot_drake.planning import (
     circular_arc_waypoints, make_planar_plan, plan_general_move,
     plan_static_move, plan_static_move_3d, plan_waypoints, planned_torque,
     solve_ball_trajectory)
-from ballbot_drake.planning import toolkit
-from ballbot_drake.planning.ball import ball_quintic, piecewise_values
+from ballbot_drake.planning import complex_step, toolkit
+from ballbot_drake.planning.ball import (
+    ball_quintic, piecewise_values, planner_grid)
+from ballbot_drake.planning.body import DEFAULT_K
 from ballbot_drake.planning.toolkit import peak_rows, sparse_peak_rows
+from ballbot_drake.planning.waypoint_rows import Layout, WaypointRows
+from ballbot_drake.planning.waypoints import WaypointSettings
 
 DEG = np.pi / 180
 P = BallbotParameters()
@@ -38,6 +42,14 @@ def test_quadrature_is_exact_for_polynomials():
     s = grid.s
     np.testing.assert_allclose(grid.integral(s**7), 1 / 8, rtol=1e-14)
     np.testing.assert_allclose(grid.cumulative(s**3), s**4 / 4, rtol=0,
+                               atol=1e-16)
+    # One panel's single and double integrals at arbitrary fractions.
+    one = QuadratureGrid(1, 4)
+    u = np.array([0.0, 0.3, 0.75, 1.0])
+    C1, C2 = one.antiderivatives(u)
+    np.testing.assert_allclose(one.s**3 @ C1.T, u**4 / 4, rtol=0,
+                               atol=1e-16)
+    np.testing.assert_allclose(one.s**3 @ C2.T, u**5 / 20, rtol=0,
                                atol=1e-16)
 
 
@@ -300,21 +312,33 @@ def test_waypoint_optimality_changes_cost_only_slightly():
                               for s in t])) < np.radians(0.01)
 
 
-def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
+def _arc_solution(plan, waypoints):
+    """The waypoint program's z (Layout order, deg and s) of a plan."""
+    z = []
+    for segment, waypoint in zip(plan.segments, waypoints):
+        d = segment.decision
+        for plane in PLANES:
+            names = [f"a_{plane}1_deg", f"a_{plane}2_deg"]
+            if not waypoint.static:
+                names += [f"phi_{plane}f_deg", f"phidot_{plane}f_deg_per_s"]
+            z += [d[name] / DEG for name in names]
+        z.append(segment.tf - segment.t0)
+    return np.array(z)
+
+
+def test_waypoint_jacobian_matches_finite_differences():
     """The waypoint planner's complex-step Jacobian (both planes in one
     batch, each plane on only the rows that perturb its own variables)
     against central differences of its values, at the arc's solution."""
-    functions = []
-    original = toolkit.SmoothFunction.__init__
-
-    def capture(self, F):
-        functions.append(self)
-        original(self, F)
-    monkeypatch.setattr(toolkit.SmoothFunction, "__init__", capture)
-    plan_waypoints(BallbotParameters(), circular_arc_waypoints())
-    function = functions[-1]  # the planner-grid program
-    z = np.frombuffer(function._key).copy()  # its last evaluated point
+    waypoints = circular_arc_waypoints()
+    z = _arc_solution(plan_waypoints(P, waypoints), waypoints)
+    start = {plane: PlaneState() for plane in PLANES}
+    function = complex_step.SmoothFunction(WaypointRows(
+        P, planner_grid(DEFAULT_K), WaypointSettings(),
+        Layout(waypoints, None), start, waypoints))
     y, J = (a.copy() for a in function.value_and_jacobian(z))
+    # The arc ends where it should: the terminal rows vanish there.
+    np.testing.assert_allclose(y[:8], 0.0, atol=1e-9)
     for i in range(z.size):
         step = 1e-6 * max(1.0, abs(z[i]))
         e = np.zeros(z.size)
@@ -325,6 +349,40 @@ def test_waypoint_jacobian_matches_finite_differences(monkeypatch):
         error = np.abs(J[:, i] - central)
         allowed = 1e-5 * np.abs(central) + 1e-6 * (1 + np.abs(y))
         assert np.all(error <= allowed), (i, np.max(error - allowed))
+
+
+@pytest.mark.parametrize("name", ["sin", "cos", "tanh"])
+def test_complex_step_batch_functions_match_numpy(name):
+    """The planners' complex-step batches (rows sharing a real part, tiny
+    imaginary parts) evaluate sin, cos and the friction's tanh once per
+    block; the result must equal numpy's on every row."""
+    rng = np.random.default_rng(3)
+    x = np.tile(rng.uniform(-40, 40, 50), (4, 1)).astype(complex)
+    x[np.arange(4), np.arange(4)] += 1e-30j
+
+    def ours(batch, model=complex_step):
+        if name == "tanh":  # Eq. 14's Coulomb term D_c tanh(v / v_s)
+            zero = 0 * batch
+            return model.feedforward_torque(
+                P, zero, zero, zero, batch, zero, "coulomb", 1.0,
+                trig=(zero, 1 + zero))
+        return complex_step.sin_cos(batch)[name == "cos"]
+
+    def exact(batch):
+        if name == "tanh":
+            return ours(batch, dynamics)
+        return getattr(np, name)(batch)
+    # One block of rows, and two (the planners' two planes in one batch).
+    for batch in (x, np.vstack([x, x + 0.5])):
+        value, reference = ours(batch), exact(batch)
+        assert type(value) is np.ndarray
+        np.testing.assert_allclose(value.real, reference.real, rtol=1e-15,
+                                   atol=1e-300)
+        np.testing.assert_allclose(value.imag, reference.imag, rtol=1e-12,
+                                   atol=1e-300)
+    # Not a batch (rows differ): numpy's.
+    y = x + np.arange(4)[:, None]
+    np.testing.assert_allclose(ours(y), exact(y), rtol=1e-14, atol=1e-15)
 
 
 def test_peak_rows_are_the_refined_local_maxima():
@@ -423,9 +481,95 @@ def test_solver_chatter_is_silenced_and_folded_into_the_error(capfd,
     assert not [r for r in caplog.records if r.name == "drake"]
 
 
-def test_quiet_solver_restores_stdout(capfd):
+def _floor_paths(plan):
+    """Each plane's planned floor position on 101 times of a plan."""
+    planes = plan.planes if hasattr(plan, "planes") else {"x": plan.plane}
+    t = np.linspace(plan.t0, plan.tf, 101)
+    return np.array([planes[q].floor_position(t) for q in sorted(planes)])
+
+
+def test_plans_on_two_threads_match_serial_plans(capfd):
+    """The solves are thread-safe: plans solved at the same time on
+    threads (SNOPT and IPOPT, silenced together) equal the serial ones,
+    and stdout works again afterwards."""
     import os
-    with toolkit.quiet_solver([]):
-        os.write(1, b"XXX Singular basis\n")
+    import threading
+    jobs = [lambda: plan_static_move(P, 0.0, ONE_METRE,
+                                     max_lean=PAPER_MAX_LEAN),
+            lambda: plan_static_move(P, 0.0, 2 * ONE_METRE,
+                                     max_lean=PAPER_MAX_LEAN,
+                                     method="ipopt"),
+            lambda: plan_waypoints(P, circular_arc_waypoints()).segments[0]]
+    serial = [job() for job in jobs]
+    threaded = [None] * len(jobs)
+
+    def run(i):
+        threaded[i] = jobs[i]()
+    threads = [threading.Thread(target=run, args=(i,))
+               for i in range(len(jobs))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for a, b in zip(serial, threaded):
+        assert abs(a.tf - b.tf) < 1e-9
+        np.testing.assert_allclose(_floor_paths(b), _floor_paths(a),
+                                   rtol=0, atol=1e-6)
     os.write(1, b"after\n")
     assert capfd.readouterr().out == "after\n"
+
+
+@pytest.mark.parametrize("method", ["snopt", "ipopt"])
+def test_interrupted_solve_raises_keyboard_interrupt(method):
+    """Ctrl-C during an evaluation comes out of the solve as
+    KeyboardInterrupt (Drake's SNOPT wraps it in a RuntimeError)."""
+    from pydrake.solvers import MathematicalProgram
+    calls = []
+
+    def F(Z):
+        calls.append(1)
+        if len(calls) > 2:
+            raise KeyboardInterrupt
+        return (Z - 1.0)**2
+    function = complex_step.SmoothFunction(F)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(2, "z")
+    prog.AddCost(lambda zz: function.view(slice(0, 2))(zz).sum(), z)
+    with pytest.raises(KeyboardInterrupt):
+        toolkit.solve(prog, method, np.zeros(2))
+
+
+@pytest.mark.parametrize("method", ["snopt", "ipopt"])
+def test_a_spent_budget_stops_the_solve_naming_it(method):
+    from pydrake.solvers import MathematicalProgram
+    budget = toolkit.SolveBudget(0.0, what="the test plan")
+    function = complex_step.SmoothFunction(lambda Z: (Z - 1.0)**4, budget)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(2, "z")
+    prog.AddCost(lambda zz: function.view(slice(0, 2))(zz).sum(), z)
+    with pytest.raises(PlanningError, match=r"the test plan \(.*\) "
+                       r"exceeded its time budget max_solve_time_s = 0 s"):
+        toolkit.solve(prog, method, np.zeros(2), budget=budget)
+
+
+def test_planning_imports_no_process_pools_and_no_cycles():
+    """planning/ is below the process pools (a caller passes its map) and
+    freeform_3d builds on freeform, not the other way round (function-
+    level imports count)."""
+    import ast
+    import pathlib
+    folder = pathlib.Path(toolkit.__file__).parent
+    imported = {}
+    for path in folder.glob("*.py"):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+            elif isinstance(node, ast.Import):
+                names.update(alias.name for alias in node.names)
+        imported[path.stem] = names
+    for module, names in imported.items():
+        assert not any(n.startswith("ballbot_drake.parallel")
+                       for n in names), module
+    assert "ballbot_drake.planning.freeform_3d" not in imported["freeform"]
+    assert not (folder / "knots.py").exists()

@@ -1,13 +1,15 @@
+import functools
 import json
 
 import numpy as np
 import pytest
 
 from ballbot_drake import BallbotParameters
+from ballbot_drake.parallel import Failed, ordered_map
 from ballbot_drake.simulation import build_closed_loop, simulate
 from ballbot_drake.model import PLANES
 from ballbot_drake.planning import (
-    PrimitiveLibrary, compose, composed_plane_trajectories,
+    PlanningError, PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library, solve_ball_trajectory)
 
 DEG = np.pi / 180
@@ -53,9 +55,31 @@ def test_stale_and_corrupted_libraries_are_rejected(library, tmp_path):
 
 
 def test_parallel_generation_matches_serial(library):
-    parallel, _ = generate_library(distances=(2.0, 3.0), leans_deg=(1.0,),
-                                   workers=2)
+    parallel, _ = generate_library(
+        distances=(2.0, 3.0), leans_deg=(1.0,),
+        map=functools.partial(ordered_map, workers=2))
     assert parallel == library
+
+
+def test_a_failed_primitive_is_an_error_never_a_primitive(library):
+    """A map that gives a failure record (parallel.Failed) in a job's place:
+    generate_library raises naming the job and the failure, no library
+    holding a Failed is built (lookup never meets one)."""
+    def second_fails(function, jobs):
+        return [function(job) if i == 0 else Failed("timed out")
+                for i, job in enumerate(jobs)]
+    with pytest.raises(PlanningError, match=r"1 of 2 primitives failed: "
+                       r"the static primitive of 3 m under 1 deg: timed "
+                       r"out"):
+        generate_library(distances=(2.0, 3.0), leans_deg=(1.0,),
+                         map=second_fails)
+    # With the builtin map a primitive that cannot be planned raises,
+    # naming it, its planner's error the cause.
+    with pytest.raises(PlanningError, match=r"the static primitive of "
+                       r"2 m under 95 deg: max_lean must be < 90 deg") \
+            as error:
+        generate_library(distances=(2.0,), leans_deg=(95.0,))
+    assert isinstance(error.value.__cause__, ValueError)
 
 
 def test_hallway_with_a_corner_without_stopping(library):
@@ -105,8 +129,9 @@ def test_dask_generation_matches_serial(library):
                                   processes=True, dashboard_address=None
                                   ) as cluster:
         with distributed.Client(cluster) as client:
-            remote, _ = generate_library(distances=(2.0, 3.0),
-                                         leans_deg=(1.0,), scheduler=client)
+            remote, _ = generate_library(
+                distances=(2.0, 3.0), leans_deg=(1.0,),
+                map=functools.partial(ordered_map, scheduler=client))
     assert remote == library
 
 

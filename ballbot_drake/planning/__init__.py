@@ -2,21 +2,23 @@
 trajectory they force, and the planners that choose them.
 
 Modules, in dependency order: checks (input checks, PlanningError), body
-(Eq. 9, Eq. 12), ball (Eq. 8 / Eq. 11 by quadrature, Eq. 14 along a plan),
-plans (the plan types), toolkit (the programs' shared parts, Eq. 10),
-nelder_mead (the paper's reference procedure), waypoints (Sec. V, Eq. 13),
-static (Sec. IV, and 3D), freeform (beyond the sech class), primitives
-(a library of free-form moves, composed).
+(Eq. 9, Eq. 12, the free-form piecewise cubic), complex_step (the
+programs' Jacobians), ball (Eq. 8 / Eq. 11 by quadrature, Eq. 14 along a
+plan), plans (the plan types), toolkit (the programs' shared parts, the
+one solve, Eq. 10), nelder_mead (the paper's reference procedure),
+waypoints (Sec. V, Eq. 13), static (Sec. IV, and 3D), freeform (beyond
+the sech class) and freeform_3d, primitives (a library of free-form
+moves, composed), maps, corridor and route (navigation on a map).
 """
 
 from ballbot_drake.planning.ball import (
     QuadratureGrid, planned_torque, solve_ball_trajectory)
 from ballbot_drake.planning.body import (
-    SechBodyTrajectory, SplineSechBodyTrajectory)
+    FreeformBodyTrajectory, SechBodyTrajectory, SplineSechBodyTrajectory)
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.freeform import (
-    FreeformBodyTrajectory, FreeformLimits, FreeformPlan, plan_freeform_move,
-    plan_freeform_move_3d)
+    FreeformLimits, FreeformPlan, plan_freeform_move)
+from ballbot_drake.planning.freeform_3d import plan_freeform_move_3d
 from ballbot_drake.planning.nelder_mead import plan_static_move_nelder_mead
 from ballbot_drake.planning.plans import (
     Plan3D, PlanarPlan, PlaneState, PlaneTrajectories, SolveInfo,

@@ -22,11 +22,13 @@ import numpy as np
 
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.model import dynamics, scalar
+from ballbot_drake.model import dynamics
 from ballbot_drake.planning.body import (
-    DEFAULT_K, default_segment_count, piecewise_polynomial_from_coefficients,
-    quintic_hermite_coefficients)
+    DEFAULT_K, default_segment_count, lean_on_segments,
+    piecewise_polynomial_from_coefficients, quintic_hermite_coefficients)
 from ballbot_drake.planning.checks import check_finite_value
+from ballbot_drake.planning.complex_step import (
+    feedforward_torque, sin_cos)
 
 
 class QuadratureGrid:
@@ -49,18 +51,25 @@ class QuadratureGrid:
         self.num_panels = num_panels
         self.nodes_per_panel = nodes_per_panel
         self.panel_width = h
-        self.s = (starts[:, None] + (x[None, :] + 1) / 2 * h).ravel()
+        #: A panel's nodes as fractions of it.
+        self.nodes = (x + 1) / 2
+        self.s = (starts[:, None] + self.nodes[None, :] * h).ravel()
         self.w = np.tile(w / 2 * h, num_panels)
-        # Within a panel (local x in [-1, 1]): C[i, j] = int_{-1}^{x_i}
-        # l_j(x) dx for the Lagrange basis l_j on the nodes, scaled to s.
-        V = np.polynomial.legendre.legvander(x, nodes_per_panel - 1)
-        lagrange = np.linalg.inv(V)  # columns: Legendre coefficients of l_j
-        C = np.empty((nodes_per_panel, nodes_per_panel))
-        for j in range(nodes_per_panel):
-            antiderivative = np.polynomial.legendre.legint(
-                lagrange[:, j], lbnd=-1)
-            C[:, j] = np.polynomial.legendre.legval(x, antiderivative)
-        self._local = C * h / 2
+        # Lagrange basis l_g on the nodes: columns of Legendre coefficients.
+        self._lagrange = np.linalg.inv(np.polynomial.legendre.legvander(
+            x, nodes_per_panel - 1))
+        self._local = self.antiderivatives(self.nodes)[0] * h
+
+    def antiderivatives(self, fractions):
+        """(C1, C2) of one panel mapped to [0, 1] at its fractions u_k:
+        C1[k, g] = int_0^{u_k} l_g and C2[k, g] = int_0^{u_k} (u_k - v)
+        l_g(v) dv for the Lagrange basis l_g on its nodes, so that for f at
+        the nodes f @ C1.T and f @ C2.T are its single and double integrals
+        from the panel's start."""
+        legendre = np.polynomial.legendre
+        x = 2 * np.asarray(fractions, dtype=float) - 1
+        return tuple(legendre.legval(x, legendre.legint(
+            self._lagrange, m, lbnd=-1)).T / 2**m for m in (1, 2))
 
     def integral(self, f):
         """int_0^1 f ds for f sampled at the nodes (last axis)."""
@@ -115,7 +124,7 @@ def ball_acceleration_on_shape(p, phi, dphi, ddphi, T):
     f = thetaddot (rad/s^2).  Scalars, arrays or (m, N) complex-step
     batches (T then an (m, 1) column)."""
     phidot, phiddot = dphi / T, ddphi / T**2
-    trig = scalar.sin_cos(phi)
+    trig = sin_cos(phi)
     return phidot, phiddot, trig, dynamics.ball_acceleration(
         p, phi, phidot, phiddot, trig)
 
@@ -142,8 +151,45 @@ def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
     acceleration there is f, with thetadot = thetadot0 + T int_0^s f
     (N m)."""
     thetadot = as_column(thetadot0) + T * grid.cumulative(f)
-    return dynamics.feedforward_torque(p, phi, phidot, phiddot, thetadot, f,
-                                       friction, velocity_scale, trig=trig)
+    return feedforward_torque(p, phi, phidot, phiddot, thetadot, f,
+                              friction, velocity_scale, trig)
+
+
+def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
+    """Eq. 8 integrated along the lean whose phi'' is linear between the
+    knot values a (..., K + 1) on segments of widths h (..., K), from
+    upright rest (body.lean_on_segments), by Gauss-Legendre quadrature on
+    each segment: theta and thetadot at the knots (..., K + 1) and at the
+    ``fractions`` (S,) of every segment (..., K, S)."""
+    rule = quadrature_grid(1, 8)
+    phi, dphi, ddphi = lean_on_segments(a, h, rule.nodes)
+    f = dynamics.ball_acceleration(p, phi, dphi, ddphi, sin_cos(phi))
+    H = h[..., None]
+    zero = np.zeros(a.shape[:-1] + (1,), dtype=f.dtype)
+    thetadot = thetadot0 + np.concatenate(
+        [zero, np.cumsum(h * (f @ rule.w), -1)], -1)
+    dtheta = thetadot[..., :-1] * h + h**2 * (f @ (rule.w
+                                                   * (1 - rule.nodes)))
+    theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
+    C1, C2 = rule.antiderivatives(fractions)
+    theta_s = (theta[..., :-1, None] + thetadot[..., :-1, None] * fractions
+               * H + H**2 * (f @ C2.T))
+    thetadot_s = thetadot[..., :-1, None] + H * (f @ C1.T)
+    return theta, thetadot, theta_s, thetadot_s
+
+
+def quintic_ball_trajectory(times, theta, thetadot, thetaddot):
+    """[theta; thetadot] as a 2x1 PiecewisePolynomial: theta the quintic
+    Hermite interpolant of theta, thetadot, thetaddot at ``times``
+    (body.quintic_hermite_coefficients), thetadot its derivative.  Returns
+    (it, theta's coefficients, thetadot's), per segment in ascending
+    powers."""
+    c = quintic_hermite_coefficients(times, theta[None], thetadot[None],
+                                     thetaddot[None])[0]
+    dc = np.zeros_like(c)
+    dc[:, :-1] = c[:, 1:] * np.arange(1, c.shape[1])
+    return (piecewise_polynomial_from_coefficients(times, np.stack([c, dc])),
+            c, dc)
 
 
 def _ball_at_breaks(p, body_trajectory, theta0, thetadot0, grid,
@@ -176,22 +222,17 @@ def ball_quintic(parameters, body_trajectory, theta0, thetadot0,
     k = getattr(body_trajectory, "k", DEFAULT_K)
     if num_segments is None:
         num_segments = default_segment_count(k)
-        pieces = getattr(body_trajectory, "num_segments", None)
-        if pieces:
+        if getattr(body_trajectory, "uniform", False):
             # Align the quadrature with the trajectory's own breaks.
+            pieces = body_trajectory.accelerations.size - 1
             num_segments = pieces * int(np.ceil(num_segments / pieces))
     grid = quadrature_grid(num_segments, nodes_per_segment)
     s_breaks, theta, thetadot, thetaddot = _ball_at_breaks(
         parameters, body_trajectory, theta0, thetadot0, grid,
         nodes_per_segment)
     breaks = body_trajectory.t0 + body_trajectory.duration * s_breaks
-    c = quintic_hermite_coefficients(breaks, theta[None], thetadot[None],
-                                     thetaddot[None])[0]
-    # Row 1 is the derivative of row 0: [theta; thetadot].
-    dc = np.zeros_like(c)
-    dc[:, :-1] = c[:, 1:] * np.arange(1, c.shape[1])
-    trajectory = piecewise_polynomial_from_coefficients(breaks,
-                                                        np.stack([c, dc]))
+    trajectory, c, dc = quintic_ball_trajectory(breaks, theta, thetadot,
+                                                thetaddot)
     return trajectory, breaks, c, dc
 
 

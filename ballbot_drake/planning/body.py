@@ -181,6 +181,102 @@ class SplineSechBodyTrajectory(BodyTrajectory):
                 f"phidotf={self.phidotf!r}, k={self.k!r})")
 
 
+def knot_states(a, h, phi0=0.0, phidot0=0.0):
+    """phi and phidot at the K + 1 knots of the lean whose phi'' is linear
+    between the knot values a (..., K + 1) on segments of widths h
+    (..., K), from phi0 and phidot0."""
+    dv = h * (a[..., :-1] + a[..., 1:]) / 2
+    zero = np.zeros(a.shape[:-1] + (1,), dtype=np.result_type(a, h))
+    phidot = phidot0 + np.concatenate([zero, np.cumsum(dv, -1)], -1)
+    dp = phidot[..., :-1] * h + h**2 * (2 * a[..., :-1] + a[..., 1:]) / 6
+    phi = phi0 + np.concatenate([zero, np.cumsum(dp, -1)], -1)
+    return phi, phidot
+
+
+def lean_at(a, h, segment, tau, phi0=0.0, phidot0=0.0):
+    """(phi, phidot, phiddot) of that lean (knot_states) at the times tau
+    (..., P) after the starts of the segments ``segment`` (P,): an exact
+    cubic on each segment."""
+    phi_k, dphi_k = knot_states(a, h, phi0, phidot0)
+    a0 = a[..., segment]
+    slope = (a[..., segment + 1] - a0) / h[..., segment]
+    return (phi_k[..., segment] + dphi_k[..., segment] * tau
+            + a0 * tau**2 / 2 + slope * tau**3 / 6,
+            dphi_k[..., segment] + a0 * tau + slope * tau**2 / 2,
+            a0 + slope * tau)
+
+
+def lean_on_segments(a, h, s, phi0=0.0, phidot0=0.0):
+    """lean_at at the fractions s (S,) of every segment: arrays
+    (..., K, S)."""
+    K = h.shape[-1]
+    segment = np.repeat(np.arange(K), len(s))
+    tau = h[..., segment] * np.tile(s, K)
+    return tuple(v.reshape(v.shape[:-1] + (K, len(s)))
+                 for v in lean_at(a, h, segment, tau, phi0, phidot0))
+
+
+def freeform_shape(accelerations, T, s, phi0, phidot0, knots=None):
+    """phi, dphi/ds, d2phi/ds2 at s in [0, 1] of the move of duration T
+    whose phi'' (rad/s^2) is linear between the knot ``accelerations``
+    (last axis, N + 1 values; rows of a batch with T an (m, 1) column) at
+    the fractions ``knots`` of the move (default uniform), from phi0 and
+    phidot0 (rad/s)."""
+    N = accelerations.shape[-1] - 1
+    knots = np.linspace(0.0, 1.0, N + 1) if knots is None else knots
+    segment = np.clip(np.searchsorted(knots, s, side="right") - 1, 0, N - 1)
+    h = np.diff(knots) * np.asarray(T)
+    phi, phidot, phiddot = lean_at(accelerations, h, segment,
+                                   (s - knots[segment]) * T, phi0, phidot0)
+    return phi, phidot * T, phiddot * T**2
+
+
+class FreeformBodyTrajectory(BodyTrajectory):
+    """phi(t) on [t0, tf] with phi'' linear between the knot accelerations
+    ``accelerations`` (rad/s^2, N + 1 values) at the times ``breaks``
+    (N + 1 increasing, from t0 to tf; default uniform), phi(t0) = phi0 and
+    phidot(t0) = phidot0: an exact piecewise cubic, the free-form and
+    corridor planners' body trajectory.  Same interface as the sech
+    trajectories (evaluate, shape, value, derivative,
+    to_piecewise_polynomial)."""
+
+    def __init__(self, accelerations, tf, t0=0.0, phi0=0.0, phidot0=0.0,
+                 breaks=None):
+        self.accelerations = np.asarray(accelerations, dtype=float)
+        if self.accelerations.ndim != 1 or self.accelerations.size < 2:
+            raise ValueError("accelerations must be N + 1 >= 2 knot values")
+        _check_finite(tf=tf, t0=t0, phi0=phi0, phidot0=phidot0)
+        if not np.all(np.isfinite(self.accelerations)):
+            raise ValueError("accelerations must be finite")
+        _check_times(t0, tf)
+        self.t0, self.tf = float(t0), float(tf)
+        self.phi0, self.phidot0 = float(phi0), float(phidot0)
+        N = self.accelerations.size - 1
+        self.breaks = (np.linspace(self.t0, self.tf, N + 1) if breaks is None
+                       else np.asarray(breaks, dtype=float))
+        if self.breaks.shape != (N + 1,) or not (
+                self.breaks[0] == self.t0 and self.breaks[-1] == self.tf
+                and np.all(np.diff(self.breaks) > 0)):
+            raise ValueError(f"breaks must be {N + 1} increasing times from "
+                             f"t0 to tf, got {breaks!r}")
+        self.knots = (self.breaks - self.t0) / self.duration
+        self.uniform = breaks is None
+
+    def _shape(self, s):
+        s = np.clip(np.real(np.asarray(s, dtype=float)), 0.0, 1.0)
+        return freeform_shape(self.accelerations, self.duration, s,
+                              self.phi0, self.phidot0, self.knots)
+
+    def to_piecewise_polynomial(self, num_segments=None):
+        """The exact piecewise cubic as a Drake PiecewisePolynomial."""
+        a, h = self.accelerations, np.diff(self.breaks)
+        phi, phidot = knot_states(a, h, self.phi0, self.phidot0)
+        coefficients = np.stack([phi[:-1], phidot[:-1], a[:-1] / 2,
+                                 np.diff(a) / h / 6], axis=-1)[None]
+        return piecewise_polynomial_from_coefficients(self.breaks,
+                                                      coefficients)
+
+
 def spline_sech_shape(s, a1, a2, T, phi0, phidot0, phif, phidotf,
                       k=DEFAULT_K):
     """Eq. 12, the one place it is written: (phi, dphi/ds, d2phi/ds2) on

@@ -17,10 +17,12 @@ per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
 nodes, and the ball centre r (theta + phi) of phase j inside region j at
 four points per segment (a phase's end knot in both its regions).  After
 solving, every bound is checked on a dense grid; a bound exceeded there
-is tightened and the problem solved again from the plan.
+is tightened and the problem solved again from the plan, all within one
+time and iteration budget.
 
-The lean profiles, the quadrature and the complex-step Jacobians are in
-ballbot_drake.planning.knots.
+The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
+the quadrature ball.ball_on_segments, the Jacobians
+complex_step.SmoothFunction's and the solve toolkit.solve.
 """
 
 import dataclasses
@@ -28,23 +30,31 @@ import time
 
 import numpy as np
 
-from pydrake.solvers import (
-    IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions)
+from pydrake.solvers import MathematicalProgram
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.model import BallbotParameters, PLANES, dynamics, scalar
-from ballbot_drake.planning.ball import planned_torque
-from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.planning.ball import (
+    ball_on_segments, planned_torque, quintic_ball_trajectory)
+from ballbot_drake.planning.body import (
+    FreeformBodyTrajectory, knot_states, lean_on_segments)
+from ballbot_drake.planning.checks import (
+    MAX_DURATION, PlanningError, check_positive)
+from ballbot_drake.planning.complex_step import (
+    SmoothFunction, feedforward_torque, sin_cos)
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.static import plan_static_move
-from ballbot_drake.planning.knots import (
-    ComplexStepFunction, PiecewiseCubicLean, SegmentQuadrature,
-    ball_on_segments, knot_states, lean_on_segments,
-    quintic_ball_trajectory)
+from ballbot_drake.planning.toolkit import SolveBudget, solve
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+
+#: The default time budget (s, wall clock) of a corridor plan's solves.
+DEFAULT_SOLVE_TIME_S = 600.0
+
+#: The default iteration limit of each solve (SNOPT major, IPOPT).
+MAX_ITERATIONS = 3000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,7 +101,6 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
                          with_torque, friction):
     """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
     rate^2 (deg units), torque^2 (optional)] and the row counts."""
-    quad = SegmentQuadrature(SAMPLES)
     r = p.r
 
     def F(Z):
@@ -99,8 +108,8 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
         terminal, positions, knots, lean, rate, torque = [], [], [], [], \
             [], []
         for a, x0, xf in ((ax, start[0], goal[0]), (ay, start[1], goal[1])):
-            theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
-                p, a, h, x0 / r, quad)
+            theta, thetadot, theta_s, thetadot_s = ball_on_segments(
+                p, a, h, x0 / r, SAMPLES)
             phi_k, dphi_k = knot_states(a, h)
             phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
             terminal += [phi_k[:, -1], dphi_k[:, -1],
@@ -110,11 +119,11 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
             lean.append(phi / DEG)
             rate.append(dphi / DEG)
             if with_torque:
-                trig = (scalar.sin(phi), scalar.cos(phi))
+                trig = sin_cos(phi)
                 f = dynamics.ball_acceleration(p, phi, dphi, ddphi, trig)
-                torque.append(dynamics.feedforward_torque(
+                torque.append(feedforward_torque(
                     p, phi, dphi, ddphi, thetadot_s, f, friction,
-                    trig=trig))
+                    dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
         rows = [np.stack(terminal, axis=1)]
         for j, point in via:
             e = layout.phase_end[j]
@@ -138,43 +147,14 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
     return F
 
 
-def _solve(prog, guess, method):
-    """Solves with SNOPT (IPOPT from where it stopped if it fails, or
-    IPOPT alone); returns (result, status)."""
-    solvers = {"snopt": SnoptSolver(), "ipopt": IpoptSolver()}
-    order = ["snopt", "ipopt"] if method == "snopt" else ["ipopt"]
-    status = []
-    for name in order:
-        solver = solvers[name]
-        if not solver.available():
-            status.append(f"{name} unavailable")
-            continue
-        options = SolverOptions()
-        sid = solver.solver_id()
-        if name == "snopt":
-            options.SetOption(sid, "Major feasibility tolerance", 1e-10)
-            options.SetOption(sid, "Major optimality tolerance", 1e-6)
-            options.SetOption(sid, "Verify level", -1)
-            options.SetOption(sid, "Major iterations limit", 3000)
-        else:
-            options.SetOption(sid, "tol", 1e-8)
-            options.SetOption(sid, "constr_viol_tol", 1e-10)
-            options.SetOption(sid, "print_level", 0)
-        result = solver.Solve(prog, guess, options)
-        status.append(f"{name}: {result.get_solution_result()}")
-        if result.is_success():
-            return result, "; ".join(status)
-        guess = result.GetSolution()
-    return result, "; ".join(status)
-
-
 def _program(p, layout, regions, margins, bounds, start, goal, via,
-             limits, friction, tf_bounds):
-    """The MathematicalProgram of one solve; returns (prog, z)."""
+             limits, friction, tf_bounds, budget):
+    """The MathematicalProgram of one solve; returns (prog, z); its
+    evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
     F = _constraint_function(p, layout, regions, margins, start, goal, via,
                              with_torque, friction)
-    function = ComplexStepFunction(F)
+    function = SmoothFunction(F, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
     K, M = layout.K, layout.M
@@ -208,7 +188,8 @@ def _program(p, layout, regions, margins, bounds, start, goal, via,
 
 @dataclasses.dataclass(frozen=True)
 class CorridorPlan:
-    """A corridor plan: per plane the body trajectory (PiecewiseCubicLean)
+    """A corridor plan: per plane the body trajectory
+    (FreeformBodyTrajectory)
     and the ball [theta_p; thetadot_p] (2x1 PiecewisePolynomial), the
     regions of the phases and the phase end times (s), the limits and
     the dense-grid results: worst_violation (lean deg, rate deg/s,
@@ -279,24 +260,24 @@ def _build_plan(p, layout, z, regions, start, friction, limits):
     """Trajectories of a solution z: the exact cubic bodies and the balls
     as quintic Hermite interpolants of theta, thetadot, thetaddot at the
     sample points (exact there, from the aligned quadrature)."""
-    quad = SegmentQuadrature(SAMPLES)
     ax, ay, T, h = layout.unpack(z[None])
     breaks = np.concatenate([[0.0], np.cumsum(h[0])])
     bodies, balls = {}, {}
     for plane, a, x0 in (("x", ax, start[0]), ("y", ay, start[1])):
-        theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
-            p, a, h, x0 / p.r, quad)
+        theta, thetadot, theta_s, thetadot_s = ball_on_segments(
+            p, a, h, x0 / p.r, SAMPLES)
         phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
         f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
         fk = dynamics.ball_acceleration(p, *(v[0, -1:] for v in (
             knot_states(a, h)[0], knot_states(a, h)[1], a)))
         times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
         times = np.concatenate([times, [breaks[-1]]])
-        bodies[plane] = PiecewiseCubicLean(breaks, a[0])
+        bodies[plane] = FreeformBodyTrajectory(a[0], breaks[-1],
+                                               breaks=breaks)
         balls[plane] = quintic_ball_trajectory(
             times, np.append(theta_s[0].ravel(), theta[0, -1]),
             np.append(thetadot_s[0].ravel(), thetadot[0, -1]),
-            np.append(f[0].ravel(), fk))
+            np.append(f[0].ravel(), fk))[0]
     return bodies, balls, np.cumsum(T[0])
 
 
@@ -362,7 +343,9 @@ def _initial_guess(p, layout, waypoints, limits, friction):
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                        limits=None, via=(), friction="coulomb",
                        segments_per_metre=4.0, min_segments=4,
-                       tf_bounds=(0.1, 300.0), method="snopt"):
+                       tf_bounds=(0.1, 300.0), method="snopt",
+                       max_solve_time_s=DEFAULT_SOLVE_TIME_S,
+                       max_iterations=MAX_ITERATIONS):
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
@@ -370,12 +353,18 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     and set each phase's segment count).  ``via``: (phase j, (x, y))
     pairs, the ball centre at the end of phase j.  Phase j has
     ceil(segments_per_metre * its leg's length) segments, at least
-    min_segments and at most 16.  Returns a
-    CorridorPlan; raises ValueError for bad input and PlanningError if
-    no plan satisfies every bound on the dense grid."""
+    min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
+    ``max_iterations`` (SNOPT's major, IPOPT's) bound all its solves.
+    Returns a CorridorPlan; raises ValueError for bad input and
+    PlanningError if no plan satisfies every bound on the dense grid or
+    the budget is spent."""
     p = BallbotParameters() if parameters is None else parameters
     limits = limits or CorridorLimits()
     limits.check()
+    check_positive("max_solve_time_s", max_solve_time_s, allow_none=False,
+                   limit=MAX_DURATION)
+    budget = SolveBudget(max_solve_time_s, max_iterations,
+                         what="the corridor plan")
     dynamics.check_friction_model(friction)
     waypoints = np.asarray(waypoints, dtype=float)
     M = len(regions)
@@ -398,8 +387,10 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     began = time.perf_counter()
     for _ in range(5):
         prog, z = _program(p, layout, regions, margins, bounds, start, goal,
-                           via, limits, friction, tf_bounds)
-        result, status = _solve(prog, guess, method)
+                           via, limits, friction, tf_bounds, budget)
+        result, _, status = solve(prog, method, guess, 1e-10, 1e-6, budget,
+                                  ipopt_tolerance=1e-8, ipopt_after="failure")
+        status = f"{method}: {status}"
         if not result.is_success():
             raise PlanningError(
                 f"no corridor plan through {M} regions from "
@@ -431,6 +422,7 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
             exceeded = True
         if not exceeded:
             break
+        budget.check("tightening its bounds")
         guess = zs
     else:
         raise PlanningError(

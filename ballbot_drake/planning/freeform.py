@@ -21,10 +21,9 @@ from pydrake.solvers import MathematicalProgram
 from ballbot_drake.model import (
     BallbotParameters, PAPER_MAX_LEAN, dynamics)
 from ballbot_drake.planning.ball import (
-    QuadratureGrid, ball_acceleration_on_shape, planned_torque,
+    ball_acceleration_on_shape, planned_torque, quadrature_grid,
     terminal_ball_state, torque_on_grid)
-from ballbot_drake.planning.body import (
-    BodyTrajectory, piecewise_polynomial_from_coefficients)
+from ballbot_drake.planning.body import FreeformBodyTrajectory, freeform_shape
 from ballbot_drake.planning.checks import (
     MAX_ANGLE, MAX_DURATION, MAX_TORQUE, PlanningError,
     check_finite_value, check_lean, check_positive, check_terminal,
@@ -32,94 +31,11 @@ from ballbot_drake.planning.checks import (
 from ballbot_drake.planning.plans import (
     PlanarPlan, PlaneResult, PlaneState, SolveInfo, make_planar_plan)
 from ballbot_drake.planning.static import plan_static_move
+from ballbot_drake.planning.complex_step import SmoothFunction
 from ballbot_drake.planning.toolkit import (
-    PEAKS, SmoothFunction, SolveBudget, peak_rows, solve)
+    PEAKS, SolveBudget, peak_rows, solve)
 
 _DEG = np.pi / 180.0
-
-
-def _piecewise_linear_integrals(u, s, N):
-    """For u (.., N+1) knot values of a piecewise-linear function on
-    [0, 1] with N uniform segments, returns (f(s), F1(s), F2(s)) with F1 =
-    int_0^s f and F2 = int_0^s F1, evaluated at the points s (shape (L,)),
-    for each leading row of u (shape (..., L))."""
-    h = 1.0 / N
-    i = np.minimum((np.asarray(s) / h).astype(int), N - 1)
-    local = np.asarray(s) - i * h
-    u0, u1 = u[..., :-1], u[..., 1:]
-    slope = (u1 - u0) / h
-    # Per-segment end values of the integrals.
-    seg_f1 = (u0 + u1) / 2 * h
-    seg_f2_local = u0 * h**2 / 2 + slope * h**3 / 6
-    F1_start = np.concatenate([np.zeros(u.shape[:-1] + (1,)),
-                               np.cumsum(seg_f1, axis=-1)], axis=-1)[..., :-1]
-    F2_start = np.zeros_like(F1_start)
-    acc = np.zeros(u.shape[:-1])
-    for k in range(1, N):
-        acc = acc + F1_start[..., k - 1] * h + seg_f2_local[..., k - 1]
-        F2_start[..., k] = acc
-    a0, sl = u0[..., i], slope[..., i]
-    f = a0 + sl * local
-    F1 = F1_start[..., i] + a0 * local + sl * local**2 / 2
-    F2 = (F2_start[..., i] + F1_start[..., i] * local + a0 * local**2 / 2
-          + sl * local**3 / 6)
-    return f, F1, F2
-
-
-def freeform_shape(accelerations, T, s, phi0, phidot0):
-    """phi, dphi/ds, d2phi/ds2 at s of the profile whose phi'' (rad/s^2)
-    is piecewise linear through the knot ``accelerations`` (last axis,
-    N + 1 values; rows of a batch with T an (m, 1) column), from phi0 and
-    phidot0."""
-    N = accelerations.shape[-1] - 1
-    f, F1, F2 = _piecewise_linear_integrals(T**2 * accelerations, s, N)
-    return phi0 + phidot0 * T * s + F2, phidot0 * T + F1, f
-
-
-class FreeformBodyTrajectory(BodyTrajectory):
-    """phi(t) on [t0, tf] with phi'' piecewise linear through the knot
-    accelerations ``accelerations`` (rad/s^2, N + 1 values at uniform
-    knots), phi(t0) = phi0 and phidot(t0) = phidot0: an exact piecewise
-    cubic.  Same interface as the sech trajectories (evaluate, shape,
-    value, derivative, to_piecewise_polynomial)."""
-
-    def __init__(self, accelerations, tf, t0=0.0, phi0=0.0, phidot0=0.0):
-        self.accelerations = np.asarray(accelerations, dtype=float)
-        if self.accelerations.ndim != 1 or self.accelerations.size < 2:
-            raise ValueError("accelerations must be N + 1 >= 2 knot values")
-        for name, value in (("tf", tf), ("t0", t0), ("phi0", phi0),
-                            ("phidot0", phidot0)):
-            if not np.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}")
-        if not np.all(np.isfinite(self.accelerations)):
-            raise ValueError("accelerations must be finite")
-        if not tf > t0:
-            raise ValueError(f"the move needs tf > t0, got t0 = {t0!r}, "
-                             f"tf = {tf!r}")
-        self.t0, self.tf = float(t0), float(tf)
-        self.phi0, self.phidot0 = float(phi0), float(phidot0)
-
-    @property
-    def num_segments(self):
-        return self.accelerations.size - 1
-
-    def _shape(self, s):
-        s = np.clip(np.real(np.asarray(s, dtype=float)), 0.0, 1.0)
-        return freeform_shape(self.accelerations, self.duration, s,
-                              self.phi0, self.phidot0)
-
-    def to_piecewise_polynomial(self, num_segments=None):
-        """The exact piecewise cubic as a Drake PiecewisePolynomial."""
-        N = self.num_segments
-        T = self.duration
-        h = T / N
-        breaks = self.t0 + h * np.arange(N + 1)
-        phi, phidot, _ = self.evaluate(breaks[:-1])
-        a = self.accelerations
-        slope = (a[1:] - a[:-1]) / h
-        coefficients = np.stack([phi, phidot, a[:-1] / 2, slope / 6],
-                                axis=-1)[None]
-        return piecewise_polynomial_from_coefficients(breaks, coefficients)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,7 +106,7 @@ class _FreeformRows:
         self.p, self.start, self.goal, self.N = p, start, goal, N
         self.friction, self.velocity_scale = friction, velocity_scale
         self.with_torque = with_torque
-        self.grid = QuadratureGrid(N * 4, 8)
+        self.grid = quadrature_grid(N * 4, 8)
         # Lean and rate rows: 4 points per segment (the post-solve dense
         # check tightens the bounds if the cubic pieces bulge between
         # them).
@@ -300,8 +216,6 @@ def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
     result, elapsed, status = solve(prog, method, guess,
                                     feasibility_tolerance, budget=budget)
     evaluations = function.evaluations
-    if not result.is_success():
-        budget.check(f"{method}: {status}")
     if not result.is_success() and other is not None:
         first = status
         method, other = other, None
@@ -312,8 +226,6 @@ def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
         elapsed += spent
         evaluations += function.evaluations
         status = f"{first}; then {method}: {status}"
-        if not result.is_success():
-            budget.check(status)
     return result, elapsed, status, evaluations, z, method, other
 
 
@@ -450,7 +362,3 @@ def _initial_guess(p, start, theta_target, max_lean, N, tf_bounds,
     T = float(np.clip(10.0, *tf_bounds))
     return np.concatenate([np.zeros(N + 1), [T]])
 
-
-# The 3D move lives in freeform_3d (it imports this module's names).
-from ballbot_drake.planning.freeform_3d import (  # noqa: E402,F401
-    plan_freeform_move_3d)

@@ -10,8 +10,9 @@ from ballbot_drake.model import BallbotParameters, PLANES
 from ballbot_drake.planning.ball import solve_ball_trajectory
 from ballbot_drake.planning.checks import (
     PlanningError, check_terminal, floor_move)
-from ballbot_drake.planning.freeform import (
-    FreeformBodyTrajectory, freeform_shape, plan_freeform_move)
+from ballbot_drake.planning.body import (
+    FreeformBodyTrajectory, freeform_shape)
+from ballbot_drake.planning.freeform import plan_freeform_move
 from ballbot_drake.planning.plans import (
     Plan3D, PlaneState, plane_plan_from_floor)
 

@@ -21,10 +21,10 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics
-from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning.ball import solve_ball_trajectory
-from ballbot_drake.planning.freeform import (
-    FreeformBodyTrajectory, plan_freeform_move)
+from ballbot_drake.planning.body import FreeformBodyTrajectory
+from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.planning.freeform import plan_freeform_move
 from ballbot_drake.planning.plans import (
     PlaneState, PlaneTrajectories, make_planar_plan)
 
@@ -61,18 +61,30 @@ class Primitive:
                                       t0 + self.duration, t0=t0)
 
 
-def _plan_primitive(args):
-    distance, max_lean, values = args[:3]
-    kind, speed = (args[3], args[4]) if len(args) > 3 else ("static", 0.0)
+def _describe(job):
+    distance, max_lean, _, kind, speed = job
+    through = f" at {speed:g} m/s" if kind != "static" else ""
+    return (f"the {kind} primitive of {distance:g} m under "
+            f"{np.degrees(max_lean):g} deg{through}")
+
+
+def _plan_primitive(job):
+    """The Primitive of one job (distance, max_lean, parameter vector,
+    kind, speed); PlanningError naming the job if it cannot be planned."""
+    distance, max_lean, values, kind, speed = job
     p = BallbotParameters.from_vector(values)
-    if kind == "decelerate":
-        plan = plan_freeform_move(
-            p, start=PlaneState(thetadot=speed / p.r),
-            theta_target=distance / p.r, max_lean=max_lean)
-    else:
-        plan = plan_freeform_move(
-            p, 0.0, distance / p.r, max_lean=max_lean,
-            thetadot_target=speed / p.r if kind == "accelerate" else 0.0)
+    try:
+        if kind == "decelerate":
+            plan = plan_freeform_move(
+                p, start=PlaneState(thetadot=speed / p.r),
+                theta_target=distance / p.r, max_lean=max_lean)
+        else:
+            plan = plan_freeform_move(
+                p, 0.0, distance / p.r, max_lean=max_lean,
+                thetadot_target=speed / p.r if kind == "accelerate"
+                else 0.0)
+    except (PlanningError, ValueError) as e:
+        raise PlanningError(f"{_describe(job)}: {e}") from e
     return Primitive(distance=distance, max_lean=max_lean,
                      duration=float(plan.tf - plan.t0),
                      accelerations=tuple(float(a) for a in
@@ -258,16 +270,20 @@ def check_primitive_terminal(parameters, primitive, where,
 
 def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
                      leans_deg=(0.5, 1.0, 2.0), through_distances=(),
-                     through_speeds=(), parameters=None, workers=1,
-                     scheduler=None, progress=None):
+                     through_speeds=(), parameters=None, map=map):
     """Plans every static (distance, lean limit) primitive and every
     through (accelerate and decelerate) primitive over through_distances x
-    through_speeds (m/s) x lean limits, on ``workers`` local processes or
-    a Dask cluster (``scheduler``: address or Client).
-    Returns (PrimitiveLibrary, seconds)."""
+    through_speeds (m/s) x lean limits, as ``map(function, jobs)`` (the
+    builtin map: in this process; e.g. a partial of
+    ballbot_drake.parallel.ordered_map: on processes or a Dask cluster).
+    Returns (PrimitiveLibrary, seconds).  A primitive that cannot be
+    planned raises PlanningError naming it (with the builtin map its
+    exception is the cause); a map that returns something else than a
+    Primitive in a job's place (a failure record) raises PlanningError
+    naming every failed job and what the map returned for it."""
     p = parameters or BallbotParameters()
     values = tuple(p.to_vector())
-    jobs = [(float(d), float(np.radians(lean)), values)
+    jobs = [(float(d), float(np.radians(lean)), values, "static", 0.0)
             for d in distances for lean in leans_deg]
     jobs += [(float(d), float(np.radians(lean)), values, kind, float(v))
              for kind in ("accelerate", "decelerate")
@@ -275,15 +291,20 @@ def generate_library(*, distances=(0.5, 1.0, 2.0, 3.0, 4.0),
              for lean in leans_deg]
     for job in jobs:
         d, lean = job[0], job[1]
-        if len(job) > 3 and not (np.isfinite(job[4]) and job[4] > 0):
+        if job[3] != "static" and not (np.isfinite(job[4]) and job[4] > 0):
             raise ValueError(f"through speeds must be > 0, got {job[4]!r}")
         if not (np.isfinite(d) and d > 0 and np.isfinite(lean) and
                 lean > 0):
             raise ValueError(f"distances and leans must be > 0, got "
                              f"{d!r} m, {np.degrees(lean)!r} deg")
     start = time.perf_counter()
-    results = ordered_map(_plan_primitive, jobs, workers=workers,
-                          scheduler=scheduler, progress=progress)
+    results = list(map(_plan_primitive, jobs))
+    failed = [f"{_describe(job)}: {getattr(result, 'reason', result)}"
+              for job, result in zip(jobs, results)
+              if not isinstance(result, Primitive)]
+    if failed:
+        raise PlanningError(f"{len(failed)} of {len(jobs)} primitives "
+                            f"failed: " + "; ".join(failed))
     return (PrimitiveLibrary(parameters=p, primitives=tuple(results)),
             time.perf_counter() - start)
 

@@ -23,7 +23,8 @@ from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
 from pydrake.planning import GcsTrajectoryOptimization
 
 from ballbot_drake.planning.checks import PlanningError
-from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
+from ballbot_drake.planning.corridor import (
+    DEFAULT_SOLVE_TIME_S, CorridorPlan, plan_corridor_move)
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
 
@@ -156,15 +157,19 @@ class NavigationPlan:
 
 
 def plan_navigation(free_map, start, goal, *, limits=None,
-                    friction="coulomb", parameters=None):
+                    friction="coulomb", parameters=None,
+                    max_solve_time_s=DEFAULT_SOLVE_TIME_S):
     """Route (GCS over the map's shrunken regions) and minimum-time
     corridor plan from start to goal (x, y in m) on ``free_map`` (a
-    maps.FreeSpaceMap).  Raises maps.MapError for an unusable map, start
-    or goal, PlanningError when no plan is found."""
+    maps.FreeSpaceMap), the corridor plan's solves within
+    ``max_solve_time_s`` (s).  Raises maps.MapError for an unusable map,
+    start or goal, PlanningError when no plan is found or the budget is
+    spent."""
     began = time.perf_counter()
     route = plan_route(free_map, start, goal)
     plan = plan_corridor_move(parameters, route.regions, route.waypoints,
-                              limits=limits, friction=friction)
+                              limits=limits, friction=friction,
+                              max_solve_time_s=max_solve_time_s)
     elapsed = time.perf_counter() - began
     clearance = float(np.min(free_map.wall_clearance(
         plan.floor_path(plan.dense_times()).T)))

@@ -19,9 +19,10 @@ from ballbot_drake.planning.nelder_mead import plan_static_move_nelder_mead
 from ballbot_drake.planning.plans import (
     Plan3D, PlaneState, SolveInfo, StaticPlan, make_planar_plan,
     plane_plan_from_floor)
+from ballbot_drake.planning.complex_step import SmoothFunction
 from ballbot_drake.planning.toolkit import (
-    METHODS, PEAKS, PlaneModel, SmoothFunction, peak_rows, penalty_cost,
-    solve, static_guess)
+    METHODS, PEAKS, PlaneModel, peak_rows, penalty_cost, solve,
+    static_guess)
 from ballbot_drake.planning.waypoints import plan_general_move
 
 OBJECTIVES = ("min_time", "penalty")

@@ -1,9 +1,11 @@
 """The shared program toolkit of the MathematicalProgram planners
-(static, waypoints, freeform): the batched shape basis and plane model
-(terminal state, lean and torque at the quadrature nodes as closed-form
-functions of the trajectory parameters), smooth stand-ins for peaks, the
-complex-step Jacobian wrapper, the solver set-up with its fallback, the
-paper's Eq. 10 cost and the small-angle initial guess.
+(static, waypoints, freeform, corridor): the batched shape basis and plane
+model (terminal state, lean and torque at the quadrature nodes as
+closed-form functions of the trajectory parameters), smooth stand-ins for
+peaks, the one solve every planner calls (solver set-up, silencing, time
+and iteration budget, fallback), the paper's Eq. 10 cost and the
+small-angle initial guess.  The complex-step Jacobians are in
+planning.complex_step.
 """
 
 import contextlib
@@ -11,12 +13,11 @@ import functools
 import logging
 import os
 import sys
+import threading
 import time
 
 import numpy as np
 
-from pydrake.autodiffutils import (
-    ExtractGradient, ExtractValue, InitializeAutoDiff)
 from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
 
 from ballbot_drake.model import dynamics
@@ -240,162 +241,8 @@ def sparse_peak_rows(first_row, values_at, count):
     return out
 
 
-class SmoothFunction:
-    """y = F(z) with its Jacobian by the complex step, cached on z, wrapped
-    for MathematicalProgram (float or AutoDiffXd arguments).
-
-    F is batched: it takes Z of shape (m, n) (m parameter vectors, complex)
-    and returns (m, rows); the n complex-step perturbations are one batch.
-    """
-
-    _H = 1e-30
-
-    def __init__(self, F, budget=None):
-        self._F = F
-        self._key = None
-        self.evaluations = 0
-        #: A SolveBudget: once spent, an evaluation raises (the solvers
-        #: whose own time limit is not honoured stop there).
-        self.budget = budget
-
-    def value_and_jacobian(self, z):
-        z = np.asarray(z, dtype=float)
-        key = z.tobytes()
-        if key != self._key:
-            if self.budget is not None and self.budget.is_spent():
-                raise PlanningError("time budget spent")
-            self.evaluations += 1
-            # Row 0: the point itself (real arithmetic in complex dtype);
-            # rows 1..n: the complex-step perturbations.
-            Z = np.vstack([z[None, :], z[None, :]
-                           + 1j * self._H * np.eye(z.size)])
-            Y = np.asarray(self._F(Z))
-            self._key = key
-            self._y = Y[0].real.copy()
-            Y = Y[1:]
-            self._J = (Y.imag / self._H).T.copy()
-        return self._y, self._J
-
-    def view(self, rows):
-        """A callable for prog.AddConstraint / AddCost on some rows."""
-        def function(z):
-            if z.dtype == object:
-                value = ExtractValue(z).ravel()
-                gradient = ExtractGradient(z)
-                y, J = self.value_and_jacobian(value)
-                return InitializeAutoDiff(y[rows], J[rows] @ gradient).ravel()
-            return self.value_and_jacobian(z)[0][rows]
-        return function
-
-
-def _solver_with_options(method, feasibility_tolerance,
-                         optimality_tolerance, time_limit=None,
-                         max_iterations=None):
-    """The solver and its options; ``time_limit`` (s) and
-    ``max_iterations`` (None: the solver's defaults) bound its run."""
-    if method == "snopt":
-        solver = SnoptSolver()
-        options = SolverOptions()
-        sid = solver.solver_id()
-        options.SetOption(sid, "Major feasibility tolerance",
-                          feasibility_tolerance)
-        options.SetOption(sid, "Major optimality tolerance",
-                          optimality_tolerance)
-        options.SetOption(sid, "Minor feasibility tolerance",
-                          feasibility_tolerance)
-        # SNOPT's derivative line search stalls (info 41) once the
-        # terminal residual is at round-off; the non-derivative one does not.
-        options.SetOption(sid, "Nonderivative linesearch", 0)
-        # No gradient check at the start (it costs an evaluation; the
-        # complex-step Jacobians are tested against central differences).
-        options.SetOption(sid, "Verify level", -1)
-        if time_limit is not None:
-            options.SetOption(sid, "Time limit", float(time_limit))
-        if max_iterations is not None:
-            options.SetOption(sid, "Major iterations limit",
-                              int(max_iterations))
-    elif method == "ipopt":
-        solver = IpoptSolver()
-        options = SolverOptions()
-        sid = solver.solver_id()
-        options.SetOption(sid, "tol", 1e-10)
-        options.SetOption(sid, "constr_viol_tol", feasibility_tolerance)
-        options.SetOption(sid, "print_level", 0)
-        if time_limit is not None:
-            options.SetOption(sid, "max_cpu_time", float(time_limit))
-            options.SetOption(sid, "max_wall_time", float(time_limit))
-        if max_iterations is not None:
-            options.SetOption(sid, "max_iter", int(max_iterations))
-    else:
-        raise ValueError(f"unknown method {method!r}; expected one of "
-                         f"{METHODS}")
-    if not solver.available():
-        raise PlanningError(f"solver {method} is not available")
-    return solver, options
-
-
-@contextlib.contextmanager
-def quiet_solver(messages):
-    """Silences a solve: file descriptor 1 goes to /dev/null (SNOPT's and
-    IPOPT's own prints, e.g. "XXX Singular basis"), and the "drake"
-    logger's records are appended to ``messages`` instead of logged."""
-    def collect(record):
-        messages.append(record.getMessage())
-        return False
-
-    logger = logging.getLogger("drake")
-    logger.addFilter(collect)
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield messages
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-        logger.removeFilter(collect)
-
-
-def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
-          optimality_tolerance=1e-6, budget=None):
-    """Solves ``prog`` from ``guess`` with "snopt" or "ipopt"; returns
-    (result, wall time s, status text).  When SNOPT stalls (info 41) IPOPT
-    finishes from where it stopped (the status says so).  ``budget`` (a
-    SolveBudget) bounds the solver's time and iterations."""
-    time_limit, max_iterations = (None, None) if budget is None else (
-        budget.remaining(), budget.max_iterations)
-    solver, options = _solver_with_options(
-        method, feasibility_tolerance, optimality_tolerance, time_limit,
-        max_iterations)
-    start = time.perf_counter()
-    messages = []
-    try:
-        with quiet_solver(messages):
-            result = solver.Solve(prog, guess, options)
-    except RuntimeError as e:
-        if budget is None or not budget.is_spent():
-            raise
-        budget.check(f"stopped during the {method} solve", e)
-        raise  # not reached: check raises once the budget is spent
-    details = result.get_solver_details()
-    status = (f"info {details.info}" if method == "snopt"
-              else details.ConvertStatusToString())
-    if messages and not result.is_success():
-        status += "; " + " ".join(m.split("  Hint:")[0] for m in messages)
-    if method == "snopt" and not result.is_success() and details.info == 41:
-        # "Current point cannot be improved": SNOPT's line search stalls
-        # near round-off or where the lean-peak rows switch; IPOPT, started
-        # where SNOPT stopped, finishes the solve (the plan says so).
-        retry, _, retry_status = solve(
-            prog, "ipopt", result.GetSolution(), feasibility_tolerance,
-            optimality_tolerance, budget)
-        status = f"{status}; then ipopt: {retry_status}"
-        result = retry
-    elapsed = time.perf_counter() - start
-    return result, elapsed, status
+#: The wall-time budget (s) of a solve whose planner sets none.
+DEFAULT_SOLVE_TIME_S = 600.0
 
 
 class SolveBudget:
@@ -423,8 +270,160 @@ class SolveBudget:
         if self.is_spent():
             raise PlanningError(
                 f"{self.what} ({detail}) exceeded its time budget "
-                f"{self.name} = {self.seconds:g} s (spent {self.spent():.3g} s); raise "
-                f"{self.name} or simplify the request") from cause
+                f"{self.name} = {self.seconds:g} s (spent "
+                f"{self.spent():.3g} s); raise {self.name} or simplify the "
+                f"request") from cause
+
+
+def _solver_with_options(method, feasibility_tolerance,
+                         optimality_tolerance, ipopt_tolerance, budget):
+    """The solver and its options, bounded by ``budget``'s remaining time
+    and its iteration limit (None: the solver's default)."""
+    time_limit, max_iterations = budget.remaining(), budget.max_iterations
+    if method == "snopt":
+        solver = SnoptSolver()
+        options = SolverOptions()
+        sid = solver.solver_id()
+        options.SetOption(sid, "Major feasibility tolerance",
+                          feasibility_tolerance)
+        options.SetOption(sid, "Major optimality tolerance",
+                          optimality_tolerance)
+        options.SetOption(sid, "Minor feasibility tolerance",
+                          feasibility_tolerance)
+        # SNOPT's derivative line search stalls (info 41) once the
+        # terminal residual is at round-off; the non-derivative one does not.
+        options.SetOption(sid, "Nonderivative linesearch", 0)
+        # No gradient check at the start (it costs an evaluation; the
+        # complex-step Jacobians are tested against central differences).
+        options.SetOption(sid, "Verify level", -1)
+        options.SetOption(sid, "Time limit", float(time_limit))
+        if max_iterations is not None:
+            options.SetOption(sid, "Major iterations limit",
+                              int(max_iterations))
+    elif method == "ipopt":
+        solver = IpoptSolver()
+        options = SolverOptions()
+        sid = solver.solver_id()
+        options.SetOption(sid, "tol", ipopt_tolerance)
+        options.SetOption(sid, "constr_viol_tol", feasibility_tolerance)
+        options.SetOption(sid, "print_level", 0)
+        options.SetOption(sid, "sb", "yes")  # no banner
+        options.SetOption(sid, "max_cpu_time", float(time_limit))
+        options.SetOption(sid, "max_wall_time", float(time_limit))
+        if max_iterations is not None:
+            options.SetOption(sid, "max_iter", int(max_iterations))
+    else:
+        raise ValueError(f"unknown method {method!r}; expected one of "
+                         f"{METHODS}")
+    if not solver.available():
+        raise PlanningError(f"solver {method} is not available")
+    return solver, options
+
+
+class _DrakeLogCollector(logging.Filter):
+    """Folds the "drake" logger's records, while this thread solves, into
+    the solve's messages instead of the log (other threads' pass)."""
+
+    def __init__(self):
+        super().__init__()
+        self.local = threading.local()
+
+    def filter(self, record):
+        messages = getattr(self.local, "messages", None)
+        if messages is None:
+            return True
+        messages.append(record.getMessage())
+        return False
+
+
+_LOG = _DrakeLogCollector()
+logging.getLogger("drake").addFilter(_LOG)
+
+# File descriptor 1 goes to /dev/null while any thread solves (SNOPT and
+# IPOPT print there, e.g. "XXX Singular basis"); counted under a lock, so
+# concurrent solves neither race nor restore it early.
+_STDOUT_LOCK = threading.Lock()
+_stdout = {"solves": 0, "saved": None}
+
+# IPOPT's default linear solver (MUMPS) keeps global state: one IPOPT
+# solve at a time.
+_IPOPT_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _quiet(messages):
+    with _STDOUT_LOCK:
+        if _stdout["solves"] == 0:
+            sys.stdout.flush()
+            _stdout["saved"] = os.dup(1)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.close(devnull)
+        _stdout["solves"] += 1
+    _LOG.local.messages = messages
+    try:
+        yield
+    finally:
+        _LOG.local.messages = None
+        with _STDOUT_LOCK:
+            _stdout["solves"] -= 1
+            if _stdout["solves"] == 0:
+                sys.stdout.flush()
+                os.dup2(_stdout["saved"], 1)
+                os.close(_stdout["saved"])
+
+
+def _run(solver, method, prog, guess, options, budget):
+    """solver.Solve, quiet; a KeyboardInterrupt (which Drake's SNOPT wraps
+    in a RuntimeError) comes out as KeyboardInterrupt, an evaluation
+    stopped by the budget as the budget's PlanningError."""
+    messages = []
+    try:
+        with _quiet(messages), (_IPOPT_LOCK if method == "ipopt"
+                                else contextlib.nullcontext()):
+            return solver.Solve(prog, guess, options), messages
+    except RuntimeError as e:
+        if "KeyboardInterrupt" in str(e):
+            raise KeyboardInterrupt from e
+        budget.check(f"stopped during the {method} solve", e)
+        raise
+
+
+def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
+          optimality_tolerance=1e-6, budget=None, *, ipopt_tolerance=1e-10,
+          ipopt_after="stall"):
+    """Solves ``prog`` from ``guess`` with "snopt" or "ipopt", silenced
+    (thread-safe) and within ``budget`` (a SolveBudget; default
+    DEFAULT_SOLVE_TIME_S, the solvers' iteration limits): its time is the
+    solver's time limit, and a solve that ends once it is spent raises
+    PlanningError naming it.  Returns (result, wall time s, status text).
+    IPOPT finishes from where SNOPT stopped when SNOPT stalls (info 41;
+    ``ipopt_after="failure"``: whenever SNOPT fails); the status says
+    so."""
+    budget = budget or SolveBudget(DEFAULT_SOLVE_TIME_S, what="the solve")
+    solver, options = _solver_with_options(
+        method, feasibility_tolerance, optimality_tolerance, ipopt_tolerance,
+        budget)
+    start = time.perf_counter()
+    result, messages = _run(solver, method, prog, guess, options, budget)
+    details = result.get_solver_details()
+    status = (f"info {details.info}" if method == "snopt"
+              else details.ConvertStatusToString())
+    if messages and not result.is_success():
+        status += "; " + " ".join(m.split("  Hint:")[0] for m in messages)
+    if not result.is_success():
+        budget.check(f"{method}: {status}")
+    if method == "snopt" and not result.is_success() and (
+            details.info == 41 or ipopt_after == "failure"):
+        # "Current point cannot be improved": SNOPT's line search stalls
+        # near round-off or where the lean-peak rows switch; IPOPT, started
+        # where SNOPT stopped, finishes the solve (the plan says so).
+        retry, _, retry_status = solve(
+            prog, "ipopt", result.GetSolution(), feasibility_tolerance,
+            optimality_tolerance, budget, ipopt_tolerance=ipopt_tolerance)
+        status = f"{status}; then ipopt: {retry_status}"
+        result = retry
+    return result, time.perf_counter() - start, status
 
 
 def penalty_cost(position_error, velocity_error, T, weights):

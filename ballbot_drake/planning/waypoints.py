@@ -19,8 +19,9 @@ from ballbot_drake.planning.checks import (
 from ballbot_drake.planning.plans import (
     Plan3D, PlaneState, SolveInfo, Waypoint, WaypointPlan,
     plane_plan_from_floor)
+from ballbot_drake.planning.complex_step import SmoothFunction
 from ballbot_drake.planning.toolkit import (
-    PEAKS, SmoothFunction, first_real, solve, static_guess)
+    PEAKS, first_real, solve, static_guess)
 from ballbot_drake.planning.waypoint_rows import Layout, WaypointRows
 
 DEFAULT_EQ13_WEIGHTS = {"W1": 1e4, "W2": 1e4, "w3": 1.0, "W4": 1.0}
