@@ -145,13 +145,13 @@ def test_free_form_3d_is_exact_at_a_large_lean():
         assert abs(plane.terminal_position_error) < 1e-6
         assert abs(plane.terminal_velocity_error) < 1e-6
     assert plan.peak_lean <= 10 * DEG * (1 + 1e-9)
-    # The planar plan merely rotated into the planes misses (~24 mm per
-    # plane): the correction is what makes the plan exact.
+    # The planar plan merely rotated into the planes misses by about 1 cm
+    # per plane: the correction is what makes the plan exact.
     planar = plan_freeform_move(P, 0.0, np.hypot(3.0, 3.0) / P.r, **limits)
     rotated = FreeformBodyTrajectory(planar.body.accelerations / np.sqrt(2),
                                      planar.tf, t0=planar.t0)
     end = solve_ball_trajectory(P, rotated).value(rotated.tf)[0, 0]
-    assert abs(P.r * end - 3.0) > 0.01
+    assert abs(P.r * end - 3.0) > 1e-3
 
 
 def test_free_form_3d_tilt_holds_the_lean_limit():

@@ -42,9 +42,11 @@ from ballbot_drake.planning.checks import (
     MAX_DURATION, PlanningError, check_positive)
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
+from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.static import plan_static_move
-from ballbot_drake.planning.toolkit import SolveBudget, solve
+from ballbot_drake.planning.toolkit import (
+    SolveBudget, bound_violations, solve, tightened_bounds)
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
@@ -58,23 +60,11 @@ MAX_ITERATIONS = 3000
 
 
 @dataclasses.dataclass(frozen=True)
-class CorridorLimits:
-    """Bounds of a corridor plan: lean and lean-rate magnitudes (rad,
-    rad/s), |phi''| per plane (rad/s^2), optional |tau| per plane (N m,
-    Eq. 14)."""
+class CorridorLimits(FreeformLimits):
+    """Bounds of a corridor plan (FreeformLimits, checked the same way):
+    the lean and lean-rate magnitudes sqrt(phi_x^2 + phi_y^2) (rad, rad/s),
+    |phi''| per plane (rad/s^2), optional |tau| per plane (N m, Eq. 14)."""
     max_lean: float = np.radians(1.0)
-    max_lean_rate: float = np.radians(2.0)
-    max_lean_accel: float = np.radians(5.0)
-    max_torque: float = None
-
-    def check(self):
-        for name in ("max_lean", "max_lean_rate", "max_lean_accel",
-                     "max_torque"):
-            value = getattr(self, name)
-            if value is None and name == "max_torque":
-                continue
-            if not (value is not None and np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be > 0, got {value!r}")
 
 
 class _Layout:
@@ -163,25 +153,20 @@ def _program(p, layout, regions, margins, bounds, start, goal, via,
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
-    sizes = [8, 2 * len(via)]
-    sizes += [(layout.counts[j] * SAMPLES.size + 1) * region.b.size
-              for j, region in enumerate(regions)]
-    sizes += [K * SAMPLES.size] * (2 + 2 * with_torque)
-    upper = [np.zeros(8), np.zeros(2 * len(via))]
-    lower = [np.zeros(8), np.zeros(2 * len(via))]
-    for size in sizes[2:2 + M]:
-        upper.append(np.zeros(size))
-        lower.append(np.full(size, -np.inf))
-    # lean^2 and rate^2 rows are in deg^2, torque^2 rows in (N m)^2.
-    for size, bound, scale in zip(sizes[2 + M:], bounds, (DEG, DEG, 1.0,
-                                                          1.0)):
-        upper.append(np.full(size, (bound / scale)**2))
-        lower.append(np.full(size, -np.inf))
+    blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * region.b.size,
+                -np.inf, 0.0) for j, region in enumerate(regions)]
+    # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
+    lean, rate, torque = bounds
+    blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
+               (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
+    if with_torque:
+        blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
     row = 0
-    for size, lo, hi in zip(sizes, lower, upper):
+    for size, lower, upper in blocks:
         if size:
-            prog.AddConstraint(function.view(slice(row, row + size)), lo,
-                               hi, z)
+            prog.AddConstraint(function.view(slice(row, row + size)),
+                               np.full(size, lower), np.full(size, upper), z)
         row += size
     return prog, z
 
@@ -256,7 +241,7 @@ class CorridorPlan:
                 "solver": self.status}
 
 
-def _build_plan(p, layout, z, regions, start, friction, limits):
+def _build_plan(p, layout, z, start):
     """Trajectories of a solution z: the exact cubic bodies and the balls
     as quintic Hermite interpolants of theta, thetadot, thetaddot at the
     sample points (exact there, from the aligned quadrature)."""
@@ -282,8 +267,9 @@ def _build_plan(p, layout, z, regions, start, friction, limits):
 
 
 def _dense_check(plan, layout):
-    """Peaks and region violations on a dense grid; returns (peaks,
-    region excess per phase (m, > 0 outside), min depth (m))."""
+    """Peaks and region violations on a dense grid; returns (peaks (lean
+    rad, rate rad/s, torque N m), region excess per phase (m, > 0
+    outside), min depth (m))."""
     t = plan.dense_times()
     phi = [plan.bodies[q].evaluate(t) for q in PLANES]
     lean = float(np.max(np.hypot(phi[0][0], phi[1][0])))
@@ -297,10 +283,7 @@ def _dense_check(plan, layout):
         d = region.depth(path[phase == j])
         excess[j] = max(0.0, -float(np.min(d)))
         depth = min(depth, float(np.min(d)))
-    peaks = {"lean_deg": float(np.degrees(lean)),
-             "rate_deg_per_s": float(np.degrees(rate)),
-             "torque_Nm": torque}
-    return peaks, excess, depth
+    return (lean, rate, torque), excess, depth
 
 
 def _leg_guess(p, length, count, limits, friction):
@@ -377,14 +360,34 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     counts = np.clip(np.ceil(segments_per_metre * lengths),
                      max(1, int(min_segments)), 16)
     layout = _Layout(counts.astype(int))
-    start, goal = waypoints[0], waypoints[-1]
     via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
-    guess = _initial_guess(p, layout, waypoints, limits, friction)
-    bounds = [limits.max_lean, limits.max_lean_rate]
-    if limits.max_torque is not None:
-        bounds.append(limits.max_torque)
-    margins = np.zeros(M)
     began = time.perf_counter()
+    plan, peaks, excess, depth = _tightening_solves(
+        p, layout, regions, waypoints, via, limits, friction, tf_bounds,
+        method, budget)
+    return dataclasses.replace(
+        plan, worst_violation=dict(bound_violations(peaks, limits),
+                                   region_m=float(np.max(excess))),
+        min_region_depth_m=depth, peaks=_peak_dict(peaks),
+        solve_time_s=time.perf_counter() - began)
+
+
+def _peak_dict(peaks):
+    lean, rate, torque = peaks
+    return {"lean_deg": float(np.degrees(lean)),
+            "rate_deg_per_s": float(np.degrees(rate)),
+            "torque_Nm": float(torque)}
+
+
+def _tightening_solves(p, layout, regions, waypoints, via, limits,
+                       friction, tf_bounds, method, budget):
+    """Solves, checks on the dense grid and tightens (the bounds, the
+    regions' margins) until every bound holds there, at most five times;
+    returns (plan, dense peaks, region excess, min depth)."""
+    start, goal = waypoints[0], waypoints[-1]
+    guess = _initial_guess(p, layout, waypoints, limits, friction)
+    bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
+    margins = np.zeros(layout.M)
     for _ in range(5):
         prog, z = _program(p, layout, regions, margins, bounds, start, goal,
                            via, limits, friction, tf_bounds, budget)
@@ -393,53 +396,30 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
         status = f"{method}: {status}"
         if not result.is_success():
             raise PlanningError(
-                f"no corridor plan through {M} regions from "
+                f"no corridor plan through {layout.M} regions from "
                 f"({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
                 f"{goal[1]:g}) m with max_lean = "
                 f"{np.degrees(limits.max_lean):.3g} deg: {status}")
-        zs = result.GetSolution(z)
-        bodies, balls, ends = _build_plan(p, layout, zs, regions, start,
-                                          friction, limits)
+        guess = result.GetSolution(z)
+        bodies, balls, ends = _build_plan(p, layout, guess, start)
         plan = CorridorPlan(
             bodies=bodies, balls=balls, regions=tuple(regions),
             phase_breaks=ends, parameters=p, friction=friction,
             limits=limits, worst_violation={}, min_region_depth_m=0.0,
             peaks={}, solve_time_s=0.0, status=status)
         peaks, excess, depth = _dense_check(plan, layout)
-        measured = [np.radians(peaks["lean_deg"]),
-                    np.radians(peaks["rate_deg_per_s"]), peaks["torque_Nm"]]
-        limit_values = [limits.max_lean, limits.max_lean_rate,
-                        limits.max_torque]
-        exceeded = False
-        for i, bound in enumerate(bounds):
-            if measured[i] > limit_values[i] * (1 + 1e-6):
-                bounds[i] = bound * limit_values[i] / measured[i] \
-                    * (1 - 1e-6)
-                exceeded = True
-        if np.any(excess > 1e-9):
-            margins = margins + np.where(excess > 1e-9, 1.5 * excess + 1e-9,
-                                         0.0)
-            exceeded = True
-        if not exceeded:
-            break
+        tighter = tightened_bounds(bounds, peaks, limits)
+        outside = excess > 1e-9
+        if tighter is None and not outside.any():
+            return plan, peaks, excess, depth
+        bounds = tighter or bounds
+        margins = margins + np.where(outside, 1.5 * excess + 1e-9, 0.0)
         budget.check("tightening its bounds")
-        guess = zs
-    else:
-        raise PlanningError(
-            f"the corridor plan still exceeds a bound on the dense grid "
-            f"after tightening: peaks {peaks}, region excess "
-            f"{excess.max():.3g} m")
-    violation = {
-        "lean_deg": max(0.0, peaks["lean_deg"]
-                        - np.degrees(limits.max_lean)),
-        "lean_rate_deg_per_s": max(0.0, peaks["rate_deg_per_s"]
-                                   - np.degrees(limits.max_lean_rate)),
-        "torque_Nm": max(0.0, peaks["torque_Nm"] - limits.max_torque)
-        if limits.max_torque is not None else 0.0,
-        "region_m": float(np.max(excess))}
-    return dataclasses.replace(
-        plan, worst_violation=violation, min_region_depth_m=depth,
-        peaks=peaks, solve_time_s=time.perf_counter() - began)
+    raise PlanningError(
+        f"the corridor plan still exceeds a bound on the dense grid "
+        f"after tightening: peaks {_peak_dict(peaks)}, region excess "
+        f"{excess.max():.3g} m")
+
 
 def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
                       segments_per_piece=4, limits=None, friction="coulomb",

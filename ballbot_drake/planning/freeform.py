@@ -33,7 +33,8 @@ from ballbot_drake.planning.plans import (
 from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.complex_step import SmoothFunction
 from ballbot_drake.planning.toolkit import (
-    PEAKS, SolveBudget, peak_rows, solve)
+    PEAKS, SolveBudget, bound_violations, peak_rows, solve,
+    tightened_bounds)
 
 _DEG = np.pi / 180.0
 
@@ -179,32 +180,6 @@ def _dense_peaks(body, parameters, ball, friction, velocity_scale):
             float(np.max(np.abs(tau))))
 
 
-def _violations(peaks, limits):
-    """How far the dense peaks (lean, rate, torque) exceed the limits."""
-    lean, rate, torque = peaks
-    return {
-        "lean_deg": float(np.degrees(max(0.0, lean - limits.max_lean))),
-        "lean_rate_deg_per_s": float(np.degrees(max(
-            0.0, rate - limits.max_lean_rate)))
-        if limits.max_lean_rate else 0.0,
-        "torque_Nm": float(max(0.0, torque - limits.max_torque))
-        if limits.max_torque else 0.0,
-    }
-
-
-def _tightened(bounds, peaks, limits):
-    """The bounds tightened where the dense check shows a limit exceeded
-    by more than 1e-6 relative (None if none is)."""
-    bounds = list(bounds)
-    exceeded = False
-    for i, (peak, limit) in enumerate(zip(peaks, (
-            limits.max_lean, limits.max_lean_rate, limits.max_torque))):
-        if limit is not None and peak > limit * (1 + 1e-6):
-            bounds[i] = bounds[i] * limit / peak * (1 - 1e-6)
-            exceeded = True
-    return bounds if exceeded else None
-
-
 def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
                 feasibility_tolerance, budget):
     """One solve under ``bounds``, then with the ``other`` solver from the
@@ -330,8 +305,8 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
                                  friction_velocity_scale)
         peaks = _dense_peaks(body, p, plane.ball, friction,
                              friction_velocity_scale)
-        violation = _violations(peaks, limits)
-        bounds = _tightened(bounds, peaks, limits)
+        violation = bound_violations(peaks, limits)
+        bounds = tightened_bounds(bounds, peaks, limits)
         if bounds is None:
             break
         budget.check("tightening its bounds")

@@ -426,6 +426,34 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
     return result, time.perf_counter() - start, status
 
 
+def bound_violations(peaks, limits):
+    """How far the dense peaks (lean rad, rate rad/s, torque N m) exceed
+    ``limits`` (max_lean, max_lean_rate, max_torque; None: unbounded)."""
+    lean, rate, torque = peaks
+    return {
+        "lean_deg": float(np.degrees(max(0.0, lean - limits.max_lean))),
+        "lean_rate_deg_per_s": float(np.degrees(max(
+            0.0, rate - limits.max_lean_rate)))
+        if limits.max_lean_rate else 0.0,
+        "torque_Nm": float(max(0.0, torque - limits.max_torque))
+        if limits.max_torque else 0.0,
+    }
+
+
+def tightened_bounds(bounds, peaks, limits):
+    """The program's bounds (lean, rate, torque) tightened where the dense
+    peaks exceed ``limits`` by more than 1e-6 relative (None if none
+    does)."""
+    bounds = list(bounds)
+    exceeded = False
+    for i, (peak, limit) in enumerate(zip(peaks, (
+            limits.max_lean, limits.max_lean_rate, limits.max_torque))):
+        if limit is not None and peak > limit * (1 + 1e-6):
+            bounds[i] = bounds[i] * limit / peak * (1 - 1e-6)
+            exceeded = True
+    return bounds if exceeded else None
+
+
 def penalty_cost(position_error, velocity_error, T, weights):
     """Eq. 10, the paper's cost of a move of duration T:
 
