@@ -14,7 +14,6 @@ sequence by a surrogate length and need a second step for the path.
 """
 
 import dataclasses
-import logging
 import time
 
 import numpy as np
@@ -27,6 +26,7 @@ from ballbot_drake.planning.corridor import (
     DEFAULT_SOLVE_TIME_S, CorridorPlan, plan_corridor_move)
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
+from ballbot_drake.planning.toolkit import quiet
 
 # Legs shorter than this (m) are dropped from the route.
 _MIN_LEG = 1e-9
@@ -88,19 +88,14 @@ def plan_route(free_map, start, goal):
     gcs.AddEdges(source, free)
     gcs.AddEdges(free, target)
     gcs.AddPathLengthCost()
-    # Drake logs the rounding at INFO through Python's "drake" logger.
-    logger = logging.getLogger("drake")
-    previous = logger.level
-    logger.setLevel(logging.WARNING)
-    try:
+    messages = []  # Drake's log of the rounding, folded into the error
+    with quiet(messages):
         trajectory, result = gcs.SolvePath(source, target,
                                            GraphOfConvexSetsOptions())
-    finally:
-        logger.setLevel(previous)
     if not result.is_success():
         raise PlanningError(
             f"GCS found no route on {free_map.name}: "
-            f"{result.get_solution_result()}")
+            f"{result.get_solution_result()} {' '.join(messages)}")
     index = {v.id(): i for i, v in enumerate(free.Vertices())}
     edges = gcs.graph_of_convex_sets().GetSolutionPath(
         source.Vertices()[0], target.Vertices()[0], result)

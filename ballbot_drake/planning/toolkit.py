@@ -351,7 +351,10 @@ _IPOPT_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
-def _quiet(messages):
+def quiet(messages):
+    """Silences a solve on this thread (thread-safe): fd 1 to /dev/null
+    while any thread is inside, and the "drake" logger's records of this
+    thread appended to ``messages`` instead of logged."""
     with _STDOUT_LOCK:
         if _stdout["solves"] == 0:
             sys.stdout.flush()
@@ -379,7 +382,7 @@ def _run(solver, method, prog, guess, options, budget):
     stopped by the budget as the budget's PlanningError."""
     messages = []
     try:
-        with _quiet(messages), (_IPOPT_LOCK if method == "ipopt"
+        with quiet(messages), (_IPOPT_LOCK if method == "ipopt"
                                 else contextlib.nullcontext()):
             return solver.Solve(prog, guess, options), messages
     except RuntimeError as e:
