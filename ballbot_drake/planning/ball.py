@@ -50,6 +50,7 @@ class QuadratureGrid:
         starts = np.arange(num_panels) * h
         self.num_panels = num_panels
         self.nodes_per_panel = nodes_per_panel
+        self.panel_width = h
         #: A panel's nodes as fractions of it.
         self.nodes = (x + 1) / 2
         self.s = (starts[:, None] + self.nodes[None, :] * h).ravel()
@@ -73,6 +74,11 @@ class QuadratureGrid:
     def integral(self, f):
         """int_0^1 f ds for f sampled at the nodes (last axis)."""
         return f @ self.w
+
+    def panel_integrals(self, f):
+        """int over each panel, shape (..., num_panels)."""
+        shape = f.shape[:-1] + (self.num_panels, self.nodes_per_panel)
+        return (f.reshape(shape) * self.w[:self.nodes_per_panel]).sum(-1)
 
     def cumulative(self, f):
         """int_0^{s_i} f ds at every node s_i (last axis)."""
@@ -149,19 +155,6 @@ def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
                               friction, velocity_scale, trig)
 
 
-def ball_at_knots(f, h, theta0, thetadot0, rule):
-    """Eq. 11 on each segment: theta and thetadot at the K + 1 knots from
-    thetaddot f (..., K, nodes) at ``rule``'s (a one-panel QuadratureGrid)
-    nodes of segments of widths h (..., K) (s)."""
-    zero = np.zeros(f.shape[:-2] + (1,), dtype=f.dtype)
-    thetadot = thetadot0 + np.concatenate(
-        [zero, np.cumsum(h * (f @ rule.w), -1)], -1)
-    dtheta = thetadot[..., :-1] * h + h**2 * (f @ (rule.w
-                                                   * (1 - rule.nodes)))
-    theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
-    return theta, thetadot
-
-
 def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
     """Eq. 8 integrated along the lean whose phi'' is linear between the
     knot values a (..., K + 1) on segments of widths h (..., K), from
@@ -172,7 +165,12 @@ def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
     phi, dphi, ddphi = lean_on_segments(a, h, rule.nodes)
     f = dynamics.ball_acceleration(p, phi, dphi, ddphi, sin_cos(phi))
     H = h[..., None]
-    theta, thetadot = ball_at_knots(f, h, theta0, thetadot0, rule)
+    zero = np.zeros(a.shape[:-1] + (1,), dtype=f.dtype)
+    thetadot = thetadot0 + np.concatenate(
+        [zero, np.cumsum(h * (f @ rule.w), -1)], -1)
+    dtheta = thetadot[..., :-1] * h + h**2 * (f @ (rule.w
+                                                   * (1 - rule.nodes)))
+    theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
     C1, C2 = rule.antiderivatives(fractions)
     theta_s = (theta[..., :-1, None] + thetadot[..., :-1, None] * fractions
                * H + H**2 * (f @ C2.T))
@@ -194,6 +192,26 @@ def quintic_ball_trajectory(times, theta, thetadot, thetaddot):
             c, dc)
 
 
+def _ball_at_breaks(p, body_trajectory, theta0, thetadot0, grid,
+                    nodes_per_segment):
+    """theta, thetadot (Eq. 11 restarted on each of ``grid``'s panels, so
+    at every panel end) and thetaddot (Eq. 8) at the panel ends."""
+    T = body_trajectory.duration
+    f = ball_acceleration_on_shape(p, *body_trajectory.shape(grid.s), T)[3]
+    s_breaks = np.linspace(0.0, 1.0, grid.num_panels + 1)
+    # Per segment: dv = T int f ds, dtheta = v_start T h + T^2 int (s_end-s) f.
+    seg_f = grid.panel_integrals(f)
+    seg_end = s_breaks[1:]
+    seg_sf = grid.panel_integrals((np.repeat(seg_end, nodes_per_segment)
+                                   - grid.s) * f)
+    thetadot = np.concatenate([[thetadot0], thetadot0 + T * np.cumsum(seg_f)])
+    dtheta = thetadot[:-1] * T * grid.panel_width + T**2 * seg_sf
+    theta = np.concatenate([[theta0], theta0 + np.cumsum(dtheta)])
+    thetaddot = ball_acceleration_on_shape(
+        p, *body_trajectory.shape(s_breaks), T)[3]
+    return s_breaks, theta, thetadot, thetaddot
+
+
 def ball_quintic(parameters, body_trajectory, theta0, thetadot0,
                  num_segments=None, nodes_per_segment=8):
     """solve_ball_trajectory with its pieces: (the trajectory, the breaks,
@@ -209,16 +227,10 @@ def ball_quintic(parameters, body_trajectory, theta0, thetadot0,
             pieces = body_trajectory.accelerations.size - 1
             num_segments = pieces * int(np.ceil(num_segments / pieces))
     grid = quadrature_grid(num_segments, nodes_per_segment)
-    T = body_trajectory.duration
-    f = ball_acceleration_on_shape(parameters,
-                                   *body_trajectory.shape(grid.s), T)[3]
-    theta, thetadot = ball_at_knots(
-        f.reshape(num_segments, -1), np.full(num_segments, T / num_segments),
-        theta0, thetadot0, quadrature_grid(1, nodes_per_segment))
-    s_breaks = np.linspace(0.0, 1.0, num_segments + 1)
-    thetaddot = ball_acceleration_on_shape(
-        parameters, *body_trajectory.shape(s_breaks), T)[3]
-    breaks = body_trajectory.t0 + T * s_breaks
+    s_breaks, theta, thetadot, thetaddot = _ball_at_breaks(
+        parameters, body_trajectory, theta0, thetadot0, grid,
+        nodes_per_segment)
+    breaks = body_trajectory.t0 + body_trajectory.duration * s_breaks
     trajectory, c, dc = quintic_ball_trajectory(breaks, theta, thetadot,
                                                 thetaddot)
     return trajectory, breaks, c, dc

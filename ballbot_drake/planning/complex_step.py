@@ -74,8 +74,12 @@ class _Batch(np.ndarray):
     numpy's, its result again a _Batch."""
 
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
-        plain = [x.view(np.ndarray) if isinstance(x, _Batch) else x
-                 for x in inputs]
+        def plain_of(values):
+            return [x.view(np.ndarray) if isinstance(x, _Batch) else x
+                    for x in values]
+        plain = plain_of(inputs)
+        if "out" in kwargs:
+            kwargs["out"] = tuple(plain_of(kwargs["out"]))
         if ufunc is np.tanh and method == "__call__" and not kwargs:
             starts = _block_starts(plain[0])
             if starts is not None:

@@ -363,11 +363,12 @@ def quiet(messages):
             os.dup2(devnull, 1)
             os.close(devnull)
         _stdout["solves"] += 1
+    outer = getattr(_LOG.local, "messages", None)
     _LOG.local.messages = messages
     try:
         yield
     finally:
-        _LOG.local.messages = None
+        _LOG.local.messages = outer
         with _STDOUT_LOCK:
             _stdout["solves"] -= 1
             if _stdout["solves"] == 0:
@@ -403,7 +404,9 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
     IPOPT finishes from where SNOPT stopped when SNOPT stalls (info 41;
     ``ipopt_after="failure"``: whenever SNOPT fails); the status says
     so."""
-    budget = budget or SolveBudget(DEFAULT_SOLVE_TIME_S, what="the solve")
+    budget = budget or SolveBudget(DEFAULT_SOLVE_TIME_S,
+                                   name="DEFAULT_SOLVE_TIME_S",
+                                   what="the solve")
     solver, options = _solver_with_options(
         method, feasibility_tolerance, optimality_tolerance, ipopt_tolerance,
         budget)
