@@ -345,8 +345,8 @@ logging.getLogger("drake").addFilter(_LOG)
 _STDOUT_LOCK = threading.Lock()
 _stdout = {"solves": 0, "saved": None}
 
-# IPOPT's default linear solver (MUMPS) keeps global state: one IPOPT
-# solve at a time.
+# Drake does not document IpoptSolver (and its linear solver) as
+# thread-safe; SnoptSolver is: one IPOPT solve at a time.
 _IPOPT_LOCK = threading.Lock()
 
 
