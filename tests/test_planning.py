@@ -542,13 +542,14 @@ def test_interrupted_solve_raises_keyboard_interrupt(method):
 @pytest.mark.parametrize("method", ["snopt", "ipopt"])
 def test_a_spent_budget_stops_the_solve_naming_it(method):
     from pydrake.solvers import MathematicalProgram
-    budget = toolkit.SolveBudget(0.0, what="the test plan")
+    budget = toolkit.SolveBudget(1e-6, what="the test plan")
     function = complex_step.SmoothFunction(lambda Z: (Z - 1.0)**4, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(2, "z")
     prog.AddCost(lambda zz: function.view(slice(0, 2))(zz).sum(), z)
     with pytest.raises(PlanningError, match=r"the test plan \(.*\) "
-                       r"exceeded its time budget max_solve_time_s = 0 s"):
+                       r"exceeded its time budget max_solve_time_s = "
+                       r"1e-06 s"):
         toolkit.solve(prog, method, np.zeros(2), budget=budget)
 
 

@@ -38,8 +38,7 @@ from ballbot_drake.planning.ball import (
     ball_on_segments, planned_torque, quintic_ball_trajectory)
 from ballbot_drake.planning.body import (
     FreeformBodyTrajectory, knot_states, lean_on_segments)
-from ballbot_drake.planning.checks import (
-    MAX_DURATION, PlanningError, check_positive)
+from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
 from ballbot_drake.planning.freeform import FreeformLimits
@@ -253,12 +252,12 @@ def _build_plan(p, layout, z, start):
             p, a, h, x0 / p.r, SAMPLES)
         phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
         f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
-        fk = dynamics.ball_acceleration(p, *(v[0, -1:] for v in (
-            knot_states(a, h)[0], knot_states(a, h)[1], a)))
-        times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
-        times = np.concatenate([times, [breaks[-1]]])
         bodies[plane] = FreeformBodyTrajectory(a[0], breaks[-1],
                                                breaks=breaks)
+        fk = dynamics.ball_acceleration(
+            p, *bodies[plane].evaluate(breaks[-1:]))
+        times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
+        times = np.concatenate([times, [breaks[-1]]])
         balls[plane] = quintic_ball_trajectory(
             times, np.append(theta_s[0].ravel(), theta[0, -1]),
             np.append(thetadot_s[0].ravel(), thetadot[0, -1]),
@@ -344,8 +343,6 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     p = BallbotParameters() if parameters is None else parameters
     limits = limits or CorridorLimits()
     limits.check()
-    check_positive("max_solve_time_s", max_solve_time_s, allow_none=False,
-                   limit=MAX_DURATION)
     budget = SolveBudget(max_solve_time_s, max_iterations,
                          what="the corridor plan")
     dynamics.check_friction_model(friction)

@@ -12,7 +12,6 @@ denser one.
 """
 
 import dataclasses
-import numbers
 
 import numpy as np
 
@@ -25,7 +24,7 @@ from ballbot_drake.planning.ball import (
     terminal_ball_state, torque_on_grid)
 from ballbot_drake.planning.body import FreeformBodyTrajectory, freeform_shape
 from ballbot_drake.planning.checks import (
-    MAX_ANGLE, MAX_DURATION, MAX_TORQUE, PlanningError,
+    MAX_ANGLE, MAX_TORQUE, PlanningError,
     check_finite_value, check_lean, check_positive, check_terminal,
     check_tf_bounds, format_deg)
 from ballbot_drake.planning.plans import (
@@ -206,8 +205,7 @@ def _solve_once(rows, bounds, limits, tf_bounds, method, other, guess,
 
 def _check_freeform_request(theta_start, theta_target, thetadot_target,
                             phif, phidotf, limits, friction,
-                            friction_velocity_scale, num_segments,
-                            max_solve_time_s, max_iterations):
+                            friction_velocity_scale, num_segments):
     if theta_target is None:
         raise ValueError("theta_target is required")
     for name, value in (("theta_start", theta_start),
@@ -221,13 +219,6 @@ def _check_freeform_request(theta_start, theta_target, thetadot_target,
     dynamics.check_friction_model(friction)
     if num_segments < 4:
         raise ValueError(f"num_segments must be >= 4, got {num_segments}")
-    check_positive("max_solve_time_s", max_solve_time_s, allow_none=False,
-                   limit=MAX_DURATION)
-    if max_iterations is not None and (
-            isinstance(max_iterations, bool) or not isinstance(
-                max_iterations, numbers.Integral) or max_iterations < 1):
-        raise ValueError(f"max_iterations must be an integer >= 1 or None, "
-                         f"got {max_iterations!r}")
 
 
 def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
@@ -267,8 +258,7 @@ def plan_freeform_move(parameters=None, theta_start=0.0, theta_target=None,
                             max_torque)
     _check_freeform_request(theta_start, theta_target, thetadot_target,
                             phif, phidotf, limits, friction,
-                            friction_velocity_scale, num_segments,
-                            max_solve_time_s, max_iterations)
+                            friction_velocity_scale, num_segments)
     budget = SolveBudget(max_solve_time_s, max_iterations,
                          what="the free-form plan")
     start = start or PlaneState(theta=float(theta_start))

@@ -11,6 +11,7 @@ planning.complex_step.
 import contextlib
 import functools
 import logging
+import numbers
 import os
 import sys
 import threading
@@ -26,7 +27,8 @@ from ballbot_drake.planning.ball import (
     terminal_ball_state, torque_on_grid)
 from ballbot_drake.planning.body import (
     DEFAULT_K, sech_basis, spline_sech_basis)
-from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.planning.checks import (
+    MAX_DURATION, PlanningError, check_positive)
 
 METHODS = ("snopt", "ipopt", "nelder-mead")
 
@@ -246,12 +248,19 @@ DEFAULT_SOLVE_TIME_S = 600.0
 
 
 class SolveBudget:
-    """A planner's time (s, wall clock from creation) and solver
-    iteration budget; ``check(detail)`` raises PlanningError naming ``what``
-    and the budget once the time is spent."""
+    """A planner's time (s, wall clock from creation; its parameter
+    ``name``) and solver iteration budget (``max_iterations``, an integer
+    >= 1 or None), both checked (ValueError); ``check(detail)`` raises
+    PlanningError naming ``what`` and the budget once the time is spent."""
 
     def __init__(self, seconds, max_iterations=None, name="max_solve_time_s",
                  what="the plan"):
+        check_positive(name, seconds, allow_none=False, limit=MAX_DURATION)
+        if max_iterations is not None and (
+                isinstance(max_iterations, bool) or not isinstance(
+                    max_iterations, numbers.Integral) or max_iterations < 1):
+            raise ValueError(f"max_iterations must be an integer >= 1 or "
+                             f"None, got {max_iterations!r}")
         self.seconds, self.max_iterations = float(seconds), max_iterations
         self.name, self.what = name, what
         self._start = time.perf_counter()
