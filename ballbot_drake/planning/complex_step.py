@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.autodiffutils import (
     ExtractGradient, ExtractValue, InitializeAutoDiff)
 
-from ballbot_drake.model import dynamics
+from ballbot_drake.model import dynamics, scalar
 from ballbot_drake.planning.checks import PlanningError
 
 #: The complex step (imaginary perturbations are at most this size).
@@ -27,7 +27,7 @@ def _block_starts(x):
     part, for a complex 2-D array with complex-step sized imaginary parts
     (|y| < 1e-20) and at least two rows a block on average; else None."""
     if not (isinstance(x, np.ndarray) and np.iscomplexobj(x)
-            and x.ndim == 2 and x.shape[0] >= 2):
+            and x.ndim == 2 and x.shape[0] >= 2 and x.shape[1] > 0):
         return None
     if np.abs(x.imag).max() >= 1e-20:
         return None
@@ -51,11 +51,11 @@ def _from_blocks(x, starts, value, slope):
 
 
 def sin_cos(x):
-    """(sin x, cos x) of a number or array; a complex-step batch's sines
-    are evaluated once per block."""
+    """(sin x, cos x) for every type model.scalar takes; a complex-step
+    batch's are evaluated once per block."""
     starts = _block_starts(x)
     if starts is None:
-        return np.sin(x), np.cos(x)
+        return scalar.sin_cos(x)
     x0 = x.real[starts]
     s0, c0 = np.sin(x0), np.cos(x0)
     return (_from_blocks(x, starts, s0, c0),

@@ -45,14 +45,12 @@ from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.toolkit import (
-    SolveBudget, bound_violations, solve, tightened_bounds)
+    DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, solve,
+    tightened_bounds)
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
-
-#: The default time budget (s, wall clock) of a corridor plan's solves.
-DEFAULT_SOLVE_TIME_S = 600.0
 
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000

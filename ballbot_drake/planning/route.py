@@ -22,11 +22,10 @@ from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
 from pydrake.planning import GcsTrajectoryOptimization
 
 from ballbot_drake.planning.checks import PlanningError
-from ballbot_drake.planning.corridor import (
-    DEFAULT_SOLVE_TIME_S, CorridorPlan, plan_corridor_move)
+from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
-from ballbot_drake.planning.toolkit import quiet
+from ballbot_drake.planning.toolkit import DEFAULT_SOLVE_TIME_S, quiet
 
 # Legs shorter than this (m) are dropped from the route.
 _MIN_LEG = 1e-9

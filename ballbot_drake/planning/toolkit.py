@@ -243,7 +243,8 @@ def sparse_peak_rows(first_row, values_at, count):
     return out
 
 
-#: The wall-time budget (s) of a solve whose planner sets none.
+#: The default wall-time budget (s) of a plan's solves (the corridor
+#: planner's, and of a solve whose planner sets none).
 DEFAULT_SOLVE_TIME_S = 600.0
 
 
