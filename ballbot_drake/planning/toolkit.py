@@ -334,9 +334,7 @@ class _DrakeLogCollector(logging.Filter):
     """Folds the "drake" logger's records, while this thread solves, into
     the solve's messages instead of the log (other threads' pass)."""
 
-    def __init__(self):
-        super().__init__()
-        self.local = threading.local()
+    local = threading.local()
 
     def filter(self, record):
         messages = getattr(self.local, "messages", None)
