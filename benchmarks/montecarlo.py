@@ -13,7 +13,6 @@ compares this checkout with an older commit.
 """
 
 import argparse
-import dataclasses
 import statistics
 import time
 

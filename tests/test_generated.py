@@ -49,7 +49,7 @@ def test_generated_derivatives_and_outputs_equal_the_separate_ones(
     b = generated.loop.CreateDefaultContext()
     assert a.num_continuous_states() == b.num_continuous_states()
     rng = np.random.default_rng(1)
-    for k in range(100):
+    for _ in range(100):
         plant = BallbotParameters().scaled(
             m_body=rng.uniform(0.8, 1.2), l=rng.uniform(0.8, 1.2),
             D_c=rng.uniform(0.5, 1.5))

@@ -51,8 +51,8 @@ def upright_linearization(parameters=None, friction="viscous"):
 
 def closed_loop(controller, parameters=None, friction="viscous",
                 torque_limit=None):
-    """The planar plant (BallbotPlant) in closed loop with ``controller`` (a System with
-    the input "state" and the output "torque", saturated at
+    """The planar plant (BallbotPlant) in closed loop with ``controller``
+    (a System with the input "state" and the output "torque", saturated at
     +-torque_limit by a Saturation unless None) as a Diagram, and its
     default context (upright rest) with the controller's other inputs
     (the plan) and the plant's body force held at zero.  Its continuous

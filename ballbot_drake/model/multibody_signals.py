@@ -233,7 +233,7 @@ def wire_coupler(builder, plant, chains, l, v_s, drive, dummy_state=True):
         builder, "drive", [state, drive], lambda u: coupler_generalized_force(
             plant, chains, l, u[:n], u[n:], v_s), dummy_state)
     builder.Connect(forces, plant.get_applied_generalized_force_input_port())
-    for plane, (slide, psi, theta, _, _) in chains.items():
+    for plane, (_, psi, theta, _, _) in chains.items():
         t, s = theta.position_start(), psi.position_start()
         td, sd = nq + theta.velocity_start(), nq + psi.velocity_start()
         add_gain(builder, f"state_{plane}", state, rows(

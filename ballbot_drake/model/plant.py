@@ -140,7 +140,8 @@ def BallbotPlant_(T):
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
             xdot = dynamics.state_derivative(
-                self._model_parameters(context), x, self._input(self._torque_port, context),
+                self._model_parameters(context), x,
+                self._input(self._torque_port, context),
                 self._friction, self._velocity_scale,
                 self._input(self._force_port, context))
             derivatives.get_mutable_vector().SetFromVector(xdot)

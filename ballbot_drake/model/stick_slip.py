@@ -160,8 +160,8 @@ class StickSlipMode(LeafSystem):
 
 
 class SymbolicPlantDiagram(Diagram, DiagramPlantInterface):
-    """The stick-slip plant's frame, evaluated in C++: a Diagram with BallbotPlant's interface
-    (PlantInterface).
+    """The stick-slip plant's frame, evaluated in C++: a Diagram with
+    BallbotPlant's interface (PlantInterface).
 
     Input ports "torque" [tau] (N m) and "body_force" [F] (N), both must be
     connected; output ports "state" [theta, phi, thetadot, phidot] (rad,

@@ -17,10 +17,12 @@ per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
 nodes, and the ball centre r (theta + phi) of phase j inside region j at
 four points per segment (a phase's end knot in both its regions).  After
 solving, every bound is checked on a dense grid; a bound exceeded there
-is tightened and the problem solved again from the plan.
+is tightened and the problem solved again from the plan, all within one
+time and iteration budget.
 
-The lean profiles, the quadrature and the complex-step Jacobians are in
-ballbot_drake.planning.knots.
+The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
+the quadrature ball.ball_on_segments, the Jacobians
+complex_step.SmoothFunction's and the solve toolkit.solve.
 """
 
 import dataclasses
@@ -28,37 +30,38 @@ import time
 
 import numpy as np
 
-from pydrake.solvers import (
-    IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions)
+from pydrake.solvers import MathematicalProgram
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.model import BallbotParameters, PLANES, dynamics, scalar
-from ballbot_drake.planning.ball import planned_torque
-from ballbot_drake.planning.checks import PlanningError, check_limits
+from ballbot_drake.model import BallbotParameters, PLANES, dynamics
+from ballbot_drake.planning.ball import (
+    ball_on_segments, planned_torque, quintic_ball_trajectory)
+from ballbot_drake.planning.body import (
+    FreeformBodyTrajectory, knot_states, lean_on_segments)
+from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.planning.complex_step import (
+    SmoothFunction, feedforward_torque, sin_cos)
+from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.static import plan_static_move
-from ballbot_drake.planning.knots import (
-    ComplexStepFunction, PiecewiseCubicLean, SegmentQuadrature,
-    ball_on_segments, knot_states, lean_on_segments,
-    quintic_ball_trajectory)
+from ballbot_drake.planning.toolkit import (
+    DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, solve,
+    tightened_bounds)
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
 
+#: The default iteration limit of each solve (SNOPT major, IPOPT).
+MAX_ITERATIONS = 3000
+
 
 @dataclasses.dataclass(frozen=True)
-class CorridorLimits:
-    """Bounds of a corridor plan: lean and lean-rate magnitudes (rad,
-    rad/s), |phi''| per plane (rad/s^2), optional |tau| per plane (N m,
-    Eq. 14)."""
+class CorridorLimits(FreeformLimits):
+    """Bounds of a corridor plan (FreeformLimits, checked the same way):
+    the lean and lean-rate magnitudes sqrt(phi_x^2 + phi_y^2) (rad, rad/s),
+    |phi''| per plane (rad/s^2), optional |tau| per plane (N m, Eq. 14)."""
     max_lean: float = np.radians(1.0)
-    max_lean_rate: float = np.radians(2.0)
-    max_lean_accel: float = np.radians(5.0)
-    max_torque: float = None
-
-    def check(self):
-        check_limits(self)
 
 
 class _Layout:
@@ -85,7 +88,6 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
                          with_torque, friction):
     """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
     rate^2 (deg units), torque^2 (optional)] and the row counts."""
-    quad = SegmentQuadrature(SAMPLES)
     r = p.r
 
     def F(Z):
@@ -93,8 +95,8 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
         terminal, positions, knots, lean, rate, torque = [], [], [], [], \
             [], []
         for a, x0, xf in ((ax, start[0], goal[0]), (ay, start[1], goal[1])):
-            theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
-                p, a, h, x0 / r, quad)
+            theta, thetadot, theta_s, thetadot_s = ball_on_segments(
+                p, a, h, x0 / r, SAMPLES)
             phi_k, dphi_k = knot_states(a, h)
             phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
             terminal += [phi_k[:, -1], dphi_k[:, -1],
@@ -104,11 +106,11 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
             lean.append(phi / DEG)
             rate.append(dphi / DEG)
             if with_torque:
-                trig = (scalar.sin(phi), scalar.cos(phi))
+                trig = sin_cos(phi)
                 f = dynamics.ball_acceleration(p, phi, dphi, ddphi, trig)
-                torque.append(dynamics.feedforward_torque(
+                torque.append(feedforward_torque(
                     p, phi, dphi, ddphi, thetadot_s, f, friction,
-                    trig=trig))
+                    dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
         rows = [np.stack(terminal, axis=1)]
         for j, point in via:
             e = layout.phase_end[j]
@@ -132,43 +134,14 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
     return F
 
 
-def _solve(prog, guess, method):
-    """Solves with SNOPT (IPOPT from where it stopped if it fails, or
-    IPOPT alone); returns (result, status)."""
-    solvers = {"snopt": SnoptSolver(), "ipopt": IpoptSolver()}
-    order = ["snopt", "ipopt"] if method == "snopt" else ["ipopt"]
-    status = []
-    for name in order:
-        solver = solvers[name]
-        if not solver.available():
-            status.append(f"{name} unavailable")
-            continue
-        options = SolverOptions()
-        sid = solver.solver_id()
-        if name == "snopt":
-            options.SetOption(sid, "Major feasibility tolerance", 1e-10)
-            options.SetOption(sid, "Major optimality tolerance", 1e-6)
-            options.SetOption(sid, "Verify level", -1)
-            options.SetOption(sid, "Major iterations limit", 3000)
-        else:
-            options.SetOption(sid, "tol", 1e-8)
-            options.SetOption(sid, "constr_viol_tol", 1e-10)
-            options.SetOption(sid, "print_level", 0)
-        result = solver.Solve(prog, guess, options)
-        status.append(f"{name}: {result.get_solution_result()}")
-        if result.is_success():
-            return result, "; ".join(status)
-        guess = result.GetSolution()
-    return result, "; ".join(status)
-
-
 def _program(p, layout, regions, margins, bounds, start, goal, via,
-             limits, friction, tf_bounds):
-    """The MathematicalProgram of one solve; returns (prog, z)."""
+             limits, friction, tf_bounds, budget):
+    """The MathematicalProgram of one solve; returns (prog, z); its
+    evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
     F = _constraint_function(p, layout, regions, margins, start, goal, via,
                              with_torque, friction)
-    function = ComplexStepFunction(F)
+    function = SmoothFunction(F, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
     K, M = layout.K, layout.M
@@ -177,32 +150,28 @@ def _program(p, layout, regions, margins, bounds, start, goal, via,
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
-    sizes = [8, 2 * len(via)]
-    sizes += [(layout.counts[j] * SAMPLES.size + 1) * region.b.size
-              for j, region in enumerate(regions)]
-    sizes += [K * SAMPLES.size] * (2 + 2 * with_torque)
-    upper = [np.zeros(8), np.zeros(2 * len(via))]
-    lower = [np.zeros(8), np.zeros(2 * len(via))]
-    for size in sizes[2:2 + M]:
-        upper.append(np.zeros(size))
-        lower.append(np.full(size, -np.inf))
-    # lean^2 and rate^2 rows are in deg^2, torque^2 rows in (N m)^2.
-    for size, bound, scale in zip(sizes[2 + M:], bounds, (DEG, DEG, 1.0,
-                                                          1.0)):
-        upper.append(np.full(size, (bound / scale)**2))
-        lower.append(np.full(size, -np.inf))
+    blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * region.b.size,
+                -np.inf, 0.0) for j, region in enumerate(regions)]
+    # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
+    lean, rate, torque = bounds
+    blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
+               (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
+    if with_torque:
+        blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
     row = 0
-    for size, lo, hi in zip(sizes, lower, upper):
+    for size, lower, upper in blocks:
         if size:
-            prog.AddConstraint(function.view(slice(row, row + size)), lo,
-                               hi, z)
+            prog.AddConstraint(function.view(slice(row, row + size)),
+                               np.full(size, lower), np.full(size, upper), z)
         row += size
     return prog, z
 
 
 @dataclasses.dataclass(frozen=True)
 class CorridorPlan:
-    """A corridor plan: per plane the body trajectory (PiecewiseCubicLean)
+    """A corridor plan: per plane the body trajectory
+    (FreeformBodyTrajectory)
     and the ball [theta_p; thetadot_p] (2x1 PiecewisePolynomial), the
     regions of the phases and the phase end times (s), the limits and
     the dense-grid results: worst_violation (lean deg, rate deg/s,
@@ -269,34 +238,35 @@ class CorridorPlan:
                 "solver": self.status}
 
 
-def _build_plan(p, layout, z, regions, start, friction, limits):
+def _build_plan(p, layout, z, start):
     """Trajectories of a solution z: the exact cubic bodies and the balls
     as quintic Hermite interpolants of theta, thetadot, thetaddot at the
     sample points (exact there, from the aligned quadrature)."""
-    quad = SegmentQuadrature(SAMPLES)
     ax, ay, T, h = layout.unpack(z[None])
     breaks = np.concatenate([[0.0], np.cumsum(h[0])])
     bodies, balls = {}, {}
     for plane, a, x0 in (("x", ax, start[0]), ("y", ay, start[1])):
-        theta, thetadot, theta_s, thetadot_s, _ = ball_on_segments(
-            p, a, h, x0 / p.r, quad)
+        theta, thetadot, theta_s, thetadot_s = ball_on_segments(
+            p, a, h, x0 / p.r, SAMPLES)
         phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
         f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
-        fk = dynamics.ball_acceleration(p, *(v[0, -1:] for v in (
-            knot_states(a, h)[0], knot_states(a, h)[1], a)))
+        bodies[plane] = FreeformBodyTrajectory(a[0], breaks[-1],
+                                               breaks=breaks)
+        fk = dynamics.ball_acceleration(
+            p, *bodies[plane].evaluate(breaks[-1:]))
         times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
         times = np.concatenate([times, [breaks[-1]]])
-        bodies[plane] = PiecewiseCubicLean(breaks, a[0])
         balls[plane] = quintic_ball_trajectory(
             times, np.append(theta_s[0].ravel(), theta[0, -1]),
             np.append(thetadot_s[0].ravel(), thetadot[0, -1]),
-            np.append(f[0].ravel(), fk))
+            np.append(f[0].ravel(), fk))[0]
     return bodies, balls, np.cumsum(T[0])
 
 
 def _dense_check(plan, layout):
-    """Peaks and region violations on a dense grid; returns (peaks,
-    region excess per phase (m, > 0 outside), min depth (m))."""
+    """Peaks and region violations on a dense grid; returns (peaks (lean
+    rad, rate rad/s, torque N m), region excess per phase (m, > 0
+    outside), min depth (m))."""
     t = plan.dense_times()
     phi = [plan.bodies[q].evaluate(t) for q in PLANES]
     lean = float(np.max(np.hypot(phi[0][0], phi[1][0])))
@@ -310,10 +280,7 @@ def _dense_check(plan, layout):
         d = region.depth(path[phase == j])
         excess[j] = max(0.0, -float(np.min(d)))
         depth = min(depth, float(np.min(d)))
-    peaks = {"lean_deg": float(np.degrees(lean)),
-             "rate_deg_per_s": float(np.degrees(rate)),
-             "torque_Nm": torque}
-    return peaks, excess, depth
+    return (lean, rate, torque), excess, depth
 
 
 def _leg_guess(p, length, count, limits, friction):
@@ -356,7 +323,9 @@ def _initial_guess(p, layout, waypoints, limits, friction):
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                        limits=None, via=(), friction="coulomb",
                        segments_per_metre=4.0, min_segments=4,
-                       tf_bounds=(0.1, 300.0), method="snopt"):
+                       tf_bounds=(0.1, 300.0), method="snopt",
+                       max_solve_time_s=DEFAULT_SOLVE_TIME_S,
+                       max_iterations=MAX_ITERATIONS):
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
@@ -364,12 +333,16 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     and set each phase's segment count).  ``via``: (phase j, (x, y))
     pairs, the ball centre at the end of phase j.  Phase j has
     ceil(segments_per_metre * its leg's length) segments, at least
-    min_segments and at most 16.  Returns a
-    CorridorPlan; raises ValueError for bad input and PlanningError if
-    no plan satisfies every bound on the dense grid."""
+    min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
+    ``max_iterations`` (SNOPT's major, IPOPT's) bound all its solves.
+    Returns a CorridorPlan; raises ValueError for bad input and
+    PlanningError if no plan satisfies every bound on the dense grid or
+    the budget is spent."""
     p = BallbotParameters() if parameters is None else parameters
     limits = limits or CorridorLimits()
     limits.check()
+    budget = SolveBudget(max_solve_time_s, max_iterations,
+                         what="the corridor plan")
     dynamics.check_friction_model(friction)
     waypoints = np.asarray(waypoints, dtype=float)
     M = len(regions)
@@ -382,66 +355,66 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     counts = np.clip(np.ceil(segments_per_metre * lengths),
                      max(1, int(min_segments)), 16)
     layout = _Layout(counts.astype(int))
-    start, goal = waypoints[0], waypoints[-1]
     via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
-    guess = _initial_guess(p, layout, waypoints, limits, friction)
-    bounds = [limits.max_lean, limits.max_lean_rate]
-    if limits.max_torque is not None:
-        bounds.append(limits.max_torque)
-    margins = np.zeros(M)
     began = time.perf_counter()
+    plan, peaks, excess, depth = _tightening_solves(
+        p, layout, regions, waypoints, via, limits, friction, tf_bounds,
+        method, budget)
+    return dataclasses.replace(
+        plan, worst_violation=dict(bound_violations(peaks, limits),
+                                   region_m=float(np.max(excess))),
+        min_region_depth_m=depth, peaks=_peak_dict(peaks),
+        solve_time_s=time.perf_counter() - began)
+
+
+def _peak_dict(peaks):
+    lean, rate, torque = peaks
+    return {"lean_deg": float(np.degrees(lean)),
+            "rate_deg_per_s": float(np.degrees(rate)),
+            "torque_Nm": float(torque)}
+
+
+def _tightening_solves(p, layout, regions, waypoints, via, limits,
+                       friction, tf_bounds, method, budget):
+    """Solves, checks on the dense grid and tightens (the bounds, the
+    regions' margins) until every bound holds there, at most five times;
+    returns (plan, dense peaks, region excess, min depth)."""
+    start, goal = waypoints[0], waypoints[-1]
+    guess = _initial_guess(p, layout, waypoints, limits, friction)
+    bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
+    margins = np.zeros(layout.M)
     for _ in range(5):
         prog, z = _program(p, layout, regions, margins, bounds, start, goal,
-                           via, limits, friction, tf_bounds)
-        result, status = _solve(prog, guess, method)
+                           via, limits, friction, tf_bounds, budget)
+        result, _, status = solve(prog, method, guess, 1e-10, 1e-6, budget,
+                                  ipopt_tolerance=1e-8, ipopt_after="failure")
+        status = f"{method}: {status}"
         if not result.is_success():
             raise PlanningError(
-                f"no corridor plan through {M} regions from "
+                f"no corridor plan through {layout.M} regions from "
                 f"({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
                 f"{goal[1]:g}) m with max_lean = "
                 f"{np.degrees(limits.max_lean):.3g} deg: {status}")
-        zs = result.GetSolution(z)
-        bodies, balls, ends = _build_plan(p, layout, zs, regions, start,
-                                          friction, limits)
+        guess = result.GetSolution(z)
+        bodies, balls, ends = _build_plan(p, layout, guess, start)
         plan = CorridorPlan(
             bodies=bodies, balls=balls, regions=tuple(regions),
             phase_breaks=ends, parameters=p, friction=friction,
             limits=limits, worst_violation={}, min_region_depth_m=0.0,
             peaks={}, solve_time_s=0.0, status=status)
         peaks, excess, depth = _dense_check(plan, layout)
-        measured = [np.radians(peaks["lean_deg"]),
-                    np.radians(peaks["rate_deg_per_s"]), peaks["torque_Nm"]]
-        limit_values = [limits.max_lean, limits.max_lean_rate,
-                        limits.max_torque]
-        exceeded = False
-        for i, bound in enumerate(bounds):
-            if measured[i] > limit_values[i] * (1 + 1e-6):
-                bounds[i] = bound * limit_values[i] / measured[i] \
-                    * (1 - 1e-6)
-                exceeded = True
-        if np.any(excess > 1e-9):
-            margins = margins + np.where(excess > 1e-9, 1.5 * excess + 1e-9,
-                                         0.0)
-            exceeded = True
-        if not exceeded:
-            break
-        guess = zs
-    else:
-        raise PlanningError(
-            f"the corridor plan still exceeds a bound on the dense grid "
-            f"after tightening: peaks {peaks}, region excess "
-            f"{excess.max():.3g} m")
-    violation = {
-        "lean_deg": max(0.0, peaks["lean_deg"]
-                        - np.degrees(limits.max_lean)),
-        "lean_rate_deg_per_s": max(0.0, peaks["rate_deg_per_s"]
-                                   - np.degrees(limits.max_lean_rate)),
-        "torque_Nm": max(0.0, peaks["torque_Nm"] - limits.max_torque)
-        if limits.max_torque is not None else 0.0,
-        "region_m": float(np.max(excess))}
-    return dataclasses.replace(
-        plan, worst_violation=violation, min_region_depth_m=depth,
-        peaks=peaks, solve_time_s=time.perf_counter() - began)
+        tighter = tightened_bounds(bounds, peaks, limits)
+        outside = excess > 1e-9
+        if tighter is None and not outside.any():
+            return plan, peaks, excess, depth
+        bounds = tighter or bounds
+        margins = margins + np.where(outside, 1.5 * excess + 1e-9, 0.0)
+        budget.check("tightening its bounds")
+    raise PlanningError(
+        f"the corridor plan still exceeds a bound on the dense grid "
+        f"after tightening: peaks {_peak_dict(peaks)}, region excess "
+        f"{excess.max():.3g} m")
+
 
 def plan_arc_corridor(*, radius=1.0, half_width=0.01, pieces=8,
                       segments_per_piece=4, limits=None, friction="coulomb",

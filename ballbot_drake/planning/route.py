@@ -14,7 +14,6 @@ sequence by a surrogate length and need a second step for the path.
 """
 
 import dataclasses
-import logging
 import time
 
 import numpy as np
@@ -26,6 +25,7 @@ from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
+from ballbot_drake.planning.toolkit import DEFAULT_SOLVE_TIME_S, quiet
 
 # Legs shorter than this (m) are dropped from the route.
 _MIN_LEG = 1e-9
@@ -87,19 +87,14 @@ def plan_route(free_map, start, goal):
     gcs.AddEdges(source, free)
     gcs.AddEdges(free, target)
     gcs.AddPathLengthCost()
-    # Drake logs the rounding at INFO through Python's "drake" logger.
-    logger = logging.getLogger("drake")
-    previous = logger.level
-    logger.setLevel(logging.WARNING)
-    try:
+    messages = []  # Drake's log of the rounding, folded into the error
+    with quiet(messages):
         trajectory, result = gcs.SolvePath(source, target,
                                            GraphOfConvexSetsOptions())
-    finally:
-        logger.setLevel(previous)
     if not result.is_success():
         raise PlanningError(
             f"GCS found no route on {free_map.name}: "
-            f"{result.get_solution_result()}")
+            f"{result.get_solution_result()} {' '.join(messages)}")
     index = {v.id(): i for i, v in enumerate(free.Vertices())}
     edges = gcs.graph_of_convex_sets().GetSolutionPath(
         source.Vertices()[0], target.Vertices()[0], result)
@@ -156,15 +151,19 @@ class NavigationPlan:
 
 
 def plan_navigation(free_map, start, goal, *, limits=None,
-                    friction="coulomb", parameters=None):
+                    friction="coulomb", parameters=None,
+                    max_solve_time_s=DEFAULT_SOLVE_TIME_S):
     """Route (GCS over the map's shrunken regions) and minimum-time
     corridor plan from start to goal (x, y in m) on ``free_map`` (a
-    maps.FreeSpaceMap).  Raises maps.MapError for an unusable map, start
-    or goal, PlanningError when no plan is found."""
+    maps.FreeSpaceMap), the corridor plan's solves within
+    ``max_solve_time_s`` (s).  Raises maps.MapError for an unusable map,
+    start or goal, PlanningError when no plan is found or the budget is
+    spent."""
     began = time.perf_counter()
     route = plan_route(free_map, start, goal)
     plan = plan_corridor_move(parameters, route.regions, route.waypoints,
-                              limits=limits, friction=friction)
+                              limits=limits, friction=friction,
+                              max_solve_time_s=max_solve_time_s)
     elapsed = time.perf_counter() - began
     clearance = float(np.min(free_map.wall_clearance(
         plan.floor_path(plan.dense_times()).T)))
