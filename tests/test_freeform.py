@@ -5,7 +5,7 @@ import pytest
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import PAPER_MAX_LEAN
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import build_loop, simulate
 from ballbot_drake.planning import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
 from ballbot_drake.planning import (
@@ -91,7 +91,7 @@ def test_free_form_is_never_slower_than_sech(one_metre):
 
 def test_free_form_in_closed_loop():
     plan = plan_freeform_move_3d(P, (0.0, 0.0), (1.0, 1.0))
-    m = simulate(build_closed_loop(plan)).metrics
+    m = simulate(build_loop(plan)).metrics
     assert not m["fell"]
     for i in range(2):
         assert abs(m["final_position"][i] - 1.0) < 0.01

@@ -6,7 +6,7 @@ import pytest
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.parallel import Failed, ordered_map
-from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation import build_loop, simulate
 from ballbot_drake.model import PLANES
 from ballbot_drake.planning import (
     PlanningError, PrimitiveLibrary, compose, composed_plane_trajectories,
@@ -103,7 +103,7 @@ def test_hallway_with_a_corner_without_stopping(library):
         left = body.MakeDerivative(1).vector_values(t - 1e-9)[0]
         right = body.MakeDerivative(1).vector_values(t + 1e-9)[0]
         np.testing.assert_allclose(left, right, atol=1e-8)
-    m = simulate(build_closed_loop(plans)).metrics
+    m = simulate(build_loop(plans)).metrics
     assert not m["fell"]
     np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
 
@@ -160,7 +160,7 @@ def test_through_primitives_pass_a_waypoint_without_stopping():
     np.testing.assert_allclose(r * cruise.thetadot_start, 0.2, rtol=1e-12)
     middle = cruise.t0 + (cruise.tf - cruise.t0) / 4
     assert r * cruise.ball.value(middle)[1, 0] > 0.19  # moving at (1.5, 0)
-    m = simulate(build_closed_loop(composed_plane_trajectories(path))
+    m = simulate(build_loop(composed_plane_trajectories(path))
                  ).metrics
     assert not m["fell"]
     np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)

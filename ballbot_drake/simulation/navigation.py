@@ -4,7 +4,7 @@ and the executed path measured against the walls."""
 
 import numpy as np
 
-from ballbot_drake.simulation.builder import build_closed_loop
+from ballbot_drake.simulation.generated import build_loop
 from ballbot_drake.simulation.simulator import simulate
 
 # The executed move reached its goal when the final ball centre is this
@@ -29,7 +29,7 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar"):
     move_time_s (the plan's duration), planning_time_s and the route."""
     plan = navigation_plan
     free_map = plan.free_map
-    result = simulate(build_closed_loop(plan, plant=plant),
+    result = simulate(build_loop(plan, plant=plant),
                       settle_time=settle_time,
                       initial_states=_at_rest(plan, plan.route.waypoints[0]))
     path = executed_path(result)
@@ -72,7 +72,7 @@ def run_arc_corridor(arc_plan, *, radius=1.0, centre=(1.0, 0.0),
     closed loop.  Returns (metrics, result) with the planned and executed
     maximum distance from the circle (m), the final error from (1, 1) m
     and the move time."""
-    result = simulate(build_closed_loop(arc_plan), settle_time=settle_time,
+    result = simulate(build_loop(arc_plan), settle_time=settle_time,
                       initial_states=_at_rest(arc_plan, arc_plan.floor_path(
                           [0.0])[:, 0]))
     path = executed_path(result)
