@@ -150,23 +150,51 @@ def _run_scheduled(backend, items, tracker, timeout, retries):
         backend.close()
 
 
+#: How long a pool's workers may take to start (spawn and import).
+_START_UP_S = 120.0
+
+
+def _loaded(ready, function):
+    """A pool worker's initializer: ``function`` arrived with it (its
+    module imported); tells the parent."""
+    ready.release()
+
+
 class _PoolBackend:
-    """A spawn pool of single-threaded workers; stopping an item restarts
-    the pool (every running item is resubmitted)."""
+    """A spawn pool of single-threaded workers, opened at the first
+    submit; stopping an item closes the pool (every running item is
+    resubmitted, to a new pool)."""
 
     def __init__(self, function, workers):
         self._function, self._workers = function, workers
-        self._stack = None
-        self._pool = self._open()
+        self._stack = self._pool = None
 
     def _open(self):
+        """A new pool, returned once every worker has unpickled the
+        function (imported its module): an item's timeout counts its own
+        run, not the workers' start-up."""
         self._stack = contextlib.ExitStack()
-        return self._stack.enter_context(process_pool(self._workers))
+        ready = multiprocessing.get_context("spawn").Semaphore(0)
+        try:
+            pool = self._stack.enter_context(process_pool(
+                self._workers, _loaded, (ready, self._function)))
+            for _ in range(self._workers):
+                if not ready.acquire(timeout=_START_UP_S):
+                    raise RuntimeError(
+                        f"the process pool's workers did not start "
+                        f"(import {self._function!r}) within "
+                        f"{_START_UP_S:g} s")
+        except BaseException:
+            self._stack.close()
+            raise
+        return pool
 
     def slots(self):
         return self._workers
 
     def submit(self, item):
+        if self._pool is None:
+            self._pool = self._open()
         return self._pool.apply_async(_call, (self._function, item))
 
     def wait(self, running, seconds):
@@ -176,13 +204,14 @@ class _PoolBackend:
 
     def stop(self, running, late):
         self.close()
-        self._pool = self._open()
         return [i for i in running if i not in late]
 
     def close(self):
-        self._pool.terminate()
-        self._pool.join()
-        self._stack.close()
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._stack.close()
+            self._pool = None
 
 
 class _ThreadBackend:

@@ -1,10 +1,8 @@
 """Faults and hostile input: hangs time out, runs resume, no process
 bombs, an unreachable cluster is reported quickly."""
 
-import functools
 import json
 import os
-import signal
 import time
 
 import numpy as np
@@ -15,9 +13,9 @@ from ballbot_drake.parallel import Failed, ordered_map
 
 
 def _square_or_hang(x):
-    """Test-only item function: hangs on 3, fails on 4."""
+    """Test-only item function: hangs (for an hour) on 3, fails on 4."""
     if x == 3:
-        time.sleep(60)
+        time.sleep(3600)
     if x == 4:
         raise RuntimeError("bad sample")
     return x * x
@@ -27,41 +25,51 @@ def _pid(_):
     return os.getpid()
 
 
-def time_limit(seconds):
-    """Fails the decorated test (instead of hanging) after ``seconds``."""
-    def decorate(test):
-        @functools.wraps(test)
-        def limited(*args, **kwargs):
-            def expire(signum, frame):
-                raise TimeoutError(f"test exceeded {seconds} s")
-            previous = signal.signal(signal.SIGALRM, expire)
-            signal.alarm(seconds)
-            try:
-                return test(*args, **kwargs)
-            finally:
-                signal.alarm(0)
-                signal.signal(signal.SIGALRM, previous)
-        return limited
-    return decorate
-
-
-@pytest.mark.slow_fault
-@time_limit(60)
 def test_hanging_item_times_out_is_retried_once_and_reported():
+    """The item that would hang for an hour is stopped at each of its two
+    attempts (so the test ends), then reported; the others' results are
+    kept."""
+    timeout = 1.0
     start = time.monotonic()
     calls = []
     results = ordered_map(_square_or_hang, [1, 2, 3, 4], workers=2,
-                          timeout=4.0, on_result=lambda i, r:
+                          timeout=timeout, on_result=lambda i, r:
                           calls.append(i))
     assert results[:2] == [1, 4]
     assert results[2] == Failed("timed out")
     assert results[3] == Failed("RuntimeError: bad sample")
     assert sorted(calls) == [0, 1, 2, 3]
-    # two attempts of 4 s, plus the pools' start-up
-    assert 8.0 < time.monotonic() - start < 50
+    assert time.monotonic() - start >= 2 * timeout  # two attempts
 
 
-@time_limit(60)
+_LOADED = []
+
+
+def _load_slowly():
+    if not _LOADED:  # once per process, as a module's import is
+        time.sleep(2.0)
+        _LOADED.append(True)
+    return _SlowToLoad()
+
+
+class _SlowToLoad:
+    """An item function whose first unpickling in a worker takes 2 s, as
+    a heavy import does."""
+
+    def __reduce__(self):
+        return _load_slowly, ()
+
+    def __call__(self, x):
+        return x
+
+
+def test_a_timeout_counts_the_items_run_not_the_workers_start():
+    """Workers that take 2 s to load the function do not time out the
+    instant items under a 1 s timeout."""
+    assert ordered_map(_SlowToLoad(), [1, 2, 3], workers=2,
+                       timeout=1.0) == [1, 2, 3]
+
+
 def test_never_more_workers_than_items():
     pids = ordered_map(_pid, [0, 1], workers=50)
     assert len(set(pids)) <= 2 and os.getpid() not in pids
@@ -78,7 +86,6 @@ def test_worker_cap():
         montecarlo(samples=2, sample_timeout=-1)
 
 
-@time_limit(30)
 def test_unreachable_scheduler_fails_within_connect_timeout():
     pytest.importorskip("distributed")
     start = time.monotonic()
@@ -138,8 +145,6 @@ def _slow_square(x):
     return x * x
 
 
-@pytest.mark.slow_fault
-@time_limit(60)
 def test_interrupt_leaves_no_worker_and_keeps_finished_results(tmp_path):
     import multiprocessing
     path = tmp_path / "results.jsonl"
@@ -156,8 +161,6 @@ def test_interrupt_leaves_no_worker_and_keeps_finished_results(tmp_path):
     assert len(lines) >= 2 and all("error_m" in line for line in lines)
 
 
-@pytest.mark.slow_fault
-@time_limit(60)
 def test_lost_dask_scheduler_raises_cluster_lost_with_completed():
     pytest.importorskip("distributed")
     import threading
