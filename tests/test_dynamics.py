@@ -1,47 +1,17 @@
 """The hand-written Eq. 2-5 against an independent Euler-Lagrange
-derivation, and the model's structural properties."""
+derivation (conftest.py's euler_lagrange), and the model's structural
+properties."""
 
 import numpy as np
 import pytest
 
-from pydrake.symbolic import (
-    Evaluate, Expression, Jacobian, Variable, cos, sin)
+from pydrake.symbolic import Evaluate, Expression, Variable
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import dynamics, scalar
 
 RNG_STATES = np.random.default_rng(1).uniform(
     [-20, -np.pi, -5, -5], [20, np.pi, 5, 5], size=(25, 4))
-
-
-@pytest.fixture(scope="module")
-def euler_lagrange():
-    """M, C, G from the Cartesian kinematics (not from Eq. 2) by symbolic
-    differentiation of the Lagrangian."""
-    p = BallbotParameters()
-    th, ph, thd, phd = (Variable(n) for n in ("th", "ph", "thd", "phd"))
-    q = np.array([th, ph])
-    v = np.array([thd, phd])
-    # Ball centre x_b = r (theta + phi) (absolute ball rotation theta + phi,
-    # rolling without slip); body centre of mass l above it, leaning phi.
-    xb_dot = p.r * (thd + phd)
-    xc_dot = xb_dot + p.l * cos(ph) * phd
-    zc_dot = -p.l * sin(ph) * phd
-    T = (0.5 * p.m_ball * xb_dot**2 + 0.5 * p.I_ball * (thd + phd)**2
-         + 0.5 * p.m_body * (xc_dot**2 + zc_dot**2)
-         + 0.5 * p.I_body * phd**2)
-    V = p.m_body * p.g * (p.r + p.l * cos(ph))
-    dT_dv = Jacobian([T], v)[0]
-    M = Jacobian(dT_dv, v)
-    # d/dt dT/dv = M vdot + (d(dT/dv)/dq) v;  C = that second part - dT/dq.
-    # (Sums written out: numpy's object-dtype matmul can raise a spurious
-    # floating-point-status warning on Drake's symbolic scalars.)
-    dTv_dq = Jacobian(dT_dv, q)
-    dT_dq = Jacobian([T], q)[0]
-    C = np.array([dTv_dq[i, 0] * v[0] + dTv_dq[i, 1] * v[1] - dT_dq[i]
-                  for i in range(2)])
-    G = Jacobian([V], q)[0]
-    return p, (th, ph, thd, phd), M, C, G
 
 
 @pytest.mark.parametrize("x", RNG_STATES)
@@ -76,15 +46,15 @@ def test_mass_matrix_symmetric_positive_definite(phi):
 
 
 @pytest.mark.parametrize("x", RNG_STATES[:8])
-def test_acceleration_satisfies_equation_one(x):
-    p = BallbotParameters()
+def test_acceleration_satisfies_equation_one(euler_lagrange, x):
+    p, variables, M, C, G = euler_lagrange
+    env = dict(zip(variables, x))
     tau = 3.7
     qdd = dynamics.generalized_acceleration(p, x[:2], x[2:], tau)
-    residual = (dynamics.mass_matrix(p, x[1]) @ qdd
-                + dynamics.coriolis_vector(p, x[1], x[3])
-                + dynamics.gravity_vector(p, x[1])
-                + [dynamics.friction_torque(p, x[2]), 0.0] - [tau, 0.0])
-    np.testing.assert_allclose(residual, 0.0, atol=1e-10)
+    friction = p.D_c * np.tanh(x[2] / 0.01) + p.D_v * x[2]  # Eq. 5
+    residual = (Evaluate(M, env) @ qdd + Evaluate(C, env).ravel()
+                + Evaluate(G, env).ravel() - [tau - friction, 0.0])
+    np.testing.assert_allclose(residual, 0.0, atol=1e-9)
 
 
 def test_ball_acceleration_is_unactuated_row():

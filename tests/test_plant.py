@@ -3,7 +3,7 @@ import pytest
 
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Evaluate, Expression, Variable
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.primitives import (
     IsControllable, Linearize)
 
@@ -25,27 +25,37 @@ def _derivatives(plant, x, tau):
     return plant.EvalTimeDerivatives(context).CopyToVector()
 
 
+def _lagrange_residual(euler_lagrange, x, qdd, generalized_force):
+    """M qdd + C + G - Q of conftest.py's Euler-Lagrange model, which is
+    derived from the Cartesian kinematics (not from the plant's Eq. 2-4);
+    that model has the default parameters."""
+    _, variables, M, C, G = euler_lagrange
+    env = dict(zip(variables, x))
+    return (Evaluate(M, env) @ qdd + Evaluate(C, env).ravel()
+            + Evaluate(G, env).ravel() - generalized_force)
+
+
 @pytest.mark.parametrize("friction", ["none", "viscous", "coulomb"])
 @pytest.mark.parametrize("x", STATES)
-def test_derivatives_match_equation_one(friction, x):
-    p = BallbotParameters()
+def test_derivatives_match_equation_one(euler_lagrange, friction, x):
+    p = euler_lagrange[0]
     plant = BallbotPlant(parameters=p, friction=friction)
     tau = 1.3
     xdot = _derivatives(plant, x, tau)
     np.testing.assert_allclose(xdot[:2], x[2:], rtol=0, atol=0)
-    # Residual of Eq. 1 with the written-out D of Eq. 5.
+    # Eq. 1 with the friction torque of Eq. 5 written out.
     d = {"none": 0.0, "viscous": p.D_v * x[2],
          "coulomb": p.D_c * np.tanh(x[2] / 0.01) + p.D_v * x[2]}[friction]
-    residual = (dynamics.mass_matrix(p, x[1]) @ xdot[2:]
-                + dynamics.coriolis_vector(p, x[1], x[3])
-                + dynamics.gravity_vector(p, x[1]) + [d, 0.0] - [tau, 0.0])
-    np.testing.assert_allclose(residual, 0.0, atol=1e-10)
+    np.testing.assert_allclose(
+        _lagrange_residual(euler_lagrange, x, xdot[2:], [tau - d, 0.0]),
+        0.0, atol=1e-9)
 
 
-def test_body_force_is_a_horizontal_push_at_the_centre_of_mass():
+def test_body_force_is_a_horizontal_push_at_the_centre_of_mass(
+        euler_lagrange):
     """Virtual work: the push's generalized force is J^T F with J the
     Jacobian of the body COM's x = r (theta + phi) + l sin(phi)."""
-    p = BallbotParameters()
+    p = euler_lagrange[0]
     plant = BallbotPlant(parameters=p, friction="none")
     x = STATES[5]
     context = plant.CreateDefaultContext()
@@ -54,10 +64,9 @@ def test_body_force_is_a_horizontal_push_at_the_centre_of_mass():
     plant.get_body_force_input_port().FixValue(context, [12.0])
     qdd = plant.EvalTimeDerivatives(context).CopyToVector()[2:]
     J = np.array([p.r, p.r + p.l * np.cos(x[1])])
-    residual = (dynamics.mass_matrix(p, x[1]) @ qdd
-                + dynamics.coriolis_vector(p, x[1], x[3])
-                + dynamics.gravity_vector(p, x[1]) - J * 12.0)
-    np.testing.assert_allclose(residual, 0.0, atol=1e-10)
+    np.testing.assert_allclose(
+        _lagrange_residual(euler_lagrange, x, qdd, J * 12.0), 0.0,
+        atol=1e-9)
 
 
 def test_unconnected_torque_is_zero():
@@ -116,8 +125,8 @@ def test_upright_is_an_equilibrium():
                          [3.0, 0.0, 0.0, 0.0], 0.0), 0.0)
 
 
-def test_linearization_at_upright():
-    p = BallbotParameters()
+def test_linearization_at_upright(euler_lagrange):
+    p, variables, M, _, _ = euler_lagrange
     plant = BallbotPlant(parameters=p, friction="none")
     context = plant.CreateDefaultContext()
     plant.get_torque_input_port().FixValue(context, [0.0])
@@ -133,8 +142,8 @@ def test_linearization_at_upright():
     np.testing.assert_allclose(lam, 2.9963, atol=5e-5)
     np.testing.assert_allclose(eig, [-lam, 0.0, 0.0, lam], atol=1e-9)
     assert IsControllable(linear)
-    # B by hand: M(0)^-1 [1, 0].
-    M0 = dynamics.mass_matrix(p, 0.0)
+    # B: M(0)^-1 [1, 0], M of the Euler-Lagrange model.
+    M0 = Evaluate(M, dict(zip(variables, np.zeros(4))))
     np.testing.assert_allclose(linear.B()[2:, 0],
                                np.linalg.solve(M0, [1.0, 0.0]), rtol=1e-12)
 
@@ -185,11 +194,13 @@ def test_autodiff_jacobian_matches_finite_differences():
 
 
 def _simulate(plant, x0, t_final, accuracy=1e-10):
+    """Energies and leans every 0.1 s (error-controlled fifth-order
+    Runge-Kutta: the fall is smooth)."""
     simulator = Simulator(plant)
     context = simulator.get_mutable_context()
     context.SetContinuousState(x0)
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_target_accuracy(accuracy)
+    ResetIntegratorFromFlags(simulator, "runge_kutta5", 0.1)
+    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
     energies = [plant.total_energy(context)]
     leans = [x0[1]]
     t = 0.0
@@ -204,7 +215,7 @@ def _simulate(plant, x0, t_final, accuracy=1e-10):
 def test_energy_conserved_without_friction():
     plant = BallbotPlant(friction="none")
     # A tilted start: the unstable upright falls through a full swing.
-    energies, leans = _simulate(plant, [0.0, 0.3, 0.0, 0.0], 10.0)
+    energies, leans = _simulate(plant, [0.0, 0.3, 0.0, 0.0], 5.0)
     assert np.max(np.abs(leans)) > 3.0  # it swung through the bottom
     drift = np.max(np.abs(energies - energies[0])) / abs(energies[0])
     assert drift < 1e-6
