@@ -38,9 +38,18 @@ def test_user_controller_balances_and_moves_one_metre(script):
     assert abs(metrics["final_velocity"][0]) < 0.005
     assert abs(metrics["final_lean_deg"][0]) < 0.1
     assert metrics["peak_lean_deg"] < 1.05 * np.degrees(PAPER_MAX_LEAN)
-    # It is the user's torque the plant received: not the PID cascade's.
-    assert "balancing_controller" not in result.logs["x"]
-    assert "phi_desired" not in result.logs["x"]
+    # The plant received the user's torque K (x - x_p) at every logged
+    # sample (the 25 N m drive limit never acts here), and no signal of
+    # the PID cascade (its phi_desired) is logged.
+    logs = result.logs["x"]
+    _, x = logs["state"]
+    _, theta_p = logs["theta_plan"]
+    _, phi_p = logs["phi_plan"]
+    plan_state = np.vstack([theta_p[0], phi_p[0], theta_p[1], phi_p[1]])
+    gains = [script.BALL_KP, script.LEAN_KP, script.BALL_KD, script.LEAN_KD]
+    np.testing.assert_allclose(logs["torque"][1][0],
+                               gains @ (x - plan_state), rtol=0, atol=1e-9)
+    assert "phi_desired" not in logs
 
 
 @pytest.mark.parametrize("ports, match", [

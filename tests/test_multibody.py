@@ -247,24 +247,22 @@ def test_the_html_replays_the_rigid_bodies(tmp_path):
         write_multibody_html(planar, tmp_path / "planar.html")
 
 
-def test_the_html_replay_draws_the_geometry_the_run_used(tmp_path,
-                                                          monkeypatch):
-    """A run's metrics name its MultibodyParameters, and the replay builds
-    its plant with them (a custom body radius and friction), not the
-    defaults."""
-    from ballbot_drake.views import multibody_animation
+def test_the_html_replay_draws_the_geometry_the_run_used(tmp_path):
+    """A run's metrics name its MultibodyParameters, and the replay draws
+    with them by default: the same page as with them given, not the one
+    of the default body radius."""
+    from ballbot_drake.views import write_multibody_html
     result = simulate(build_closed_loop(
         None, plant="multibody", floor_friction=0.8,
         multibody={"body_radius": 0.15}), t_final=0.05,
         integrator="runge_kutta3")
     used = result.metrics["multibody_parameters"]
     assert used["body_radius"] == 0.15 and used["floor_friction"] == 0.8
-    built = []
-    real = multibody_animation.BallbotMultibody
 
-    def spy(parameters, multibody):
-        built.append(multibody)
-        return real(parameters, multibody)
-    monkeypatch.setattr(multibody_animation, "BallbotMultibody", spy)
-    multibody_animation.write_multibody_html(result, tmp_path / "run.html")
-    assert built[0].body_radius == 0.15 and built[0].floor_friction == 0.8
+    def page(name, multibody=None):
+        return write_multibody_html(result, tmp_path / name,
+                                    multibody=multibody).read_text()
+    default = page("default.html")
+    assert default == page("used.html", MultibodyParameters(**used))
+    assert default != page("other.html", MultibodyParameters(
+        floor_friction=0.8))

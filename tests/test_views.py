@@ -145,16 +145,15 @@ def test_histogram_counts_are_integers():
     np.testing.assert_array_equal(ticks, np.round(ticks))
 
 
-def test_a_failed_save_leaves_no_file(tmp_path, monkeypatch):
+def test_a_failed_save_leaves_no_file(tmp_path):
+    """A save whose last step fails (the name is taken by a folder) leaves
+    neither a file nor its partial."""
     fig = plot_final_error_histogram([0.001], "one")
-
-    def broken(*args, **kwargs):
-        pathlib.Path(args[0]).write_bytes(b"half")
-        raise OSError("disk full")
-    monkeypatch.setattr(fig, "savefig", broken)
-    with pytest.raises(OSError, match="disk full"):
+    (tmp_path / "h.png").mkdir()
+    with pytest.raises(IsADirectoryError):
         save_figure(fig, tmp_path / "h.png")
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == ["h.png"]
+    assert (tmp_path / "h.png").is_dir()
 
 
 def test_diagram_scripts_write_under_out_by_default():
