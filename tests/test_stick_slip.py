@@ -8,7 +8,6 @@ from pydrake.systems.analysis import Simulator
 from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.model import dynamics
 from ballbot_drake.simulation import build_closed_loop, simulate
-from ballbot_drake.planning import plan_static_move
 from ballbot_drake.model.stick_slip import (
     BallbotPlantStickSlip, stuck_motion)
 
@@ -34,9 +33,9 @@ def test_a_torque_below_stiction_holds_the_ball_exactly():
     assert x[0] == 0.0 and x[2] == 0.0  # no creep at all
     assert plant.mode(context) == 0.0
     assert x[1] > 0.04  # the locked robot tips over as one body
-    # The smoothed sgn creeps instead (and needs ~40,000 steps).
+    # The smoothed sgn creeps instead (within a quarter second already).
     smooth = _run(BallbotPlant(P, friction_velocity_scale=1e-3),
-                  [0.0, 0.01, 0.0, 0.0], tau=0.5 * P.D_c)
+                  [0.0, 0.01, 0.0, 0.0], tau=0.5 * P.D_c, t_final=0.25)
     assert abs(smooth.get_continuous_state_vector()[0]) > 1e-5
 
 
@@ -112,8 +111,8 @@ def test_energy_never_increases_without_torque():
     assert np.all(np.diff(energies) <= 1e-7 * abs(energies[0]))
 
 
-def test_closed_loop_agrees_with_the_smoothed_model():
-    plan = plan_static_move(P, 0.0, 1 / P.r, max_lean=np.radians(0.41))
+def test_closed_loop_agrees_with_the_smoothed_model(one_metre_plan):
+    plan = one_metre_plan
     times = np.linspace(0.0, plan.tf, 200)
     paths = []
     for kwargs in (dict(plant="stick_slip"),
@@ -163,10 +162,9 @@ def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
     assert plant.GetOutputPort("state").Eval(plant_context)[2] > 0.1
 
 
-def test_closed_loop_with_sensor_noise_keeps_balance():
-    plan = plan_static_move(P, 0.0, 1 / P.r, max_lean=np.radians(0.41))
+def test_closed_loop_with_sensor_noise_keeps_balance(one_metre_plan):
     result = simulate(build_closed_loop(
-        plan, plant="stick_slip", sensor_noise=(1e-3, np.radians(0.005))),
+        one_metre_plan, plant="stick_slip", sensor_noise=(1e-3, np.radians(0.005))),
         seed=1, integrator="runge_kutta3", accuracy=1e-3,
         initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
     assert not result.metrics["fell"]
