@@ -45,7 +45,8 @@ def test_plan_fixed_tf_text(capsys):
 def test_simulate_json_with_plots_and_html(capsys, tmp_path):
     html = tmp_path / "ballbot.html"
     code, out, _ = _run(capsys, "simulate", "--x", "0.5", "--y", "0.3",
-                        "--json", "--plots", str(tmp_path / "plots"),
+                        "--settle", "2", "--json",
+                        "--plots", str(tmp_path / "plots"),
                         "--html", str(html))
     assert code == 0
     metrics = json.loads(out)

@@ -71,11 +71,18 @@ FALLS = [{"x": [0, 1 * DEG, 0, 0]}, {"y": [0, 1 * DEG, 0, 0]},
          {"x": [0.2, 1 * DEG, 0.5, 0], "y": [-0.1, -0.5 * DEG, 0, 0.01]}]
 
 
+@pytest.fixture(scope="module")
+def planar_falls():
+    """BallbotPlant3D's final outputs from each of FALLS."""
+    return [_open_loop(BallbotPlant3D(), initial, planar=True)[0]
+            for initial in FALLS]
+
+
 @pytest.mark.parametrize("variant, tolerance_deg",
                          [("coupler", 0.012), ("contact", 0.02)])
-@pytest.mark.parametrize("initial", FALLS)
-def test_zero_torque_fall_matches_the_planar_plant(variant, tolerance_deg,
-                                                   initial):
+@pytest.mark.parametrize("fall", range(len(FALLS)))
+def test_zero_torque_fall_matches_the_planar_plant(planar_falls, variant,
+                                                   tolerance_deg, fall):
     """1 s of free fall from a tilt (the lean grows to 4.7-8.3 deg): both
     variants follow BallbotPlant3D within 20 um of floor position and a
     small lean difference: the 1 ms step's (0.005 deg per plane leaning
@@ -83,7 +90,7 @@ def test_zero_torque_fall_matches_the_planar_plant(variant, tolerance_deg,
     both planes their coupling, O(phi^2), 0.016 deg at 4.7 deg in each.
     A plane not tilted stays still (the sign convention of
     build_ballbot_3d in both planes)."""
-    planar, _ = _open_loop(BallbotPlant3D(), initial, planar=True)
+    initial, planar = FALLS[fall], planar_falls[fall]
     model, _ = _open_loop(BallbotMultibody(variant=variant), initial)
     for plane in PLANES:
         ours, ref = model[f"state_{plane}"], planar[f"state_{plane}"]
