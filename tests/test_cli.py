@@ -65,10 +65,11 @@ def test_simulate_integration_flags_default_to_simulate_defaults():
     import inspect
     from ballbot_drake.cli import build_parser
     from ballbot_drake.simulation import simulate
-    defaults = inspect.signature(simulate).parameters
+    config = inspect.signature(simulate).parameters[
+        "simulator_config"].default
     args = build_parser().parse_args(["simulate"])
-    for flag in ("integrator", "accuracy", "max_step"):
-        assert getattr(args, flag) == defaults[flag].default, flag
+    assert (args.integrator, args.accuracy, args.max_step) == (
+        config.integration_scheme, config.accuracy, config.max_step_size)
 
 
 def test_simulate_with_a_fast_integrator(capsys):

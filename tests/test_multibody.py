@@ -6,7 +6,7 @@ traction metrics, and the closed loop through build_closed_loop."""
 import numpy as np
 import pytest
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
@@ -18,6 +18,8 @@ from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
 
 P = BallbotParameters()
+#: Explicit third-order Runge-Kutta at accuracy 1e-3, steps <= 0.1 s.
+RK3 = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-3)
 DEG = np.pi / 180
 
 
@@ -183,7 +185,7 @@ def test_planar_friction_demand_at_rest_and_under_torque():
 
 def _balance(**options):
     loop = build_closed_loop(None, plant="multibody", **options)
-    return simulate(loop, t_final=3.0, integrator="runge_kutta3",
+    return simulate(loop, t_final=3.0, simulator_config=RK3,
                     initial_states={"x": [0.0, 2 * DEG, 0.0, 0.0]}).metrics
 
 
@@ -221,8 +223,8 @@ def test_a_diagonal_move_in_closed_loop_matches_the_planar_model():
                                max_lean=2 * DEG)
     full = simulate(build_closed_loop(plan, plant="multibody",
                                       floor_friction=0.5),
-                    settle_time=1.5, integrator="runge_kutta3",
-                    max_step=1e-3).metrics
+                    settle_time=1.5, simulator_config=SimulatorConfig(
+                        accuracy=1e-3, max_step_size=1e-3)).metrics
     planar = simulate(build_closed_loop(plan), settle_time=1.5)
     np.testing.assert_allclose(full["final_position"],
                                planar.metrics["final_position"], atol=5e-4)
@@ -241,7 +243,7 @@ def test_the_html_replays_the_rigid_bodies(tmp_path):
     write_multibody_html replays them with the plant's own geometry."""
     from ballbot_drake.views import write_multibody_html
     result = simulate(build_closed_loop(None, plant="multibody"),
-                      t_final=0.3, integrator="runge_kutta3",
+                      t_final=0.3, simulator_config=RK3,
                       initial_states={"x": [0.0, 0.5 * DEG, 0.0, 0.0]})
     times, states = result.plant_samples["multibody_state"]
     assert states.shape == (25, times.size) and times[-1] == pytest.approx(
@@ -262,7 +264,7 @@ def test_the_html_replay_draws_the_geometry_the_run_used(tmp_path):
     result = simulate(build_closed_loop(
         None, plant="multibody", floor_friction=0.8,
         multibody={"body_radius": 0.15}), t_final=0.05,
-        integrator="runge_kutta3")
+        simulator_config=RK3)
     used = result.metrics["multibody_parameters"]
     assert used["body_radius"] == 0.15 and used["floor_friction"] == 0.8
 

@@ -12,7 +12,7 @@ from ballbot_drake import (
 from ballbot_drake.model import dynamics
 from ballbot_drake.model import ModelCoefficients, inertia_coefficients
 from ballbot_drake.model import (
-    BallbotPlantStickSlip, BallbotPlantSymbolic, PlantInterface)
+    BallbotPlantStickSlip, PlantInterface)
 
 STATES = np.random.default_rng(7).uniform(
     [-5, -1.2, -3, -3], [5, 1.2, 3, 3], size=(10, 4))
@@ -110,7 +110,7 @@ def test_parameters_live_in_the_context():
     context.SetContinuousState(x)
     heavy = BallbotParameters(m_body=70.0, l=0.5)
     plant.set_ballbot_parameters(context, heavy)
-    assert plant.get_parameters(context).m_body == 70.0
+    assert plant.get_coefficients(context) == ModelCoefficients.of(heavy)
     np.testing.assert_allclose(
         plant.EvalTimeDerivatives(context).CopyToVector(),
         _derivatives(BallbotPlant(parameters=heavy), x, 0.0), rtol=1e-14)
@@ -295,44 +295,6 @@ def test_template_instantiations():
     assert BallbotPlant_[AutoDiffXd]().friction == "coulomb"
 
 
-def _symbolic_derivatives(plant, context, x, tau, force):
-    context.SetContinuousState(x)
-    plant.GetInputPort("torque").FixValue(context, [tau])
-    plant.GetInputPort("body_force").FixValue(context, [force])
-    return plant.EvalTimeDerivatives(context).CopyToVector()
-
-
-@pytest.mark.parametrize("friction", ["none", "viscous", "coulomb"])
-def test_symbolic_plant_matches_the_leaf_system(friction):
-    symbolic = BallbotPlantSymbolic(friction=friction)
-    context = symbolic.CreateDefaultContext()
-    leaf = BallbotPlant(friction=friction)
-    leaf_context = leaf.CreateDefaultContext()
-    for i, x in enumerate(STATES):
-        tau, force = 3.0 * np.sin(i), 20.0 * np.cos(i)
-        leaf_context.SetContinuousState(x)
-        leaf.get_torque_input_port().FixValue(leaf_context, [tau])
-        leaf.get_body_force_input_port().FixValue(leaf_context, [force])
-        np.testing.assert_allclose(
-            _symbolic_derivatives(symbolic, context, x, tau, force),
-            leaf.EvalTimeDerivatives(leaf_context).CopyToVector(),
-            rtol=1e-12, atol=1e-12)
-
-
-def test_symbolic_plant_parameters_live_in_the_context():
-    plant = BallbotPlantSymbolic()
-    context = plant.CreateDefaultContext()
-    heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
-    plant.set_ballbot_parameters(context, heavy)
-    assert plant.get_ballbot_parameters(context) == heavy
-    x = STATES[2]
-    np.testing.assert_allclose(
-        _symbolic_derivatives(plant, context, x, 1.5, 0.0),
-        _derivatives(BallbotPlant(parameters=heavy), x, 1.5), rtol=1e-12)
-    with pytest.raises(ValueError, match="r = 0.3"):
-        plant.set_ballbot_parameters(context, BallbotParameters(r=0.3))
-
-
 def test_model_coefficients_stand_in_for_the_parameters():
     p = BallbotParameters(m_body=60.0, I_ball=0.1)
     c = ModelCoefficients.of(p)
@@ -348,7 +310,6 @@ def test_model_coefficients_stand_in_for_the_parameters():
 
 PLANTS = {
     "leaf": lambda p: BallbotPlant(parameters=p),
-    "symbolic": lambda p: BallbotPlantSymbolic(parameters=p),
     "stick_slip": lambda p: BallbotPlantStickSlip(parameters=p),
 }
 
@@ -356,7 +317,7 @@ PLANTS = {
 @pytest.mark.parametrize("kind", PLANTS)
 def test_every_plant_has_the_same_interface(kind):
     """Ports by name, parameters in the context, the state read back and
-    the energies: the same calls on each of the three plants."""
+    the energies: the same calls on each of the plants."""
     default = BallbotParameters(m_body=45.0)
     plant = PLANTS[kind](default)
     assert isinstance(plant, PlantInterface)
@@ -374,14 +335,16 @@ def test_every_plant_has_the_same_interface(kind):
         assert (port.get_name(), port.size()) == (name, size)
         assert port.get_system() is plant
     context = plant.CreateDefaultContext()
-    assert plant.get_ballbot_parameters(context) == default
-    heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
-    plant.set_ballbot_parameters(context, heavy)
-    assert plant.get_ballbot_parameters(context) == heavy
-    with pytest.raises(TypeError, match="BallbotParameters"):
-        plant.set_ballbot_parameters(context, heavy.to_vector())
     x = STATES[6]
     plant.set_state(context, x)
+    np.testing.assert_allclose(
+        plant.total_energy(context),
+        dynamics.kinetic_energy(default, x[:2], x[2:])
+        + dynamics.potential_energy(default, x[:2]), rtol=1e-14)
+    heavy = BallbotParameters(m_body=70.0, l=0.5, D_c=9.0)
+    plant.set_ballbot_parameters(context, heavy)
+    with pytest.raises(TypeError, match="BallbotParameters"):
+        plant.set_ballbot_parameters(context, heavy.to_vector())
     np.testing.assert_array_equal(plant.get_state(context)[:], x)
     assert plant.get_state(context).phi == x[1]
     np.testing.assert_array_equal(

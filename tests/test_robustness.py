@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from hypothesis import given, settings, strategies as st
+from pydrake.systems.analysis import SimulatorConfig
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import PAPER_MAX_LEAN, dynamics
@@ -44,7 +45,7 @@ def _recovers_from_push(force, duration=0.1):
     ends within 0.5 deg of upright (max_push's "survives")."""
     loop = build_closed_loop(None, push={"x": (1.0, duration, force)})
     m = simulate(loop, t_final=10.0, fall_limit_deg=90.0,
-                 integrator="runge_kutta3", accuracy=1e-4).metrics
+                 simulator_config=SimulatorConfig(accuracy=1e-4)).metrics
     return m["peak_lean_deg"] < 30.0 and abs(m["final_lean_deg"][0]) < 0.5
 
 
@@ -75,7 +76,7 @@ def test_sample_and_hold_beyond_the_delay_margin_fails():
     def run(period, torque_limit):
         return simulate(build_closed_loop(plan, control_period=period,
                                           torque_limit=torque_limit),
-                        integrator="runge_kutta3", accuracy=1e-4)
+                        simulator_config=SimulatorConfig(accuracy=1e-4))
     fast = run(0.005, None).metrics
     slow = run(0.04, None).metrics
     assert not fast["fell"] and abs(fast["final_position"][0] - 0.3) < 0.01

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorConfig
 
 from ballbot_drake import BallbotParameters, BallbotPlant
 from ballbot_drake.model import dynamics
@@ -118,8 +118,8 @@ def test_closed_loop_agrees_with_the_smoothed_model(one_metre_plan):
     for kwargs in (dict(plant="stick_slip"),
                    dict(friction_velocity_scale=0.0025)):
         result = simulate(build_closed_loop(plan, **kwargs),
-                          t_final=plan.tf, integrator="radau3",
-                          accuracy=1e-6)
+                          t_final=plan.tf, simulator_config=SimulatorConfig(
+                              integration_scheme="radau3", accuracy=1e-6))
         x, _ = result.floor_position("x")
         paths.append(np.interp(times, result.times["x"], x))
     # The smoothed model's own distance to v_s = 0 is ~3 mm here.
@@ -131,7 +131,8 @@ def test_stick_slip_rejects_what_it_cannot_do():
         build_closed_loop(None, plant="stick_slip", friction="viscous")
     with pytest.raises(ValueError, match="runge_kutta5"):
         simulate(build_closed_loop(None, plant="stick_slip"), t_final=1.0,
-                 integrator="runge_kutta5")
+                 simulator_config=SimulatorConfig(
+                     integration_scheme="runge_kutta5"))
 
 
 def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
@@ -165,7 +166,7 @@ def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
 def test_closed_loop_with_sensor_noise_keeps_balance(one_metre_plan):
     result = simulate(build_closed_loop(
         one_metre_plan, plant="stick_slip", sensor_noise=(1e-3, np.radians(0.005))),
-        seed=1, integrator="runge_kutta3", accuracy=1e-3,
+        seed=1, simulator_config=SimulatorConfig(accuracy=1e-3),
         initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
     assert not result.metrics["fell"]
     assert abs(result.metrics["final_position"][0] - 1.0) < 0.01

@@ -8,6 +8,8 @@ import argparse
 import numpy as np
 import pytest
 
+from pydrake.systems.analysis import SimulatorConfig
+
 from ballbot_drake.cli import build_parser
 from ballbot_drake.cli_checks import UNLIMITED_TORQUE, torque_limit
 from ballbot_drake.model import BallbotParameters, planar_friction_demand
@@ -62,7 +64,8 @@ def test_the_default_3d_recovery_holds_on_half_friction():
     """The 3D robot (plant "multibody") on mu = 0.5 with the default
     config: demand 0.424 (measured), no slip, back near home in 3 s."""
     loop = build_closed_loop(None, plant="multibody", floor_friction=0.5)
-    metrics = simulate(loop, t_final=3.0, integrator="runge_kutta3",
+    metrics = simulate(loop, t_final=3.0,
+                       simulator_config=SimulatorConfig(accuracy=1e-3),
                        initial_states=TWO_DEG).metrics
     assert not metrics["fell"] and metrics["peak_torque"] <= 25.0
     assert metrics["peak_friction_demand"] <= 0.5
