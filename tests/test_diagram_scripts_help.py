@@ -51,7 +51,7 @@ def _run(*argv):
 
 
 #: Runs each script as `python diagrams/<script> --help` would, one after
-#: the other in one child process (the imports shared: ~2 s, not ~1 s per
+#: the other in one child process (the imports shared, not paid once per
 #: script), and prints {script: [exit code, stdout, stderr]} as JSON.
 CHILD = r"""
 import contextlib, io, json, runpy, sys, traceback

@@ -191,9 +191,9 @@ def _balance(**options):
 
 def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
     """With the paper's unlimited drive (torque_limit None), Kp x 2 deg =
-    288 N m needs ~4 times the floor's mu N at mu = 0.5: the ball spins
-    (~30 m/s at its contact point, for over a second) and 3 s later the
-    robot is still leaning and 0.18 m off."""
+    288 N m needs several times the floor's mu N at mu = 0.5: the ball
+    spins (fast at its contact point, for over half a second) and 3 s
+    later the robot is still leaning and over 0.1 m off."""
     metrics = _balance(floor_friction=0.5, torque_limit=None)
     assert metrics["slipped"] and metrics["peak_slip_speed"] > 5.0
     assert metrics["slip_time_s"] > 0.5
@@ -215,10 +215,9 @@ def test_a_torque_limit_keeps_the_2_deg_recovery_on_mu_half():
 
 def test_a_diagonal_move_in_closed_loop_matches_the_planar_model():
     """(0.3, 0.3) m under a 2 deg lean limit, default gains, mu = 0.5:
-    the 3D robot ends within 0.5 mm of the planar model (measured 0.11)
-    and 1 cm of the goal, yaws less than 0.1 deg (0.02), needs the floor
-    friction the planar model predicts (0.194 against 0.193) and never
-    slips."""
+    the 3D robot ends within 0.5 mm of the planar model and 1 cm of the
+    goal, yaws less than 0.1 deg, needs the floor friction the planar
+    model predicts (within 5 %) and never slips."""
     plan = plan_static_move_3d(P, (0.0, 0.0), (0.3, 0.3),
                                max_lean=2 * DEG)
     full = simulate(build_closed_loop(plan, plant="multibody",

@@ -65,8 +65,8 @@ def test_sample_and_hold_beyond_the_delay_margin_fails():
     unlimited drive a 25 Hz sample and hold (about 1.5 periods = 60 ms
     of delay) loses the robot, 200 Hz does not.  With the default 25 N m
     drive limit the 25 Hz loop does not fall but never settles: the
-    saturation bounds an oscillation of the lean (3.1 deg peak to
-    peak over the last 4 s, measured)."""
+    saturation bounds an oscillation of the lean (over 1 deg peak to
+    peak in the last 4 s)."""
     delay_margin = margins(broken_loop(loop="balancing")).delay_margin_s
     np.testing.assert_allclose(delay_margin, 0.0245, atol=5e-5)
     assert 1.5 * 0.005 < delay_margin < 1.5 * 0.04

@@ -122,7 +122,8 @@ def test_closed_loop_agrees_with_the_smoothed_model(one_metre_plan):
                               integration_scheme="radau3", accuracy=1e-6))
         x, _ = result.floor_position("x")
         paths.append(np.interp(times, result.times["x"], x))
-    # The smoothed model's own distance to v_s = 0 is ~3 mm here.
+    # Within 5 mm: the smoothed model's own distance to v_s = 0 is of
+    # that order here.
     assert np.max(np.abs(paths[0] - paths[1])) < 0.005
 
 

@@ -42,7 +42,8 @@ def test_the_default_limit_is_below_what_half_friction_carries():
 
 def test_the_default_planar_recovery_keeps_the_torque_and_the_demand():
     """The default loop's torque never exceeds the limit; the recovery
-    needs 0.421 (measured) and ends 4.5 mm from home, upright."""
+    needs a friction of 0.40 to 0.5 and ends within 1 cm of home,
+    upright."""
     result, demand = _planar_recovery()
     torque = np.abs(result.torques["x"])
     assert np.max(torque) <= 25.0
@@ -62,7 +63,8 @@ def test_the_unlimited_drive_needs_four_times_a_rubber_balls_friction():
 
 def test_the_default_3d_recovery_holds_on_half_friction():
     """The 3D robot (plant "multibody") on mu = 0.5 with the default
-    config: demand 0.424 (measured), no slip, back near home in 3 s."""
+    config: a friction demand of 0.424 +- 0.01, no slip, back near home
+    in 3 s."""
     loop = build_closed_loop(None, plant="multibody", floor_friction=0.5)
     metrics = simulate(loop, t_final=3.0,
                        simulator_config=SimulatorConfig(accuracy=1e-3),
