@@ -166,7 +166,8 @@ def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
 
 def test_closed_loop_with_sensor_noise_keeps_balance(one_metre_plan):
     result = simulate(build_closed_loop(
-        one_metre_plan, plant="stick_slip", sensor_noise=(1e-3, np.radians(0.005))),
+        one_metre_plan, plant="stick_slip",
+        sensor_noise=(1e-3, np.radians(0.005))),
         seed=1, simulator_config=SimulatorConfig(accuracy=1e-3),
         initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
     assert not result.metrics["fell"]
