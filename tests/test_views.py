@@ -98,10 +98,10 @@ def test_animation_renders_the_robot(balance_run, tmp_path):
 def test_titles_say_what_is_shown(balance_run):
     _, result, _ = balance_run
     fig = plot_compensation(result)
-    assert "compensation" in fig._suptitle.get_text()
+    assert "compensation" in fig.get_suptitle()
     _, lqr, _ = run_move_1m(controller="lqr", settle=0.5)
     fig = plot_compensation(lqr)
-    assert "no phi_c" in fig._suptitle.get_text()
+    assert "no phi_c" in fig.get_suptitle()
 
 
 def test_ball_tracking_has_an_error_axis(balance_run):
