@@ -9,8 +9,7 @@ import threading
 import time
 
 # Each worker runs one single-threaded solve or simulation at a time; BLAS
-# or OpenMP threads inside the workers would only oversubscribe the cores
-# (measured: 2 workers were slower than 1 without this).
+# or OpenMP threads inside the workers would only oversubscribe the cores.
 _SINGLE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                   "MKL_NUM_THREADS": "1"}
 

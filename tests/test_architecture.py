@@ -150,3 +150,59 @@ def test_the_checks_can_fail(tmp_path):
     long = ast.parse("def f():\n" + "    x = 1\n" * 81)
     assert _code_lines(long.body[0], ast.unparse(long).splitlines()) > \
         MAX_FUNCTION_LINES
+
+
+def _module_graph():
+    """{module: modules it imports} over the package's modules (dotted
+    names below ballbot_drake), function-level imports included; an
+    import of a subpackage's name resolves to the module of that name
+    where it is one (``from ballbot_drake.model import dynamics``)."""
+    modules = {".".join(parts): path for path, parts in _modules()
+               if parts[-1] != "__init__"}
+    graph = {}
+    for name, path in modules.items():
+        edges = set()
+        for module, names, _ in _imports(ast.parse(path.read_text())):
+            target = module.split(".", 1)[1] if "." in module else ""
+            for imported in names or [""]:
+                for candidate in (f"{target}.{imported}".strip("."),
+                                  target):
+                    if candidate in modules and candidate != name:
+                        edges.add(candidate)
+                        break
+        graph[name] = edges
+    return graph
+
+
+def _cycle(graph):
+    """An import cycle of ``graph`` as a list of modules, or None."""
+    state = {}
+
+    def visit(node, trail):
+        state[node] = "open"
+        for target in sorted(graph[node]):
+            if state.get(target) == "open":
+                return trail[trail.index(target):] + [target]
+            if target not in state:
+                found = visit(target, trail + [target])
+                if found:
+                    return found
+        state[node] = "done"
+        return None
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node, [node])
+            if found:
+                return found
+    return None
+
+
+def test_no_import_cycles():
+    graph = _module_graph()
+    # The resolution sees imports inside functions and through a
+    # subpackage's names.
+    assert "simulation.builder" in graph["simulation.generated"]
+    assert "model.dynamics" in graph["model.plant"]
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [
+        "a", "b", "c", "a"]
+    assert _cycle(graph) is None, " -> ".join(_cycle(graph))

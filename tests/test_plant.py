@@ -325,7 +325,6 @@ def test_every_plant_has_the_same_interface(kind):
     assert plant.friction == "coulomb"
     assert plant.friction_velocity_scale == (
         None if kind == "stick_slip" else 0.01)
-    assert isinstance(plant.refused_integrators, tuple)
     for getter, name, size in (
             (plant.get_torque_input_port, "torque", 1),
             (plant.get_body_force_input_port, "body_force", 1),

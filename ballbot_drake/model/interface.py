@@ -60,9 +60,6 @@ class PlantInterface:
     1.51, so the energies are plain methods.)
     """
 
-    #: Integrators (simulate's names) this plant cannot be run with.
-    refused_integrators = ()
-
     @property
     def default_parameters(self) -> BallbotParameters:
         """The BallbotParameters a new context starts with."""

@@ -206,10 +206,6 @@ class BallbotMultibody(Diagram):
             fast.  In a Diagram with continuous states it aborts.
     """
 
-    #: Integrators (simulate's names) this plant cannot be run with: none
-    #: (the plant's own state is discrete).
-    refused_integrators = ()
-
     def __init__(self, parameters=None, multibody=None, *,
                  variant="contact", discrete_only=False):
         Diagram.__init__(self)

@@ -257,10 +257,8 @@ class BallbotPlantStickSlip(SymbolicPlantDiagram):
     accuracy and the joint locks with whatever thetadot is left (below
     ~1e-6 rad/s at accuracy 1e-6; thetaddot = 0 holds it), so a stuck ball
     creeps at most at that speed; a run started at rest stays exactly at
-    rest while stuck.  With runge_kutta5 the mode switches are missed, so
-    simulate refuses it."""
-
-    refused_integrators = ("runge_kutta5",)
+    rest while stuck.  With runge_kutta5 the mode switches are missed
+    (simulate refuses it)."""
 
     def __init__(self, parameters=None, friction="coulomb"):
         Diagram.__init__(self)

@@ -38,19 +38,15 @@ COARSE_OPTIMALITY = 1e-3
 #: Feasibility tolerance of the coarse first stage of plan_waypoints.
 COARSE_FEASIBILITY = 1e-6
 
-#: Optimality tolerance of plan_waypoints' final solve.  Measured on the
-#: arc and four variants: against 1e-6 it changed the cost by at most 6e-8
-#: relative and took up to 60 % fewer planner-grid evaluations (arc first
-#: segment: 12 against 23); the terminal equalities are exact either way.
+#: Optimality tolerance of plan_waypoints' final solve (the terminal
+#: equalities are exact whatever it is; docs/planning.md says what it
+#: trades).
 WAYPOINT_OPTIMALITY = 1e-3
 
 #: The starting duration of a segment, as a fraction of the static move of
-#: its longest leg at 0.7 of the lean bound.  Eq. 13's optimum segments are
+#: its longest leg at 0.7 of the lean bound: Eq. 13's optimum segments are
 #: shorter (they trade time against effort, and a moving waypoint need not
-#: stop).  Measured on 11 waypoint problems (the arc and 10 variants, 1-3
-#: segments): 0.7 took fewer SNOPT evaluations than 1.0 in 10 of them
-#: (e.g. the arc's first segment 85 against 145).  It reached a lower cost
-#: in 7, an equal one in 2 and a cost up to 0.7 % higher in 2.
+#: stop; docs/planning.md).
 DURATION_GUESS = 0.7
 
 _DEG = np.pi / 180.0

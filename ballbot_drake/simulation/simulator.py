@@ -12,7 +12,8 @@ from pydrake.systems.analysis import (
     ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig)
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from ballbot_drake.model import PLANES, BallbotParameters, body_tilt
+from ballbot_drake.model import (
+    PLANES, BallbotParameters, BallbotPlantStickSlip, body_tilt)
 from ballbot_drake.model.ranges import RANGES, check
 
 
@@ -153,14 +154,14 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
-    if not closed_loop.generated:
-        for plant in closed_loop.plants():
-            if config.integration_scheme in plant.refused_integrators:
-                raise ValueError(
-                    f"the plant {plant.get_name()!r} cannot be simulated "
-                    f"with {config.integration_scheme} (with runge_kutta5 "
-                    f"the stick-slip plant's mode switches are missed); "
-                    f"use runge_kutta3, radau3 or implicit_euler")
+    if config.integration_scheme == "runge_kutta5" and any(
+            isinstance(plant, BallbotPlantStickSlip)
+            for plant in (closed_loop.plants() if not closed_loop.generated
+                          else ())):
+        raise ValueError(
+            "the stick-slip plant cannot be simulated with runge_kutta5 "
+            "(its mode switches are missed); use runge_kutta3, radau3 or "
+            "implicit_euler")
 
 
 #: advance checks the wall clock every CLOCK_STEPS integrator steps.
