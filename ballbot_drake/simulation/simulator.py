@@ -212,8 +212,8 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
 def _phi_readers(closed_loop, root):
     """One function per plane reading its plant's phi in the context
     ``root``: from the continuous state where the plant's state is (a
-    generated loop's rows, a LeafSystem plant's own), else the diagram's
-    state_<plane> output."""
+    generated loop's rows, a LeafSystem plant's own), else the plant's
+    state output."""
     if closed_loop.generated:
         x = closed_loop.loop.GetMyContextFromRoot(
             root).get_continuous_state_vector()
@@ -226,10 +226,17 @@ def _phi_readers(closed_loop, root):
                 plant.num_continuous_states() == 4):
             x = plant.GetMyContextFromRoot(root).get_continuous_state_vector()
             readers.append(functools.partial(x.GetAtIndex, 1))
-        else:
-            port = closed_loop.diagram.GetOutputPort(f"state_{plane}")
-            readers.append(lambda port=port: port.Eval(root)[1])
+        else:  # the plant's own state output, in its context
+            name = f"state_{plane}" if plant.HasOutputPort(
+                f"state_{plane}") else "state"
+            readers.append(functools.partial(
+                _phi_of, plant.GetOutputPort(name),
+                plant.GetMyContextFromRoot(root)))
     return readers
+
+
+def _phi_of(port, context):
+    return port.Eval(context)[1]
 
 
 def _crossing(t0, phi0, t1, phi1, limit):
