@@ -117,7 +117,7 @@ def test_friction_smoothing_converges():
         result = simulate(build_loop(
             plan, friction_velocity_scale=v_s), t_final=plan.tf,
             simulator_config=SimulatorConfig(integration_scheme="radau3",
-                                             accuracy=1e-6))
+                                             accuracy=1e-5))
         x, _ = result.floor_position("x")
         paths[v_s] = np.interp(times, result.times["x"], x)
     errors = [np.max(np.abs(paths[v] - paths[0.0025]))
