@@ -1,0 +1,116 @@
+"""What the generated loop's model coefficients in the context cost: one
+time-derivative evaluation of the 3D (1, 1) m loop's generated
+SymbolicVectorSystem (the coefficients its numeric parameter, as
+simulation.generate makes it) against the same expressions with the
+coefficients substituted as constants (built here only, for this
+comparison), and the whole 31.2 s run (Runge-Kutta 3 at 1e-4, a Monte
+Carlo sample's integration) of each, CPU time, interleaved.
+
+    python benchmarks/evaluation.py [--repeats N]
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig, Simulator, SimulatorConfig)
+from pydrake.systems.primitives import SymbolicVectorSystem
+
+from ballbot_drake import BallbotParameters
+from ballbot_drake.model import coefficients_vector
+from ballbot_drake.planning import plan_static_move_3d
+from ballbot_drake.simulation import build_closed_loop, generate
+from ballbot_drake.simulation.builder import assemble
+
+RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
+                      max_step_size=0.1)
+
+
+def constant_coefficients(loop, parameters):
+    """The generated ``loop`` with its coefficient variables substituted
+    by ``parameters``' values (no parameter)."""
+    system = loop.loop
+    context = system.CreateDefaultContext()
+    symbolic = system.ToSymbolic()
+    sym_context = symbolic.CreateDefaultContext()
+    x = MakeVectorVariable(context.num_continuous_states(), "x")
+    u = MakeVectorVariable(system.get_input_port().size(), "u")
+    c = MakeVectorVariable(context.get_numeric_parameter(0).size(), "c")
+    sym_context.SetContinuousState([Expression(v) for v in x])
+    sym_context.get_mutable_numeric_parameter(0).SetFromVector(
+        [Expression(v) for v in c])
+    symbolic.get_input_port().FixValue(sym_context,
+                                       [Expression(v) for v in u])
+    values = {v: Expression(k) for v, k in
+              zip(c, coefficients_vector(parameters))}
+    xdot = [e.Substitute(values) for e in
+            symbolic.EvalTimeDerivatives(sym_context).CopyToVector()]
+    y = [e.Substitute(values)
+         for e in symbolic.get_output_port().Eval(sym_context)]
+    return assemble(
+        SymbolicVectorSystem(state=x, input=u, dynamics=xdot, output=y),
+        planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
+        layout=loop.layout, inputs=loop.inputs, plans=loop.plan,
+        config=loop.config, parameters=parameters, generated=True,
+        state_rows=loop.state_rows)
+
+
+def per_evaluation(system, coefficients, count=20000):
+    """CPU s of one EvalTimeDerivatives at changing states."""
+    context = system.CreateDefaultContext()
+    if coefficients is not None:
+        context.get_mutable_numeric_parameter(0).SetFromVector(coefficients)
+    system.get_input_port().FixValue(
+        context, np.full(system.get_input_port().size(), 0.01))
+    n = context.num_continuous_states()
+    start = time.process_time()
+    for k in range(count):
+        context.SetContinuousState(np.full(n, 1e-3 * (k % 7)))
+        system.EvalTimeDerivatives(context)
+    return (time.process_time() - start) / count
+
+
+def run(loop, parameters, with_parameter):
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(RUN, simulator)
+    if with_parameter:
+        loop.set_parameters(simulator.get_mutable_context(), parameters)
+    start = time.process_time()
+    simulator.AdvanceTo(loop.end_time + 8.0, interruptible=False)
+    return time.process_time() - start
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    p = BallbotParameters()
+    plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
+    generated = generate(build_closed_loop(plan))
+    constant = constant_coefficients(generated, p)
+    rows = {"coefficients in the context": (generated, True),
+            "coefficients as constants": (constant, False)}
+    evals = {name: [] for name in rows}
+    runs = {name: [] for name in rows}
+    for _ in range(args.repeats):
+        for name, (loop, with_parameter) in rows.items():
+            evals[name].append(per_evaluation(
+                loop.loop, coefficients_vector(p) if with_parameter
+                else None))
+            runs[name].append(run(loop, p, with_parameter))
+    base = statistics.median(evals["coefficients as constants"])
+    print(f"median of {args.repeats} interleaved repeats, CPU time")
+    print("| generated system | one evaluation [us] | ratio | 31.2 s run "
+          "[s] |\n|---|---|---|---|")
+    for name in rows:
+        e = statistics.median(evals[name])
+        print(f"| {name} | {1e6 * e:.1f} | {e / base:.2f} | "
+              f"{statistics.median(runs[name]):.3f} |")
+
+
+if __name__ == "__main__":
+    main()
