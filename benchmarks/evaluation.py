@@ -1,10 +1,11 @@
 """What the generated loop's model coefficients in the context cost: one
 time-derivative evaluation of the 3D (1, 1) m loop's generated
-SymbolicVectorSystem (the coefficients its numeric parameter, as
-simulation.generate makes it) against the same expressions with the
-coefficients substituted as constants (built here only, for this
-comparison), and the whole 31.2 s run (Runge-Kutta 3 at 1e-4, a Monte
-Carlo sample's integration) of each, CPU time, interleaved.
+SymbolicVectorSystem (the coefficients its last input, from a source
+whose value is in the context, as simulation.generate makes it) against
+the same expressions with the coefficients substituted as constants
+(built here only, for this comparison), and the whole 31.2 s run
+(Runge-Kutta 3 at 1e-4, a Monte Carlo sample's integration) of each, CPU
+time, interleaved.
 
     python benchmarks/evaluation.py [--repeats N]
 """
@@ -31,41 +32,40 @@ RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
 
 
 def constant_coefficients(loop, parameters):
-    """The generated ``loop`` with its coefficient variables substituted
-    by ``parameters``' values (no parameter)."""
-    system = loop.loop
-    context = system.CreateDefaultContext()
-    symbolic = system.ToSymbolic()
-    sym_context = symbolic.CreateDefaultContext()
+    """The generated ``loop`` with its coefficient inputs substituted by
+    ``parameters``' values (and no coefficient input)."""
+    symbolic = loop.loop.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
     x = MakeVectorVariable(context.num_continuous_states(), "x")
-    u = MakeVectorVariable(system.get_input_port().size(), "u")
-    c = MakeVectorVariable(context.get_numeric_parameter(0).size(), "c")
-    sym_context.SetContinuousState([Expression(v) for v in x])
-    sym_context.get_mutable_numeric_parameter(0).SetFromVector(
-        [Expression(v) for v in c])
-    symbolic.get_input_port().FixValue(sym_context,
-                                       [Expression(v) for v in u])
+    n = len(coefficients_vector(parameters))
+    u = MakeVectorVariable(symbolic.get_input_port().size() - n, "u")
+    c = MakeVectorVariable(n, "c")
+    context.SetContinuousState([Expression(v) for v in x])
+    symbolic.get_input_port().FixValue(
+        context, [Expression(v) for v in np.concatenate([u, c])])
     values = {v: Expression(k) for v, k in
               zip(c, coefficients_vector(parameters))}
     xdot = [e.Substitute(values) for e in
-            symbolic.EvalTimeDerivatives(sym_context).CopyToVector()]
+            symbolic.EvalTimeDerivatives(context).CopyToVector()]
     y = [e.Substitute(values)
-         for e in symbolic.get_output_port().Eval(sym_context)]
+         for e in symbolic.get_output_port().Eval(context)]
     return assemble(
         SymbolicVectorSystem(state=x, input=u, dynamics=xdot, output=y),
         planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
-        layout=loop.layout, inputs=loop.inputs, plans=loop.plan,
+        layout=loop.layout, inputs=loop.inputs[:-1], plans=loop.plan,
         config=loop.config, parameters=parameters, generated=True,
         state_rows=loop.state_rows)
 
 
 def per_evaluation(system, coefficients, count=20000):
-    """CPU s of one EvalTimeDerivatives at changing states."""
+    """CPU s of one EvalTimeDerivatives at changing states (the
+    coefficients appended to the input, where given)."""
     context = system.CreateDefaultContext()
+    u = np.full(system.get_input_port().size()
+                - (0 if coefficients is None else len(coefficients)), 0.01)
     if coefficients is not None:
-        context.get_mutable_numeric_parameter(0).SetFromVector(coefficients)
-    system.get_input_port().FixValue(
-        context, np.full(system.get_input_port().size(), 0.01))
+        u = np.concatenate([u, coefficients])
+    system.get_input_port().FixValue(context, u)
     n = context.num_continuous_states()
     start = time.process_time()
     for k in range(count):
@@ -74,11 +74,9 @@ def per_evaluation(system, coefficients, count=20000):
     return (time.process_time() - start) / count
 
 
-def run(loop, parameters, with_parameter):
+def run(loop, parameters):
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(RUN, simulator)
-    if with_parameter:
-        loop.set_parameters(simulator.get_mutable_context(), parameters)
     start = time.process_time()
     simulator.AdvanceTo(loop.end_time + 8.0, interruptible=False)
     return time.process_time() - start
@@ -101,7 +99,7 @@ def main():
             evals[name].append(per_evaluation(
                 loop.loop, coefficients_vector(p) if with_parameter
                 else None))
-            runs[name].append(run(loop, p, with_parameter))
+            runs[name].append(run(loop, p))
     base = statistics.median(evals["coefficients as constants"])
     print(f"median of {args.repeats} interleaved repeats, CPU time")
     print("| generated system | one evaluation [us] | ratio | 31.2 s run "

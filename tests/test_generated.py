@@ -57,15 +57,14 @@ def test_generated_derivatives_and_outputs_equal_the_separate_ones(
             system = part["plant"]
             system.set_ballbot_parameters(
                 separate.loop.GetMutableSubsystemContext(system, a), plant)
-        b.get_mutable_numeric_parameter(0).SetFromVector(
-            coefficients_vector(plant))
         x = rng.normal(0, 0.3, a.num_continuous_states())
         u = rng.normal(0, 0.3, separate.loop.GetInputPort("inputs").size())
         for context in (a, b):
             context.SetTime(rng.uniform(0, 10))
             context.SetContinuousState(x)
         separate.loop.GetInputPort("inputs").FixValue(a, u)
-        generated.loop.get_input_port().FixValue(b, u)
+        generated.loop.get_input_port().FixValue(
+            b, np.concatenate([u, coefficients_vector(plant)]))
         np.testing.assert_allclose(
             generated.loop.EvalTimeDerivatives(b).CopyToVector(),
             separate.loop.EvalTimeDerivatives(a).CopyToVector(),
@@ -158,6 +157,24 @@ def test_a_loop_without_a_symbolic_form_is_refused_by_name(
     with pytest.raises(ValueError, match=reason):
         build_loop(plan_1m, path="generated", **options)
     assert not build_loop(plan_1m, path="auto", **options).generated
+
+
+def test_a_new_context_of_a_generated_loop_holds_its_robot(plan_1m):
+    """A fresh context (no set_parameters) has the built robot's
+    coefficients: the generated diagram's derivatives equal the separate
+    one's there, and with a heavier robot built in, they differ."""
+    heavy = BallbotParameters().scaled(m_body=1.2)
+    derivatives = []
+    for options in (dict(path="separate"), dict(path="generated"),
+                    dict(path="generated", plant_parameters=heavy)):
+        loop = build_loop(plan_1m, **options)
+        context = loop.diagram.CreateDefaultContext()
+        context.SetContinuousState(np.linspace(0.01, 0.06, 6))
+        derivatives.append(
+            loop.diagram.EvalTimeDerivatives(context).CopyToVector())
+    np.testing.assert_allclose(derivatives[1], derivatives[0], rtol=1e-12,
+                               atol=1e-12)
+    assert np.max(np.abs(derivatives[2] - derivatives[1])) > 1e-3
 
 
 def test_a_generated_loop_has_no_plant_system(plan_1m):

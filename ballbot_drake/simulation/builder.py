@@ -34,6 +34,9 @@ from ballbot_drake.simulation.sources import plan_source, plane_trajectories
 #: The ports a make_controller(plane) System must have.
 CONTROLLER_INPUTS = ("state", "plan_state")
 CONTROLLER_OUTPUT = "torque"
+#: The source of a generated loop's model coefficients (its last input
+#: piece): a ConstantVectorSource, its value a parameter of the context.
+COEFFICIENTS = "model_coefficients"
 #: The rows of a plane's plan input: [phi_p, phidot_p, theta_p,
 #: thetadot_p]; the named views of it the controllers read.
 PLAN_VIEWS = {"plan": (0, 1, 2, 3), "phi_plan": (0, 1),
@@ -100,9 +103,10 @@ class ClosedLoop:
         """Writes the simulated robot's BallbotParameters into a context
         of the diagram (no rebuild)."""
         if self.generated:
-            self.loop.GetMyMutableContextFromRoot(
-                root_context).get_mutable_numeric_parameter(0).SetFromVector(
-                    coefficients_vector(parameters))
+            source = self.diagram.GetSubsystemByName(COEFFICIENTS)
+            source.get_mutable_source_value(
+                source.GetMyMutableContextFromRoot(root_context)
+            ).SetFromVector(coefficients_vector(parameters))
             return
         for plant in self.plants():
             plant.set_ballbot_parameters(
@@ -359,9 +363,10 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
              parameters, generated=False, state_rows=None):
     """The closed loop around ``loop`` (the separate systems' Diagram or
     its generated system, with the same input and output): the plan
-    source and the push and noise sources into its input, one logger of
-    its output, state_<plane> exported; and the loop's other ports
-    (break_loop, disturbance_input) exported under their names."""
+    source, the push and noise sources (and for a generated loop the
+    COEFFICIENTS source) into its input, one logger of its output,
+    state_<plane> exported; and the loop's other ports (break_loop,
+    disturbance_input) exported under their names."""
     builder = DiagramBuilder()
     core = builder.AddNamedSystem("loop", loop)
     # A generated loop's one input and output are the Diagram's "inputs"
@@ -387,6 +392,9 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
             port = builder.AddNamedSystem(
                 f"sensor_noise_{plane}", RandomSource(
                     RandomDistribution.kGaussian, 2, 0.01)).get_output_port()
+        elif name == COEFFICIENTS:
+            port = builder.AddNamedSystem(COEFFICIENTS, ConstantVectorSource(
+                coefficients_vector(parameters))).get_output_port()
         else:
             port = sources[plane, name]
         builder.Connect(port, feed)

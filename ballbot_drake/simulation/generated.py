@@ -2,7 +2,8 @@
 separate systems: plants, sensing, controllers, actuation) converted with
 ToSymbolic() and evaluated once on symbolic state, input and model
 coefficients, handed to ONE SymbolicVectorSystem with the same input and
-output; the plants' model coefficients are its numeric parameter, so one
+output and the plants' model coefficients as one more input, fed by a
+ConstantVectorSource whose value is a parameter of the context: one
 built loop serves every set of plant parameters.  Nothing of it is
 written by hand: it is the separate loop to rounding
 (tests/test_generated.py)."""
@@ -13,7 +14,8 @@ from pydrake.symbolic import Expression, MakeVectorVariable, Variable
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ballbot_drake.model import COEFFICIENT_NAMES
-from ballbot_drake.simulation.builder import assemble, build_closed_loop
+from ballbot_drake.simulation.builder import (
+    COEFFICIENTS, assemble, build_closed_loop)
 
 
 def generation_refusal(loop):
@@ -46,10 +48,11 @@ def generate(loop):
     """The generated path of the built ClosedLoop ``loop`` (ValueError
     with generation_refusal's reason if it has none): the same diagram
     with its "loop" subsystem replaced by a SymbolicVectorSystem of the
-    same input, output and continuous state (in the same order); the
-    model coefficients of the plants are its numeric parameter (one
-    vector: every plane's plant has the same robot; ClosedLoop.
-    set_parameters writes it)."""
+    same input, output and continuous state (in the same order), and the
+    model coefficients of the plants (one vector: every plane's plant has
+    the same robot) its last input, from the ConstantVectorSource
+    builder.COEFFICIENTS (a new context holds the loop's parameters;
+    ClosedLoop.set_parameters writes others)."""
     reason = generation_refusal(loop)
     if reason:
         raise ValueError(f"this loop has no generated path: {reason}")
@@ -71,13 +74,13 @@ def generate(loop):
     rows = {plane: _rows(x, symbolic, part["plant"].get_name(), context)
             for plane, part in loop.planes.items()}
     system = SymbolicVectorSystem(
-        state=x, input=u, parameter=c, dynamics=xdot, output=y)
+        state=x, input=np.concatenate([u, c]), dynamics=xdot, output=y)
     system.set_name("loop")
     return assemble(
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
-        layout=loop.layout, inputs=loop.inputs, plans=loop.plan,
-        config=loop.config, parameters=loop.parameters, generated=True,
-        state_rows=rows)
+        layout=loop.layout, plans=loop.plan, config=loop.config,
+        inputs=loop.inputs + [(None, COEFFICIENTS, len(c))],
+        parameters=loop.parameters, generated=True, state_rows=rows)
 
 
 def _rows(x, symbolic, plant_name, context):
