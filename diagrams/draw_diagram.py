@@ -17,7 +17,7 @@ from ballbot_drake.planning import plan_static_move
 from _common import make_parser, number
 
 
-def closed_loop_graphviz(*, max_depth=1):
+def closed_loop_graphviz(*, max_depth=2):
     """The Graphviz source of the 1 m move's closed loop (Eq. 14
     feedforward on), nested Diagrams drawn to ``max_depth``."""
     p = BallbotParameters()
@@ -32,9 +32,10 @@ def build_parser():
                         default="out/draw_diagram/closed_loop_diagram",
                         help="path without suffix (default: %(default)s)")
     parser.add_argument("--max-depth", type=number(minimum=0, integer=True),
-                        default=1, metavar="N",
-                        help="levels of nested Diagrams drawn, 0: the loop "
-                        "as one block (default: %(default)s)")
+                        default=2, metavar="N",
+                        help="levels of nested Diagrams drawn, 1: the "
+                        "'loop' subsystem as one block (default: "
+                        "%(default)s: its systems)")
     return parser
 
 
