@@ -98,6 +98,24 @@ RANGES = {
         low_open=True, high_open=True),
     "Scenario.settle_s": Range(0.0, 600.0, "s", "a run's wall-time budget",
                                low_open=True),
+    # ClosedLoopConfig.
+    "ClosedLoopConfig.friction_velocity_scale": Range(
+        0.0, 1.0, "rad/s", "v_s of Eq. 5's smoothed sgn: above, not Coulomb "
+        "friction", low_open=True),
+    "ClosedLoopConfig.torque_limit": Range(
+        0.0, 1e5, "N m", "the drive's saturation", low_open=True),
+    "ClosedLoopConfig.control_period": Range(
+        0.0, 10.0, "s", "the sample-and-hold period", low_open=True),
+    "ClosedLoopConfig.log_period": Range(
+        0.0, 10.0, "s", "the loggers' period (0: every step)"),
+    "ClosedLoopConfig.sensor_noise": Range(
+        0.0, 1.0, "rad", "a sensor's standard deviation"),
+    "ClosedLoopConfig.push_start": Range(
+        0.0, 1e5, "s", "a run's step budget"),
+    "ClosedLoopConfig.push_duration": Range(
+        0.0, 1e3, "s", "a push, not a constant force", low_open=True),
+    "ClosedLoopConfig.push_force": Range(
+        -1e5, 1e5, "N", _ROBOT),
     # simulate() (and the simulate command's flags).
     "simulate.t_final": Range(0.0, 1e5, "s", "a run's step budget",
                               low_open=True),

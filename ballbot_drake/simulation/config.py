@@ -4,10 +4,9 @@ YAML with the strict reader, like Drake's SimulatorConfig)."""
 import dataclasses
 import typing
 
-import numpy as np
-
 from ballbot_drake.model import (
     PLANES, MultibodyParameters, dynamics, strict_yaml_load)
+from ballbot_drake.model.ranges import check
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "none", "custom")
@@ -62,7 +61,7 @@ class ClosedLoopConfig:
         from the context's random state).
     push: {plane: [start_s, duration_s, force_N]}, a horizontal push on
         the body's centre of mass.
-    log_period: the loggers' period (s); 0 logs every integrator step.
+    log_period: the logger's period (s); 0 logs every integrator step.
     break_loop: "" (closed), "torque" (the plant's torque is the diagram
         input break_in_<plane>; the controller's torque command is the
         output break_out_<plane>) or "phi_compensation" (the tracking
@@ -152,28 +151,24 @@ class ClosedLoopConfig:
             raise ValueError("controller='none' plays the plan's "
                              "feedforward torque and needs a plan")
         self.multibody_parameters()
-        v_s = self.friction_velocity_scale
-        if not (np.isfinite(v_s) and v_s > 0):
-            raise ValueError(f"friction_velocity_scale must be > 0, got "
-                             f"{v_s!r}")
-        for name in ("torque_limit", "control_period"):
-            value = getattr(self, name)
-            if value is not None and not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be > 0, got {value!r}")
-        if not (np.isfinite(self.log_period) and self.log_period >= 0):
-            raise ValueError(f"log_period must be >= 0, got "
-                             f"{self.log_period!r}")
+        for name in ("friction_velocity_scale", "torque_limit",
+                     "control_period", "log_period"):
+            if getattr(self, name) is not None:
+                check(f"ClosedLoopConfig.{name}", getattr(self, name), name)
         noise = self.sensor_noise
-        if noise is not None and (len(noise) != 2 or not all(
-                np.isfinite(v) and v >= 0 for v in noise)):
-            raise ValueError(f"sensor_noise must be (sigma_theta, "
-                             f"sigma_phi) >= 0, got {noise!r}")
+        if noise is not None:
+            if len(noise) != 2:
+                raise ValueError(f"sensor_noise must be (sigma_theta, "
+                                 f"sigma_phi), got {noise!r}")
+            for value in noise:
+                check("ClosedLoopConfig.sensor_noise", value, "sensor_noise")
         for plane, value in self.push.items():
-            if plane not in planes or len(value) != 3 or not all(
-                    np.isfinite(v) for v in value) or value[1] <= 0:
+            if plane not in planes or len(value) != 3:
                 raise ValueError(f"push must be {{plane: (start, duration "
                                  f"> 0, force)}} for a built plane, got "
                                  f"{self.push!r}")
+            for part, v in zip(("start", "duration", "force"), value):
+                check(f"ClosedLoopConfig.push_{part}", v, f"push {part}")
         return self
 
 
