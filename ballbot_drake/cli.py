@@ -23,12 +23,10 @@ from ballbot_drake.cli_checks import (
 from ballbot_drake.cli_run import (
     GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
-from pydrake.systems.analysis import GetIntegrationSchemes
-
 from ballbot_drake.model import body_tilt
 from ballbot_drake.simulation import (
-    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, PATHS, PLANT_MODELS,
-    Scenario)
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, INTEGRATORS, PATHS,
+    PLANT_MODELS, Scenario)
 
 #: simulate()'s integration defaults, which the simulate command shares.
 _SIMULATE_DEFAULTS = {
@@ -228,7 +226,7 @@ def _add_simulate_command(sub):
                      default=30.0, help="the run stops as fallen once "
                      "either plane's lean passes this, deg, in (0, 90) "
                      "(default %(default)g)")
-    sim.add_argument("--integrator", choices=GetIntegrationSchemes(),
+    sim.add_argument("--integrator", choices=INTEGRATORS,
                      default=_SIMULATE_DEFAULTS["integrator"],
                      help="Drake's integrator (default %(default)s)")
     sim.add_argument("--accuracy", type=bounded("accuracy"),

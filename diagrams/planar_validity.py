@@ -1,7 +1,7 @@
 """The validity map of the paper's planar model: the 1 m and (1, 1) m
 moves with sech (Eq. 9) and free-form plans at lean limits 0.41, 1, 2, 5,
 7 and 10 deg, each run in closed loop (the paper's PID cascade, default
-gains) on the planar model (BallbotPlantSymbolic, exact rolling) and on
+gains) on the planar model (BallbotPlant, exact rolling) and on
 the 3D MultibodyPlant (BallbotMultibody: one rigid body on a ball rolling
 on a floor with friction mu); the final-position and peak-lean
 differences, the 3D model's yaw drift, its peak friction demand and slip,

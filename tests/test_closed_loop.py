@@ -100,10 +100,12 @@ def test_open_loop_feedforward_falls():
     metrics, result, plan = run_open_loop()
     assert metrics["fell"]
     assert metrics["fell_at_s"] < 10.0
-    # The torque applied was the plan's Eq. 14 torque alone.
+    # The torque applied was the plan's Eq. 14 torque alone (the last
+    # sample is interpolated at the fall).
     t = result.times["x"]
-    np.testing.assert_allclose(result.torques["x"], plan.plane.torque(t),
-                               rtol=0, atol=1e-6)
+    assert t[-1] == metrics["fell_at_s"]
+    np.testing.assert_allclose(result.torques["x"][:-1],
+                               plan.plane.torque(t[:-1]), rtol=0, atol=1e-6)
 
 
 def test_friction_smoothing_converges():

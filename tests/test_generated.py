@@ -183,3 +183,30 @@ def test_a_generated_loop_has_no_plant_system(plan_1m):
         loop.plant("x")
     with pytest.raises(ValueError, match="unknown path 'fused'"):
         build_loop(plan_1m, path="fused")
+
+
+def _sampled_lqr():
+    """Drake's LQR behind a zero-order hold: a controller with discrete
+    state, which a generated system cannot hold."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ZeroOrderHold
+    from ballbot_drake.control import LqrController
+    builder = DiagramBuilder()
+    lqr = builder.AddSystem(LqrController(BallbotParameters()))
+    hold = builder.AddSystem(ZeroOrderHold(0.01, 1))
+    builder.Connect(lqr.GetOutputPort("torque"), hold.get_input_port())
+    builder.ExportInput(lqr.GetInputPort("state"), "state")
+    builder.ExportInput(lqr.GetInputPort("plan_state"), "plan_state")
+    builder.ExportOutput(hold.get_output_port(), "torque")
+    return builder.Build()
+
+
+def test_a_sampled_controller_runs_on_the_separate_systems(plan_1m):
+    loop = build_closed_loop(plan_1m, make_controller=lambda plane:
+                             _sampled_lqr())
+    assert "discrete or abstract state" in generation_refusal(loop)
+    auto = build_loop(plan_1m, make_controller=lambda plane:
+                      _sampled_lqr())
+    assert not auto.generated
+    m = simulate(auto, t_final=6.0).metrics
+    assert m["peak_torque"] > 1.0 and abs(m["final_position"][0]) > 0.1

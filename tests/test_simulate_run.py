@@ -76,3 +76,33 @@ def test_simulate_names_the_path_it_ran(capsys, extra, path):
     assert code == 0 and out["reached_goal"]
     assert out["config"]["path"] == path
     assert out["config"]["accuracy"] == 1e-2
+
+
+@pytest.mark.parametrize("log_period", [0.0, 0.3])
+def test_the_logs_end_at_the_run_end(plan, log_period):
+    """A periodic log is published at t_final too, so the final metrics
+    are the run's end, as with the per-step log."""
+    run = simulate(build_loop(plan, log_period=log_period), t_final=3.27)
+    assert run.times["x"][-1] == pytest.approx(3.27, abs=1e-12)
+    if log_period:
+        assert np.all(np.diff(run.times["x"][:-1]) > 0.29)
+
+
+@pytest.mark.parametrize("path", ["separate", "generated"])
+def test_a_fallen_runs_logs_end_at_the_fall(path):
+    run = simulate(build_loop(None, path=path), t_final=3.0,
+                   initial_states={"x": [0.0, 0.45, 0.0, 0.0]})
+    m = run.metrics
+    assert m["fell"] and run.times["x"][-1] == m["fell_at_s"]
+    assert abs(run.states["x"][1, -1]) == pytest.approx(np.radians(30.0),
+                                                        rel=1e-9)
+    assert m["peak_lean_deg"] == pytest.approx(30.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("scheme", ["explicit_euler", "runge_kutta2",
+                                    "cenic"])
+def test_schemes_without_error_control_are_refused(plan, scheme):
+    with pytest.raises(ValueError, match=f"'{scheme}' is not one of "
+                       "simulate's error-controlled"):
+        simulate(build_loop(plan), simulator_config=SimulatorConfig(
+            integration_scheme=scheme))

@@ -10,7 +10,8 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import build_loop, plane_trajectories, simulate
+from ballbot_drake.simulation import (
+    MAX_WALL_S, build_loop, plane_trajectories, simulate)
 
 #: The integration of a sample with sensor noise: runge_kutta3 at 1e-3
 #: (the 10 ms noise events bound the step, and Radau3's Jacobian would
@@ -20,8 +21,6 @@ NOISE_SETTINGS = SimulatorConfig(integration_scheme="runge_kutta3",
 #: Without sensor noise: runge_kutta3 at 1e-4.
 QUIET_SETTINGS = SimulatorConfig(integration_scheme="runge_kutta3",
                                  accuracy=1e-4, max_step_size=0.1)
-#: simulate()'s defaults the sample runs with.
-SETTLE_TIME_S, FALL_LIMIT_DEG = 8.0, 30.0
 
 
 def sample_settings(spec):
@@ -48,12 +47,10 @@ class SampleRunner:
         ``budget_s`` s of wall time a TimeoutError."""
         initial = {"x": [0.0, leans[0], 0.0, 0.0],
                    "y": [0.0, leans[1], 0.0, 0.0]}
-        wall = 600.0 if budget_s is None else budget_s
+        wall = MAX_WALL_S if budget_s is None else budget_s
         try:
             m = simulate(self.loop, plant_parameters=plant, seed=seed,
                          initial_states=initial, max_wall_s=wall,
-                         settle_time=SETTLE_TIME_S,
-                         fall_limit_deg=FALL_LIMIT_DEG,
                          simulator_config=self.settings).metrics
         except RuntimeError as e:
             if "max_wall_s" in str(e):

@@ -14,8 +14,8 @@ from ballbot_drake.simulation.scenarios import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
-    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, MAX_STEPS,
-    SimulationResult, advance, simulate)
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, INTEGRATORS, MAX_STEPS,
+    MAX_WALL_S, SimulationResult, advance, simulate)
 from ballbot_drake.simulation.sources import (
     plan_source, plane_trajectories, stacked_plan)
 
@@ -33,5 +33,5 @@ __all__ = [
     "PROFILES", "run_plan", "run_scenario", "DEFAULT_SIMULATOR_CONFIG",
     "FAST_SIMULATOR_CONFIG", "plan_source",
     "executed_path", "run_arc_corridor", "run_navigation",
-    "stacked_plan", "advance", "MAX_STEPS",
+    "stacked_plan", "advance", "MAX_STEPS", "INTEGRATORS", "MAX_WALL_S",
 ]

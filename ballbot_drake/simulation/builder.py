@@ -39,8 +39,8 @@ CONTROLLER_OUTPUT = "torque"
 COEFFICIENTS = "model_coefficients"
 #: The rows of a plane's plan input: [phi_p, phidot_p, theta_p,
 #: thetadot_p]; the named views of it the controllers read.
-PLAN_VIEWS = {"plan": (0, 1, 2, 3), "phi_plan": (0, 1),
-              "theta_plan": (2, 3), "plan_state": (2, 0, 3, 1)}
+PLAN_VIEWS = {"phi_plan": (0, 1), "theta_plan": (2, 3),
+              "plan_state": (2, 0, 3, 1)}
 
 
 @dataclasses.dataclass
@@ -95,7 +95,10 @@ class ClosedLoop:
         return self.planes[plane]["plant"]
 
     def plants(self):
-        """The distinct plant Systems (a plant may serve two planes)."""
+        """The distinct plant Systems (a plant may serve two planes; none
+        in a generated loop)."""
+        if self.generated:
+            return []
         return list({id(part["plant"]): part["plant"]
                      for part in self.planes.values()}.values())
 

@@ -20,12 +20,13 @@ from ballbot_drake.simulation.builder import (
 
 def generation_refusal(loop):
     """Why the closed loop ``loop`` has no generated path ("" if it has
-    one): its "loop" subsystem must have continuous state only, the ports
-    "inputs" and "outputs" only and convert to symbolic (the planar
-    BallbotPlant and Drake's controller systems; not the stick-slip or
-    multibody plant, a control_period's sample-and-hold, break_loop or
-    disturbance_input ports, or a user's System without a symbolic
-    conversion)."""
+    one): its "loop" subsystem must have the ports "inputs" and "outputs"
+    only, convert to symbolic and have continuous state only, no discrete
+    or abstract state (the planar BallbotPlant and
+    Drake's controller systems; not the stick-slip or multibody plant, a
+    control_period's sample-and-hold, break_loop or disturbance_input
+    ports, or a user's System without a symbolic conversion or with a
+    sampled state)."""
     config = loop.config
     refused = [(config.plant != "planar", f"plant {config.plant!r}"),
                (bool(config.control_period), "control_period"),
@@ -37,10 +38,14 @@ def generation_refusal(loop):
     if loop.generated:
         return "the loop is generated already"
     try:
-        loop.loop.ToSymbolic()
+        symbolic = loop.loop.ToSymbolic()
     except RuntimeError as e:
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
         return f"its systems do not convert to symbolic ({first})"
+    context = symbolic.CreateDefaultContext()
+    if context.num_discrete_state_groups() or context.num_abstract_states():
+        return ("its systems have discrete or abstract state (a sampled "
+                "controller)")
     return ""
 
 
@@ -58,6 +63,8 @@ def generate(loop):
         raise ValueError(f"this loop has no generated path: {reason}")
     symbolic = loop.loop.ToSymbolic()
     context = symbolic.CreateDefaultContext()
+    t = Variable("t")
+    context.SetTime(Expression(t))
     x = MakeVectorVariable(context.num_continuous_states(), "x")
     context.SetContinuousState([Expression(v) for v in x])
     c = MakeVectorVariable(len(COEFFICIENT_NAMES), "c")
@@ -74,7 +81,8 @@ def generate(loop):
     rows = {plane: _rows(x, symbolic, part["plant"].get_name(), context)
             for plane, part in loop.planes.items()}
     system = SymbolicVectorSystem(
-        state=x, input=np.concatenate([u, c]), dynamics=xdot, output=y)
+        time=t, state=x, input=np.concatenate([u, c]), dynamics=xdot,
+        output=y)
     system.set_name("loop")
     return assemble(
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},

@@ -9,7 +9,7 @@ import numpy as np
 
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import (
-    ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig)
+    ApplySimulatorConfig, Simulator, SimulatorConfig)
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from ballbot_drake.model import (
@@ -44,6 +44,10 @@ def _config(integration_scheme, accuracy):
                            use_error_control=True)
 
 
+#: The integration schemes simulate runs (Drake's names): the
+#: error-controlled ones whose accuracy the loop's results are measured at
+#: (the fixed-step schemes would ignore the accuracy).
+INTEGRATORS = ("radau3", "runge_kutta3", "runge_kutta5", "implicit_euler")
 #: simulate's default integration: Drake's error-controlled implicit
 #: Radau3 at accuracy 1e-3, steps of at most 0.1 s (docs/benchmarks.md
 #: gives its error).
@@ -122,16 +126,20 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     run = advance(simulator, closed_loop, t_final, fall_limit_deg,
                   max_steps, max_wall_s + start)
     wall = time.perf_counter() - start
+    times = closed_loop.logger.FindLog(context).sample_times()
+    if times.size == 0 or times[-1] < context.get_time():
+        # The logs reach the run's end (a periodic log, or the step past
+        # a fall).
+        closed_loop.diagram.ForcedPublish(context)
     result = collect(closed_loop, context, run_parameters, run["fell_at"])
     fell = {"value": run["fell_at"] is not None, "time": run["fell_at"]}
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    min(context.get_time(),
                                        run["fell_at"] or np.inf),
                                    run["steps"]))
-    if not closed_loop.generated:
-        for plant in closed_loop.plants():
-            result.metrics.update(plant.run_metrics(context))
-            result.plant_samples.update(plant.run_samples(context))
+    for plant in closed_loop.plants():
+        result.metrics.update(plant.run_metrics(context))
+        result.plant_samples.update(plant.run_samples(context))
     return result
 
 
@@ -147,17 +155,19 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
             ("accuracy", config.accuracy, "accuracy"),
             ("fall_limit_deg", fall_limit_deg, "fall_limit_deg")):
         check(f"simulate.{name}", value, label)
-    if config.integration_scheme not in GetIntegrationSchemes():
-        raise ValueError(f"unknown integration_scheme "
-                         f"{config.integration_scheme!r}; expected one of "
-                         f"{GetIntegrationSchemes()}")
+    if config.integration_scheme not in INTEGRATORS:
+        raise ValueError(f"integration_scheme "
+                         f"{config.integration_scheme!r} is not one of "
+                         f"simulate's error-controlled {INTEGRATORS}")
+    if not config.use_error_control:
+        raise ValueError("simulate needs use_error_control=True (its "
+                         "accuracy sets the steps)")
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
     if config.integration_scheme == "runge_kutta5" and any(
             isinstance(plant, BallbotPlantStickSlip)
-            for plant in (closed_loop.plants() if not closed_loop.generated
-                          else ())):
+            for plant in closed_loop.plants()):
         raise ValueError(
             "the stick-slip plant cannot be simulated with runge_kutta5 "
             "(its mode switches are missed); use runge_kutta3, radau3 or "
@@ -253,15 +263,14 @@ def _crossing(t0, phi0, t1, phi1, limit):
 
 
 def collect(closed_loop, context, parameters, fell_at=None):
-    """The SimulationResult of the logger's log (metrics still empty), up
-    to the fall."""
+    """The SimulationResult of the logger's log (metrics still empty),
+    ending at the fall with a sample interpolated there."""
     logs = closed_loop.log(context)
-    end = np.inf if fell_at is None else fell_at
     times, states, torques = {}, {}, {}
     for plane, signals in logs.items():
-        keep = signals["state"][0] <= end
-        signals.update({name: (t[keep], data[:, keep])
-                        for name, (t, data) in signals.items()})
+        if fell_at is not None:
+            signals.update({name: _until(t, data, fell_at)
+                            for name, (t, data) in signals.items()})
         times[plane] = signals["state"][0]
         states[plane] = signals["state"][1]
         torques[plane] = signals["torque"][1][0]
@@ -269,18 +278,27 @@ def collect(closed_loop, context, parameters, fell_at=None):
                             logs=logs, metrics={}, parameters=parameters)
 
 
+def _until(t, data, end):
+    """The samples (t, data columns) up to ``end``, with one interpolated
+    at ``end`` from the samples around it (where there is one after)."""
+    keep = t <= end
+    after = np.flatnonzero(~keep)
+    if not after.size or not keep.any() or t[keep][-1] == end:
+        return t[keep], data[:, keep]
+    k = after[0]
+    s = (end - t[k - 1]) / (t[k] - t[k - 1])
+    column = data[:, k - 1] + s * (data[:, k] - data[:, k - 1])
+    return (np.append(t[keep], end),
+            np.hstack([data[:, keep], column[:, None]]))
+
+
 def _peak_tilt_deg(states, plane_lean):
     """The body's largest tilt from vertical (deg): with pitch phi_x and
-    roll -phi_y, ballbot_drake.model.body_tilt (exact for a single
-    plane).  Planes
-    logged at different times fall back to the tilt of the per-plane
-    peaks (an upper bound)."""
+    roll -phi_y, ballbot_drake.model.body_tilt (one logger samples both
+    planes at the same times; exact for a single plane)."""
     phi = [states[plane][1] for plane in PLANES if plane in states]
     if len(phi) == 1:
         return plane_lean[PLANES.index(next(iter(states)))]
-    if phi[0].shape != phi[1].shape:
-        a, b = np.radians(plane_lean)
-        return float(np.degrees(np.arccos(np.cos(a) * np.cos(b))))
     return float(np.degrees(np.max(body_tilt(phi[0], phi[1]))))
 
 

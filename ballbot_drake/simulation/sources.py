@@ -17,8 +17,6 @@ BREAK_TOLERANCE = 1e-9
 #: How long (s) the stacked plan's held segments last before its start
 #: and after its end (past them it is held all the same).
 HOLD_S = 1e6
-#: The rows of stacked_plan: [phi_p, phidot_p, theta_p, thetadot_p].
-STACKED_ROWS = ("phi_p", "phidot_p", "theta_p", "thetadot_p")
 
 
 def plane_trajectories(plan):
@@ -37,7 +35,7 @@ def plane_trajectories(plan):
 
 def stacked_plan(plane_plan):
     """One PiecewisePolynomial of the plane's [phi_p, phidot_p, theta_p,
-    thetadot_p] (STACKED_ROWS) that
+    thetadot_p] that
     equals the separate sources exactly: TrajectorySource(body,
     output_derivative_order=1) and TrajectorySource(ball), segment by
     segment (the same polynomials), held past the ends as they hold
