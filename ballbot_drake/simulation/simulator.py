@@ -191,20 +191,23 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     limit = float(np.radians(fall_limit_deg))
     readers = _phi_readers(closed_loop, simulator.get_context())
     last, stop, count = [None, None], [], [0]
+    nothing = EventStatus.DidNothing()
 
     def monitor(root):
         phi = [read() for read in readers]
         count[0] += 1
-        if not all(-limit <= v <= limit for v in phi):  # NaN falls too
-            stop.append(_crossing(last[0], last[1], root.get_time(),
-                                  np.array(phi), limit))
-        elif count[0] > max_steps:
+        for v in phi:
+            if not -limit <= v <= limit:  # NaN falls too
+                stop.append(_crossing(last[0], last[1], root.get_time(),
+                                      np.array(phi), limit))
+                return EventStatus.ReachedTermination(None, "fell")
+        if count[0] > max_steps:
             stop.append(f"more than max_steps = {max_steps} steps")
         elif count[0] % CLOCK_STEPS == 0 and time.perf_counter() > deadline:
             stop.append("over its wall-time budget max_wall_s")
         else:
-            last[:] = root.get_time(), phi
-            return EventStatus.DidNothing()
+            last[0], last[1] = root.get_time(), phi
+            return nothing
         return EventStatus.ReachedTermination(None, "stopped")
     simulator.set_monitor(monitor)
     try:
