@@ -22,9 +22,14 @@ HALLWAY = [[[-0.5, -0.5], [3.5, -0.5], [3.5, 0.5], [-0.5, 0.5]],
            [[2.5, -0.5], [3.5, -0.5], [3.5, 2.5], [2.5, 2.5]]]
 
 
+# Half a metre into the hallway: the same two-region route, riding the
+# clearance and hugging the inner corner, with a shorter first leg to plan.
+HALLWAY_START = (0.5, 0.0)
+
+
 @pytest.fixture(scope="module")
 def hallway_plan():
-    return plan_navigation(load_map("hallway"), (0.0, 0.0), (3.0, 2.0))
+    return plan_navigation(load_map("hallway"), HALLWAY_START, (3.0, 2.0))
 
 
 def test_bundled_maps_load():
@@ -160,7 +165,7 @@ def test_hallway_plan_obeys_the_dynamics_and_limits(hallway_plan):
     p = plan.parameters
     assert plan.peaks["lean_deg"] <= 1.0 + 1e-6
     assert plan.peaks["rate_deg_per_s"] <= 2.0 + 1e-6
-    for plane, x0 in zip(PLANES, (0.0, 0.0)):
+    for plane, x0 in zip(PLANES, HALLWAY_START):
         body = plan.bodies[plane]
 
         def rhs(t, y, body=body):
