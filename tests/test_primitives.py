@@ -135,10 +135,14 @@ def test_dask_generation_matches_serial(library):
     assert remote == library
 
 
-def test_through_primitives_pass_a_waypoint_without_stopping():
-    lib, _ = generate_library(distances=(2.0,), leans_deg=(1.0,),
-                              through_distances=(0.5, 1.0),
-                              through_speeds=(0.2,))
+def test_through_primitives_pass_a_waypoint_without_stopping(library):
+    # Only the through primitives are planned here; the static ones are
+    # the module library's.
+    through, _ = generate_library(distances=(), leans_deg=(1.0,),
+                                  through_distances=(0.5, 1.0),
+                                  through_speeds=(0.2,))
+    lib = PrimitiveLibrary(parameters=library.parameters,
+                           primitives=library.primitives + through.primitives)
     kinds = sorted({pr.kind for pr in lib.primitives})
     assert kinds == ["accelerate", "decelerate", "static"]
     path = compose(lib, [(1.5, 0.0), (3.0, 0.0), (3.0, 2.0)],
