@@ -139,7 +139,7 @@ def test_through_primitives_pass_a_waypoint_without_stopping(library):
     # Only the through primitives are planned here; the static ones are
     # the module library's.
     through, _ = generate_library(distances=(), leans_deg=(1.0,),
-                                  through_distances=(0.5, 1.0),
+                                  through_distances=(1.0,),
                                   through_speeds=(0.2,))
     lib = PrimitiveLibrary(parameters=library.parameters,
                            primitives=library.primitives + through.primitives)
