@@ -106,9 +106,11 @@ def test_free_form_bad_input():
         plan_freeform_move(P, 0.0, 1.0, max_lean_rate=None)
     with pytest.raises(ValueError, match="num_segments must be >= 4"):
         plan_freeform_move(P, 0.0, 1.0, num_segments=2)
+    # 10 m in 5 s at 0.01 deg is infeasible at any knot count; the
+    # fewest knots allowed refuse it soonest.
     with pytest.raises(PlanningError, match="no free-form plan"):
         plan_freeform_move(P, 0.0, 10 / P.r, max_lean=0.01 * DEG,
-                           tf_bounds=(0.5, 5.0))
+                           tf_bounds=(0.5, 5.0), num_segments=4)
     with pytest.raises(ValueError, match="accelerations must be finite"):
         FreeformBodyTrajectory([0.0, np.inf], 1.0)
 
