@@ -54,3 +54,23 @@ def one_one_plan_3d():
     """The (1, 1) m 3D move from the origin, default limits."""
     from ballbot_drake.planning import plan_static_move_3d
     return plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (1.0, 1.0))
+
+
+@pytest.fixture(scope="session")
+def plan_command():
+    """run(*argv) -> (exit code, stdout) of ``ballbot-drake plan *argv``
+    (cli.main), each distinct command line run once per session: a plan
+    prints the same text every time."""
+    import contextlib
+    import io
+    from ballbot_drake.cli import main
+    outputs = {}
+
+    def run(*argv):
+        if argv not in outputs:
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out):
+                code = main(["plan", *argv])
+            outputs[argv] = code, out.getvalue()
+        return outputs[argv]
+    return run

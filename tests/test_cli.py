@@ -24,9 +24,9 @@ def test_plan_json(capsys):
         assert key in result
 
 
-def test_plan_free_profile_json(capsys):
-    code, out, _ = _run(capsys, "plan", "--x", "1.0", "--profile", "free",
-                        "--json")
+def test_plan_free_profile_json(plan_command):
+    # The default move is 1 m in x (test_cli_surface plans the same).
+    code, out = plan_command("--profile", "free", "--json")
     assert code == 0
     result = json.loads(out)
     assert result["profile"] == "free"

@@ -174,14 +174,14 @@ def _numbers_are_numbers(value):
 
 
 @pytest.mark.parametrize("profile", ["sech", "free"])
-def test_plan_json_and_text_share_one_format(capsys, profile):
-    _, out, _ = _run(capsys, "plan", "--profile", profile, "--json")
+def test_plan_json_and_text_share_one_format(plan_command, profile):
+    _, out = plan_command("--profile", profile, "--json")
     result = json.loads(out)
     for duplicate in ("tf", "a1_x_deg", "a1_y_deg",
                       "terminal_position_error_rad"):
         assert duplicate not in result
     assert _numbers_are_numbers(result)
-    _, text, _ = _run(capsys, "plan", "--profile", profile)
+    _, text = plan_command("--profile", profile)
     lines = text.splitlines()
     assert lines[0].startswith(f"{profile} move of 1.000 m towards 0.0 deg:"
                                f" tf = ")
