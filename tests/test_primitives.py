@@ -66,8 +66,9 @@ def test_a_failed_primitive_is_an_error_never_a_primitive(library):
     generate_library raises naming the job and the failure, no library
     holding a Failed is built (lookup never meets one)."""
     def second_fails(function, jobs):
-        return [function(job) if i == 0 else Failed("timed out")
-                for i, job in enumerate(jobs)]
+        # The first job's primitive as the module library planned it.
+        return [library.primitives[0]] + [Failed("timed out")] * (
+            len(jobs) - 1)
     with pytest.raises(PlanningError, match=r"1 of 2 primitives failed: "
                        r"the static primitive of 3 m under 1 deg: timed "
                        r"out"):
