@@ -9,7 +9,7 @@ from ballbot_drake.simulation import build_loop, simulate
 from ballbot_drake.planning import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
 from ballbot_drake.planning import (
-    PlanningError, plan_static_move, planned_torque, solve_ball_trajectory)
+    PlanningError, planned_torque, solve_ball_trajectory)
 from ballbot_drake.analysis import matched_limits
 
 DEG = np.pi / 180
@@ -17,8 +17,8 @@ P = BallbotParameters()
 
 
 @pytest.fixture(scope="module")
-def one_metre():
-    sech = plan_static_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN)
+def one_metre(one_metre_plan):
+    sech = one_metre_plan
     rate, accel = matched_limits(sech)
     free = plan_freeform_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN,
                               max_lean_rate=rate, max_lean_accel=accel,

@@ -27,10 +27,10 @@ P = BallbotParameters()
 ONE_METRE = 1 / P.r  # 9.45 rad
 
 
-def test_min_time_plan_ends_one_metre_away_at_rest():
+def test_min_time_plan_ends_one_metre_away_at_rest(one_metre_plan):
     """The planned floor position x = r (theta + phi) reaches 1 m at tf
     and stays there (the body is upright again, to Eq. 9's sech(3k))."""
-    plan = plan_static_move(P, 0.0, ONE_METRE, max_lean=PAPER_MAX_LEAN)
+    plan = one_metre_plan
     end = plan.plane.floor_position(np.array([plan.tf, plan.tf + 5.0]))
     np.testing.assert_allclose(end, 1.0, rtol=0, atol=1e-6)
     start = plan.plane.floor_position(np.array([plan.t0]))
@@ -192,9 +192,8 @@ def test_bad_input(kwargs, error, match):
         plan_static_move(P, 0.0, **kwargs)
 
 
-def test_rotated_and_joint_3d_plans_agree():
-    rotated = plan_static_move_3d(P, (0.0, 0.0), (1.0, 1.0),
-                                  approach="rotate")
+def test_rotated_and_joint_3d_plans_agree(one_one_plan_3d):
+    rotated = one_one_plan_3d  # approach="rotate", the default
     joint = plan_static_move_3d(P, (0.0, 0.0), (1.0, 1.0), approach="joint")
     np.testing.assert_allclose(rotated.tf, joint.tf, rtol=1e-5)
     for plane in PLANES:
