@@ -9,7 +9,7 @@ from ballbot_drake.simulation import build_loop, simulate
 from ballbot_drake.planning import (
     FreeformBodyTrajectory, plan_freeform_move, plan_freeform_move_3d)
 from ballbot_drake.planning import (
-    PlanningError, plan_static_move, planned_torque, solve_ball_trajectory)
+    PlanningError, planned_torque, solve_ball_trajectory)
 from ballbot_drake.analysis import matched_limits
 
 DEG = np.pi / 180
@@ -17,8 +17,8 @@ P = BallbotParameters()
 
 
 @pytest.fixture(scope="module")
-def one_metre():
-    sech = plan_static_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN)
+def one_metre(one_metre_plan):
+    sech = one_metre_plan
     rate, accel = matched_limits(sech)
     free = plan_freeform_move(P, 0.0, 1 / P.r, max_lean=PAPER_MAX_LEAN,
                               max_lean_rate=rate, max_lean_accel=accel,
@@ -106,9 +106,11 @@ def test_free_form_bad_input():
         plan_freeform_move(P, 0.0, 1.0, max_lean_rate=None)
     with pytest.raises(ValueError, match="num_segments must be >= 4"):
         plan_freeform_move(P, 0.0, 1.0, num_segments=2)
+    # 10 m in 5 s at 0.01 deg is infeasible at any knot count; the
+    # fewest knots allowed refuse it soonest.
     with pytest.raises(PlanningError, match="no free-form plan"):
         plan_freeform_move(P, 0.0, 10 / P.r, max_lean=0.01 * DEG,
-                           tf_bounds=(0.5, 5.0))
+                           tf_bounds=(0.5, 5.0), num_segments=4)
     with pytest.raises(ValueError, match="accelerations must be finite"):
         FreeformBodyTrajectory([0.0, np.inf], 1.0)
 

@@ -66,8 +66,9 @@ def test_a_failed_primitive_is_an_error_never_a_primitive(library):
     generate_library raises naming the job and the failure, no library
     holding a Failed is built (lookup never meets one)."""
     def second_fails(function, jobs):
-        return [function(job) if i == 0 else Failed("timed out")
-                for i, job in enumerate(jobs)]
+        # The first job's primitive as the module library planned it.
+        return [library.primitives[0]] + [Failed("timed out")] * (
+            len(jobs) - 1)
     with pytest.raises(PlanningError, match=r"1 of 2 primitives failed: "
                        r"the static primitive of 3 m under 1 deg: timed "
                        r"out"):
@@ -135,10 +136,14 @@ def test_dask_generation_matches_serial(library):
     assert remote == library
 
 
-def test_through_primitives_pass_a_waypoint_without_stopping():
-    lib, _ = generate_library(distances=(2.0,), leans_deg=(1.0,),
-                              through_distances=(0.5, 1.0),
-                              through_speeds=(0.2,))
+def test_through_primitives_pass_a_waypoint_without_stopping(library):
+    # Only the through primitives are planned here; the static ones are
+    # the module library's.
+    through, _ = generate_library(distances=(), leans_deg=(1.0,),
+                                  through_distances=(1.0,),
+                                  through_speeds=(0.2,))
+    lib = PrimitiveLibrary(parameters=library.parameters,
+                           primitives=library.primitives + through.primitives)
     kinds = sorted({pr.kind for pr in lib.primitives})
     assert kinds == ["accelerate", "decelerate", "static"]
     path = compose(lib, [(1.5, 0.0), (3.0, 0.0), (3.0, 2.0)],
