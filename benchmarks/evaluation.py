@@ -53,7 +53,7 @@ def constant_coefficients(loop, parameters):
         SymbolicVectorSystem(state=x, input=u, dynamics=xdot, output=y),
         planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, inputs=loop.inputs[:-1], plans=loop.plan,
-        config=loop.config, parameters=parameters, generated=True,
+        config=loop.config, parameters=parameters,
         state_rows=loop.state_rows)
 
 

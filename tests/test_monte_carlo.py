@@ -30,11 +30,11 @@ def test_generated_montecarlo_with_noise_equals_the_separate_one():
     errors = [montecarlo(samples=1, seed=3, target=TARGET,
                          spec=dataclasses.replace(spec, path=path))["errors"]
               for path in ("separate", "generated")]
-    np.testing.assert_allclose(errors[1], errors[0], atol=1e-5)  # 0.01 mm
-    assert not np.array_equal(errors[0], montecarlo(
-        samples=1, seed=3, target=TARGET,
-        spec=dataclasses.replace(spec, sigma_theta=0.0,
-                                 sigma_phi_deg=0.0))["errors"])
+    np.testing.assert_allclose(errors[1], errors[0], atol=1e-6)
+    quiet = montecarlo(samples=1, seed=3, target=TARGET,
+                       spec=dataclasses.replace(spec, sigma_theta=0.0,
+                                                sigma_phi_deg=0.0))["errors"]
+    assert np.max(np.abs(np.subtract(errors[0], quiet))) > 1e-6
 
 
 def test_a_fallen_sample_is_the_separate_loops_fall():
@@ -45,7 +45,7 @@ def test_a_fallen_sample_is_the_separate_loops_fall():
     separate = SampleRunner(dataclasses.replace(spec, path="separate"),
                             TARGET).run(plant, leans, seed)
     assert generated[1] and separate[1]
-    assert abs(generated[0] - separate[0]) < 1e-5
+    assert abs(generated[0] - separate[0]) < 1e-6
 
 
 def test_a_sample_stops_at_its_budget():

@@ -18,9 +18,9 @@ from ballbot_drake.control.pid import PidCascade
 from ballbot_drake.model import (
     BallbotParameters, BallbotPlant)
 
-# Chosen by simulating the 1 m move with Coulomb friction: slower designs
-# (e.g. (2, 5, 20) and 0.5) leave a stick-slip cycle of +-2.6 cm around
-# the goal; these leave +-3.4 mm.
+# The design poles (1/s) of the balancing and tracking loops, chosen on
+# the 1 m move with Coulomb friction (docs/control.md gives the stick-slip
+# cycle they leave at the goal against slower designs).
 DEFAULT_BALANCE_POLES = (3.0, 10.0, 40.0)
 DEFAULT_TRACK_POLES = (0.8, 0.8, 0.8)
 

@@ -92,8 +92,8 @@ class QuadratureGrid:
 
 @functools.lru_cache(maxsize=32)
 def quadrature_grid(num_panels, nodes_per_panel=8):
-    """A shared QuadratureGrid (building one costs about 1 ms; the
-    planners only read them)."""
+    """A shared QuadratureGrid of (num_panels, nodes_per_panel), built
+    once per process (the planners only read it)."""
     return QuadratureGrid(num_panels, nodes_per_panel)
 
 

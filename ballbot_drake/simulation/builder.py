@@ -59,7 +59,7 @@ class ClosedLoop:
     "phi_compensation", "phi_desired", "phi_plan", "theta_plan").
     inputs: [(plane, piece, size)] of the loop's input, in order.
     state_rows: {plane: the rows of its plant state in the loop's
-    continuous state} (generated loops).
+    continuous state} of a generated loop (None: separate systems).
     """
     diagram: object
     loop: object
@@ -71,8 +71,12 @@ class ClosedLoop:
     parameters: BallbotParameters
     config: ClosedLoopConfig
     plan: dict
-    generated: bool = False
     state_rows: dict = None
+
+    @property
+    def generated(self):
+        """Whether ``loop`` is the generated system."""
+        return self.state_rows is not None
 
     @property
     def controller(self):
@@ -306,11 +310,8 @@ class _PlaneInputs:
         return self._inputs.port(self._plane, name)
 
     def has(self, name):
-        try:
-            self.port(name)
-        except KeyError:
-            return False
-        return True
+        return name in PLAN_VIEWS or (
+            (self._plane, name) in self._inputs._ports)
 
     def connect(self, name, input_port):
         self._inputs._builder.Connect(self.port(name), input_port)
@@ -363,9 +364,10 @@ def _loop_diagram(config, planes, pieces, gains, parameters,
 
 
 def assemble(loop, *, planes, parts, layout, inputs, plans, config,
-             parameters, generated=False, state_rows=None):
-    """The closed loop around ``loop`` (the separate systems' Diagram or
-    its generated system, with the same input and output): the plan
+    parameters, state_rows=None):
+    """The closed loop around ``loop`` (the separate systems' Diagram, or
+    with ``state_rows`` its generated system: the same input and
+    output): the plan
     source, the push and noise sources (and for a generated loop the
     COEFFICIENTS source) into its input, one logger of its output,
     state_<plane> exported; and the loop's other ports (break_loop,
@@ -375,8 +377,8 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
     # A generated loop's one input and output are the Diagram's "inputs"
     # and "outputs".
     loop_in, loop_out = (core.get_input_port(), core.get_output_port()) \
-        if generated else (core.GetInputPort("inputs"),
-                           core.GetOutputPort("outputs"))
+        if state_rows is not None else (core.GetInputPort("inputs"),
+                                        core.GetOutputPort("outputs"))
     sources = plan_source(builder, plans, planes, config)
     pieces = list(inputs)
     if (planes, "plan") in sources:  # one port feeds every plane's plan
@@ -431,7 +433,7 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
         logger=logger, inputs=inputs,
         end_time=max((p.end_time for p in plans.values()), default=0.0),
         parameters=parameters, config=config, plan=plans,
-        generated=generated, state_rows=state_rows)
+        state_rows=state_rows)
 
 
 def _ports(get, count):

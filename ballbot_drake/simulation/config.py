@@ -47,13 +47,10 @@ class ClosedLoopConfig:
     friction, friction_velocity_scale: the friction model and the v_s
         (rad/s) of its smoothed sgn.
     torque_limit: saturate the motor torque at +-torque_limit (N m).
-        Default 25 N m, the traction-feasible drive: the 2 deg balance
-        recovery then needs a floor friction of 0.42 (25 N m / r over
-        the weight is 0.445), below the mu = 0.5 of a rubber-coated ball
-        on a hard floor (mu m g r = 28.1 N m), and the verified moves
-        never reach it (peak 8.4 N m).  None: the paper's unlimited
-        drive (stiff gains need ~4x the floor friction a rubber ball
-        has: 288 N m and a demand of 4.36 at 2 deg).
+        Default 25 N m, the traction-feasible drive: 25 N m / r is 0.445
+        of the weight, below the mu = 0.5 of a rubber-coated ball on a
+        hard floor (mu m g r = 28.1 N m).  None: the paper's unlimited
+        drive (docs/control.md: the friction demand it asks).
     control_period: the controllers see the state through a zero-order
         hold at this period (s) and their torque is held likewise.
     sensor_noise: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,

@@ -22,11 +22,16 @@ def generation_refusal(loop):
     """Why the closed loop ``loop`` has no generated path ("" if it has
     one): its "loop" subsystem must have the ports "inputs" and "outputs"
     only, convert to symbolic and have continuous state only, no discrete
-    or abstract state (the planar BallbotPlant and
-    Drake's controller systems; not the stick-slip or multibody plant, a
-    control_period's sample-and-hold, break_loop or disturbance_input
-    ports, or a user's System without a symbolic conversion or with a
-    sampled state)."""
+    or abstract state (the planar BallbotPlant and Drake's controller
+    systems; not the stick-slip or multibody plant, a control_period's
+    sample-and-hold, break_loop or disturbance_input ports, or a user's
+    System without a symbolic conversion or with a sampled state)."""
+    return _converted(loop)[1]
+
+
+def _converted(loop):
+    """(loop.loop converted to symbolic, "") or (None, why it has no
+    generated path: generation_refusal)."""
     config = loop.config
     refused = [(config.plant != "planar", f"plant {config.plant!r}"),
                (bool(config.control_period), "control_period"),
@@ -34,19 +39,19 @@ def generation_refusal(loop):
                (config.disturbance_input, "disturbance_input")]
     given = [name for wrong, name in refused if wrong]
     if given:
-        return f"got {', '.join(given)}"
+        return None, f"got {', '.join(given)}"
     if loop.generated:
-        return "the loop is generated already"
+        return None, "the loop is generated already"
     try:
         symbolic = loop.loop.ToSymbolic()
     except RuntimeError as e:
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        return f"its systems do not convert to symbolic ({first})"
+        return None, f"its systems do not convert to symbolic ({first})"
     context = symbolic.CreateDefaultContext()
     if context.num_discrete_state_groups() or context.num_abstract_states():
-        return ("its systems have discrete or abstract state (a sampled "
-                "controller)")
-    return ""
+        return None, ("its systems have discrete or abstract state (a "
+                      "sampled controller)")
+    return symbolic, ""
 
 
 def generate(loop):
@@ -58,10 +63,14 @@ def generate(loop):
     the same robot) its last input, from the ConstantVectorSource
     builder.COEFFICIENTS (a new context holds the loop's parameters;
     ClosedLoop.set_parameters writes others)."""
-    reason = generation_refusal(loop)
+    return _generated(loop, *_converted(loop))
+
+
+def _generated(loop, symbolic, reason):
+    """generate's loop from _converted's (symbolic conversion of
+    loop.loop, reason it has none)."""
     if reason:
         raise ValueError(f"this loop has no generated path: {reason}")
-    symbolic = loop.loop.ToSymbolic()
     context = symbolic.CreateDefaultContext()
     t = Variable("t")
     context.SetTime(Expression(t))
@@ -88,7 +97,7 @@ def generate(loop):
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, plans=loop.plan, config=loop.config,
         inputs=loop.inputs + [(None, COEFFICIENTS, len(c))],
-        parameters=loop.parameters, generated=True, state_rows=rows)
+        parameters=loop.parameters, state_rows=rows)
 
 
 def _rows(x, symbolic, plant_name, context):
@@ -120,6 +129,9 @@ def build_loop(plan=None, *, path="auto", **options):
     if path not in PATHS:
         raise ValueError(f"unknown path {path!r}; expected one of {PATHS}")
     loop = build_closed_loop(plan, **options)
-    if path == "separate" or (path == "auto" and generation_refusal(loop)):
+    if path == "separate":
         return loop
-    return generate(loop)
+    symbolic, reason = _converted(loop)
+    if reason and path == "auto":
+        return loop
+    return _generated(loop, symbolic, reason)

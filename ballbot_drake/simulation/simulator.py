@@ -45,8 +45,8 @@ def _config(integration_scheme, accuracy):
 
 
 #: The integration schemes simulate runs (Drake's names): the
-#: error-controlled ones whose accuracy the loop's results are measured at
-#: (the fixed-step schemes would ignore the accuracy).
+#: error-controlled ones, whose steps follow the accuracy (a fixed-step
+#: scheme would ignore it).
 INTEGRATORS = ("radau3", "runge_kutta3", "runge_kutta5", "implicit_euler")
 #: simulate's default integration: Drake's error-controlled implicit
 #: Radau3 at accuracy 1e-3, steps of at most 0.1 s (docs/benchmarks.md
