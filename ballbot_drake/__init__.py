@@ -1,5 +1,15 @@
 """ballbot_drake: the CMU ballbot of Nagarajan, Kantor and Hollis (2009) in
-Drake's systems framework."""
+Drake's systems framework.
+
+Importing it runs numpy's BLAS (OpenBLAS) on one thread, unless the
+environment sets OPENBLAS_NUM_THREADS: the package multiplies small
+matrices, for which OpenBLAS's worker threads cost far more than they
+give, above all on a small machine whose cores Drake, the Monte Carlo
+pool or other processes keep busy (docs/benchmarks.md)."""
+
+import os
+
+import threadpoolctl
 
 from ballbot_drake.model import (
     PAPER_MAX_LEAN, BallbotParameters, BallbotPlant, BallbotPlant3D,
@@ -7,6 +17,9 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import (
     build_closed_loop, build_loop, generate, simulate)
+
+if "OPENBLAS_NUM_THREADS" not in os.environ:  # numpy is loaded by now
+    threadpoolctl.threadpool_limits(1, user_api="blas")
 
 __all__ = [
     "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",

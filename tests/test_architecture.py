@@ -206,3 +206,27 @@ def test_no_import_cycles():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [
         "a", "b", "c", "a"]
     assert _cycle(graph) is None, " -> ".join(_cycle(graph))
+
+
+
+@pytest.mark.parametrize("environment", [{}, {"OPENBLAS_NUM_THREADS": "2"}])
+def test_numpy_blas_runs_on_one_thread_unless_the_user_says(environment):
+    """Importing ballbot_drake sets numpy's BLAS to one thread; with
+    OPENBLAS_NUM_THREADS set it keeps what numpy started with."""
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    code = ("import numpy, threadpoolctl\n"
+            "def blas():\n"
+            "    return sorted({i['num_threads'] for i in threadpoolctl."
+            "threadpool_info() if i['user_api'] == 'blas'})\n"
+            "before = blas()\n"
+            "import ballbot_drake\n"
+            "print(before, blas(), sep=';')")
+    out = subprocess.run([sys.executable, "-c", code],
+                         env={**env, **environment}, capture_output=True,
+                         text=True, check=True).stdout
+    before, after = out.strip().split(";")
+    assert after == (before if environment else "[1]")
