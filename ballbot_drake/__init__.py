@@ -6,11 +6,11 @@ from ballbot_drake.model import (
     BallbotPlant_, BallbotState, PARAMETER_NAMES, build_ballbot_3d)
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import (
-    build_closed_loop, build_loop, generate, simulate)
+    build_closed_loop, build_loop, generate, load_run, simulate)
 
 __all__ = [
     "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
     "BallbotPlant_", "BallbotPlant3D", "BallbotState", "build_ballbot_3d",
     "SechBodyTrajectory", "build_closed_loop", "build_loop", "generate",
-    "simulate",
+    "simulate", "load_run",
 ]

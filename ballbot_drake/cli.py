@@ -17,12 +17,12 @@ import sys
 
 import numpy as np
 
-from ballbot_drake.cli_navigate import add_navigate_parser
+from ballbot_drake.cli_navigate import add_navigate_parser, add_run_file_flags
 from ballbot_drake.cli_checks import (
     CommandError, bounded, quiet_stdout, status, torque_limit)
 from ballbot_drake.cli_run import (
-    GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
-    montecarlo_command, simulate_command)
+    GOAL_TOLERANCE, SPEED_TOLERANCE, compare_command, interrupted_message,
+    load_parameters, montecarlo_command, simulate_command)
 from ballbot_drake.model import body_tilt
 from ballbot_drake.simulation import (
     DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, INTEGRATORS, PATHS,
@@ -264,6 +264,7 @@ def _add_simulate_command(sub):
                      "(default none)")
     sim.add_argument("--html", help="file for the Meshcat animation "
                      "(default none)")
+    add_run_file_flags(sim)
     sim.add_argument("--json", action="store_true", help="one JSON "
                      "object on stdout, no progress")
     sim.set_defaults(run=simulate_command)
@@ -315,6 +316,24 @@ def _add_montecarlo_command(sub):
     mc.set_defaults(run=montecarlo_command)
 
 
+def _add_compare_command(sub):
+    compare = sub.add_parser(
+        "compare", help="overlay saved runs and tabulate their metrics",
+        description="Reads runs saved by simulate or navigate --save "
+        "(.npz or .csv), prints their metrics side by side and, with "
+        "--plots, overlays their Fig. 8-10 and torque, each run labelled "
+        "by the config values that differ between them (or --labels).")
+    compare.add_argument("runs", nargs="+", metavar="RUN",
+                         help="a saved run, FILE.npz or FILE.csv")
+    compare.add_argument("--labels", nargs="+", help="one legend label "
+                         "per run (default: the config values that differ)")
+    compare.add_argument("--plots", help="directory for the overlaid "
+                         "figures (default none)")
+    compare.add_argument("--json", action="store_true", help="one JSON "
+                         "object on stdout: a row per run and the files")
+    compare.set_defaults(run=compare_command)
+
+
 def _add_scenarios_command(sub):
     scenarios = sub.add_parser(
         "scenarios", help="list the named scenarios, one line each",
@@ -332,11 +351,12 @@ def build_parser():
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(
         dest="command", parser_class=_Parser,
-        metavar="{plan,simulate,montecarlo,navigate,scenarios}")
+        metavar="{plan,simulate,montecarlo,navigate,compare,scenarios}")
     _add_plan_command(sub)
     _add_simulate_command(sub)
     _add_montecarlo_command(sub)
     add_navigate_parser(sub)
+    _add_compare_command(sub)
     _add_scenarios_command(sub)
     return parser
 

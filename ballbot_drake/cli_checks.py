@@ -19,6 +19,7 @@ OPTION_RANGES = {
     "target": "Scenario.target_x", "max_lean_deg": "Scenario.max_lean_deg",
     "settle": "Scenario.settle_s",
     "floor_friction": "MultibodyParameters.floor_friction",
+    "log_period": "ClosedLoopConfig.log_period",
     **{name: f"simulate.{name}"
        for name in ("max_step", "accuracy", "fall_limit_deg")}}
 

@@ -24,6 +24,27 @@ def _point(text):
     return tuple(values)
 
 
+def add_run_file_flags(parser):
+    """--log-period and --save, which simulate and navigate share."""
+    parser.add_argument("--log-period", type=bounded("log_period"),
+                        help="log the run every S s, in [0, 10] (default: "
+                        "at every integrator step)", metavar="S")
+    parser.add_argument("--save", metavar="FILE", help="save the run's "
+                        "time series, config and metrics as FILE.npz or "
+                        "FILE.csv (docs/runs.md; default none)")
+
+
+def check_save(flag, filename):
+    """CommandError unless ``filename`` is a writable .npz or .csv."""
+    from ballbot_drake.cli_checks import CommandError, check_output_file
+    from ballbot_drake.simulation.runs import FORMATS
+    check_output_file(flag, filename)
+    if filename is not None and Path(filename).suffix.lower() not in \
+            FORMATS:
+        raise CommandError(f"{flag}: {filename} must end in one of "
+                           f"{', '.join(FORMATS)}")
+
+
 def add_navigate_parser(subparsers):
     """Adds ``navigate`` to an argparse subparsers object; returns it."""
     from ballbot_drake.planning.maps import bundled_maps
@@ -47,6 +68,7 @@ def add_navigate_parser(subparsers):
     parser.add_argument("--html", metavar="FILE",
                         help="write the Meshcat animation, walls included "
                         "(default none)")
+    add_run_file_flags(parser)
     parser.set_defaults(run=run_navigate)
     return parser
 
@@ -76,6 +98,7 @@ def run_navigate(args):
     try:
         check_output_directory("--plots", args.plots)
         check_output_file("--html", args.html)
+        check_save("--save", args.save)
     except CommandError as e:
         print(f"ballbot-drake navigate: error: {e}", file=sys.stderr)
         return 2
@@ -94,14 +117,20 @@ def run_navigate(args):
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"ballbot-drake navigate: error: {message}", file=sys.stderr)
         return 2
-    metrics, result = run_navigation(plan)
+    metrics, result = run_navigation(plan, log_period=args.log_period or 0.0)
+    keys = ("map", "start", "goal", "clearance_m", "route_regions",
+            "route_length_m", "move_time_s", "planning_time_s",
+            "planned_min_wall_clearance_m", "min_wall_clearance_m",
+            "goal_error_m", "goal_tolerance_m", "reached_goal",
+            "max_path_deviation_m", "peak_lean_deg", "peak_torque",
+            "fell", "final_position", "solver")
+    if args.save:
+        result.metrics = {key: metrics[key] for key in keys}
+        result.config.update(map=args.map, start=list(args.start),
+                             goal=list(args.goal),
+                             max_lean_deg=args.max_lean_deg)
+        result.save(args.save)
     if args.json:
-        keys = ("map", "start", "goal", "clearance_m", "route_regions",
-                "route_length_m", "move_time_s", "planning_time_s",
-                "planned_min_wall_clearance_m", "min_wall_clearance_m",
-                "goal_error_m", "goal_tolerance_m", "reached_goal",
-                "max_path_deviation_m", "peak_lean_deg", "peak_torque",
-                "fell", "final_position", "solver")
         print(json.dumps({key: metrics[key] for key in keys}))
     else:
         print(_summary(metrics))

@@ -11,11 +11,14 @@ from pathlib import Path
 import numpy as np
 
 
+from ballbot_drake.cli_navigate import check_save
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
     check_output_file, status)
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import Scenario, find_scenario
+from ballbot_drake.simulation.runs import (
+    load_run, run_labels, settling_metrics)
 
 #: simulate flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
@@ -23,7 +26,7 @@ SCENARIO_FLAGS = {
     "profile": "profile", "max_lean_deg": "max_lean_deg",
     "settle": "settle_s", "torque_limit": "torque_limit",
     "feedforward": "feedforward", "plant": "plant",
-    "floor_friction": "floor_friction"}
+    "floor_friction": "floor_friction", "log_period": "log_period"}
 
 #: The final speed (m/s) below which a run counts as stopped.  Under
 #: Coulomb friction the verified runs end in a stick-slip cycle whose
@@ -153,6 +156,7 @@ def simulate_command(args):
         args.max_step = FAST_SIMULATOR_CONFIG.max_step_size
     check_output_directory("--plots", args.plots)
     check_output_file("--html", args.html)
+    check_save("--save", args.save)
     p = load_parameters("--params", args.params)
     name, scenario = resolve_scenario(args)
     base = load_parameters("--plant-params", args.plant_params) \
@@ -181,9 +185,11 @@ def simulate_command(args):
         metrics.pop(key, None)  # in "config"
     generated = metrics.pop("generated")
     headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
-    metrics["config"] = run_config(args, name, scenario, gains,
-                                   plant_p)
-    metrics["config"]["path"] = "generated" if generated else "separate"
+    metrics.update(settling_metrics(result, args.goal_tolerance))
+    result.metrics = dict(metrics)
+    result.config = run_config(args, name, scenario, gains, plant_p)
+    result.config["path"] = "generated" if generated else "separate"
+    metrics["config"] = result.config
     metrics["files"] = [str(f) for f in write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))
@@ -195,11 +201,11 @@ def simulate_command(args):
 def write_files(args, result, plan):
     """The figures (--plots) and the animation (--html) of a run; the
     paths written."""
-    written = []
+    written = [result.save(args.save)] if args.save else []
     if args.plots:
         from ballbot_drake.views import (
             plot_static_plan, save_figure, write_closed_loop_figures)
-        written += write_closed_loop_figures(result, plan, args.plots)
+        written += write_closed_loop_figures(result, args.plots)
         written.append(save_figure(plot_static_plan(
             plan.x, "Planned trajectories, x plane (paper Fig. 6)"),
             Path(args.plots) / "fig6_plan.png"))
@@ -230,6 +236,11 @@ def print_run(headline, name, scenario, plan, metrics):
           f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
           f"{metrics['sim_time_s']:.1f} s in "
           f"{metrics['wall_time_s']:.2f} s")
+    settled = metrics["settled_at_s"]
+    print(f"settling: RMS distance from the goal after the plan "
+          f"{1e3 * metrics['settle_rms_error_m']:.2f} mm; "
+          + ("never settled within the goal tolerance" if settled is None
+             else f"within the goal tolerance from t = {settled:.2f} s"))
     if "peak_friction_demand" in metrics:
         print(f"floor: peak friction demand "
               f"{metrics['peak_friction_demand']:.3f} (mu = "
@@ -352,3 +363,62 @@ def interrupted_message(args):
             count = sum(1 for line in f if line.strip())
         return f"interrupted; {count} samples saved in {results}"
     return "interrupted; nothing saved"
+
+
+#: compare's columns: (metric key, header, scale, format).
+COMPARE_COLUMNS = (
+    ("reached_goal", "reached", None, "{}"),
+    ("goal_error_m", "goal error mm", 1e3, "{:.2f}"),
+    ("settle_rms_error_m", "settle RMS mm", 1e3, "{:.2f}"),
+    ("settled_at_s", "settled at s", 1.0, "{:.2f}"),
+    ("peak_lean_deg", "peak lean deg", 1.0, "{:.3f}"),
+    ("peak_torque", "peak torque N m", 1.0, "{:.2f}"),
+    ("fell", "fell", None, "{}"))
+
+
+def compare_command(args):
+    """The compare command: the saved runs' metrics side by side (their
+    settling metrics computed where a run lacks them), and with --plots
+    their Fig. 8-10 and torque overlaid."""
+    check_output_directory("--plots", args.plots)
+    if args.labels is not None and len(args.labels) != len(args.runs):
+        raise CommandError(f"--labels: {len(args.labels)} labels for "
+                           f"{len(args.runs)} runs")
+    runs = [load_run(filename) for filename in args.runs]
+    labels = args.labels or run_labels(
+        [run.config for run in runs], names=[Path(f).stem
+                                             for f in args.runs])
+    rows = []
+    for filename, label, run in zip(args.runs, labels, runs):
+        metrics = {**settling_metrics(run, run.config.get(
+            "goal_tolerance_m", GOAL_TOLERANCE)), **run.metrics}
+        rows.append({"label": label, "file": filename, **{
+            key: metrics.get(key) for key, *_ in COMPARE_COLUMNS}})
+    files = []
+    if args.plots:
+        from ballbot_drake.views import write_closed_loop_figures
+        files = [str(f) for f in write_closed_loop_figures(
+            runs, args.plots, labels=labels, names=(
+                "fig8_body_tracking", "fig9_ball_tracking",
+                "fig10_floor_path", "torque"))]
+    if args.json:
+        print(json.dumps({"runs": rows, "files": files}))
+        return 0
+    table = [["run"] + [header for _, header, *_ in COMPARE_COLUMNS]] + [
+        [row["label"]] + [_cell(row[key], scale, form)
+                          for key, _, scale, form in COMPARE_COLUMNS]
+        for row in rows]
+    widths = [max(len(line[i]) for line in table)
+              for i in range(len(table[0]))]
+    for line in table:
+        print("  ".join(cell.ljust(w) if i == 0 else cell.rjust(w)
+                        for i, (cell, w) in enumerate(zip(line, widths))))
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _cell(value, scale, form):
+    if value is None:
+        return "-"
+    return form.format(value * scale if scale is not None else value)

@@ -45,7 +45,7 @@ def main(argv=None):
     metrics, result, plan = run_arc(speed=args.speed,
                                     max_lean=np.radians(args.max_lean_deg))
     report("circular arc (0, 0) -> (1, 1) m", metrics, as_json=args.json)
-    wrote(write_closed_loop_figures(result, plan, out),
+    wrote(write_closed_loop_figures(result, out),
           save_figure(plot_waypoint_plan(plan, circular_arc_waypoints(
               speed=args.speed)), out / "fig11_12_plan.png"))
     if args.html:

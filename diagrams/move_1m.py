@@ -31,7 +31,7 @@ def main(argv=None):
     out = out_dir(args.out)
     metrics, result, plan = run_move_1m()
     report("1 m, PID balancing + tracking", metrics, as_json=args.json)
-    wrote(write_closed_loop_figures(result, plan.plane, out),
+    wrote(write_closed_loop_figures(result, out),
           save_figure(plot_static_plan(plan), out / "fig6_plan.png"))
     for name, kwargs in (
             ("1 m, balancing loop only (feedforward tracking)",

@@ -43,7 +43,7 @@ def main(argv=None):
                                         controller=args.controller)
     report(f"(0, 0) -> ({args.x:g}, {args.y:g}) m, {args.controller}",
            metrics, as_json=args.json)
-    wrote(write_closed_loop_figures(result, plan, out),
+    wrote(write_closed_loop_figures(result, out),
           save_figure(plot_static_plan(plan.x), out / "fig6_plan.png"))
     if args.html:
         from ballbot_drake.views import write_html_animation

@@ -116,7 +116,7 @@ def test_ball_tracking_has_an_error_axis(balance_run):
 
 def test_floor_path_shows_plan_and_final_error():
     metrics, result, plan = run_move_1m(settle=1.0)
-    fig = plot_floor_path(result, plan.plane)
+    fig = plot_floor_path(result)
     labels = [line.get_label() for line in fig.axes[0].lines]
     assert "planned" in labels and "actual" in labels
     error_mm = 1e3 * abs(metrics["final_position"][0] - 1.0)
@@ -130,7 +130,7 @@ def test_floor_path_of_a_fall_measures_to_the_goal():
     # plan's value at the fall.
     metrics, result, plan = run_move_1m(settle=1.0, torque_limit=1.0)
     assert metrics["fell"]
-    fig = plot_floor_path(result, plan.plane)
+    fig = plot_floor_path(result)
     labels = [line.get_label() for line in fig.axes[0].lines]
     error_mm = 1e3 * abs(metrics["final_position"][0] - 1.0)
     assert error_mm > 100

@@ -15,7 +15,9 @@ from ballbot_drake.simulation.scenarios import (
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
     DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, INTEGRATORS, MAX_STEPS,
-    MAX_WALL_S, SimulationResult, advance, simulate)
+    MAX_WALL_S, advance, simulate)
+from ballbot_drake.simulation.runs import (
+    SimulationResult, load_run, run_labels, settling_metrics)
 from ballbot_drake.simulation.sources import (
     plan_source, plane_trajectories, stacked_plan)
 
@@ -34,4 +36,5 @@ __all__ = [
     "FAST_SIMULATOR_CONFIG", "plan_source",
     "executed_path", "run_arc_corridor", "run_navigation",
     "stacked_plan", "advance", "MAX_STEPS", "INTEGRATORS", "MAX_WALL_S",
+    "load_run", "run_labels", "settling_metrics",
 ]

@@ -20,16 +20,18 @@ def executed_path(result):
     return np.stack([x, y], axis=1)
 
 
-def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar"):
+def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar",
+                   log_period=0.0):
     """Plays a planning NavigationPlan in closed loop (pid cascade,
-    Coulomb friction).  Returns (metrics, result): the simulation's
-    metrics plus min_wall_clearance_m of the executed path (m, its
-    minimum distance to a wall), planned_min_wall_clearance_m,
+    Coulomb friction; logged every log_period s, 0: every step).
+    Returns (metrics, result): the simulation's metrics plus
+    min_wall_clearance_m of the executed path (m, its minimum distance
+    to a wall), planned_min_wall_clearance_m,
     reached_goal (within GOAL_TOLERANCE, not fallen), goal_error_m,
     move_time_s (the plan's duration), planning_time_s and the route."""
     plan = navigation_plan
     free_map = plan.free_map
-    result = simulate(build_loop(plan, plant=plant),
+    result = simulate(build_loop(plan, plant=plant, log_period=log_period),
                       settle_time=settle_time,
                       initial_states=_at_rest(plan, plan.route.waypoints[0]))
     path = executed_path(result)

@@ -13,29 +13,9 @@ from pydrake.systems.analysis import (
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from ballbot_drake.model import (
-    PLANES, BallbotParameters, BallbotPlantStickSlip, body_tilt)
+    PLANES, BallbotPlantStickSlip, body_tilt)
 from ballbot_drake.model.ranges import RANGES, check
-
-
-@dataclasses.dataclass
-class SimulationResult:
-    """Logs and the summary of a closed-loop run."""
-    times: dict       # plane -> sample times (s)
-    states: dict      # plane -> (4, n) [theta, phi, thetadot, phidot]
-    torques: dict     # plane -> (n,) applied torque (N m)
-    logs: dict        # plane -> {name: (times, data)}
-    metrics: dict     # the JSON summary
-    parameters: BallbotParameters  # the simulated robot
-    #: name -> (times, data) from the plants' own logs (run_samples)
-    plant_samples: dict = dataclasses.field(default_factory=dict)
-
-    @property
-    def r(self):
-        return self.parameters.r
-
-    def floor_position(self, plane):
-        x = self.states[plane]
-        return self.r * (x[0] + x[1]), self.r * (x[2] + x[3])
+from ballbot_drake.simulation.runs import SimulationResult
 
 
 def _config(integration_scheme, accuracy):
@@ -132,6 +112,19 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         # a fall).
         closed_loop.diagram.ForcedPublish(context)
     result = collect(closed_loop, context, run_parameters, run["fell_at"])
+    result.config = {
+        **dataclasses.asdict(closed_loop.config),
+        "plant_parameters": dataclasses.asdict(run_parameters),
+        "integrator": simulator_config.integration_scheme,
+        "accuracy": simulator_config.accuracy,
+        "max_step_s": simulator_config.max_step_size,
+        "fall_limit_deg": fall_limit_deg, "t_final_s": float(t_final),
+        "seed": seed}
+    result.plan_end_s = float(closed_loop.end_time)
+    for plane, plan in closed_loop.plan.items():
+        end = plan.end_time
+        result.goal_m[PLANES.index(plane)] = float(run_parameters.r * (
+            plan.ball.value(end)[0, 0] + plan.body.value(end)[0, 0]))
     fell = {"value": run["fell_at"] is not None, "time": run["fell_at"]}
     result.metrics.update(_metrics(result, closed_loop, fell, wall,
                                    min(context.get_time(),

@@ -8,6 +8,7 @@ made here listens on localhost only, quietly, and is closed when the file
 is written."""
 
 import contextlib
+import html
 import logging
 import math
 from pathlib import Path
@@ -123,16 +124,24 @@ def write_html_animation(result, filename, *, plan=None, fps=30.0,
             RigidTransform([0.0, 0.0, parameters_l])), t)
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    return write_static_html(meshcat, filename)
+    return write_static_html(meshcat, filename, page_title(result))
 
 
-def write_static_html(meshcat, filename):
-    """Writes meshcat's scene and recording as a self-contained page (to a
-    temporary name, then renamed, so a failure leaves no partial file);
-    returns the path."""
-    filename = Path(filename)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    temporary = filename.with_name(filename.name + ".partial")
-    temporary.write_text(meshcat.StaticHtml(), encoding="utf-8")
-    temporary.replace(filename)
-    return filename
+def page_title(result):
+    """The page title of a run's animation: what made it (made_by) and
+    where it went."""
+    from ballbot_drake.views.plotting import made_by
+    x, y = result.goal_m
+    return f"ballbot_drake run to ({x:.3g}, {y:.3g}) m: {made_by(result)}"
+
+
+def write_static_html(meshcat, filename, title):
+    """Writes meshcat's scene and recording as a self-contained page
+    titled ``title`` (simulation.runs.write_atomically, so a failure
+    leaves no partial file); returns the path."""
+    from ballbot_drake.simulation.runs import write_atomically
+    page = meshcat.StaticHtml().replace(
+        "<title>Drake MeshCat</title>",
+        f"<title>{html.escape(title)}</title>", 1)
+    return write_atomically(filename, lambda f: f.write(page),
+                            binary=False)

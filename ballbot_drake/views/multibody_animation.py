@@ -13,7 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from ballbot_drake.model import BallbotMultibody, MultibodyParameters
 from ballbot_drake.views.animation import (
-    frame_camera, local_meshcat, write_static_html)
+    frame_camera, local_meshcat, write_static_html, page_title)
 
 
 def write_multibody_html(result, filename, *, multibody=None, fps=30.0):
@@ -54,4 +54,4 @@ def write_multibody_html(result, filename, *, multibody=None, fps=30.0):
             diagram.ForcedPublish(context)
         visualizer.StopRecording()
         visualizer.PublishRecording()
-        return write_static_html(meshcat, filename)
+        return write_static_html(meshcat, filename, page_title(result))

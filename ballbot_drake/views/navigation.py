@@ -10,7 +10,7 @@ from pydrake.geometry import Box, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from ballbot_drake.views.animation import (
-    local_meshcat, write_html_animation, write_static_html)
+    local_meshcat, write_html_animation, write_static_html, page_title)
 from ballbot_drake.views.plotting import pyplot
 
 WALL_HEIGHT = 0.5   # m, in the animation
@@ -142,4 +142,4 @@ def write_navigation_animation(result, filename, navigation_plan):
         write_html_animation(result, filename, plan=navigation_plan,
                              meshcat=meshcat)
         add_walls(meshcat, navigation_plan.free_map)
-        return write_static_html(meshcat, filename)
+        return write_static_html(meshcat, filename, page_title(result))

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbot_drake.model import PLANES
+
 
 def pyplot():
     import matplotlib
@@ -14,18 +16,14 @@ def pyplot():
 
 
 def save_figure(fig, filename):
-    """Writes a Figure as PNG (to a temporary name, then renamed, so a
-    failure leaves no partial file); returns the path."""
-    filename = Path(filename)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    temporary = filename.with_name(filename.name + ".partial")
+    """Writes a Figure as PNG (simulation.runs.write_atomically, so a
+    failure leaves no partial file) and closes it; returns the path."""
+    from ballbot_drake.simulation.runs import write_atomically
     try:
-        fig.savefig(temporary, dpi=110, bbox_inches="tight", format="png")
-        temporary.replace(filename)
+        return write_atomically(filename, lambda f: fig.savefig(
+            f, dpi=110, bbox_inches="tight", format="png"))
     finally:
-        temporary.unlink(missing_ok=True)
         pyplot().close(fig)
-    return filename
 
 
 def plot_static_plan(plan, title="Planned trajectories (paper Fig. 6)"):
@@ -97,203 +95,277 @@ def plot_waypoint_plan(plan, waypoints=None,
 
 
 _PLANE_LABEL = {"x": "x (pitch plane)", "y": "y (roll plane)"}
+_CONTROLLER_LABEL = {"pid": "PID cascade", "lqr": "LQR", "none":
+                     "open loop (Eq. 14 torque)", "custom": "custom"}
 
 
-def _plane_axes(plt, result, title):
-    planes = list(result.states)
-    fig, axes = plt.subplots(1, len(planes), figsize=(6 * len(planes), 3.8),
-                             squeeze=False, layout="constrained")
-    fig.suptitle(title)
-    return fig, dict(zip(planes, axes[0]))
+def made_by(runs):
+    """What made the runs, for a title: "<plant> plant, <controller>"
+    from each run's config (the distinct ones, "; " between)."""
+    texts = []
+    for run in _as_list(runs):
+        config = run.config
+        plant = config.get("plant", "?")
+        controller = _CONTROLLER_LABEL.get(config.get("controller"),
+                                           config.get("controller", "?"))
+        if plant == "multibody" and config.get("controller") == "pid":
+            controller = "digital " + controller
+        if config.get("controller") == "pid" and not config.get(
+                "tracking", True):
+            controller += " without tracking"
+        if config.get("feedforward"):
+            controller += " + feedforward"
+        texts.append(f"{plant.replace('_', '-')} plant, {controller}")
+    return "; ".join(dict.fromkeys(texts))
 
 
-def plot_compensation(result):
-    """Fig. 7: the desired body angle phi_d = phi_p + phi_c and the
-    feedback compensation phi_c, per plane (a controller without a
-    tracking PID, e.g. the LQR, has only phi_p: the title says so)."""
+def _as_list(runs):
+    return list(runs) if isinstance(runs, (list, tuple)) else [runs]
+
+
+def _runs(runs, labels):
+    """(runs as a list, a label per run: None for one run without
+    labels, else the labels or runs.run_labels of their configs)."""
+    from ballbot_drake.simulation.runs import run_labels
+    runs = _as_list(runs)
+    if not runs:
+        raise ValueError("no runs to plot")
+    if labels is None:
+        labels = [None] if len(runs) == 1 else run_labels(
+            [run.config for run in runs])
+    if len(labels) != len(runs):
+        raise ValueError(f"{len(labels)} labels for {len(runs)} runs")
+    return runs, list(labels)
+
+
+def _name(label, what, main=False):
+    """A curve's legend entry: ``what`` for one unlabelled run; else the
+    run's label on its ``main`` curve only (_styles says what each line
+    style is)."""
+    if label is None:
+        return what
+    return label if main else "_nolegend_"
+
+
+def _styles(axes, labels, styles):
+    """With labelled runs, grey legend entries [(style, what)] on every
+    axis with curves, saying what each line style shows."""
+    if labels[0] is None:
+        return
+    for a in np.ravel(axes):
+        if a.lines:
+            for style, what in styles:
+                a.plot([], [], style, color="grey", label=what)
+
+
+def _figure(runs, rows, ax, title):
+    """(figure, planes, axes[row, plane column]): new axes per plane of
+    the runs (titled with made_by) or the given ``ax`` (one Axes, or
+    rows x planes of them)."""
     plt = pyplot()
-    has_compensation = all("phi_compensation" in logs
-                           for logs in result.logs.values())
-    title = ("Desired body angle with feedback compensation (paper Fig. 7)"
-             if has_compensation else
-             "Planned body angle phi_p (no tracking PID, so no phi_c)")
-    fig, axes = _plane_axes(plt, result, title)
-    for plane, ax in axes.items():
-        logs = result.logs[plane]
-        t, plan = logs["phi_plan"]
-        ax.plot(t, np.degrees(plan[0]), label="planned phi_p")
-        if "phi_desired" in logs:
-            t, desired = logs["phi_desired"]
-            ax.plot(t, np.degrees(desired[0]), label="desired phi_d")
-        if "phi_compensation" in logs:
-            t, comp = logs["phi_compensation"]
-            ax.plot(t, np.degrees(comp[0]), label="compensation phi_c")
-        ax.set_title(_PLANE_LABEL[plane])
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("angle [deg]")
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-    return fig
-
-
-def _plot_tracking(result, title, desired, actual, ylabel, error=None):
-    """Per plane: a desired signal (times, values, label) dashed against
-    the actual one; with ``error`` (a scale and a label), a second row of
-    axes with (actual - desired) * scale on the actual's times."""
-    plt = pyplot()
-    planes = list(result.states)
-    rows = 1 if error is None else 2
-    fig, axes = plt.subplots(rows, len(planes), squeeze=False, sharex="col",
-                             figsize=(6 * len(planes), 3.8 * rows),
-                             layout="constrained")
-    fig.suptitle(title)
-    for column, plane in enumerate(planes):
-        ax = axes[0, column]
-        (t_d, v_d, label_d), (t_a, v_a, label_a) = desired(plane), \
-            actual(plane)
-        ax.plot(t_d, v_d, "--", label=label_d)
-        ax.plot(t_a, v_a, label=label_a)
-        ax.set_title(_PLANE_LABEL[plane])
-        ax.set_ylabel(ylabel)
-        ax.legend()
-        if error is not None:
-            scale, label = error
-            axes[1, column].plot(
-                t_a, scale * (v_a - np.interp(t_a, t_d, v_d)), color="k")
-            axes[1, column].set_ylabel(label)
-        axes[-1, column].set_xlabel("time [s]")
-        for ax in axes[:, column]:
-            ax.grid(True, alpha=0.3)
-    return fig
-
-
-def plot_body_tracking(result, title="Body-angle tracking (paper Fig. 8)"):
-    """Fig. 8: the body angle phi against what the balancing controller
-    was commanded: phi_d (the tracking PID's phi_p + phi_c) when logged,
-    else the plan's phi_p (which an open-loop or LQR run only plans)."""
-    def desired(plane):
-        logs = result.logs[plane]
-        if "phi_desired" in logs:
-            t, values = logs["phi_desired"]
-            return t, np.degrees(values[0]), "commanded phi_d"
-        t, values = logs["phi_plan"]
-        return t, np.degrees(values[0]), "planned phi_p"
-
-    def actual(plane):
-        return (result.times[plane], np.degrees(result.states[plane][1]),
-                "actual phi")
-    return _plot_tracking(result, title, desired, actual,
-                          "body angle [deg]")
-
-
-def plot_ball_tracking(result):
-    """Fig. 9: the ball angle against the planned theta_p."""
-    def desired(plane):
-        t, values = result.logs[plane]["theta_plan"]
-        return t, values[0], "planned theta_p"
-
-    def actual(plane):
-        return result.times[plane], result.states[plane][0], "actual theta"
-    return _plot_tracking(
-        result, "Ball-angle tracking (paper Fig. 9)", desired, actual,
-        "ball angle [rad]",
-        error=(1e3 * result.r, "floor error r (theta - theta_p) [mm]"))
-
-
-def _planned_floor(plan, times):
-    """{plane: planned floor position r (theta_p + phi_p)} of a plan (any
-    object with plane_trajectories(), or such a dict), at ``times``."""
-    if plan is None:
-        return {}
-    if isinstance(plan, dict):
-        planes = plan
-    elif hasattr(plan, "plane_trajectories"):
-        planes = plan.plane_trajectories()
+    planes = [p for p in PLANES if any(p in run.states for run in runs)]
+    if ax is None:
+        fig, axes = plt.subplots(
+            rows, len(planes), squeeze=False, sharex="col",
+            figsize=(6 * len(planes), 3.8 * rows), layout="constrained")
+        fig.suptitle(f"{title}\n{made_by(runs)}")
     else:
-        return {}
-    out = {}
-    for plane, trajectories in planes.items():
-        t = np.clip(times, trajectories.body.start_time(),
-                    trajectories.body.end_time())
-        out[plane] = (trajectories.ball.vector_values(t)[0]
-                      + trajectories.body.vector_values(t)[0])
-    return out
+        axes = np.asarray(ax, dtype=object).reshape(rows, len(planes))
+        fig = axes.flat[0].figure
+    for column, plane in enumerate(planes):
+        axes[0, column].set_title(_PLANE_LABEL[plane])
+        axes[-1, column].set_xlabel("time [s]")
+        for a in axes[:, column]:
+            a.grid(True, alpha=0.3)
+    return fig, planes, axes
 
 
-def plot_floor_path(result, plan=None, title=None, target=None):
-    """Fig. 10: the ball's path on the floor, planned (dashed) and actual,
-    start (green circle) and end (red cross) marked, the final error to
-    ``target`` (default: the plan's end) in the legend.  A move in one
-    plane is drawn as x(t), since its floor path is a line."""
+def _legend(axes):
+    for a in np.ravel(axes):
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=8)
+
+
+def _degrees(run, plane, signal):
+    t, values = run.logs[plane][signal]
+    return t, np.degrees(values[0])
+
+
+def plot_compensation(runs, *, ax=None, labels=None):
+    """Fig. 7: the desired body angle phi_d = phi_p + phi_c and the
+    feedback compensation phi_c, per plane, of one run or several
+    (a controller without a tracking PID, e.g. the LQR, has only phi_p:
+    the title says so)."""
+    runs, labels = _runs(runs, labels)
+    has_compensation = all("phi_compensation" in logs for run in runs
+                           for logs in run.logs.values())
+    fig, planes, axes = _figure(
+        runs, 1, ax,
+        "Desired body angle with feedback compensation (paper Fig. 7)"
+        if has_compensation else
+        "Planned body angle phi_p (no tracking PID, so no phi_c)")
+    styles = ((":", "planned phi_p", "phi_plan"),
+              ("--", "desired phi_d", "phi_desired"),
+              ("-", "compensation phi_c", "phi_compensation"))
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        for column, plane in enumerate(planes):
+            if plane not in run.logs:
+                continue
+            for style, what, signal in styles:
+                if signal in run.logs[plane]:
+                    axes[0, column].plot(
+                        *_degrees(run, plane, signal), style, color=f"C{k}",
+                        label=_name(label, what, signal == "phi_plan"))
+            axes[0, column].set_ylabel("angle [deg]")
+    _styles(axes, labels, [s[:2] for s in styles])
+    _legend(axes)
+    return fig
+
+
+def plot_body_tracking(runs, *, ax=None, labels=None,
+                       title="Body-angle tracking (paper Fig. 8)"):
+    """Fig. 8: the body angle phi (solid) against what the balancing
+    controller was commanded (dashed): phi_d (the tracking PID's phi_p +
+    phi_c) when logged, else the plan's phi_p (which an open-loop or LQR
+    run only plans); one run or several."""
+    runs, labels = _runs(runs, labels)
+    fig, planes, axes = _figure(runs, 1, ax, title)
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        for column, plane in enumerate(planes):
+            if plane not in run.logs:
+                continue
+            a = axes[0, column]
+            desired = "phi_desired" if "phi_desired" in run.logs[plane] \
+                else "phi_plan"
+            a.plot(*_degrees(run, plane, desired), "--", color=f"C{k}",
+                   label=_name(label, "commanded phi_d" if desired ==
+                               "phi_desired" else "planned phi_p"))
+            a.plot(run.times[plane], np.degrees(run.states[plane][1]),
+                   color=f"C{k}", label=_name(label, "actual phi", True))
+            a.set_ylabel("body angle [deg]")
+    _styles(axes, labels, (("--", "commanded (or planned)"),
+                           ("-", "actual phi")))
+    _legend(axes)
+    return fig
+
+
+def plot_ball_tracking(runs, *, ax=None, labels=None):
+    """Fig. 9: the ball angle (solid) against the planned theta_p
+    (dashed), and below the floor error r (theta - theta_p) in mm; one
+    run or several (``ax``: 2 x planes Axes)."""
+    runs, labels = _runs(runs, labels)
+    fig, planes, axes = _figure(runs, 2, ax,
+                                "Ball-angle tracking (paper Fig. 9)")
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        for column, plane in enumerate(planes):
+            if plane not in run.logs:
+                continue
+            t, plan = run.logs[plane]["theta_plan"]
+            theta = run.states[plane][0]
+            axes[0, column].plot(t, plan[0], "--", color=f"C{k}",
+                                 label=_name(label, "planned theta_p"))
+            axes[0, column].plot(t, theta, color=f"C{k}",
+                                 label=_name(label, "actual theta", True))
+            axes[1, column].plot(t, 1e3 * run.r * (theta - plan[0]),
+                                 color=f"C{k}", label=_name(label, "_", 1))
+            axes[0, column].set_ylabel("ball angle [rad]")
+            axes[1, column].set_ylabel("floor error r (theta - theta_p) "
+                                       "[mm]")
+    _styles(axes[:1], labels, (("--", "planned theta_p"),
+                               ("-", "actual theta")))
+    _legend(axes)
+    return fig
+
+
+def plot_floor_path(runs, *, ax=None, labels=None, title=None,
+                    target=None):
+    """Fig. 10: the ball's path on the floor, planned r (theta_p + phi_p)
+    (dashed) and actual (solid), start (circle) and end (cross) marked,
+    each run's distance from ``target`` (default: its goal_m, the plan's
+    end) in the legend; one run or several.  Runs in one plane are drawn
+    as x(t), since their floor path is a line."""
+    runs, labels = _runs(runs, labels)
     plt = pyplot()
-    planes = list(result.states)
-    times = result.times[planes[0]]
-    actual = {plane: result.floor_position(plane)[0] for plane in planes}
-    planned = {plane: result.r * v for plane, v in
-               _planned_floor(plan, times).items()}
-    end = np.array([actual[p][-1] for p in planes])
-    if target is None and planned:  # the plan's end, not its value at
-        # the last sample (a run that fell ends before the plan does)
-        goal = _planned_floor(plan, np.array([np.inf]))
-        target = [result.r * goal[p][-1] for p in planes]
-    error = None if target is None else float(np.linalg.norm(
-        end - np.asarray(target, dtype=float)))
-    error_label = "" if error is None else \
-        f", {1e3 * error:.1f} mm from the goal"
-    if result.metrics.get("fell"):
-        error_label += f" (fell at t = {result.metrics['fell_at_s']:.2f} s)"
-    fig, ax = plt.subplots(figsize=(6, 5) if len(planes) == 2 else (7, 4))
+    planes = [p for p in PLANES if any(p in run.states for run in runs)]
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 5) if len(planes) == 2
+                               else (7, 4))
+        ax.set_title(f"{title or 'Trajectory on the floor (paper Fig. 10)'}"
+                     f"\n{made_by(runs)}")
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        t = run.times[next(iter(run.states))]
+        actual, planned = [], []
+        for plane in planes:
+            logs = run.logs.get(plane)
+            actual.append(run.floor_position(plane)[0] if logs else
+                          np.zeros_like(t))
+            planned.append(run.r * (logs["theta_plan"][1][0] + logs[
+                "phi_plan"][1][0]) if logs else np.zeros_like(t))
+        goal = np.asarray(run.goal_m if target is None else target,
+                          dtype=float)
+        end = np.array([a[-1] for a in actual])
+        error = f"{1e3 * np.linalg.norm(end - goal[:len(end)]):.1f} mm " \
+            f"from the goal"
+        if run.metrics.get("fell"):
+            error += f" (fell at t = {run.metrics['fell_at_s']:.2f} s)"
+        xs, ps = (actual, planned) if len(planes) == 2 else \
+            ([t, actual[0]], [t, planned[0]])
+        ax.plot(ps[0], ps[1], "--", color=f"C{k}",
+                label=_name(label, "planned"))
+        ax.plot(xs[0], xs[1], color=f"C{k}", label=_name(
+            label, "actual") if label is None else f"{label}, {error}")
+        ax.plot([xs[0][0]], [xs[1][0]], "o", color=f"C{k}",
+                label=_name(label, "start"))
+        ax.plot([xs[0][-1]], [xs[1][-1]], "x", color=f"C{k}", ms=9,
+                label=_name(label, f"end, {error}"))
     if len(planes) == 2:
-        xs = [actual["x"], actual["y"]]
-        if planned:
-            ax.plot(planned["x"], planned["y"], "--", color="tab:blue",
-                    label="planned")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_aspect("equal", adjustable="datalim")
     else:
-        plane = planes[0]
-        xs = [times, actual[plane]]
-        if planned:
-            ax.plot(times, planned[plane], "--", color="tab:blue",
-                    label="planned")
         ax.set_xlabel("time [s]")
-        ax.set_ylabel(f"{plane} [m]")
-    ax.plot(xs[0], xs[1], color="tab:orange", label="actual")
-    ax.plot([xs[0][0]], [xs[1][0]], "o", color="tab:green", label="start")
-    ax.plot([xs[0][-1]], [xs[1][-1]], "x", color="tab:red", ms=9,
-            label="end" + error_label)
+        ax.set_ylabel(f"{planes[0]} [m]")
     ax.grid(True, alpha=0.3)
-    ax.legend()
-    ax.set_title(title or "Trajectory on the floor (paper Fig. 10)")
+    _styles(ax, labels, (("--", "planned"), ("-", "actual"),
+                         ("o", "start"), ("x", "end")))
+    ax.legend(fontsize=8)
+    return ax.figure
+
+
+def plot_torque(runs, *, ax=None, labels=None):
+    """The motor torque per plane, of one run or several."""
+    runs, labels = _runs(runs, labels)
+    fig, planes, axes = _figure(runs, 1, ax, "Motor torque")
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        for column, plane in enumerate(planes):
+            if plane in run.torques:
+                axes[0, column].plot(run.times[plane], run.torques[plane],
+                                     color=f"C{k}",
+                                     label=_name(label, "_", True))
+            axes[0, column].set_ylabel("torque [N m]")
+    _legend(axes)
     return fig
 
 
-def plot_torque(result):
-    """The motor torque per plane."""
-    plt = pyplot()
-    fig, axes = _plane_axes(plt, result, "Motor torque")
-    for plane, ax in axes.items():
-        ax.plot(result.times[plane], result.torques[plane])
-        ax.set_title(_PLANE_LABEL[plane])
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("torque [N m]")
-        ax.grid(True, alpha=0.3)
-    return fig
+#: The figures write_closed_loop_figures writes: file stem -> function.
+CLOSED_LOOP_FIGURES = {
+    "fig7_compensation": plot_compensation,
+    "fig8_body_tracking": plot_body_tracking,
+    "fig9_ball_tracking": plot_ball_tracking,
+    "fig10_floor_path": plot_floor_path,
+    "torque": plot_torque,
+}
 
 
-def write_closed_loop_figures(result, plan, directory, prefix=""):
-    """Writes Fig. 7-10 (and the torque) as PNGs; returns the paths."""
+def write_closed_loop_figures(runs, directory, prefix="", labels=None,
+                              names=CLOSED_LOOP_FIGURES):
+    """Writes Fig. 7-10 and the torque (``names``: a subset of
+    CLOSED_LOOP_FIGURES) of one run or several as PNGs; returns the
+    paths."""
     directory = Path(directory)
-    figures = {
-        "fig7_compensation": plot_compensation(result),
-        "fig8_body_tracking": plot_body_tracking(result),
-        "fig9_ball_tracking": plot_ball_tracking(result),
-        "fig10_floor_path": plot_floor_path(result, plan),
-        "torque": plot_torque(result),
-    }
-    return [save_figure(fig, directory / f"{prefix}{name}.png")
-            for name, fig in figures.items()]
+    return [save_figure(CLOSED_LOOP_FIGURES[name](runs, labels=labels),
+                        directory / f"{prefix}{name}.png")
+            for name in names]
 
 
 def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
