@@ -372,17 +372,24 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
     """Bode plot of loop gains L = -G of broken loops: models = {label:
     LinearModel}.  The phase is unwrapped and put in the branch where it
     crosses -180 deg at the phase crossovers; the gain crossovers (phase
-    margin) and phase crossovers (gain margins) are marked."""
+    margin) and phase crossovers (gain margins) are marked with bars and
+    their values listed in the legend (below the axes, so no label sits
+    on another)."""
     from ballbot_drake.analysis import loop_gain, margins
     plt = pyplot()
     omega = np.logspace(-2, 3, 2000) if omega is None else omega
-    fig, (mag, phase) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
+    fig, (mag, phase) = plt.subplots(2, 1, figsize=(7.5, 7.5), sharex=True,
+                                     layout="constrained")
     for i, (label, model) in enumerate(models.items()):
         color = f"C{i}"
         L = loop_gain(model, omega)
         m = margins(model)
+        gms = ", ".join(f"{k:.3g} at {w:.3g} rad/s"
+                        for w, k in m.gain_margins) or "none"
+        pms = ", ".join(f"{pm:.1f} deg at {w:.3g} rad/s"
+                        for w, pm in m.phase_margins_deg) or "none"
         mag.semilogx(omega, 20 * np.log10(np.abs(L)), color=color,
-                     label=label)
+                     label=f"{label}\n    GM k = {gms}; PM {pms}")
         degrees = np.degrees(np.unwrap(np.angle(L)))
         # The branch where the phase sits in (-360, 0] at the first gain
         # crossover (or the first sample).
@@ -390,30 +397,25 @@ def plot_bode(models, omega=None, title="Loop gains L(j omega)"):
             omega[0]
         ref = np.interp(np.log(w_ref), np.log(omega), degrees)
         degrees -= 360.0 * np.ceil(ref / 360.0)
-        phase.semilogx(omega, degrees, color=color, label=label)
+        phase.semilogx(omega, degrees, color=color)
         for w_c, pm in m.phase_margins_deg:
             phase.plot([w_c, w_c], [-180.0, -180.0 + pm], color=color,
                        lw=2.5)
-            phase.annotate(f"PM {pm:.1f} deg", (w_c, -180.0 + pm),
-                           color=color, fontsize=8, xytext=(6, 4 + 11 * i),
-                           textcoords="offset points")
         for w_g, k in m.gain_margins:
             # |L(j w_g)| = 1 / k: the bar spans 0 dB to the curve.
-            gm = -20 * np.log10(k)
-            mag.plot([w_g, w_g], [0.0, gm], color=color, lw=2.5)
-            mag.annotate(f"GM k = {k:.3g}", (w_g, gm), color=color,
-                         fontsize=8, xytext=(6, -12 - 11 * i),
-                         textcoords="offset points")
+            mag.plot([w_g, w_g], [0.0, -20 * np.log10(k)], color=color,
+                     lw=2.5)
     mag.axhline(0.0, color="grey", lw=0.8)
     phase.axhline(-180.0, color="grey", lw=0.8)
     mag.set_ylabel("|L| [dB]")
     phase.set_ylabel("phase of L [deg]")
     phase.set_xlabel("frequency [rad/s]")
-    mag.legend(fontsize=8)
     for ax in (mag, phase):
         ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(title + ":\ngain margins (k at -180 deg) and phase "
-                 "margins marked")
+    fig.legend(*mag.get_legend_handles_labels(), loc="outside lower "
+               "center", fontsize=8)
+    fig.suptitle(title + ":\ngain margins (k at -180 deg, bars on |L|) and "
+                 "phase margins (bars on the phase)")
     return fig
 
 
