@@ -18,7 +18,7 @@ from ballbot_drake.cli_checks import (
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import Scenario, find_scenario
 from ballbot_drake.simulation.runs import (
-    load_run, run_labels, settling_metrics)
+    goal_distance, load_run, run_labels, settling_metrics)
 
 #: simulate flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
@@ -377,8 +377,9 @@ COMPARE_COLUMNS = (
 
 
 def compare_command(args):
-    """The compare command: the saved runs' metrics side by side (their
-    settling metrics computed where a run lacks them), and with --plots
+    """The compare command: the saved runs' metrics side by side (the
+    settling metrics and the final distance from the goal computed where
+    a run lacks them), and with --plots
     their Fig. 8-10 and torque overlaid."""
     check_output_directory("--plots", args.plots)
     if args.labels is not None and len(args.labels) != len(args.runs):
@@ -391,7 +392,9 @@ def compare_command(args):
     rows = []
     for filename, label, run in zip(args.runs, labels, runs):
         metrics = {**settling_metrics(run, run.config.get(
-            "goal_tolerance_m", GOAL_TOLERANCE)), **run.metrics}
+            "goal_tolerance_m", GOAL_TOLERANCE)),
+            "goal_error_m": float(goal_distance(run)[1][-1]),
+            **run.metrics}
         rows.append({"label": label, "file": filename, **{
             key: metrics.get(key) for key, *_ in COMPARE_COLUMNS}})
     files = []
