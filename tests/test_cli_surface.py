@@ -191,7 +191,7 @@ def test_plan_json_and_text_share_one_format(plan_command, profile):
 def test_bare_command_prints_the_usage(capsys):
     code, out, err = _run(capsys)
     assert code == 2
-    assert "{plan,simulate,montecarlo,navigate,scenarios}" in err
+    assert "{plan,simulate,montecarlo,navigate,compare,scenarios}" in err
 
 
 def test_drake_warnings_do_not_precede_the_error(capsys, monkeypatch):

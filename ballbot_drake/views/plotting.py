@@ -147,6 +147,15 @@ def _name(label, what, main=False):
     return label if main else "_nolegend_"
 
 
+def _palette(k, label):
+    """role -> colour of run k's curves: the run's colour; for one
+    unlabelled run, one colour per role (a cycle index, or a colour) so
+    its curves stand apart."""
+    if label is not None:
+        return lambda role: f"C{k}"
+    return lambda role: role if isinstance(role, str) else f"C{role}"
+
+
 def _styles(axes, labels, styles):
     """With labelled runs, grey legend entries [(style, what)] on every
     axis with curves, saying what each line style shows."""
@@ -208,13 +217,14 @@ def plot_compensation(runs, *, ax=None, labels=None):
               ("--", "desired phi_d", "phi_desired"),
               ("-", "compensation phi_c", "phi_compensation"))
     for k, (run, label) in enumerate(zip(runs, labels)):
+        c = _palette(k, label)
         for column, plane in enumerate(planes):
             if plane not in run.logs:
                 continue
-            for style, what, signal in styles:
+            for i, (style, what, signal) in enumerate(styles):
                 if signal in run.logs[plane]:
                     axes[0, column].plot(
-                        *_degrees(run, plane, signal), style, color=f"C{k}",
+                        *_degrees(run, plane, signal), style, color=c(i),
                         label=_name(label, what, signal == "phi_plan"))
             axes[0, column].set_ylabel("angle [deg]")
     _styles(axes, labels, [s[:2] for s in styles])
@@ -231,17 +241,18 @@ def plot_body_tracking(runs, *, ax=None, labels=None,
     runs, labels = _runs(runs, labels)
     fig, planes, axes = _figure(runs, 1, ax, title)
     for k, (run, label) in enumerate(zip(runs, labels)):
+        c = _palette(k, label)
         for column, plane in enumerate(planes):
             if plane not in run.logs:
                 continue
             a = axes[0, column]
             desired = "phi_desired" if "phi_desired" in run.logs[plane] \
                 else "phi_plan"
-            a.plot(*_degrees(run, plane, desired), "--", color=f"C{k}",
+            a.plot(*_degrees(run, plane, desired), "--", color=c(0),
                    label=_name(label, "commanded phi_d" if desired ==
                                "phi_desired" else "planned phi_p"))
             a.plot(run.times[plane], np.degrees(run.states[plane][1]),
-                   color=f"C{k}", label=_name(label, "actual phi", True))
+                   color=c(1), label=_name(label, "actual phi", True))
             a.set_ylabel("body angle [deg]")
     _styles(axes, labels, (("--", "commanded (or planned)"),
                            ("-", "actual phi")))
@@ -257,17 +268,18 @@ def plot_ball_tracking(runs, *, ax=None, labels=None):
     fig, planes, axes = _figure(runs, 2, ax,
                                 "Ball-angle tracking (paper Fig. 9)")
     for k, (run, label) in enumerate(zip(runs, labels)):
+        c = _palette(k, label)
         for column, plane in enumerate(planes):
             if plane not in run.logs:
                 continue
             t, plan = run.logs[plane]["theta_plan"]
             theta = run.states[plane][0]
-            axes[0, column].plot(t, plan[0], "--", color=f"C{k}",
+            axes[0, column].plot(t, plan[0], "--", color=c(0),
                                  label=_name(label, "planned theta_p"))
-            axes[0, column].plot(t, theta, color=f"C{k}",
+            axes[0, column].plot(t, theta, color=c(1),
                                  label=_name(label, "actual theta", True))
             axes[1, column].plot(t, 1e3 * run.r * (theta - plan[0]),
-                                 color=f"C{k}", label=_name(label, "_", 1))
+                                 color=c("k"), label=_name(label, "_", 1))
             axes[0, column].set_ylabel("ball angle [rad]")
             axes[1, column].set_ylabel("floor error r (theta - theta_p) "
                                        "[mm]")
@@ -293,6 +305,7 @@ def plot_floor_path(runs, *, ax=None, labels=None, title=None,
         ax.set_title(f"{title or 'Trajectory on the floor (paper Fig. 10)'}"
                      f"\n{made_by(runs)}")
     for k, (run, label) in enumerate(zip(runs, labels)):
+        c = _palette(k, label)
         t = run.times[next(iter(run.states))]
         actual, planned = [], []
         for plane in planes:
@@ -310,13 +323,13 @@ def plot_floor_path(runs, *, ax=None, labels=None, title=None,
             error += f" (fell at t = {run.metrics['fell_at_s']:.2f} s)"
         xs, ps = (actual, planned) if len(planes) == 2 else \
             ([t, actual[0]], [t, planned[0]])
-        ax.plot(ps[0], ps[1], "--", color=f"C{k}",
+        ax.plot(ps[0], ps[1], "--", color=c(0),
                 label=_name(label, "planned"))
-        ax.plot(xs[0], xs[1], color=f"C{k}", label=_name(
+        ax.plot(xs[0], xs[1], color=c(1), label=_name(
             label, "actual") if label is None else f"{label}, {error}")
-        ax.plot([xs[0][0]], [xs[1][0]], "o", color=f"C{k}",
+        ax.plot([xs[0][0]], [xs[1][0]], "o", color=c(2),
                 label=_name(label, "start"))
-        ax.plot([xs[0][-1]], [xs[1][-1]], "x", color=f"C{k}", ms=9,
+        ax.plot([xs[0][-1]], [xs[1][-1]], "x", color=c(3), ms=9,
                 label=_name(label, f"end, {error}"))
     if len(planes) == 2:
         ax.set_xlabel("x [m]")
@@ -337,10 +350,11 @@ def plot_torque(runs, *, ax=None, labels=None):
     runs, labels = _runs(runs, labels)
     fig, planes, axes = _figure(runs, 1, ax, "Motor torque")
     for k, (run, label) in enumerate(zip(runs, labels)):
+        c = _palette(k, label)
         for column, plane in enumerate(planes):
             if plane in run.torques:
                 axes[0, column].plot(run.times[plane], run.torques[plane],
-                                     color=f"C{k}",
+                                     color=c(0),
                                      label=_name(label, "_", True))
             axes[0, column].set_ylabel("torque [N m]")
     _legend(axes)
