@@ -248,11 +248,13 @@ def print_run(headline, name, scenario, plan, metrics):
               f"{metrics['peak_slip_speed']:.4f} m/s"
               f"{' (SLIPPED)' if metrics['slipped'] else ''}, peak yaw "
               f"{metrics['peak_yaw_deg']:.2e} deg")
+    period = metrics["config"]["log_period"]
     if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
-        print(f"note: logged at the integrator's steps, up to "
-              f"{metrics['max_sample_interval_s']:.2f} s apart; the "
-              f"peaks and figures are of those samples (the default "
-              f"integrator settings sample finely)")
+        print((f"note: logged every {period:g} s" if period else
+               f"note: logged at the integrator's steps, up to "
+               f"{metrics['max_sample_interval_s']:.2f} s apart") +
+              "; the peaks and figures are of those samples (the default "
+              "integrator settings sample finely)")
     for f in metrics["files"]:
         print(f"wrote {f}")
 

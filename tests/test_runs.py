@@ -199,8 +199,12 @@ def test_bad_files_are_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match=re.escape("got '.txt'")):
         _constructed().save(tmp_path / "run.txt")
     np.savez(tmp_path / "other.npz", t_s=np.zeros(3))
-    with pytest.raises(ValueError, match="other.npz: no 'metadata'"):
+    with pytest.raises(ValueError, match="other.npz: not a saved run: no "
+                       "'metadata'"):
         load_run(tmp_path / "other.npz")
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(ValueError, match="text.npz: not a saved run"):
+        load_run(tmp_path / "text.npz")
     code, _ = _cli(*MOVE, "--save", str(tmp_path / "run.txt"))
     assert code == 2
 

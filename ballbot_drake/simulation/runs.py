@@ -23,6 +23,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -195,16 +196,15 @@ def _read(filename):
     if _suffix(filename) == ".npz":
         with np.load(filename, allow_pickle=False) as data:
             if "metadata" not in data:
-                raise ValueError(f"{filename}: no 'metadata' entry; not a "
-                                 f"saved run")
+                raise ValueError("no 'metadata' entry")
             return (json.loads(str(data["metadata"])),
                     {name: data[name] for name in data.files
                      if name != "metadata"})
     with open(filename, encoding="utf-8") as f:
         first, header = f.readline(), f.readline()
         if not first.startswith("# "):
-            raise ValueError(f"{filename}: the first line is not '# ' and "
-                             f"the metadata JSON; not a saved run")
+            raise ValueError("the first line is not '# ' and the metadata "
+                             "JSON")
         values = np.loadtxt(io.StringIO(f.read()), delimiter=",", ndmin=2)
     names = header.strip().split(",")
     return json.loads(first[2:]), dict(zip(names, values.T))
@@ -214,7 +214,8 @@ def load_run(filename):
     """The SimulationResult saved in ``filename`` by save_run: its logs,
     states and torques rebuilt from the arrays, its config, metrics,
     parameters, goal and plan end from the metadata.  ValueError naming
-    the file for one that is not a saved run."""
+    the file and the fault for one that is not a saved run (OSError for
+    one that cannot be read)."""
     try:
         metadata, arrays = _read(filename)
         t = arrays["t_s"]
@@ -223,9 +224,9 @@ def load_run(filename):
             for row, unit in LOGGED_ROWS[signal]])) for signal in signals}
             for plane, signals in metadata["signals"].items()}
         parameters = BallbotParameters(**metadata["parameters"])
-    except (KeyError, TypeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{filename}: not a saved run ({type(e).__name__}"
-                         f": {e})") from e
+    except (KeyError, TypeError, ValueError, zipfile.BadZipFile) as e:
+        what = f"missing {e}" if isinstance(e, KeyError) else str(e)
+        raise ValueError(f"{filename}: not a saved run: {what}") from e
     return SimulationResult(
         times={plane: t for plane in logs},
         states={plane: signals["state"][1] for plane, signals in
