@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model import PLANES, BallbotParameters
 
 #: logged signal -> its rows as (name, unit suffix): the saved arrays.
 LOGGED_ROWS = {
@@ -244,7 +244,7 @@ def goal_distance(result):
     planes = list(result.states)
     t = result.times[planes[0]]
     squares = sum((result.floor_position(plane)[0]
-                   - result.goal_m["xy".index(plane)]) ** 2
+                   - result.goal_m[PLANES.index(plane)]) ** 2
                   for plane in planes)
     return t, np.sqrt(squares)
 

@@ -315,10 +315,9 @@ def plot_floor_path(runs, *, ax=None, labels=None, title=None,
             planned.append(run.r * (logs["theta_plan"][1][0] + logs[
                 "phi_plan"][1][0]) if logs else np.zeros_like(t))
         goal = np.asarray(run.goal_m if target is None else target,
-                          dtype=float)
+                          dtype=float)[[PLANES.index(p) for p in planes]]
         end = np.array([a[-1] for a in actual])
-        error = f"{1e3 * np.linalg.norm(end - goal[:len(end)]):.1f} mm " \
-            f"from the goal"
+        error = f"{1e3 * np.linalg.norm(end - goal):.1f} mm from the goal"
         if run.metrics.get("fell"):
             error += f" (fell at t = {run.metrics['fell_at_s']:.2f} s)"
         xs, ps = (actual, planned) if len(planes) == 2 else \
