@@ -216,3 +216,20 @@ def test_a_failed_write_leaves_no_file(tmp_path):
     with pytest.raises(RuntimeError, match="disk full"):
         write_atomically(tmp_path / "run.npz", fail)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_multibody_run_saves_and_says_so(tmp_path):
+    """The multibody plant's run is a SimulationResult too: it saves and
+    loads, and its figures name the plant and its digital controller."""
+    from pydrake.systems.analysis import SimulatorConfig
+    from ballbot_drake import build_closed_loop, simulate
+    result = simulate(build_closed_loop(None, plant="multibody"),
+                      t_final=0.1, simulator_config=SimulatorConfig(
+                          integration_scheme="runge_kutta3",
+                          accuracy=1e-3),
+                      initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
+    loaded = load_run(result.save(tmp_path / "multibody.npz"))
+    np.testing.assert_array_equal(loaded.states["x"], result.states["x"])
+    assert loaded.config["plant"] == "multibody"
+    assert "multibody plant, digital PID cascade" in \
+        plot_ball_tracking(loaded).get_suptitle()
