@@ -83,7 +83,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     peak_compensation_deg, fell, sim_time_s, wall_time_s,
     integrator_steps, and the lateral planes' final errors against the
     plan.  The peaks are of the samples, and max_sample_interval_s (the
-    longest gap between samples) says how coarse they were.
+    longest gap between samples) says how coarse they were.  Its config
+    holds the loop's ClosedLoopConfig fields, the plant parameters and
+    the integration settings; goal_m the plan's end on the floor.
     """
     if settle_time is None or not (np.isfinite(settle_time)
                                    and settle_time >= 0):
