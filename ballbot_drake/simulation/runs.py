@@ -1,6 +1,7 @@
 """Runs as data: SimulationResult, the logs and summary of a run, written
-to and read back from a file (save_run, load_run), its settling metrics
-and the labels that tell several runs apart (run_labels).
+to and read back from a file (save_run, load_run), its settling metrics,
+the labels that tell several runs apart (run_labels) and the line that
+says what made them (made_by).
 
 A saved run holds ``t_s`` (the sample times, s) and every logged signal
 row of every plane as an array named ``<plane>_<row>_<unit>`` (the rows
@@ -338,3 +339,32 @@ def run_labels(configs, names=None):
         labels.append(", ".join(f"{key.rsplit('.', 1)[-1]}={t[key]}"
                                 for key in shown))
     return labels
+
+
+def as_list(runs):
+    """One run or a list or tuple of runs, as a list."""
+    return list(runs) if isinstance(runs, (list, tuple)) else [runs]
+
+
+_CONTROLLER_LABEL = {"pid": "PID cascade", "lqr": "LQR", "none":
+                     "open loop (Eq. 14 torque)", "custom": "custom"}
+
+
+def made_by(runs):
+    """What made the runs, for a title: "<plant> plant, <controller>"
+    from each run's config (the distinct ones, "; " between)."""
+    texts = []
+    for run in as_list(runs):
+        config = run.config
+        plant = config.get("plant", "?")
+        controller = _CONTROLLER_LABEL.get(config.get("controller"),
+                                           config.get("controller", "?"))
+        if plant == "multibody" and config.get("controller") == "pid":
+            controller = "digital " + controller
+        if config.get("controller") == "pid" and not config.get(
+                "tracking", True):
+            controller += " without tracking"
+        if config.get("feedforward"):
+            controller += " + feedforward"
+        texts.append(f"{plant.replace('_', '-')} plant, {controller}")
+    return "; ".join(dict.fromkeys(texts))

@@ -19,6 +19,8 @@ from pydrake.geometry import (
     Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere)
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from ballbot_drake.simulation.runs import made_by, write_atomically
+
 #: The camera's vertical field of view (deg): narrow, so the perspective
 #: does not exaggerate the body's lean.
 CAMERA_FOV_DEG = 30.0
@@ -130,7 +132,6 @@ def write_html_animation(result, filename, *, plan=None, fps=30.0,
 def page_title(result):
     """The page title of a run's animation: what made it (made_by) and
     where it went."""
-    from ballbot_drake.views.plotting import made_by
     x, y = result.goal_m
     return f"ballbot_drake run to ({x:.3g}, {y:.3g}) m: {made_by(result)}"
 
@@ -139,7 +140,6 @@ def write_static_html(meshcat, filename, title):
     """Writes meshcat's scene and recording as a self-contained page
     titled ``title`` (simulation.runs.write_atomically, so a failure
     leaves no partial file); returns the path."""
-    from ballbot_drake.simulation.runs import write_atomically
     page = meshcat.StaticHtml().replace(
         "<title>Drake MeshCat</title>",
         f"<title>{html.escape(title)}</title>", 1)

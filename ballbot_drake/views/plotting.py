@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake.model import PLANES
+from ballbot_drake.simulation.runs import (
+    as_list, made_by, run_labels, write_atomically)
 
 
 def pyplot():
@@ -18,7 +20,6 @@ def pyplot():
 def save_figure(fig, filename):
     """Writes a Figure as PNG (simulation.runs.write_atomically, so a
     failure leaves no partial file) and closes it; returns the path."""
-    from ballbot_drake.simulation.runs import write_atomically
     try:
         return write_atomically(filename, lambda f: fig.savefig(
             f, dpi=110, bbox_inches="tight", format="png"))
@@ -95,39 +96,10 @@ def plot_waypoint_plan(plan, waypoints=None,
 
 
 _PLANE_LABEL = {"x": "x (pitch plane)", "y": "y (roll plane)"}
-_CONTROLLER_LABEL = {"pid": "PID cascade", "lqr": "LQR", "none":
-                     "open loop (Eq. 14 torque)", "custom": "custom"}
-
-
-def made_by(runs):
-    """What made the runs, for a title: "<plant> plant, <controller>"
-    from each run's config (the distinct ones, "; " between)."""
-    texts = []
-    for run in _as_list(runs):
-        config = run.config
-        plant = config.get("plant", "?")
-        controller = _CONTROLLER_LABEL.get(config.get("controller"),
-                                           config.get("controller", "?"))
-        if plant == "multibody" and config.get("controller") == "pid":
-            controller = "digital " + controller
-        if config.get("controller") == "pid" and not config.get(
-                "tracking", True):
-            controller += " without tracking"
-        if config.get("feedforward"):
-            controller += " + feedforward"
-        texts.append(f"{plant.replace('_', '-')} plant, {controller}")
-    return "; ".join(dict.fromkeys(texts))
-
-
-def _as_list(runs):
-    return list(runs) if isinstance(runs, (list, tuple)) else [runs]
-
-
 def _runs(runs, labels):
     """(runs as a list, a label per run: None for one run without
     labels, else the labels or runs.run_labels of their configs)."""
-    from ballbot_drake.simulation.runs import run_labels
-    runs = _as_list(runs)
+    runs = as_list(runs)
     if not runs:
         raise ValueError("no runs to plot")
     if labels is None:
