@@ -16,7 +16,7 @@ from ballbot_drake.model import (
     BallbotPlant_, BallbotState, PARAMETER_NAMES, build_ballbot_3d)
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import (
-    build_closed_loop, build_loop, generate, simulate)
+    build_closed_loop, build_loop, generate, load_run, simulate)
 
 if "OPENBLAS_NUM_THREADS" not in os.environ:  # numpy is loaded by now
     threadpoolctl.threadpool_limits(1, user_api="blas")
@@ -25,5 +25,5 @@ __all__ = [
     "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
     "BallbotPlant_", "BallbotPlant3D", "BallbotState", "build_ballbot_3d",
     "SechBodyTrajectory", "build_closed_loop", "build_loop", "generate",
-    "simulate",
+    "simulate", "load_run",
 ]
