@@ -17,9 +17,10 @@ import sys
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
-    CommandError, bounded, quiet_stdout, status, torque_limit)
+    CommandError, bounded, quiet_stdout, torque_limit)
 from ballbot_drake.cli_run import (
     GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
@@ -75,7 +76,7 @@ def _plan(args):
     distance = float(np.hypot(args.x, args.y))
     limits = dict(max_lean=np.radians(args.max_lean_deg),
                   max_torque=args.max_torque, method=method)
-    with status(f"planning ({method})", not args.json), quiet_stdout():
+    with progress.status(f"planning ({method})"), quiet_stdout():
         if args.profile == "sech":
             planar = plan_static_move(p, 0.0, distance / p.r, tf=args.tf,
                                       **limits)
@@ -338,6 +339,11 @@ def build_parser():
     _add_montecarlo_command(sub)
     add_navigate_parser(sub)
     _add_scenarios_command(sub)
+    for command in sub.choices.values():
+        command.add_argument("--quiet", action="store_true",
+                             help="no progress on stderr (default: a "
+                             "bar on a terminal, a line every "
+                             f"{progress.PERIOD_S:g} s elsewhere)")
     return parser
 
 
@@ -368,7 +374,8 @@ def main(argv=None):
     from ballbot_drake.planning import PlanningError
     prefix = f"ballbot-drake {args.command}"
     try:
-        with _quiet_and_interruptible():
+        with _quiet_and_interruptible(), progress.quiet(
+                args.quiet or getattr(args, "json", False)):
             return args.run(args)
     except KeyboardInterrupt:
         print(f"{prefix}: {interrupted_message(args)}", file=sys.stderr)

@@ -1,15 +1,12 @@
 """The command line's input checks: bounded numbers (argparse types of
 the range table, model.ranges, whose errors argparse prefixes with the
-flag), output paths checked before any work, and a status line on a
-terminal for long work."""
+flag), output paths checked before any work, and solver chatter silenced."""
 
 import argparse
 import contextlib
 import os
 import sys
 import tempfile
-import threading
-import time
 from pathlib import Path
 
 from ballbot_drake.model.ranges import number
@@ -91,32 +88,6 @@ def check_output_directory(flag, directory):
     if not str(directory).strip():
         raise CommandError(f"{flag}: the directory name is empty")
     _writable_directory(flag, directory)
-
-
-@contextlib.contextmanager
-def status(text, enabled=True, stream=None):
-    """A status line with the elapsed seconds on stderr while the block
-    runs, only when ``enabled`` and the stream is a terminal."""
-    stream = sys.stderr if stream is None else stream
-    if not (enabled and stream.isatty()):
-        yield
-        return
-    done = threading.Event()
-    start = time.perf_counter()
-
-    def show():
-        while not done.wait(0.5):
-            stream.write(f"\r{text}... {time.perf_counter() - start:.0f} s")
-            stream.flush()
-    thread = threading.Thread(target=show, daemon=True)
-    thread.start()
-    try:
-        yield
-    finally:
-        done.set()
-        thread.join()
-        stream.write("\r\033[K")
-        stream.flush()
 
 
 @contextlib.contextmanager

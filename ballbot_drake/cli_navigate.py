@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.cli_checks import bounded
 
 
@@ -87,14 +88,16 @@ def run_navigate(args):
         return 2
     try:
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
-        plan = plan_navigation(free_map, args.start, args.goal,
-                               limits=limits)
+        with progress.status("planning the corridor"):
+            plan = plan_navigation(free_map, args.start, args.goal,
+                                   limits=limits)
     except (MapError, PlanningError, ValueError, RuntimeError,
             OSError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"ballbot-drake navigate: error: {message}", file=sys.stderr)
         return 2
-    metrics, result = run_navigation(plan)
+    with progress.status("simulating"):
+        metrics, result = run_navigation(plan)
     if args.json:
         keys = ("map", "start", "goal", "clearance_m", "route_regions",
                 "route_length_m", "move_time_s", "planning_time_s",

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 
 
+from ballbot_drake import progress
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
-    check_output_file, status)
+    check_output_file)
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import Scenario, find_scenario
 
@@ -165,8 +166,7 @@ def simulate_command(args):
     check_gains(gains, p, scenario.controller,
                 args.gains or f"scenario {name}" if name or args.gains
                 else "the default gains")
-    with status(f"planning ({scenario.profile}) and simulating",
-                not args.json):
+    with progress.status(f"planning ({scenario.profile})") as line:
         metrics, result, plan = run_scenario(
             scenario, parameters=p, plant_parameters=plant_p, gains=gains,
             fall_limit_deg=args.fall_limit_deg,
@@ -176,7 +176,8 @@ def simulate_command(args):
             path=args.path,
             initial_states={"x": [0.0, math.radians(args.initial_lean_deg),
                                   0.0, 0.0]}
-            if args.initial_lean_deg else None)
+            if args.initial_lean_deg else None,
+            progress=line.counter("simulating", unit="s"))
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
     generated = metrics.pop("generated")
@@ -268,17 +269,17 @@ def check_montecarlo(args):
 
 def montecarlo_command(args):
     from ballbot_drake.analysis import MonteCarloSpec, montecarlo
-    from ballbot_drake.parallel import terminal_progress
     workers, results = check_montecarlo(args)
     spec = MonteCarloSpec(success_radius_m=args.goal_tolerance,
                           sensor_noise=not args.no_sensor_noise)
-    result = montecarlo(
-        samples=args.samples, seed=args.seed, workers=workers,
-        target=(args.x, args.y), spec=spec,
-        progress=None if args.json else terminal_progress,
-        scheduler=args.scheduler, sample_timeout=args.sample_timeout,
-        results_file=results, resume=args.resume is not None,
-        connect_timeout=args.connect_timeout, force_workers=args.force)
+    with progress.bar(args.samples, "samples") as bar:
+        result = montecarlo(
+            samples=args.samples, seed=args.seed, workers=workers,
+            target=(args.x, args.y), spec=spec,
+            progress=progress.counted(bar), scheduler=args.scheduler,
+            sample_timeout=args.sample_timeout, results_file=results,
+            resume=args.resume is not None,
+            connect_timeout=args.connect_timeout, force_workers=args.force)
     summary = montecarlo_summary(args, result, workers)
     if args.histogram:
         summary["histogram"] = write_histogram(args, spec, result)

@@ -304,17 +304,3 @@ class _DaskBackend:
         if self._own:
             self._client.close(timeout=2)
 
-
-def terminal_progress(done, total, stream=None):
-    """A one-line progress bar, only on a terminal."""
-    import sys
-    stream = sys.stderr if stream is None else stream
-    if not stream.isatty():
-        return
-    width = 30
-    filled = int(width * done / total)
-    stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] "
-                 f"{done}/{total}")
-    if done == total:
-        stream.write("\n")
-    stream.flush()

@@ -8,6 +8,8 @@ import math
 import operator
 from pathlib import Path
 
+from ballbot_drake import progress
+
 
 def report(name, metrics, *, as_json=False):
     """Prints one run's summary (or its JSON)."""
@@ -51,13 +53,29 @@ def wrote(*paths):
     return flat
 
 
+class _Quiet(argparse.Action):
+    """--quiet: no progress on stderr (ballbot_drake.progress)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=False,
+                         **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        progress.set_quiet(True)
+        setattr(namespace, self.dest, True)
+
+
 def make_parser(doc):
     """The script's ArgumentParser: its module docstring, line breaks
     kept, as the description (the first paragraph says what the script
-    runs, prints and writes)."""
-    return argparse.ArgumentParser(
+    runs, prints and writes), with --quiet."""
+    parser = argparse.ArgumentParser(
         description=doc,
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quiet", action=_Quiet, help="no progress on "
+                        "stderr (default: a status line on a terminal, "
+                        "a plain line every few seconds elsewhere)")
+    return parser
 
 
 def number(*, minimum=None, above=None, maximum=None, integer=False):

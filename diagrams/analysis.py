@@ -15,6 +15,7 @@ import json
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.analysis import (
     broken_loop, lqr_lyapunov_certificate, margins, measure_limit_cycle,
     plant_linearization, predict_friction_limit_cycle, roa_grid)
@@ -101,11 +102,15 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
     """Returns the JSON-ready analysis summary and the figures."""
     summary, figures = {}, {}
     plant = plant_linearization()
-    summary["plant_eigenvalues"] = [str(e) for e in plant["eigenvalues"]]
+    summary["plant_eigenvalues_per_s"] = [
+        [float(e.real), float(e.imag)] for e in plant["eigenvalues"]]
     summary["plant_controllable"] = plant["controllable"]
-    loop_margins(summary, figures)
-    stick_slip_cycles(summary)
-    region_of_attraction(summary, figures, torque_limit, grid, samples)
+    with progress.status("loop margins"):
+        loop_margins(summary, figures)
+    with progress.status("stick-slip cycles (50 s balancing runs)"):
+        stick_slip_cycles(summary)
+    with progress.status(f"region of attraction ({grid} x {grid} grid)"):
+        region_of_attraction(summary, figures, torque_limit, grid, samples)
     return summary, figures
 
 

@@ -21,7 +21,8 @@ import numpy as np
 from ballbot_drake.planning import (
     PrimitiveLibrary, compose, composed_plane_trajectories,
     generate_library)
-from ballbot_drake.parallel import ordered_map, terminal_progress
+from ballbot_drake import progress
+from ballbot_drake.parallel import ordered_map
 from ballbot_drake.planning import CorridorLimits, load_map, plan_navigation
 from ballbot_drake.simulation import (
     build_closed_loop, executed_path, run_navigation, simulate)
@@ -38,10 +39,11 @@ def run_primitives(args, free_map, out):
     if args.library:
         library = PrimitiveLibrary.load(args.library)
     else:
-        library, seconds = generate_library(
-            leans_deg=(0.5, args.lean_deg, 2.0), map=functools.partial(
-                ordered_map, workers=args.workers,
-                progress=terminal_progress))
+        with progress.bar(None, "primitives") as bar:
+            library, seconds = generate_library(
+                leans_deg=(0.5, args.lean_deg, 2.0), map=functools.partial(
+                    ordered_map, workers=args.workers,
+                    progress=progress.counted(bar)))
         print(f"generated {len(library.primitives)} primitives in "
               f"{seconds:.1f} s")
         if args.save_library:

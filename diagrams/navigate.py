@@ -13,6 +13,7 @@ import json
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.planning import CorridorLimits, load_map, plan_navigation
 from ballbot_drake.simulation import executed_path, run_navigation
 from ballbot_drake.views import plot_navigation, save_figure
@@ -46,8 +47,10 @@ def main(argv=None):
           "error (mm) | planning time (s) |")
     print("|---|---|---|---|---|---|---|---|")
     for name, start, goal in MOVES:
-        plan = plan_navigation(load_map(name), start, goal, limits=limits)
-        metrics, result = run_navigation(plan)
+        with progress.status(f"{name}: planning and simulating"):
+            plan = plan_navigation(load_map(name), start, goal,
+                                   limits=limits)
+            metrics, result = run_navigation(plan)
         save_figure(plot_navigation(plan, executed_path(result), metrics),
                     out / f"{name}.png")
         if args.json:

@@ -16,6 +16,7 @@ import numpy as np
 
 from pydrake.systems.analysis import SimulatorConfig
 
+from ballbot_drake import progress
 from ballbot_drake.analysis import matched_limits
 from ballbot_drake.model import (
     BallbotParameters, PAPER_MAX_LEAN, planar_friction_demand)
@@ -223,8 +224,9 @@ def main(argv=None):
     if args.from_json:
         rows = json.loads(Path(args.from_json).read_text())
     else:
-        rows = study(floor_friction=args.floor_friction,
-                     leans_deg=args.leans_deg)
+        with progress.status("planar and multibody runs"):
+            rows = study(floor_friction=args.floor_friction,
+                         leans_deg=args.leans_deg)
     (out / "planar_validity.json").write_text(json.dumps(rows, indent=1))
     print_table(rows)
     wrote(out / "planar_validity.json", figure(

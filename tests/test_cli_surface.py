@@ -2,7 +2,6 @@
 scenario < flags, success means the goal was reached, limits held or
 refused, one peak-lean meaning, bounded options, outputs checked first."""
 
-import io
 import json
 import logging
 
@@ -11,7 +10,6 @@ import pytest
 
 from ballbot_drake import analysis, planning, simulation
 from ballbot_drake.cli import build_parser, main
-from ballbot_drake.cli_checks import status
 from ballbot_drake.cli_run import check_montecarlo, resolve_scenario
 from ballbot_drake.planning import PlanningError
 from ballbot_drake.simulation import Scenario, load_scenarios
@@ -283,7 +281,7 @@ def test_montecarlo_flags_pass_through(tmp_path, capsys, monkeypatch):
     assert calls[-1]["sample_timeout"] == 120.0
     assert calls[-1]["connect_timeout"] == 5.0
     assert calls[-1]["results_file"] == str(results)
-    assert calls[-1]["resume"] is False and calls[-1]["progress"] is None
+    assert calls[-1]["resume"] is False and callable(calls[-1]["progress"])
     assert calls[-1]["target"] == (1.0, 0.0)
     summary = json.loads(out)
     assert code == 1 and summary["failed"] == 1  # a failed sample
@@ -325,18 +323,6 @@ def test_lost_cluster_is_one_line(tmp_path, capsys, monkeypatch):
     assert err.splitlines() == [
         f"ballbot-drake montecarlo: the Dask scheduler was lost; 1 samples "
         f"saved in {results}"]
-
-
-@pytest.mark.parametrize("tty, enabled, shown", [
-    (True, True, True), (False, True, False), (True, False, False)])
-def test_status_line_only_on_a_terminal(tty, enabled, shown):
-    class Stream(io.StringIO):
-        def isatty(self):
-            return tty
-    stream = Stream()
-    with status("planning", enabled, stream=stream):
-        __import__("time").sleep(0.7)
-    assert ("planning... " in stream.getvalue()) == shown
 
 
 def test_montecarlo_results_and_resume(tmp_path, capsys):

@@ -67,7 +67,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
              initial_states=None, fall_limit_deg=30.0,
              simulator_config=DEFAULT_SIMULATOR_CONFIG, seed=None,
              plant_parameters=None, max_steps=MAX_STEPS,
-             max_wall_s=MAX_WALL_S):
+             max_wall_s=MAX_WALL_S, progress=None):
     """Runs a ClosedLoop in Drake's Simulator.
 
     The default integrator is Drake's error-controlled implicit Radau3
@@ -96,6 +96,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         plant_parameters: BallbotParameters of the simulated robot,
             written into the context (default: the loop's).
         max_steps, max_wall_s: the run's budget (RuntimeError past it).
+        progress: called as progress(simulated time, t_final) (s) after
+            every integrator step (ballbot_drake.progress).
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
     peak_lean_deg (the body's tilt from vertical, both planes),
@@ -124,7 +126,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     closed_loop.set_states(context, initial_states or {})
     start = time.perf_counter()
     run = advance(simulator, closed_loop, t_final, fall_limit_deg,
-                  max_steps, max_wall_s + start)
+                  max_steps, max_wall_s + start, progress)
     wall = time.perf_counter() - start
     times = closed_loop.logger.FindLog(context).sample_times()
     if times.size == 0 or times[-1] < context.get_time():
@@ -179,14 +181,15 @@ CLOCK_STEPS = 64
 
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
-            deadline):
+            deadline, progress=None):
     """Advances to t_final in one AdvanceTo, with a monitor after every
     integrator step: the run ends at the first step with |phi| past the
     fall limit (or NaN) in any plane (the fall time is the crossing
     interpolated in that step), and stops with a RuntimeError naming the
     budget past max_steps steps or, checked every CLOCK_STEPS steps, the
     wall-clock ``deadline``.  An interrupt (SIGINT) raises
-    KeyboardInterrupt from within the step.  Returns {"fell_at": the
+    KeyboardInterrupt from within the step; ``progress(t, t_final)`` is
+    called after each step.  Returns {"fell_at": the
     crossing time or None, "steps"}."""
     limit = float(np.radians(fall_limit_deg))
     readers = _phi_readers(closed_loop, simulator.get_context())
@@ -196,6 +199,8 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     def monitor(root):
         phi = [read() for read in readers]
         count[0] += 1
+        if progress is not None:
+            progress(root.get_time(), t_final)
         for v in phi:
             if not -limit <= v <= limit:  # NaN falls too
                 stop.append(_crossing(last[0], last[1], root.get_time(),
