@@ -15,7 +15,9 @@ import numpy as np
 
 from ballbot_drake.model import BallbotParameters, read_json_lines
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
-from ballbot_drake.analysis.sample_runner import nominal_plan, run_sample
+from ballbot_drake.analysis.sample_runner import (
+    Study, prepare, run_sample)
+from ballbot_drake.simulation import Scenario
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
@@ -59,12 +61,23 @@ def sample_inputs(spec, rng, nominal):
     return nominal.scaled(**factors), leans, int(rng.integers(2**31))
 
 
-def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
-               spec=None, progress=None, scheduler=None, sample_timeout=120.0,
-               results_file=None, resume=False, connect_timeout=5.0,
-               force_workers=False, sample_function=None, threads=None):
-    """The 3D move to ``target`` under sampled plant parameters, initial
-    leans and sensor noise (MonteCarloSpec), on ``workers`` local
+def montecarlo(*, samples, seed=0, workers=1, target=None, spec=None,
+               scenario=None, gains=None, parameters=None,
+               plant_parameters=None, fall_limit_deg=30.0,
+               allow_unstable=False, progress=None, scheduler=None,
+               sample_timeout=120.0, results_file=None, resume=False,
+               connect_timeout=5.0, force_workers=False,
+               sample_function=None, threads=None):
+    """The 3D move of ``scenario`` (default Scenario(): the simulate
+    command's (0, 0) -> (1, 0) m move and loop; ``target`` (x, y) m
+    replaces its goal) under sampled plant parameters, initial leans and
+    sensor noise (MonteCarloSpec), planned and controlled on
+    ``parameters`` (default Table I) with ``gains`` (default: the
+    scenario's), the samples drawn around ``plant_parameters`` (default:
+    the scenario's plant_scale on ``parameters``), the run stopped as
+    fallen past ``fall_limit_deg``; gains that do not stabilize the loop
+    are refused (control.UnstableGainsError) unless ``allow_unstable``.
+    On ``workers`` local
     threads (``threads``; the default unless ``sample_function`` is
     given: Drake's AdvanceTo runs without the GIL) or processes (never
     more than there are samples to run; at most MAX_WORKERS_PER_CPU x
@@ -93,18 +106,26 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     _check_montecarlo_request(samples, workers, sample_timeout,
                               connect_timeout, force_workers)
     spec = spec or MonteCarloSpec()
+    scenario = scenario or Scenario()
+    if target is not None:
+        scenario = dataclasses.replace(scenario, target_x=float(target[0]),
+                                       target_y=float(target[1]))
+    parameters = parameters or BallbotParameters()
+    study = Study.of(scenario, gains=gains or scenario.controller_gains(),
+                     parameters=parameters, fall_limit_deg=fall_limit_deg,
+                     allow_unstable=allow_unstable)
     rng = np.random.default_rng(seed)
-    nominal = BallbotParameters()
+    nominal = plant_parameters or scenario.plant_parameters(parameters)
     inputs = [sample_inputs(spec, rng, nominal) for _ in range(samples)]
     done = read_results_file(results_file) if resume else {}
     todo = [i for i in range(samples) if i not in done]
     start = time.perf_counter()
     budget = None if sample_timeout is None else 1.1 * sample_timeout + 1
-    key = (spec, tuple(target), budget)
+    key = (spec, study, budget)
     if threads is None:
         threads = sample_function is None
-    if threads and sample_function is None and scheduler is None:
-        nominal_plan(target)  # here, before the threads start
+    if sample_function is None and scheduler is None:
+        prepare(key)
     writer = _ResultsWriter(results_file)
     try:
         ordered_map(sample_function or run_sample,

@@ -11,7 +11,8 @@ from ballbot_drake.control.gains import ControllerGains
 from ballbot_drake.control.lqr import LqrController, lqr_gain
 from ballbot_drake.control.pid import (
     BalancingController, PidCascade, TrackingController)
-from ballbot_drake.control.stability import check_closed_loop_stable
+from ballbot_drake.control.stability import (
+    UnstableGainsError, check_closed_loop_stable)
 
 __all__ = [
     "BalancingController", "ControllerGains", "DEFAULT_BALANCE_POLES",
@@ -19,5 +20,5 @@ __all__ = [
     "TrackingController", "closed_loop", "closed_loop_matrix",
     "closed_loop_poles", "design_gains", "inner_loop_gains", "lqr_gain",
     "pid_closed_loop_matrix", "upright_linearization",
-    "check_closed_loop_stable",
+    "check_closed_loop_stable", "UnstableGainsError",
 ]

@@ -13,6 +13,11 @@ from ballbot_drake.model import BallbotParameters
 
 CONTROLLERS = ("pid", "lqr")
 
+
+class UnstableGainsError(ValueError):
+    """Gains that do not stabilize the upright linearization (or an LQR
+    design that fails on them)."""
+
 _PID_GAINS = ("balance_kp", "balance_ki", "balance_kd", "track_kp",
               "track_ki", "track_kd")
 
@@ -29,14 +34,14 @@ def _worst(eigenvalues):
 
 def check_closed_loop_stable(gains, parameters=None, controller="pid",
                              source=None):
-    """Raises ValueError, naming ``source`` (e.g. the gains file) and the
-    gains, unless the controller's linearized closed loop at upright
-    (viscous friction) is asymptotically stable: every eigenvalue with
-    real part < 0.  "pid": the cascade of Sec. VI (without the tracking
-    loop when all its gains are 0: then the two zero eigenvalues of the
-    free ball angle and rate are allowed); "lqr": the LqrController of
-    the gains' weights (lqr_gain checks its design).  Returns the
-    eigenvalues (1/s)."""
+    """Raises UnstableGainsError (a ValueError), naming ``source`` (e.g.
+    the gains file) and the gains, unless the controller's linearized
+    closed loop at upright (viscous friction) is asymptotically stable:
+    every eigenvalue with real part < 0.  "pid": the cascade of Sec. VI
+    (without the tracking loop when all its gains are 0: then the two
+    zero eigenvalues of the free ball angle and rate are allowed); "lqr":
+    the LqrController of the gains' weights (lqr_gain checks its
+    design).  Returns the eigenvalues (1/s)."""
     g = as_gains(gains)
     p = BallbotParameters() if parameters is None else parameters
     where = f"{source}: " if source is not None else ""
@@ -44,7 +49,7 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
         try:
             lqr = LqrController(p, g)
         except ValueError as e:
-            raise ValueError(f"{where}{e}") from e
+            raise UnstableGainsError(f"{where}{e}") from e
         return np.linalg.eigvals(closed_loop_matrix(lqr, p))
     if controller != "pid":
         raise ValueError(f"unknown controller {controller!r}; expected one "
@@ -58,7 +63,7 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
     if np.any((eigenvalues.real >= 0) & ~zero) \
             or np.sum(zero) > allowed_zero \
             or not np.all(np.isfinite(eigenvalues)):
-        raise ValueError(
+        raise UnstableGainsError(
             f"{where}the PID gains {_describe(g, _PID_GAINS)} do not "
             f"stabilize the upright robot: the linearized closed loop has "
             f"the eigenvalue {_worst(eigenvalues)} 1/s (needs real part "

@@ -22,7 +22,8 @@ from pydrake.systems.primitives import (
     Multiplexer, RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
 from pydrake.trajectories import PiecewisePolynomial
 
-from ballbot_drake.control import ControllerGains, LqrController, PidCascade
+from ballbot_drake.control import (
+    ControllerGains, LqrController, PidCascade, check_closed_loop_stable)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
@@ -169,7 +170,8 @@ class PlantPorts:
 
 def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                       plant_parameters=None, controller_parameters=None,
-                      make_controller=None, **overrides):
+                      make_controller=None, allow_unstable=False,
+                      **overrides):
     """Builds the closed loop of the paper's Fig. 5 (per plane) as
     separate systems.
 
@@ -191,6 +193,10 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
             planned one, same order) and output port "torque" [tau]; the
             config's controller becomes "custom".  controller=f is the
             same.
+        allow_unstable: build gains that do not stabilize the upright
+            linearization of the pid or lqr loop on controller_parameters
+            (else control.UnstableGainsError, naming the gains and the
+            eigenvalue: control.check_closed_loop_stable).
     Returns a ClosedLoop.
     """
     config, make_controller = _resolve_config(config, make_controller,
@@ -200,9 +206,12 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
     config.validate(planes, has_plan=plan is not None)
     gains = ControllerGains() if gains is None else gains
     parameters = plant_parameters or BallbotParameters()
+    design = controller_parameters or BallbotParameters()
+    if config.controller in ("pid", "lqr") and not allow_unstable:
+        check_closed_loop_stable(gains if config.tracking else (
+            dataclasses.replace(gains, track_kp=0.0, track_ki=0.0,
+                                track_kd=0.0)), design, config.controller)
     if config.controller == "lqr":
-        design = controller_parameters or BallbotParameters()
-
         def make_controller(plane):
             return LqrController(design, gains)
     inputs = input_pieces(config, planes)

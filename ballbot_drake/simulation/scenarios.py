@@ -183,17 +183,17 @@ def scenario_names(filename):
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
              plant_parameters=None, settle=8.0, details=None, path="auto",
-             **simulate_options):
+             allow_unstable=False, **simulate_options):
     """Simulates ``plan`` in the closed loop of ``config`` (controllers on
     ``parameters``, the robot ``plant_parameters``, default the same)
     for the plan and ``settle`` s more, built on ``path`` (one of PATHS;
-    build_loop).  The metrics add target_position, ``details`` (a dict)
-    and final_error_m (m, to the target).  Returns (metrics,
-    SimulationResult, plan)."""
+    build_loop; ``allow_unstable``: build_closed_loop's).  The metrics
+    add target_position, ``details`` (a dict) and final_error_m (m, to
+    the target).  Returns (metrics, SimulationResult, plan)."""
     p = parameters or BallbotParameters()
     loop = build_loop(plan, path=path, config=config or ClosedLoopConfig(),
                       gains=gains, plant_parameters=plant_parameters or p,
-                      controller_parameters=p)
+                      controller_parameters=p, allow_unstable=allow_unstable)
     result = simulate(loop, settle_time=settle, **simulate_options)
     metrics = dict(result.metrics)
     metrics["target_position"] = list(target)
@@ -209,8 +209,8 @@ def run_scenario(scenario, *, parameters=None, plant_parameters=None,
     """Plans and runs a Scenario: the plan on ``parameters`` (default
     Table I), the robot ``plant_parameters`` (default: the scenario's
     plant_scale on ``parameters``), ``gains`` (default: the scenario's);
-    simulate_options may hold run_plan's path.  The metrics add
-    plan_tf_s, profile and ``details``."""
+    simulate_options may hold run_plan's path and allow_unstable.  The
+    metrics add plan_tf_s, profile and ``details``."""
     p = parameters or BallbotParameters()
     plan = scenario.plan(p)
     return run_plan(
