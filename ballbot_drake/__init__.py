@@ -7,10 +7,11 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import (
     build_closed_loop, build_loop, generate, simulate)
+from ballbot_drake.analysis import sweep
 
 __all__ = [
     "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
     "BallbotPlant_", "BallbotPlant3D", "BallbotState", "build_ballbot_3d",
     "SechBodyTrajectory", "build_closed_loop", "build_loop", "generate",
-    "simulate",
+    "simulate", "sweep",
 ]

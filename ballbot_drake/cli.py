@@ -22,18 +22,13 @@ from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
     CommandError, bounded, quiet_stdout, torque_limit)
 from ballbot_drake.cli_run import (
-    GOAL_TOLERANCE, SPEED_TOLERANCE, interrupted_message, load_parameters,
-    montecarlo_command, simulate_command)
+    RUN_DEFAULTS, interrupted_message, load_parameters, montecarlo_command,
+    simulate_command)
+from ballbot_drake.cli_sweep import sweep_command
 from ballbot_drake.model import body_tilt
 from ballbot_drake.simulation import (
-    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, INTEGRATORS, PATHS,
-    PLANT_MODELS, Scenario)
+    FAST_SIMULATOR_CONFIG, INTEGRATORS, PATHS, PLANT_MODELS, Scenario)
 
-#: simulate()'s integration defaults, which the simulate command shares.
-_SIMULATE_DEFAULTS = {
-    "integrator": DEFAULT_SIMULATOR_CONFIG.integration_scheme,
-    "accuracy": DEFAULT_SIMULATOR_CONFIG.accuracy,
-    "max_step": DEFAULT_SIMULATOR_CONFIG.max_step_size}
 #: The one default move (Scenario's field defaults: the paper's 1 m move).
 DEFAULT = Scenario()
 
@@ -166,8 +161,8 @@ def _torque_limit_text(limit):
 
 
 def _add_move_flags(sim):
-    """simulate's flags that override a scenario's fields (default None:
-    the scenario's, or Scenario's defaults, shown)."""
+    """The flags that override a scenario's fields (default None: the
+    --config's or scenario's, or Scenario's defaults, shown)."""
     _add_target(sim, "simulate")
     sim.add_argument("--controller", choices=("pid", "lqr"), default=None,
                      help=f"the controller: pid (the paper's cascade) or "
@@ -195,89 +190,139 @@ def _add_move_flags(sim):
                      help=f"s simulated after the plan ends, in (0, 600] "
                      f"(default {DEFAULT.settle_s:g})")
     sim.add_argument("--plant", choices=PLANT_MODELS, help="the simulated "
-                     "robot: symbolic or python (the paper's planes), "
-                     "stick_slip (exact Coulomb), multibody (the 3D rigid "
-                     f"body rolling on the floor) (default {DEFAULT.plant})")
+                     "robot: planar (the paper's planes), stick_slip "
+                     "(exact Coulomb), multibody (the 3D rigid body "
+                     f"rolling on the floor) (default {DEFAULT.plant})")
     sim.add_argument("--floor-friction", type=bounded("floor_friction"),
                      help="ball-floor friction coefficient of the multibody "
                      f"plant, in (0, 10] (default {DEFAULT.floor_friction:g})")
-    sim.add_argument("--initial-lean-deg", type=bounded("initial_lean_deg"),
-                     default=0.0, help="start tilted by this much in the x "
-                     "plane, deg, in [-30, 30] (default %(default)g)")
 
 
-def _add_simulate_command(sub):
-    """The simulate command's flags."""
-    sim = sub.add_parser(
-        "simulate", help="plan a move and run it in closed loop",
-        description="Plans a static-to-static move of the 3D robot from "
-        "(0, 0) to (x, y) and simulates it in closed loop with Coulomb "
-        "friction.  Values: defaults < --scenario < explicit flags.  Exit "
-        "0 if the robot ends within --goal-tolerance of the goal, slower "
-        "than --speed-tolerance, without falling; 1 otherwise.")
-    _add_move_flags(sim)
-    sim.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
-                     default=GOAL_TOLERANCE, help="success radius, m, in "
-                     "(0, 1000] (default %(default)g)")
+def _run_options():
+    """The run options simulate, montecarlo and sweep share (an argparse
+    parent; cli_run.resolve_run reads them)."""
+    run = argparse.ArgumentParser(add_help=False)
+    _add_move_flags(run)
+    run.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
+                     help=f"success radius, m, in (0, 1000] (default "
+                     f"{RUN_DEFAULTS['goal_tolerance']:g})")
+    run.add_argument("--fall-limit-deg", type=bounded("fall_limit_deg"),
+                     help="the run stops as fallen once either plane's "
+                     "lean passes this, deg, in (0, 90) (default "
+                     f"{RUN_DEFAULTS['fall_limit_deg']:g})")
+    run.add_argument("--path", choices=PATHS, help="the loop's path: the "
+                     "separate systems, their generated system (the planar "
+                     "plant with Drake's controllers), or auto: generated "
+                     "where the loop has that path (default "
+                     f"{RUN_DEFAULTS['path']}; the JSON config names the "
+                     "one run)")
+    run.add_argument("--params", help="YAML BallbotParameters of the model "
+                     "the planner and controllers use (default: Table I)")
+    run.add_argument("--plant-params", help="YAML BallbotParameters of the "
+                     "simulated robot, the scenario's plant_scale applied "
+                     "to them (default: --params)")
+    run.add_argument("--gains", help="YAML ControllerGains: the keys it "
+                     "names override the scenario's gains (default: the "
+                     "scenario's)")
+    source = run.add_mutually_exclusive_group()
+    source.add_argument("--scenario", help="a bundled scenario name "
+                        "(`ballbot-drake scenarios`) or FILE.yaml[:NAME] "
+                        "(default none: the defaults shown)")
+    source.add_argument("--config", help="the \"config\" of a `simulate "
+                        "--json` (JSON or YAML, the object or the whole "
+                        "output): that run again; explicit flags change it "
+                        "(default none)")
+    run.add_argument("--allow-unstable", action="store_true",
+                     help="run gains that do not stabilize the upright "
+                     "linearization (default: refused, naming the "
+                     "eigenvalue)")
+    run.add_argument("--json", action="store_true", help="one JSON "
+                     "object on stdout, no progress")
+    return run
+
+
+def _simulation_options():
+    """The options of one deterministic run (simulate and sweep): the
+    integration, the initial lean and the goal's speed."""
+    sim = argparse.ArgumentParser(add_help=False)
     sim.add_argument("--speed-tolerance", type=bounded("speed_tolerance"),
-                     default=SPEED_TOLERANCE, help="largest final speed of a "
-                     "reached goal, m/s, in (0, 100] (default %(default)g, "
-                     "above the friction stick-slip cycle)")
-    sim.add_argument("--fall-limit-deg", type=bounded("fall_limit_deg"),
-                     default=30.0, help="the run stops as fallen once "
-                     "either plane's lean passes this, deg, in (0, 90) "
-                     "(default %(default)g)")
+                     help="largest final speed of a reached goal, m/s, in "
+                     f"(0, 100] (default {RUN_DEFAULTS['speed_tolerance']:g}"
+                     ", above the friction stick-slip cycle)")
     sim.add_argument("--integrator", choices=INTEGRATORS,
-                     default=_SIMULATE_DEFAULTS["integrator"],
-                     help="Drake's integrator (default %(default)s)")
+                     help="Drake's integrator (default "
+                     f"{RUN_DEFAULTS['integrator']})")
     sim.add_argument("--accuracy", type=bounded("accuracy"),
-                     default=_SIMULATE_DEFAULTS["accuracy"],
                      help="the integrator's target accuracy, in (0, 1] "
-                     "(default %(default)g)")
+                     f"(default {RUN_DEFAULTS['accuracy']:g})")
     sim.add_argument("--max-step", type=bounded("max_step"),
-                     default=_SIMULATE_DEFAULTS["max_step"],
                      help="the integrator's largest step, s, in [1e-6, "
-                     "10] (default %(default)g)")
+                     f"10] (default {RUN_DEFAULTS['max_step']:g})")
     sim.add_argument("--fast", action="store_true", help="the fast "
                      "integration preset: "
                      f"{FAST_SIMULATOR_CONFIG.integration_scheme} at "
                      f"accuracy {FAST_SIMULATOR_CONFIG.accuracy:g}, max "
                      f"step {FAST_SIMULATOR_CONFIG.max_step_size:g} s "
                      "(replaces the three options above)")
-    sim.add_argument("--path", choices=PATHS, default="auto",
-                     help="the loop's path: the separate systems, their "
-                     "generated system (the planar plant with Drake's "
-                     "controllers), or auto: generated where the loop "
-                     "has that path (default %(default)s; the JSON "
-                     "config names the one run)")
-    sim.add_argument("--params", help="YAML BallbotParameters of the model "
-                     "the planner and controllers use (default: Table I)")
-    sim.add_argument("--plant-params", help="YAML BallbotParameters of the "
-                     "simulated robot, the scenario's plant_scale applied "
-                     "to them (default: --params)")
-    sim.add_argument("--gains", help="YAML ControllerGains: the keys it "
-                     "names override the scenario's gains (default: the "
-                     "scenario's)")
-    sim.add_argument("--scenario", help="a bundled scenario name "
-                     "(`ballbot-drake scenarios`) or FILE.yaml[:NAME] "
-                     "(default none: the defaults shown)")
+    sim.add_argument("--initial-lean-deg", type=bounded("initial_lean_deg"),
+                     help="start tilted by this much in the x plane, deg, "
+                     "in [-30, 30] (default "
+                     f"{RUN_DEFAULTS['initial_lean_deg']:g})")
+    return sim
+
+
+def _add_simulate_command(sub, parents):
+    """The simulate command's flags."""
+    sim = sub.add_parser(
+        "simulate", parents=parents,
+        help="plan a move and run it in closed loop",
+        description="Plans a static-to-static move of the 3D robot from "
+        "(0, 0) to (x, y) and simulates it in closed loop with Coulomb "
+        "friction.  Values: defaults < --scenario or --config < explicit "
+        "flags.  Exit 0 if the robot ends within --goal-tolerance of the "
+        "goal, slower than --speed-tolerance, without falling; 1 "
+        "otherwise.")
     sim.add_argument("--plots", help="directory for the figures "
                      "(default none)")
     sim.add_argument("--html", help="file for the Meshcat animation "
                      "(default none)")
-    sim.add_argument("--json", action="store_true", help="one JSON "
-                     "object on stdout, no progress")
     sim.set_defaults(run=simulate_command)
 
 
-def _add_montecarlo_command(sub):
+def _add_sweep_command(sub, parents):
+    """The sweep command's flags."""
+    sweep = sub.add_parser(
+        "sweep", parents=parents,
+        help="run simulate over a range of a gain or parameter",
+        description="Runs the simulate command's move once per value of "
+        "the --vary names (gains, angles in deg: compensation_limit_deg; "
+        "or parameters of the simulated robot, the planner and "
+        "controllers keeping --params), every combination of several, "
+        "and prints one row per run: reached, goal error, peak lean, peak "
+        "torque, settle time.  Unstable gains are rows that say so "
+        "(--allow-unstable runs them).  Exit 1 if any row did not reach "
+        "its goal.")
+    sweep.add_argument("--vary", action="append", required=True,
+                       metavar="NAME=START:STOP:N", help="N evenly spaced "
+                       "values of NAME from START to STOP (repeatable)")
+    sweep.add_argument("--workers", type=bounded("workers"), default=1,
+                       help="local worker threads (default %(default)s)")
+    sweep.add_argument("--plots", help="directory for the figure "
+                       "sweep.png: each metric against the first --vary "
+                       "(default none)")
+    sweep.set_defaults(run=sweep_command)
+
+
+def _add_montecarlo_command(sub, parents):
     """The montecarlo command's flags."""
     mc = sub.add_parser(
-        "montecarlo", help="Monte Carlo of the 3D move under model error",
-        description="Runs the (0, 0) -> (x, y) move with sampled plant "
-        "parameters, initial lean and sensor noise (distributions: "
-        "ballbot_drake.analysis.MonteCarloSpec) and reports the success "
-        "rate and the final errors.  Exit 1 if any sample failed.")
+        "montecarlo", parents=parents,
+        help="Monte Carlo of the 3D move under model error",
+        description="Runs the simulate command's move (the same run "
+        "options) with sampled plant parameters, initial lean and sensor "
+        "noise (distributions: ballbot_drake.analysis.MonteCarloSpec) and "
+        "reports the success rate and the final errors.  Exit 1 if any "
+        "sample failed.")
     mc.add_argument("--samples", type=bounded("samples"), default=20,
                     help="number of sampled runs, in [1, 100000] (default "
                     "%(default)s)")
@@ -302,17 +347,11 @@ def _add_montecarlo_command(sub):
                        "finished sample (default none)")
     saved.add_argument("--resume", help="a --results file to continue: "
                        "its samples are not run again (default none)")
-    _add_target(mc, "montecarlo")
-    mc.add_argument("--goal-tolerance", type=bounded("goal_tolerance"),
-                    default=GOAL_TOLERANCE, help="success radius, m, in "
-                    "(0, 1000] (default %(default)g)")
     mc.add_argument("--no-sensor-noise", action="store_true",
                     help="sample model mismatch and initial leans only "
                     "(default: also sensor noise)")
     mc.add_argument("--histogram", help="PNG of the final errors "
                     "(default none)")
-    mc.add_argument("--json", action="store_true", help="one JSON "
-                    "object on stdout, no progress")
     mc.set_defaults(run=montecarlo_command)
 
 
@@ -333,10 +372,12 @@ def build_parser():
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(
         dest="command", parser_class=_Parser,
-        metavar="{plan,simulate,montecarlo,navigate,scenarios}")
+        metavar="{plan,simulate,montecarlo,sweep,navigate,scenarios}")
     _add_plan_command(sub)
-    _add_simulate_command(sub)
-    _add_montecarlo_command(sub)
+    run, simulation = _run_options(), _simulation_options()
+    _add_simulate_command(sub, [run, simulation])
+    _add_montecarlo_command(sub, [run])
+    _add_sweep_command(sub, [run, simulation])
     add_navigate_parser(sub)
     _add_scenarios_command(sub)
     for command in sub.choices.values():

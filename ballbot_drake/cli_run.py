@@ -1,6 +1,6 @@
-"""The simulate and montecarlo commands: the configuration actually run
-(defaults < scenario file < explicit flags), the goal verdict, and their
-summaries."""
+"""The simulate and montecarlo commands: the run their options describe
+(defaults < --scenario or --config < explicit flags), its JSON "config"
+(which --config reads back), the goal verdict, and their summaries."""
 
 import dataclasses
 import json
@@ -10,15 +10,19 @@ from pathlib import Path
 
 import numpy as np
 
-
 from ballbot_drake import progress
+from ballbot_drake.analysis.monte_carlo import MAX_WORKERS_PER_CPU
+from ballbot_drake.analysis.sample_runner import (
+    GOAL_TOLERANCE, SPEED_TOLERANCE, goal_verdict)
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
     check_output_file)
+from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
-from ballbot_drake.simulation import Scenario, find_scenario
+from ballbot_drake.simulation import (
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, Scenario, find_scenario)
 
-#: simulate flag (argparse dest) -> the Scenario field it overrides.
+#: flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
     "x": "target_x", "y": "target_y", "controller": "controller",
     "profile": "profile", "max_lean_deg": "max_lean_deg",
@@ -26,21 +30,67 @@ SCENARIO_FLAGS = {
     "feedforward": "feedforward", "plant": "plant",
     "floor_friction": "floor_friction"}
 
-#: The final speed (m/s) below which a run counts as stopped.  Under
-#: Coulomb friction the verified runs end in a stick-slip cycle whose
-#: ball speed reaches about 0.012 m/s (the arc, and the 1 m move with
-#: feedforward); 0.02 m/s accepts that cycle and nothing faster.
-SPEED_TOLERANCE = 0.02
-#: The goal tolerance (m): the Monte Carlo success radius.
-GOAL_TOLERANCE = 0.02
+#: The run options' defaults (argparse dest -> value; the flags default
+#: to None: then the --config's value, else this) and their "config" key.
+RUN_DEFAULTS = {
+    "integrator": DEFAULT_SIMULATOR_CONFIG.integration_scheme,
+    "accuracy": DEFAULT_SIMULATOR_CONFIG.accuracy,
+    "max_step": DEFAULT_SIMULATOR_CONFIG.max_step_size,
+    "fall_limit_deg": 30.0, "goal_tolerance": GOAL_TOLERANCE,
+    "speed_tolerance": SPEED_TOLERANCE, "initial_lean_deg": 0.0,
+    "path": "auto"}
+CONFIG_KEYS = {
+    "integrator": "integrator", "accuracy": "accuracy",
+    "max_step": "max_step_s", "fall_limit_deg": "fall_limit_deg",
+    "goal_tolerance": "goal_tolerance_m",
+    "speed_tolerance": "speed_tolerance_m_per_s",
+    "initial_lean_deg": "initial_lean_deg", "path": "path"}
+#: The files a run was read from, as the "config" names them.
+FILE_KEYS = {"params": "params", "plant_params": "plant_params",
+             "gains": "gains_file"}
 
 #: Above this gap between logged samples (s) the text summary says the
 #: peaks are of coarse samples.  The defaults step at most 0.1 s, and
 #: their peaks agree with a 0.01 s RK3 run to 4 digits.
 COARSE_SAMPLES_S = 0.11
 
-#: The most local workers per CPU montecarlo starts without --force.
-WORKERS_PER_CPU = 4
+
+@dataclasses.dataclass
+class Run:
+    """What simulate, montecarlo and sweep run: the scenario (its name or
+    None), the gains, the planner's and controllers' model
+    (``parameters``), the simulated robot, the options (RUN_DEFAULTS'
+    names), allow_unstable and the files read."""
+    name: object
+    scenario: Scenario
+    gains: ControllerGains
+    parameters: BallbotParameters
+    plant_parameters: BallbotParameters
+    options: dict
+    allow_unstable: bool = False
+    files: dict = dataclasses.field(default_factory=dict)
+
+    def simulator_config(self):
+        from pydrake.systems.analysis import SimulatorConfig
+        return SimulatorConfig(
+            integration_scheme=self.options["integrator"],
+            accuracy=self.options["accuracy"],
+            max_step_size=self.options["max_step"])
+
+    def config(self):
+        """The JSON "config": every value the run used (gains as their
+        YAML file has them, angles in deg), which --config reads back."""
+        return {"scenario": self.name, **dataclasses.asdict(self.scenario),
+                "gains": self.gains.to_yaml_fields(),
+                "gain_changes": self.scenario.gains,
+                "parameters": dataclasses.asdict(self.parameters),
+                "plant_parameters": dataclasses.asdict(
+                    self.plant_parameters),
+                **{key: self.files.get(dest)
+                   for dest, key in FILE_KEYS.items()},
+                **{CONFIG_KEYS[dest]: value
+                   for dest, value in self.options.items()},
+                "allow_unstable": self.allow_unstable}
 
 
 def load_parameters(flag, filename):
@@ -52,10 +102,78 @@ def load_parameters(flag, filename):
         raise CommandError(f"{flag}: {e}") from e
 
 
-def resolve_scenario(args):
-    """(name or None, the Scenario to run): the defaults, then the
+def read_config(filename):
+    """A Run of a --config file (a simulate --json's "config", or the
+    whole output holding it); CommandError naming the file and the bad
+    key."""
+    try:
+        if str(filename).lower().endswith(".json"):
+            with open(filename, encoding="utf-8") as f:
+                data = json.load(f)
+        else:
+            data = strict_yaml_load(dict, filename=filename)
+        data = dict(data.get("config", data))
+        names = {f.name for f in dataclasses.fields(Scenario)}
+        known = names | {"scenario", "gain_changes", "parameters",
+                         "plant_parameters", "allow_unstable",
+                         *FILE_KEYS.values(), *CONFIG_KEYS.values()}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown keys {unknown}")
+        scenario = Scenario(**{
+            **{key: data[key] for key in names - {"gains"} if key in data},
+            "gains": data.get("gain_changes", {})})
+        gains = ControllerGains(**ControllerGains.from_yaml_fields(
+            data.get("gains", scenario.controller_gains().to_yaml_fields())))
+        parameters = BallbotParameters(**data.get("parameters", {}))
+        options = {dest: data.get(key, RUN_DEFAULTS[dest])
+                   for dest, key in CONFIG_KEYS.items()}
+        plant = BallbotParameters(**data["plant_parameters"]) \
+            if "plant_parameters" in data \
+            else scenario.plant_parameters(parameters)
+    except (OSError, ValueError, TypeError, AttributeError) as e:
+        raise CommandError(f"--config {filename}: {e}") from e
+    return Run(data.get("scenario"), scenario.check(f"--config {filename}"),
+               gains, parameters, plant, options,
+               bool(data.get("allow_unstable", False)),
+               {dest: data.get(key) for dest, key in FILE_KEYS.items()})
+
+
+def resolve_run(args):
+    """The Run of parsed options: the defaults or the --config's, then
+    the --scenario's values, then every flag given explicitly."""
+    if getattr(args, "fast", False):
+        args.integrator = FAST_SIMULATOR_CONFIG.integration_scheme
+        args.accuracy = FAST_SIMULATOR_CONFIG.accuracy
+        args.max_step = FAST_SIMULATOR_CONFIG.max_step_size
+    base = read_config(args.config) if args.config else Run(
+        None, Scenario(), None, BallbotParameters(), None,
+        dict(RUN_DEFAULTS))
+    options = {dest: value if getattr(args, dest, None) is None
+               else getattr(args, dest)
+               for dest, value in base.options.items()}
+    parameters = load_parameters("--params", args.params) \
+        if args.params else base.parameters
+    name, scenario = resolve_scenario(args, base)
+    plant = base.plant_parameters
+    if plant is None or args.plant_params or args.scenario:
+        start = load_parameters("--plant-params", args.plant_params) \
+            if args.plant_params else parameters
+        try:
+            plant = scenario.plant_parameters(start)
+        except ValueError as e:
+            raise CommandError(f"plant_scale on --plant-params: {e}") from e
+    gains = resolve_gains(args, base.gains or scenario.controller_gains())
+    files = {dest: getattr(args, dest) or base.files.get(dest)
+             for dest in FILE_KEYS}
+    return Run(name, scenario, gains, parameters, plant, options,
+               args.allow_unstable or base.allow_unstable, files)
+
+
+def resolve_scenario(args, base):
+    """(name or None, the Scenario to run): ``base``'s (a Run), or the
     --scenario file's values, then every flag given explicitly."""
-    name, scenario = None, Scenario()
+    name, scenario = base.name, base.scenario
     if args.scenario is not None:
         try:
             name, scenario = find_scenario(args.scenario)
@@ -81,11 +199,9 @@ def resolve_scenario(args):
     return name, scenario.check(name or "simulate")
 
 
-def resolve_gains(args, scenario):
-    """The scenario's gain changes, then the --gains file's values (only
-    the keys it names)."""
-    from ballbot_drake.control import ControllerGains
-    gains = scenario.controller_gains()
+def resolve_gains(args, gains):
+    """``gains``, then the --gains file's values (only the keys it
+    names)."""
     if args.gains is None:
         return gains
     try:
@@ -98,30 +214,25 @@ def resolve_gains(args, scenario):
         raise CommandError(f"--gains: {e}") from e
 
 
-def check_gains(gains, parameters, controller, source):
-    """Refuses, before any planning, gains whose linearized closed loop is
-    not stable (control.check_closed_loop_stable), naming ``source``."""
-    from ballbot_drake.control import check_closed_loop_stable
-    if controller not in ("pid", "lqr"):
-        return
-    try:
-        check_closed_loop_stable(gains, parameters, controller, source)
-    except ValueError as e:
-        raise CommandError(str(e)) from e
+def unstable_refusal(run, error):
+    """The CommandError of gains the library refused (UnstableGainsError),
+    naming where they came from."""
+    source = run.files.get("gains") or (
+        f"scenario {run.name}" if run.name else "the default gains")
+    return CommandError(f"{source}: {error}; --allow-unstable runs them")
 
 
-def verdict(metrics, goal_tolerance, speed_tolerance):
+def verdict(metrics, target, goal_tolerance, speed_tolerance):
     """Adds reached_goal, goal_error_m (replacing final_error_m) and
-    final_speed_m_per_s; returns the summary's headline."""
-    error = metrics.pop("final_error_m")
-    speed = float(math.hypot(*metrics["final_velocity"]))
-    reached = (not metrics["fell"] and error <= goal_tolerance
-               and speed <= speed_tolerance)
-    metrics.update(reached_goal=bool(reached), goal_error_m=error,
-                   final_speed_m_per_s=speed)
+    final_speed_m_per_s (sample_runner.goal_verdict); returns the
+    summary's headline."""
+    metrics.pop("final_error_m")
+    metrics.update(goal_verdict(metrics, target, goal_tolerance,
+                                speed_tolerance))
+    error, speed = metrics["goal_error_m"], metrics["final_speed_m_per_s"]
     if metrics["fell"]:
         return f"FELL at t = {metrics['fell_at_s']:.2f} s"
-    if reached:
+    if metrics["reached_goal"]:
         return f"REACHED the goal ({1e3 * error:.1f} mm off)"
     if error > goal_tolerance:
         return f"MISSED the goal by {100 * error:.1f} cm"
@@ -129,67 +240,40 @@ def verdict(metrics, goal_tolerance, speed_tolerance):
             f"({1e3 * error:.1f} mm off)")
 
 
-def run_config(args, name, scenario, gains, plant_parameters):
-    """The configuration actually run, for the JSON's "config"."""
-    return {"scenario": name, **dataclasses.asdict(scenario),
-            "gains": dataclasses.asdict(gains),
-            "plant_parameters": dataclasses.asdict(plant_parameters),
-            "gain_changes": scenario.gains, "params": args.params,
-            "plant_params": args.plant_params, "gains_file": args.gains,
-            "integrator": args.integrator, "accuracy": args.accuracy,
-            "max_step_s": args.max_step,
-            "fall_limit_deg": args.fall_limit_deg,
-            "goal_tolerance_m": args.goal_tolerance,
-            "speed_tolerance_m_per_s": args.speed_tolerance}
-
-
 def simulate_command(args):
-    """The simulate command (--fast: FAST_SIMULATOR_CONFIG) on --path;
-    the JSON's config names the path run ("generated" or "separate")."""
-    from pydrake.systems.analysis import SimulatorConfig
-    from ballbot_drake.simulation import FAST_SIMULATOR_CONFIG, run_scenario
-    if args.fast:
-        args.integrator = FAST_SIMULATOR_CONFIG.integration_scheme
-        args.accuracy = FAST_SIMULATOR_CONFIG.accuracy
-        args.max_step = FAST_SIMULATOR_CONFIG.max_step_size
+    """The simulate command on --path; the JSON's config names the path
+    run ("generated" or "separate")."""
+    from ballbot_drake.simulation import run_scenario
     check_output_directory("--plots", args.plots)
     check_output_file("--html", args.html)
-    p = load_parameters("--params", args.params)
-    name, scenario = resolve_scenario(args)
-    base = load_parameters("--plant-params", args.plant_params) \
-        if args.plant_params else p
+    run = resolve_run(args)
+    lean = run.options["initial_lean_deg"]
     try:
-        plant_p = scenario.plant_parameters(base)
-    except ValueError as e:
-        raise CommandError(f"plant_scale on --plant-params: {e}") from e
-    gains = resolve_gains(args, scenario)
-    check_gains(gains, p, scenario.controller,
-                args.gains or f"scenario {name}" if name or args.gains
-                else "the default gains")
-    with progress.status(f"planning ({scenario.profile})") as line:
-        metrics, result, plan = run_scenario(
-            scenario, parameters=p, plant_parameters=plant_p, gains=gains,
-            fall_limit_deg=args.fall_limit_deg,
-            simulator_config=SimulatorConfig(
-                integration_scheme=args.integrator, accuracy=args.accuracy,
-                max_step_size=args.max_step),
-            path=args.path,
-            initial_states={"x": [0.0, math.radians(args.initial_lean_deg),
-                                  0.0, 0.0]}
-            if args.initial_lean_deg else None,
-            progress=line.counter("simulating", unit="s"))
+        with progress.status(f"planning ({run.scenario.profile})") as line:
+            metrics, result, plan = run_scenario(
+                run.scenario, parameters=run.parameters,
+                plant_parameters=run.plant_parameters, gains=run.gains,
+                fall_limit_deg=run.options["fall_limit_deg"],
+                simulator_config=run.simulator_config(),
+                path=run.options["path"], allow_unstable=run.allow_unstable,
+                initial_states={"x": [0.0, math.radians(lean), 0.0, 0.0]}
+                if lean else None,
+                progress=line.counter("simulating", unit="s"))
+    except UnstableGainsError as e:
+        raise unstable_refusal(run, e) from e
     for key in ("controller", "tracking", "feedforward", "profile"):
         metrics.pop(key, None)  # in "config"
     generated = metrics.pop("generated")
-    headline = verdict(metrics, args.goal_tolerance, args.speed_tolerance)
-    metrics["config"] = run_config(args, name, scenario, gains,
-                                   plant_p)
+    headline = verdict(metrics, run.scenario.target,
+                       run.options["goal_tolerance"],
+                       run.options["speed_tolerance"])
+    metrics["config"] = run.config()
     metrics["config"]["path"] = "generated" if generated else "separate"
     metrics["files"] = [str(f) for f in write_files(args, result, plan)]
     if args.json:
         print(json.dumps(metrics))
     else:
-        print_run(headline, name, scenario, plan, metrics)
+        print_run(headline, run.name, run.scenario, plan, metrics)
     return 0 if metrics["reached_goal"] else 1
 
 
@@ -251,10 +335,10 @@ def check_montecarlo(args):
     """The montecarlo flags checked before any sample runs; returns the
     worker count to start and the results file."""
     workers = min(args.workers, args.samples)
-    cap = WORKERS_PER_CPU * (os.cpu_count() or 1)
+    cap = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
     if args.scheduler is None and workers > cap and not args.force:
         raise CommandError(
-            f"--workers {args.workers} is above {WORKERS_PER_CPU} x the "
+            f"--workers {args.workers} is above {MAX_WORKERS_PER_CPU} x the "
             f"{os.cpu_count()} CPUs ({cap}); pass --force to start them")
     if args.resume is not None and not Path(args.resume).is_file():
         raise CommandError(f"--resume: no results file {args.resume}")
@@ -268,19 +352,31 @@ def check_montecarlo(args):
 
 
 def montecarlo_command(args):
+    """The montecarlo command: the run's options (resolve_run) under
+    sampled plants, leans and noise."""
     from ballbot_drake.analysis import MonteCarloSpec, montecarlo
     workers, results = check_montecarlo(args)
-    spec = MonteCarloSpec(success_radius_m=args.goal_tolerance,
-                          sensor_noise=not args.no_sensor_noise)
-    with progress.bar(args.samples, "samples") as bar:
-        result = montecarlo(
-            samples=args.samples, seed=args.seed, workers=workers,
-            target=(args.x, args.y), spec=spec,
-            progress=progress.counted(bar), scheduler=args.scheduler,
-            sample_timeout=args.sample_timeout, results_file=results,
-            resume=args.resume is not None,
-            connect_timeout=args.connect_timeout, force_workers=args.force)
-    summary = montecarlo_summary(args, result, workers)
+    run = resolve_run(args)
+    spec = MonteCarloSpec(success_radius_m=run.options["goal_tolerance"],
+                          sensor_noise=not args.no_sensor_noise,
+                          path=run.options["path"])
+    try:
+        with progress.bar(args.samples, "samples") as bar:
+            result = montecarlo(
+                samples=args.samples, seed=args.seed, workers=workers,
+                spec=spec, scenario=run.scenario, gains=run.gains,
+                parameters=run.parameters,
+                plant_parameters=run.plant_parameters,
+                fall_limit_deg=run.options["fall_limit_deg"],
+                allow_unstable=run.allow_unstable,
+                progress=progress.counted(bar), scheduler=args.scheduler,
+                sample_timeout=args.sample_timeout, results_file=results,
+                resume=args.resume is not None,
+                connect_timeout=args.connect_timeout,
+                force_workers=args.force)
+    except UnstableGainsError as e:
+        raise unstable_refusal(run, e) from e
+    summary = montecarlo_summary(args, result, workers, run)
     if args.histogram:
         summary["histogram"] = write_histogram(args, spec, result)
     if args.json:
@@ -290,14 +386,20 @@ def montecarlo_command(args):
     return 0 if summary["failed"] == 0 else 1
 
 
-def montecarlo_summary(args, result, workers):
+#: The "config" keys a Monte Carlo does not use (its samples' integration
+#: is sample_runner.sample_settings', their leans sampled).
+MONTECARLO_UNUSED = ("integrator", "accuracy", "max_step_s",
+                     "speed_tolerance_m_per_s", "initial_lean_deg")
+
+
+def montecarlo_summary(args, result, workers, run):
     errors = np.asarray(result["errors"], dtype=float)
     ran = errors[np.isfinite(errors)]
     stats = {"mean": np.mean, "median": np.median,
              "p95": lambda e: np.percentile(e, 95), "max": np.max}
     return {
         "samples": result["samples"], "seed": args.seed,
-        "workers": workers, "target_m": [args.x, args.y],
+        "workers": workers, "target_m": list(run.scenario.target),
         "success_rate": result["success_rate"],
         "fell": int(np.sum(result["fell"])),
         "failed": len(result.get("failed", {})),
@@ -306,6 +408,8 @@ def montecarlo_summary(args, result, workers):
         "results": args.resume or args.results,
         "wall_time_s": result["wall_time_s"],
         "samples_per_s": result["samples"] / result["wall_time_s"],
+        "config": {key: value for key, value in run.config().items()
+                   if key not in MONTECARLO_UNUSED},
     }
 
 

@@ -10,9 +10,9 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parent.parent / "ballbot_drake"
 
 #: The layers, lowest first.  A module may import from its own layer or a
-#: lower one.  parallel.py is a utility below everything.
-LAYERS = ("parallel", "model", "planning", "control", "simulation",
-          "analysis", "views", "cli")
+#: lower one.  parallel.py and progress.py are utilities below everything.
+LAYERS = ("parallel", "progress", "model", "planning", "control",
+          "simulation", "analysis", "views", "cli")
 
 MAX_FUNCTION_LINES = 80
 MAX_MODULE_LINES = 500
@@ -55,7 +55,7 @@ def _target_layer(module, name):
 
 
 def test_layers_are_subpackages():
-    for layer in LAYERS[1:-1]:
+    for layer in LAYERS[2:-1]:
         assert (PACKAGE / layer / "__init__.py").is_file(), layer
 
 

@@ -33,13 +33,14 @@ def _worst(eigenvalues):
 
 
 def check_closed_loop_stable(gains, parameters=None, controller="pid",
-                             source=None):
+                             source=None, tracking=True):
     """Raises UnstableGainsError (a ValueError), naming ``source`` (e.g.
     the gains file) and the gains, unless the controller's linearized
     closed loop at upright (viscous friction) is asymptotically stable:
     every eigenvalue with real part < 0.  "pid": the cascade of Sec. VI
-    (without the tracking loop when all its gains are 0: then the two
-    zero eigenvalues of the free ball angle and rate are allowed); "lqr":
+    (without the tracking loop when not ``tracking`` or all its gains are
+    0: then the two zero eigenvalues of the free ball angle and rate are
+    allowed); "lqr":
     the LqrController of the gains' weights (lqr_gain checks its
     design).  Returns the eigenvalues (1/s)."""
     g = as_gains(gains)
@@ -54,7 +55,8 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
     if controller != "pid":
         raise ValueError(f"unknown controller {controller!r}; expected one "
                          f"of {CONTROLLERS}")
-    tracking = any(getattr(g, name) != 0 for name in _PID_GAINS[3:])
+    tracking = tracking and any(getattr(g, name) != 0
+                                for name in _PID_GAINS[3:])
     eigenvalues = np.linalg.eigvals(pid_closed_loop_matrix(g, p, tracking))
     # Without the tracking loop nothing holds the ball angle or its rate:
     # two structural zero eigenvalues.

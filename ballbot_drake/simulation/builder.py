@@ -208,9 +208,8 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
     parameters = plant_parameters or BallbotParameters()
     design = controller_parameters or BallbotParameters()
     if config.controller in ("pid", "lqr") and not allow_unstable:
-        check_closed_loop_stable(gains if config.tracking else (
-            dataclasses.replace(gains, track_kp=0.0, track_ki=0.0,
-                                track_kd=0.0)), design, config.controller)
+        check_closed_loop_stable(gains, design, config.controller,
+                                 tracking=config.tracking)
     if config.controller == "lqr":
         def make_controller(plane):
             return LqrController(design, gains)

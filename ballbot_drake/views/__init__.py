@@ -8,12 +8,14 @@ from ballbot_drake.views.plotting import (
     plot_region_of_attraction, plot_root_locus, plot_static_plan,
     plot_waypoint_plan, pyplot, save_figure, write_closed_loop_figures)
 
+from ballbot_drake.views.sweep import plot_sweep
 from ballbot_drake.views.navigation import (
     add_walls, draw_map, plot_arc_comparison, plot_navigation,
     write_navigation_animation)
 
 __all__ = [
-    "write_html_animation", "local_meshcat", "write_multibody_html",
+    "plot_sweep", "write_html_animation", "local_meshcat",
+    "write_multibody_html",
     "plot_ball_tracking",
     "plot_compensation", "plot_final_error_histogram", "plot_torque",
     "plot_bode", "plot_body_tracking",
