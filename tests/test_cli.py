@@ -67,8 +67,9 @@ def test_simulate_integration_flags_default_to_simulate_defaults():
     from ballbot_drake.simulation import simulate
     config = inspect.signature(simulate).parameters[
         "simulator_config"].default
-    args = build_parser().parse_args(["simulate"])
-    assert (args.integrator, args.accuracy, args.max_step) == (
+    from ballbot_drake.cli_run import resolve_run
+    run = resolve_run(build_parser().parse_args(["simulate"])).options
+    assert (run["integrator"], run["accuracy"], run["max_step"]) == (
         config.integration_scheme, config.accuracy, config.max_step_size)
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from ballbot_drake import analysis, planning, simulation
 from ballbot_drake.cli import build_parser, main
-from ballbot_drake.cli_run import check_montecarlo, resolve_scenario
+from ballbot_drake.cli_run import check_montecarlo, resolve_run
 from ballbot_drake.planning import PlanningError
 from ballbot_drake.simulation import Scenario, load_scenarios
 
@@ -31,8 +31,8 @@ def test_one_default_target_shown_in_help(command):
     parser = build_parser()
     args = parser.parse_args([command])
     target = (args.x, args.y)
-    if command == "simulate":
-        target = resolve_scenario(args)[1].target
+    if command != "plan":
+        target = resolve_run(args).scenario.target
     assert target == Scenario().target == (1.0, 0.0)
     sub = parser._subparsers._group_actions[0].choices[command]
     for action in sub._actions:
@@ -50,12 +50,12 @@ def test_explicit_flags_beat_the_scenario():
     args = build_parser().parse_args(
         ["simulate", "--scenario", "paper_1_1", "--x", "2",
          "--controller", "lqr", "--settle", "3"])
-    _, scenario = resolve_scenario(args)
+    scenario = resolve_run(args).scenario
     assert scenario.target == (2.0, 1.0)
     assert (scenario.controller, scenario.settle_s) == ("lqr", 3.0)
     args = build_parser().parse_args(["simulate", "--scenario",
                                       "paper_1_1_no_tracking"])
-    assert not resolve_scenario(args)[1].tracking
+    assert not resolve_run(args).scenario.tracking
 
 
 def test_gains_and_plant_params_apply_on_top_of_the_scenario(
@@ -189,7 +189,7 @@ def test_plan_json_and_text_share_one_format(plan_command, profile):
 def test_bare_command_prints_the_usage(capsys):
     code, out, err = _run(capsys)
     assert code == 2
-    assert "{plan,simulate,montecarlo,navigate,scenarios}" in err
+    assert "{plan,simulate,montecarlo,sweep,navigate,scenarios}" in err
 
 
 def test_drake_warnings_do_not_precede_the_error(capsys, monkeypatch):
@@ -282,7 +282,7 @@ def test_montecarlo_flags_pass_through(tmp_path, capsys, monkeypatch):
     assert calls[-1]["connect_timeout"] == 5.0
     assert calls[-1]["results_file"] == str(results)
     assert calls[-1]["resume"] is False and callable(calls[-1]["progress"])
-    assert calls[-1]["target"] == (1.0, 0.0)
+    assert calls[-1]["scenario"].target == (1.0, 0.0)
     summary = json.loads(out)
     assert code == 1 and summary["failed"] == 1  # a failed sample
     assert summary["final_error_m"]["max"] == 0.01

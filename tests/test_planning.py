@@ -317,9 +317,9 @@ def _arc_solution(plan, waypoints):
     for segment, waypoint in zip(plan.segments, waypoints):
         d = segment.decision
         for plane in PLANES:
-            names = [f"a_{plane}1_deg", f"a_{plane}2_deg"]
+            names = [f"a_{plane}1_rad", f"a_{plane}2_rad"]
             if not waypoint.static:
-                names += [f"phi_{plane}f_deg", f"phidot_{plane}f_deg_per_s"]
+                names += [f"phi_{plane}f_rad", f"phidot_{plane}f_rad_per_s"]
             z += [d[name] / DEG for name in names]
         z.append(segment.tf - segment.t0)
     return np.array(z)

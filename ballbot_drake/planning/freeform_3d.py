@@ -121,4 +121,4 @@ def _rotated_plan(p, start, target, dx, dy, distance, options):
             velocity_scale=planar.plane.velocity_scale)
         check_terminal(planes[plane], tolerance, "plan_freeform_move_3d")
     return Plan3D(**planes, t0=body.t0, tf=body.tf, info=planar.info,
-                  decision={"direction_deg": float(np.arctan2(dy, dx))})
+                  decision={"direction_rad": float(np.arctan2(dy, dx))})

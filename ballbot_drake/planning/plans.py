@@ -235,7 +235,9 @@ def plane_plan_from_floor(parameters, body, start, target_position,
 
 @dataclasses.dataclass(frozen=True)
 class Plan3D:
-    """A move of the 3D robot: one PlanarPlan per plane, a shared tf."""
+    """A move of the 3D robot: one PlanarPlan per plane, a shared tf;
+    ``decision``: the planner's decision variables by name, angles in rad
+    (a1_rad, direction_rad, phidot_xf_rad_per_s, ...)."""
     x: PlanarPlan
     y: PlanarPlan
     t0: float
@@ -273,8 +275,9 @@ class Plan3D:
                                      self.y.body.value(t))))
 
     def to_dict(self):
-        out = {key: (float(np.degrees(v)) if "_deg" in key else float(v))
-               for key, v in self.decision.items()}
+        """JSON-ready summary: the decision in degrees (a1_rad becomes
+        a1_deg), m, m/s, N m and s."""
+        out = dict(_in_degrees(key, v) for key, v in self.decision.items())
         planes = (self.x, self.y)
         out.update({
             "tf_s": float(self.tf - self.t0),
@@ -291,6 +294,15 @@ class Plan3D:
             "solve_time_s": self.info.solve_time,
         })
         return out
+
+
+def _in_degrees(key, value):
+    """(key, value) of a decision entry at the surface: radians (_rad,
+    _rad_per_s) in degrees (_deg, _deg_per_s)."""
+    for inside, outside in (("_rad_per_s", "_deg_per_s"), ("_rad", "_deg")):
+        if key.endswith(inside):
+            return key[:-len(inside)] + outside, float(np.degrees(value))
+    return key, float(value)
 
 
 @dataclasses.dataclass(frozen=True)

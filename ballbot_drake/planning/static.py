@@ -295,7 +295,7 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
             max_torque=max_torque, method=method, friction=friction, k=k,
             t0=t0, tf_bounds=tf_bounds,
             friction_velocity_scale=friction_velocity_scale)
-    decision = {"a1_deg": planar.a1, "a2_deg": planar.a2,
-                "direction_deg": np.arctan2(dy, dx)}
+    decision = {"a1_rad": planar.a1, "a2_rad": planar.a2,
+                "direction_rad": np.arctan2(dy, dx)}
     return Plan3D(**planes, t0=t0, tf=planar.tf, info=planar.info,
                   decision=decision)

@@ -269,9 +269,9 @@ def _segment_plans(p, settings, layout, start, waypoints, zs, info, t0):
                 p, trajectory, st, waypoint.position[j],
                 waypoint.velocity[j], s.friction, phif, phidotf,
                 s.friction_velocity_scale)
-            decision.update({f"a_{plane}1_deg": a1, f"a_{plane}2_deg": a2,
-                             f"phi_{plane}f_deg": phif,
-                             f"phidot_{plane}f_deg_per_s": phidotf})
+            decision.update({f"a_{plane}1_rad": a1, f"a_{plane}2_rad": a2,
+                             f"phi_{plane}f_rad": phif,
+                             f"phidot_{plane}f_rad_per_s": phidotf})
         segment = Plan3D(**plans, t0=t, tf=t + T, info=info,
                          decision=decision)
         segments.append(segment)

@@ -4,6 +4,7 @@ SimulationResult (logs and the metrics summary)."""
 import dataclasses
 import functools
 import time
+import typing
 
 import numpy as np
 
@@ -15,6 +16,13 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from ballbot_drake.model import (
     PLANES, BallbotParameters, BallbotPlantStickSlip, body_tilt)
 from ballbot_drake.model.ranges import RANGES, check
+
+
+class FloorMotion(typing.NamedTuple):
+    """The ball centre's floor coordinate in one plane over the samples:
+    position (m) and velocity (m/s), r (theta + phi) and its rate."""
+    position: np.ndarray
+    velocity: np.ndarray
 
 
 @dataclasses.dataclass
@@ -34,8 +42,9 @@ class SimulationResult:
         return self.parameters.r
 
     def floor_position(self, plane):
+        """The FloorMotion (position m, velocity m/s) of ``plane``."""
         x = self.states[plane]
-        return self.r * (x[0] + x[1]), self.r * (x[2] + x[3])
+        return FloorMotion(self.r * (x[0] + x[1]), self.r * (x[2] + x[3]))
 
 
 def _config(integration_scheme, accuracy):
