@@ -99,12 +99,12 @@ def run_navigate(args):
     with progress.status("simulating"):
         metrics, result = run_navigation(plan)
     if args.json:
-        keys = ("map", "start", "goal", "clearance_m", "route_regions",
+        keys = ("map", "start_m", "goal_m", "clearance_m", "route_regions",
                 "route_length_m", "move_time_s", "planning_time_s",
                 "planned_min_wall_clearance_m", "min_wall_clearance_m",
                 "goal_error_m", "goal_tolerance_m", "reached_goal",
-                "max_path_deviation_m", "peak_lean_deg", "peak_torque",
-                "fell", "final_position", "solver")
+                "max_path_deviation_m", "peak_lean_deg", "peak_torque_Nm",
+                "fell", "final_position_m", "solver")
         print(json.dumps({key: metrics[key] for key in keys}))
     else:
         print(_summary(metrics))

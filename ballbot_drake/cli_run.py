@@ -123,8 +123,8 @@ def read_config(filename):
         scenario = Scenario(**{
             **{key: data[key] for key in names - {"gains"} if key in data},
             "gains": data.get("gain_changes", {})})
-        gains = ControllerGains(**ControllerGains.from_yaml_fields(
-            data.get("gains", scenario.controller_gains().to_yaml_fields())))
+        gains = ControllerGains(**data.get(
+            "gains", scenario.controller_gains().to_yaml_fields()))
         parameters = BallbotParameters(**data.get("parameters", {}))
         options = {dest: data.get(key, RUN_DEFAULTS[dest])
                    for dest, key in CONFIG_KEYS.items()}
@@ -206,8 +206,7 @@ def resolve_gains(args, gains):
         return gains
     try:
         loaded = ControllerGains.load_yaml(args.gains)
-        keys = ControllerGains.from_yaml_fields(
-            strict_yaml_load(dict, filename=args.gains))
+        keys = strict_yaml_load(dict, filename=args.gains)
         return dataclasses.replace(
             gains, **{key: getattr(loaded, key) for key in keys})
     except (OSError, ValueError, TypeError, RuntimeError) as e:
@@ -303,15 +302,15 @@ def print_run(headline, name, scenario, plan, metrics):
     print(headline)
     print(f"{'scenario ' + name + ': ' if name else ''}"
           f"{scenario.describe()}; plan tf = {plan.tf:.2f} s")
-    print(f"final position ({metrics['final_position'][0]:.4f}, "
-          f"{metrics['final_position'][1]:.4f}) m, "
+    print(f"final position ({metrics['final_position_m'][0]:.4f}, "
+          f"{metrics['final_position_m'][1]:.4f}) m, "
           f"{100 * metrics['goal_error_m']:.2f} cm from the goal; final "
-          f"velocity ({metrics['final_velocity'][0]:.4f}, "
-          f"{metrics['final_velocity'][1]:.4f}) m/s")
+          f"velocity ({metrics['final_velocity_m_per_s'][0]:.4f}, "
+          f"{metrics['final_velocity_m_per_s'][1]:.4f}) m/s")
     print(f"peak lean {metrics['peak_lean_deg']:.3f} deg (per plane "
           f"{metrics['peak_plane_lean_deg'][0]:.3f}, "
           f"{metrics['peak_plane_lean_deg'][1]:.3f}), peak torque "
-          f"{metrics['peak_torque']:.2f} N m, peak compensation "
+          f"{metrics['peak_torque_Nm']:.2f} N m, peak compensation "
           f"{metrics['peak_compensation_deg']:.3f} deg; simulated "
           f"{metrics['sim_time_s']:.1f} s in "
           f"{metrics['wall_time_s']:.2f} s")
@@ -319,7 +318,7 @@ def print_run(headline, name, scenario, plan, metrics):
         print(f"floor: peak friction demand "
               f"{metrics['peak_friction_demand']:.3f} (mu = "
               f"{metrics['floor_friction']:g}), peak slip "
-              f"{metrics['peak_slip_speed']:.4f} m/s"
+              f"{metrics['peak_slip_speed_m_per_s']:.4f} m/s"
               f"{' (SLIPPED)' if metrics['slipped'] else ''}, peak yaw "
               f"{metrics['peak_yaw_deg']:.2e} deg")
     if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:

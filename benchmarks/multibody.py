@@ -69,8 +69,8 @@ def run_case(plan, loop_options, simulate_options, settle=8.0):
     wall = time.perf_counter() - wall
     cpu = time.process_time() - cpu
     m = result.metrics
-    error = float(np.hypot(m["final_position"][0] - 1.0,
-                           m["final_position"][1] - 1.0))
+    error = float(np.hypot(m["final_position_m"][0] - 1.0,
+                           m["final_position_m"][1] - 1.0))
     return m["sim_time_s"], wall, cpu, m["integrator_steps"], error
 
 

@@ -16,8 +16,8 @@ def report(name, metrics, *, as_json=False):
     if as_json:
         print(json.dumps({"run": name, **metrics}))
         return
-    keys = ("final_position", "final_velocity", "final_lean_deg",
-            "peak_lean_deg", "peak_torque", "peak_friction_demand",
+    keys = ("final_position_m", "final_velocity_m_per_s", "final_lean_deg",
+            "peak_lean_deg", "peak_torque_Nm", "peak_friction_demand",
             "peak_compensation_deg", "fell",
             "settle_time_s", "final_error_m", "max_path_deviation_m",
             "sim_time_s", "wall_time_s")

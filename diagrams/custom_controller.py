@@ -90,7 +90,7 @@ def run(*, distance=1.0, settle=8.0):
     loop = build_closed_loop(plan, make_controller=lambda plane: PdPd())
     result = simulate(loop, settle_time=settle)
     metrics = dict(result.metrics)
-    metrics["final_error_m"] = abs(metrics["final_position"][0] - distance)
+    metrics["final_error_m"] = abs(metrics["final_position_m"][0] - distance)
     return metrics, result, plan
 
 

@@ -54,8 +54,8 @@ def run_primitives(args, free_map, out):
     metrics = dict(result.metrics)
     metrics["path_tf_s"] = path.tf
     metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - 3.0,
-        metrics["final_position"][1] - 2.0))
+        metrics["final_position_m"][0] - 3.0,
+        metrics["final_position_m"][1] - 2.0))
     metrics["min_wall_clearance_m"] = float(np.min(
         free_map.wall_clearance(executed_path(result))))
     report(f"hallway primitives (0,0)->(3,0)->(3,2) m, overlap "

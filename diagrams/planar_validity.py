@@ -66,14 +66,14 @@ def run_pair(plan, target, floor_friction, settle):
         settle_time=settle, simulator_config=SimulatorConfig(
             integration_scheme="runge_kutta3", accuracy=1e-3,
             max_step_size=1e-3)).metrics
-    difference = np.subtract(full["final_position"],
-                             planar["final_position"])
+    difference = np.subtract(full["final_position_m"],
+                             planar["final_position_m"])
     return {
         "plan_tf_s": float(plan.tf - plan.t0),
         "final_difference_m": float(np.hypot(*difference)),
         "planar_error_m": float(np.hypot(*np.subtract(
-            planar["final_position"], target))),
-        "error_3d_m": float(np.hypot(*np.subtract(full["final_position"],
+            planar["final_position_m"], target))),
+        "error_3d_m": float(np.hypot(*np.subtract(full["final_position_m"],
                                                   target))),
         "planar_peak_lean_deg": planar["peak_lean_deg"],
         "peak_lean_3d_deg": full["peak_lean_deg"],
@@ -82,7 +82,7 @@ def run_pair(plan, target, floor_friction, settle):
         "peak_yaw_deg": full["peak_yaw_deg"],
         "planar_friction_demand": predicted,
         "peak_friction_demand": full["peak_friction_demand"],
-        "peak_slip_speed": full["peak_slip_speed"],
+        "peak_slip_speed_m_per_s": full["peak_slip_speed_m_per_s"],
         "slipped": full["slipped"],
         "fell": bool(planar["fell"] or full["fell"]),
         "wall_time_3d_s": full["wall_time_s"]}
@@ -145,7 +145,7 @@ def print_table(rows):
               f"{r['peak_yaw_deg']:.1e} | "
               f"{r['planar_friction_demand']:.3f} / "
               f"{r['peak_friction_demand']:.3f} | "
-              f"{r['peak_slip_speed']:.4f}"
+              f"{r['peak_slip_speed_m_per_s']:.4f}"
               f"{' (slip)' if r['slipped'] else ''} |")
     for move in MOVES:
         for profile in ("sech", "free"):

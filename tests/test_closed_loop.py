@@ -18,8 +18,9 @@ from ballbot_drake.planning import plan_static_move
 from ballbot_drake.simulation import (
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop)
 
-REQUIRED_KEYS = {"final_position", "final_velocity", "final_lean_deg",
-                 "peak_lean_deg", "peak_torque", "peak_compensation_deg",
+REQUIRED_KEYS = {"final_position_m", "final_velocity_m_per_s",
+                 "final_lean_deg",
+                 "peak_lean_deg", "peak_torque_Nm", "peak_compensation_deg",
                  "fell", "sim_time_s", "wall_time_s"}
 
 
@@ -33,7 +34,7 @@ def test_balancing_from_a_two_degree_lean():
     assert not metrics["fell"]
     assert metrics["settle_time_s"] < 5.0
     assert abs(metrics["final_lean_deg"][0]) < 0.1
-    assert abs(metrics["final_position"][0]) < 0.01
+    assert abs(metrics["final_position_m"][0]) < 0.01
     np.testing.assert_allclose(metrics["peak_lean_deg"], 2.0, rtol=1e-6)
 
 
@@ -50,8 +51,8 @@ def test_one_metre_move_with_tracking(move_1m):
     metrics, result, plan = move_1m
     assert REQUIRED_KEYS <= set(metrics)
     assert not metrics["fell"]
-    assert abs(metrics["final_position"][0] - 1.0) < 0.01
-    assert abs(metrics["final_velocity"][0]) < 0.01
+    assert abs(metrics["final_position_m"][0] - 1.0) < 0.01
+    assert abs(metrics["final_velocity_m_per_s"][0]) < 0.01
     assert abs(metrics["final_lean_deg"][0]) < 0.1
     json.dumps(metrics)  # serializable
 
@@ -66,16 +67,16 @@ def test_one_metre_move_feedforward_tracking_only_misses():
 
 def test_lqr_move():
     metrics, _, _ = run_move_1m(controller="lqr")
-    assert abs(metrics["final_position"][0] - 1.0) < 0.01
-    assert abs(metrics["final_velocity"][0]) < 0.01
+    assert abs(metrics["final_position_m"][0] - 1.0) < 0.01
+    assert abs(metrics["final_velocity_m_per_s"][0]) < 0.01
 
 
 def test_move_to_one_one_in_3d():
     metrics, result, plan = run_move_3d(target=(1.0, 1.0))
     assert not metrics["fell"]
     for i in range(2):
-        assert abs(metrics["final_position"][i] - 1.0) < 0.01
-        assert abs(metrics["final_velocity"][i]) < 0.01
+        assert abs(metrics["final_position_m"][i] - 1.0) < 0.01
+        assert abs(metrics["final_velocity_m_per_s"][i]) < 0.01
     # The run covered the plan and the settle time, and the floor path
     # followed the planned one throughout (not just at the end): within
     # 1 cm, and on the diagonal, the planes being alike.
@@ -285,7 +286,7 @@ def test_config_from_yaml_builds_what_the_keywords_build(tmp_path):
         "x": [0.0, 0.01, 0.0, 0.0]}) for loop in (from_config,
                                                   from_keywords)]
     np.testing.assert_array_equal(runs[0].states["x"], runs[1].states["x"])
-    assert runs[0].metrics["peak_torque"] <= 20.0
+    assert runs[0].metrics["peak_torque_Nm"] <= 20.0
     bad = tmp_path / "bad.yaml"
     bad.write_text("break_loop: plant\n")
     with pytest.raises(ValueError, match="unknown break_loop 'plant'"):

@@ -441,7 +441,7 @@ def test_gains_yaml_round_trip(tmp_path):
 @pytest.mark.parametrize("kwargs, match", [
     (dict(balance_kp=-1.0), "balance_kp must be > 0"),
     (dict(track_ki=-0.1), "track_ki must be >= 0"),
-    (dict(compensation_limit=0.0), "compensation_limit must be > 0"),
+    (dict(compensation_limit_deg=0.0), "compensation_limit_deg must be > 0"),
     (dict(balance_kd=np.nan), "balance_kd must be finite"),
     (dict(lqr_q=(1.0, 2.0)), "lqr_q must be 5 numbers"),
 ])
@@ -498,7 +498,7 @@ def test_check_closed_loop_stable():
 
 def test_gains_yaml_holds_angles_in_degrees(tmp_path):
     path = tmp_path / "gains.yaml"
-    ControllerGains(compensation_limit=np.radians(3.0)).save_yaml(path)
+    ControllerGains(compensation_limit_deg=3.0).save_yaml(path)
     text = path.read_text()
     assert "compensation_limit_deg: 3.0" in text
     assert "compensation_limit:" not in text

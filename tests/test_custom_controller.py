@@ -35,7 +35,7 @@ def test_user_controller_balances_and_moves_one_metre(script):
     assert not metrics["fell"]
     assert metrics["controller"] == "custom"
     assert metrics["final_error_m"] < 0.005  # 5 mm, Coulomb friction on
-    assert abs(metrics["final_velocity"][0]) < 0.005
+    assert abs(metrics["final_velocity_m_per_s"][0]) < 0.005
     assert abs(metrics["final_lean_deg"][0]) < 0.1
     assert metrics["peak_lean_deg"] < 1.05 * np.degrees(PAPER_MAX_LEAN)
     # The plant received the user's torque K (x - x_p) at every logged

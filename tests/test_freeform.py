@@ -94,7 +94,7 @@ def test_free_form_in_closed_loop():
     m = simulate(build_loop(plan)).metrics
     assert not m["fell"]
     for i in range(2):
-        assert abs(m["final_position"][i] - 1.0) < 0.01
+        assert abs(m["final_position_m"][i] - 1.0) < 0.01
 
 
 def test_free_form_bad_input():

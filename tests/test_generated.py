@@ -80,10 +80,10 @@ def test_generated_run_equals_the_separate_one(plan_1m):
             for loop in (build_loop(plan_1m, path="separate"),
                          build_loop(plan_1m, path="generated"))]
     assert [m["generated"] for m in runs] == [False, True]
-    np.testing.assert_allclose(runs[1]["final_position"],
-                               runs[0]["final_position"], atol=1e-6)
-    assert runs[1]["peak_torque"] == pytest.approx(runs[0]["peak_torque"],
-                                                   rel=1e-6)
+    np.testing.assert_allclose(runs[1]["final_position_m"],
+                               runs[0]["final_position_m"], atol=1e-6)
+    assert runs[1]["peak_torque_Nm"] == pytest.approx(
+        runs[0]["peak_torque_Nm"], rel=1e-6)
 
 
 def test_plant_parameters_live_in_the_generated_loops_context(plan_1m):
@@ -93,22 +93,22 @@ def test_plant_parameters_live_in_the_generated_loops_context(plan_1m):
     separate = build_loop(plan_1m, path="separate")
     generated = build_loop(plan_1m, path="generated")
     runs = [simulate(loop, plant_parameters=heavy, t_final=4.0,
-                     simulator_config=SAME).metrics["final_position"]
+                     simulator_config=SAME).metrics["final_position_m"]
             for loop in (separate, generated)]
     np.testing.assert_allclose(runs[1], runs[0], atol=1e-6)
     nominal = simulate(generated, t_final=4.0, simulator_config=SAME)
-    assert abs(nominal.metrics["final_position"][0] - runs[1][0]) > 1e-4
+    assert abs(nominal.metrics["final_position_m"][0] - runs[1][0]) > 1e-4
 
 
 def test_pushes_on_both_planes_run_as_the_separate_loop(plan_3d):
     push = {"x": [1.0, 0.1, 5.0], "y": [1.5, 0.1, -5.0]}
     runs = [simulate(build_loop(plan_3d, path=path, push=push),
                      t_final=3.0, simulator_config=SAME
-                     ).metrics["final_position"]
+                     ).metrics["final_position_m"]
             for path in ("separate", "generated")]
     np.testing.assert_allclose(runs[1], runs[0], atol=1e-6)
     still = simulate(build_loop(plan_3d, path="generated"), t_final=3.0,
-                     simulator_config=SAME).metrics["final_position"]
+                     simulator_config=SAME).metrics["final_position_m"]
     assert np.max(np.abs(np.subtract(still, runs[1]))) > 1e-4
 
 
@@ -209,4 +209,4 @@ def test_a_sampled_controller_runs_on_the_separate_systems(plan_1m):
                       _sampled_lqr())
     assert not auto.generated
     m = simulate(auto, t_final=6.0).metrics
-    assert m["peak_torque"] > 1.0 and abs(m["final_position"][0]) > 0.1
+    assert m["peak_torque_Nm"] > 1.0 and abs(m["final_position_m"][0]) > 0.1

@@ -165,7 +165,7 @@ def test_traction_metrics():
     slip = np.array([[0.0, 0.0, 0.03], [0.0, 0.001, 0.04]])
     metrics = traction_metrics(force, slip, times=[0.0, 0.5, 1.0])
     assert metrics["peak_friction_demand"] == pytest.approx(0.2)
-    assert metrics["peak_slip_speed"] == pytest.approx(0.05)
+    assert metrics["peak_slip_speed_m_per_s"] == pytest.approx(0.05)
     assert metrics["slipped"] and metrics["slip_time_s"] == 0.0
     with pytest.raises(ValueError, match="expected contact_force"):
         traction_metrics(force[:2], slip)
@@ -195,9 +195,9 @@ def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
     spins (fast at its contact point, for over half a second) and 3 s
     later the robot is still leaning and over 0.1 m off."""
     metrics = _balance(floor_friction=0.5, torque_limit=None)
-    assert metrics["slipped"] and metrics["peak_slip_speed"] > 5.0
+    assert metrics["slipped"] and metrics["peak_slip_speed_m_per_s"] > 5.0
     assert metrics["slip_time_s"] > 0.5
-    assert abs(metrics["final_position"][0]) > 0.1
+    assert abs(metrics["final_position_m"][0]) > 0.1
     assert abs(metrics["final_lean_deg"][0]) > 1.0
     assert metrics["peak_friction_demand"] == pytest.approx(0.5, abs=0.03)
 
@@ -206,10 +206,10 @@ def test_a_torque_limit_keeps_the_2_deg_recovery_on_mu_half():
     """With the drive capped at 25 N m (below mu m g r = 28 N m at
     mu = 0.5) the same gains recover without spinning."""
     metrics = _balance(floor_friction=0.5, torque_limit=25.0)
-    assert not metrics["fell"] and metrics["peak_torque"] <= 25.0
+    assert not metrics["fell"] and metrics["peak_torque_Nm"] <= 25.0
     assert metrics["peak_friction_demand"] < 0.45
     assert not metrics["slipped"]
-    assert abs(metrics["final_position"][0]) < 0.05
+    assert abs(metrics["final_position_m"][0]) < 0.05
     assert abs(metrics["final_lean_deg"][0]) < 0.1
 
 
@@ -225,9 +225,9 @@ def test_a_diagonal_move_in_closed_loop_matches_the_planar_model():
                     settle_time=1.5, simulator_config=SimulatorConfig(
                         accuracy=1e-3, max_step_size=1e-3)).metrics
     planar = simulate(build_closed_loop(plan), settle_time=1.5)
-    np.testing.assert_allclose(full["final_position"],
-                               planar.metrics["final_position"], atol=5e-4)
-    np.testing.assert_allclose(full["final_position"], [0.3, 0.3],
+    np.testing.assert_allclose(full["final_position_m"],
+                               planar.metrics["final_position_m"], atol=5e-4)
+    np.testing.assert_allclose(full["final_position_m"], [0.3, 0.3],
                                atol=1e-2)
     assert full["peak_yaw_deg"] < 0.1 and not full["slipped"]
     predicted = np.max(planar_friction_demand(

@@ -232,5 +232,5 @@ def test_other_controllers_balance_the_3d_robot(controller):
     assert metrics["controller"] == controller
     assert not metrics["fell"] and not metrics["slipped"]
     assert max(abs(v) for v in metrics["final_lean_deg"]) < 0.03
-    assert max(abs(v) for v in metrics["final_position"]) < 3e-3
+    assert max(abs(v) for v in metrics["final_position_m"]) < 3e-3
     assert metrics["peak_friction_demand"] < 0.45

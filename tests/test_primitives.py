@@ -106,7 +106,7 @@ def test_hallway_with_a_corner_without_stopping(library):
         np.testing.assert_allclose(left, right, atol=1e-8)
     m = simulate(build_loop(plans)).metrics
     assert not m["fell"]
-    np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
+    np.testing.assert_allclose(m["final_position_m"], [3.0, 2.0], atol=0.01)
 
 
 def test_diagonal_leg_uses_the_rotated_primitive(library):
@@ -168,7 +168,7 @@ def test_through_primitives_pass_a_waypoint_without_stopping(library):
     m = simulate(build_loop(composed_plane_trajectories(path))
                  ).metrics
     assert not m["fell"]
-    np.testing.assert_allclose(m["final_position"], [3.0, 2.0], atol=0.01)
+    np.testing.assert_allclose(m["final_position_m"], [3.0, 2.0], atol=0.01)
     with pytest.raises(KeyError, match="no through primitives"):
         compose(lib, [(0.5, 0.0), (0.8, 0.0)], max_lean=1.0 * DEG,
                 through_speed=0.2)

@@ -32,8 +32,8 @@ def test_plant_parameters_per_context_equal_a_rebuilt_plant():
                            settle_time=2.0)
     rebuilt = simulate(build_closed_loop(plan, plant_parameters=heavy),
                        settle_time=2.0)
-    np.testing.assert_allclose(per_context.metrics["final_position"],
-                               rebuilt.metrics["final_position"], rtol=0,
+    np.testing.assert_allclose(per_context.metrics["final_position_m"],
+                               rebuilt.metrics["final_position_m"], rtol=0,
                                atol=1e-6)  # m
     np.testing.assert_allclose(per_context.states["x"][:, -1],
                                rebuilt.states["x"][:, -1], rtol=0,
@@ -79,14 +79,14 @@ def test_sample_and_hold_beyond_the_delay_margin_fails():
                         simulator_config=SimulatorConfig(accuracy=1e-4))
     fast = run(0.005, None).metrics
     slow = run(0.04, None).metrics
-    assert not fast["fell"] and abs(fast["final_position"][0] - 0.3) < 0.01
+    assert not fast["fell"] and abs(fast["final_position_m"][0] - 0.3) < 0.01
     assert slow["fell"]
     limited = run(0.04, 25.0)
     lean = limited.states["x"][1]
     late = limited.times["x"] > limited.times["x"][-1] - 4.0
     assert not limited.metrics["fell"]
     assert np.degrees(np.ptp(lean[late])) > 1.0
-    assert limited.metrics["peak_torque"] == pytest.approx(25.0)
+    assert limited.metrics["peak_torque_Nm"] == pytest.approx(25.0)
 
 
 def test_montecarlo_is_reproducible_and_worker_independent():

@@ -54,5 +54,5 @@ def test_cli_runs_a_scenario_file(tmp_path, capsys):
     assert main(["simulate", "--scenario", f"{filename}:short",
                  "--json"]) == 0
     metrics = json.loads(capsys.readouterr().out)
-    assert metrics["target_position"] == [0.3, 0.0]
+    assert metrics["target_m"] == [0.3, 0.0]
     assert metrics["goal_error_m"] < 0.01

@@ -171,4 +171,4 @@ def test_closed_loop_with_sensor_noise_keeps_balance(one_metre_plan):
         seed=1, simulator_config=SimulatorConfig(accuracy=1e-3),
         initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
     assert not result.metrics["fell"]
-    assert abs(result.metrics["final_position"][0] - 1.0) < 0.01
+    assert abs(result.metrics["final_position_m"][0] - 1.0) < 0.01

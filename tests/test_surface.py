@@ -1,13 +1,23 @@
 """One surface for every command: progress on stderr (a bar on a
-terminal, plain periodic lines elsewhere, nothing when quiet)."""
+terminal, plain periodic lines elsewhere, nothing when quiet); the same
+run options for simulate and montecarlo; a run's config given back
+reproduces it; units in every key; gains refused by the library as by
+the CLI."""
 
+import inspect
 import io
+import json
 import time
 
+import numpy as np
 import pytest
+import yaml
 
-from ballbot_drake import progress
+from ballbot_drake import build_closed_loop, progress, simulate
+from ballbot_drake.analysis import montecarlo
 from ballbot_drake.cli import main
+from ballbot_drake.control import ControllerGains, UnstableGainsError
+from ballbot_drake.simulation import Scenario
 
 
 class _Stream(io.StringIO):
@@ -79,3 +89,114 @@ def test_plan_command_progress_off_a_terminal(capsys, monkeypatch, quiet):
     assert code == 0
     assert ("planning (snopt): " in err) != quiet
     assert "\r" not in err
+
+
+#: A short simulate run: a fraction of a second.
+SHORT = ["--x", "0.3", "--settle", "2", "--fast"]
+
+
+def _json_run(capsys, *argv):
+    code = main(list(argv))
+    return code, json.loads(capsys.readouterr().out)
+
+
+def _without_wall_time(metrics):
+    return {k: v for k, v in metrics.items()
+            if k not in ("wall_time_s", "files")}
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+def test_config_given_back_reproduces_the_run_to_the_bit(
+        tmp_path, capsys, suffix):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("compensation_limit_deg: 1.5\ntrack_kp: 0.025\n")
+    code, first = _json_run(capsys, "simulate", *SHORT, "--gains",
+                            str(gains), "--initial-lean-deg", "0.5", "--json")
+    assert code == 0
+    assert first["config"]["gains"]["compensation_limit_deg"] == \
+        pytest.approx(1.5, rel=1e-15)
+    config = tmp_path / f"config{suffix}"
+    text = json.dumps(first) if suffix == ".json" else \
+        yaml.safe_dump(first["config"])
+    config.write_text(text)
+    gains.unlink()  # the config holds the gains' values
+    code, again = _json_run(capsys, "simulate", "--config", str(config),
+                            "--json")
+    assert code == 0
+    assert _without_wall_time(again) == _without_wall_time(first)
+    _, changed = _json_run(capsys, "simulate", "--config", str(config),
+                           "--settle", "1", "--json")
+    assert changed["config"]["settle_s"] == 1.0
+    assert changed["sim_time_s"] < first["sim_time_s"]
+
+
+def test_a_bad_config_is_refused_naming_the_key(tmp_path, capsys):
+    config = tmp_path / "c.json"
+    config.write_text(json.dumps({"target_x": 0.3, "gain": 1}))
+    assert main(["simulate", "--config", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert "--config" in err and "'gain'" in err
+
+
+def test_montecarlo_takes_simulate_options(tmp_path, capsys):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("track_kp: 0.025\n")
+    code, summary = _json_run(
+        capsys, "montecarlo", "--samples", "1", "--x", "0.3", "--settle",
+        "2", "--no-sensor-noise", "--gains", str(gains), "--controller",
+        "pid", "--json")
+    assert code == 0 and summary["target_m"] == [0.3, 0.0]
+    assert summary["config"]["gains"]["track_kp"] == 0.025
+    assert summary["config"]["gains_file"] == str(gains)
+    gains.write_text("balance_kp: 10.0\n")
+    assert main(["montecarlo", "--samples", "1", "--gains", str(gains)]) == 2
+    err = capsys.readouterr().err
+    assert "do not stabilize" in err and "--allow-unstable" in err
+
+
+def test_montecarlo_library_and_cli_default_to_one_move():
+    parameters = inspect.signature(montecarlo).parameters
+    assert parameters["target"].default is None  # the scenario's
+    assert Scenario().target == (1.0, 0.0)
+
+
+def test_the_library_refuses_unstable_gains_unless_allowed():
+    gains = ControllerGains(balance_kp=10.0)
+    with pytest.raises(UnstableGainsError,
+                       match=r"balance_kp = 10, .*do not stabilize.*"
+                       r"eigenvalue 1\.0"):
+        build_closed_loop(gains=gains)
+    loop = build_closed_loop(gains=gains, allow_unstable=True)
+    result = simulate(loop, t_final=20.0, initial_states={
+        "x": [0.0, np.radians(1.0), 0.0, 0.0]})
+    lean = np.abs(result.states["x"][1])
+    assert result.metrics["fell"] or np.max(lean) > 5 * lean[0]
+
+
+def test_json_keys_with_units_carry_them(capsys):
+    code, plan = _json_run(capsys, "plan", "--x", "0.3", "--json")
+    assert {"target_m", "peak_torque_Nm", "peak_lean_deg", "tf_s",
+            "a1_deg"} <= set(plan)
+    code, run = _json_run(capsys, "simulate", *SHORT, "--json")
+    assert {"target_m", "peak_torque_Nm", "peak_lean_deg", "goal_error_m",
+            "final_position_m", "final_velocity_m_per_s"} <= set(run)
+    assert not {"peak_torque", "target_position", "final_position"} & set(
+        run)
+    assert run["config"]["gains"]["compensation_limit_deg"] == \
+        pytest.approx(2.0)
+
+
+def test_decisions_hold_radians_and_print_degrees():
+    from ballbot_drake.planning import plan_static_move_3d
+    plan = plan_static_move_3d(target=(0.3, 0.3))
+    assert {"a1_rad", "a2_rad", "direction_rad"} == set(plan.decision)
+    assert plan.to_dict()["direction_deg"] == pytest.approx(45.0)
+    assert plan.to_dict()["a1_deg"] == pytest.approx(
+        np.degrees(plan.decision["a1_rad"]))
+
+
+def test_floor_position_is_named():
+    result = simulate(build_closed_loop(), t_final=0.5)
+    motion = result.floor_position("x")
+    assert motion.position.shape == motion.velocity.shape == \
+        result.times["x"].shape

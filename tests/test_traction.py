@@ -49,7 +49,7 @@ def test_the_default_planar_recovery_keeps_the_torque_and_the_demand():
     assert np.max(torque) <= 25.0
     assert np.max(torque) == pytest.approx(25.0)  # the limit acted
     assert 0.40 < np.max(demand) <= 0.5
-    assert abs(result.metrics["final_position"][0]) < 0.01
+    assert abs(result.metrics["final_position_m"][0]) < 0.01
     assert abs(result.metrics["final_lean_deg"][0]) < 0.1
 
 
@@ -57,7 +57,7 @@ def test_the_unlimited_drive_needs_four_times_a_rubber_balls_friction():
     """torque_limit None, the paper's unlimited drive: Kp x 2 deg =
     288 N m and a friction demand of 4.36."""
     result, demand = _planar_recovery(torque_limit=None)
-    assert result.metrics["peak_torque"] == pytest.approx(288.17, abs=0.01)
+    assert result.metrics["peak_torque_Nm"] == pytest.approx(288.17, abs=0.01)
     assert np.max(demand) == pytest.approx(4.362, abs=1e-3)
 
 
@@ -69,12 +69,12 @@ def test_the_default_3d_recovery_holds_on_half_friction():
     metrics = simulate(loop, t_final=3.0,
                        simulator_config=SimulatorConfig(accuracy=1e-3),
                        initial_states=TWO_DEG).metrics
-    assert not metrics["fell"] and metrics["peak_torque"] <= 25.0
+    assert not metrics["fell"] and metrics["peak_torque_Nm"] <= 25.0
     assert metrics["peak_friction_demand"] <= 0.5
     assert metrics["peak_friction_demand"] == pytest.approx(0.424,
                                                             abs=0.01)
     assert not metrics["slipped"]
-    assert abs(metrics["final_position"][0]) < 0.05
+    assert abs(metrics["final_position_m"][0]) < 0.05
     assert abs(metrics["final_lean_deg"][0]) < 0.1
 
 

@@ -119,7 +119,7 @@ def test_floor_path_shows_plan_and_final_error():
     fig = plot_floor_path(result, plan.plane)
     labels = [line.get_label() for line in fig.axes[0].lines]
     assert "planned" in labels and "actual" in labels
-    error_mm = 1e3 * abs(metrics["final_position"][0] - 1.0)
+    error_mm = 1e3 * abs(metrics["final_position_m"][0] - 1.0)
     assert any(f"{error_mm:.1f} mm from the goal" in label
                for label in labels), labels
 
@@ -132,7 +132,7 @@ def test_floor_path_of_a_fall_measures_to_the_goal():
     assert metrics["fell"]
     fig = plot_floor_path(result, plan.plane)
     labels = [line.get_label() for line in fig.axes[0].lines]
-    error_mm = 1e3 * abs(metrics["final_position"][0] - 1.0)
+    error_mm = 1e3 * abs(metrics["final_position_m"][0] - 1.0)
     assert error_mm > 100
     assert any(f"{error_mm:.1f} mm from the goal (fell at t = "
                f"{metrics['fell_at_s']:.2f} s)" in label

@@ -42,6 +42,6 @@ def compare(distance, max_lean, *, parameters=None, closed_loop=True,
                              integration_scheme="runge_kutta3",
                              accuracy=1e-3)).metrics
             row[f"{name}_final_error_m"] = float(abs(
-                m["final_position"][0] - distance))
+                m["final_position_m"][0] - distance))
             row[f"{name}_fell"] = m["fell"]
     return row

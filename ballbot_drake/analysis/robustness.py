@@ -37,8 +37,8 @@ def mismatch_study(*, fractions=(-0.2, 0.2), fields=MISMATCH_FIELDS,
             for name, loop in loops.items():
                 m = simulate(loop, plant_parameters=plant).metrics
                 goal = targets[name]
-                error = float(np.hypot(m["final_position"][0] - goal[0],
-                                       m["final_position"][1] - goal[1]))
+                error = float(np.hypot(m["final_position_m"][0] - goal[0],
+                                       m["final_position_m"][1] - goal[1]))
                 rows.append((field, fraction, name, error, m["fell"],
                              m["peak_lean_deg"]))
     return rows

@@ -44,7 +44,8 @@ def goal_verdict(metrics, target, goal_tolerance=GOAL_TOLERANCE,
                  speed_tolerance=SPEED_TOLERANCE):
     """{"reached_goal", "goal_error_m", "final_speed_m_per_s"} of a
     run's metrics against ``target`` (m)."""
-    position, velocity = metrics["final_position"], metrics["final_velocity"]
+    position = metrics["final_position_m"]
+    velocity = metrics["final_velocity_m_per_s"]
     error = float(math.hypot(position[0] - target[0],
                              position[1] - target[1]))
     speed = float(math.hypot(*velocity))

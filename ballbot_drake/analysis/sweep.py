@@ -65,7 +65,7 @@ def _point(values, gains, plant):
     changes = {k: v for k, v in values.items() if k in GAIN_NAMES}
     if changes:
         fields = {**gains.to_yaml_fields(), **changes}
-        gains = ControllerGains(**ControllerGains.from_yaml_fields(fields))
+        gains = ControllerGains(**fields)
     robot = {k: v for k, v in values.items() if k in PARAMETER_NAMES}
     return gains, plant.replace(**robot) if robot else plant
 
@@ -135,9 +135,7 @@ def sweep(vary, *, scenario=None, gains=None, parameters=None,
         if isinstance(result, Failed):
             rows[index]["error"] = result.reason
             continue
-        rows[index].update({key: result[key] for key in ROW_METRICS
-                            if key != "peak_torque_Nm"},
-                           peak_torque_Nm=result["peak_torque"])
+        rows[index].update({key: result[key] for key in ROW_METRICS})
     return rows
 
 

@@ -134,7 +134,7 @@ def _outer_gains(p, inner, pole):
     return np.linalg.solve(M, -np.array([at(p0, d) for d in range(3)]))
 
 
-def _fit_poles(p, x0, poles, compensation_limit):
+def _fit_poles(p, x0, poles, compensation_limit_deg):
     """Least squares on the log-gains log(k / x0) matching the six-state
     characteristic polynomial to prod(s + pole), coefficient by
     coefficient relative to the target's; the fitted ControllerGains."""
@@ -146,7 +146,7 @@ def _fit_poles(p, x0, poles, compensation_limit):
         return ControllerGains(
             balance_kp=k[0], balance_ki=k[1], balance_kd=k[2],
             track_kp=k[3], track_ki=k[4], track_kd=k[5],
-            compensation_limit=compensation_limit)
+            compensation_limit_deg=compensation_limit_deg)
 
     def residual(x):
         c = np.poly(pid_closed_loop_matrix(make(x), p)).real
@@ -159,7 +159,7 @@ def _fit_poles(p, x0, poles, compensation_limit):
 
 def design_gains(parameters=None, *, balance_poles=DEFAULT_BALANCE_POLES,
                  track_poles=DEFAULT_TRACK_POLES,
-                 compensation_limit=np.radians(2.0)):
+                 compensation_limit_deg=2.0):
     """PID gains for the paper's cascade from the upright linearization
     (viscous friction D_v; the Coulomb torque is a bias that the
     integrators remove), by pole placement.
@@ -196,7 +196,7 @@ def design_gains(parameters=None, *, balance_poles=DEFAULT_BALANCE_POLES,
     if np.any(x0 <= 0):
         raise ValueError(f"the starting design has a non-positive gain: "
                          f"{x0!r}")
-    gains = _fit_poles(p, x0, poles, compensation_limit)
+    gains = _fit_poles(p, x0, poles, compensation_limit_deg)
     if np.max(np.linalg.eigvals(pid_closed_loop_matrix(gains, p)).real) \
             >= 0:
         raise ValueError(f"no stabilizing PID gains near the poles "

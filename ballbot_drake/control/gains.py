@@ -1,6 +1,8 @@
 """The controllers' gains in one dataclass, and their YAML file.
 
-Units: angles rad, rates rad/s, torques N m (each field says its own).
+Units: gains in rad, rad/s and N m (each field says its own); the one
+angle, compensation_limit_deg, in degrees as in the YAML file (its
+radians: the compensation_limit property).
 """
 
 import dataclasses
@@ -21,8 +23,9 @@ class ControllerGains:
     Balancing PID on phi (Kp N m/rad, Ki N m/(rad s), Kd N m s/rad), in the
     sign convention tau = Kp (phi - phi_d) + ...; tracking PID on theta
     (Kp_t rad/rad, Ki_t rad/(rad s), Kd_t rad s/rad) with output saturation
-    compensation_limit (rad); LQR weights (diagonal Q on [theta, phi,
-    thetadot, phidot, int(theta_p - theta)], scalar R).
+    compensation_limit_deg (deg; compensation_limit in rad); LQR weights
+    (diagonal Q on [theta, phi, thetadot, phidot, int(theta_p - theta)],
+    scalar R).
 
     The defaults are design_gains(BallbotParameters()) with the default
     poles, rounded to six digits (see design_gains; tests check they
@@ -41,7 +44,7 @@ class ControllerGains:
     track_kp: float = 0.0228911
     track_ki: float = 0.00903725
     track_kd: float = 0.0194287
-    compensation_limit: float = float(np.radians(2.0))
+    compensation_limit_deg: float = 2.0
     lqr_q: tuple = (1000.0, 1000.0, 1.0, 10.0, 10.0)
     lqr_r: float = 1e-2
 
@@ -57,22 +60,15 @@ class ControllerGains:
                     f"ControllerGains.{field.name}",
                     getattr(self, field.name)))
 
-    def to_yaml_fields(self):
-        """The YAML file's fields: as the dataclass's, but angles in
-        degrees with a _deg suffix (compensation_limit_deg)."""
-        fields = {**dataclasses.asdict(self), "lqr_q": list(self.lqr_q)}
-        fields["compensation_limit_deg"] = float(np.degrees(
-            fields.pop("compensation_limit")))
-        return fields
+    @property
+    def compensation_limit(self):
+        """The tracking loop's output saturation, rad."""
+        return float(np.radians(self.compensation_limit_deg))
 
-    @staticmethod
-    def from_yaml_fields(fields):
-        """The dataclass's fields of a YAML mapping (degrees to rad)."""
-        fields = dict(fields)
-        if "compensation_limit_deg" in fields:
-            fields["compensation_limit"] = float(np.radians(
-                fields.pop("compensation_limit_deg")))
-        return fields
+    def to_yaml_fields(self):
+        """The YAML file's (and the JSON config's) fields: the
+        dataclass's, lqr_q a list."""
+        return {**dataclasses.asdict(self), "lqr_q": list(self.lqr_q)}
 
     def save_yaml(self, filename):
         """Writes these gains to the YAML file filename (every field;
@@ -88,7 +84,7 @@ class ControllerGains:
         loaded = strict_yaml_load(_GainsYaml, filename=filename, data=data,
                                   what="cannot read ControllerGains")
         try:
-            return cls(**cls.from_yaml_fields(dataclasses.asdict(loaded)))
+            return cls(**dataclasses.asdict(loaded))
         except ValueError as e:
             raise ValueError(f"{source}: {e}") from e
 
@@ -103,8 +99,7 @@ class _GainsYaml:
     track_kp: float = ControllerGains.track_kp
     track_ki: float = ControllerGains.track_ki
     track_kd: float = ControllerGains.track_kd
-    compensation_limit_deg: float = float(np.degrees(
-        ControllerGains.compensation_limit))
+    compensation_limit_deg: float = ControllerGains.compensation_limit_deg
     lqr_q: list[float] = dataclasses.field(
         default_factory=lambda: list(ControllerGains.lqr_q))
     lqr_r: float = ControllerGains.lqr_r

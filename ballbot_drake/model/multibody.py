@@ -322,8 +322,8 @@ class BallbotMultibody(Diagram):
         position = floor["position"]
         yaw = np.degrees(floor["yaw"][0])
         metrics = {
-            "final_position": position[:2, -1].tolist(),
-            "final_velocity": position[2:, -1].tolist(),
+            "final_position_m": position[:2, -1].tolist(),
+            "final_velocity_m_per_s": position[2:, -1].tolist(),
             "final_yaw_deg": float(yaw[-1]),
             "peak_yaw_deg": float(np.max(np.abs(yaw))),
             "floor_friction": self._multibody.floor_friction,

@@ -257,7 +257,7 @@ def traction_metrics(contact_force, slip_velocity, times=None, *,
 
     - peak_friction_demand: max |tangential| / normal force over the
       samples in contact (the floor friction coefficient the run needs);
-    - peak_slip_speed (m/s), slipped (peak above slip_threshold) and,
+    - peak_slip_speed_m_per_s, slipped (peak above slip_threshold) and,
       with ``times``, slip_time_s, the time spent above it.
     """
     force = np.asarray(contact_force, dtype=float)
@@ -272,7 +272,7 @@ def traction_metrics(contact_force, slip_velocity, times=None, *,
     speed = np.hypot(slip[0], slip[1])
     metrics = {
         "peak_friction_demand": float(np.max(demand, initial=0.0)),
-        "peak_slip_speed": float(np.max(speed, initial=0.0)),
+        "peak_slip_speed_m_per_s": float(np.max(speed, initial=0.0)),
         "slipped": bool(np.any(speed > slip_threshold))}
     if times is not None:
         dt = np.diff(np.asarray(times, dtype=float), append=times[-1])

@@ -66,9 +66,9 @@ RANGES = {
                           ("track_kp", "rad/rad"),
                           ("track_ki", "rad/(rad s)"),
                           ("track_kd", "rad s/rad"), ("lqr_q", ""))},
-    "ControllerGains.compensation_limit": Range(
-        0.0, math.pi / 2, "rad", "the tracking loop's lean command; past "
-        "pi/2 the robot lies on the floor", low_open=True, high_open=True),
+    "ControllerGains.compensation_limit_deg": Range(
+        0.0, 90.0, "deg", "the tracking loop's lean command; past 90 deg "
+        "the robot lies on the floor", low_open=True, high_open=True),
     # MultibodyParameters (the 3D robot).
     "MultibodyParameters.body_yaw_inertia": Range(
         1e-4, 1e4, "kg m^2", _ROBOT),

@@ -38,8 +38,8 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar"):
     metrics = dict(result.metrics)
     metrics.update(plan.to_dict())
     metrics.update({
-        "start": plan.route.waypoints[0].tolist(),
-        "goal": goal.tolist(),
+        "start_m": plan.route.waypoints[0].tolist(),
+        "goal_m": goal.tolist(),
         "min_wall_clearance_m": float(np.min(
             free_map.wall_clearance(path))),
         "goal_error_m": error,

@@ -104,9 +104,7 @@ class Scenario(ClosedLoopConfig):
     def controller_gains(self):
         """The default gains with this scenario's changes (ControllerGains
         fields; angles in degrees with a _deg suffix, as in gains.yaml)."""
-        return dataclasses.replace(ControllerGains(),
-                                   **ControllerGains.from_yaml_fields(
-                                       self.gains))
+        return dataclasses.replace(ControllerGains(), **self.gains)
 
     def describe(self):
         """One line: the move, the controller, the plan and the changes."""
@@ -188,7 +186,7 @@ def run_plan(plan, target, *, config=None, gains=None, parameters=None,
     ``parameters``, the robot ``plant_parameters``, default the same)
     for the plan and ``settle`` s more, built on ``path`` (one of PATHS;
     build_loop; ``allow_unstable``: build_closed_loop's).  The metrics
-    add target_position, ``details`` (a dict) and final_error_m (m, to
+    add target_m, ``details`` (a dict) and final_error_m (m, to
     the target).  Returns (metrics, SimulationResult, plan)."""
     p = parameters or BallbotParameters()
     loop = build_loop(plan, path=path, config=config or ClosedLoopConfig(),
@@ -196,11 +194,11 @@ def run_plan(plan, target, *, config=None, gains=None, parameters=None,
                       controller_parameters=p, allow_unstable=allow_unstable)
     result = simulate(loop, settle_time=settle, **simulate_options)
     metrics = dict(result.metrics)
-    metrics["target_position"] = list(target)
+    metrics["target_m"] = list(target)
     metrics.update(details or {})
     metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - target[0],
-        metrics["final_position"][1] - target[1]))
+        metrics["final_position_m"][0] - target[0],
+        metrics["final_position_m"][1] - target[1]))
     return metrics, result, plan
 
 

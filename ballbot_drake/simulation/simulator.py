@@ -107,10 +107,11 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         max_steps, max_wall_s: the run's budget (RuntimeError past it).
         progress: called as progress(simulated time, t_final) (s) after
             every integrator step (ballbot_drake.progress).
-    Returns a SimulationResult whose metrics hold final_position ([x, y]
-    m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
+    Returns a SimulationResult whose metrics hold final_position_m ([x,
+    y]), final_velocity_m_per_s, final_lean_deg ([pitch plane x, roll
+    plane y]),
     peak_lean_deg (the body's tilt from vertical, both planes),
-    peak_plane_lean_deg ([x, y] per plane), peak_torque (N m),
+    peak_plane_lean_deg ([x, y] per plane), peak_torque_Nm,
     peak_compensation_deg, fell, sim_time_s, wall_time_s,
     integrator_steps, and the lateral planes' final errors against the
     plan.  The peaks are of the samples, and max_sample_interval_s (the
@@ -339,12 +340,12 @@ def _metrics(result, closed_loop, fell, wall, sim_time, steps):
         tracking_error[i] = float(np.max(np.abs(
             result.r * (theta_plan - x[0]))))
     return {
-        "final_position": final_position,
-        "final_velocity": final_velocity,
+        "final_position_m": final_position,
+        "final_velocity_m_per_s": final_velocity,
         "final_lean_deg": final_lean,
         "peak_lean_deg": _peak_tilt_deg(result.states, plane_lean),
         "peak_plane_lean_deg": plane_lean,
-        "peak_torque": peak_torque,
+        "peak_torque_Nm": peak_torque,
         "peak_compensation_deg": peak_comp,
         "fell": bool(fell["value"]),
         "fell_at_s": fell["time"],
