@@ -11,7 +11,7 @@ BallbotPlant3D:
   The ball sits on a QuaternionFloatingJoint in the body frame, its
   translation held at zero by a ball constraint (a BallRpyJoint or three
   revolutes for the ball would be singular once it has rolled pi/2; 1 m is
-  9.45 rad).  The ball touches a floor (a HalfSpace) through point contact
+  9.45 rad).  The ball touches a floor (a box's top face) through point contact
   with Coulomb friction mu, solved by Drake's discrete SAP solver
   ("lagged" approximation); it may slip, spin and yaw.  The drive torque
   acts about the body's x and y axes, [-tau_y, tau_x, 0] on the ball with
@@ -49,7 +49,7 @@ import math
 import numpy as np
 
 from pydrake.geometry import (
-    AddContactMaterial, Box, Cylinder, HalfSpace, ProximityProperties,
+    AddContactMaterial, Box, Cylinder, ProximityProperties,
     Sphere)
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
@@ -119,10 +119,15 @@ class MultibodyParameters:
         return dataclasses.replace(self, **changes)
 
 
+#: The collision floor's edge (m): a cube whose top face is the floor,
+#: wider than any move.
+FLOOR_SIZE_M = 1000.0
+
+
 def register_geometry(plant, ball, body, p, mp, contact):
     """The ball sphere (with three bands so its rolling shows), the body
     cylinder and, for the contact variant, the floor's collision
-    half-space with the contact material; visual floor always."""
+    box with the contact material; visual floor always."""
     plant.RegisterVisualGeometry(ball, RigidTransform(), Sphere(p.r),
                                  "ball", [0.8, 0.2, 0.1, 1.0])
     for k, rpy in enumerate(([0, 0, 0], [math.pi / 2, 0, 0],
@@ -145,8 +150,12 @@ def register_geometry(plant, ball, body, p, mp, contact):
                                        mp.floor_friction), properties)
     plant.RegisterCollisionGeometry(ball, RigidTransform(), Sphere(p.r),
                                     "ball", properties)
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(),
-                                    HalfSpace(), "floor", properties)
+    # The floor: a box whose top face is z = 0 (a HalfSpace would do, but
+    # Drake's deformable-contact engine warns that it cannot represent
+    # one, although this plant has no deformable bodies).
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), RigidTransform([0, 0, -FLOOR_SIZE_M / 2]),
+        Box(FLOOR_SIZE_M, FLOOR_SIZE_M, FLOOR_SIZE_M), "floor", properties)
 
 
 def _add_floor_visual(plant):

@@ -6,7 +6,7 @@ from ballbot_drake.views.plotting import pyplot
 PANELS = (("goal_error_m", "goal error [mm]", 1e3),
           ("peak_lean_deg", "peak lean [deg]", 1.0),
           ("peak_torque_Nm", "peak torque [N m]", 1.0),
-          ("settle_time_s", "settle time [s]", 1.0))
+          ("settle_time_s", "lean settled (last |phi| > 0.1 deg) [s]", 1.0))
 
 
 def plot_sweep(rows, names, title):
