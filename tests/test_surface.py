@@ -31,20 +31,20 @@ class _Stream(io.StringIO):
 
 def test_status_prints_periodic_plain_lines_off_a_terminal():
     stream = _Stream(False)
-    with progress.status("planning", stream=stream, period_s=0.05):
-        time.sleep(0.3)
+    with progress.status("planning", stream=stream, period_s=0.04):
+        time.sleep(0.2)
     lines = stream.getvalue().splitlines()
     assert len(lines) >= 3 and set(lines) == {"planning: 00:00 elapsed"}
     assert "\r" not in stream.getvalue()
     length = len(stream.getvalue())
-    time.sleep(0.15)
+    time.sleep(0.1)
     assert len(stream.getvalue()) == length  # the thread has stopped
 
 
 def test_status_on_a_terminal_is_one_redrawn_line():
     stream = _Stream(True)
     with progress.status("planning", stream=stream):
-        time.sleep(0.6)
+        time.sleep(0.05)
     assert "\rplanning: 00:00 elapsed" in stream.getvalue()
     assert "\n" not in stream.getvalue()
 
@@ -105,9 +105,7 @@ def _without_wall_time(metrics):
             if k not in ("wall_time_s", "files")}
 
 
-@pytest.mark.parametrize("suffix", [".json", ".yaml"])
-def test_config_given_back_reproduces_the_run_to_the_bit(
-        tmp_path, capsys, suffix):
+def test_config_given_back_reproduces_the_run_to_the_bit(tmp_path, capsys):
     gains = tmp_path / "gains.yaml"
     gains.write_text("compensation_limit_deg: 1.5\ntrack_kp: 0.025\n")
     code, first = _json_run(capsys, "simulate", *SHORT, "--gains",
@@ -115,15 +113,15 @@ def test_config_given_back_reproduces_the_run_to_the_bit(
     assert code == 0
     assert first["config"]["gains"]["compensation_limit_deg"] == \
         pytest.approx(1.5, rel=1e-15)
-    config = tmp_path / f"config{suffix}"
-    text = json.dumps(first) if suffix == ".json" else \
-        yaml.safe_dump(first["config"])
-    config.write_text(text)
+    whole, config = tmp_path / "run.json", tmp_path / "config.yaml"
+    whole.write_text(json.dumps(first))
+    config.write_text(yaml.safe_dump(first["config"]))
     gains.unlink()  # the config holds the gains' values
-    code, again = _json_run(capsys, "simulate", "--config", str(config),
-                            "--json")
-    assert code == 0
-    assert _without_wall_time(again) == _without_wall_time(first)
+    for given in (whole, config):
+        code, again = _json_run(capsys, "simulate", "--config", str(given),
+                                "--json")
+        assert code == 0
+        assert _without_wall_time(again) == _without_wall_time(first)
     _, changed = _json_run(capsys, "simulate", "--config", str(config),
                            "--settle", "1", "--json")
     assert changed["config"]["settle_s"] == 1.0

@@ -16,7 +16,7 @@ import numpy as np
 from ballbot_drake.model import BallbotParameters, read_json_lines
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.analysis.sample_runner import (
-    Study, prepare, run_sample)
+    GOAL_TOLERANCE, Study, prepare, run_sample)
 from ballbot_drake.simulation import Scenario
 
 
@@ -38,7 +38,7 @@ class MonteCarloSpec:
     lean_sigma_deg: float = 0.5
     sigma_theta: float = 1e-3
     sigma_phi_deg: float = 0.005
-    success_radius_m: float = 0.02
+    success_radius_m: float = GOAL_TOLERANCE
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
     #: The loop's path (simulation.build_loop): "generated" or "separate"
