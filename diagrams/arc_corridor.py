@@ -13,6 +13,7 @@ import json
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.planning import CorridorLimits, plan_arc_corridor
 from ballbot_drake.simulation import executed_path, run_arc, run_arc_corridor
 from ballbot_drake.views import plot_arc_comparison, save_figure
@@ -48,9 +49,10 @@ def main(argv=None):
             np.linalg.norm(planned - [1.0, 0.0], axis=1) - 1.0))),
         "executed_max_circle_deviation_m": float(np.max(np.abs(
             np.linalg.norm(paper_path - [1.0, 0.0], axis=1) - 1.0)))}
-    plan = plan_arc_corridor(half_width=args.half_width,
-                             limits=CorridorLimits(max_lean=lean))
-    metrics, result = run_arc_corridor(plan)
+    with progress.status("planning the corridor arc and running it"):
+        plan = plan_arc_corridor(half_width=args.half_width,
+                                 limits=CorridorLimits(max_lean=lean))
+        metrics, result = run_arc_corridor(plan)
     keys = ("move_time_s", "planned_max_circle_deviation_m",
             "executed_max_circle_deviation_m", "final_error_m",
             "planning_time_s")

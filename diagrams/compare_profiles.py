@@ -11,6 +11,7 @@ docs/profile_move_time.png, shown in docs/fast_motion.md)."""
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.views import pyplot, save_figure
 from ballbot_drake.analysis import compare
 
@@ -26,8 +27,13 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     out = out_dir(args.out)
-    rows = [compare(d, np.radians(lean)) for d in (0.5, 1.0, 2.0, 4.0)
-            for lean in (0.5, 1.0, 2.0, 5.0)]
+    cases = [(d, lean) for d in (0.5, 1.0, 2.0, 4.0)
+             for lean in (0.5, 1.0, 2.0, 5.0)]
+    rows = []
+    with progress.bar(len(cases), "moves planned and run") as bar:
+        for d, lean in cases:
+            rows.append(compare(d, np.radians(lean)))
+            bar.update(1)
     print("| distance [m] | lean limit [deg] | sech tf [s] | free tf [s] | "
           "sech / free | peak lean sech, free [deg] | peak torque sech, "
           "free [N m] | final error sech, free [mm] |")
