@@ -198,3 +198,10 @@ def test_floor_position_is_named():
     motion = result.floor_position("x")
     assert motion.position.shape == motion.velocity.shape == \
         result.times["x"].shape
+
+
+def test_montecarlo_refuses_the_multibody_plant(capsys):
+    assert main(["montecarlo", "--samples", "1", "--plant",
+                 "multibody"]) == 2
+    assert "multibody plant is built for its parameters" in \
+        capsys.readouterr().err

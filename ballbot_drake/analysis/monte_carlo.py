@@ -107,6 +107,11 @@ def montecarlo(*, samples, seed=0, workers=1, target=None, spec=None,
                               connect_timeout, force_workers)
     spec = spec or MonteCarloSpec()
     scenario = scenario or Scenario()
+    if scenario.plant == "multibody":
+        raise ValueError("montecarlo writes each sample's plant parameters "
+                         "into one built loop; the multibody plant is "
+                         "built for its parameters (use plant 'planar' or "
+                         "'stick_slip')")
     if target is not None:
         scenario = dataclasses.replace(scenario, target_x=float(target[0]),
                                        target_y=float(target[1]))
