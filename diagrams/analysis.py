@@ -98,13 +98,18 @@ def region_of_attraction(summary, figures, torque_limit, grid, samples):
                                                      / S[1, 1])))}
 
 
+def plant_summary():
+    """The upright plant's eigenvalues ([re, im], 1/s) and whether it is
+    controllable."""
+    plant = plant_linearization()
+    return {"plant_eigenvalues_per_s": [[float(e.real), float(e.imag)]
+                                        for e in plant["eigenvalues"]],
+            "plant_controllable": plant["controllable"]}
+
+
 def analyse(*, torque_limit=50.0, grid=15, samples=20000):
     """Returns the JSON-ready analysis summary and the figures."""
-    summary, figures = {}, {}
-    plant = plant_linearization()
-    summary["plant_eigenvalues_per_s"] = [
-        [float(e.real), float(e.imag)] for e in plant["eigenvalues"]]
-    summary["plant_controllable"] = plant["controllable"]
+    summary, figures = plant_summary(), {}
     with progress.status("loop margins"):
         loop_margins(summary, figures)
     with progress.status("stick-slip cycles (50 s balancing runs)"):

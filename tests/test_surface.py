@@ -4,10 +4,12 @@ run options for simulate and montecarlo; a run's config given back
 reproduces it; units in every key; gains refused by the library as by
 the CLI."""
 
+import importlib.util
 import inspect
 import io
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -205,3 +207,16 @@ def test_montecarlo_refuses_the_multibody_plant(capsys):
                  "multibody"]) == 2
     assert "multibody plant is built for its parameters" in \
         capsys.readouterr().err
+
+
+def test_analysis_eigenvalues_are_numbers(monkeypatch):
+    diagrams = Path(__file__).resolve().parent.parent / "diagrams"
+    monkeypatch.syspath_prepend(str(diagrams))
+    spec = importlib.util.spec_from_file_location(
+        "analysis_script", diagrams / "analysis.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    summary = json.loads(json.dumps(script.plant_summary()))
+    eigenvalues = np.array(summary["plant_eigenvalues_per_s"])
+    assert eigenvalues.shape == (4, 2) and summary["plant_controllable"]
+    assert np.max(eigenvalues[:, 0]) > 0  # the upright is unstable
