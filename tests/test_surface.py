@@ -220,3 +220,12 @@ def test_analysis_eigenvalues_are_numbers(monkeypatch):
     eigenvalues = np.array(summary["plant_eigenvalues_per_s"])
     assert eigenvalues.shape == (4, 2) and summary["plant_controllable"]
     assert np.max(eigenvalues[:, 0]) > 0  # the upright is unstable
+
+
+def test_simulate_reports_its_simulated_time():
+    calls = []
+    simulate(build_closed_loop(), t_final=0.5,
+             progress=lambda t, end: calls.append((t, end)))
+    times = [t for t, _ in calls]
+    assert len(calls) > 1 and times == sorted(times)
+    assert times[-1] == pytest.approx(0.5) and {e for _, e in calls} == {0.5}
