@@ -83,3 +83,8 @@ def test_cli_sweep_refuses_an_unknown_name(capsys):
     err = capsys.readouterr().err
     assert "cannot sweep 'kp'" in err and "balance_kp" in err
     assert len(err.splitlines()) == 1
+
+
+def test_robot_parameters_of_the_multibody_plant_are_refused():
+    with pytest.raises(ValueError, match="multibody plant is built"):
+        sweep({"m_body": [50.0]}, scenario=Scenario(plant="multibody"))

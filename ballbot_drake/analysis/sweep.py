@@ -106,6 +106,11 @@ def sweep(vary, *, scenario=None, gains=None, parameters=None,
     gains = gains or scenario.controller_gains()
     plant = plant_parameters or scenario.plant_parameters(parameters)
     names = [check_name(name) for name in vary]
+    if scenario.plant == "multibody" and set(names) & set(PARAMETER_NAMES):
+        raise ValueError("a sweep writes the robot's parameters into one "
+                         "built loop; the multibody plant is built for its "
+                         "parameters (sweep its gains, or use plant "
+                         "'planar' or 'stick_slip')")
     grid = [dict(zip(names, point)) for point in itertools.product(
         *(list(vary[name]) for name in names))]
     if not grid:
