@@ -12,15 +12,14 @@ import numpy as np
 
 from ballbot_drake import progress
 from ballbot_drake.analysis.monte_carlo import MAX_WORKERS_PER_CPU
-from ballbot_drake.analysis.sample_runner import (
-    GOAL_TOLERANCE, SPEED_TOLERANCE, goal_verdict)
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
     check_output_file)
 from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import (
-    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, Scenario, find_scenario)
+    DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, GOAL_TOLERANCE,
+    SPEED_TOLERANCE, Scenario, find_scenario, goal_verdict)
 
 #: flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
@@ -223,7 +222,7 @@ def unstable_refusal(run, error):
 
 def verdict(metrics, target, goal_tolerance, speed_tolerance):
     """Adds reached_goal, goal_error_m (replacing final_error_m) and
-    final_speed_m_per_s (sample_runner.goal_verdict); returns the
+    final_speed_m_per_s (simulation.goal_verdict); returns the
     summary's headline."""
     metrics.pop("final_error_m")
     metrics.update(goal_verdict(metrics, target, goal_tolerance,

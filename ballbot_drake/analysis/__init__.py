@@ -17,8 +17,7 @@ from ballbot_drake.analysis.monte_carlo import (
     ClusterLostError, MonteCarloSpec, montecarlo, read_results_file,
     sample_inputs)
 from ballbot_drake.analysis.sample_runner import (
-    GOAL_TOLERANCE, NOISE_SETTINGS, QUIET_SETTINGS, SPEED_TOLERANCE,
-    SampleRunner, Study, goal_verdict, sample_settings)
+    NOISE_SETTINGS, QUIET_SETTINGS, SampleRunner, Study, sample_settings)
 from ballbot_drake.analysis.sweep import SWEEP_NAMES, parse_vary, sweep
 
 __all__ = [
@@ -30,6 +29,6 @@ __all__ = [
     "matched_limits", "MonteCarloSpec", "max_push", "mismatch_study",
     "montecarlo", "friction_loop", "sample_inputs", "ClusterLostError",
     "read_results_file", "NOISE_SETTINGS", "QUIET_SETTINGS",
-    "SampleRunner", "sample_settings", "GOAL_TOLERANCE", "SPEED_TOLERANCE",
-    "Study", "goal_verdict", "SWEEP_NAMES", "parse_vary", "sweep",
+    "SampleRunner", "sample_settings", "Study", "SWEEP_NAMES", "parse_vary",
+    "sweep",
 ]

@@ -15,9 +15,8 @@ import numpy as np
 
 from ballbot_drake.model import BallbotParameters, read_json_lines
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
-from ballbot_drake.analysis.sample_runner import (
-    GOAL_TOLERANCE, Study, prepare, run_sample)
-from ballbot_drake.simulation import Scenario
+from ballbot_drake.analysis.sample_runner import Study, prepare, run_sample
+from ballbot_drake.simulation import GOAL_TOLERANCE, Scenario
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",

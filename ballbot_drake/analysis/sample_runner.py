@@ -5,7 +5,6 @@ parameters written into the context."""
 
 import dataclasses
 import json
-import math
 import threading
 
 import numpy as np
@@ -15,8 +14,8 @@ from pydrake.systems.analysis import SimulatorConfig
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import (
-    MAX_WALL_S, Scenario, build_loop, plane_trajectories, settle_time,
-    simulate)
+    MAX_WALL_S, Scenario, build_loop, goal_verdict, plane_trajectories,
+    settle_time, simulate)
 
 #: The integration of a sample with sensor noise: runge_kutta3 at 1e-3
 #: (the 10 ms noise events bound the step, and Radau3's Jacobian would
@@ -26,33 +25,9 @@ NOISE_SETTINGS = SimulatorConfig(integration_scheme="runge_kutta3",
 #: Without sensor noise: runge_kutta3 at 1e-4.
 QUIET_SETTINGS = SimulatorConfig(integration_scheme="runge_kutta3",
                                  accuracy=1e-4, max_step_size=0.1)
-#: A run reaches its goal ending within GOAL_TOLERANCE (m) of it, slower
-#: than SPEED_TOLERANCE (m/s), without falling.  Under Coulomb friction
-#: the verified runs end in a stick-slip cycle whose ball speed reaches
-#: about 0.012 m/s (the arc, and the 1 m move with feedforward); 0.02 m/s
-#: accepts that cycle and nothing faster.
-GOAL_TOLERANCE = 0.02
-SPEED_TOLERANCE = 0.02
-
-
 def sample_settings(spec):
     """The SimulatorConfig of a sample of ``spec``."""
     return NOISE_SETTINGS if spec.sensor_noise else QUIET_SETTINGS
-
-
-def goal_verdict(metrics, target, goal_tolerance=GOAL_TOLERANCE,
-                 speed_tolerance=SPEED_TOLERANCE):
-    """{"reached_goal", "goal_error_m", "final_speed_m_per_s"} of a
-    run's metrics against ``target`` (m)."""
-    position = metrics["final_position_m"]
-    velocity = metrics["final_velocity_m_per_s"]
-    error = float(math.hypot(position[0] - target[0],
-                             position[1] - target[1]))
-    speed = float(math.hypot(*velocity))
-    return {"reached_goal": bool(not metrics["fell"]
-                                 and error <= goal_tolerance
-                                 and speed <= speed_tolerance),
-            "goal_error_m": error, "final_speed_m_per_s": speed}
 
 
 @dataclasses.dataclass(frozen=True)

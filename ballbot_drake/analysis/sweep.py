@@ -13,11 +13,12 @@ import numpy as np
 
 from ballbot_drake.analysis.monte_carlo import MonteCarloSpec
 from ballbot_drake.analysis.sample_runner import (
-    GOAL_TOLERANCE, SPEED_TOLERANCE, Study, nominal_plan, run_metrics)
+    Study, nominal_plan, run_metrics)
 from ballbot_drake.control import ControllerGains, check_closed_loop_stable
 from ballbot_drake.model import PARAMETER_NAMES, BallbotParameters
 from ballbot_drake.parallel import Failed, ordered_map
-from ballbot_drake.simulation import DEFAULT_SIMULATOR_CONFIG, Scenario
+from ballbot_drake.simulation import (
+    DEFAULT_SIMULATOR_CONFIG, GOAL_TOLERANCE, SPEED_TOLERANCE, Scenario)
 
 #: The gains a sweep varies: ControllerGains' scalar fields as its YAML
 #: file names them (angles in degrees).

@@ -10,7 +10,8 @@ from ballbot_drake.simulation.config import (
 from ballbot_drake.simulation.generated import (
     PATHS, build_loop, generate, generation_refusal)
 from ballbot_drake.simulation.scenarios import (
-    PROFILES, Scenario, find_scenario, load_scenarios,
+    GOAL_TOLERANCE, PROFILES, SPEED_TOLERANCE, Scenario, goal_verdict,
+    find_scenario, load_scenarios,
     run_arc, run_balance, run_move_1m, run_move_3d, run_open_loop, run_plan,
     run_scenario, settle_time)
 from ballbot_drake.simulation.simulator import (
@@ -30,7 +31,8 @@ __all__ = [
     "run_move_1m", "run_move_3d", "run_open_loop", "settle_time",
     "CONTROLLER_INPUTS", "CONTROLLER_OUTPUT", "PlantPorts", "add_plants",
     "CONTROLLERS", "LOOP_BREAKS", "PLANT_MODELS", "ClosedLoopConfig",
-    "PROFILES", "run_plan", "run_scenario", "DEFAULT_SIMULATOR_CONFIG",
+    "PROFILES", "GOAL_TOLERANCE", "SPEED_TOLERANCE", "goal_verdict",
+    "run_plan", "run_scenario", "DEFAULT_SIMULATOR_CONFIG",
     "FAST_SIMULATOR_CONFIG", "plan_source",
     "executed_path", "run_arc_corridor", "run_navigation",
     "stacked_plan", "advance", "MAX_STEPS", "INTEGRATORS", "MAX_WALL_S",

@@ -5,11 +5,8 @@ and the executed path measured against the walls."""
 import numpy as np
 
 from ballbot_drake.simulation.generated import build_loop
+from ballbot_drake.simulation.scenarios import GOAL_TOLERANCE
 from ballbot_drake.simulation.simulator import simulate
-
-# The executed move reached its goal when the final ball centre is this
-# close (m).
-GOAL_TOLERANCE = 0.02
 
 
 def executed_path(result):

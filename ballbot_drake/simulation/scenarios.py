@@ -32,6 +32,13 @@ BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 
 #: The profiles a Scenario's move can be planned with.
 PROFILES = ("sech", "free")
+#: A run reaches its goal ending within GOAL_TOLERANCE (m) of it, slower
+#: than SPEED_TOLERANCE (m/s), without falling.  Under Coulomb friction
+#: the verified runs end in a stick-slip cycle whose ball speed reaches
+#: about 0.012 m/s (the arc, and the 1 m move with feedforward); 0.02 m/s
+#: accepts that cycle and nothing faster.
+GOAL_TOLERANCE = 0.02
+SPEED_TOLERANCE = 0.02
 
 
 @dataclasses.dataclass
@@ -200,6 +207,21 @@ def run_plan(plan, target, *, config=None, gains=None, parameters=None,
         metrics["final_position_m"][0] - target[0],
         metrics["final_position_m"][1] - target[1]))
     return metrics, result, plan
+
+
+def goal_verdict(metrics, target, goal_tolerance=GOAL_TOLERANCE,
+                 speed_tolerance=SPEED_TOLERANCE):
+    """{"reached_goal", "goal_error_m", "final_speed_m_per_s"} of a
+    run's metrics against ``target`` (m)."""
+    position = metrics["final_position_m"]
+    velocity = metrics["final_velocity_m_per_s"]
+    error = float(np.hypot(position[0] - target[0],
+                           position[1] - target[1]))
+    speed = float(np.hypot(*velocity))
+    return {"reached_goal": bool(not metrics["fell"]
+                                 and error <= goal_tolerance
+                                 and speed <= speed_tolerance),
+            "goal_error_m": error, "final_speed_m_per_s": speed}
 
 
 def run_scenario(scenario, *, parameters=None, plant_parameters=None,
