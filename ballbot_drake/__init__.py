@@ -17,6 +17,7 @@ from ballbot_drake.model import (
 from ballbot_drake.planning import SechBodyTrajectory
 from ballbot_drake.simulation import (
     build_closed_loop, build_loop, generate, load_run, simulate)
+from ballbot_drake.analysis import sweep
 
 if "OPENBLAS_NUM_THREADS" not in os.environ:  # numpy is loaded by now
     threadpoolctl.threadpool_limits(1, user_api="blas")
@@ -25,5 +26,5 @@ __all__ = [
     "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
     "BallbotPlant_", "BallbotPlant3D", "BallbotState", "build_ballbot_3d",
     "SechBodyTrajectory", "build_closed_loop", "build_loop", "generate",
-    "simulate", "load_run",
+    "simulate", "load_run", "sweep",
 ]

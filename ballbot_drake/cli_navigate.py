@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbot_drake import progress
 from ballbot_drake.cli_checks import bounded
 
 
@@ -110,20 +111,23 @@ def run_navigate(args):
         return 2
     try:
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
-        plan = plan_navigation(free_map, args.start, args.goal,
-                               limits=limits)
+        with progress.status("planning the corridor"):
+            plan = plan_navigation(free_map, args.start, args.goal,
+                                   limits=limits)
     except (MapError, PlanningError, ValueError, RuntimeError,
             OSError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"ballbot-drake navigate: error: {message}", file=sys.stderr)
         return 2
-    metrics, result = run_navigation(plan, log_period=args.log_period or 0.0)
-    keys = ("map", "start", "goal", "clearance_m", "route_regions",
+    with progress.status("simulating"):
+        metrics, result = run_navigation(
+            plan, log_period=args.log_period or 0.0)
+    keys = ("map", "start_m", "goal_m", "clearance_m", "route_regions",
             "route_length_m", "move_time_s", "planning_time_s",
             "planned_min_wall_clearance_m", "min_wall_clearance_m",
             "goal_error_m", "goal_tolerance_m", "reached_goal",
-            "max_path_deviation_m", "peak_lean_deg", "peak_torque",
-            "fell", "final_position", "solver")
+            "max_path_deviation_m", "peak_lean_deg", "peak_torque_Nm",
+            "fell", "final_position_m", "solver")
     if args.save:
         result.metrics = {key: metrics[key] for key in keys}
         result.config.update(map=args.map, start=list(args.start),

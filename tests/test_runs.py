@@ -90,7 +90,7 @@ def test_round_trip_gives_back_the_run(saved, suffix, tmp_path):
     # The final position printed equals the loaded states' last sample.
     np.testing.assert_allclose(
         [run.floor_position(p)[0][-1] for p in "xy"],
-        printed["final_position"], atol=1e-12)
+        printed["final_position_m"], atol=1e-12)
     text = repr(run)
     assert len(text) < 200 and "array" not in text, text
 

@@ -5,11 +5,8 @@ and the executed path measured against the walls."""
 import numpy as np
 
 from ballbot_drake.simulation.generated import build_loop
+from ballbot_drake.simulation.scenarios import GOAL_TOLERANCE
 from ballbot_drake.simulation.simulator import simulate
-
-# The executed move reached its goal when the final ball centre is this
-# close (m).
-GOAL_TOLERANCE = 0.02
 
 
 def executed_path(result):
@@ -40,8 +37,8 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar",
     metrics = dict(result.metrics)
     metrics.update(plan.to_dict())
     metrics.update({
-        "start": plan.route.waypoints[0].tolist(),
-        "goal": goal.tolist(),
+        "start_m": plan.route.waypoints[0].tolist(),
+        "goal_m": goal.tolist(),
         "min_wall_clearance_m": float(np.min(
             free_map.wall_clearance(path))),
         "goal_error_m": error,

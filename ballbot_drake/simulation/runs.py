@@ -24,6 +24,7 @@ import json
 import math
 import os
 import tempfile
+import typing
 import zipfile
 from pathlib import Path
 
@@ -46,6 +47,13 @@ LOGGED_ROWS = {
 FORMATS = (".npz", ".csv")
 #: The metadata's format version.
 FORMAT_VERSION = 1
+
+
+class FloorMotion(typing.NamedTuple):
+    """The ball centre's floor coordinate in one plane over the samples:
+    position (m) and velocity (m/s), r (theta + phi) and its rate."""
+    position: np.ndarray
+    velocity: np.ndarray
 
 
 @dataclasses.dataclass(repr=False)
@@ -91,8 +99,9 @@ class SimulationResult:
         return self.parameters.r
 
     def floor_position(self, plane):
+        """The FloorMotion (position m, velocity m/s) of ``plane``."""
         x = self.states[plane]
-        return self.r * (x[0] + x[1]), self.r * (x[2] + x[3])
+        return FloorMotion(self.r * (x[0] + x[1]), self.r * (x[2] + x[3]))
 
     def save(self, filename):
         """Writes the run to ``filename`` (.npz or .csv, atomically);

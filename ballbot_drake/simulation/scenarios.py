@@ -32,6 +32,13 @@ BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 
 #: The profiles a Scenario's move can be planned with.
 PROFILES = ("sech", "free")
+#: A run reaches its goal ending within GOAL_TOLERANCE (m) of it, slower
+#: than SPEED_TOLERANCE (m/s), without falling.  Under Coulomb friction
+#: the verified runs end in a stick-slip cycle whose ball speed reaches
+#: about 0.012 m/s (the arc, and the 1 m move with feedforward); 0.02 m/s
+#: accepts that cycle and nothing faster.
+GOAL_TOLERANCE = 0.02
+SPEED_TOLERANCE = 0.02
 
 
 @dataclasses.dataclass
@@ -104,9 +111,7 @@ class Scenario(ClosedLoopConfig):
     def controller_gains(self):
         """The default gains with this scenario's changes (ControllerGains
         fields; angles in degrees with a _deg suffix, as in gains.yaml)."""
-        return dataclasses.replace(ControllerGains(),
-                                   **ControllerGains.from_yaml_fields(
-                                       self.gains))
+        return dataclasses.replace(ControllerGains(), **self.gains)
 
     def describe(self):
         """One line: the move, the controller, the plan and the changes."""
@@ -183,25 +188,40 @@ def scenario_names(filename):
 
 def run_plan(plan, target, *, config=None, gains=None, parameters=None,
              plant_parameters=None, settle=8.0, details=None, path="auto",
-             **simulate_options):
+             allow_unstable=False, **simulate_options):
     """Simulates ``plan`` in the closed loop of ``config`` (controllers on
     ``parameters``, the robot ``plant_parameters``, default the same)
     for the plan and ``settle`` s more, built on ``path`` (one of PATHS;
-    build_loop).  The metrics add target_position, ``details`` (a dict)
-    and final_error_m (m, to the target).  Returns (metrics,
-    SimulationResult, plan)."""
+    build_loop; ``allow_unstable``: build_closed_loop's).  The metrics
+    add target_m, ``details`` (a dict) and final_error_m (m, to
+    the target).  Returns (metrics, SimulationResult, plan)."""
     p = parameters or BallbotParameters()
     loop = build_loop(plan, path=path, config=config or ClosedLoopConfig(),
                       gains=gains, plant_parameters=plant_parameters or p,
-                      controller_parameters=p)
+                      controller_parameters=p, allow_unstable=allow_unstable)
     result = simulate(loop, settle_time=settle, **simulate_options)
     metrics = dict(result.metrics)
-    metrics["target_position"] = list(target)
+    metrics["target_m"] = list(target)
     metrics.update(details or {})
     metrics["final_error_m"] = float(np.hypot(
-        metrics["final_position"][0] - target[0],
-        metrics["final_position"][1] - target[1]))
+        metrics["final_position_m"][0] - target[0],
+        metrics["final_position_m"][1] - target[1]))
     return metrics, result, plan
+
+
+def goal_verdict(metrics, target, goal_tolerance=GOAL_TOLERANCE,
+                 speed_tolerance=SPEED_TOLERANCE):
+    """{"reached_goal", "goal_error_m", "final_speed_m_per_s"} of a
+    run's metrics against ``target`` (m)."""
+    position = metrics["final_position_m"]
+    velocity = metrics["final_velocity_m_per_s"]
+    error = float(np.hypot(position[0] - target[0],
+                           position[1] - target[1]))
+    speed = float(np.hypot(*velocity))
+    return {"reached_goal": bool(not metrics["fell"]
+                                 and error <= goal_tolerance
+                                 and speed <= speed_tolerance),
+            "goal_error_m": error, "final_speed_m_per_s": speed}
 
 
 def run_scenario(scenario, *, parameters=None, plant_parameters=None,
@@ -209,8 +229,8 @@ def run_scenario(scenario, *, parameters=None, plant_parameters=None,
     """Plans and runs a Scenario: the plan on ``parameters`` (default
     Table I), the robot ``plant_parameters`` (default: the scenario's
     plant_scale on ``parameters``), ``gains`` (default: the scenario's);
-    simulate_options may hold run_plan's path.  The metrics add
-    plan_tf_s, profile and ``details``."""
+    simulate_options may hold run_plan's path and allow_unstable.  The
+    metrics add plan_tf_s, profile and ``details``."""
     p = parameters or BallbotParameters()
     plan = scenario.plan(p)
     return run_plan(

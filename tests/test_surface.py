@@ -1,0 +1,231 @@
+"""One surface for every command: progress on stderr (a bar on a
+terminal, plain periodic lines elsewhere, nothing when quiet); the same
+run options for simulate and montecarlo; a run's config given back
+reproduces it; units in every key; gains refused by the library as by
+the CLI."""
+
+import importlib.util
+import inspect
+import io
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ballbot_drake import build_closed_loop, progress, simulate
+from ballbot_drake.analysis import montecarlo
+from ballbot_drake.cli import main
+from ballbot_drake.control import ControllerGains, UnstableGainsError
+from ballbot_drake.simulation import Scenario
+
+
+class _Stream(io.StringIO):
+    def __init__(self, tty):
+        super().__init__()
+        self._tty = tty
+
+    def isatty(self):
+        return self._tty
+
+
+def test_status_prints_periodic_plain_lines_off_a_terminal():
+    stream = _Stream(False)
+    with progress.status("planning", stream=stream, period_s=0.04):
+        time.sleep(0.2)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) >= 3 and set(lines) == {"planning: 00:00 elapsed"}
+    assert "\r" not in stream.getvalue()
+    length = len(stream.getvalue())
+    time.sleep(0.1)
+    assert len(stream.getvalue()) == length  # the thread has stopped
+
+
+def test_status_on_a_terminal_is_one_redrawn_line():
+    stream = _Stream(True)
+    with progress.status("planning", stream=stream):
+        time.sleep(0.05)
+    assert "\rplanning: 00:00 elapsed" in stream.getvalue()
+    assert "\n" not in stream.getvalue()
+
+
+def test_bar_off_a_terminal_is_plain_lines_and_quiet_is_nothing():
+    stream = _Stream(False)
+    with progress.bar(4, "samples", stream=stream, period_s=0.01) as bar:
+        update = progress.counted(bar)
+        for done in range(1, 5):
+            time.sleep(0.02)
+            update(done, 4)
+    lines = stream.getvalue().splitlines()
+    assert lines[0].startswith("samples:  25%") and "4/4" in lines[-1]
+    assert "\r" not in stream.getvalue()
+    stream = _Stream(False)
+    with progress.quiet():
+        with progress.status("planning", stream=stream) as line:
+            line.counter("simulating", unit="s")(1.0, 2.0)
+        with progress.bar(4, "samples", stream=stream) as bar:
+            bar.update(4)
+    assert stream.getvalue() == ""
+
+
+def test_status_turns_into_a_bar_once_the_length_is_known():
+    stream = _Stream(False)
+    with progress.status("planning", stream=stream, period_s=0.01) as line:
+        time.sleep(0.03)
+        update = line.counter("simulating", unit="s")
+        for t in (0.5, 1.0, 2.0):
+            time.sleep(0.02)
+            update(t, 2.0)
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "planning: 00:00 elapsed"
+    assert lines[-1].startswith("simulating: 100%")
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_plan_command_progress_off_a_terminal(capsys, monkeypatch, quiet):
+    monkeypatch.setattr(progress, "PERIOD_S", 1e-3)
+    code = main(["plan", "--x", "0.5"] + (["--quiet"] if quiet else []))
+    err = capsys.readouterr().err
+    assert code == 0
+    assert ("planning (snopt): " in err) != quiet
+    assert "\r" not in err
+
+
+#: A short simulate run: a fraction of a second.
+SHORT = ["--x", "0.3", "--settle", "2", "--fast"]
+
+
+def _json_run(capsys, *argv):
+    code = main(list(argv))
+    return code, json.loads(capsys.readouterr().out)
+
+
+def _without_wall_time(metrics):
+    return {k: v for k, v in metrics.items()
+            if k not in ("wall_time_s", "files")}
+
+
+def test_config_given_back_reproduces_the_run_to_the_bit(tmp_path, capsys):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("compensation_limit_deg: 1.5\ntrack_kp: 0.025\n")
+    code, first = _json_run(capsys, "simulate", *SHORT, "--gains",
+                            str(gains), "--initial-lean-deg", "0.5", "--json")
+    assert code == 0
+    assert first["config"]["gains"]["compensation_limit_deg"] == \
+        pytest.approx(1.5, rel=1e-15)
+    whole, config = tmp_path / "run.json", tmp_path / "config.yaml"
+    whole.write_text(json.dumps(first))
+    config.write_text(yaml.safe_dump(first["config"]))
+    gains.unlink()  # the config holds the gains' values
+    for given in (whole, config):
+        code, again = _json_run(capsys, "simulate", "--config", str(given),
+                                "--json")
+        assert code == 0
+        assert _without_wall_time(again) == _without_wall_time(first)
+    _, changed = _json_run(capsys, "simulate", "--config", str(config),
+                           "--settle", "1", "--json")
+    assert changed["config"]["settle_s"] == 1.0
+    assert changed["sim_time_s"] < first["sim_time_s"]
+
+
+def test_a_bad_config_is_refused_naming_the_key(tmp_path, capsys):
+    config = tmp_path / "c.json"
+    config.write_text(json.dumps({"target_x": 0.3, "gain": 1}))
+    assert main(["simulate", "--config", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert "--config" in err and "'gain'" in err
+
+
+def test_montecarlo_takes_simulate_options(tmp_path, capsys):
+    gains = tmp_path / "gains.yaml"
+    gains.write_text("track_kp: 0.025\n")
+    code, summary = _json_run(
+        capsys, "montecarlo", "--samples", "1", "--x", "0.3", "--settle",
+        "2", "--no-sensor-noise", "--gains", str(gains), "--controller",
+        "pid", "--json")
+    assert code == 0 and summary["target_m"] == [0.3, 0.0]
+    assert summary["config"]["gains"]["track_kp"] == 0.025
+    assert summary["config"]["gains_file"] == str(gains)
+    gains.write_text("balance_kp: 10.0\n")
+    assert main(["montecarlo", "--samples", "1", "--gains", str(gains)]) == 2
+    err = capsys.readouterr().err
+    assert "do not stabilize" in err and "--allow-unstable" in err
+
+
+def test_montecarlo_library_and_cli_default_to_one_move():
+    parameters = inspect.signature(montecarlo).parameters
+    assert parameters["target"].default is None  # the scenario's
+    assert Scenario().target == (1.0, 0.0)
+
+
+def test_the_library_refuses_unstable_gains_unless_allowed():
+    gains = ControllerGains(balance_kp=10.0)
+    with pytest.raises(UnstableGainsError,
+                       match=r"balance_kp = 10, .*do not stabilize.*"
+                       r"eigenvalue 1\.0"):
+        build_closed_loop(gains=gains)
+    loop = build_closed_loop(gains=gains, allow_unstable=True)
+    result = simulate(loop, t_final=20.0, initial_states={
+        "x": [0.0, np.radians(1.0), 0.0, 0.0]})
+    lean = np.abs(result.states["x"][1])
+    assert result.metrics["fell"] or np.max(lean) > 5 * lean[0]
+
+
+def test_json_keys_with_units_carry_them(capsys):
+    code, plan = _json_run(capsys, "plan", "--x", "0.3", "--json")
+    assert {"target_m", "peak_torque_Nm", "peak_lean_deg", "tf_s",
+            "a1_deg"} <= set(plan)
+    code, run = _json_run(capsys, "simulate", *SHORT, "--json")
+    assert {"target_m", "peak_torque_Nm", "peak_lean_deg", "goal_error_m",
+            "final_position_m", "final_velocity_m_per_s"} <= set(run)
+    assert not {"peak_torque", "target_position", "final_position"} & set(
+        run)
+    assert run["config"]["gains"]["compensation_limit_deg"] == \
+        pytest.approx(2.0)
+
+
+def test_decisions_hold_radians_and_print_degrees():
+    from ballbot_drake.planning import plan_static_move_3d
+    plan = plan_static_move_3d(target=(0.3, 0.3))
+    assert {"a1_rad", "a2_rad", "direction_rad"} == set(plan.decision)
+    assert plan.to_dict()["direction_deg"] == pytest.approx(45.0)
+    assert plan.to_dict()["a1_deg"] == pytest.approx(
+        np.degrees(plan.decision["a1_rad"]))
+
+
+def test_floor_position_is_named():
+    result = simulate(build_closed_loop(), t_final=0.5)
+    motion = result.floor_position("x")
+    assert motion.position.shape == motion.velocity.shape == \
+        result.times["x"].shape
+
+
+def test_montecarlo_refuses_the_multibody_plant(capsys):
+    assert main(["montecarlo", "--samples", "1", "--plant",
+                 "multibody"]) == 2
+    assert "multibody plant is built for its parameters" in \
+        capsys.readouterr().err
+
+
+def test_analysis_eigenvalues_are_numbers(monkeypatch):
+    diagrams = Path(__file__).resolve().parent.parent / "diagrams"
+    monkeypatch.syspath_prepend(str(diagrams))
+    spec = importlib.util.spec_from_file_location(
+        "analysis_script", diagrams / "analysis.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    summary = json.loads(json.dumps(script.plant_summary()))
+    eigenvalues = np.array(summary["plant_eigenvalues_per_s"])
+    assert eigenvalues.shape == (4, 2) and summary["plant_controllable"]
+    assert np.max(eigenvalues[:, 0]) > 0  # the upright is unstable
+
+
+def test_simulate_reports_its_simulated_time():
+    calls = []
+    simulate(build_closed_loop(), t_final=0.5,
+             progress=lambda t, end: calls.append((t, end)))
+    times = [t for t, _ in calls]
+    assert len(calls) > 1 and times == sorted(times)
+    assert times[-1] == pytest.approx(0.5) and {e for _, e in calls} == {0.5}
