@@ -20,7 +20,7 @@ from ballbot_drake.model import (
     RANGES, MultibodyParameters, YamlInputError, strict_yaml_load)
 from ballbot_drake.model.ranges import check, number, refusals_table
 from ballbot_drake.planning import MapError, load_map
-from ballbot_drake.planning.maps import MapFile
+from ballbot_drake.planning.maps import MAX_MAP_BYTES, MapFile
 from ballbot_drake.simulation import ClosedLoopConfig, load_scenarios
 from ballbot_drake.simulation.scenarios import Scenario
 
@@ -136,7 +136,7 @@ def test_every_reader_refuses_a_duplicate_key_at_its_line(tmp_path, name):
 def test_every_reader_refuses_a_large_file(tmp_path, name):
     read, _ = READERS[name]
     path = tmp_path / "input.yaml"
-    limit = 64 << 20 if name == "results" else 1 << 20
+    limit = {"results": 64 << 20, "map": MAX_MAP_BYTES}.get(name, 1 << 20)
     with open(path, "wb") as f:
         f.truncate(limit + 1)
     with pytest.raises(ValueError, match=rf"larger than {limit} bytes"):

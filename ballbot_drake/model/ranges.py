@@ -136,6 +136,8 @@ RANGES = {
                                        low_open=True),
     "map clearance": Range(0.0, 100.0, "m", "the robot's footprint radius "
                            "plus a margin"),
+    "map coordinate": Range(-1e4, 1e4, "m", "a floor position, as the "
+                            "planner distance"),
     # Command-line options (the rest share the entries above).
     "--tf": Range(0.0, 1000.0, "s", _PLAN, low_open=True),
     "--max-torque": Range(0.0, 1e5, "N m", _PLAN, low_open=True),

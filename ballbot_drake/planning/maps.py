@@ -14,6 +14,11 @@ polygon, hence inside the free space.  Polygons the robot passes between
 must overlap by more than twice the clearance for their shrunken versions
 to meet.  Walls are the parts of the polygons' edges with no free space
 just outside them.
+
+A map has at most MAX_POLYGONS polygons and MAX_VERTICES vertices in all,
+its file at most MAX_MAP_BYTES; every coordinate lies in the range
+table's ``map coordinate`` entry.  Loading is linear in the vertices
+plus the pairs of polygons whose bounding boxes overlap.
 """
 
 import dataclasses
@@ -23,13 +28,18 @@ import numpy as np
 
 from pydrake.geometry.optimization import HPolyhedron
 
-from ballbot_drake.model import strict_yaml_load
+from ballbot_drake.model import read_text, strict_yaml_load
 from ballbot_drake.model.ranges import check
 
 BUNDLED_MAPS = Path(__file__).parent.parent / "data" / "maps"
 
 # Relative tolerance of the geometric tests (convexity, containment).
 _TOLERANCE = 1e-9
+#: The most polygons, and vertices in all polygons, a map may have.
+MAX_POLYGONS = 1000
+MAX_VERTICES = 10_000
+#: The largest map file (bytes).
+MAX_MAP_BYTES = 1 << 18
 
 
 class MapError(ValueError):
@@ -70,64 +80,134 @@ def halfspaces(vertices):
     return normals, np.einsum("ij,ij->i", normals, vertices)
 
 
-def _polygon_vertices(A, b):
-    """The ccw vertices of {A p <= b} (bounded, nonempty), by clipping a
-    large box with each half-plane."""
-    poly = np.array([[-1e6, -1e6], [1e6, -1e6], [1e6, 1e6], [-1e6, 1e6]])
+def _polygon_vertices(A, b, start=None):
+    """The ccw vertices of {A p <= b} (bounded, nonempty) inside the
+    convex polygon ``start`` (default a large box), by clipping it with
+    each half-plane."""
+    poly = np.array([[-1e6, -1e6], [1e6, -1e6], [1e6, 1e6], [-1e6, 1e6]]) \
+        if start is None else np.asarray(start, dtype=float)
     for a, beta in zip(A, b):
+        value = poly @ a - beta
+        if np.all(value <= 0):
+            continue
+        nxt, vnext = np.roll(poly, -1, axis=0), np.roll(value, -1)
+        crosses = value * vnext < 0
+        t = np.where(crosses, value / np.where(crosses, value - vnext, 1.0),
+                     0.0)
+        points = np.stack([poly, poly + t[:, None] * (nxt - poly)], axis=1)
+        keep = np.stack([value <= 0, crosses], axis=1)
+        poly = points[keep]
         if poly.shape[0] == 0:
             break
-        value = poly @ a - beta
-        out = []
-        for i in range(poly.shape[0]):
-            p, q = poly[i], poly[(i + 1) % poly.shape[0]]
-            vp, vq = value[i], value[(i + 1) % poly.shape[0]]
-            if vp <= 0:
-                out.append(p)
-            if vp * vq < 0:
-                out.append(p + vp / (vp - vq) * (q - p))
-        poly = np.array(out).reshape(-1, 2)
     return poly
+
+
+def _shrunk_vertices(A, b, V):
+    """The ccw vertices of {A p <= b}, the half-planes of the ccw convex
+    polygon V moved inwards: where every edge survives, the consecutive
+    lines' intersections; else V clipped by each half-plane."""
+    A0, b0 = np.roll(A, 1, axis=0), np.roll(b, 1)
+    det = A0[:, 0] * A[:, 1] - A0[:, 1] * A[:, 0]
+    if np.all(np.abs(det) > 1e-9):
+        W = np.stack([b0 * A[:, 1] - A0[:, 1] * b,
+                      A0[:, 0] * b - b0 * A[:, 0]], axis=1) / det[:, None]
+        along = np.einsum("ij,ij->i", np.roll(W, -1, axis=0) - W,
+                          np.stack([-A[:, 1], A[:, 0]], axis=1))
+        if np.all(along > 0):
+            return W
+    return _polygon_vertices(A, b, start=V)
+
+
+def _show(V, limit=8):
+    """The vertices as a short text (the first ``limit``)."""
+    text = ", ".join(f"({x:g}, {y:g})" for x, y in np.asarray(V)[:limit])
+    return text + (f", ... ({len(V)} vertices)" if len(V) > limit else "")
 
 
 def _check_polygon(index, vertices):
     name = f"free polygon {index}"
-    V = np.asarray(vertices, dtype=float)
-    if V.ndim != 2 or V.shape[1] != 2 or V.shape[0] < 3:
-        raise MapError(f"{name} must be a list of >= 3 [x, y] vertices, "
-                       f"got {vertices!r}")
-    if not np.all(np.isfinite(V)):
-        raise MapError(f"{name} has a non-finite vertex: {vertices!r}")
+    try:
+        V = np.array(vertices)
+    except (TypeError, ValueError):  # ragged
+        V = None
+    if V is None or V.ndim != 2 or V.shape[1] != 2 or V.dtype.kind not in (
+            "i", "u", "f"):
+        if not isinstance(vertices, (list, tuple, np.ndarray)):
+            raise MapError(f"{name} must be a list of >= 3 [x, y] vertices "
+                           f"(m), got {vertices!r:.80}")
+        for k, p in enumerate(vertices):
+            if not (isinstance(p, (list, tuple, np.ndarray)) and len(p) == 2
+                    and all(isinstance(c, (int, float, np.number))
+                            and not isinstance(c, bool) for c in p)):
+                raise MapError(f"{name} vertex {k} must be [x, y], two "
+                               f"numbers (m), got {p!r:.80}")
+    if V.shape[0] < 3:
+        raise MapError(f"{name} must have >= 3 [x, y] vertices, got "
+                       f"{V.tolist()!r}")
+    V = V.astype(float)
+    worst = np.unravel_index(np.argmax(np.abs(V)), V.shape)
+    try:
+        check("map coordinate", V[worst],
+              f"{name} vertex {worst[0]} {'xy'[worst[1]]}")
+    except ValueError as e:
+        raise MapError(str(e)) from e
     edges = np.roll(V, -1, axis=0) - V
     lengths = np.linalg.norm(edges, axis=1)
     scale = float(np.max(lengths))
     if np.any(lengths <= _TOLERANCE * scale):
-        raise MapError(f"{name} repeats a vertex: {V.tolist()}")
-    cross = edges[:, 0] * np.roll(edges[:, 1], -1) \
-        - edges[:, 1] * np.roll(edges[:, 0], -1)
-    area = 0.5 * float(np.sum(V[:, 0] * np.roll(V[:, 1], -1)
-                              - V[:, 1] * np.roll(V[:, 0], -1)))
-    if area < 0 and np.all(cross <= _TOLERANCE * scale**2):
+        k = int(np.argmax(lengths <= _TOLERANCE * scale))
+        raise MapError(f"{name} repeats a vertex: vertex {k} "
+                       f"({V[k, 0]:g}, {V[k, 1]:g})")
+    following = np.roll(edges, -1, axis=0)
+    cross = edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
+    # The boundary's total turn: 2 pi for a simple ccw convex polygon.
+    turns = np.sum(np.arctan2(cross, np.einsum("ij,ij->i", edges,
+                                               following))) / (2 * np.pi)
+    tol = _TOLERANCE * scale**2
+    sign = 1.0 if turns > 0 else -1.0
+    reflex = np.flatnonzero(sign * cross < -tol)
+    if reflex.size:
+        k = (int(reflex[0]) + 1) % V.shape[0]
+        raise MapError(f"{name} is not convex at vertex {k} "
+                       f"({V[k, 0]:g}, {V[k, 1]:g}): {_show(V)}")
+    if abs(abs(turns) - 1.0) > 1e-6:
+        raise MapError(f"{name} crosses itself (its boundary winds "
+                       f"{abs(turns):.0f} times round): {_show(V)}")
+    if turns < 0:
         raise MapError(f"{name} is clockwise; list its vertices "
-                       f"counter-clockwise: {V.tolist()}")
-    if area <= 0 or np.any(cross < -_TOLERANCE * scale**2):
-        raise MapError(f"{name} is not convex (or not a simple polygon): "
-                       f"{V.tolist()}")
+                       f"counter-clockwise: {_show(V)}")
     return V
 
 
-def polygons_intersect(P, Q):
-    """Closed convex polygons P, Q (ccw vertices) share a point (no edge
-    normal of either separates them)."""
-    for V, W in ((P, Q), (Q, P)):
-        A, b = halfspaces(V)
-        tol = _TOLERANCE * (1.0 + np.max(np.abs(b)))
-        if np.any(np.min(W @ A.T, axis=0) > b + tol):
-            return False
-    return True
+def touching_pairs(polygons):
+    """The pairs (i, j), i < j, of closed convex polygons (ccw vertex
+    arrays) that share a point (no edge normal of either separates them),
+    tested only where their bounding boxes overlap (a sweep along x)."""
+    halves = [halfspaces(V) for V in polygons]
+    low = np.array([np.min(V, axis=0) for V in polygons]).reshape(-1, 2)
+    high = np.array([np.max(V, axis=0) for V in polygons]).reshape(-1, 2)
+    slack = _TOLERANCE * (1.0 + np.max(np.abs(np.concatenate([low, high])),
+                                       initial=0.0))
+
+    def separated(i, j):
+        A, b = halves[i]
+        return np.any(np.min(polygons[j] @ A.T, axis=0) > b + slack)
+
+    order = np.argsort(low[:, 0], kind="stable")
+    ends = np.searchsorted(low[order, 0], high[order, 0] + slack,
+                           side="right")
+    pairs = []
+    for rank, i in enumerate(order):
+        for j in order[rank + 1:ends[rank]]:
+            if np.all(low[j] <= high[i] + slack) and np.all(
+                    low[i] <= high[j] + slack) and not separated(
+                        i, j) and not separated(j, i):
+                pairs.append((int(min(i, j)), int(max(i, j))))
+    return pairs
 
 
-def connected_components(n, adjacent):
+def connected_components(n, pairs):
+    """The groups of range(n) joined by the pairs (i, j)."""
     label = list(range(n))
 
     def find(i):
@@ -136,10 +216,8 @@ def connected_components(n, adjacent):
             i = label[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            if adjacent(i, j):
-                label[find(i)] = find(j)
+    for i, j in pairs:
+        label[find(i)] = find(j)
     groups = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
@@ -203,39 +281,42 @@ class FreeSpaceMap:
                 f"closer than the clearance {self.clearance:g} m")
 
 
-def _wall_segments(polygons):
+def _wall_segments(polygons, pairs):
     """The parts of the polygons' edges with no free space just outside:
-    each edge is cut where other polygons' edges cross it, and a piece is
-    a wall when a point just outside its midpoint is in no polygon."""
+    each edge is cut where the edges of the polygons touching its own
+    (``pairs``) cross it, and a piece is a wall when a point just outside
+    its midpoint is in none of them."""
     halves = [halfspaces(V) for V in polygons]
     scale = max(float(np.max(np.abs(V))) for V in polygons) + 1.0
-    eps = 1e-7 * scale
-
-    def free(point):
-        return any(np.all(A @ point <= b + 1e-12 * scale)
-                   for A, b in halves)
-
+    neighbours = [[] for _ in polygons]
+    for i, j in pairs:
+        neighbours[i].append(j)
+        neighbours[j].append(i)
     walls = []
     for i, V in enumerate(polygons):
-        A, _ = halves[i]
-        for k in range(V.shape[0]):
-            p, q = V[k], V[(k + 1) % V.shape[0]]
-            cuts = [0.0, 1.0]
-            for j, (Aj, bj) in enumerate(halves):
-                if j == i:
-                    continue
-                vp, vq = Aj @ p - bj, Aj @ q - bj
-                for a, c in zip(vp, vq):
-                    if a * c < 0:
-                        cuts.append(a / (a - c))
-            cuts = np.unique(np.clip(cuts, 0.0, 1.0))
-            for t0, t1 in zip(cuts[:-1], cuts[1:]):
-                if t1 - t0 <= 1e-12:
-                    continue
-                mid = p + 0.5 * (t0 + t1) * (q - p)
-                if not free(mid + eps * A[k]):
-                    walls.append([p + t0 * (q - p), p + t1 * (q - p)])
-    return np.array(walls).reshape(-1, 2, 2)
+        P, Q = V, np.roll(V, -1, axis=0)
+        if not neighbours[i]:
+            walls.append(np.stack([P, Q], axis=1))
+            continue
+        A = np.concatenate([halves[j][0] for j in neighbours[i]])
+        b = np.concatenate([halves[j][1] for j in neighbours[i]])
+        starts = np.cumsum([0] + [len(polygons[j])
+                                  for j in neighbours[i][:-1]])
+        vp, vq = P @ A.T - b, Q @ A.T - b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cuts = np.where(vp * vq < 0, vp / (vp - vq), np.nan)
+        ends = np.zeros((len(V), 1))
+        t = np.sort(np.concatenate([ends, cuts, ends + 1.0], axis=1), axis=1)
+        t0, t1 = t[:, :-1], t[:, 1:]
+        edge, piece = np.nonzero(t1 - t0 > 1e-12)  # NaN compares False
+        t0, t1, d = t0[edge, piece], t1[edge, piece], (Q - P)[edge]
+        outside = P[edge] + 0.5 * (t0 + t1)[:, None] * d \
+            + 1e-7 * scale * halves[i][0][edge]
+        depth = np.maximum.reduceat(outside @ A.T - b, starts, axis=1)
+        wall = ~np.any(depth <= 1e-12 * scale, axis=1)
+        walls.append(np.stack([P[edge] + t0[:, None] * d,
+                               P[edge] + t1[:, None] * d], axis=1)[wall])
+    return np.concatenate(walls).reshape(-1, 2, 2)
 
 
 def make_map(polygons, clearance, name="map"):
@@ -245,11 +326,19 @@ def make_map(polygons, clearance, name="map"):
         check("map clearance", clearance, "clearance")
     except ValueError as e:
         raise MapError(str(e)) from e
-    if len(polygons) == 0:
-        raise MapError(f"{name} has no free polygons")
+    if not isinstance(polygons, (list, tuple)) or len(polygons) == 0:
+        raise MapError(f"{name} has no free polygons (a list of polygons, "
+                       f"got {polygons!r:.80})")
+    if len(polygons) > MAX_POLYGONS:
+        raise MapError(f"{name} has {len(polygons)} free polygons, more than "
+                       f"MAX_POLYGONS = {MAX_POLYGONS}")
+    count = sum(len(V) if hasattr(V, "__len__") else 0 for V in polygons)
+    if count > MAX_VERTICES:
+        raise MapError(f"{name} has {count} vertices, more than "
+                       f"MAX_VERTICES = {MAX_VERTICES}")
     checked = tuple(_check_polygon(i, V) for i, V in enumerate(polygons))
-    groups = connected_components(len(checked), lambda i, j:
-                                   polygons_intersect(checked[i], checked[j]))
+    pairs = touching_pairs(checked)
+    groups = connected_components(len(checked), pairs)
     if len(groups) > 1:
         raise MapError(f"{name}: the free polygons are disconnected; the "
                        f"groups {groups} share no point")
@@ -257,7 +346,7 @@ def make_map(polygons, clearance, name="map"):
     for i, V in enumerate(checked):
         A, b = halfspaces(V)
         shrunk = b - clearance
-        vertices = _polygon_vertices(A, shrunk)
+        vertices = _shrunk_vertices(A, shrunk, V)
         if vertices.shape[0] >= 3 and _area(vertices) > 1e-12:
             regions.append(Region(A=A, b=shrunk, vertices=vertices,
                                   source=i))
@@ -266,7 +355,7 @@ def make_map(polygons, clearance, name="map"):
                        f"the clearance {clearance:g} m")
     return FreeSpaceMap(polygons=checked, clearance=float(clearance),
                         regions=tuple(regions),
-                        walls=_wall_segments(checked), name=name)
+                        walls=_wall_segments(checked, pairs), name=name)
 
 
 def _area(V):
@@ -284,8 +373,8 @@ def load_map(path):
         raise MapError(f"no map file {str(path)!r} (bundled maps: "
                        f"{', '.join(bundled_maps())})")
     try:
-        data = strict_yaml_load(MapFile, filename=path,
-                                what="not a map file")
+        data = strict_yaml_load(MapFile, data=read_text(path, MAX_MAP_BYTES),
+                                source=str(path), what="not a map file")
     except ValueError as e:
         raise MapError(str(e)) from e
     return make_map(data.free, data.clearance, name=path.stem)

@@ -24,7 +24,7 @@ from pydrake.planning import GcsTrajectoryOptimization
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
 from ballbot_drake.planning.maps import (
-    MapError, connected_components, polygons_intersect)
+    MapError, connected_components, touching_pairs)
 from ballbot_drake.planning.toolkit import DEFAULT_SOLVE_TIME_S, quiet
 
 # Legs shorter than this (m) are dropped from the route.
@@ -55,17 +55,23 @@ def _check_reachable(free_map, start, goal):
     """Raises MapError when no chain of overlapping shrunken regions joins
     start and goal (a passage narrower than twice the clearance)."""
     regions = free_map.regions
-    groups = connected_components(len(regions), lambda i, j:
-                                   polygons_intersect(regions[i].vertices,
-                                                      regions[j].vertices))
+    groups = connected_components(len(regions), touching_pairs(
+        [region.vertices for region in regions]))
     first = set(free_map.region_containing(start))
     last = set(free_map.region_containing(goal))
     if not any(first & set(g) and last & set(g) for g in groups):
+        group = {regions[k].source: n for n, g in enumerate(groups)
+                 for k in g}
+        narrow = [pair for pair in touching_pairs(free_map.polygons)
+                  if group.get(pair[0], -1) != group.get(pair[1], -2)]
         raise MapError(
             f"no route from ({start[0]:g}, {start[1]:g}) to ({goal[0]:g}, "
             f"{goal[1]:g}) m on {free_map.name}: every way between them "
             f"passes a gap narrower than twice the clearance "
-            f"{free_map.clearance:g} m")
+            f"{free_map.clearance:g} m" + (
+                f"; polygons {' '.join(map(str, narrow[:5]))} touch but "
+                f"overlap by less than that: overlap them by more than "
+                f"{2 * free_map.clearance:g} m" if narrow else ""))
 
 
 def plan_route(free_map, start, goal):
