@@ -150,9 +150,12 @@ def _as_record(index, result):
 
 
 class _ResultsWriter:
-    """Appends one flushed JSON line per finished sample (or nothing)."""
+    """Appends one flushed JSON line per finished sample (or nothing);
+    the file's directory is created, as for every output file."""
 
     def __init__(self, filename):
+        if filename is not None:
+            os.makedirs(os.path.dirname(filename) or ".", exist_ok=True)
         self._file = None if filename is None else open(
             filename, "a", encoding="utf-8")
 

@@ -4,13 +4,13 @@ Units: angles rad, rates rad/s, torques N m (each field says its own).
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
 from pydrake.common.yaml import yaml_dump_typed
 
 from ballbot_drake.model import strict_yaml_load
+from ballbot_drake.model.files import write_file
 from ballbot_drake.model.ranges import check
 
 
@@ -78,7 +78,7 @@ class ControllerGains:
         """Writes these gains to the YAML file filename (every field;
         angles in degrees)."""
         mirror = _GainsYaml(**self.to_yaml_fields())
-        Path(filename).write_text(yaml_dump_typed(mirror), encoding="utf-8")
+        write_file(filename, yaml_dump_typed(mirror))
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None):

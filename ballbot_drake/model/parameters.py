@@ -5,11 +5,11 @@ All quantities are SI: kg, m, kg m^2, N m, N m s/rad, m/s^2.
 
 import dataclasses
 import math
-from pathlib import Path
 from typing import Any, NamedTuple
 
 from pydrake.common.yaml import yaml_dump_typed
 
+from ballbot_drake.model.files import write_file
 from ballbot_drake.model.ranges import check, real
 from ballbot_drake.model.yaml_io import strict_yaml_load
 
@@ -170,7 +170,7 @@ class BallbotParameters:
             for name, factor in factors.items()})
 
     def save_yaml(self, filename) -> None:
-        Path(filename).write_text(yaml_dump_typed(self), encoding="utf-8")
+        write_file(filename, yaml_dump_typed(self))
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None) -> "BallbotParameters":

@@ -153,7 +153,8 @@ RANGES = {
                                 "limit is 30 deg"),
     "--samples": Range(1, 100_000, "", "a Monte Carlo run's size",
                        integer=True),
-    "--seed": Range(0, math.inf, "", "a random seed", integer=True),
+    "--seed": Range(0, 2**64 - 1, "", "a random seed (Drake's generator "
+                    "takes 64 bits)", integer=True),
     "--workers": Range(1, math.inf, "", "worker threads", integer=True),
 }
 
@@ -178,10 +179,13 @@ def real(name, value):
 def check(name, value, label=None):
     """float(value) when it is a finite real number in RANGES[name];
     ValueError "<label> must be in <range>, got <value>" otherwise
-    (label defaults to name; "must be > 0" when the sign is wrong)."""
+    (label defaults to name; "must be > 0" when the sign is wrong; an
+    integer entry needs an integer)."""
     label = label or name
     entry = RANGES[name]
     number = real(label, value)
+    if entry.integer and not isinstance(value, numbers.Integral):
+        raise ValueError(f"{label} must be an integer, got {value!r}")
     if entry.holds(number):
         return number
     accepted = entry.interval()

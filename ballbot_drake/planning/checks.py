@@ -4,7 +4,7 @@ raises (ValueError naming the value) and what an infeasible one raises
 
 import numpy as np
 
-from ballbot_drake.model.ranges import RANGES
+from ballbot_drake.model.ranges import RANGES, real
 
 
 class PlanningError(RuntimeError):
@@ -32,15 +32,10 @@ def check_finite_value(name, value, limit=None):
     """Raises ValueError unless ``value`` is a finite number (of magnitude
     at most ``limit`` when given)."""
     try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a finite number, got {value!r}") from None
-    except OverflowError:
+        number = real(name, value)
+    except OverflowError:  # an int past float's range
         raise ValueError(f"{name} must be finite, got {value!r:.40}"
                          ) from None
-    if not np.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {_text(value)}")
     if limit is not None and abs(number) > limit:
         raise ValueError(f"{name} must be within +-{limit:g}, got "
                          f"{_text(value)}")

@@ -14,13 +14,13 @@ import dataclasses
 import hashlib
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics, read_text
+from ballbot_drake.model.files import write_file
 from ballbot_drake.planning.ball import solve_ball_trajectory
 from ballbot_drake.planning.body import FreeformBodyTrajectory
 from ballbot_drake.planning.checks import PlanningError
@@ -124,8 +124,7 @@ class PrimitiveLibrary:
         payload = self._payload()
         text = json.dumps(payload, sort_keys=True)
         payload["sha256"] = hashlib.sha256(text.encode()).hexdigest()
-        Path(filename).write_text(json.dumps(payload, indent=1,
-                                             sort_keys=True))
+        write_file(filename, json.dumps(payload, indent=1, sort_keys=True))
 
     @classmethod
     def load(cls, filename, parameters=None):

@@ -105,6 +105,12 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     plan.  The peaks are of the samples, and max_sample_interval_s (the
     longest gap between samples) says how coarse they were.
     """
+    if not hasattr(closed_loop, "diagram") or not hasattr(
+            closed_loop, "end_time"):
+        raise TypeError(f"simulate needs a ClosedLoop (build_closed_loop),"
+                        f" got {closed_loop!r:.60}")
+    if seed is not None:
+        check("--seed", seed, "seed")
     if settle_time is None or not (np.isfinite(settle_time)
                                    and settle_time >= 0):
         raise ValueError(f"settle_time must be >= 0 s, got {settle_time!r}")

@@ -18,6 +18,8 @@ from pydrake.geometry import (
     Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere)
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from ballbot_drake.model.files import write_file
+
 #: The camera's vertical field of view (deg): narrow, so the perspective
 #: does not exaggerate the body's lean.
 CAMERA_FOV_DEG = 30.0
@@ -127,12 +129,6 @@ def write_html_animation(result, filename, *, plan=None, fps=30.0,
 
 
 def write_static_html(meshcat, filename):
-    """Writes meshcat's scene and recording as a self-contained page (to a
-    temporary name, then renamed, so a failure leaves no partial file);
-    returns the path."""
-    filename = Path(filename)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    temporary = filename.with_name(filename.name + ".partial")
-    temporary.write_text(meshcat.StaticHtml(), encoding="utf-8")
-    temporary.replace(filename)
-    return filename
+    """Writes meshcat's scene and recording as a self-contained page
+    (model.files.write_file: whole or not at all); returns the path."""
+    return write_file(filename, meshcat.StaticHtml())

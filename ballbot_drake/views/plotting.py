@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ballbot_drake.model.files import write_file
+
 
 def pyplot():
     import matplotlib
@@ -14,18 +16,13 @@ def pyplot():
 
 
 def save_figure(fig, filename):
-    """Writes a Figure as PNG (to a temporary name, then renamed, so a
-    failure leaves no partial file); returns the path."""
-    filename = Path(filename)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    temporary = filename.with_name(filename.name + ".partial")
+    """Writes a Figure as PNG (model.files.write_file: whole or not at
+    all) and closes it; returns the path."""
     try:
-        fig.savefig(temporary, dpi=110, bbox_inches="tight", format="png")
-        temporary.replace(filename)
+        return write_file(filename, lambda f: fig.savefig(
+            f, dpi=110, bbox_inches="tight", format="png"))
     finally:
-        temporary.unlink(missing_ok=True)
         pyplot().close(fig)
-    return filename
 
 
 def plot_static_plan(plan, title="Planned trajectories (paper Fig. 6)"):

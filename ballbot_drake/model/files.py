@@ -1,0 +1,43 @@
+"""The one writer of every file the tool writes (figures, animations,
+parameter and gain files, primitive libraries): whole or not at all."""
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def write_file(filename, content):
+    """Writes ``content`` (str: UTF-8 text; bytes; or a function that
+    writes into the binary file object it is given) to ``filename`` and
+    returns its Path.  The directory is created; the content goes to a
+    temporary file created exclusively in it (a unique name: a planted
+    file or link is never followed) that is renamed over ``filename``
+    (os.replace) once complete.  A failure (a full disk, ``ulimit -f``)
+    removes the temporary file, leaves an old ``filename`` as it was and
+    raises OSError naming the file."""
+    path = Path(filename)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=path.parent,
+                                             prefix=f".{path.name}.",
+                                             suffix=".partial")
+    except OSError as e:
+        raise OSError(e.errno, f"cannot write {path}: {e.strerror}") from e
+    try:
+        with os.fdopen(handle, "wb") as f:
+            if callable(content):
+                content(f)
+            else:
+                f.write(content.encode("utf-8") if isinstance(content, str)
+                        else content)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(temporary, 0o666 & ~mask)  # mkstemp's is 0o600
+        os.replace(temporary, path)
+    except BaseException as e:
+        os.unlink(temporary)
+        if isinstance(e, OSError):
+            raise OSError(e.errno, f"cannot write {path}: "
+                          f"{e.strerror or e}") from e
+        raise
+    return path
