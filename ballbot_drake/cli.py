@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from ballbot_drake.cli_navigate import add_navigate_parser
+from ballbot_drake.cli_navigate import add_navigate_parser, attach_points
 from ballbot_drake.cli_checks import (
     CommandError, bounded, quiet_stdout, status, torque_limit)
 from ballbot_drake.cli_run import (
@@ -361,7 +361,8 @@ def _quiet_and_interruptible():
 
 def main(argv=None):
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(attach_points(
+        sys.argv[1:] if argv is None else argv))
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2

@@ -5,6 +5,7 @@ is missed, 2 for bad input (one line on stderr)."""
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -22,6 +23,19 @@ def _point(text):
     if len(values) != 2 or not all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"expected X,Y in m, got {text!r}")
     return tuple(values)
+
+
+def attach_points(argv):
+    """argv with "--start -0.5,-0.5" as "--start=-0.5,-0.5" (argparse
+    takes a value that starts with "-" for an option)."""
+    out = []
+    for arg in argv:
+        if out and out[-1] in ("--start", "--goal") and re.match(
+                r"-[0-9.]", arg):
+            out[-1] += "=" + arg
+        else:
+            out.append(arg)
+    return out
 
 
 def add_navigate_parser(subparsers):

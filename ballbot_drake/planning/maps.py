@@ -366,6 +366,9 @@ def _area(V):
 def load_map(path):
     """Reads a map YAML file (a path, or the name of a bundled map such as
     "hallway") into a FreeSpaceMap; raises MapError."""
+    if not str(path).strip():
+        raise MapError(f"the map file name is empty (bundled maps: "
+                       f"{', '.join(bundled_maps())})")
     path = Path(path)
     if not path.exists() and (BUNDLED_MAPS / f"{path}.yaml").exists():
         path = BUNDLED_MAPS / f"{path}.yaml"

@@ -82,10 +82,14 @@ class Scenario(ClosedLoopConfig):
             raise ValueError(f"{name}: the target is the start (0, 0)")
         try:
             self.validate()
+            self.controller_gains()
         except ValueError as e:
             raise ValueError(f"{name}: {e}") from e
-        self.plant_parameters()
-        self.controller_gains()
+        try:
+            self.plant_parameters()
+        except ValueError as e:
+            raise ValueError(f"{name}: plant_scale {self.plant_scale}: "
+                             f"{e}") from e
         return self
 
     @property
