@@ -32,6 +32,7 @@ SQUARE = [[0, 0], [2, 0], [2, 2], [0, 2]]
 STAR = [[0, 3], [-1.76, -2.43], [2.85, 0.93], [-2.85, 0.93], [1.76, -2.43]]
 
 NAN_CONTROLLER = """
+import sys
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 from ballbot_drake.simulation import build_closed_loop, simulate
@@ -46,20 +47,21 @@ class C(LeafSystem):
     def calc(self, context, out):
         out.SetFromVector([np.nan if context.get_time() >= 0.25 else 0.0])
 
-simulate(build_closed_loop(None, make_controller=lambda plane: C()),
-         t_final=1.0)
+simulate(build_closed_loop(None, plant=sys.argv[1],
+                          make_controller=lambda plane: C()), t_final=1.0)
 """
 
 
-def test_a_controller_that_outputs_nan_is_named_not_a_segfault():
-    run = subprocess.run([sys.executable, "-c", NAN_CONTROLLER],
+@pytest.mark.parametrize("plant", ["planar", "stick_slip"])
+def test_a_controller_that_outputs_nan_is_named_not_a_segfault(plant):
+    run = subprocess.run([sys.executable, "-c", NAN_CONTROLLER, plant],
                          capture_output=True, text=True, timeout=120,
                          cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert run.returncode == 1, run.stderr[-2000:]
     last = run.stderr.strip().splitlines()[-1]
-    found = re.fullmatch(r"ValueError: plant_x: its torque input is nan at "
-                         r"t = (\S+) s \(the controller's output is not "
-                         r"finite\)", last)
+    found = re.fullmatch(r"ValueError: controller_x's torque output is "
+                         r"\[nan\] at t = (\S+) s; a controller must "
+                         r"output finite torques", last)
     assert found, last
     # The first evaluation past 0.25 s, within the integrator's step.
     assert 0.25 <= float(found[1]) <= 0.5

@@ -131,20 +131,11 @@ def BallbotPlant_(T):
             return ModelCoefficients(*self.get_parameters(context)[:])
 
         # ---- computations ---------------------------------------------
-        def _input(self, port, context):
-            """The port's value (0 when unconnected); on float, a
-            ValueError naming the port and the time when it is not
-            finite (a controller that outputs NaN), before the
-            integrator sees it."""
-            if not port.HasValue(context):
-                return T(0.0)
-            value = port.Eval(context)[0]
-            if T is float and not np.isfinite(value):
-                raise ValueError(
-                    f"{self.get_name()}: its {port.get_name()} input is "
-                    f"{value} at t = {context.get_time():.6g} s (the "
-                    f"controller's output is not finite)")
-            return value
+        @staticmethod
+        def _input(port, context):
+            if port.HasValue(context):
+                return port.Eval(context)[0]
+            return T(0.0)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()

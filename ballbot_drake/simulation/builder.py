@@ -16,10 +16,11 @@ import dataclasses
 import numpy as np
 
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem_
 from pydrake.systems.primitives import (
     Adder, ConstantVectorSource, Demultiplexer, LogVectorOutput, MatrixGain,
     Multiplexer, RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
+from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import ControllerGains, LqrController, PidCascade
@@ -597,7 +598,59 @@ def add_controller(builder, plane, state, source, make_controller, part,
     part[key] = controller
     source.connect("plan_state", controller.GetInputPort("plan_state"))
     builder.Connect(state, controller.GetInputPort("state"))
-    return controller.GetOutputPort(CONTROLLER_OUTPUT)
+    torque = controller.GetOutputPort(CONTROLLER_OUTPUT)
+    if lqr:
+        return torque
+    finite = builder.AddNamedSystem(f"finite_torque_{plane}", FiniteTorque(
+        torque.size(), f"{key}_{plane}"))
+    builder.Connect(torque, finite.GetInputPort("torque_in"))
+    return finite.GetOutputPort("torque")
+
+
+@TemplateSystem.define("FiniteTorque_")
+def FiniteTorque_(T):
+
+    class Impl(LeafSystem_[T]):
+        """Passes a user's controller torque (N m, ``size`` rows) through
+        unchanged; on float, a ValueError naming the controller and the
+        time when it is not finite, before an integrator sees it (a NaN
+        torque makes Drake's implicit integrators recurse until the stack
+        overflows).
+
+        .. pydrake_system::
+
+            name: FiniteTorque
+            input_ports:
+            - torque_in
+            output_ports:
+            - torque
+        """
+
+        def _construct(self, size=1, controller="controller",
+                       converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._size, self._controller = size, controller
+            self._in = self.DeclareVectorInputPort("torque_in", size)
+            self.DeclareVectorOutputPort("torque", size, self._calc)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._size, other._controller,
+                            converter=converter)
+
+        def _calc(self, context, output):
+            value = self._in.Eval(context)
+            if T is float and not np.all(np.isfinite(value)):
+                raise ValueError(
+                    f"{self._controller}'s torque output is "
+                    f"{np.asarray(value).tolist()} at t = "
+                    f"{context.get_time():.6g} s; a controller must output "
+                    f"finite torques")
+            output.SetFromVector(value)
+
+    return Impl
+
+
+FiniteTorque = FiniteTorque_[None]
 
 
 def add_actuation(builder, plane, torque, source, config, saturate=True):
