@@ -182,9 +182,10 @@ def test_any_map_file_is_a_map_or_a_map_error(tmp_path_factory, text):
 
 def test_api_messages_name_the_value():
     loop = build_closed_loop(None)
+    below = r"seed must be an integer below 2\^64 \(Drake's generator\)"
     for kwargs, match in (({"seed": -1}, r"seed must be >= 0, got -1"),
-                          ({"seed": 1.5}, r"seed must be an integer, got "
-                           r"1.5"),
+                          ({"seed": 1.5}, rf"{below}, got 1.5"),
+                          ({"seed": 2**64}, rf"{below}, got {2**64}"),
                           ({"seed": "3"}, r"seed must be a real number")):
         with pytest.raises(ValueError, match=match):
             simulate(loop, t_final=0.1, **kwargs)

@@ -153,8 +153,7 @@ RANGES = {
                                 "limit is 30 deg"),
     "--samples": Range(1, 100_000, "", "a Monte Carlo run's size",
                        integer=True),
-    "--seed": Range(0, 2**64 - 1, "", "a random seed (Drake's generator "
-                    "takes 64 bits)", integer=True),
+    "--seed": Range(0, math.inf, "", "a random seed", integer=True),
     "--workers": Range(1, math.inf, "", "worker threads", integer=True),
 }
 
@@ -179,13 +178,10 @@ def real(name, value):
 def check(name, value, label=None):
     """float(value) when it is a finite real number in RANGES[name];
     ValueError "<label> must be in <range>, got <value>" otherwise
-    (label defaults to name; "must be > 0" when the sign is wrong; an
-    integer entry needs an integer)."""
+    (label defaults to name; "must be > 0" when the sign is wrong)."""
     label = label or name
     entry = RANGES[name]
     number = real(label, value)
-    if entry.integer and not isinstance(value, numbers.Integral):
-        raise ValueError(f"{label} must be an integer, got {value!r}")
     if entry.holds(number):
         return number
     accepted = entry.interval()

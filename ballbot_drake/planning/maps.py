@@ -22,6 +22,7 @@ plus the pairs of polygons whose bounding boxes overlap.
 """
 
 import dataclasses
+import numbers
 from pathlib import Path
 
 import numpy as np
@@ -137,10 +138,15 @@ def _check_polygon(index, vertices):
                            f"(m), got {vertices!r:.80}")
         for k, p in enumerate(vertices):
             if not (isinstance(p, (list, tuple, np.ndarray)) and len(p) == 2
-                    and all(isinstance(c, (int, float, np.number))
+                    and all(isinstance(c, numbers.Real)
                             and not isinstance(c, bool) for c in p)):
                 raise MapError(f"{name} vertex {k} must be [x, y], two "
                                f"numbers (m), got {p!r:.80}")
+        try:  # integers too large for an int64
+            V = np.array(vertices, dtype=float)
+        except OverflowError:
+            raise MapError(f"{name} has a coordinate past a float's range"
+                           ) from None
     if V.shape[0] < 3:
         raise MapError(f"{name} must have >= 3 [x, y] vertices, got "
                        f"{V.tolist()!r}")
@@ -326,7 +332,8 @@ def make_map(polygons, clearance, name="map"):
         check("map clearance", clearance, "clearance")
     except ValueError as e:
         raise MapError(str(e)) from e
-    if not isinstance(polygons, (list, tuple)) or len(polygons) == 0:
+    if not isinstance(polygons, (list, tuple, np.ndarray)) or len(
+            polygons) == 0:
         raise MapError(f"{name} has no free polygons (a list of polygons, "
                        f"got {polygons!r:.80})")
     if len(polygons) > MAX_POLYGONS:

@@ -3,6 +3,7 @@ SimulationResult (logs and the metrics summary)."""
 
 import dataclasses
 import functools
+import numbers
 import time
 
 import numpy as np
@@ -111,6 +112,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
                         f" got {closed_loop!r:.60}")
     if seed is not None:
         check("--seed", seed, "seed")
+        if not isinstance(seed, numbers.Integral) or seed >= 2**64:
+            raise ValueError(f"seed must be an integer below 2^64 (Drake's "
+                             f"generator), got {seed!r}")
     if settle_time is None or not (np.isfinite(settle_time)
                                    and settle_time >= 0):
         raise ValueError(f"settle_time must be >= 0 s, got {settle_time!r}")
