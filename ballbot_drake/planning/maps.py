@@ -204,11 +204,11 @@ def touching_pairs(polygons):
                            side="right")
     pairs = []
     for rank, i in enumerate(order):
-        for j in order[rank + 1:ends[rank]]:
-            if np.all(low[j] <= high[i] + slack) and np.all(
-                    low[i] <= high[j] + slack) and not separated(
-                        i, j) and not separated(j, i):
-                pairs.append((int(min(i, j)), int(max(i, j))))
+        near = order[rank + 1:ends[rank]]
+        near = near[(low[near, 1] <= high[i, 1] + slack)
+                    & (low[i, 1] <= high[near, 1] + slack)]
+        pairs += [(int(min(i, j)), int(max(i, j))) for j in near
+                  if not separated(i, j) and not separated(j, i)]
     return pairs
 
 
