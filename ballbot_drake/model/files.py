@@ -5,6 +5,11 @@ import os
 import tempfile
 from pathlib import Path
 
+#: The process's umask, read once at import (os.umask can only read it by
+#: setting it, which is not thread-safe).
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 
 def write_file(filename, content):
     """Writes ``content`` (str: UTF-8 text; bytes; or a function that
@@ -30,9 +35,7 @@ def write_file(filename, content):
             else:
                 f.write(content.encode("utf-8") if isinstance(content, str)
                         else content)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(temporary, 0o666 & ~mask)  # mkstemp's is 0o600
+        os.chmod(temporary, 0o666 & ~_UMASK)  # mkstemp's is 0o600
         os.replace(temporary, path)
     except BaseException as e:
         os.unlink(temporary)

@@ -18,7 +18,7 @@ just outside them.
 A map has at most MAX_POLYGONS polygons and MAX_VERTICES vertices in all,
 its file at most MAX_MAP_BYTES; every coordinate lies in the range
 table's ``map coordinate`` entry.  Loading is linear in the vertices
-plus the pairs of polygons whose bounding boxes overlap.
+plus the pairs of polygons whose bounding boxes overlap along x.
 """
 
 import dataclasses
