@@ -27,7 +27,7 @@ def write_file(filename, content):
                                              prefix=f".{path.name}.",
                                              suffix=".partial")
     except OSError as e:
-        raise OSError(e.errno, f"cannot write {path}: {e.strerror}") from e
+        raise _named(e, path) from e
     try:
         with os.fdopen(handle, "wb") as f:
             if callable(content):
@@ -40,7 +40,13 @@ def write_file(filename, content):
     except BaseException as e:
         os.unlink(temporary)
         if isinstance(e, OSError):
-            raise OSError(e.errno, f"cannot write {path}: "
-                          f"{e.strerror or e}") from e
+            raise _named(e, path) from e
         raise
     return path
+
+
+def _named(error, path):
+    """An OSError "cannot write PATH: reason" with the errno of error."""
+    named = OSError(f"cannot write {path}: {error.strerror or error}")
+    named.errno = error.errno
+    return named
