@@ -18,7 +18,8 @@ import sys
 import numpy as np
 
 from ballbot_drake import progress
-from ballbot_drake.cli_navigate import add_navigate_parser, add_run_file_flags
+from ballbot_drake.cli_navigate import (
+    add_navigate_parser, add_run_file_flags, attach_points)
 from ballbot_drake.cli_checks import (
     CommandError, bounded, quiet_stdout, torque_limit)
 from ballbot_drake.cli_run import (
@@ -428,7 +429,8 @@ def _quiet_and_interruptible():
 
 def main(argv=None):
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(attach_points(
+        sys.argv[1:] if argv is None else argv))
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2

@@ -5,6 +5,7 @@ is missed, 2 for bad input (one line on stderr)."""
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -44,6 +45,19 @@ def check_save(flag, filename):
             FORMATS:
         raise CommandError(f"{flag}: {filename} must end in one of "
                            f"{', '.join(FORMATS)}")
+
+
+def attach_points(argv):
+    """argv with "--start -0.5,-0.5" as "--start=-0.5,-0.5" (argparse
+    takes a value that starts with "-" for an option)."""
+    out = []
+    for arg in argv:
+        if out and out[-1] in ("--start", "--goal") and re.match(
+                r"-[0-9.]", arg):
+            out[-1] += "=" + arg
+        else:
+            out.append(arg)
+    return out
 
 
 def add_navigate_parser(subparsers):

@@ -14,8 +14,8 @@ import pytest
 from ballbot_drake import BallbotParameters, load_run
 from ballbot_drake.cli import main
 from ballbot_drake.simulation import SimulationResult, settling_metrics
-from ballbot_drake.simulation.runs import (
-    LOGGED_ROWS, run_labels, write_atomically)
+from ballbot_drake.model.files import write_file
+from ballbot_drake.simulation.runs import LOGGED_ROWS, run_labels
 from ballbot_drake.views import plot_ball_tracking, plot_floor_path
 
 UNITS = ("_m", "_rad", "_deg", "_rad_per_s", "_m_per_s", "_Nm", "_N", "_s")
@@ -214,7 +214,7 @@ def test_a_failed_write_leaves_no_file(tmp_path):
         f.write(b"partial")
         raise RuntimeError("disk full")
     with pytest.raises(RuntimeError, match="disk full"):
-        write_atomically(tmp_path / "run.npz", fail)
+        write_file(tmp_path / "run.npz", fail)
     assert list(tmp_path.iterdir()) == []
 
 

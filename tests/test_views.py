@@ -2,6 +2,7 @@
 write."""
 
 import ast
+import errno
 import pathlib
 import shutil
 import subprocess
@@ -150,8 +151,9 @@ def test_a_failed_save_leaves_no_file(tmp_path):
     neither a file nor its partial."""
     fig = plot_final_error_histogram([0.001], "one")
     (tmp_path / "h.png").mkdir()
-    with pytest.raises(IsADirectoryError):
+    with pytest.raises(OSError, match="cannot write .*h.png") as e:
         save_figure(fig, tmp_path / "h.png")
+    assert e.value.errno == errno.EISDIR
     assert [p.name for p in tmp_path.iterdir()] == ["h.png"]
     assert (tmp_path / "h.png").is_dir()
 

@@ -6,13 +6,13 @@ radians: the compensation_limit property).
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 
 from pydrake.common.yaml import yaml_dump_typed
 
 from ballbot_drake.model import strict_yaml_load
+from ballbot_drake.model.files import write_file
 from ballbot_drake.model.ranges import check
 
 
@@ -74,7 +74,7 @@ class ControllerGains:
         """Writes these gains to the YAML file filename (every field;
         angles in degrees)."""
         mirror = _GainsYaml(**self.to_yaml_fields())
-        Path(filename).write_text(yaml_dump_typed(mirror), encoding="utf-8")
+        write_file(filename, yaml_dump_typed(mirror))
 
     @classmethod
     def load_yaml(cls, filename=None, *, data=None):

@@ -22,8 +22,6 @@ import importlib.metadata
 import io
 import json
 import math
-import os
-import tempfile
 import typing
 import zipfile
 from pathlib import Path
@@ -31,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake.model import PLANES, BallbotParameters
+from ballbot_drake.model.files import write_file
 
 #: logged signal -> its rows as (name, unit suffix): the saved arrays.
 LOGGED_ROWS = {
@@ -118,27 +117,6 @@ class SimulationResult:
                 f"{self.metrics.get('fell')})")
 
 
-def write_atomically(filename, write, binary=True):
-    """Calls write(file) on a new temporary file in ``filename``'s
-    directory (created exclusively, its directories made), then renames
-    it to ``filename``: a failure leaves no partial file and a reader
-    never sees one.  Returns the path."""
-    filename = Path(filename)
-    filename.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(
-        dir=filename.parent, prefix=f".{filename.name}.", suffix=".partial")
-    try:
-        with os.fdopen(handle, "wb" if binary else "w",
-                       **({} if binary else {"encoding": "utf-8"})) as f:
-            write(f)
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, filename)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return filename
-
-
 def versions():
     """The package's and Drake's versions."""
     return {name: importlib.metadata.version(name)
@@ -191,14 +169,13 @@ def save_run(result, filename):
     arrays = run_arrays(result)
     metadata = json.dumps(run_metadata(result))
     if suffix == ".npz":
-        return write_atomically(filename, lambda f: np.savez(
+        return write_file(filename, lambda f: np.savez(
             f, metadata=np.array(metadata), **arrays))
-
-    def write_csv(f):
-        f.write(f"# {metadata}\n{','.join(arrays)}\n")
-        np.savetxt(f, np.column_stack(list(arrays.values())),
-                   delimiter=",", fmt="%.17g")
-    return write_atomically(filename, write_csv, binary=False)
+    text = io.StringIO()
+    text.write(f"# {metadata}\n{','.join(arrays)}\n")
+    np.savetxt(text, np.column_stack(list(arrays.values())), delimiter=",",
+               fmt="%.17g")
+    return write_file(filename, text.getvalue())
 
 
 def _read(filename):

@@ -19,7 +19,8 @@ from pydrake.geometry import (
     Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere)
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from ballbot_drake.simulation.runs import made_by, write_atomically
+from ballbot_drake.model.files import write_file
+from ballbot_drake.simulation.runs import made_by
 
 #: The camera's vertical field of view (deg): narrow, so the perspective
 #: does not exaggerate the body's lean.
@@ -138,10 +139,9 @@ def page_title(result):
 
 def write_static_html(meshcat, filename, title):
     """Writes meshcat's scene and recording as a self-contained page
-    titled ``title`` (simulation.runs.write_atomically, so a failure
-    leaves no partial file); returns the path."""
+    titled ``title`` (model.files.write_file: whole or not at all);
+    returns the path."""
     page = meshcat.StaticHtml().replace(
         "<title>Drake MeshCat</title>",
         f"<title>{html.escape(title)}</title>", 1)
-    return write_atomically(filename, lambda f: f.write(page),
-                            binary=False)
+    return write_file(filename, page)

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake.model import PLANES
-from ballbot_drake.simulation.runs import (
-    as_list, made_by, run_labels, write_atomically)
+from ballbot_drake.model.files import write_file
+from ballbot_drake.simulation.runs import as_list, made_by, run_labels
 
 
 def pyplot():
@@ -18,10 +18,10 @@ def pyplot():
 
 
 def save_figure(fig, filename):
-    """Writes a Figure as PNG (simulation.runs.write_atomically, so a
-    failure leaves no partial file) and closes it; returns the path."""
+    """Writes a Figure as PNG (model.files.write_file: whole or not at
+    all) and closes it; returns the path."""
     try:
-        return write_atomically(filename, lambda f: fig.savefig(
+        return write_file(filename, lambda f: fig.savefig(
             f, dpi=110, bbox_inches="tight", format="png"))
     finally:
         pyplot().close(fig)
