@@ -46,7 +46,7 @@ def write_file(filename, content):
 
 
 def _named(error, path):
-    """An OSError "cannot write PATH: reason" with the errno of error."""
-    named = OSError(f"cannot write {path}: {error.strerror or error}")
+    """error's OSError type, "cannot write PATH: reason", its errno."""
+    named = type(error)(f"cannot write {path}: {error.strerror or error}")
     named.errno = error.errno
     return named
