@@ -18,9 +18,9 @@ import sys
 import numpy as np
 
 from ballbot_drake import progress
-from ballbot_drake.cli_navigate import add_navigate_parser, add_run_file_flags
+from ballbot_drake.cli_navigate import add_navigate_parser
 from ballbot_drake.cli_checks import (
-    CommandError, bounded, quiet_stdout, torque_limit)
+    CommandError, add_run_file_flags, bounded, quiet_stdout, torque_limit)
 from ballbot_drake.cli_run import (
     RUN_DEFAULTS, compare_command, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)

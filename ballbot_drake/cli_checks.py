@@ -1,6 +1,7 @@
 """The command line's input checks: bounded numbers (argparse types of
 the range table, model.ranges, whose errors argparse prefixes with the
-flag), output paths checked before any work, and solver chatter silenced."""
+flag), output paths checked before any work (the --save and --log-period
+flags simulate and navigate share), and solver chatter silenced."""
 
 import argparse
 import contextlib
@@ -89,6 +90,26 @@ def check_output_directory(flag, directory):
     if not str(directory).strip():
         raise CommandError(f"{flag}: the directory name is empty")
     _writable_directory(flag, directory)
+
+
+def add_run_file_flags(parser):
+    """--log-period and --save, which simulate and navigate share."""
+    parser.add_argument("--log-period", type=bounded("log_period"),
+                        help="log the run every S s, in [0, 10] (default: "
+                        "at every integrator step)", metavar="S")
+    parser.add_argument("--save", metavar="FILE", help="save the run's "
+                        "time series, config and metrics as FILE.npz or "
+                        "FILE.csv (docs/runs.md; default none)")
+
+
+def check_save(flag, filename):
+    """CommandError unless ``filename`` is a writable .npz or .csv."""
+    from ballbot_drake.simulation.runs import FORMATS
+    check_output_file(flag, filename)
+    if filename is not None and Path(filename).suffix.lower() not in \
+            FORMATS:
+        raise CommandError(f"{flag}: {filename} must end in one of "
+                           f"{', '.join(FORMATS)}")
 
 
 @contextlib.contextmanager

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ballbot_drake import progress
-from ballbot_drake.cli_checks import bounded
+from ballbot_drake.cli_checks import add_run_file_flags, bounded, check_save
 
 
 def _point(text):
@@ -23,27 +23,6 @@ def _point(text):
     if len(values) != 2 or not all(np.isfinite(values)):
         raise argparse.ArgumentTypeError(f"expected X,Y in m, got {text!r}")
     return tuple(values)
-
-
-def add_run_file_flags(parser):
-    """--log-period and --save, which simulate and navigate share."""
-    parser.add_argument("--log-period", type=bounded("log_period"),
-                        help="log the run every S s, in [0, 10] (default: "
-                        "at every integrator step)", metavar="S")
-    parser.add_argument("--save", metavar="FILE", help="save the run's "
-                        "time series, config and metrics as FILE.npz or "
-                        "FILE.csv (docs/runs.md; default none)")
-
-
-def check_save(flag, filename):
-    """CommandError unless ``filename`` is a writable .npz or .csv."""
-    from ballbot_drake.cli_checks import CommandError, check_output_file
-    from ballbot_drake.simulation.runs import FORMATS
-    check_output_file(flag, filename)
-    if filename is not None and Path(filename).suffix.lower() not in \
-            FORMATS:
-        raise CommandError(f"{flag}: {filename} must end in one of "
-                           f"{', '.join(FORMATS)}")
 
 
 def add_navigate_parser(subparsers):

@@ -12,17 +12,16 @@ import numpy as np
 
 from ballbot_drake import progress
 from ballbot_drake.analysis.monte_carlo import MAX_WORKERS_PER_CPU
-from ballbot_drake.cli_navigate import check_save
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
-    check_output_file)
+    check_output_file, check_save)
 from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.model import BallbotParameters, strict_yaml_load
 from ballbot_drake.simulation import (
     DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, GOAL_TOLERANCE,
     SPEED_TOLERANCE, Scenario, find_scenario, goal_verdict)
 from ballbot_drake.simulation.runs import (
-    goal_distance, load_run, run_labels, settling_metrics)
+    FORMATS, goal_distance, load_run, run_labels, settling_metrics)
 
 #: flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
@@ -105,11 +104,18 @@ def load_parameters(flag, filename):
 
 
 def read_config(filename):
-    """A Run of a --config file (a simulate --json's "config", or the
-    whole output holding it); CommandError naming the file and the bad
-    key."""
+    """A Run of a --config file: a simulate --json's "config" or the whole
+    output holding it (JSON or YAML), or a run simulate saved (.npz or
+    .csv: the config in its metadata); CommandError naming the file and
+    the bad key."""
     try:
-        if str(filename).lower().endswith(".json"):
+        suffix = Path(filename).suffix.lower()
+        if suffix in FORMATS:
+            data = load_run(filename).config
+            if "target_x" not in data:  # saved from Python, or navigate
+                raise ValueError("not a run saved by simulate (its config "
+                                 "has no target_x)")
+        elif suffix == ".json":
             with open(filename, encoding="utf-8") as f:
                 data = json.load(f)
         else:

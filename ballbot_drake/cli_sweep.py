@@ -12,9 +12,12 @@ from ballbot_drake.cli_run import resolve_run
 #: of the value).
 COLUMNS = (("reached_goal", "reached", lambda v: "yes" if v else "no"),
            ("goal_error_m", "goal error mm", lambda v: f"{1e3 * v:.2f}"),
+           ("settle_rms_error_m", "settle RMS mm",
+            lambda v: f"{1e3 * v:.2f}"),
+           ("settled_at_s", "settled at s",
+            lambda v: "-" if v is None else f"{v:.2f}"),
            ("peak_lean_deg", "peak lean deg", lambda v: f"{v:.3f}"),
-           ("peak_torque_Nm", "peak torque N m", lambda v: f"{v:.2f}"),
-           ("settle_time_s", "settle s", lambda v: f"{v:.2f}"))
+           ("peak_torque_Nm", "peak torque N m", lambda v: f"{v:.2f}"))
 
 
 def sweep_command(args):

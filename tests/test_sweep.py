@@ -3,6 +3,7 @@ sample runners; unstable gains are rows that say so; the CLI's table,
 JSON rows and figure."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ from ballbot_drake.analysis import SWEEP_NAMES, parse_vary
 from ballbot_drake.cli import main
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.simulation import (
-    FAST_SIMULATOR_CONFIG, Scenario, run_scenario)
+    FAST_SIMULATOR_CONFIG, Scenario, run_scenario, settling_metrics)
 
 #: A short move, fast integration: a row costs a fraction of a second.
 MOVE = Scenario(target_x=0.3, settle_s=2.0)
@@ -27,11 +28,19 @@ def test_a_sweep_row_is_the_simulate_run_and_unstable_gains_are_rows():
     assert unstable["balance_kp"] == 10.0 and not unstable["stable"]
     assert "do not stabilize" in unstable["error"]
     assert unstable["goal_error_m"] is None  # not run
-    metrics, _, _ = run_scenario(MOVE, simulator_config=FAST_SIMULATOR_CONFIG)
+    metrics, result, _ = run_scenario(MOVE,
+                                      simulator_config=FAST_SIMULATOR_CONFIG)
     assert default["stable"] and default["error"] is None
     assert default["reached_goal"]
     assert default["goal_error_m"] == pytest.approx(
         metrics["final_error_m"], abs=1e-6)
+    # simulate's settling metrics, the one definition (a 2 cm tolerance).
+    settling = settling_metrics(result, 0.02)
+    assert default["settle_rms_error_m"] == pytest.approx(
+        settling["settle_rms_error_m"], abs=1e-6)
+    assert default["settled_at_s"] == pytest.approx(
+        settling["settled_at_s"], abs=1e-6)
+    assert 0 < default["settled_at_s"] < result.times["x"][-1]
     assert default["peak_torque_Nm"] == pytest.approx(
         metrics["peak_torque_Nm"], rel=1e-6)
     assert default["peak_lean_deg"] == pytest.approx(
@@ -67,7 +76,8 @@ def test_cli_sweep_of_two_values(tmp_path, capsys):
     unstable, default = out["rows"]
     assert not unstable["stable"] and default["reached_goal"]
     assert set(default) >= {"balance_kp", "goal_error_m", "peak_lean_deg",
-                            "peak_torque_Nm", "settle_time_s"}
+                            "peak_torque_Nm", "settle_rms_error_m",
+                            "settled_at_s"}
     assert out["files"] == [str(tmp_path / "sweep.png")]
     assert (tmp_path / "sweep.png").stat().st_size > 10_000
     main(["sweep", "--vary", f"balance_kp=10:{DEFAULT_KP}:2", *SHORT])
@@ -76,6 +86,11 @@ def test_cli_sweep_of_two_values(tmp_path, capsys):
                                                          "reached"]
     assert table[1].split() == ["10", "UNSTABLE,", "not", "run"]
     assert np.array_equal(table[2].split()[:2], [f"{DEFAULT_KP:g}", "yes"])
+    headings = re.split(r"\s{2,}", table[0].strip())
+    cells = dict(zip(headings, table[2].split()))
+    rms_mm = 1e3 * default["settle_rms_error_m"]
+    assert cells["settle RMS mm"] == f"{rms_mm:.2f}"
+    assert cells["settled at s"] == f"{default['settled_at_s']:.2f}"
 
 
 def test_cli_sweep_refuses_an_unknown_name(capsys):

@@ -15,7 +15,7 @@ from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import BallbotParameters
 from ballbot_drake.simulation import (
     MAX_WALL_S, Scenario, build_loop, goal_verdict, plane_trajectories,
-    settle_time, simulate)
+    settling_metrics, simulate)
 
 #: The integration of a sample with sensor noise: runge_kutta3 at 1e-3
 #: (the 10 ms noise events bound the step, and Radau3's Jacobian would
@@ -178,15 +178,13 @@ def run_sample(args):
 
 def run_metrics(args):
     """sweep's sample function: as run_sample, but the run's metrics with
-    goal_verdict's and settle_time_s (the last time either plane's lean
-    was above 0.1 deg: simulation.settle_time)."""
+    goal_verdict's and the settling metrics (simulation.
+    settling_metrics, at the goal tolerance)."""
     plant, leans, seed, key = args
 
     def work(runner):
         result = runner.simulate(plant, leans, seed, key[2])
         return {**result.metrics, **goal_verdict(
             result.metrics, runner.target, *key[3:]),
-            "settle_time_s": max(settle_time(result.times[plane],
-                                             result.states[plane][1])
-                                 for plane in result.states)}
+            **settling_metrics(result, key[3])}
     return _on_runner(key, work)

@@ -28,9 +28,9 @@ GAIN_NAMES = tuple(name for name, value in
 #: Every name a sweep varies.
 SWEEP_NAMES = GAIN_NAMES + PARAMETER_NAMES
 #: A row's metrics (None where the row did not run).
-ROW_METRICS = ("reached_goal", "goal_error_m", "peak_lean_deg",
-               "peak_torque_Nm", "settle_time_s", "final_speed_m_per_s",
-               "fell")
+ROW_METRICS = ("reached_goal", "goal_error_m", "final_speed_m_per_s",
+               "settle_rms_error_m", "settled_at_s", "peak_lean_deg",
+               "peak_torque_Nm", "fell")
 
 
 def check_name(name):
@@ -100,7 +100,9 @@ def sweep(vary, *, scenario=None, gains=None, parameters=None,
     Returns a list of rows, in grid order: {name: value, ..., "stable"
     (the gains stabilize the upright linearization), "error" (None, the
     refusal of unstable gains, not run unless ``allow_unstable``, or why
-    the run failed), and ROW_METRICS (None where it did not run)}.
+    the run failed), and ROW_METRICS (None where it did not run;
+    settled_at_s also where the run never settled: simulation.
+    settling_metrics, at ``goal_tolerance_m``)}.
     """
     scenario = Scenario() if scenario is None else scenario
     parameters = parameters or BallbotParameters()

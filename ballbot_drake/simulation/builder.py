@@ -61,6 +61,7 @@ class ClosedLoop:
     inputs: [(plane, piece, size)] of the loop's input, in order.
     state_rows: {plane: the rows of its plant state in the loop's
     continuous state} of a generated loop (None: separate systems).
+    gains: the ControllerGains it was built with.
     """
     diagram: object
     loop: object
@@ -73,6 +74,7 @@ class ClosedLoop:
     config: ClosedLoopConfig
     plan: dict
     state_rows: dict = None
+    gains: ControllerGains = None
 
     @property
     def generated(self):
@@ -218,7 +220,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                                         parameters, make_controller)
     return assemble(loop, planes=planes, parts=parts, layout=layout,
                     inputs=inputs, plans=plans, config=config,
-                    parameters=parameters)
+                    parameters=parameters, gains=gains)
 
 
 def _resolve_config(config, make_controller, overrides):
@@ -372,7 +374,7 @@ def _loop_diagram(config, planes, pieces, gains, parameters,
 
 
 def assemble(loop, *, planes, parts, layout, inputs, plans, config,
-    parameters, state_rows=None):
+    parameters, state_rows=None, gains=None):
     """The closed loop around ``loop`` (the separate systems' Diagram, or
     with ``state_rows`` its generated system: the same input and
     output): the plan
@@ -441,7 +443,7 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
         logger=logger, inputs=inputs,
         end_time=max((p.end_time for p in plans.values()), default=0.0),
         parameters=parameters, config=config, plan=plans,
-        state_rows=state_rows)
+        state_rows=state_rows, gains=gains)
 
 
 def _ports(get, count):

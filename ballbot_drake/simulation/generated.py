@@ -97,7 +97,7 @@ def _generated(loop, symbolic, reason):
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, plans=loop.plan, config=loop.config,
         inputs=loop.inputs + [(None, COEFFICIENTS, len(c))],
-        parameters=loop.parameters, state_rows=rows)
+        parameters=loop.parameters, state_rows=rows, gains=loop.gains)
 
 
 def _rows(x, symbolic, plant_name, context):

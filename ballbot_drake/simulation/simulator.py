@@ -87,8 +87,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     integrator_steps, and the lateral planes' final errors against the
     plan.  The peaks are of the samples, and max_sample_interval_s (the
     longest gap between samples) says how coarse they were.  Its config
-    holds the loop's ClosedLoopConfig fields, the plant parameters and
-    the integration settings; goal_m the plan's end on the floor.
+    holds the loop's ClosedLoopConfig fields, its gains (as their YAML
+    file names them), the plant parameters and the integration settings;
+    goal_m the plan's end on the floor.
     """
     if settle_time is None or not (np.isfinite(settle_time)
                                    and settle_time >= 0):
@@ -119,6 +120,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     result = collect(closed_loop, context, run_parameters, run["fell_at"])
     result.config = {
         **dataclasses.asdict(closed_loop.config),
+        "gains": closed_loop.gains and closed_loop.gains.to_yaml_fields(),
         "plant_parameters": dataclasses.asdict(run_parameters),
         "integrator": simulator_config.integration_scheme,
         "accuracy": simulator_config.accuracy,
