@@ -23,6 +23,10 @@ def test_tutorial_runs(tmp_path, monkeypatch):
                if cell.cell_type == "code" for output in cell.outputs]
     text = "".join(output.get("text", "") for output in outputs)
     assert "settle RMS" in text and "soft" in text, text
-    # Both figures were drawn (as images).
+    # The sweep's table: the soft gain's row and the default's, reached.
+    lines = text.splitlines()
+    assert any(line.split()[:1] == ["6000"] for line in lines), text
+    assert any(line.split()[:2] == ["8255.56", "yes"] for line in lines)
+    # The three figures were drawn (as images).
     assert sum("image/png" in output.get("data", {})
-               for output in outputs) >= 2
+               for output in outputs) >= 3

@@ -11,8 +11,10 @@ import re
 import numpy as np
 import pytest
 
-from ballbot_drake import BallbotParameters, load_run
+from ballbot_drake import (
+    BallbotParameters, build_closed_loop, load_run, simulate)
 from ballbot_drake.cli import main
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.simulation import SimulationResult, settling_metrics
 from ballbot_drake.simulation.runs import (
     LOGGED_ROWS, run_labels, write_atomically)
@@ -193,6 +195,14 @@ def test_labels_name_what_differs():
     assert run_labels([base, halved]) == ["balance_kp=8255.56",
                                           "balance_kp=4127.78"]
     assert run_labels([base, base], names=["a", "b"]) == ["a", "b"]
+
+
+def test_library_runs_that_differ_in_gains_are_labelled_by_them():
+    runs = [simulate(build_closed_loop(gains=ControllerGains(
+        balance_kp=kp)), t_final=0.2) for kp in (8000.0, 8255.56)]
+    assert runs[0].config["gains"]["balance_kp"] == 8000.0
+    assert run_labels([run.config for run in runs]) == [
+        "balance_kp=8000", "balance_kp=8255.56"]
 
 
 def test_bad_files_are_refused_by_name(tmp_path):

@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 import yaml
 
-from ballbot_drake import build_closed_loop, progress, simulate
+from ballbot_drake import build_closed_loop, load_run, progress, simulate
 from ballbot_drake.analysis import montecarlo
 from ballbot_drake.cli import main
 from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.simulation import Scenario
+from ballbot_drake.simulation.runs import run_arrays
 
 
 class _Stream(io.StringIO):
@@ -128,6 +129,45 @@ def test_config_given_back_reproduces_the_run_to_the_bit(tmp_path, capsys):
                            "--settle", "1", "--json")
     assert changed["config"]["settle_s"] == 1.0
     assert changed["sim_time_s"] < first["sim_time_s"]
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+def test_a_saved_run_given_as_config_re_runs_to_the_bit(tmp_path, capsys,
+                                                        suffix):
+    files = {"params": "r: 0.11\n", "plant_params": "m_body: 55.0\n",
+             "gains": "track_kp: 0.025\n"}
+    flags = []
+    for dest, text in files.items():
+        (tmp_path / f"{dest}.yaml").write_text(text)
+        flags += [f"--{dest.replace('_', '-')}",
+                  str(tmp_path / f"{dest}.yaml")]
+    first, again = tmp_path / f"a{suffix}", tmp_path / "b.npz"
+    assert main(["simulate", *SHORT, *flags, "--save", str(first)]) == 0
+    for dest in files:  # the saved config holds their values
+        (tmp_path / f"{dest}.yaml").unlink()
+    assert main(["simulate", "--config", str(first), "--save",
+                 str(again)]) == 0
+    capsys.readouterr()
+    a, b = load_run(first), load_run(again)
+    assert a.config == b.config and a.config["params"].endswith(
+        "params.yaml")
+    # The planner's model and the simulated robot, as the files said.
+    assert a.config["parameters"]["r"] == 0.11
+    assert a.parameters.m_body == 55.0 and a.parameters.r != 0.11
+    assert a.config["gains"]["track_kp"] == 0.025
+    assert _without_wall_time(a.metrics) == _without_wall_time(b.metrics)
+    arrays = run_arrays(a)
+    assert arrays.keys() == run_arrays(b).keys()
+    for name, values in run_arrays(b).items():
+        np.testing.assert_array_equal(values, arrays[name], err_msg=name)
+
+
+def test_a_run_not_saved_by_simulate_is_refused_as_config(tmp_path,
+                                                          capsys):
+    run = simulate(build_closed_loop(), t_final=0.2)
+    run.save(tmp_path / "library.npz")
+    assert main(["simulate", "--config", str(tmp_path / "library.npz")]) == 2
+    assert "not a run saved by simulate" in capsys.readouterr().err
 
 
 def test_a_bad_config_is_refused_naming_the_key(tmp_path, capsys):
