@@ -230,7 +230,8 @@ def _run_options():
                         "(default none: the defaults shown)")
     source.add_argument("--config", help="the \"config\" of a `simulate "
                         "--json` (JSON or YAML, the object or the whole "
-                        "output): that run again; explicit flags change it "
+                        "output) or a run `simulate --save` wrote (.npz, "
+                        ".csv): that run again; explicit flags change it "
                         "(default none)")
     run.add_argument("--allow-unstable", action="store_true",
                      help="run gains that do not stabilize the upright "
