@@ -57,21 +57,27 @@ def sweep_command(args):
     return 0 if all(row["reached_goal"] for row in rows) else 1
 
 
-def title(names, run):
-    """What was swept, on which robot and controller."""
+def title(names, run, rows):
+    """What was swept, on which robot and controller, and how the rows
+    ended."""
     limit = run.scenario.torque_limit
     files = "".join(f", {label} {run.files[dest]}" for dest, label in (
         ("gains", "gains"), ("params", "model"),
         ("plant_params", "robot")) if run.files[dest])
+    ran = [row for row in rows if row["goal_error_m"] is not None]
+    reached = sum(bool(row["reached_goal"]) for row in ran)
     return (f"sweep of {', '.join(names)}: {run.scenario.describe()}\n"
             f"{run.scenario.plant} plant, torque limit "
-            f"{'none' if limit is None else f'{limit:g} N m'}{files}")
+            f"{'none' if limit is None else f'{limit:g} N m'}{files}\n"
+            f"{len(rows)} runs: {reached} reached the goal, "
+            f"{len(ran) - reached} missed it, {len(rows) - len(ran)} not "
+            f"run (unstable gains or failed)")
 
 
 def write_figure(directory, rows, names, run):
     """DIR/sweep.png; its path."""
     from ballbot_drake.views import plot_sweep, save_figure
-    return str(save_figure(plot_sweep(rows, names, title(names, run)),
+    return str(save_figure(plot_sweep(rows, names, title(names, run, rows)),
                            Path(directory) / "sweep.png"))
 
 
