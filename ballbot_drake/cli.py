@@ -300,8 +300,9 @@ def _add_sweep_command(sub, parents):
         "the --vary names (gains, angles in deg: compensation_limit_deg; "
         "or parameters of the simulated robot, the planner and "
         "controllers keeping --params), every combination of several, "
-        "and prints one row per run: reached, goal error, peak lean, peak "
-        "torque, settle time.  Unstable gains are rows that say so "
+        "and prints one row per run: reached, goal error, the settling "
+        "metrics (settle RMS, settled at: simulate's), peak lean, peak "
+        "torque.  Unstable gains are rows that say so "
         "(--allow-unstable runs them).  Exit 1 if any row did not reach "
         "its goal.")
     sweep.add_argument("--vary", action="append", required=True,
