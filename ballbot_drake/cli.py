@@ -18,10 +18,9 @@ import sys
 import numpy as np
 
 from ballbot_drake import progress
-from ballbot_drake.cli_navigate import (
-    add_navigate_parser, add_run_file_flags, attach_points)
+from ballbot_drake.cli_navigate import add_navigate_parser, attach_points
 from ballbot_drake.cli_checks import (
-    CommandError, bounded, quiet_stdout, torque_limit)
+    CommandError, add_run_file_flags, bounded, quiet_stdout, torque_limit)
 from ballbot_drake.cli_run import (
     RUN_DEFAULTS, compare_command, interrupted_message, load_parameters,
     montecarlo_command, simulate_command)
@@ -231,7 +230,8 @@ def _run_options():
                         "(default none: the defaults shown)")
     source.add_argument("--config", help="the \"config\" of a `simulate "
                         "--json` (JSON or YAML, the object or the whole "
-                        "output): that run again; explicit flags change it "
+                        "output) or a run `simulate --save` wrote (.npz, "
+                        ".csv): that run again; explicit flags change it "
                         "(default none)")
     run.add_argument("--allow-unstable", action="store_true",
                      help="run gains that do not stabilize the upright "
@@ -300,8 +300,9 @@ def _add_sweep_command(sub, parents):
         "the --vary names (gains, angles in deg: compensation_limit_deg; "
         "or parameters of the simulated robot, the planner and "
         "controllers keeping --params), every combination of several, "
-        "and prints one row per run: reached, goal error, peak lean, peak "
-        "torque, settle time.  Unstable gains are rows that say so "
+        "and prints one row per run: reached, goal error, the settling "
+        "metrics (settle RMS, settled at: simulate's), peak lean, peak "
+        "torque.  Unstable gains are rows that say so "
         "(--allow-unstable runs them).  Exit 1 if any row did not reach "
         "its goal.")
     sweep.add_argument("--vary", action="append", required=True,
