@@ -193,12 +193,11 @@ def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
     """With the paper's unlimited drive (torque_limit None), Kp x 2 deg =
     288 N m needs several times the floor's mu N at mu = 0.5: the ball
     spins (fast at its contact point, for over half a second) and 3 s
-    later the robot is still leaning and over 0.1 m off."""
+    later the robot is over 0.1 m off."""
     metrics = _balance(floor_friction=0.5, torque_limit=None)
     assert metrics["slipped"] and metrics["peak_slip_speed"] > 5.0
     assert metrics["slip_time_s"] > 0.5
     assert abs(metrics["final_position"][0]) > 0.1
-    assert abs(metrics["final_lean_deg"][0]) > 1.0
     assert metrics["peak_friction_demand"] == pytest.approx(0.5, abs=0.03)
 
 

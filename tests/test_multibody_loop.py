@@ -74,7 +74,8 @@ def test_the_digital_cascade_is_the_continuous_one_sampled(
 
 def _balance_on_the_planar_plant(period, t_final=0.5):
     """The state after t_final of the viscous planar plant balancing from
-    a 1 deg lean with cascade_diagram(period) (None: continuous)."""
+    a 0.5 deg lean with cascade_diagram(period) (None: continuous), the
+    compensation inside its limit throughout."""
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", BallbotPlant(
         friction="viscous"))
@@ -96,7 +97,7 @@ def _balance_on_the_planar_plant(period, t_final=0.5):
     simulator = Simulator(builder.Build())
     context = simulator.get_mutable_context()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant_context.SetContinuousState([0.0, 1 * DEG, 0.0, 0.0])
+    plant_context.SetContinuousState([0.0, 0.5 * DEG, 0.0, 0.0])
     simulator.get_mutable_integrator().set_target_accuracy(1e-8)
     simulator.AdvanceTo(t_final)
     return plant_context.get_continuous_state_vector().CopyToVector()
@@ -106,12 +107,12 @@ def test_the_sampled_loop_converges_to_the_continuous_one():
     """Over a short run the digital cascade's loop deviates from the
     continuous one at first order in the period (the zero-order hold's
     mean delay h / 2): halving h halves the deviation, and at 1 ms the
-    lean is within 0.1 % of the start's 1 deg."""
+    lean is within 0.1 % of the start's 0.5 deg."""
     continuous = _balance_on_the_planar_plant(None)
     coarse, fine = (np.abs(_balance_on_the_planar_plant(h) - continuous)
                     for h in (1e-3, 5e-4))
     np.testing.assert_allclose(coarse / fine, 2.0, rtol=0.1)
-    assert coarse[1] < 1e-3 * DEG
+    assert coarse[1] < 1e-3 * 0.5 * DEG
 
 
 def _update_and_output(system, context, u, z):

@@ -10,8 +10,8 @@ import numpy as np
 
 from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LinearSystem, Multiplexer
 
+from ballbot_drake.control.antiwindup import add_integral_law, tracking_time
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.design import upright_linearization
 from ballbot_drake.control.gains import as_gains
@@ -69,7 +69,10 @@ class LqrController(ControllerDiagram):
 
         tau = -K [x - x_p, z],   z = int (theta_p - theta) dt,
 
-    with K from lqr_gain(parameters, gains).
+    with K from lqr_gain(parameters, gains), saturated at +-torque_limit
+    (N m; None: not) with z back-calculated from the saturation
+    (antiwindup.py; T_t = tracking_time of the gains on the ball angle,
+    its integral and its rate).
 
     .. pydrake_system::
 
@@ -82,25 +85,26 @@ class LqrController(ControllerDiagram):
 
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
     state: the plant's x; torque: [tau] (N m).  z is the one continuous
-    state (of the LinearSystem "lqr_law").
+    state (of the Integrator "lqr_integral").
     """
 
-    def __init__(self, parameters=None, gains=None):
+    def __init__(self, parameters=None, gains=None, torque_limit=None):
         super().__init__()
         K, _ = lqr_gain(parameters, gains)
         self._K = K
         builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("lqr_inputs", Multiplexer([4, 4]))
         # On [x_p, x]: x - x_p, and the law z' = INTEGRAND (x - x_p),
         # tau = -K [x - x_p, z].
-        error = np.hstack([-np.eye(4), np.eye(4)])
-        law = builder.AddNamedSystem("lqr_law", LinearSystem(
-            A=np.zeros((1, 1)), B=INTEGRAND @ error, C=-K[:, 4:],
-            D=-K[:, :4] @ error))
-        builder.Connect(inputs.get_output_port(), law.get_input_port())
-        builder.ExportInput(inputs.get_input_port(0), "plan_state")
-        builder.ExportInput(inputs.get_input_port(1), "state")
-        builder.ExportOutput(law.get_output_port(), "torque")
+        k = -K[0]
+        (plan, state), torque = add_integral_law(
+            builder, "lqr", input_sizes=(4, 4),
+            error=np.hstack([-np.eye(4), np.eye(4)]), gain=k[:4],
+            integral_gain=k[4], integrand=INTEGRAND, limit=torque_limit,
+            saturation_name="torque_limit",
+            time_constant=tracking_time(k[0], k[4], k[2]))
+        builder.ExportInput(plan, "plan_state")
+        builder.ExportInput(state, "state")
+        builder.ExportOutput(torque, "torque")
         self.finish(builder, "lqr_controller", gains)
 
     @property

@@ -1,9 +1,10 @@
-"""The paper's controllers (Sec. VI) as Drake Diagrams around Drake's
-PidController.
+"""The paper's controllers (Sec. VI) as Drake Diagrams of one law, a PID
+whose integral does not wind up behind its saturation (antiwindup.py).
 
 Balancing controller (Sec. VI-A, Fig. 4): a PID on the body angle,
-    tau = Kp (phi - phi_d) + Ki int (phi - phi_d) dt + Kd (phidot - phidot_d).
-Sign convention: Drake's PidController computes
+    tau = Kp (phi - phi_d) + Ki int (phi - phi_d) dt + Kd (phidot - phidot_d),
+saturated at the drive's +-torque_limit where one is given.
+Sign convention: as Drake's PidController,
     u = kp (q_d - q) + ki int (q_d - q) dt + kd (qdot_d - qdot),
 so the balancing PID is built with kp = -Kp, ki = -Ki, kd = -Kd, and
 Kp, Ki, Kd > 0 here (a positive torque accelerates the body angle
@@ -13,16 +14,17 @@ tau > 0: the wheel drives the ball back under the body).
 Tracking controller (Sec. VI-B, Fig. 5): a PID on the ball-angle error,
     phi_c = sat(Kp_t e + Ki_t int e dt + Kd_t edot),  e = theta_p - theta,
 saturated at +-compensation_limit and added to the planned body angle:
-phi_d = phi_p + phi_c (Eq. 15).  Here Drake's signs are the paper's
+phi_d = phi_p + phi_c (Eq. 15).  Here the signs are the paper's
 (kp = Kp_t, ...).
 
+Each integral is back-calculated from its own saturation (the drive
+limit, the compensation limit) with T_t = sqrt(T_i T_d)
+(antiwindup.tracking_time): inside the limits the plain PIDs.
+
 PidCascade wires the two (Fig. 5).  Each takes time_period: None (the
-default) keeps Drake's continuous PidController; h > 0 samples it, the
-controller then its zero-order-hold discretization (Drake's
-DiscreteTimeApproximation of the PidController's LinearSystem, which
-Linearize gives exactly: the PID is linear), a digital controller whose
-integral is the sum z[n+1] = z[n] + h e[n] and whose output at t_n is
-the continuous law's at the sampled input.
+default) keeps the integral continuous; h > 0 samples it, a digital
+controller whose integral is the sum z[n+1] = z[n] + h z'[n] and whose
+output at t_n is the continuous law's at the sampled input.
 
 Plant state x = [theta, phi, thetadot, phidot]; units: angles rad, rates
 rad/s, torques N m.
@@ -30,13 +32,11 @@ rad/s, torques N m.
 
 import numpy as np
 
-from pydrake.systems.analysis import DiscreteTimeApproximation
-from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder, LinearSystem, Linearize, MatrixGain, Multiplexer, PassThrough,
-    Saturation)
+from pydrake.systems.primitives import Adder, MatrixGain, PassThrough
 
+from ballbot_drake.control.antiwindup import (
+    add_integral_law, tracking_time)
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import ControllerGains, as_gains
 
@@ -46,38 +46,20 @@ SELECT_PHI = np.array([[0.0, 1, 0, 0], [0, 0, 0, 1]])
 SELECT_THETA = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0]])
 
 
-def _add_pid(builder, name, time_period, **pid_arguments):
-    """Adds Drake's PidController(**pid_arguments) named ``name`` (None
-    time_period), or its zero-order-hold discretization at time_period
-    (module docstring) behind a Multiplexer "<name>_inputs".  Returns
-    its (desired_state, estimated_state) InputPorts and control
-    OutputPort; a ValueError for a time_period that is not > 0."""
-    pid = PidController(**pid_arguments)
-    if time_period is not None and not time_period > 0:
-        raise ValueError(f"time_period must be > 0 s (or None: "
-                         f"continuous), got {time_period!r}")
-    if time_period is None:
-        pid = builder.AddNamedSystem(name, pid)
-        return (pid.get_input_port_desired_state(),
-                pid.get_input_port_estimated_state(),
-                pid.get_output_port_control())
-    inputs = (pid.get_input_port_desired_state(),
-              pid.get_input_port_estimated_state())
-    context = pid.CreateDefaultContext()
-    for port in inputs:
-        port.FixValue(context, np.zeros(port.size()))
-    parts = [Linearize(pid, context, input_port_index=port.get_index(),
-                       output_port_index=pid.get_output_port_control()
-                       .get_index()) for port in inputs]
-    linear = LinearSystem(parts[0].A(), np.hstack([p.B() for p in parts]),
-                          parts[0].C(), np.hstack([p.D() for p in parts]))
-    sampled = builder.AddNamedSystem(
-        name, DiscreteTimeApproximation(linear, time_period))
-    mux = builder.AddNamedSystem(f"{name}_inputs", Multiplexer(
-        [port.size() for port in inputs]))
-    builder.Connect(mux.get_output_port(), sampled.get_input_port())
-    return (mux.get_input_port(0), mux.get_input_port(1),
-            sampled.get_output_port())
+def _add_pid(builder, name, time_period, select, kp, ki, kd, limit,
+             saturation_name):
+    """One PID in Drake's sign convention, u = kp e + ki z + kd edot with
+    e = q_d - q, edot = qdot_d - qdot, [q, qdot] = select x, its output
+    saturated at +-limit with back-calculation (antiwindup.py; limit
+    None: none).  Returns the (desired [q_d, qdot_d], state x)
+    InputPorts and the OutputPort of the (saturated) output."""
+    (desired, state), output = add_integral_law(
+        builder, name, input_sizes=(2, 4),
+        error=np.hstack([np.eye(2), -select]), gain=[kp, kd],
+        integral_gain=ki, integrand=[1.0, 0.0], time_period=time_period,
+        limit=limit, saturation_name=saturation_name,
+        time_constant=tracking_time(kp, ki, kd) if ki else 0.0)
+    return desired, state, output
 
 
 class BalancingController(ControllerDiagram):
@@ -87,7 +69,8 @@ class BalancingController(ControllerDiagram):
         tau = Kp (phi - phi_d) + Ki int (phi - phi_d) dt
               + Kd (phidot - phidot_d)
 
-    with Kp, Ki, Kd = gains.balance_kp, balance_ki, balance_kd.
+    with Kp, Ki, Kd = gains.balance_kp, balance_ki, balance_kd, saturated
+    at +-torque_limit (N m; None: not saturated) with back-calculation.
 
     .. pydrake_system::
 
@@ -100,18 +83,19 @@ class BalancingController(ControllerDiagram):
 
     phi_desired: [phi_d, phidot_d] (rad, rad/s); state: the plant's
     [theta, phi, thetadot, phidot]; torque: [tau] (N m).  The integral of
-    phi_d - phi is the one state (of Drake's PidController "phi_pid",
-    whose gains are -Kp, -Ki, -Kd, see the module docstring; continuous,
-    or discrete of period time_period).
+    phi_d - phi is the one state (of "phi_pid_integral", whose gains are
+    -Kp, -Ki, -Kd, see the module docstring; continuous, or discrete of
+    period time_period).
     """
 
-    def __init__(self, gains: ControllerGains, time_period=None):
+    def __init__(self, gains: ControllerGains, time_period=None,
+                 torque_limit=None):
         super().__init__()
         g = as_gains(gains)
         builder = DiagramBuilder()
         desired, state, torque = _add_pid(
-            builder, "phi_pid", time_period, state_projection=SELECT_PHI,
-            kp=[-g.balance_kp], ki=[-g.balance_ki], kd=[-g.balance_kd])
+            builder, "phi_pid", time_period, SELECT_PHI, -g.balance_kp,
+            -g.balance_ki, -g.balance_kd, torque_limit, "torque_limit")
         builder.ExportInput(desired, "phi_desired")
         builder.ExportInput(state, "state")
         builder.ExportOutput(torque, "torque")
@@ -133,7 +117,8 @@ class TrackingController(ControllerDiagram):
         phi_d = phi_p + phi_c                                   (Eq. 15)
 
     with Kp_t, Ki_t, Kd_t = gains.track_kp, track_ki, track_kd and sat the
-    clip to +-gains.compensation_limit.
+    clip to +-gains.compensation_limit, the integral back-calculated from
+    it.
 
     .. pydrake_system::
 
@@ -161,17 +146,14 @@ class TrackingController(ControllerDiagram):
         super().__init__()
         g = as_gains(gains)
         builder = DiagramBuilder()
-        plan, state, control = _add_pid(
-            builder, "theta_pid", time_period, state_projection=SELECT_THETA,
-            kp=[g.track_kp], ki=[g.track_ki], kd=[g.track_kd])
-        limit = g.compensation_limit
-        saturation = builder.AddNamedSystem(
-            "compensation_saturation", Saturation([-limit], [limit]))
+        plan, state, compensation = _add_pid(
+            builder, "theta_pid", time_period, SELECT_THETA, g.track_kp,
+            g.track_ki, g.track_kd, g.compensation_limit,
+            "compensation_saturation")
         # [phi_c] -> [phi_c, 0]: the compensation's rate is not fed forward.
         lift = builder.AddNamedSystem(
             "compensation_lift", MatrixGain(np.array([[1.0], [0.0]])))
         adder = builder.AddNamedSystem("eq15_sum", Adder(2, 2))
-        builder.Connect(control, saturation.get_input_port())
         builder.Connect(lift.get_output_port(), adder.get_input_port(0))
         builder.ExportInput(plan, "theta_plan")
         builder.ExportInput(adder.get_input_port(1), "phi_plan")
@@ -179,11 +161,9 @@ class TrackingController(ControllerDiagram):
         if break_compensation:
             builder.ExportInput(lift.get_input_port(), "phi_compensation_in")
         else:
-            builder.Connect(saturation.get_output_port(),
-                            lift.get_input_port())
+            builder.Connect(compensation, lift.get_input_port())
         builder.ExportOutput(adder.get_output_port(), "phi_desired")
-        builder.ExportOutput(saturation.get_output_port(),
-                             "phi_compensation")
+        builder.ExportOutput(compensation, "phi_compensation")
         self.finish(builder, "tracking_controller", g)
 
     def get_theta_plan_input_port(self):
@@ -204,7 +184,8 @@ class PidCascade(ControllerDiagram):
     TrackingController's phi_desired drives the BalancingController
     (tracking=False: phi_d = phi_p, the balancing PID alone), both of
     period time_period (None: continuous), the tracking loop opened at
-    phi_c with break_compensation (see TrackingController).
+    phi_c with break_compensation (see TrackingController), the torque
+    saturated at +-torque_limit (None: not; see BalancingController).
 
     .. pydrake_system::
 
@@ -223,7 +204,8 @@ class PidCascade(ControllerDiagram):
     """
 
     def __init__(self, gains: ControllerGains, tracking=True,
-                 time_period=None, break_compensation=False):
+                 time_period=None, break_compensation=False,
+                 torque_limit=None):
         super().__init__()
         g = as_gains(gains)
         if break_compensation and not tracking:
@@ -231,7 +213,8 @@ class PidCascade(ControllerDiagram):
                              "it needs tracking=True")
         builder = DiagramBuilder()
         balance = builder.AddNamedSystem(
-            "balancing_controller", BalancingController(g, time_period))
+            "balancing_controller",
+            BalancingController(g, time_period, torque_limit))
         if tracking:
             track = builder.AddNamedSystem(
                 "tracking_controller",

@@ -204,7 +204,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
         design = controller_parameters or BallbotParameters()
 
         def make_controller(plane):
-            return LqrController(design, gains)
+            return LqrController(design, gains, config.torque_limit)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller)
@@ -557,7 +557,8 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
                                    gains, part, log)
     opened = config.break_loop == "phi_compensation"
     cascade = builder.AddNamedSystem(f"pid_cascade_{plane}", PidCascade(
-        gains, tracking=config.tracking, break_compensation=opened))
+        gains, tracking=config.tracking, break_compensation=opened,
+        torque_limit=config.torque_limit))
     part["pid_cascade"] = cascade
     builder.Connect(state, cascade.GetInputPort("state"))
     source.connect("phi_plan", cascade.GetInputPort("phi_plan"))

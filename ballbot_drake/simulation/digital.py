@@ -1,9 +1,10 @@
 """The paper's PID cascade (Sec. VI, Fig. 5) as a digital controller for
 the discrete-time MultibodyPlant (build_closed_loop wires it for
 plant="multibody" at the plant's time step h): control.PidCascade with
-time_period h, whose PIDs are the continuous PidControllers'
-zero-order-hold discretizations (control/pid.py).  Each integral is the
-sum z[n+1] = z[n] + h e[n] of the error sampled at t_n = n h, and the
+time_period h, the continuous cascade's laws with each integral a
+DiscreteTimeIntegrator (control/antiwindup.py): the sum z[n+1] = z[n] +
+h z'[n] of the integrand (the error, and the back-calculation of its
+saturation) sampled at t_n = n h, and the
 torque at t_n is the continuous cascade's at the state sampled at t_n
 (no delay): a 1/h Hz digital controller whose zero-order-held output
 drives the plant's step from t_n.  (The MultibodyPlant's step is an
@@ -13,10 +14,10 @@ plant's step from t_n reached, as the encoder's sum does, and the
 plant's positions.)  The loop then has no continuous state of its own,
 so a Simulator only takes the discrete steps.
 
-In the loop each plane's cascade (with the torque saturation, a Drake
-Saturation) is ONE discrete-time SymbolicVectorSystem generated from
-that Diagram (digital_cascade_system: its update and output on symbolic
-inputs); opened at phi_c (break_loop "phi_compensation") it is the
+In the loop each plane's cascade (with its torque saturation) is ONE
+discrete-time SymbolicVectorSystem generated from that Diagram
+(digital_cascade_system: its update and output on symbolic inputs);
+opened at phi_c (break_loop "phi_compensation") it is the
 Diagram itself.
 """
 
@@ -25,29 +26,21 @@ import numpy as np
 from pydrake.symbolic import Expression, MakeVectorVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    Demultiplexer, MatrixGain, Multiplexer, Saturation,
-    SymbolicVectorSystem)
+    Demultiplexer, MatrixGain, SymbolicVectorSystem)
 
 from ballbot_drake.control import PidCascade
+from ballbot_drake.control.antiwindup import mux as _mux
 
 #: The rows of the cascade's output (cascade_diagram).
 CASCADE_ROWS = {"torque": slice(0, 1), "phi_desired": slice(1, 3),
                 "phi_compensation": slice(3, 4)}
 
 
-def _mux(builder, name, ports):
-    mux = builder.AddNamedSystem(name, Multiplexer(
-        [port.size() for port in ports]))
-    for i, port in enumerate(ports):
-        builder.Connect(port, mux.get_input_port(i))
-    return mux.get_output_port()
-
-
 def cascade_diagram(gains, period, tracking=True, torque_limit=None,
                     break_compensation=False):
     """One plane's digital cascade (PidCascade of period ``period``; None:
-    the continuous cascade) and the torque saturation at +-torque_limit
-    (None: none) as a Diagram with the input "inputs" [theta, phi,
+    the continuous cascade), its torque saturated at +-torque_limit
+    (None: not), as a Diagram with the input "inputs" [theta, phi,
     thetadot, phidot, phi_p, phidot_p, theta_p, thetadot_p] (the state
     and the plan [phi_p, phidot_p, theta_p, thetadot_p]), with
     break_compensation also
@@ -56,19 +49,13 @@ def cascade_diagram(gains, period, tracking=True, torque_limit=None,
     builder = DiagramBuilder()
     inputs = builder.AddNamedSystem("inputs", Demultiplexer([4, 2, 2]))
     cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
-        gains, tracking, period, break_compensation))
+        gains, tracking, period, break_compensation, torque_limit))
     names = ("state", "phi_plan", "theta_plan")[:3 if tracking else 2]
     for i, name in enumerate(names):
         builder.Connect(inputs.get_output_port(i),
                         cascade.GetInputPort(name))
-    torque = cascade.GetOutputPort("torque")
-    if torque_limit is not None:
-        saturation = builder.AddNamedSystem(
-            "torque_limit", Saturation([-torque_limit], [torque_limit]))
-        builder.Connect(torque, saturation.get_input_port())
-        torque = saturation.get_output_port()
-    rows = [torque, cascade.GetOutputPort("phi_desired")] + (
-        [cascade.GetOutputPort("phi_compensation")] if tracking else [])
+    rows = [cascade.GetOutputPort(name) for name in (
+        "torque", "phi_desired", "phi_compensation")[:3 if tracking else 2]]
     builder.ExportInput(inputs.get_input_port(), "inputs")
     if break_compensation:
         builder.ExportInput(cascade.GetInputPort("phi_compensation_in"),
@@ -104,13 +91,11 @@ def digital_cascade_system(gains, period, tracking=True,
 
 
 def folds_torque_limit(config):
-    """Whether the loop's digital cascade saturates the torque itself
-    (add_digital_cascade; then add_actuation must not): the multibody
-    PID loop without a feedforward, a control_period or a break of
-    phi_compensation, with a torque_limit."""
-    return (config.plant == "multibody" and config.controller == "pid"
-            and config.break_loop != "phi_compensation"
-            and not config.feedforward and config.control_period is None
+    """Whether the loop's controller saturates the torque itself at
+    torque_limit, with its anti-windup (then add_actuation must not
+    saturate again): the PID cascade or the LQR with a torque_limit and
+    no feedforward added after it."""
+    return (config.controller in ("pid", "lqr") and not config.feedforward
             and config.torque_limit is not None)
 
 
@@ -119,15 +104,15 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
     """add_pid_cascade's digital cascade (the same ports, logs and loop
     break) on the measured ``state`` and ``source`` (the loop's inputs:
     its "plan"), as ONE SymbolicVectorSystem "digital_cascade_<plane>"
-    (digital_cascade_system, with the torque limit where
-    folds_torque_limit), or with phi_compensation broken the
-    cascade_diagram, whose phi_c is the output break_out_<plane> and
-    whose sum takes the input break_in_<plane>.  ``log`` records
-    phi_desired (and phi_compensation) as the loop's signals.
-    part["balancing_controller"] / ["tracking_controller"] are that
-    System.  Returns the torque port."""
+    (digital_cascade_system, saturated at the torque limit), or with
+    phi_compensation broken the cascade_diagram, whose phi_c is the
+    output break_out_<plane> and whose sum takes the input
+    break_in_<plane>.  ``log`` records phi_desired (and
+    phi_compensation) as the loop's signals.  part["balancing_controller"]
+    / ["tracking_controller"] are that System.  Returns the torque
+    port."""
     period = config.multibody_parameters().time_step
-    limit = config.torque_limit if folds_torque_limit(config) else None
+    limit = config.torque_limit
     if config.break_loop == "phi_compensation":
         cascade = builder.AddNamedSystem(
             f"digital_cascade_{plane}", cascade_diagram(

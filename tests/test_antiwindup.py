@@ -1,0 +1,138 @@
+"""Anti-windup by back-calculation (control/antiwindup.py): the law of
+every saturated integral against its formula by hand (continuous,
+sampled, symbolic), and the closed loop that it fixes: from a lean the
+balancing loop survives, the robot comes back to its goal."""
+
+import numpy as np
+import pytest
+
+from pydrake.symbolic import Expression
+
+from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
+from ballbot_drake.control import (
+    BalancingController, ControllerGains, LqrController, TrackingController,
+    lqr_gain)
+from ballbot_drake.control.antiwindup import tracking_time
+from ballbot_drake.simulation import ClosedLoopConfig
+from ballbot_drake.simulation.scenarios import run_plan
+
+G = ControllerGains()
+LIMIT = ClosedLoopConfig.torque_limit
+
+
+def _fixed(system, context, **values):
+    for name, value in values.items():
+        system.GetInputPort(name).FixValue(context, value)
+
+
+def _balancing_integrand(phi_d, phi, phidot, z):
+    """z' of the balancing PID at +-LIMIT by hand (Drake's convention:
+    kp = -Kp, ...; u = kp e + ki z + kd edot, v = sat(u),
+    z' = e + (v - u) / (ki T_t))."""
+    kp, ki, kd = -G.balance_kp, -G.balance_ki, -G.balance_kd
+    e = phi_d - phi
+    u = kp * e + ki * z + kd * (0.0 - phidot)
+    v = np.clip(u, -LIMIT, LIMIT)
+    return e + (v - u) / (ki * tracking_time(kp, ki, kd)), v
+
+
+@pytest.mark.parametrize("phi, z", [(0.001, 0.0), (0.1, 0.0),
+                                    (-0.1, 0.3), (0.001, -0.05)])
+def test_balancing_integral_is_back_calculated(phi, z):
+    """Inside the drive limit z' = phi_d - phi, the plain PID; outside,
+    the excess drives z back (by hand, to 1e-12)."""
+    controller = BalancingController(G, torque_limit=LIMIT)
+    context = controller.CreateDefaultContext()
+    _fixed(controller, context, phi_desired=[0.0, 0.0],
+           state=[0.3, phi, 0.0, 0.01])
+    context.SetContinuousState([z])
+    expected, torque = _balancing_integrand(0.0, phi, 0.01, z)
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(), [expected],
+        rtol=1e-12)
+    np.testing.assert_allclose(
+        controller.get_torque_output_port().Eval(context), [torque],
+        rtol=1e-12)
+    if abs(torque) < LIMIT:
+        np.testing.assert_allclose(expected, -phi, rtol=1e-12)
+
+
+def test_sampled_integral_sums_the_same_integrand():
+    """The digital PID (time_period h): z[n+1] = z[n] + h z'[n] with the
+    continuous law's integrand, saturated or not."""
+    h = 1e-3
+    controller = BalancingController(G, time_period=h, torque_limit=LIMIT)
+    context = controller.CreateDefaultContext()
+    for phi in (0.001, 0.1):
+        _fixed(controller, context, phi_desired=[0.0, 0.0],
+               state=[0.0, phi, 0.0, 0.01])
+        context.SetDiscreteState([0.02])
+        update = controller.EvalUniquePeriodicDiscreteUpdate(context)
+        expected, _ = _balancing_integrand(0.0, phi, 0.01, 0.02)
+        np.testing.assert_allclose(update.get_vector().CopyToVector(),
+                                   [0.02 + h * expected], rtol=1e-12)
+
+
+def test_tracking_integral_is_back_calculated_from_the_compensation():
+    """A 5 rad ball error saturates phi_c at the compensation limit: z'
+    = e + (phi_c - u) / (Ki_t T_t)."""
+    controller = TrackingController(G)
+    context = controller.CreateDefaultContext()
+    _fixed(controller, context, theta_plan=[5.0, 0.0],
+           phi_plan=[0.0, 0.0], state=[0.0, 0.0, 0.0, 0.0])
+    context.SetContinuousState([0.1])
+    u = G.track_kp * 5.0 + G.track_ki * 0.1
+    t_t = np.sqrt(G.track_kd / G.track_ki)
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(),
+        [5.0 + (G.compensation_limit - u) / (G.track_ki * t_t)],
+        rtol=1e-12)
+
+
+def test_lqr_integral_is_back_calculated():
+    """tau = sat(-K [x - x_p, z]), z' = theta_p - theta + (v - u) /
+    (-K_z T_t), T_t = sqrt(K_thetadot / K_z)."""
+    K, _ = lqr_gain(None, G)
+    controller = LqrController(None, G, torque_limit=LIMIT)
+    context = controller.CreateDefaultContext()
+    x = np.array([0.2, 0.05, 0.0, 0.0])
+    _fixed(controller, context, plan_state=np.zeros(4), state=x)
+    context.SetContinuousState([0.1])
+    u = -K[0] @ np.append(x, 0.1)
+    v = np.clip(u, -LIMIT, LIMIT)
+    t_t = np.sqrt(abs(K[0, 2] / K[0, 4]))
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(),
+        [-0.2 + (v - u) / (-K[0, 4] * t_t)], rtol=1e-12)
+    np.testing.assert_allclose(
+        controller.get_torque_output_port().Eval(context), [v], rtol=1e-12)
+
+
+def test_back_calculation_converts_to_symbolic():
+    """The symbolic copy (the generated path's source) gives the float
+    derivative at a saturated state."""
+    controller = BalancingController(G, torque_limit=LIMIT)
+    symbolic = controller.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
+    _fixed(symbolic, context, phi_desired=[Expression(0.0)] * 2,
+           state=[Expression(v) for v in (0.3, 0.1, 0.0, 0.01)])
+    context.SetContinuousState([Expression(0.2)])
+    derivative = symbolic.EvalTimeDerivatives(context).CopyToVector()[0]
+    expected, _ = _balancing_integrand(0.0, 0.1, 0.01, 0.2)
+    np.testing.assert_allclose(derivative.Evaluate(), expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("lean_deg", [7.0, 8.0, 15.0])
+def test_the_robot_returns_to_its_goal_after_a_large_lean(one_metre_plan,
+                                                          lean_deg):
+    """The 1 m move from a lean past the 6 deg that the loop without
+    anti-windup came back from (the compensation limit held the tracking
+    PID's output while its integral wound up: 8 deg ended 3.8 m away, at
+    2.2 m/s): back within the goal tolerance, at rest, in the plan's
+    time and simulate's default 8 s."""
+    metrics, _, _ = run_plan(one_metre_plan, (1.0, 0.0), initial_states={
+        "x": [0.0, np.radians(lean_deg), 0.0, 0.0]})
+    assert not metrics["fell"]
+    assert metrics["peak_torque"] <= LIMIT + 1e-9
+    assert metrics["final_error_m"] < GOAL_TOLERANCE
+    assert np.hypot(*metrics["final_velocity"]) < SPEED_TOLERANCE
