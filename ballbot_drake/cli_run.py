@@ -74,9 +74,6 @@ def resolve_scenario(args):
         raise CommandError(f"--floor-friction applies to --plant "
                            f"multibody (the {scenario.plant} plant rolls "
                            f"without slip)")
-    if scenario.target == (0.0, 0.0):
-        raise CommandError("the target (--x, --y) is the start (0, 0): "
-                           "nothing to plan")
     return name, scenario.check(name or "simulate")
 
 

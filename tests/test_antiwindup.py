@@ -1,18 +1,24 @@
 """Anti-windup by back-calculation (control/antiwindup.py): the law of
 every saturated integral against its formula by hand (continuous,
 sampled, symbolic), and the closed loop that it fixes: from a lean the
-balancing loop survives, the robot comes back to its goal."""
+balancing loop survives, the robot comes back to its goal; and station
+keeping, the target at the start (a constant plan)."""
+
+import json
 
 import numpy as np
 import pytest
 
 from pydrake.symbolic import Expression
 
+from ballbot_drake import BallbotParameters
+from ballbot_drake.cli import main
 from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
 from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController,
     lqr_gain)
 from ballbot_drake.control.antiwindup import tracking_time
+from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import ClosedLoopConfig
 from ballbot_drake.simulation.scenarios import run_plan
 
@@ -132,7 +138,39 @@ def test_the_robot_returns_to_its_goal_after_a_large_lean(one_metre_plan,
     time and simulate's default 8 s."""
     metrics, _, _ = run_plan(one_metre_plan, (1.0, 0.0), initial_states={
         "x": [0.0, np.radians(lean_deg), 0.0, 0.0]})
-    assert not metrics["fell"]
     assert metrics["peak_torque"] <= LIMIT + 1e-9
-    assert metrics["final_error_m"] < GOAL_TOLERANCE
-    assert np.hypot(*metrics["final_velocity"]) < SPEED_TOLERANCE
+    assert _reached(metrics)
+
+
+def _reached(metrics):
+    return (not metrics["fell"] and metrics["final_error_m"] < GOAL_TOLERANCE
+            and np.hypot(*metrics["final_velocity"]) < SPEED_TOLERANCE)
+
+
+def test_station_keeping_plans_upright_rest_at_the_start():
+    plan = plan_static_move_3d(BallbotParameters(), (0.5, -0.2), (0.5, -0.2))
+    t = np.linspace(plan.t0, plan.tf, 7)
+    np.testing.assert_array_equal(plan.floor_path(t),
+                                  np.tile([[0.5], [-0.2]], (1, 7)))
+    assert plan.peak_lean == 0.0 and plan.tf > plan.t0
+
+
+def test_station_keeping_recovers_a_push_in_place():
+    """A 150 N, 0.1 s push (15 N s) on the robot holding its place: it is
+    back within the goal tolerance of the start, at rest, 10 s on."""
+    plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (0.0, 0.0))
+    metrics, _, _ = run_plan(
+        plan, (0.0, 0.0), settle=10.0,
+        config=ClosedLoopConfig(push={"x": [1.0, 0.1, 150.0]}))
+    assert metrics["peak_lean_deg"] > 2.0  # the push did lean it
+    assert _reached(metrics)
+
+
+def test_simulate_keeps_station_from_a_lean(capsys):
+    """simulate --x 0 --y 0: no refusal, the same verdict and summary."""
+    code = main(["simulate", "--x", "0", "--y", "0", "--initial-lean-deg",
+                 "8", "--json"])
+    metrics = json.loads(capsys.readouterr().out)
+    assert code == 0 and metrics["reached_goal"]
+    assert metrics["target_position"] == [0.0, 0.0]
+    assert metrics["peak_lean_deg"] == pytest.approx(8.0, abs=1e-9)

@@ -25,7 +25,6 @@ def test_bundled_scenarios_load_and_validate():
     ("a:\n  plant_scale:\n    m_body: -1.0\n", "m_body must be > 0"),
     ("a:\n  gains:\n    kp: 2.0\n", "unknown gains"),
     ("a:\n  max_lean_deg: 0.0\n", "max_lean_deg must be > 0"),
-    ("a:\n  target_x: 0.0\n  target_y: 0.0\n", "target is the start"),
 ])
 def test_bad_scenario_files(tmp_path, text, match):
     filename = tmp_path / "s.yaml"

@@ -59,9 +59,10 @@ def check_positive(name, value, allow_none=True, limit=None):
                          f"{_text(value)}")
 
 
-def floor_move(start, target):
+def floor_move(start, target, allow_hold=False):
     """(dx, dy, distance) of a floor move start -> target ((x, y) in m,
-    each within MAX_DISTANCE); ValueError for a bad point or no move."""
+    each within MAX_DISTANCE); ValueError for a bad point or no move
+    (unless allow_hold: distance 0)."""
     for name, value in (("start", start), ("target", target)):
         if len(value) != 2:
             raise ValueError(f"{name} must be (x, y) in m, got {value!r}")
@@ -69,7 +70,7 @@ def floor_move(start, target):
             check_finite_value(name, v, MAX_DISTANCE)
     dx, dy = target[0] - start[0], target[1] - start[1]
     distance = float(np.hypot(dx, dy))
-    if distance == 0.0:
+    if distance == 0.0 and not allow_hold:
         raise ValueError("target equals start: nothing to plan")
     return dx, dy, distance
 

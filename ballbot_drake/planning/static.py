@@ -262,11 +262,21 @@ def plan_static_move_3d(parameters=None, start=(0.0, 0.0), target=(1.0, 1.0),
         (a_x1, a_x2, a_y1, a_y2, tf) solved together with exact terminal
         conditions in both planes, min time under the total lean
         sqrt(phi_x^2 + phi_y^2) <= max_lean.
+    target = start: station keeping, a constant plan (upright at rest at
+    the start, Eq. 9 with a1 = a2 = 0) of the shortest duration
+    tf_bounds[0].
     """
     p = BallbotParameters() if parameters is None else parameters
-    dx, dy, distance = floor_move(start, target)
+    dx, dy, distance = floor_move(start, target, allow_hold=True)
     starts = {plane: PlaneState.at_rest(position, p.r)
               for plane, position in zip(PLANES, start)}
+    if distance == 0.0:  # station keeping: upright at rest at the start
+        body = SechBodyTrajectory(0.0, 0.0, t0 + tf_bounds[0], t0=t0, k=k)
+        return Plan3D(**{plane: make_planar_plan(
+            p, body, s.theta, 0.0, s.theta, 0.0, friction,
+            friction_velocity_scale) for plane, s in starts.items()},
+            t0=t0, tf=body.tf, info=SolveInfo("none", 0, 0.0, "hold"),
+            decision={"a1_deg": 0.0, "a2_deg": 0.0, "direction_deg": 0.0})
     if approach == "joint":
         return plan_general_move(
             p, start=starts, target_position=target,

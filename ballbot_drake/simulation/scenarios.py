@@ -78,8 +78,6 @@ class Scenario(ClosedLoopConfig):
         unknown = set(self.gains) - known
         if unknown:
             raise ValueError(f"{name}: unknown gains {sorted(unknown)}")
-        if self.target_x == 0.0 and self.target_y == 0.0:
-            raise ValueError(f"{name}: the target is the start (0, 0)")
         try:
             self.validate()
         except ValueError as e:
