@@ -5,7 +5,8 @@ indented JSON and writes five PNG figures into --out (out/analysis/).
 The margins of the balancing and tracking loops (Bode and root-locus
 plots), the Coulomb-friction describing function against simulation, and
 the region of attraction of balancing (simulated grid and the LQR
-cost-to-go certificate) with the torque saturated at a stated motor limit.
+cost-to-go certificate) with the torque saturated at simulate's drive
+limit (or --torque-limit), which every figure's title names.
 
 Figures: bode.png, root_locus_balancing.png, root_locus_tracking.png,
 roa_pid.png, roa_lqr.png (docs/analysis.md; docs/bode.png and
@@ -20,7 +21,7 @@ from ballbot_drake.analysis import (
     plant_linearization, predict_friction_limit_cycle, roa_grid)
 from ballbot_drake.views import (
     plot_bode, plot_region_of_attraction, plot_root_locus, save_figure)
-from ballbot_drake.simulation import run_balance
+from ballbot_drake.simulation import ClosedLoopConfig, run_balance
 
 from _common import make_parser, number, out_dir
 
@@ -97,7 +98,8 @@ def region_of_attraction(summary, figures, torque_limit, grid, samples):
                                                      / S[1, 1])))}
 
 
-def analyse(*, torque_limit=50.0, grid=15, samples=20000):
+def analyse(*, torque_limit=ClosedLoopConfig.torque_limit, grid=15,
+            samples=20000):
     """Returns the JSON-ready analysis summary and the figures."""
     summary, figures = {}, {}
     plant = plant_linearization()
@@ -112,9 +114,10 @@ def analyse(*, torque_limit=50.0, grid=15, samples=20000):
 def build_parser():
     parser = make_parser(__doc__)
     parser.add_argument("--torque-limit", type=number(above=0.0),
-                        default=50.0, metavar="N_M",
-                        help="motor torque limit of the region-of-attraction"
-                        " runs, N m (default: %(default)g)")
+                        default=ClosedLoopConfig.torque_limit,
+                        metavar="N_M", help="motor torque limit of the "
+                        "region-of-attraction runs, N m (default: "
+                        "simulate's, %(default)g)")
     parser.add_argument("--grid", type=number(minimum=2, integer=True),
                         default=15, metavar="N",
                         help="points per axis of the simulated (lean, lean "

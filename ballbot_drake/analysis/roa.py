@@ -13,14 +13,17 @@ from pydrake.systems.framework import InputPortSelection
 
 from ballbot_drake.control import LqrController, closed_loop, lqr_gain
 from ballbot_drake.model import BallbotParameters
-from ballbot_drake.simulation import build_loop, simulate
+from ballbot_drake.simulation import ClosedLoopConfig, build_loop, simulate
 
 
-def roa_grid(phi_deg, phidot_deg_s, *, controller="pid", torque_limit=50.0,
+def roa_grid(phi_deg, phidot_deg_s, *, controller="pid",
+             torque_limit=ClosedLoopConfig.torque_limit,
              t_final=6.0, gains=None, parameters=None, friction="coulomb",
              success_lean_deg=0.5):
     """Simulates pure balancing from every (phi0, phidot0) of the grid
-    (deg, deg/s) with the torque saturated at +-torque_limit (N m).
+    (deg, deg/s) with the torque saturated at +-torque_limit (N m;
+    default simulate's,
+    ClosedLoopConfig.torque_limit).
     Returns a boolean array [i_phi, i_phidot]: recovered (never fell,
     |phi| < success_lean_deg at t_final).  One Diagram is built; each
     start is a fresh context."""
@@ -73,20 +76,22 @@ def _largest_level(ok):
 
 
 def lqr_lyapunov_certificate(*, parameters=None, gains=None,
-                             torque_limit=50.0, samples=20000, margin=0.01,
-                             seed=0, friction="viscous"):
+                             torque_limit=ClosedLoopConfig.torque_limit,
+                             samples=20000, margin=0.01, seed=0,
+                             friction="viscous"):
     """An inner estimate of the LQR balancing loop's region of attraction:
     the LQR cost-to-go V = x^T S x (lqr_gain, the LqrController's design)
     and the largest sublevel set {V <= rho} on which every one of
     ``samples`` states (drawn uniformly on ellipsoid shells) satisfies
     Vdot <= -margin V, Vdot the time derivatives of the plant and the
-    LqrController with the torque saturated at torque_limit
-    (control.closed_loop, state [x, z]; Drake's BatchEvalTimeDerivatives).
-    Sampled, not proved: a dense-sampling certificate with a margin."""
+    LqrController saturated at torque_limit with its anti-windup (default
+    simulate's, ClosedLoopConfig.torque_limit; control.closed_loop, state
+    [x, z]; Drake's BatchEvalTimeDerivatives).  Sampled, not proved: a
+    dense-sampling certificate with a margin."""
     p = BallbotParameters() if parameters is None else parameters
     _, S = lqr_gain(p, gains)
-    loop, context = closed_loop(LqrController(p, gains), p, friction,
-                                torque_limit)
+    loop, context = closed_loop(LqrController(p, gains, torque_limit), p,
+                                friction)
 
     def f(X):
         return BatchEvalTimeDerivatives(

@@ -11,7 +11,7 @@ import numpy as np
 
 from pydrake.systems.framework import (
     DiagramBuilder, InputPortSelection, OutputPortSelection)
-from pydrake.systems.primitives import Linearize, Saturation
+from pydrake.systems.primitives import Linearize
 
 from ballbot_drake.control.gains import ControllerGains
 from ballbot_drake.control.pid import PidCascade
@@ -49,14 +49,13 @@ def upright_linearization(parameters=None, friction="viscous"):
     return linear.A(), linear.B()
 
 
-def closed_loop(controller, parameters=None, friction="viscous",
-                torque_limit=None):
+def closed_loop(controller, parameters=None, friction="viscous"):
     """The planar plant (BallbotPlant) in closed loop with ``controller``
-    (a System with the input "state" and the output "torque", saturated at
-    +-torque_limit by a Saturation unless None) as a Diagram, and its
-    default context (upright rest) with the controller's other inputs
-    (the plan) and the plant's body force held at zero.  Its continuous
-    state is the plant's x (4), then the controller's."""
+    (a System with the input "state" and the output "torque") as a
+    Diagram, and its default context (upright rest) with the
+    controller's other inputs (the plan) and the plant's body force held
+    at zero.  Its continuous state is the plant's x (4), then the
+    controller's."""
     p = BallbotParameters() if parameters is None else parameters
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", BallbotPlant(
@@ -64,13 +63,8 @@ def closed_loop(controller, parameters=None, friction="viscous",
     controller = builder.AddNamedSystem("controller", controller)
     builder.Connect(plant.GetOutputPort("state"),
                     controller.GetInputPort("state"))
-    torque = controller.GetOutputPort("torque")
-    if torque_limit is not None:
-        limit = builder.AddNamedSystem("torque_limit", Saturation(
-            [-torque_limit], [torque_limit]))
-        builder.Connect(torque, limit.get_input_port())
-        torque = limit.get_output_port()
-    builder.Connect(torque, plant.GetInputPort("torque"))
+    builder.Connect(controller.GetOutputPort("torque"),
+                    plant.GetInputPort("torque"))
     held = [plant.GetInputPort("body_force")] + [
         controller.get_input_port(i)
         for i in range(controller.num_input_ports())
