@@ -168,9 +168,10 @@ def _add_move_flags(sim):
     """simulate's flags that override a scenario's fields (default None:
     the scenario's, or Scenario's defaults, shown)."""
     _add_target(sim, "simulate")
-    sim.add_argument("--controller", choices=("pid", "lqr"), default=None,
-                     help=f"the controller: pid (the paper's cascade) or "
-                     f"lqr (default {DEFAULT.controller})")
+    sim.add_argument("--controller", choices=("pid", "lqr", "dp"),
+                     default=None, help=f"the controller: pid (the "
+                     f"paper's cascade), lqr or dp (the dynamic-programming"
+                     f" policy) (default {DEFAULT.controller})")
     sim.add_argument("--no-tracking", action="store_true", default=None,
                      help="pid only: drop the tracking loop, so nothing "
                      "feeds the ball position back; the balancing loop "

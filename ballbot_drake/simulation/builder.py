@@ -23,6 +23,7 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import ControllerGains, LqrController, PidCascade
+from ballbot_drake.control.dp import DpController, DpPolicy
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
@@ -205,6 +206,11 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
 
         def make_controller(plane):
             return LqrController(design, gains, config.torque_limit)
+    elif config.controller == "dp":
+        policy = DpPolicy.load()
+
+        def make_controller(plane):
+            return DpController(policy, config.torque_limit)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller)

@@ -9,7 +9,7 @@ from ballbot_drake.model import (
 from ballbot_drake.model.ranges import check
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
-CONTROLLERS = ("pid", "lqr", "none", "custom")
+CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
 #: The plant models (see ClosedLoopConfig.plant).
 PLANT_MODELS = ("planar", "stick_slip", "multibody")
 #: Where break_loop can cut the loop ("": closed).
@@ -22,7 +22,9 @@ class ClosedLoopConfig:
 
     controller: "pid" (the paper's cascade), "lqr" (Drake's
         LinearQuadraticRegulator with an integral of the ball error, on
-        the upright linearization), "none" (the plan's Eq. 14 torque
+        the upright linearization), "dp" (the dynamic-programming
+        policy, control.DpController, of the bundled policy), "none"
+        (the plan's Eq. 14 torque
         alone, open loop) or "custom" (build_closed_loop's
         make_controller).
     tracking: with "pid", close the tracking loop (False: the paper's
@@ -133,7 +135,7 @@ class ClosedLoopConfig:
         _choice("plant", self.plant, PLANT_MODELS)
         _choice("break_loop", self.break_loop, LOOP_BREAKS)
         dynamics.check_friction_model(self.friction)
-        if self.controller in ("lqr", "custom") and not self.tracking:
+        if self.controller in ("lqr", "dp", "custom") and not self.tracking:
             raise ValueError(f"the {self.controller} controller feeds back "
                              f"the ball angle; tracking=False applies to "
                              f"the pid controller")

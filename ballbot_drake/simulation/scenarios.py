@@ -64,9 +64,10 @@ class Scenario(ClosedLoopConfig):
                 check(f"Scenario.{field}", getattr(self, field), field)
         except ValueError as e:
             raise ValueError(f"{name}: {e}") from e
-        if self.controller not in ("pid", "lqr"):
+        if self.controller not in ("pid", "lqr", "dp"):
             raise ValueError(f"{name}: unknown controller "
-                             f"{self.controller!r}; expected 'pid' or 'lqr'")
+                             f"{self.controller!r}; expected 'pid', 'lqr' "
+                             f"or 'dp'")
         if self.profile not in PROFILES:
             raise ValueError(f"{name}: unknown profile {self.profile!r}; "
                              f"expected one of {PROFILES}")

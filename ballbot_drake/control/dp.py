@@ -1,0 +1,244 @@
+"""The recoverable region under the drive limit, and its policy as a
+controller, by dynamic programming: Drake's FittedValueIteration on a
+barycentric mesh of the planar plant's state.
+
+The reduced state.  The plant's dynamics (Eq. 1-5, friction on the
+relative rate thetadot) do not depend on the ball angle theta: a
+recovery is the same wherever the ball is.  The mesh therefore has the
+one value theta = 0 (a BarycentricMesh projects any other theta onto
+it), and value iteration runs on s = [phi, thetadot, phidot] (rad,
+rad/s).  "Recoverable": some torque history within +-torque_limit brings
+s to rest upright (the robot can then roll home slowly); where the ball
+ends is not part of the problem.
+
+The cost, per second, is g(s) = min(1, |s / s_scale|^2) (s_scale:
+DpMesh.cost_scale): 1 (minimum time) away from upright rest, a quadratic
+regulator near it; with the discount gamma per time_step h, a state
+from which the robot cannot recover (it stays at the mesh's lean edge,
+fallen) costs J_max = h / (1 - gamma), and one that rests after T
+seconds about J_max (1 - gamma^(T / h)).  The region is {J < RECOVERED
+J_max}: recovered within about 23 s at the default gamma.
+"""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from pydrake.math import BarycentricMesh
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import (
+    DynamicProgrammingOptions, FittedValueIteration)
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    BarycentricMeshSystem, MatrixGain, Multiplexer)
+
+from ballbot_drake.control.base import ControllerDiagram
+from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
+
+#: The bundled policy (python diagrams/recoverable_region.py writes it).
+BUNDLED_POLICY = Path(__file__).resolve().parent.parent / "data" / \
+    "dp_policy.npz"
+#: The fraction of J_max below which a mesh state counts as recoverable.
+RECOVERED = 0.9
+
+
+@dataclasses.dataclass(frozen=True)
+class DpMesh:
+    """The mesh and the value iteration's settings.  Ranges symmetric,
+    [-max, max] with ``points`` values each: phi (deg), thetadot (rad/s),
+    phidot (deg/s); torques: the number of levels in [-limit, limit];
+    time_step (s), discount per step, cost_scale [phi deg, thetadot
+    rad/s, phidot deg/s]."""
+    phi_deg: tuple = (30.0, 41)
+    thetadot: tuple = (40.0, 21)
+    phidot_deg_s: tuple = (150.0, 41)
+    torques: int = 7
+    time_step: float = 0.02
+    discount: float = 0.999
+    cost_scale: tuple = (2.0, 1.0, 10.0)
+
+    def axes(self):
+        """The three axes of s in SI units (rad, rad/s)."""
+        return [scale * np.linspace(-top, top, int(points))
+                for scale, (top, points) in zip(
+                    (np.pi / 180, 1.0, np.pi / 180),
+                    (self.phi_deg, self.thetadot, self.phidot_deg_s))]
+
+    def state_grid(self):
+        """The mesh of the plant state [theta, phi, thetadot, phidot]
+        (theta: the one value 0)."""
+        return [{0.0}] + [set(axis) for axis in self.axes()]
+
+    def scale(self):
+        return np.array([np.radians(self.cost_scale[0]),
+                         self.cost_scale[1],
+                         np.radians(self.cost_scale[2])])
+
+
+@dataclasses.dataclass
+class DpPolicy:
+    """A value iteration's result: the mesh, the torque limit, the cost-
+    to-go J and the policy's torque at every mesh point (in the order of
+    BarycentricMesh(mesh.state_grid()).get_all_mesh_points()), and what
+    it cost (solve_s, s of wall clock)."""
+    mesh: DpMesh
+    torque_limit: float
+    J: np.ndarray
+    torque: np.ndarray
+    solve_s: float = 0.0
+
+    @property
+    def J_max(self):
+        return self.mesh.time_step / (1.0 - self.mesh.discount)
+
+    def recoverable(self):
+        """Boolean array over the mesh points: J < RECOVERED J_max."""
+        return self.J < RECOVERED * self.J_max
+
+    def grid_shape(self):
+        """(phi, thetadot, phidot) point counts: J.reshape(grid_shape(),
+        order="F") indexes [i_phi, i_thetadot, i_phidot]."""
+        return tuple(len(axis) for axis in self.mesh.axes())
+
+    def save(self, filename):
+        """Writes the policy as a numpy .npz (every field)."""
+        fields = {f"mesh_{k}": np.asarray(v) for k, v in
+                  dataclasses.asdict(self.mesh).items()}
+        np.savez_compressed(filename, torque_limit=self.torque_limit,
+                            J=self.J, torque=self.torque,
+                            solve_s=self.solve_s, **fields)
+
+    @classmethod
+    def load(cls, filename=BUNDLED_POLICY):
+        """A saved policy (default: the bundled one); ValueError naming
+        a file that is missing or is not one."""
+        try:
+            with np.load(filename) as data:
+                mesh = DpMesh(**{
+                    f.name: _field(data[f"mesh_{f.name}"])
+                    for f in dataclasses.fields(DpMesh)})
+                policy = cls(mesh, float(data["torque_limit"]),
+                             data["J"].copy(), data["torque"].copy(),
+                             float(data["solve_s"]))
+        except (OSError, KeyError, ValueError) as e:
+            raise ValueError(f"cannot read a DP policy from {filename}: "
+                             f"{e}") from e
+        if policy.J.shape != policy.torque.shape or policy.J.size != int(
+                np.prod(policy.grid_shape())):
+            raise ValueError(f"{filename}: the policy's arrays do not fit "
+                             f"its mesh")
+        return policy
+
+
+def push_state(impulse, parameters=None):
+    """The state [theta, phi, thetadot, phidot] just after a horizontal
+    impulse (N s) on the body's centre of mass of the robot upright at
+    rest: qdot = M^-1 Q, Q the generalized impulse (Eq. 1's M at phi =
+    0)."""
+    p = parameters or BallbotParameters()
+    M = np.asarray(dynamics.mass_matrix(p, 0.0), dtype=float)
+    Q = np.asarray(dynamics.body_force_generalized(p, 0.0, impulse),
+                   dtype=float)
+    return np.concatenate([[0.0, 0.0], np.linalg.solve(M, Q)])
+
+
+def recoverable_at(policy, states):
+    """Whether each of ``states`` (rows of [theta, phi, thetadot,
+    phidot]) is in the policy's recoverable region: J interpolated on
+    the mesh (BarycentricMesh) below RECOVERED J_max; states outside the
+    mesh's box are not."""
+    mesh = BarycentricMesh(policy.mesh.state_grid())
+    tops = [axis[-1] for axis in policy.mesh.axes()]
+    out = []
+    for x in np.atleast_2d(states):
+        inside = np.all(np.abs(x[1:]) <= tops)
+        value = mesh.Eval(policy.J[None, :], np.asarray(x, dtype=float))[0]
+        out.append(bool(inside and value < RECOVERED * policy.J_max))
+    return np.array(out)
+
+
+def _field(value):
+    value = value.tolist()
+    return tuple(value) if isinstance(value, list) else value
+
+
+def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
+    """Value iteration (Drake's FittedValueIteration) for the viscous
+    planar plant (Coulomb friction through its smoothed sgn) on ``mesh``
+    with torques within +-torque_limit (N m): a DpPolicy."""
+    import time
+    plant = BallbotPlant(parameters=parameters or BallbotParameters())
+    simulator = Simulator(plant)
+    context = simulator.get_mutable_context()
+    plant.GetInputPort("body_force").FixValue(context, [0.0])
+    options = DynamicProgrammingOptions()
+    options.input_port_index = plant.GetInputPort("torque").get_index()
+    options.discount_factor = mesh.discount
+    options.convergence_tol = 1e-4
+    scale = mesh.scale()
+
+    def cost(context):
+        x = context.get_continuous_state_vector().CopyToVector()
+        return min(1.0, float(np.sum((x[1:] / scale)**2)))
+
+    torques = [set(np.linspace(-torque_limit, torque_limit,
+                               int(mesh.torques)))]
+    start = time.perf_counter()
+    policy, J = FittedValueIteration(simulator, cost, mesh.state_grid(),
+                                     torques, mesh.time_step, options)
+    spent = time.perf_counter() - start
+    points = BarycentricMesh(mesh.state_grid()).get_all_mesh_points()
+    at = policy.CreateDefaultContext()
+    torque = np.empty(points.shape[1])
+    for k, x in enumerate(points.T):
+        policy.get_input_port().FixValue(at, x)
+        torque[k] = policy.get_output_port().Eval(at)[0]
+    return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent)
+
+
+class DpController(ControllerDiagram):
+    """The DP policy as a controller, a Diagram named "dp_controller":
+    tau = pi(x - x_p), pi the policy's barycentric interpolation
+    (Drake's BarycentricMeshSystem; the ball-angle error is projected to
+    the mesh's theta = 0, see the module docstring: the policy recovers
+    the balance and stops the ball relative to the plan, it does not
+    steer the ball back to the plan's position).
+
+    .. pydrake_system::
+
+        name: dp_controller
+        input_ports:
+        - plan_state
+        - state
+        output_ports:
+        - torque
+
+    plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
+    state: the plant's x; torque: [tau] (N m), within the policy's
+    torque_limit (a ValueError for another torque_limit than the
+    policy's; None: not checked)."""
+
+    def __init__(self, policy=None, torque_limit=None):
+        super().__init__()
+        policy = policy or DpPolicy.load()
+        if torque_limit is not None and torque_limit != policy.torque_limit:
+            raise ValueError(
+                f"the DP policy was computed for a drive limit of "
+                f"{policy.torque_limit:g} N m; got torque_limit = "
+                f"{torque_limit:g} (python diagrams/recoverable_region.py "
+                f"--torque-limit N computes another)")
+        self.policy = policy
+        builder = DiagramBuilder()
+        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 4]))
+        error = builder.AddNamedSystem("dp_error", MatrixGain(
+            np.hstack([-np.eye(4), np.eye(4)])))
+        law = builder.AddNamedSystem("dp_policy", BarycentricMeshSystem(
+            BarycentricMesh(policy.mesh.state_grid()),
+            policy.torque[None, :]))
+        builder.Connect(inputs.get_output_port(), error.get_input_port())
+        builder.Connect(error.get_output_port(), law.get_input_port())
+        builder.ExportInput(inputs.get_input_port(0), "plan_state")
+        builder.ExportInput(inputs.get_input_port(1), "state")
+        builder.ExportOutput(law.get_output_port(), "torque")
+        self.finish(builder, "dp_controller", None)

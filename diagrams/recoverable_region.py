@@ -1,0 +1,115 @@
+"""The recoverable region under the drive limit by dynamic programming:
+Drake's FittedValueIteration on a mesh of the planar robot's reduced
+state [phi, thetadot, phidot] (control/dp.py), with torques within
++-torque_limit (default simulate's 25 N m).  Writes the policy (the
+bundled ballbot_drake/data/dp_policy.npz by default, which --controller
+dp runs), prints its cost and the region's extent as JSON, and writes
+the figure of the region at thetadot = 0 (--out: region.png) with the
+PID's and the LQR's simulated regions (analysis.roa_grid) on the same
+(lean, lean rate) grid.  Several minutes: the default mesh is 31 x 31 x
+31 points, 7 torque levels."""
+
+import json
+
+import numpy as np
+
+from ballbot_drake.analysis import roa_grid
+from ballbot_drake.control.dp import (
+    BUNDLED_POLICY, DpMesh, DpPolicy, push_state, recoverable_at,
+    solve_recoverable)
+from ballbot_drake.simulation import ClosedLoopConfig
+from ballbot_drake.views import pyplot, save_figure
+
+from _common import add_out_option, make_parser, number, out_dir, wrote
+
+
+def extent(policy):
+    """The region's largest lean at rest (deg) and largest push at rest
+    (N s, the impulse's immediate state; the mesh's box bounds both)."""
+    leans = np.linspace(0.0, policy.mesh.phi_deg[0], 301)
+    at_rest = recoverable_at(policy, [[0, np.radians(a), 0, 0]
+                                      for a in leans])
+    pushes = np.linspace(0.0, 400.0, 401)
+    pushed = recoverable_at(policy, [push_state(i) for i in pushes])
+    return {"largest_lean_at_rest_deg": float(leans[at_rest].max()),
+            "largest_push_at_rest_Ns": float(pushes[pushed].max()),
+            "recoverable_fraction_of_mesh": float(
+                policy.recoverable().mean())}
+
+
+def figure(policy, grid=15):
+    """The region at thetadot = 0 (filled) and the PID's and the LQR's
+    simulated starts on a grid (markers)."""
+    plt = pyplot()
+    phi = np.linspace(-policy.mesh.phi_deg[0], policy.mesh.phi_deg[0], 121)
+    rate = np.linspace(-policy.mesh.phidot_deg_s[0],
+                       policy.mesh.phidot_deg_s[0], 121)
+    inside = recoverable_at(policy, [
+        [0, np.radians(a), 0, np.radians(w)] for w in rate for a in phi])
+    fig, ax = plt.subplots(figsize=(7, 5.2))
+    ax.contourf(phi, rate, inside.reshape(len(rate), len(phi)),
+                levels=[0.5, 1.5], colors=["#cfe8cf"])
+    ax.contour(phi, rate, inside.reshape(len(rate), len(phi)),
+               levels=[0.5], colors=["green"])
+    sim_phi = np.linspace(-24, 24, grid)
+    sim_rate = np.linspace(-100, 100, grid)
+    for controller, marker, color in (("pid", "o", "C0"),
+                                      ("lqr", "s", "C3")):
+        ok = roa_grid(sim_phi, sim_rate, controller=controller,
+                      torque_limit=policy.torque_limit)
+        P, R = np.meshgrid(sim_phi, sim_rate, indexing="ij")
+        ax.scatter(P[ok], R[ok], marker=marker, s=22, facecolors="none",
+                   edgecolors=color, label=f"{controller} recovers "
+                   f"(simulated, {ok.mean():.0%} of the grid)")
+    ax.plot([], [], color="green", label="DP bound: some torque within "
+            "the limit recovers")
+    ax.set_xlabel("initial lean phi [deg]")
+    ax.set_ylabel("initial lean rate [deg/s]")
+    ax.set_title(f"Recoverable region at rest (thetadot = 0), |tau| <= "
+                 f"{policy.torque_limit:g} N m")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=8)
+    return fig
+
+
+def build_parser():
+    parser = make_parser(__doc__)
+    parser.add_argument("--torque-limit", type=number(above=0.0),
+                        default=ClosedLoopConfig.torque_limit,
+                        metavar="N_M", help="the drive limit, N m "
+                        "(default: simulate's, %(default)g)")
+    parser.add_argument("--points", type=number(minimum=3, integer=True),
+                        default=31, metavar="N",
+                        help="mesh points per axis (default %(default)s)")
+    parser.add_argument("--policy", default=str(BUNDLED_POLICY),
+                        metavar="FILE", help="where to write the policy "
+                        "(.npz; default: the bundled one)")
+    parser.add_argument("--load", action="store_true",
+                        help="read --policy instead of computing it")
+    add_out_option(parser, __file__)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    if args.load:
+        policy = DpPolicy.load(args.policy)
+    else:
+        base = DpMesh()
+        n = args.points
+        policy = solve_recoverable(args.torque_limit, DpMesh(
+            phi_deg=(base.phi_deg[0], n), thetadot=(base.thetadot[0], n),
+            phidot_deg_s=(base.phidot_deg_s[0], n)))
+        policy.save(args.policy)
+        wrote(args.policy)
+    summary = {"torque_limit_Nm": policy.torque_limit,
+               "mesh_points": int(policy.J.size),
+               "torque_levels": int(policy.mesh.torques),
+               "time_step_s": policy.mesh.time_step,
+               "solve_s": policy.solve_s, **extent(policy)}
+    wrote(save_figure(figure(policy), out_dir(args.out) / "region.png"))
+    print(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()
