@@ -50,9 +50,9 @@ class DpMesh:
     phidot (deg/s); torques: the number of levels in [-limit, limit];
     time_step (s), discount per step, cost_scale [phi deg, thetadot
     rad/s, phidot deg/s]."""
-    phi_deg: tuple = (30.0, 41)
-    thetadot: tuple = (40.0, 21)
-    phidot_deg_s: tuple = (150.0, 41)
+    phi_deg: tuple = (30.0, 31)
+    thetadot: tuple = (30.0, 31)
+    phidot_deg_s: tuple = (150.0, 31)
     torques: int = 7
     time_step: float = 0.02
     discount: float = 0.999
