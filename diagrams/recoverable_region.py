@@ -5,8 +5,8 @@ state [phi, thetadot, phidot] (control/dp.py), with torques within
 bundled ballbot_drake/data/dp_policy.npz by default, which --controller
 dp runs), prints its cost and the region's extent as JSON, and writes
 the figure of the region at thetadot = 0 (--out: region.png) with the
-PID's and the LQR's simulated regions (analysis.roa_grid) on the same
-(lean, lean rate) grid.  Several minutes: the default mesh is 31 x 31 x
+PID's (default and searched gains) and the LQR's simulated regions
+(analysis.roa_grid) on a (lean, lean rate) grid.  Several minutes: the default mesh is 31 x 31 x
 31 points, 7 torque levels."""
 
 import json
@@ -14,6 +14,7 @@ import json
 import numpy as np
 
 from ballbot_drake.analysis import roa_grid
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.control.dp import (
     BUNDLED_POLICY, DpMesh, DpPolicy, push_state, recoverable_at,
     solve_recoverable)
@@ -21,6 +22,8 @@ from ballbot_drake.simulation import ClosedLoopConfig
 from ballbot_drake.views import pyplot, save_figure
 
 from _common import add_out_option, make_parser, number, out_dir, wrote
+
+SEARCHED_PID = BUNDLED_POLICY.parent / "searched_gains_pid.yaml"
 
 
 def extent(policy):
@@ -37,9 +40,10 @@ def extent(policy):
                 policy.recoverable().mean())}
 
 
-def figure(policy, grid=15):
-    """The region at thetadot = 0 (filled) and the PID's and the LQR's
-    simulated starts on a grid (markers)."""
+def figure(policy, grid=13, t_final=20.0):
+    """The region at thetadot = 0 (filled) and the simulated starts on a
+    grid that the PID (default and searched gains) and the LQR recover
+    (analysis.roa_grid over t_final s; markers)."""
     plt = pyplot()
     phi = np.linspace(-policy.mesh.phi_deg[0], policy.mesh.phi_deg[0], 121)
     rate = np.linspace(-policy.mesh.phidot_deg_s[0],
@@ -53,14 +57,17 @@ def figure(policy, grid=15):
                levels=[0.5], colors=["green"])
     sim_phi = np.linspace(-24, 24, grid)
     sim_rate = np.linspace(-100, 100, grid)
-    for controller, marker, color in (("pid", "o", "C0"),
-                                      ("lqr", "s", "C3")):
-        ok = roa_grid(sim_phi, sim_rate, controller=controller,
-                      torque_limit=policy.torque_limit)
+    searched = ControllerGains.load_yaml(SEARCHED_PID)
+    for label, controller, gains, marker, size, color in (
+            ("pid", "pid", None, "o", 60, "C0"),
+            ("pid, searched gains", "pid", searched, "^", 22, "C1"),
+            ("lqr", "lqr", None, "s", 22, "C3")):
+        ok = roa_grid(sim_phi, sim_rate, controller=controller, gains=gains,
+                      torque_limit=policy.torque_limit, t_final=t_final)
         P, R = np.meshgrid(sim_phi, sim_rate, indexing="ij")
-        ax.scatter(P[ok], R[ok], marker=marker, s=22, facecolors="none",
-                   edgecolors=color, label=f"{controller} recovers "
-                   f"(simulated, {ok.mean():.0%} of the grid)")
+        ax.scatter(P[ok], R[ok], marker=marker, s=size, facecolors="none",
+                   edgecolors=color, label=f"{label} recovers (simulated "
+                   f"{t_final:g} s, {ok.mean():.0%} of the grid)")
     ax.plot([], [], color="green", label="DP bound: some torque within "
             "the limit recovers")
     ax.set_xlabel("initial lean phi [deg]")

@@ -1,7 +1,8 @@
 """The control layer: gains (gains.py), their design from the upright
 linearization (design.py), and the controllers as Drake Diagrams: the
 paper's balancing and tracking PIDs and their cascade (pid.py) and an
-LQR (lqr.py)."""
+LQR (lqr.py), each integral with anti-windup (antiwindup.py); and the
+recoverable region and its policy by dynamic programming (dp.py)."""
 
 from ballbot_drake.control.design import (
     DEFAULT_BALANCE_POLES, DEFAULT_TRACK_POLES, closed_loop,

@@ -1,0 +1,161 @@
+"""The controllers under the drive limit, side by side: the PID cascade
+with the default and the searched gains (diagrams/policy_search.py,
+bundled as ballbot_drake/data/searched_gains_*.yaml), the LQR likewise,
+the DP policy (--controller dp) and the DP bound (control/dp.py).  For
+each: the largest initial lean at rest and the largest push at rest (N
+s over 0.1 s) that it survives (never past 30 deg) and that it returns
+from (back within the goal tolerance, at rest, 30 s later), by
+bisection; the 1 m move's final error, settle time (from when the ball
+stays within the goal tolerance) and peak torque; and the 3D robot's
+peak friction demand recovering from an 8 deg lean (mu = 0.5).  Prints
+the Markdown table of docs/control.md and writes it as JSON (--out:
+table.json)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from pydrake.systems.analysis import SimulatorConfig
+
+from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
+from ballbot_drake.control import ControllerGains
+from ballbot_drake.control.dp import DpPolicy, push_state, recoverable_at
+from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
+from ballbot_drake.planning import plan_static_move
+from ballbot_drake.simulation import build_closed_loop, build_loop, simulate
+
+from _common import add_out_option, make_parser, out_dir, wrote
+
+DATA = Path(__file__).resolve().parent.parent / "ballbot_drake" / "data"
+RUN_S = 30.0
+
+
+def searched(controller):
+    return ControllerGains.load_yaml(DATA / f"searched_gains_{controller}"
+                                     ".yaml")
+
+
+def rows():
+    return {"PID (default gains)": ("pid", None),
+            "PID (searched)": ("pid", searched("pid")),
+            "LQR (default weights)": ("lqr", None),
+            "LQR (searched)": ("lqr", searched("lqr")),
+            "DP policy": ("dp", None)}
+
+
+def outcome(controller, gains, lean=0.0, impulse=0.0):
+    """(survived, returned) of a run at rest from a lean or a push."""
+    push = {"x": [1.0, 0.1, impulse / 0.1]} if impulse else {}
+    loop = build_loop(None, controller=controller, gains=gains, push=push)
+    m = simulate(loop, t_final=RUN_S, initial_states={
+        "x": [0.0, np.radians(lean), 0.0, 0.0]}).metrics
+    back = (abs(m["final_position"][0]) < GOAL_TOLERANCE
+            and abs(m["final_velocity"][0]) < SPEED_TOLERANCE)
+    return not m["fell"], (not m["fell"]) and back
+
+
+def largest(test, top, tolerance):
+    """The largest value in [0, top] for which test holds (monotone
+    assumed), by bisection to tolerance."""
+    if test(top):
+        return top
+    lo, hi = 0.0, top
+    while hi - lo > tolerance:
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if test(mid) else (lo, mid)
+    return lo
+
+
+def move(controller, gains, plan):
+    loop = build_loop(plan, controller=controller, gains=gains)
+    result = simulate(loop)
+    x, _ = result.floor_position("x")
+    t = result.times["x"]
+    away = np.abs(x - 1.0) > GOAL_TOLERANCE
+    return {"final_error_mm": 1e3 * abs(x[-1] - 1.0),
+            "settled_at_s": float(t[away][-1]) if away.any() else 0.0,
+            "peak_torque_Nm": result.metrics["peak_torque"]}
+
+
+def demand_3d(controller, gains):
+    loop = build_closed_loop(None, plant="multibody", controller=controller,
+                             gains=gains)
+    m = simulate(loop, t_final=10.0, initial_states={
+        "x": [0.0, np.radians(8.0), 0.0, 0.0]},
+        simulator_config=SimulatorConfig(integration_scheme="runge_kutta3",
+                                         accuracy=1e-3,
+                                         max_step_size=1e-3)).metrics
+    return None if m["fell"] else m["peak_friction_demand"]
+
+
+def measure(controller, gains, plan):
+    row = {}
+    for key, index in (("survives", 0), ("returns", 1)):
+        row[f"lean_{key}_deg"] = largest(
+            lambda a: outcome(controller, gains, lean=a)[index], 30.0, 0.25)
+        row[f"push_{key}_Ns"] = largest(
+            lambda i: outcome(controller, gains, impulse=i)[index], 400.0,
+            2.0)
+    row.update(move(controller, gains, plan))
+    row["demand_3d_8deg"] = demand_3d(controller, gains)
+    return row
+
+
+def bound():
+    policy = DpPolicy.load()
+    leans = np.linspace(0.0, policy.mesh.phi_deg[0], 301)
+    pushes = np.linspace(0.0, 400.0, 401)
+    at_rest = recoverable_at(policy, [[0, np.radians(a), 0, 0]
+                                      for a in leans])
+    pushed = recoverable_at(policy, [push_state(i) for i in pushes])
+    return {"lean_returns_deg": float(leans[at_rest].max()),
+            "push_returns_Ns": float(pushes[pushed].max())}
+
+
+def cell(value, digits=1):
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def table(results):
+    lines = ["| controller | lean survived / returned from [deg] | push "
+             "survived / returned from [N s] | 1 m move: error [mm], "
+             "settled at [s], peak torque [N m] | 3D, 8 deg: peak "
+             "friction demand |", "| --- | --- | --- | --- | --- |"]
+    for name, r in results.items():
+        if name == "DP bound":
+            lines.append(f"| DP bound | {cell(r['lean_returns_deg'])} "
+                         f"(rest upright) | {cell(r['push_returns_Ns'], 0)}"
+                         f" (the mesh's edge) | - | - |")
+            continue
+        lines.append(
+            f"| {name} | {cell(r['lean_survives_deg'])} / "
+            f"{cell(r['lean_returns_deg'])} | {cell(r['push_survives_Ns'], 0)}"
+            f" / {cell(r['push_returns_Ns'], 0)} | "
+            f"{cell(r['final_error_mm'])}, {cell(r['settled_at_s'])}, "
+            f"{cell(r['peak_torque_Nm'])} | "
+            f"{cell(r['demand_3d_8deg'], 3)} |")
+    return "\n".join(lines)
+
+
+def build_parser():
+    parser = make_parser(__doc__)
+    add_out_option(parser, __file__)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    p = BallbotParameters()
+    plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN)
+    results = {name: measure(controller, gains, plan)
+               for name, (controller, gains) in rows().items()}
+    results["DP bound"] = bound()
+    path = out_dir(args.out) / "table.json"
+    path.write_text(json.dumps(results, indent=1))
+    wrote(path)
+    print(table(results))
+
+
+if __name__ == "__main__":
+    main()
