@@ -142,6 +142,14 @@ def test_the_robot_returns_to_its_goal_after_a_large_lean(one_metre_plan,
     assert _reached(metrics)
 
 
+def test_both_planes_return_after_a_large_lean(one_one_plan_3d):
+    """The (1, 1) m move of the planar plants in both planes, 8 deg of
+    lean in x: back within the goal tolerance."""
+    metrics, _, _ = run_plan(one_one_plan_3d, (1.0, 1.0), initial_states={
+        "x": [0.0, np.radians(8.0), 0.0, 0.0]})
+    assert _reached(metrics)
+
+
 def _reached(metrics):
     return (not metrics["fell"] and metrics["final_error_m"] < GOAL_TOLERANCE
             and np.hypot(*metrics["final_velocity"]) < SPEED_TOLERANCE)
