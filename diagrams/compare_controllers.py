@@ -1,15 +1,15 @@
 """The controllers under the drive limit, side by side: the PID cascade
 with the default and the searched gains (diagrams/policy_search.py,
-bundled as ballbot_drake/data/searched_gains_*.yaml), the LQR likewise,
-the DP policy (--controller dp) and the DP bound (control/dp.py).  For
-each: the largest initial lean at rest and the largest push at rest (N
-s over 0.1 s) that it survives (never past 30 deg) and that it returns
-from (back within the goal tolerance, at rest, 30 s later), by
-bisection; the 1 m move's final error, settle time (from when the ball
-stays within the goal tolerance) and peak torque; and the 3D robot's
-peak friction demand recovering from an 8 deg lean (mu = 0.5).  Prints
-the Markdown table of docs/control.md and writes it as JSON (--out:
-table.json)."""
+bundled as ballbot_drake/data/searched_gains_pid.yaml), the plain and
+the saturation-aware LQR, the DP policy (--controller dp) and the DP
+bound (control/dp.py).  For each: the largest initial lean at rest and
+the largest push at rest (N s over 0.1 s) that it survives (never past
+30 deg) and that it returns from (back within the goal tolerance, at
+rest, 30 s later), by bisection; the 1 m move's final error, settle
+time (from when the ball stays within the goal tolerance) and peak
+torque; and the 3D robot's peak friction demand recovering from an
+8 deg lean (mu = 0.5).  Prints the Markdown table of docs/control.md
+and writes it as JSON (--out: table.json)."""
 
 import json
 from pathlib import Path
@@ -19,11 +19,12 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
-from ballbot_drake.control import ControllerGains
+from ballbot_drake.control import ControllerGains, LqrController
 from ballbot_drake.control.dp import DpPolicy, push_state, recoverable_at
 from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
 from ballbot_drake.planning import plan_static_move
-from ballbot_drake.simulation import build_closed_loop, build_loop, simulate
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, build_loop, simulate)
 
 from _common import add_out_option, make_parser, out_dir, wrote
 
@@ -31,16 +32,19 @@ DATA = Path(__file__).resolve().parent.parent / "ballbot_drake" / "data"
 RUN_S = 30.0
 
 
-def searched(controller):
-    return ControllerGains.load_yaml(DATA / f"searched_gains_{controller}"
-                                     ".yaml")
+def plain_lqr(plane):
+    """The LQR without its saturation-aware ball-term limit."""
+    return LqrController(None, None, ClosedLoopConfig.torque_limit,
+                         position_limit=False)
 
 
 def rows():
+    """{row: (controller, gains)}."""
+    searched = ControllerGains.load_yaml(DATA / "searched_gains_pid.yaml")
     return {"PID (default gains)": ("pid", None),
-            "PID (searched)": ("pid", searched("pid")),
-            "LQR (default weights)": ("lqr", None),
-            "LQR (searched)": ("lqr", searched("lqr")),
+            "PID (searched)": ("pid", searched),
+            "LQR (plain)": (plain_lqr, None),
+            "LQR (saturation-aware, the default)": ("lqr", None),
             "DP policy": ("dp", None)}
 
 
@@ -93,10 +97,11 @@ def measure(controller, gains, plan):
     row = {}
     for key, index in (("survives", 0), ("returns", 1)):
         row[f"lean_{key}_deg"] = largest(
-            lambda a: outcome(controller, gains, lean=a)[index], 30.0, 0.25)
+            lambda a, k=index: outcome(controller, gains, lean=a)[k], 30.0,
+            0.25)
         row[f"push_{key}_Ns"] = largest(
-            lambda i: outcome(controller, gains, impulse=i)[index], 400.0,
-            2.0)
+            lambda i, k=index: outcome(controller, gains, impulse=i)[k],
+            400.0, 2.0)
     row.update(move(controller, gains, plan))
     row["demand_3d_8deg"] = demand_3d(controller, gains)
     return row

@@ -6,8 +6,8 @@ bundled ballbot_drake/data/dp_policy.npz by default, which --controller
 dp runs), prints its cost and the region's extent as JSON, and writes
 the figure of the region at thetadot = 0 (--out: region.png) with the
 PID's (default and searched gains) and the LQR's simulated regions
-(analysis.roa_grid) on a (lean, lean rate) grid.  Several minutes: the default mesh is 31 x 31 x
-31 points, 7 torque levels."""
+(analysis.roa_grid) on a (lean, lean rate) grid.  Several minutes: the
+default mesh is 31 x 31 x 31 points, 7 torque levels."""
 
 import json
 

@@ -114,6 +114,40 @@ def test_lqr_integral_is_back_calculated():
         controller.get_torque_output_port().Eval(context), [v], rtol=1e-12)
 
 
+def test_saturation_aware_lqr_limits_the_ball_terms():
+    """A 5 rad ball error: the ball's terms -K [theta, thetadot, z] are
+    held at |K_phi| compensation_limit before the lean's are added; z'
+    takes both saturations' excesses; position_limit=False is the plain
+    LQR."""
+    K, _ = lqr_gain(None, G)
+    k = -K[0]
+    controller = LqrController(None, G, torque_limit=LIMIT)
+    context = controller.CreateDefaultContext()
+    x = np.array([5.0, -0.0357, 0.0, 0.0])  # the lean term: -426 N m
+    _fixed(controller, context, plan_state=np.zeros(4), state=x)
+    context.SetContinuousState([0.1])
+    limit = abs(k[1]) * G.compensation_limit
+    u_p = k[0] * 5.0 + k[4] * 0.1
+    v_p = np.clip(u_p, -limit, limit)
+    u = v_p + k[1] * x[1]
+    v = np.clip(u, -LIMIT, LIMIT)
+    t_t = np.sqrt(abs(K[0, 2] / K[0, 4]))
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(),
+        [-5.0 + (v_p - u_p + v - u) / (k[4] * t_t)], rtol=1e-12)
+    np.testing.assert_allclose(
+        controller.get_torque_output_port().Eval(context), [v], rtol=1e-12)
+    assert abs(v) < LIMIT  # inside the drive limit: the ball terms held
+    plain = LqrController(None, G, torque_limit=LIMIT, position_limit=False)
+    context = plain.CreateDefaultContext()
+    _fixed(plain, context, plan_state=np.zeros(4), state=x)
+    context.SetContinuousState([0.1])
+    np.testing.assert_allclose(
+        plain.get_torque_output_port().Eval(context),
+        [np.clip(k @ np.append(x, 0.1), -LIMIT, LIMIT)], rtol=1e-12)
+    assert plain.get_torque_output_port().Eval(context)[0] == LIMIT
+
+
 def test_back_calculation_converts_to_symbolic():
     """The symbolic copy (the generated path's source) gives the float
     derivative at a saturated state."""

@@ -54,13 +54,17 @@ def mux(builder, name, ports):
 
 def add_integral_law(builder, name, *, input_sizes, error, gain,
                      integral_gain, integrand, time_period=None,
-                     limit=None, saturation_name=None, time_constant=None):
+                     limit=None, saturation_name=None, time_constant=None,
+                     inner=None):
     """Adds the law of the module docstring as systems "<name>_*" (the
     Saturation named saturation_name): input pieces of input_sizes
     stacked into s, e = error @ s, u = gain @ e + integral_gain z, the
     integrand's c = integrand (a row on e), saturated at +-limit (None:
     v = u, no back-calculation) with T_t = time_constant (0 or None:
-    not back-calculated).  z is an
+    not back-calculated).  inner = (mask, inner_limit): the terms of the
+    masked rows of e and the integral are summed and saturated at
+    +-inner_limit first ("<name>_inner_limit"), then the others added,
+    z back-calculated from both saturations' excesses.  z is an
     Integrator's continuous state (time_period None) or a
     DiscreteTimeIntegrator's of period time_period, z[n+1] = z[n] + h
     z'[n] (the sampled law: the Euler sum, the output at t_n the
@@ -76,27 +80,48 @@ def add_integral_law(builder, name, *, input_sizes, error, gain,
         np.asarray(error, dtype=float)))
     integral = builder.AddNamedSystem(f"{name}_integral", Integrator(1) if (
         time_period is None) else DiscreteTimeIntegrator(1, time_period))
-    law = builder.AddNamedSystem(f"{name}_law", MatrixGain(
-        np.append(gain, integral_gain)[None, :]))
     builder.Connect(inputs.get_output_port(), errors.get_input_port())
-    builder.Connect(mux(builder, f"{name}_law_inputs", [
-        errors.get_output_port(), integral.get_output_port()]),
-        law.get_input_port())
-    output, rows, row = law.get_output_port(), [errors.get_output_port()], \
-        list(np.ravel(integrand))
-    if limit is not None:
-        saturation = builder.AddNamedSystem(saturation_name, Saturation(
-            [-limit], [limit]))
-        builder.Connect(output, saturation.get_input_port())
-        back = 1.0 / (integral_gain * time_constant) if (
-            integral_gain and time_constant) else 0.0
-        rows += [output, saturation.get_output_port()]
+    back = 1.0 / (integral_gain * time_constant) if (
+        integral_gain and time_constant) else 0.0
+    rows, row = [errors.get_output_port()], list(np.ravel(integrand))
+    gain = np.asarray(gain, dtype=float)
+    integral_term = integral.get_output_port()
+    if inner is not None:
+        mask, inner_limit = np.asarray(inner[0], dtype=bool), inner[1]
+        part, integral_term = _saturated_sum(
+            builder, f"{name}_inner", errors, integral_term,
+            np.where(mask, gain, 0.0), integral_gain, inner_limit,
+            f"{name}_inner_limit")
+        gain, integral_gain = np.where(mask, 0.0, gain), 1.0
+        rows += part
         row += [-back, back]
-        output = saturation.get_output_port()
+    output, saturated = _saturated_sum(
+        builder, f"{name}_law", errors, integral_term, gain, integral_gain,
+        limit, saturation_name)
+    if limit is not None:
+        rows += output
+        row += [-back, back]
     weights = builder.AddNamedSystem(f"{name}_integrand", MatrixGain(
         np.array([row], dtype=float)))
     builder.Connect(mux(builder, f"{name}_integrand_inputs", rows),
                     weights.get_input_port())
     builder.Connect(weights.get_output_port(), integral.get_input_port())
     return ([inputs.get_input_port(i) for i in range(len(input_sizes))],
-            output)
+            saturated)
+
+
+def _saturated_sum(builder, name, errors, term, gain, term_gain, limit,
+                   saturation_name):
+    """u = gain @ e + term_gain term (MatrixGain "<name>") and v = sat(u)
+    at +-limit (None: v = u); returns ([u, v] OutputPorts, v)."""
+    law = builder.AddNamedSystem(name, MatrixGain(
+        np.append(gain, term_gain)[None, :]))
+    builder.Connect(mux(builder, f"{name}_inputs", [
+        errors.get_output_port(), term]), law.get_input_port())
+    u = law.get_output_port()
+    if limit is None:
+        return [u, u], u
+    saturation = builder.AddNamedSystem(saturation_name, Saturation(
+        [-limit], [limit]))
+    builder.Connect(u, saturation.get_input_port())
+    return [u, saturation.get_output_port()], saturation.get_output_port()

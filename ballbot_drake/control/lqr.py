@@ -72,7 +72,14 @@ class LqrController(ControllerDiagram):
     with K from lqr_gain(parameters, gains), saturated at +-torque_limit
     (N m; None: not) with z back-calculated from the saturation
     (antiwindup.py; T_t = tracking_time of the gains on the ball angle,
-    its integral and its rate).
+    its integral and its rate).  Under a torque_limit the law is
+    saturation-aware: the ball's terms (theta, thetadot, z) are summed
+    and saturated first, at +-position_limit (N m; default |K_phi|
+    gains.compensation_limit, what a lean of the cascade's compensation
+    limit asks of the lean's term), then the lean's terms added, as the
+    cascade's compensation limit bounds what the ball's error may ask of
+    the balance; position_limit=False drops it (the plain LQR).  Inside
+    the limits the law is the plain LQR.
 
     .. pydrake_system::
 
@@ -88,7 +95,8 @@ class LqrController(ControllerDiagram):
     state (of the Integrator "lqr_integral").
     """
 
-    def __init__(self, parameters=None, gains=None, torque_limit=None):
+    def __init__(self, parameters=None, gains=None, torque_limit=None,
+                 position_limit=None):
         super().__init__()
         K, _ = lqr_gain(parameters, gains)
         self._K = K
@@ -96,12 +104,16 @@ class LqrController(ControllerDiagram):
         # On [x_p, x]: x - x_p, and the law z' = INTEGRAND (x - x_p),
         # tau = -K [x - x_p, z].
         k = -K[0]
+        if position_limit is None and torque_limit is not None:
+            position_limit = abs(k[1]) * as_gains(gains).compensation_limit
         (plan, state), torque = add_integral_law(
             builder, "lqr", input_sizes=(4, 4),
             error=np.hstack([-np.eye(4), np.eye(4)]), gain=k[:4],
             integral_gain=k[4], integrand=INTEGRAND, limit=torque_limit,
             saturation_name="torque_limit",
-            time_constant=tracking_time(k[0], k[4], k[2]))
+            time_constant=tracking_time(k[0], k[4], k[2]),
+            inner=None if position_limit in (None, False) else (
+                [True, False, True, False], position_limit))
         builder.ExportInput(plan, "plan_state")
         builder.ExportInput(state, "state")
         builder.ExportOutput(torque, "torque")
