@@ -20,13 +20,14 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
 from ballbot_drake.control import ControllerGains, LqrController
-from ballbot_drake.control.dp import DpPolicy, push_state, recoverable_at
+from ballbot_drake.control.dp import DpPolicy
 from ballbot_drake.model import BallbotParameters, PAPER_MAX_LEAN
 from ballbot_drake.planning import plan_static_move
 from ballbot_drake.simulation import (
     ClosedLoopConfig, build_closed_loop, build_loop, simulate)
 
 from _common import add_out_option, make_parser, out_dir, wrote
+from recoverable_region import extent
 
 DATA = Path(__file__).resolve().parent.parent / "ballbot_drake" / "data"
 RUN_S = 30.0
@@ -108,14 +109,10 @@ def measure(controller, gains, plan):
 
 
 def bound():
-    policy = DpPolicy.load()
-    leans = np.linspace(0.0, policy.mesh.phi_deg[0], 301)
-    pushes = np.linspace(0.0, 400.0, 401)
-    at_rest = recoverable_at(policy, [[0, np.radians(a), 0, 0]
-                                      for a in leans])
-    pushed = recoverable_at(policy, [push_state(i) for i in pushes])
-    return {"lean_returns_deg": float(leans[at_rest].max()),
-            "push_returns_Ns": float(pushes[pushed].max())}
+    """The DP bound: recoverable_region.extent of the bundled policy."""
+    region = extent(DpPolicy.load())
+    return {"lean_returns_deg": region["largest_lean_at_rest_deg"],
+            "push_returns_Ns": region["largest_push_at_rest_Ns"]}
 
 
 def cell(value, digits=1):

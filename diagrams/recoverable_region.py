@@ -7,7 +7,7 @@ dp runs), prints its cost and the region's extent as JSON, and writes
 the figure of the region at thetadot = 0 (--out: region.png) with the
 PID's (default and searched gains) and the LQR's simulated regions
 (analysis.roa_grid) on a (lean, lean rate) grid.  Several minutes: the
-default mesh is 31 x 31 x 31 points, 7 torque levels."""
+mesh (DpMesh) is 29 x 23 x 25 points, 7 torque levels."""
 
 import json
 
@@ -29,7 +29,7 @@ SEARCHED_PID = BUNDLED_POLICY.parent / "searched_gains_pid.yaml"
 def extent(policy):
     """The region's largest lean at rest (deg) and largest push at rest
     (N s, the impulse's immediate state; the mesh's box bounds both)."""
-    leans = np.linspace(0.0, policy.mesh.phi_deg[0], 301)
+    leans = np.linspace(0.0, policy.mesh.phi_deg[-1], 301)
     at_rest = recoverable_at(policy, [[0, np.radians(a), 0, 0]
                                       for a in leans])
     pushes = np.linspace(0.0, 400.0, 401)
@@ -45,9 +45,9 @@ def figure(policy, grid=13, t_final=20.0):
     grid that the PID (default and searched gains) and the LQR recover
     (analysis.roa_grid over t_final s; markers)."""
     plt = pyplot()
-    phi = np.linspace(-policy.mesh.phi_deg[0], policy.mesh.phi_deg[0], 121)
-    rate = np.linspace(-policy.mesh.phidot_deg_s[0],
-                       policy.mesh.phidot_deg_s[0], 121)
+    phi = np.linspace(-policy.mesh.phi_deg[-1], policy.mesh.phi_deg[-1], 121)
+    rate = np.linspace(-policy.mesh.phidot_deg_s[-1],
+                       policy.mesh.phidot_deg_s[-1], 121)
     inside = recoverable_at(policy, [
         [0, np.radians(a), 0, np.radians(w)] for w in rate for a in phi])
     fig, ax = plt.subplots(figsize=(7, 5.2))
@@ -85,9 +85,6 @@ def build_parser():
                         default=ClosedLoopConfig.torque_limit,
                         metavar="N_M", help="the drive limit, N m "
                         "(default: simulate's, %(default)g)")
-    parser.add_argument("--points", type=number(minimum=3, integer=True),
-                        default=31, metavar="N",
-                        help="mesh points per axis (default %(default)s)")
     parser.add_argument("--policy", default=str(BUNDLED_POLICY),
                         metavar="FILE", help="where to write the policy "
                         "(.npz; default: the bundled one)")
@@ -102,11 +99,7 @@ def main(argv=None):
     if args.load:
         policy = DpPolicy.load(args.policy)
     else:
-        base = DpMesh()
-        n = args.points
-        policy = solve_recoverable(args.torque_limit, DpMesh(
-            phi_deg=(base.phi_deg[0], n), thetadot=(base.thetadot[0], n),
-            phidot_deg_s=(base.phidot_deg_s[0], n)))
+        policy = solve_recoverable(args.torque_limit, DpMesh())
         policy.save(args.policy)
         wrote(args.policy)
     summary = {"torque_limit_Nm": policy.torque_limit,

@@ -13,8 +13,9 @@ from ballbot_drake.control.dp import (
     solve_recoverable)
 from ballbot_drake.simulation import build_loop, simulate
 
-TINY = DpMesh(phi_deg=(30.0, 7), thetadot=(20.0, 3), phidot_deg_s=(150.0, 7),
-              torques=3, time_step=0.05, discount=0.99)
+TINY = DpMesh(phi_deg=(10.0, 30.0), thetadot=(20.0,),
+              phidot_deg_s=(50.0, 150.0), torques=3, time_step=0.05,
+              discount=0.99)
 
 
 @pytest.fixture(scope="module")
@@ -25,9 +26,9 @@ def tiny():
 def test_tiny_value_iteration(tiny, tmp_path):
     """Upright rest costs nothing and is recoverable; the lean at the
     mesh's 30 deg edge, falling further, is not; the file round-trips."""
-    assert tiny.J.shape == tiny.torque.shape == (7 * 3 * 7,)
+    assert tiny.J.shape == tiny.torque.shape == (5 * 3 * 5,)
     J = tiny.J.reshape(tiny.grid_shape(), order="F")
-    assert J[3, 1, 3] == pytest.approx(0.0, abs=1e-9)
+    assert J[2, 1, 2] == pytest.approx(0.0, abs=1e-9)
     assert recoverable_at(tiny, [[0.0, 0.0, 0.0, 0.0]])[0]
     assert not recoverable_at(tiny, [[0.0, np.radians(30), 0.0,
                                       np.radians(150)]])[0]
@@ -45,7 +46,7 @@ def test_the_controller_is_the_policy_at_the_mesh_points(tiny):
     context = controller.CreateDefaultContext()
     points = BarycentricMesh(TINY.state_grid()).get_all_mesh_points()
     plan = np.array([0.4, 0.01, 0.2, 0.0])
-    for k in (0, 40, 100):
+    for k in (0, 40, 74):
         controller.GetInputPort("plan_state").FixValue(context, plan)
         controller.GetInputPort("state").FixValue(context,
                                                   plan + points[:, k])

@@ -45,25 +45,30 @@ RECOVERED = 0.9
 
 @dataclasses.dataclass(frozen=True)
 class DpMesh:
-    """The mesh and the value iteration's settings.  Ranges symmetric,
-    [-max, max] with ``points`` values each: phi (deg), thetadot (rad/s),
-    phidot (deg/s); torques: the number of levels in [-limit, limit];
-    time_step (s), discount per step, cost_scale [phi deg, thetadot
-    rad/s, phidot deg/s]."""
-    phi_deg: tuple = (30.0, 31)
-    thetadot: tuple = (30.0, 31)
-    phidot_deg_s: tuple = (150.0, 31)
+    """The mesh and the value iteration's settings.  Each axis is 0 and
+    +- its positive nodes, graded (dense near upright rest, where the
+    policy regulates; coarse far out, where it only has to recover):
+    phi (deg), thetadot (rad/s), phidot (deg/s); torques: the number of
+    levels in [-limit, limit]; time_step (s), discount per step,
+    cost_scale [phi deg, thetadot rad/s, phidot deg/s]."""
+    phi_deg: tuple = (0.5, 1, 2, 3, 4.5, 6.5, 9, 12, 15, 18, 21, 24, 27,
+                      30)
+    thetadot: tuple = (0.5, 1, 2, 3.5, 5.5, 8, 11, 15, 20, 25, 30)
+    phidot_deg_s: tuple = (3, 6, 10, 15, 22, 30, 40, 55, 75, 100, 125,
+                           150)
     torques: int = 7
     time_step: float = 0.02
     discount: float = 0.999
     cost_scale: tuple = (2.0, 1.0, 10.0)
 
     def axes(self):
-        """The three axes of s in SI units (rad, rad/s)."""
-        return [scale * np.linspace(-top, top, int(points))
-                for scale, (top, points) in zip(
+        """The three axes of s in SI units (rad, rad/s), ascending."""
+        return [scale * np.concatenate([-np.flip(nodes), [0.0], nodes])
+                for scale, nodes in zip(
                     (np.pi / 180, 1.0, np.pi / 180),
-                    (self.phi_deg, self.thetadot, self.phidot_deg_s))]
+                    (np.asarray(self.phi_deg, dtype=float),
+                     np.asarray(self.thetadot, dtype=float),
+                     np.asarray(self.phidot_deg_s, dtype=float)))]
 
     def state_grid(self):
         """The mesh of the plant state [theta, phi, thetadot, phidot]
