@@ -167,9 +167,9 @@ def test_the_robot_returns_to_its_goal_after_a_large_lean(one_metre_plan,
                                                           lean_deg):
     """The 1 m move from a lean past the 6 deg that the loop without
     anti-windup came back from (the compensation limit held the tracking
-    PID's output while its integral wound up: 8 deg ended 3.8 m away, at
-    2.2 m/s): back within the goal tolerance, at rest, in the plan's
-    time and simulate's default 8 s."""
+    PID's output while its integral wound up, and the robot ran away:
+    docs/control.md): back within the goal tolerance, at rest, in the
+    plan's time and simulate's default 8 s."""
     metrics, _, _ = run_plan(one_metre_plan, (1.0, 0.0), initial_states={
         "x": [0.0, np.radians(lean_deg), 0.0, 0.0]})
     assert metrics["peak_torque"] <= LIMIT + 1e-9

@@ -21,6 +21,7 @@ J_max}: recovered within about 23 s at the default gamma.
 """
 
 import dataclasses
+import time
 from pathlib import Path
 
 import numpy as np
@@ -169,10 +170,9 @@ def _field(value):
 
 
 def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
-    """Value iteration (Drake's FittedValueIteration) for the viscous
-    planar plant (Coulomb friction through its smoothed sgn) on ``mesh``
-    with torques within +-torque_limit (N m): a DpPolicy."""
-    import time
+    """Value iteration (Drake's FittedValueIteration) for the planar
+    plant (BallbotPlant: Coulomb friction through its smoothed sgn) on
+    ``mesh`` with torques within +-torque_limit (N m): a DpPolicy."""
     plant = BallbotPlant(parameters=parameters or BallbotParameters())
     simulator = Simulator(plant)
     context = simulator.get_mutable_context()
