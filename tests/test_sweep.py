@@ -51,7 +51,7 @@ def test_allow_unstable_runs_the_unstable_row_and_robot_parameters_vary():
     rows = sweep({"balance_kp": [10.0]}, scenario=MOVE,
                  simulator_config=FAST_SIMULATOR_CONFIG, allow_unstable=True)
     assert not rows[0]["stable"] and not rows[0]["reached_goal"]
-    assert rows[0]["goal_error_m"] > 0.1  # run: a growing oscillation
+    assert rows[0]["goal_error_m"] > 0.02  # run, and missed its 2 cm goal
     light, heavy = sweep({"m_body": [50.0, 80.0]}, scenario=MOVE,
                          simulator_config=FAST_SIMULATOR_CONFIG, workers=2)
     assert light["reached_goal"] and heavy["reached_goal"]

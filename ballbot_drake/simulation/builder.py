@@ -25,6 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import (
     ControllerGains, LqrController, PidCascade, check_closed_loop_stable)
+from ballbot_drake.control.dp import DpController, DpPolicy
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
@@ -215,7 +216,12 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                                  tracking=config.tracking)
     if config.controller == "lqr":
         def make_controller(plane):
-            return LqrController(design, gains)
+            return LqrController(design, gains, config.torque_limit)
+    elif config.controller == "dp":
+        policy = DpPolicy.load()
+
+        def make_controller(plane):
+            return DpController(policy, config.torque_limit)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller)
@@ -568,7 +574,8 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
                                    gains, part, log)
     opened = config.break_loop == "phi_compensation"
     cascade = builder.AddNamedSystem(f"pid_cascade_{plane}", PidCascade(
-        gains, tracking=config.tracking, break_compensation=opened))
+        gains, tracking=config.tracking, break_compensation=opened,
+        torque_limit=config.torque_limit))
     part["pid_cascade"] = cascade
     builder.Connect(state, cascade.GetInputPort("state"))
     source.connect("phi_plan", cascade.GetInputPort("phi_plan"))

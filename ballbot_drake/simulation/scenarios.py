@@ -71,9 +71,10 @@ class Scenario(ClosedLoopConfig):
                 check(f"Scenario.{field}", getattr(self, field), field)
         except ValueError as e:
             raise ValueError(f"{name}: {e}") from e
-        if self.controller not in ("pid", "lqr"):
+        if self.controller not in ("pid", "lqr", "dp"):
             raise ValueError(f"{name}: unknown controller "
-                             f"{self.controller!r}; expected 'pid' or 'lqr'")
+                             f"{self.controller!r}; expected 'pid', 'lqr' "
+                             f"or 'dp'")
         if self.profile not in PROFILES:
             raise ValueError(f"{name}: unknown profile {self.profile!r}; "
                              f"expected one of {PROFILES}")
@@ -85,8 +86,6 @@ class Scenario(ClosedLoopConfig):
         unknown = set(self.gains) - known
         if unknown:
             raise ValueError(f"{name}: unknown gains {sorted(unknown)}")
-        if self.target_x == 0.0 and self.target_y == 0.0:
-            raise ValueError(f"{name}: the target is the start (0, 0)")
         try:
             self.validate()
             self.controller_gains()
