@@ -16,11 +16,10 @@ import dataclasses
 import numpy as np
 
 from pydrake.common import RandomDistribution
-from pydrake.systems.framework import DiagramBuilder, LeafSystem_
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     Adder, ConstantVectorSource, Demultiplexer, LogVectorOutput, MatrixGain,
     Multiplexer, RandomSource, Saturation, TrajectorySource, ZeroOrderHold)
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.control import (
@@ -32,6 +31,7 @@ from ballbot_drake.model import (
 from ballbot_drake.simulation.config import ClosedLoopConfig
 from ballbot_drake.simulation.digital import (
     add_digital_cascade, folds_torque_limit)
+from ballbot_drake.simulation.finite_torque import FiniteTorque
 from ballbot_drake.simulation.sources import plan_source, plane_trajectories
 
 #: The ports a make_controller(plane) System must have.
@@ -622,52 +622,6 @@ def add_controller(builder, plane, state, source, make_controller, part,
         torque.size(), f"{key}_{plane}"))
     builder.Connect(torque, finite.GetInputPort("torque_in"))
     return finite.GetOutputPort("torque")
-
-
-@TemplateSystem.define("FiniteTorque_")
-def FiniteTorque_(T):
-
-    class Impl(LeafSystem_[T]):
-        """Passes a user's controller torque (N m, ``size`` rows) through
-        unchanged; on float, a ValueError naming the controller and the
-        time when it is not finite, before an integrator sees it (a NaN
-        torque makes Drake's implicit integrators recurse until the stack
-        overflows).
-
-        .. pydrake_system::
-
-            name: FiniteTorque
-            input_ports:
-            - torque_in
-            output_ports:
-            - torque
-        """
-
-        def _construct(self, size=1, controller="controller",
-                       converter=None):
-            LeafSystem_[T].__init__(self, converter)
-            self._size, self._controller = size, controller
-            self._in = self.DeclareVectorInputPort("torque_in", size)
-            self.DeclareVectorOutputPort("torque", size, self._calc)
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._size, other._controller,
-                            converter=converter)
-
-        def _calc(self, context, output):
-            value = self._in.Eval(context)
-            if T is float and not np.all(np.isfinite(value)):
-                raise ValueError(
-                    f"{self._controller}'s torque output is "
-                    f"{np.asarray(value).tolist()} at t = "
-                    f"{context.get_time():.6g} s; a controller must output "
-                    f"finite torques")
-            output.SetFromVector(value)
-
-    return Impl
-
-
-FiniteTorque = FiniteTorque_[None]
 
 
 def add_actuation(builder, plane, torque, source, config, saturate=True):
