@@ -14,7 +14,8 @@ import numpy as np
 from ballbot_drake.cli_checks import (
     UNLIMITED_TORQUE, CommandError, check_output_directory,
     check_output_file, status)
-from ballbot_drake.model import BallbotParameters, strict_yaml_load
+from ballbot_drake.model import (
+    BallbotParameters, YamlInputError, strict_yaml_load)
 from ballbot_drake.simulation import Scenario, find_scenario
 
 #: simulate flag (argparse dest) -> the Scenario field it overrides.
@@ -257,6 +258,9 @@ def check_montecarlo(args):
             f"{os.cpu_count()} CPUs ({cap}); pass --force to start them")
     if args.resume is not None and not Path(args.resume).is_file():
         raise CommandError(f"--resume: no results file {args.resume}")
+    if args.results is not None and Path(args.results).exists():
+        raise CommandError(f"--results: {args.results} exists; continue it "
+                           f"with --resume or give a new file")
     results = args.resume or args.results
     check_output_file("--results" if args.results else "--resume", results)
     check_output_file("--histogram", args.histogram)
@@ -272,13 +276,16 @@ def montecarlo_command(args):
     workers, results = check_montecarlo(args)
     spec = MonteCarloSpec(success_radius_m=args.goal_tolerance,
                           sensor_noise=not args.no_sensor_noise)
-    result = montecarlo(
-        samples=args.samples, seed=args.seed, workers=workers,
-        target=(args.x, args.y), spec=spec,
-        progress=None if args.json else terminal_progress,
-        scheduler=args.scheduler, sample_timeout=args.sample_timeout,
-        results_file=results, resume=args.resume is not None,
-        connect_timeout=args.connect_timeout, force_workers=args.force)
+    try:
+        result = montecarlo(
+            samples=args.samples, seed=args.seed, workers=workers,
+            target=(args.x, args.y), spec=spec,
+            progress=None if args.json else terminal_progress,
+            scheduler=args.scheduler, sample_timeout=args.sample_timeout,
+            results_file=results, resume=args.resume is not None,
+            connect_timeout=args.connect_timeout, force_workers=args.force)
+    except YamlInputError as e:  # the results file resumed
+        raise CommandError(f"--resume: {e}") from e
     summary = montecarlo_summary(args, result, workers)
     if args.histogram:
         summary["histogram"] = write_histogram(args, spec, result)
@@ -329,14 +336,15 @@ def write_histogram(args, spec, result):
 def print_montecarlo(summary, spec):
     errors = summary["final_error_m"]
     x, y = summary["target_m"]
+    spread = "no sample finished" if errors["median"] is None else (
+        f"final error median {100 * errors['median']:.2f} cm, 95th "
+        f"percentile {100 * errors['p95']:.2f} cm")
     print(f"(0, 0) -> ({x:g}, {y:g}) m, "
           f"{'with' if spec.sensor_noise else 'without'} sensor noise: "
           f"{summary['samples']} samples (seed {summary['seed']}): success "
           f"{100 * summary['success_rate']:.1f} % (within "
           f"{100 * spec.success_radius_m:g} cm, never fell), "
-          f"{summary['fell']} fell, {summary['failed']} failed; final "
-          f"error median {100 * (errors['median'] or 0):.2f} cm, 95th "
-          f"percentile {100 * (errors['p95'] or 0):.2f} cm; "
+          f"{summary['fell']} fell, {summary['failed']} failed; {spread}; "
           f"{summary['samples_per_s']:.2f} samples/s")
     for key in ("results", "histogram"):
         if summary.get(key):
@@ -348,7 +356,7 @@ def interrupted_message(args):
     results = getattr(args, "resume", None) or getattr(args, "results",
                                                        None)
     if results and Path(results).is_file():
-        with open(results, encoding="utf-8") as f:
-            count = sum(1 for line in f if line.strip())
+        with open(results, encoding="utf-8") as f:  # rows, not the run
+            count = sum(1 for line in f if line.startswith('{"index"'))
         return f"interrupted; {count} samples saved in {results}"
     return "interrupted; nothing saved"

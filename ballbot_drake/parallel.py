@@ -3,6 +3,7 @@
 import concurrent.futures
 import contextlib
 import dataclasses
+import functools
 import multiprocessing
 import os
 import threading
@@ -55,21 +56,22 @@ def ordered_map(function, items, *, workers=1, scheduler=None,
     process (workers = 1), on a local process pool (at most
     len(items) processes), on local threads (``threads``: for a function
     that releases the GIL, such as Drake's AdvanceTo without Python
-    systems) or on a Dask cluster (``scheduler``: an address "tcp://..."
-    or a distributed.Client).
+    systems; called as function(item, stop=threading.Event)) or on a
+    Dask cluster (``scheduler``: an address "tcp://..." or a
+    distributed.Client).
 
     ``timeout`` (s, threads, pool and Dask only): an item running longer
-    is stopped (its pool restarted; on Dask its future cancelled; a
-    thread cannot be stopped: it is abandoned, its result ignored, so
-    the function should bound its own time) and resubmitted up to
+    is stopped (its pool restarted; on Dask its future cancelled; on a
+    thread its stop event set, its result ignored: the function should
+    end soon after, as simulate(stop=...) does) and resubmitted up to
     ``retries`` times, then given as Failed("timed out").  An item whose
     function raises is Failed("<error>").
     ``on_result(index, result)`` and ``progress(done, total)`` are called
-    as results arrive.  On KeyboardInterrupt the pool's processes are
-    terminated before it propagates (threads, daemons, end their items
-    in the background).  A Dask scheduler not reached within
-    ``connect_timeout`` s, or lost during the run, is a ClusterLostError
-    carrying what completed."""
+    as results arrive.  However it ends (an interrupt too), the pool's
+    processes are terminated, the threads' stop events set and the
+    threads waited for, before it returns or raises.  A Dask scheduler
+    not reached within ``connect_timeout`` s, or lost during the run, is
+    a ClusterLostError carrying what completed."""
     items = list(items)
     tracker = _Tracker(len(items), progress, on_result)
     if scheduler is not None:
@@ -213,22 +215,34 @@ class _PoolBackend:
             self._pool = None
 
 
+#: How long (s) an ordered_map on threads waits at its end for the
+#: threads still running (abandoned, or interrupted) to see their stop: a
+#: thread left inside Drake's C++ when the interpreter exits aborts it.
+THREAD_STOP_WAIT_S = 60.0
+
+
 class _ThreadBackend:
-    """Daemon threads of this process, one per item in flight; a late
-    item is abandoned (its thread runs on, its result is dropped)."""
+    """Daemon threads of this process, one per item in flight, each
+    calling function(item, stop=event): a late item's event is set (its
+    result is dropped), and at the end (or an interrupt) every event is
+    set and the threads are waited for, at most THREAD_STOP_WAIT_S."""
 
     def __init__(self, function, workers):
         self._function, self._workers = function, workers
+        self._threads = {}  # future -> (thread, its stop event)
 
     def slots(self):
         return self._workers
 
     def submit(self, item):
-        future = concurrent.futures.Future()
+        future, stop = concurrent.futures.Future(), threading.Event()
+        function = functools.partial(self._function, stop=stop)
 
         def work():
-            future.set_result(_call(self._function, item))
-        threading.Thread(target=work, daemon=True).start()
+            future.set_result(_call(function, item))
+        thread = threading.Thread(target=work, daemon=True)
+        self._threads[future] = (thread, stop)
+        thread.start()
         return future
 
     def wait(self, running, seconds):
@@ -239,10 +253,16 @@ class _ThreadBackend:
         return [(futures[f], f.result()) for f in done]
 
     def stop(self, running, late):
+        for index in late:
+            self._threads[running[index][0]][1].set()
         return []
 
     def close(self):
-        pass
+        for _, stop in self._threads.values():
+            stop.set()
+        deadline = time.monotonic() + THREAD_STOP_WAIT_S
+        for thread, _ in self._threads.values():
+            thread.join(max(0.0, deadline - time.monotonic()))
 
 
 class _DaskBackend:

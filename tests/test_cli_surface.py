@@ -348,7 +348,7 @@ def test_montecarlo_results_and_resume(tmp_path, capsys):
     summary = json.loads(out)
     assert code == 0 and summary["histogram"] == str(histogram)
     assert histogram.stat().st_size > 1000
-    assert len(results.read_text().splitlines()) == 2
+    assert len(results.read_text().splitlines()) == 3  # run record + 2
     code, out, _ = _run(capsys, "montecarlo", "--samples", "2", "--resume",
                         str(results), "--json")
     assert code == 0 and json.loads(out)["samples"] == 2

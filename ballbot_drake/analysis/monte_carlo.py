@@ -6,20 +6,23 @@ default) builds its loop once and runs each sample on it
 (analysis/sample_runner.py)."""
 
 import dataclasses
+import importlib.metadata
 import json
+import math
 import numbers
 import os
 import time
 
 import numpy as np
 
-from ballbot_drake.model import BallbotParameters, read_json_lines
+from ballbot_drake.model import (
+    BallbotParameters, YamlInputError, read_json_lines)
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.analysis.sample_runner import nominal_plan, run_sample
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
-           "read_results_file", "sample_inputs"]
+           "read_results_file", "run_record", "sample_inputs"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,17 +47,20 @@ class MonteCarloSpec:
     path: str = "generated"
 
 
+#: The BallbotParameters fields a sample draws (each result row's
+#: "parameters", in the fields' units).
+SAMPLED_PARAMETERS = ("m_body", "l", "I_body", "D_c", "D_v")
+
+
 def sample_inputs(spec, rng, nominal):
     """One sample: (plant BallbotParameters, initial leans (x, y) rad,
     noise seed)."""
     lo, hi = spec.friction_range
-    factors = {
-        "m_body": max(0.2, 1 + spec.mass_sigma * rng.standard_normal()),
-        "l": max(0.2, 1 + spec.com_sigma * rng.standard_normal()),
-        "I_body": max(0.2, 1 + spec.inertia_sigma * rng.standard_normal()),
-        "D_c": rng.uniform(lo, hi),
-        "D_v": rng.uniform(lo, hi),
-    }
+    factors = dict(zip(SAMPLED_PARAMETERS, (
+        max(0.2, 1 + spec.mass_sigma * rng.standard_normal()),
+        max(0.2, 1 + spec.com_sigma * rng.standard_normal()),
+        max(0.2, 1 + spec.inertia_sigma * rng.standard_normal()),
+        rng.uniform(lo, hi), rng.uniform(lo, hi))))
     leans = np.radians(spec.lean_sigma_deg) * rng.standard_normal(2)
     return nominal.scaled(**factors), leans, int(rng.integers(2**31))
 
@@ -80,11 +86,16 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     process) is resubmitted once, then reported failed ("timed out"), as
     is a sample that raises; a sample also stops itself past 1.1 x
     sample_timeout + 1 s (TimeoutError: a thread cannot be stopped from
-    outside).  ``results_file``: one JSON line per finished sample
-    ({"index", "error_m", "fell"} or {"index", "failed"}), appended and
-    flushed as each finishes; with ``resume`` the indices already there
-    are not run again.  A lost Dask scheduler raises ClusterLostError
-    (what finished is in results_file).  ``sample_function`` replaces the
+    outside; on threads a timed-out or interrupted sample is stopped
+    within a few integrator steps and waited for).  ``results_file``: a
+    new JSON-lines file (read_results_file), its first line the run
+    record (what the results depend on: samples, seed, target, the spec's
+    fields, the package version), then one line per finished sample,
+    flushed as each finishes; with ``resume`` it is continued: its run
+    record and every row must match this run (ValueError naming the
+    difference), and the samples there are not run again.  A lost Dask
+    scheduler raises ClusterLostError (what finished is in
+    results_file).  ``sample_function`` replaces the
     simulation of one sample (for tests).
 
     Returns {"errors": array (m; nan where failed), "fell": array,
@@ -96,23 +107,29 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     rng = np.random.default_rng(seed)
     nominal = BallbotParameters()
     inputs = [sample_inputs(spec, rng, nominal) for _ in range(samples)]
-    done = read_results_file(results_file) if resume else {}
+    run = run_record(samples, seed, target, spec)
+    done = {}
+    if resume and results_file is not None and os.path.exists(
+            results_file):
+        done = read_results_file(results_file, run,
+                                 [_sample_record(s) for s in inputs])
     todo = [i for i in range(samples) if i not in done]
     start = time.perf_counter()
     budget = None if sample_timeout is None else 1.1 * sample_timeout + 1
     key = (spec, tuple(target), budget)
     if threads is None:
         threads = sample_function is None
-    if threads and sample_function is None and scheduler is None:
-        nominal_plan(target)  # here, before the threads start
-    writer = _ResultsWriter(results_file)
+    writer = _ResultsWriter(results_file, None if done else run)
     try:
+        if threads and sample_function is None and scheduler is None:
+            nominal_plan(target)  # here, before the threads start
         ordered_map(sample_function or run_sample,
                     [inputs[i] + (key,) for i in todo], threads=threads,
                     workers=workers, scheduler=scheduler, progress=progress,
                     timeout=sample_timeout, connect_timeout=connect_timeout,
                     on_result=lambda j, result: done.__setitem__(
-                        todo[j], writer.write(todo[j], result)))
+                        todo[j], writer.write(todo[j], result,
+                                              inputs[todo[j]])))
     finally:
         writer.close()
     return _summary(done, samples, spec, time.perf_counter() - start)
@@ -141,27 +158,65 @@ def _check_montecarlo_request(samples, workers, sample_timeout,
             raise ValueError(f"{name} must be in (0, 1e6] s, got {value!r}")
 
 
-def _as_record(index, result):
+def run_record(samples, seed, target, spec):
+    """What a run's results depend on, as its results file's first line
+    holds it: samples, seed, target_m, each MonteCarloSpec field, the
+    package version (JSON values)."""
+    try:
+        version = importlib.metadata.version("ballbot_drake")
+    except importlib.metadata.PackageNotFoundError:
+        version = "unknown"
+    return json.loads(json.dumps({
+        "samples": samples, "seed": seed,
+        "target_m": [float(v) for v in target],
+        **dataclasses.asdict(spec), "version": version}))
+
+
+def _sample_record(inputs):
+    """A sample's drawn values, as its result row holds them."""
+    plant, leans, seed = inputs[:3]
+    return {"parameters": {name: getattr(plant, name)
+                           for name in SAMPLED_PARAMETERS},
+            "initial_lean_deg": [float(v) for v in np.degrees(leans)],
+            "noise_seed": seed}
+
+
+def _as_record(index, result, inputs):
     """One sample's JSON record."""
     if isinstance(result, Failed):
-        return {"index": index, "failed": result.reason}
-    error, fell = result
-    return {"index": index, "error_m": float(error), "fell": bool(fell)}
+        outcome = {"failed": result.reason}
+    else:
+        outcome = {"error_m": float(result[0]), "fell": bool(result[1])}
+    return {"index": index, **outcome, **_sample_record(inputs)}
 
 
 class _ResultsWriter:
-    """Appends one flushed JSON line per finished sample (or nothing)."""
+    """Writes ``run`` (unless None: the file is resumed) and one flushed
+    JSON line per finished sample into a file (or nothing); a file to
+    start must not exist."""
 
-    def __init__(self, filename):
-        self._file = None if filename is None else open(
-            filename, "a", encoding="utf-8")
+    def __init__(self, filename, run):
+        self._file = None
+        if filename is None:
+            return
+        try:
+            self._file = open(filename, "a" if run is None else "x",
+                              encoding="utf-8")
+        except FileExistsError as e:
+            raise ValueError(f"{filename} exists: resume it or give a new "
+                             f"results file") from e
+        if run is not None:
+            self._line({"run": run})
 
-    def write(self, index, result):
-        record = _as_record(index, result)
+    def _line(self, record):
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def write(self, index, result, inputs):
+        record = _as_record(index, result, inputs)
         if self._file is not None:
-            self._file.write(json.dumps(record) + "\n")
-            self._file.flush()
-            os.fsync(self._file.fileno())
+            self._line(record)
         return record
 
     def close(self):
@@ -169,16 +224,78 @@ class _ResultsWriter:
             self._file.close()
 
 
-def read_results_file(filename):
-    """{index: record} of a results file written by montecarlo (missing
-    file: empty; a later line for an index wins; a malformed line is a
-    ValueError naming the file and line)."""
-    if filename is None or not os.path.exists(filename):
-        return {}
-    rows = read_json_lines(filename, {"index": int, "error_m": float,
-                                      "fell": bool, "failed": str},
-                           required=("index",))
-    return {record["index"]: record for _, record in rows}
+#: A results file's fields and their JSON types ("run": the first line's).
+RESULT_FIELDS = {"index": int, "error_m": float, "fell": bool,
+                 "failed": str, "parameters": dict,
+                 "initial_lean_deg": list, "noise_seed": int, "run": dict}
+
+
+def read_results_file(filename, run=None, samples=None):
+    """{index: record} of a montecarlo results file: JSON lines, the
+    first {"run": run record} (run_record), then one row per finished
+    sample: "index" (an integer from 0, each once), either "error_m" (a
+    finite number >= 0) and "fell" (true or false) or "failed" (the
+    reason), and the sample's drawn "parameters", "initial_lean_deg" and
+    "noise_seed".  With ``run``, the file's run record must equal it and
+    each index be below its samples; with ``samples`` (each sample's
+    drawn values), each row's must equal its sample's.  Anything else is
+    a YamlInputError "FILE:LINE: problem" naming the field."""
+    rows = read_json_lines(filename, RESULT_FIELDS, required=())
+    if not rows or set(rows[0][1]) != {"run"}:
+        raise YamlInputError(f"{filename}:{rows[0][0] if rows else 1}: the "
+                             f"first line must be the run record "
+                             f"{{\"run\": ...}} montecarlo writes")
+    _check_run(filename, rows[0][0], rows[0][1]["run"], run)
+    records = {}
+    for line, record in rows[1:]:
+        _check_row(f"{filename}:{line}", record, records,
+                   None if run is None else run["samples"], samples)
+        records[record["index"]] = record
+    return records
+
+
+def _check_run(filename, line, found, run):
+    """YamlInputError naming the first field where a file's run record
+    differs from ``run``."""
+    if run is None:
+        return
+    for key in list(run) + [k for k in found if k not in run]:
+        if found.get(key) != run.get(key):
+            raise YamlInputError(
+                f"{filename}:{line}: written by a run with {key} = "
+                f"{json.dumps(found.get(key))}, this one has {key} = "
+                f"{json.dumps(run.get(key))}; resume with the options "
+                f"that wrote it, or start a new results file")
+
+
+def _check_row(where, record, records, count, samples):
+    """YamlInputError naming the bad field of one result row."""
+    if "run" in record:
+        raise YamlInputError(f"{where}: a second run record")
+    index = record.get("index")
+    if index is None or index < 0 or (count is not None and index >= count):
+        raise YamlInputError(f"{where}: index must be an integer in [0, "
+                             f"{'samples' if count is None else count}), "
+                             f"got {json.dumps(index)}")
+    if index in records:
+        raise YamlInputError(f"{where}: index {index} appears twice")
+    outcome = {"error_m", "fell"} & set(record)
+    if ("failed" in record) == bool(outcome) or (
+            outcome and len(outcome) != 2):
+        raise YamlInputError(f"{where}: a row holds error_m and fell, or "
+                             f"failed, got {sorted(record)}")
+    error = record.get("error_m", 0.0)
+    if not (math.isfinite(error) and error >= 0.0):
+        raise YamlInputError(f"{where}: error_m must be a finite distance "
+                             f">= 0 m, got {error!r}")
+    drawn = None if samples is None else samples[index]
+    for key in ("parameters", "initial_lean_deg", "noise_seed"):
+        if key not in record or (drawn is not None and
+                                 record[key] != drawn[key]):
+            raise YamlInputError(
+                f"{where}: {key} of sample {index} is "
+                f"{json.dumps(record.get(key))}, not the drawn "
+                f"{json.dumps(None if drawn is None else drawn[key])}")
 
 
 def _summary(records, samples, spec, wall):

@@ -42,16 +42,17 @@ class SampleRunner:
         self.loop = build_loop(nominal_plan(target), path=spec.path,
                                sensor_noise=noise)
 
-    def run(self, plant, leans, seed, budget_s=None):
+    def run(self, plant, leans, seed, budget_s=None, stop=None):
         """(final position error (m), fell) of one sample; past
-        ``budget_s`` s of wall time a TimeoutError."""
+        ``budget_s`` s of wall time a TimeoutError; once ``stop`` (a
+        threading.Event) is set, a RuntimeError within a few steps."""
         initial = {"x": [0.0, leans[0], 0.0, 0.0],
                    "y": [0.0, leans[1], 0.0, 0.0]}
         wall = MAX_WALL_S if budget_s is None else budget_s
         try:
             m = simulate(self.loop, plant_parameters=plant, seed=seed,
                          initial_states=initial, max_wall_s=wall,
-                         simulator_config=self.settings).metrics
+                         simulator_config=self.settings, stop=stop).metrics
         except RuntimeError as e:
             if "max_wall_s" in str(e):
                 raise TimeoutError(f"timed out after {wall:g} s") from e
@@ -81,12 +82,12 @@ def nominal_plan(target):
 _RUNNERS, _RUNNERS_LOCK = {}, threading.Lock()
 
 
-def run_sample(args):
+def run_sample(args, stop=None):
     """montecarlo's sample function: (plant BallbotParameters, leans,
     seed, key = (spec, target, budget_s)) -> (error m, fell), on a
     SampleRunner of that (spec, target) not in use by another thread
     (built when there is none: as many per process as samples ran at
-    once)."""
+    once); ``stop``: SampleRunner.run's."""
     plant, leans, seed, key = args
     with _RUNNERS_LOCK:
         free = _RUNNERS.setdefault(key[:2], [])
@@ -94,7 +95,7 @@ def run_sample(args):
     if runner is None:
         runner = SampleRunner(*key[:2])
     try:
-        return runner.run(plant, leans, seed, key[2])
+        return runner.run(plant, leans, seed, key[2], stop)
     finally:
         with _RUNNERS_LOCK:
             _RUNNERS[key[:2]].append(runner)

@@ -67,7 +67,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
              initial_states=None, fall_limit_deg=30.0,
              simulator_config=DEFAULT_SIMULATOR_CONFIG, seed=None,
              plant_parameters=None, max_steps=MAX_STEPS,
-             max_wall_s=MAX_WALL_S):
+             max_wall_s=MAX_WALL_S, stop=None):
     """Runs a ClosedLoop in Drake's Simulator.
 
     The default integrator is Drake's error-controlled implicit Radau3
@@ -96,6 +96,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         plant_parameters: BallbotParameters of the simulated robot,
             written into the context (default: the loop's).
         max_steps, max_wall_s: the run's budget (RuntimeError past it).
+        stop: a threading.Event; once it is set (by another thread) the
+            run ends within CLOCK_STEPS steps with a RuntimeError.
     Returns a SimulationResult whose metrics hold final_position ([x, y]
     m), final_velocity, final_lean_deg ([pitch plane x, roll plane y]),
     peak_lean_deg (the body's tilt from vertical, both planes),
@@ -124,7 +126,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     closed_loop.set_states(context, initial_states or {})
     start = time.perf_counter()
     run = advance(simulator, closed_loop, t_final, fall_limit_deg,
-                  max_steps, max_wall_s + start)
+                  max_steps, max_wall_s + start, stop)
     wall = time.perf_counter() - start
     times = closed_loop.logger.FindLog(context).sample_times()
     if times.size == 0 or times[-1] < context.get_time():
@@ -179,32 +181,36 @@ CLOCK_STEPS = 64
 
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
-            deadline):
+            deadline, stop=None):
     """Advances to t_final in one AdvanceTo, with a monitor after every
     integrator step: the run ends at the first step with |phi| past the
     fall limit (or NaN) in any plane (the fall time is the crossing
     interpolated in that step), and stops with a RuntimeError naming the
     budget past max_steps steps or, checked every CLOCK_STEPS steps, the
-    wall-clock ``deadline``.  An interrupt (SIGINT) raises
+    wall-clock ``deadline`` or a set ``stop`` Event (a cooperative stop
+    from another thread).  An interrupt (SIGINT) raises
     KeyboardInterrupt from within the step.  Returns {"fell_at": the
     crossing time or None, "steps"}."""
     limit = float(np.radians(fall_limit_deg))
     readers = _phi_readers(closed_loop, simulator.get_context())
-    last, stop, count = [None, None], [], [0]
+    last, ended, count = [None, None], [], [0]
     nothing = EventStatus.DidNothing()
+    cancelled = stop.is_set if stop is not None else (lambda: False)
 
     def monitor(root):
         phi = [read() for read in readers]
         count[0] += 1
         for v in phi:
             if not -limit <= v <= limit:  # NaN falls too
-                stop.append(_crossing(last[0], last[1], root.get_time(),
-                                      np.array(phi), limit))
+                ended.append(_crossing(last[0], last[1], root.get_time(),
+                                       np.array(phi), limit))
                 return EventStatus.ReachedTermination(None, "fell")
         if count[0] > max_steps:
-            stop.append(f"more than max_steps = {max_steps} steps")
+            ended.append(f"more than max_steps = {max_steps} steps")
+        elif count[0] % CLOCK_STEPS == 0 and cancelled():
+            ended.append("stopped by its caller")
         elif count[0] % CLOCK_STEPS == 0 and time.perf_counter() > deadline:
-            stop.append("over its wall-time budget max_wall_s")
+            ended.append("over its wall-time budget max_wall_s")
         else:
             last[0], last[1] = root.get_time(), phi
             return nothing
@@ -215,11 +221,11 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     finally:
         simulator.clear_monitor()
     steps = simulator.get_integrator().get_num_steps_taken()
-    if stop and isinstance(stop[0], str):
+    if ended and isinstance(ended[0], str):
         raise RuntimeError(f"simulate stopped at t = "
                            f"{simulator.get_context().get_time():g} s: "
-                           f"{stop[0]}")
-    return {"fell_at": stop[0] if stop else None, "steps": steps}
+                           f"{ended[0]}")
+    return {"fell_at": ended[0] if ended else None, "steps": steps}
 
 
 def _phi_readers(closed_loop, root):
