@@ -14,6 +14,8 @@ import math
 import os
 import signal
 import sys
+import time
+import traceback
 
 import numpy as np
 
@@ -360,18 +362,32 @@ def _quiet_and_interruptible():
 
 
 def main(argv=None):
+    """The command line (``argv``: the arguments, default sys.argv's, the
+    command then run supervised: _supervised)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    if argv is None and hasattr(os, "fork"):
+        return _supervised(args)
+    return _command(args)
+
+
+def _interrupted(args):
+    print(f"ballbot-drake {args.command}: {interrupted_message(args)}",
+          file=sys.stderr, flush=True)
+
+
+def _command(args):
+    """Runs a parsed command; its exit code (module docstring)."""
     from ballbot_drake.planning import PlanningError
     prefix = f"ballbot-drake {args.command}"
     try:
         with _quiet_and_interruptible():
             return args.run(args)
     except KeyboardInterrupt:
-        print(f"{prefix}: {interrupted_message(args)}", file=sys.stderr)
+        _interrupted(args)
         return 130
     except BrokenPipeError:  # the reader (e.g. head) closed the output
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -386,6 +402,54 @@ def main(argv=None):
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"{prefix}: error: {message}", file=sys.stderr)
         return 2
+
+
+#: After a SIGINT or SIGTERM a supervised command has this long (s) to
+#: end by its KeyboardInterrupt; then it is killed and exits 130 all the
+#: same (a solve in C++ that holds Python's lock runs no signal handler).
+INTERRUPT_GRACE_S = 0.3
+
+
+def _supervised(args):
+    """_command(args) in a forked child, waited for here: its exit code;
+    a SIGTERM, or a SIGINT sent to this process alone (a terminal's
+    Ctrl-C reaches both), is passed on to it as SIGTERM, and if it has
+    not ended INTERRUPT_GRACE_S after the first signal it is killed, the
+    interrupted line printed and 130 returned."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    child = os.fork()
+    if child == 0:
+        code = 1
+        try:
+            code = _command(args)
+        except BaseException:  # an unexpected error: its traceback, 1
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)  # no finalizer of this copy of the parent
+    watched = {signal.SIGINT, signal.SIGTERM, signal.SIGCHLD}
+    signal.pthread_sigmask(signal.SIG_BLOCK, watched)
+    deadline = None
+    while True:
+        done, status = os.waitpid(child, os.WNOHANG)
+        if done:
+            code = os.waitstatus_to_exitcode(status)
+            return code if code >= 0 else 128 - code
+        left = 1.0 if deadline is None else deadline - time.monotonic()
+        if left <= 0:
+            os.kill(child, signal.SIGKILL)
+            os.waitpid(child, 0)
+            _interrupted(args)
+            return 130
+        info = signal.sigtimedwait(watched, left)
+        if info is None or info.si_signo == signal.SIGCHLD:
+            continue
+        deadline = deadline or time.monotonic() + INTERRUPT_GRACE_S
+        if info.si_signo == signal.SIGTERM or info.si_pid:
+            os.kill(child, signal.SIGTERM)
 
 
 if __name__ == "__main__":
