@@ -363,14 +363,14 @@ def _quiet_and_interruptible():
 
 def main(argv=None):
     """The command line (``argv``: the arguments, default sys.argv's, the
-    command then run supervised: _supervised)."""
+    command then run supervised: run_supervised)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
     if argv is None and hasattr(os, "fork"):
-        return _supervised(args)
+        return run_supervised(args)
     return _command(args)
 
 
@@ -410,7 +410,7 @@ def _command(args):
 INTERRUPT_GRACE_S = 0.3
 
 
-def _supervised(args):
+def run_supervised(args):
     """_command(args) in a forked child, waited for here: its exit code;
     a SIGTERM, or a SIGINT sent to this process alone (a terminal's
     Ctrl-C reaches both), is passed on to it as SIGTERM, and if it has

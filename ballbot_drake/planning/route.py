@@ -20,12 +20,14 @@ import numpy as np
 
 from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
 from pydrake.planning import GcsTrajectoryOptimization
+from pydrake.solvers import ClarabelSolver, MosekSolver, SolverOptions
 
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
-from ballbot_drake.planning.toolkit import DEFAULT_SOLVE_TIME_S, quiet
+from ballbot_drake.planning.toolkit import (
+    DEFAULT_SOLVE_TIME_S, SolveBudget, quiet)
 
 # Legs shorter than this (m) are dropped from the route.
 _MIN_LEG = 1e-9
@@ -68,11 +70,14 @@ def _check_reachable(free_map, start, goal):
             f"{free_map.clearance:g} m")
 
 
-def plan_route(free_map, start, goal):
+def plan_route(free_map, start, goal, *,
+               max_solve_time_s=DEFAULT_SOLVE_TIME_S):
     """The shortest route from start to goal (x, y in m) through the
-    shrunken regions of ``free_map`` (a maps.FreeSpaceMap), by GCS.
-    Raises MapError for an unusable start, goal or map, PlanningError if
-    the solver fails."""
+    shrunken regions of ``free_map`` (a maps.FreeSpaceMap), by GCS, its
+    convex solves limited to ``max_solve_time_s`` (s, wall clock; the
+    solvers' time limit).  Raises MapError for an unusable start, goal or
+    map, PlanningError if the solver fails or the budget is spent."""
+    budget = SolveBudget(max_solve_time_s, what="the route (GCS)")
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     free_map.check_point("start", start)
@@ -90,7 +95,8 @@ def plan_route(free_map, start, goal):
     messages = []  # Drake's log of the rounding, folded into the error
     with quiet(messages):
         trajectory, result = gcs.SolvePath(source, target,
-                                           GraphOfConvexSetsOptions())
+                                           _budgeted_options(budget))
+    budget.check(f"{len(free_map.regions)} regions")
     if not result.is_success():
         raise PlanningError(
             f"GCS found no route on {free_map.name}: "
@@ -113,6 +119,18 @@ def plan_route(free_map, start, goal):
     points[-1] = goal
     return Route(regions=tuple(regions), waypoints=np.array(points),
                  solve_time_s=time.perf_counter() - began)
+
+
+def _budgeted_options(budget):
+    """GCS options whose convex solves (Clarabel's, or MOSEK's where
+    licensed) stop at the budget's remaining time."""
+    limits = SolverOptions()
+    limits.SetOption(ClarabelSolver.id(), "time_limit", budget.remaining())
+    limits.SetOption(MosekSolver.id(), "MSK_DPAR_OPTIMIZER_MAX_TIME",
+                     budget.remaining())
+    options = GraphOfConvexSetsOptions()
+    options.solver_options = options.restriction_solver_options = limits
+    return options
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,7 +178,8 @@ def plan_navigation(free_map, start, goal, *, limits=None,
     start or goal, PlanningError when no plan is found or the budget is
     spent."""
     began = time.perf_counter()
-    route = plan_route(free_map, start, goal)
+    route = plan_route(free_map, start, goal,
+                       max_solve_time_s=max_solve_time_s)
     plan = plan_corridor_move(parameters, route.regions, route.waypoints,
                               limits=limits, friction=friction,
                               max_solve_time_s=max_solve_time_s)
