@@ -102,3 +102,158 @@ def test_absurd_targets_are_refused_with_a_message(value):
     with pytest.raises(ValueError, match=r"theta_target must be (finite|"
                        r"within)"):
         plan_static_move(P, 0.0, value, max_lean=np.radians(1.0))
+
+
+# Files: every map, scenario and results file the tool reads is either
+# read or refused in one line naming the file; never a traceback of
+# another kind, never a silent wrong value.
+
+import json  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import yaml  # noqa: E402
+
+FILES = settings(max_examples=25, deadline=None, derandomize=True,
+                 database=None)
+_NUMBER = st.one_of(st.floats(-1e3, 1e3), st.integers(-100, 100),
+                    st.sampled_from([1e300, -1e300, float("nan"),
+                                     float("inf")]))
+_VALUE = st.one_of(_NUMBER, st.booleans(), st.none(), st.text(max_size=4))
+_VERTEX = st.one_of(st.lists(st.floats(-5.0, 5.0), min_size=2,
+                             max_size=2),
+                    st.lists(_VALUE, max_size=3), _VALUE)
+
+
+def _one_line_naming(error, path):
+    text = str(error)
+    assert "\n" not in text and str(path) in text, text
+
+
+def _in_file(text, suffix, read):
+    """read(path) of ``text`` in a new file; (path, result or error)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / f"input{suffix}"
+        path.write_text(text)
+        try:
+            return path, read(path)
+        except ValueError as e:
+            return path, e
+
+
+_SQUARE = st.builds(lambda x, y, size: [[x, y], [x + size, y],
+                                         [x + size, y + size],
+                                         [x, y + size]],
+                    st.floats(-5.0, 5.0), st.floats(-5.0, 5.0),
+                    st.floats(0.6, 5.0))
+
+
+@FILES
+@given(free=st.lists(st.one_of(_SQUARE, _SQUARE, _SQUARE,
+                               st.lists(_VERTEX, max_size=5)), max_size=3),
+       clearance=st.one_of(st.floats(0.0, 0.25), st.floats(0.0, 0.25),
+                           _VALUE),
+       extra=st.sampled_from([False, False, False, True]))
+def test_a_map_file_is_read_or_refused_in_one_line(free, clearance, extra):
+    from ballbot_drake.planning.maps import MapError, load_map
+    document = {"free": free, "clearance": clearance}
+    if extra:
+        document["walls"] = 1
+    path, out = _in_file(yaml.safe_dump(document), ".yaml", load_map)
+    hypothesis.event(type(out).__name__)
+    if isinstance(out, ValueError):
+        assert isinstance(out, MapError)
+        assert "\n" not in str(out) and len(str(out)) > 10
+        return
+    assert not extra and len(out.regions) >= 1
+    for region in out.regions:
+        assert np.all(np.isfinite(region.vertices))
+
+
+_SCENARIO_FIELDS = {"target_x": _NUMBER, "target_y": _NUMBER,
+                    "controller": st.sampled_from(["pid", "lqr", "x"]),
+                    "max_lean_deg": _NUMBER, "settle_s": _NUMBER,
+                    "torque_limit": st.one_of(_NUMBER, st.none()),
+                    "plant": st.sampled_from(["python", "multibody", 3]),
+                    "plant_scale": st.dictionaries(
+                        st.sampled_from(["m_body", "l", "x"]), _NUMBER,
+                        max_size=2),
+                    "multibody": st.dictionaries(
+                        st.sampled_from(["time_step", "floor_friction"]),
+                        _NUMBER, max_size=2),
+                    "bogus": _VALUE}
+
+
+@FILES
+@given(fields=st.dictionaries(st.sampled_from(list(_SCENARIO_FIELDS)),
+                              st.none(), max_size=4).flatmap(
+    lambda keys: st.fixed_dictionaries(
+        {key: _SCENARIO_FIELDS[key] for key in keys})))
+def test_a_scenario_file_is_read_or_refused_in_one_line(fields):
+    from ballbot_drake.simulation import load_scenarios
+    path, out = _in_file(yaml.safe_dump({"s": fields}), ".yaml",
+                         load_scenarios)
+    hypothesis.event(type(out).__name__)
+    if isinstance(out, ValueError):
+        _one_line_naming(out, path)
+        return
+    scenario = out["s"]
+    for key, value in fields.items():
+        if key in ("target_x", "target_y", "max_lean_deg", "settle_s"):
+            assert getattr(scenario, key) == value
+
+
+_RUN = dict(samples=3, seed=2)
+
+
+def _record_sample(args):
+    return float(abs(args[1][0])), False
+
+
+def _results_lines():
+    from ballbot_drake.analysis import montecarlo
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "r.jsonl"
+        montecarlo(results_file=path, sample_function=_record_sample,
+                   **_RUN)
+        return path.read_text().splitlines()
+
+
+_LINES = _results_lines()
+_JSON = st.recursive(_VALUE, lambda inner: st.lists(inner, max_size=2)
+                     | st.dictionaries(st.text(max_size=3), inner,
+                                       max_size=2), max_leaves=4)
+
+
+@FILES
+@given(line=st.integers(0, len(_LINES) - 1),
+       key=st.sampled_from(["index", "error_m", "fell", "failed",
+                            "parameters", "initial_lean_deg", "noise_seed",
+                            "run", "other"]),
+       value=_JSON, delete=st.booleans())
+def test_a_resumed_results_file_is_its_run_or_refused(line, key, value,
+                                                      delete):
+    """One field of one line changed or deleted: the resume reads the
+    very rows written, or refuses the file at that line."""
+    from ballbot_drake.analysis import montecarlo
+    record = json.loads(_LINES[line])
+    if delete:
+        record.pop(key, None)
+    else:
+        record[key] = value
+    lines = list(_LINES)
+    lines[line] = json.dumps(record)
+
+    def resume(path):
+        return montecarlo(results_file=path, resume=True,
+                          sample_function=_record_sample, **_RUN)
+    path, out = _in_file("\n".join(lines) + "\n", ".jsonl", resume)
+    hypothesis.event(type(out).__name__)
+    if isinstance(out, ValueError):
+        assert str(out).startswith(f"{path}:{line + 1}:"), str(out)
+        assert "\n" not in str(out)
+        return
+    assert lines[line] == _LINES[line] or record == json.loads(
+        _LINES[line])
+    expected = [json.loads(text)["error_m"] for text in _LINES[1:]]
+    np.testing.assert_array_equal(out["errors"], expected)
