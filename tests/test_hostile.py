@@ -371,3 +371,24 @@ def test_sigterm_ends_a_command_stuck_in_c(tmp_path):
     assert err.splitlines() == [
         "ballbot-drake scenarios: interrupted; nothing saved"]
     assert time.monotonic() - sent < 5.0
+
+
+def test_a_run_longer_than_its_step_budget_is_refused_up_front():
+    """Where the step count is known before the run (t_final over the
+    largest integrator step, or over a discrete plant's period) and
+    exceeds max_steps, simulate refuses at once."""
+    from pydrake.systems.analysis import SimulatorConfig
+    from ballbot_drake.simulation import build_loop, simulate
+    loop = build_loop(None, path="separate")
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"t_final = 600 s at max_step_size "
+                       r"1e-06 s takes at least 6e\+08 steps, more than "
+                       r"max_steps = 5000000"):
+        simulate(loop, t_final=600.0, simulator_config=SimulatorConfig(
+            max_step_size=1e-6))
+    multibody = build_loop(None, path="separate", plant="multibody",
+                           multibody={"time_step": 1e-5})
+    with pytest.raises(ValueError, match=r"t_final = 600 s at the discrete "
+                       r"update period 1e-05 s takes at least 6e\+07"):
+        simulate(multibody, t_final=600.0)
+    assert time.perf_counter() - start < 10.0

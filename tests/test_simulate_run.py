@@ -46,7 +46,7 @@ def test_a_fall_ends_at_the_crossing_of_a_fine_run(path):
 
 @pytest.mark.parametrize("path", ["separate", "generated"])
 @pytest.mark.parametrize("options, match", [
-    (dict(max_steps=10), "max_steps = 10"),
+    (dict(max_steps=100), "max_steps = 100"),
     (dict(max_wall_s=1e-9), "max_wall_s"),
 ])
 def test_budget_stops_a_run_quickly(plan, path, options, match):
@@ -55,7 +55,7 @@ def test_budget_stops_a_run_quickly(plan, path, options, match):
         simulate(build_loop(plan, path=path),
                  simulator_config=SimulatorConfig(
                      integration_scheme="runge_kutta3",
-                     max_step_size=1e-3), **options)
+                     max_step_size=0.5), **options)
     assert time.perf_counter() - start < 30.0
 
 

@@ -167,6 +167,7 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
+    _check_step_count(closed_loop.diagram, t_final, config, max_steps)
     if config.integration_scheme == "runge_kutta5" and any(
             isinstance(plant, BallbotPlantStickSlip)
             for plant in closed_loop.plants()):
@@ -174,6 +175,23 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
             "the stick-slip plant cannot be simulated with runge_kutta5 "
             "(its mode switches are missed); use runge_kutta3, radau3 or "
             "implicit_euler")
+
+
+def _check_step_count(diagram, t_final, config, max_steps):
+    """ValueError when the run needs more than max_steps steps whatever
+    happens: t_final over the largest integrator step (with continuous
+    state) or over the diagram's one discrete update period."""
+    discrete = diagram.GetUniquePeriodicDiscreteUpdateAttribute()
+    for what, step in (
+            ("max_step_size", config.max_step_size
+             if diagram.num_continuous_states() else None),
+            ("the discrete update period", discrete and
+             discrete.period_sec())):
+        if step and t_final / step > max_steps:
+            raise ValueError(
+                f"t_final = {t_final:g} s at {what} {step:g} s takes at "
+                f"least {t_final / step:.3g} steps, more than max_steps = "
+                f"{max_steps}; shorten the run or lengthen the step")
 
 
 #: advance checks the wall clock every CLOCK_STEPS integrator steps.
