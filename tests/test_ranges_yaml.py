@@ -153,26 +153,36 @@ def test_dev_zero_is_refused_at_once(capsys):
     assert time.perf_counter() - start < 30.0
 
 
+_RUN_LINE = '{"run": {"samples": 2}}\n'
+_DRAWN = ', "parameters": {}, "initial_lean_deg": [0, 0], "noise_seed": 1'
+
+
 @pytest.mark.parametrize("line, message", [
     ('{"index": "3", "fell": false}', "index must be int, got '3'"),
     ('{"index": 0, "fell": "no"}', "fell must be bool, got 'no'"),
     ('{"index": true}', "index must be int, got True"),
     ('{"index": 0, "error_m": [1]}', "error_m must be float"),
     ('{"index": 0, "colour": 1}', "expected an object of index, error_m"),
-    ('{"fell": false}', "(with index)"),
+    ('{"fell": false}', "index must be an integer in [0, samples), got "
+     "null"),
+    ('{"index": 0}', "a row holds error_m and fell, or failed"),
+    ('{"index": 0, "error_m": 0.1, "fell": false}', "parameters of "
+     "sample 0 is null"),
     ('[0, 0.1]', "expected an object"),
     ('{"index": 0', "not a JSON line"),
 ])
 def test_results_rows_are_typed(tmp_path, line, message):
     path = tmp_path / "r.jsonl"
-    with pytest.raises(YamlInputError, match=rf"^{re.escape(str(path))}:2:"
-                       rf"\d+: .*{re.escape(message)}"):
-        _results(path, '{"index": 0, "error_m": 0.1, "fell": false}\n'
-                 f"{line}\n")
-    assert _results(path, '{"index": 0, "error_m": 1, "fell": true}\n\n'
-                    '{"index": 1, "failed": "timed out"}\n') == {
-        0: {"index": 0, "error_m": 1, "fell": True},
-        1: {"index": 1, "failed": "timed out"}}
+    with pytest.raises(YamlInputError, match=rf"^{re.escape(str(path))}:2"
+                       rf"(:\d+)?: .*{re.escape(message)}"):
+        _results(path, f"{_RUN_LINE}{line}\n")
+    assert _results(path, _RUN_LINE + '{"index": 0, "error_m": 1, "fell": '
+                    'true' + _DRAWN + '}\n\n{"index": 1, "failed": "timed '
+                    'out"' + _DRAWN + '}\n') == {
+        0: {"index": 0, "error_m": 1, "fell": True, "parameters": {},
+            "initial_lean_deg": [0, 0], "noise_seed": 1},
+        1: {"index": 1, "failed": "timed out", "parameters": {},
+            "initial_lean_deg": [0, 0], "noise_seed": 1}}
 
 
 def test_a_loop_file_names_itself_in_its_refusal(tmp_path):
