@@ -84,10 +84,11 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     Faults: a sample running longer than ``sample_timeout`` s (threads,
     local pool and Dask; with workers = 1 the samples run in this
     process) is resubmitted once, then reported failed ("timed out"), as
-    is a sample that raises; a sample also stops itself past 1.1 x
-    sample_timeout + 1 s (TimeoutError: a thread cannot be stopped from
-    outside; on threads a timed-out or interrupted sample is stopped
-    within a few integrator steps and waited for).  ``results_file``: a
+    is a sample that raises; on threads a timed-out or interrupted
+    sample is stopped within a few integrator steps (simulate's stop) and
+    waited for, and a sample also stops itself past 1.1 x sample_timeout
+    + 1 s (TimeoutError; with workers = 1 nothing else stops it).
+    ``results_file``: a
     new JSON-lines file (read_results_file), its first line the run
     record (what the results depend on: samples, seed, target, the spec's
     fields, the package version), then one line per finished sample,
