@@ -8,6 +8,7 @@ stderr), 130 interrupted.
 
 import argparse
 import contextlib
+import ctypes
 import json
 import logging
 import math
@@ -404,6 +405,15 @@ def _command(args):
         return 2
 
 
+def _end_with(parent):
+    """Where the system can (Linux's PR_SET_PDEATHSIG), this process is
+    killed when ``parent`` ends, even by SIGKILL."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
+    if os.getppid() != parent:  # it ended before
+        os._exit(137)
+
+
 #: After a SIGINT or SIGTERM a supervised command has this long (s) to
 #: end by its KeyboardInterrupt; then it is killed and exits 130 all the
 #: same (a solve in C++ that holds Python's lock runs no signal handler).
@@ -418,10 +428,12 @@ def run_supervised(args):
     interrupted line printed and 130 returned."""
     sys.stdout.flush()
     sys.stderr.flush()
+    parent = os.getpid()
     child = os.fork()
     if child == 0:
         code = 1
         try:
+            _end_with(parent)
             code = _command(args)
         except BaseException:  # an unexpected error: its traceback, 1
             traceback.print_exc()
