@@ -124,6 +124,11 @@ def test_results_file_and_resume(tmp_path):
     np.testing.assert_array_equal(first["fell"], second["fell"])
     assert path.read_text().splitlines()[:3] == lines[:3]
     assert len(path.read_text().splitlines()) == 4
+    path.write_text(lines[0] + "\n")  # interrupted before any sample
+    third = montecarlo(samples=3, seed=7, results_file=path, resume=True,
+                       sample_function=_record_sample)
+    np.testing.assert_array_equal(first["errors"], third["errors"])
+    assert path.read_text().splitlines() == lines
     with pytest.raises(ValueError, match="exists: resume it"):
         montecarlo(samples=3, seed=7, results_file=path,
                    sample_function=_record_sample)

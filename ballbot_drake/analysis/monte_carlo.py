@@ -109,18 +109,17 @@ def montecarlo(*, samples, seed=0, workers=1, target=(1.0, 1.0),
     nominal = BallbotParameters()
     inputs = [sample_inputs(spec, rng, nominal) for _ in range(samples)]
     run = run_record(samples, seed, target, spec)
-    done = {}
-    if resume and results_file is not None and os.path.exists(
-            results_file):
-        done = read_results_file(results_file, run,
-                                 [_sample_record(s) for s in inputs])
+    resumed = resume and results_file is not None and os.path.exists(
+        results_file)
+    done = read_results_file(results_file, run, [
+        _sample_record(s) for s in inputs]) if resumed else {}
     todo = [i for i in range(samples) if i not in done]
     start = time.perf_counter()
     budget = None if sample_timeout is None else 1.1 * sample_timeout + 1
     key = (spec, tuple(target), budget)
     if threads is None:
         threads = sample_function is None
-    writer = _ResultsWriter(results_file, None if done else run)
+    writer = _ResultsWriter(results_file, None if resumed else run)
     try:
         if threads and sample_function is None and scheduler is None:
             nominal_plan(target)  # here, before the threads start
