@@ -443,7 +443,15 @@ def run_supervised(args):
                 sys.stderr.flush()
             os._exit(code)  # no finalizer of this copy of the parent
     watched = {signal.SIGINT, signal.SIGTERM, signal.SIGCHLD}
-    signal.pthread_sigmask(signal.SIG_BLOCK, watched)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, watched)
+    try:
+        return _wait_for(child, watched, args)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _wait_for(child, watched, args):
+    """run_supervised's wait, with the ``watched`` signals blocked."""
     deadline = None
     while True:
         done, status = os.waitpid(child, os.WNOHANG)
