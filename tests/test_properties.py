@@ -257,3 +257,18 @@ def test_a_resumed_results_file_is_its_run_or_refused(line, key, value,
         _LINES[line])
     expected = [json.loads(text)["error_m"] for text in _LINES[1:]]
     np.testing.assert_array_equal(out["errors"], expected)
+
+
+@FILES
+@given(text=st.text(alphabet="free:clearance[]{},-0.5 1\n!&*|>'\"#@%\t",
+                    max_size=60))
+def test_any_text_as_a_map_file_is_refused_in_one_line(text):
+    """Malformed YAML, tags, aliases, anchors, tabs: a map or one line
+    naming the file (MapError), never a traceback."""
+    from ballbot_drake.planning.maps import MapError, load_map
+    path, out = _in_file(text, ".yaml", load_map)
+    if isinstance(out, ValueError):
+        assert isinstance(out, MapError)
+        _one_line_naming(out, path)
+    else:
+        assert len(out.regions) >= 1
