@@ -8,12 +8,15 @@ stderr), 130 interrupted.
 
 import argparse
 import contextlib
+import ctypes
 import json
 import logging
 import math
 import os
 import signal
 import sys
+import time
+import traceback
 
 import numpy as np
 
@@ -430,12 +433,26 @@ def _quiet_and_interruptible():
 
 
 def main(argv=None):
+    """The command line (``argv``: the arguments, default sys.argv's, the
+    command then run supervised: run_supervised)."""
     parser = build_parser()
     args = parser.parse_args(attach_points(
         sys.argv[1:] if argv is None else argv))
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    if argv is None and hasattr(os, "fork"):
+        return run_supervised(args)
+    return _command(args)
+
+
+def _interrupted(args):
+    print(f"ballbot-drake {args.command}: {interrupted_message(args)}",
+          file=sys.stderr, flush=True)
+
+
+def _command(args):
+    """Runs a parsed command; its exit code (module docstring)."""
     from ballbot_drake.planning import PlanningError
     prefix = f"ballbot-drake {args.command}"
     try:
@@ -443,7 +460,7 @@ def main(argv=None):
                 args.quiet or getattr(args, "json", False)):
             return args.run(args)
     except KeyboardInterrupt:
-        print(f"{prefix}: {interrupted_message(args)}", file=sys.stderr)
+        _interrupted(args)
         return 130
     except BrokenPipeError:  # the reader (e.g. head) closed the output
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -458,6 +475,73 @@ def main(argv=None):
         message = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"{prefix}: error: {message}", file=sys.stderr)
         return 2
+
+
+def _end_with(parent):
+    """Where the system can (Linux's PR_SET_PDEATHSIG), this process is
+    killed when ``parent`` ends, even by SIGKILL."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
+    if os.getppid() != parent:  # it ended before
+        os._exit(137)
+
+
+#: After a SIGINT or SIGTERM a supervised command has this long (s) to
+#: end by its KeyboardInterrupt; then it is killed and exits 130 all the
+#: same (a solve in C++ that holds Python's lock runs no signal handler).
+INTERRUPT_GRACE_S = 0.3
+
+
+def run_supervised(args):
+    """_command(args) in a forked child, waited for here: its exit code;
+    a SIGTERM, or a SIGINT sent to this process alone (a terminal's
+    Ctrl-C reaches both), is passed on to it as SIGTERM, and if it has
+    not ended INTERRUPT_GRACE_S after the first signal it is killed, the
+    interrupted line printed and 130 returned."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    parent = os.getpid()
+    child = os.fork()
+    if child == 0:
+        code = 1
+        try:
+            _end_with(parent)
+            code = _command(args)
+        except BaseException:  # an unexpected error: its traceback, 1
+            traceback.print_exc()
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)  # no finalizer of this copy of the parent
+    watched = {signal.SIGINT, signal.SIGTERM, signal.SIGCHLD}
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, watched)
+    try:
+        return _wait_for(child, watched, args)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _wait_for(child, watched, args):
+    """run_supervised's wait, with the ``watched`` signals blocked."""
+    deadline = None
+    while True:
+        done, status = os.waitpid(child, os.WNOHANG)
+        if done:
+            code = os.waitstatus_to_exitcode(status)
+            return code if code >= 0 else 128 - code
+        left = 1.0 if deadline is None else deadline - time.monotonic()
+        if left <= 0:
+            os.kill(child, signal.SIGKILL)
+            os.waitpid(child, 0)
+            _interrupted(args)
+            return 130
+        info = signal.sigtimedwait(watched, left)
+        if info is None or info.si_signo == signal.SIGCHLD:
+            continue
+        deadline = deadline or time.monotonic() + INTERRUPT_GRACE_S
+        if info.si_signo == signal.SIGTERM or info.si_pid:
+            os.kill(child, signal.SIGTERM)
 
 
 if __name__ == "__main__":

@@ -96,9 +96,10 @@ class SampleRunner:
             plant_parameters=parts["parameters"],
             allow_unstable=parts["allow_unstable"])
 
-    def simulate(self, plant, leans, seed, budget_s=None):
+    def simulate(self, plant, leans, seed, budget_s=None, stop=None):
         """The SimulationResult of one sample; past ``budget_s`` s of
-        wall time a TimeoutError."""
+        wall time a TimeoutError; once ``stop`` (a threading.Event) is
+        set, a RuntimeError within a few steps."""
         initial = {"x": [0.0, leans[0], 0.0, 0.0],
                    "y": [0.0, leans[1], 0.0, 0.0]}
         wall = MAX_WALL_S if budget_s is None else budget_s
@@ -107,15 +108,16 @@ class SampleRunner:
                             initial_states=initial, max_wall_s=wall,
                             settle_time=self.scenario.settle_s,
                             fall_limit_deg=self.fall_limit_deg,
-                            simulator_config=self.settings)
+                            simulator_config=self.settings, stop=stop)
         except RuntimeError as e:
             if "max_wall_s" in str(e):
                 raise TimeoutError(f"timed out after {wall:g} s") from e
             raise
 
-    def run(self, plant, leans, seed, budget_s=None):
-        """(final position error (m), fell) of one sample."""
-        m = self.simulate(plant, leans, seed, budget_s).metrics
+    def run(self, plant, leans, seed, budget_s=None, stop=None):
+        """(final position error (m), fell) of one sample (simulate's
+        budget_s and stop)."""
+        m = self.simulate(plant, leans, seed, budget_s, stop).metrics
         return goal_verdict(m, self.target)["goal_error_m"], bool(m["fell"])
 
 
@@ -168,22 +170,23 @@ def prepare(key):
         _RUNNERS.setdefault(key[:2], []).append(runner)
 
 
-def run_sample(args):
+def run_sample(args, stop=None):
     """montecarlo's sample function: (plant BallbotParameters, leans,
-    seed, key = (spec, study, budget_s)) -> (error m, fell)."""
+    seed, key = (spec, study, budget_s)) -> (error m, fell); ``stop``:
+    SampleRunner.simulate's."""
     plant, leans, seed, key = args
     return _on_runner(key, lambda runner: runner.run(plant, leans, seed,
-                                                     key[2]))
+                                                     key[2], stop))
 
 
-def run_metrics(args):
+def run_metrics(args, stop=None):
     """sweep's sample function: as run_sample, but the run's metrics with
     goal_verdict's and the settling metrics (simulation.
     settling_metrics, at the goal tolerance)."""
     plant, leans, seed, key = args
 
     def work(runner):
-        result = runner.simulate(plant, leans, seed, key[2])
+        result = runner.simulate(plant, leans, seed, key[2], stop)
         return {**result.metrics, **goal_verdict(
             result.metrics, runner.target, *key[3:]),
             **settling_metrics(result, key[3])}

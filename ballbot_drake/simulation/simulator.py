@@ -48,7 +48,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
              initial_states=None, fall_limit_deg=30.0,
              simulator_config=DEFAULT_SIMULATOR_CONFIG, seed=None,
              plant_parameters=None, max_steps=MAX_STEPS,
-             max_wall_s=MAX_WALL_S, progress=None):
+             max_wall_s=MAX_WALL_S, progress=None, stop=None):
     """Runs a ClosedLoop in Drake's Simulator.
 
     The default integrator is Drake's error-controlled implicit Radau3
@@ -79,6 +79,8 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
         max_steps, max_wall_s: the run's budget (RuntimeError past it).
         progress: called as progress(simulated time, t_final) (s) after
             every integrator step (ballbot_drake.progress).
+        stop: a threading.Event; once it is set (by another thread) the
+            run ends within CLOCK_STEPS steps with a RuntimeError.
     Returns a SimulationResult whose metrics hold final_position_m ([x,
     y]), final_velocity_m_per_s, final_lean_deg ([pitch plane x, roll
     plane y]),
@@ -120,7 +122,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     closed_loop.set_states(context, initial_states or {})
     start = time.perf_counter()
     run = advance(simulator, closed_loop, t_final, fall_limit_deg,
-                  max_steps, max_wall_s + start, progress)
+                  max_steps, max_wall_s + start, progress, stop)
     wall = time.perf_counter() - start
     times = closed_loop.logger.FindLog(context).sample_times()
     if times.size == 0 or times[-1] < context.get_time():
@@ -175,6 +177,7 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
     if not (max_steps >= 1 and max_wall_s > 0):
         raise ValueError(f"max_steps must be >= 1 and max_wall_s > 0, got "
                          f"{max_steps!r}, {max_wall_s!r}")
+    _check_step_count(closed_loop.diagram, t_final, config, max_steps)
     if config.integration_scheme == "runge_kutta5" and any(
             isinstance(plant, BallbotPlantStickSlip)
             for plant in closed_loop.plants()):
@@ -184,25 +187,44 @@ def _check_run(closed_loop, t_final, fall_limit_deg, config,
             "implicit_euler")
 
 
+def _check_step_count(diagram, t_final, config, max_steps):
+    """ValueError when the run needs more than max_steps steps whatever
+    happens: t_final over the largest integrator step (with continuous
+    state) or over the diagram's one discrete update period."""
+    discrete = diagram.GetUniquePeriodicDiscreteUpdateAttribute()
+    for what, step in (
+            ("max_step_size", config.max_step_size
+             if diagram.num_continuous_states() else None),
+            ("the discrete update period", discrete and
+             discrete.period_sec())):
+        if step and t_final / step > max_steps:
+            raise ValueError(
+                f"t_final = {t_final:g} s at {what} {step:g} s takes at "
+                f"least {t_final / step:.3g} steps, more than max_steps = "
+                f"{max_steps}; shorten the run or lengthen the step")
+
+
 #: advance checks the wall clock every CLOCK_STEPS integrator steps.
 CLOCK_STEPS = 64
 
 
 def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
-            deadline, progress=None):
+            deadline, progress=None, stop=None):
     """Advances to t_final in one AdvanceTo, with a monitor after every
     integrator step: the run ends at the first step with |phi| past the
     fall limit (or NaN) in any plane (the fall time is the crossing
     interpolated in that step), and stops with a RuntimeError naming the
     budget past max_steps steps or, checked every CLOCK_STEPS steps, the
-    wall-clock ``deadline``.  An interrupt (SIGINT) raises
+    wall-clock ``deadline`` or a set ``stop`` Event (a cooperative stop
+    from another thread).  An interrupt (SIGINT) raises
     KeyboardInterrupt from within the step; ``progress(t, t_final)`` is
     called after each step.  Returns {"fell_at": the
     crossing time or None, "steps"}."""
     limit = float(np.radians(fall_limit_deg))
     readers = _phi_readers(closed_loop, simulator.get_context())
-    last, stop, count = [None, None], [], [0]
+    last, ended, count = [None, None], [], [0]
     nothing = EventStatus.DidNothing()
+    cancelled = stop.is_set if stop is not None else (lambda: False)
 
     def monitor(root):
         phi = [read() for read in readers]
@@ -211,13 +233,15 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
             progress(root.get_time(), t_final)
         for v in phi:
             if not -limit <= v <= limit:  # NaN falls too
-                stop.append(_crossing(last[0], last[1], root.get_time(),
-                                      np.array(phi), limit))
+                ended.append(_crossing(last[0], last[1], root.get_time(),
+                                       np.array(phi), limit))
                 return EventStatus.ReachedTermination(None, "fell")
         if count[0] > max_steps:
-            stop.append(f"more than max_steps = {max_steps} steps")
+            ended.append(f"more than max_steps = {max_steps} steps")
+        elif count[0] % CLOCK_STEPS == 0 and cancelled():
+            ended.append("stopped by its caller")
         elif count[0] % CLOCK_STEPS == 0 and time.perf_counter() > deadline:
-            stop.append("over its wall-time budget max_wall_s")
+            ended.append("over its wall-time budget max_wall_s")
         else:
             last[0], last[1] = root.get_time(), phi
             return nothing
@@ -228,11 +252,11 @@ def advance(simulator, closed_loop, t_final, fall_limit_deg, max_steps,
     finally:
         simulator.clear_monitor()
     steps = simulator.get_integrator().get_num_steps_taken()
-    if stop and isinstance(stop[0], str):
+    if ended and isinstance(ended[0], str):
         raise RuntimeError(f"simulate stopped at t = "
                            f"{simulator.get_context().get_time():g} s: "
-                           f"{stop[0]}")
-    return {"fell_at": stop[0] if stop else None, "steps": steps}
+                           f"{ended[0]}")
+    return {"fell_at": ended[0] if ended else None, "steps": steps}
 
 
 def _phi_readers(closed_loop, root):
