@@ -5,6 +5,7 @@ partial or redirected write."""
 import contextlib
 import errno
 import io
+import json
 import os
 import re
 import resource
@@ -245,7 +246,8 @@ def _record(args):
 def test_results_in_a_new_directory_are_written(tmp_path):
     path = tmp_path / "new dir" / "ü" / "r.jsonl"
     montecarlo(samples=1, results_file=path, sample_function=_record)
-    assert path.read_text().count("\n") == 1
+    run, row = (json.loads(line) for line in path.read_text().splitlines())
+    assert set(run) == {"run"} and row["index"] == 0
 
 
 def test_a_planted_link_is_not_followed(tmp_path):
