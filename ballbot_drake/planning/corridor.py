@@ -41,9 +41,9 @@ from ballbot_drake.planning.body import (
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
+from ballbot_drake.planning.flat import NEAR, flat_plan
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
-from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.toolkit import (
     DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, solve,
     tightened_bounds)
@@ -84,8 +84,8 @@ class _Layout:
         return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
 
 
-def _constraint_function(p, layout, regions, margins, start, goal, via,
-                         with_torque, friction):
+def _constraint_function(p, layout, regions, faces, margins, start, goal,
+                         via, with_torque, friction):
     """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
     rate^2 (deg units), torque^2 (optional)] and the row counts."""
     r = p.r
@@ -123,8 +123,8 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
                 Z.shape[0], -1, 2)
             inside = np.concatenate([inside, Pk[:, layout.phase_end[j]][
                 :, None]], axis=1)
-            rows.append((inside @ region.A.T - region.b + margins[j])
-                        .reshape(Z.shape[0], -1))
+            rows.append((inside @ region.A[faces[j]].T - region.b[faces[j]]
+                         + margins[j]).reshape(Z.shape[0], -1))
         rows.append((lean[0]**2 + lean[1]**2).reshape(Z.shape[0], -1))
         rows.append((rate[0]**2 + rate[1]**2).reshape(Z.shape[0], -1))
         for tau in torque:
@@ -134,13 +134,14 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
     return F
 
 
-def _program(p, layout, regions, margins, bounds, start, goal, via,
+def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
              limits, friction, tf_bounds, budget):
-    """The MathematicalProgram of one solve; returns (prog, z); its
-    evaluations stop once ``budget`` is spent."""
+    """The MathematicalProgram of one solve (region j's rows: its faces
+    faces[j]); returns (prog, z); its evaluations stop once ``budget`` is
+    spent."""
     with_torque = limits.max_torque is not None
-    F = _constraint_function(p, layout, regions, margins, start, goal, via,
-                             with_torque, friction)
+    F = _constraint_function(p, layout, regions, faces, margins, start,
+                             goal, via, with_torque, friction)
     function = SmoothFunction(F, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
@@ -151,8 +152,8 @@ def _program(p, layout, regions, margins, bounds, start, goal, via,
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
     blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
-    blocks += [((layout.counts[j] * SAMPLES.size + 1) * region.b.size,
-                -np.inf, 0.0) for j, region in enumerate(regions)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
+                -np.inf, 0.0) for j in range(M)]
     # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
     lean, rate, torque = bounds
     blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
@@ -264,9 +265,9 @@ def _build_plan(p, layout, z, start):
 
 
 def _dense_check(plan, layout):
-    """Peaks and region violations on a dense grid; returns (peaks (lean
-    rad, rate rad/s, torque N m), region excess per phase (m, > 0
-    outside), min depth (m))."""
+    """Peaks and region depths on a dense grid; returns (peaks (lean rad,
+    rate rad/s, torque N m), per phase the depth of its points inside each
+    face of its region (m, < 0 outside))."""
     t = plan.dense_times()
     phi = [plan.bodies[q].evaluate(t) for q in PLANES]
     lean = float(np.max(np.hypot(phi[0][0], phi[1][0])))
@@ -275,49 +276,13 @@ def _dense_check(plan, layout):
     path = plan.floor_path(t).T
     phase = np.clip(np.searchsorted(plan.phase_breaks, t, side="left"), 0,
                     layout.M - 1)
-    excess, depth = np.zeros(layout.M), np.inf
+    depths = []
     for j, region in enumerate(plan.regions):
-        d = region.depth(path[phase == j])
-        excess[j] = max(0.0, -float(np.min(d)))
-        depth = min(depth, float(np.min(d)))
-    return (lean, rate, torque), excess, depth
-
-
-def _leg_guess(p, length, count, limits, friction):
-    """Knot accelerations (rad/s^2, count + 1) and duration of a
-    rest-to-rest straight move of ``length`` m: the sech plan under the
-    same lean bound, its lean fitted by least squares on the knots."""
-    try:
-        sech = plan_static_move(p, 0.0, length / p.r,
-                                max_lean=limits.max_lean, friction=friction)
-    except (PlanningError, ValueError):
-        return np.zeros(count + 1), 1.0
-    T = sech.tf - sech.t0
-    h = np.full((count + 1, count), T / count)
-    fine = np.linspace(0.0, 1.0, 16, endpoint=False)
-    basis = lean_on_segments(np.eye(count + 1), h, fine)[0]
-    basis = basis.reshape(count + 1, -1).T
-    times = sech.t0 + (np.arange(count)[:, None] + fine) * T / count
-    target = sech.body.value(times.ravel())
-    a = np.linalg.lstsq(basis, target, rcond=None)[0]
-    return np.clip(a, -limits.max_lean_accel, limits.max_lean_accel), T
-
-
-def _initial_guess(p, layout, waypoints, limits, friction):
-    """Stop at every waypoint: each leg the sech move along its line."""
-    ax, ay = np.zeros(layout.K + 1), np.zeros(layout.K + 1)
-    T = np.zeros(layout.M)
-    first = 0
-    for j in range(layout.M):
-        step = waypoints[j + 1] - waypoints[j]
-        length = float(np.linalg.norm(step))
-        n = layout.counts[j]
-        a, T[j] = _leg_guess(p, length, n, limits, friction)
-        c, s = step / max(length, 1e-12)
-        ax[first:first + n + 1] += c * a
-        ay[first:first + n + 1] += s * a
-        first += n
-    return np.concatenate([ax / DEG, ay / DEG, T])
+        points = path[phase == j]
+        depths.append(np.min([np.min(region.b - chunk @ region.A.T, axis=0)
+                              for chunk in np.array_split(
+                                  points, 1 + points.size // 8000)], axis=0))
+    return (lean, rate, torque), depths
 
 
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
@@ -380,12 +345,13 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     regions' margins) until every bound holds there, at most five times;
     returns (plan, dense peaks, region excess, min depth)."""
     start, goal = waypoints[0], waypoints[-1]
-    guess = _initial_guess(p, layout, waypoints, limits, friction)
+    guess, faces = flat_plan(p, layout, regions, waypoints, via, limits,
+                             SAMPLES, budget, tf_bounds)
     bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
     margins = np.zeros(layout.M)
     for _ in range(5):
-        prog, z = _program(p, layout, regions, margins, bounds, start, goal,
-                           via, limits, friction, tf_bounds, budget)
+        prog, z = _program(p, layout, regions, faces, margins, bounds, start,
+                           goal, via, limits, friction, tf_bounds, budget)
         result, _, status = solve(prog, method, guess, 1e-10, 1e-6, budget,
                                   ipopt_tolerance=1e-8, ipopt_after="failure")
         status = f"{method}: {status}"
@@ -402,13 +368,17 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
             phase_breaks=ends, parameters=p, friction=friction,
             limits=limits, worst_violation={}, min_region_depth_m=0.0,
             peaks={}, solve_time_s=0.0, status=status)
-        peaks, excess, depth = _dense_check(plan, layout)
+        peaks, depths = _dense_check(plan, layout)
+        excess = np.array([max(0.0, -float(d.min())) for d in depths])
         tighter = tightened_bounds(bounds, peaks, limits)
-        outside = excess > 1e-9
-        if tighter is None and not outside.any():
-            return plan, peaks, excess, depth
+        if tighter is None and not np.any(excess > 1e-9):
+            return plan, peaks, excess, min(float(d.min()) for d in depths)
         bounds = tighter or bounds
-        margins = margins + np.where(outside, 1.5 * excess + 1e-9, 0.0)
+        for j, d in enumerate(depths):
+            near = np.setdiff1d(np.flatnonzero(d < NEAR), faces[j])
+            if excess[j] > 1e-9 and not np.any(d[near] < 0.0):
+                margins[j] += 1.5 * excess[j] + 1e-9
+            faces[j] = np.union1d(faces[j], near)
         budget.check("tightening its bounds")
     raise PlanningError(
         f"the corridor plan still exceeds a bound on the dense grid "
