@@ -155,19 +155,15 @@ def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
                               friction, velocity_scale, trig)
 
 
-def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0,
-                     acceleration=None):
+def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
     """Eq. 8 integrated along the lean whose phi'' is linear between the
     knot values a (..., K + 1) on segments of widths h (..., K), from
     upright rest (body.lean_on_segments), by Gauss-Legendre quadrature on
     each segment: theta and thetadot at the knots (..., K + 1) and at the
-    ``fractions`` (S,) of every segment (..., K, S).  ``acceleration``
-    (phi, phidot, phiddot) -> thetaddot replaces Eq. 8 (e.g. its upright
-    linearization)."""
+    ``fractions`` (S,) of every segment (..., K, S)."""
     rule = quadrature_grid(1, 8)
     phi, dphi, ddphi = lean_on_segments(a, h, rule.nodes)
-    f = (dynamics.ball_acceleration(p, phi, dphi, ddphi, sin_cos(phi))
-         if acceleration is None else acceleration(phi, dphi, ddphi))
+    f = dynamics.ball_acceleration(p, phi, dphi, ddphi, sin_cos(phi))
     H = h[..., None]
     zero = np.zeros(a.shape[:-1] + (1,), dtype=f.dtype)
     thetadot = thetadot0 + np.concatenate(

@@ -41,7 +41,7 @@ from ballbot_drake.planning.body import (
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
-from ballbot_drake.planning.flat import NEAR, flat_plan
+from ballbot_drake.planning.flat import NEAR, CorridorLayout, flat_plan
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.toolkit import (
@@ -62,26 +62,6 @@ class CorridorLimits(FreeformLimits):
     the lean and lean-rate magnitudes sqrt(phi_x^2 + phi_y^2) (rad, rad/s),
     |phi''| per plane (rad/s^2), optional |tau| per plane (N m, Eq. 14)."""
     max_lean: float = np.radians(1.0)
-
-
-class _Layout:
-    """The decision vector z = [a_x (K + 1), a_y (K + 1), T (M)] (knot
-    accelerations in deg/s^2, phase durations in s) and the rows of the
-    constraint function."""
-
-    def __init__(self, counts):
-        self.counts = np.asarray(counts, dtype=int)
-        self.M = self.counts.size
-        self.K = int(self.counts.sum())
-        self.segment_phase = np.repeat(np.arange(self.M), self.counts)
-        self.phase_end = np.cumsum(self.counts)  # knot index of each end
-        self.size = 2 * (self.K + 1) + self.M
-
-    def unpack(self, Z):
-        K = self.K
-        T = Z[:, 2 * K + 2:]
-        h = T[:, self.segment_phase] / self.counts[self.segment_phase]
-        return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
 
 
 def _constraint_function(p, layout, regions, faces, margins, start, goal,
@@ -319,7 +299,7 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     counts = np.clip(np.ceil(segments_per_metre * lengths),
                      max(1, int(min_segments)), 16)
-    layout = _Layout(counts.astype(int))
+    layout = CorridorLayout(counts.astype(int))
     via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
     began = time.perf_counter()
     plan, peaks, excess, depth = _tightening_solves(

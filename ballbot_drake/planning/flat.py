@@ -8,7 +8,7 @@ differentially flat: the flat output Y = r (theta - coupling phi) (m) has
 Y'' = r gain phi, so the lean, its rate and its acceleration are Y'',
 Y''' and Y'''' over r gain, and the ball centre r (theta + phi) =
 Y + (1 + coupling) Y'' / gain is linear in Y.  Y is a quintic B-spline
-on the corridor program's knots (corridor._Layout: phase j of duration
+on the corridor program's knots (CorridorLayout: phase j of duration
 T_j in n_j equal segments), so phi'' is linear between knots exactly as
 there.  With the durations fixed every condition is convex in the
 control points: the rest-to-rest ends and via points linear equalities,
@@ -39,6 +39,9 @@ NEAR = 0.02
 
 #: Relative precision of the bisection on the duration scale.
 PRECISION = 0.01
+
+#: The most sequential convex steps on the phase durations.
+STEPS = 12
 
 
 def linear_ball_acceleration(p):
@@ -75,6 +78,26 @@ class FlatMaps:
                                for d in range(4)])
 
 
+class CorridorLayout:
+    """The corridor program's knots: phase j of duration T_j in counts[j]
+    equal segments; its decision vector z = [a_x (K + 1), a_y (K + 1),
+    T (M)] (phi'' knot values in deg/s^2, phase durations in s)."""
+
+    def __init__(self, counts):
+        self.counts = np.asarray(counts, dtype=int)
+        self.M = self.counts.size
+        self.K = int(self.counts.sum())
+        self.segment_phase = np.repeat(np.arange(self.M), self.counts)
+        self.phase_end = np.cumsum(self.counts)  # knot index of each end
+        self.size = 2 * (self.K + 1) + self.M
+
+    def unpack(self, Z):
+        K = self.K
+        T = Z[:, 2 * K + 2:]
+        h = T[:, self.segment_phase] / self.counts[self.segment_phase]
+        return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
+
+
 def _phase_points(layout, maps, j):
     """Phase j's ball-centre rows: its segments' samples and its end knot."""
     S = maps.position.shape[0] // layout.K
@@ -83,68 +106,91 @@ def _phase_points(layout, maps, j):
                       maps.knot_position[layout.phase_end[j]][None]])
 
 
-def _normalized(M, values):
-    norm = np.linalg.norm(M, axis=1)
-    return M / norm[:, None], values / norm
+class Rows:
+    """The convex program at fixed durations over y = [Y_x, Y_y] (the
+    control points of both planes, m): E y = e (rest-to-rest ends, via
+    points), G y <= g (lean acceleration, the constrained faces) and
+    ||C_i y|| <= 1 (lean and lean rate over their bounds)."""
 
-
-def _solve_fixed(maps, layout, regions, faces, start, goal, via, limits,
-                 budget):
-    """The convex program at fixed durations: the control points (2, K + 5)
-    of both planes (m), or None if Clarabel finds none."""
-    prog = MathematicalProgram()
-    n = maps.lean.shape[1]
-    Y = prog.NewContinuousVariables(2, n, "Y")
-    for q in range(2):
-        rows = [maps.ends] + [maps.knot_position[[layout.phase_end[j]]]
-                              for j, _ in via]
-        values = [[start[q], 0, 0, 0, goal[q], 0, 0, 0]] + [
-            [point[q]] for _, point in via]
-        prog.AddLinearEqualityConstraint(*_normalized(
-            np.vstack(rows), np.concatenate(values)), Y[q])
-        M, bound = _normalized(maps.knot_accel, np.full(
-            layout.K + 1, limits.max_lean_accel))
-        prog.AddLinearConstraint(M, -bound, bound, Y[q])
-    y = Y.ravel()
-    for j, region in enumerate(regions):
-        if faces[j].size:
-            G = _phase_points(layout, maps, j)
+    def __init__(self, maps, layout, regions, faces, start, goal, via,
+                 limits):
+        n = maps.lean.shape[1]
+        planes = (lambda B: np.hstack([B, 0 * B]),
+                  lambda B: np.hstack([0 * B, B]))
+        ends = np.vstack([maps.ends] + [
+            maps.knot_position[[layout.phase_end[j]]] for j, _ in via])
+        self.E = np.vstack([plane(ends) for plane in planes])
+        self.e = np.concatenate([
+            np.concatenate([[start[q], 0, 0, 0, goal[q], 0, 0, 0]]
+                           + [[point[q]] for _, point in via])
+            for q in range(2)])
+        G = [plane(sign * maps.knot_accel) for plane in planes
+             for sign in (1, -1)]
+        g = [np.full(4 * (layout.K + 1), limits.max_lean_accel)]
+        for j, region in enumerate(regions):
+            P = _phase_points(layout, maps, j)
             A, b = region.A[faces[j]], region.b[faces[j]]
-            M = np.hstack([np.kron(A[:, [0]], G), np.kron(A[:, [1]], G)])
-            M, upper = _normalized(M, np.repeat(b, G.shape[0]))
-            prog.AddLinearConstraint(M, np.full(M.shape[0], -np.inf), upper,
-                                     y)
-    zeros = np.zeros(n)
-    for matrix, bound in ((maps.lean, limits.max_lean),
-                          (maps.rate, limits.max_lean_rate)):
-        for row in matrix / bound:
-            prog.AddLorentzConeConstraint(
-                np.array([np.zeros(2 * n), np.concatenate([row, zeros]),
-                          np.concatenate([zeros, row])]),
-                np.array([1.0, 0.0, 0.0]), y)
-    solver = ClarabelSolver()
-    options = SolverOptions()
-    options.SetOption(solver.solver_id(), "time_limit",
-                      float(budget.remaining()))
-    if budget.max_iterations is not None:
-        options.SetOption(solver.solver_id(), "max_iter",
-                          int(budget.max_iterations))
-    result = solver.Solve(prog, None, options)
-    budget.check("its convex stage")
-    return result.GetSolution(Y) if result.is_success() else None
+            G.append(np.hstack([np.kron(A[:, [0]], P),
+                                np.kron(A[:, [1]], P)]))
+            g.append(np.repeat(b, P.shape[0]))
+        self.G, self.g = np.vstack(G), np.concatenate(g)
+        C = [np.stack([plane(matrix / bound) for plane in planes], axis=1)
+             for matrix, bound in ((maps.lean, limits.max_lean),
+                                   (maps.rate, limits.max_lean_rate))]
+        self.C = np.concatenate(C).reshape(-1, 2, 2 * n)
+
+    def solve(self, budget, slopes=None, trust=None):
+        """The control points (2, n) of a feasible point, or None.  With
+        ``slopes`` (the Rows' derivatives E, G, C times the current
+        solution per phase duration, dE (rows, M) ...) and ``trust`` (M,)
+        also the duration changes delta (|delta| <= trust) that shorten
+        the move most to first order; returns (y, delta)."""
+        prog = MathematicalProgram()
+        y = prog.NewContinuousVariables(self.E.shape[1], "y")
+        x = y
+        E, G, C = self.E, self.G, self.C
+        if slopes is not None:
+            delta = prog.NewContinuousVariables(trust.size, "delta")
+            prog.AddBoundingBoxConstraint(-trust, trust, delta)
+            prog.AddLinearCost(np.ones(trust.size), 0.0, delta)
+            x = np.concatenate([y, delta])
+            E = np.hstack([E, slopes[0]])
+            G = np.hstack([G, slopes[1]])
+            C = np.concatenate([C, slopes[2]], axis=2)
+        norm = np.linalg.norm(self.E, axis=1)
+        prog.AddLinearEqualityConstraint(E / norm[:, None], self.e / norm, x)
+        norm = np.linalg.norm(self.G, axis=1) + 1e-300
+        prog.AddLinearConstraint(G / norm[:, None],
+                                 np.full(G.shape[0], -np.inf),
+                                 self.g / norm, x)
+        first = np.zeros((1, x.size))
+        for cone in C:
+            prog.AddLorentzConeConstraint(np.vstack([first, cone]),
+                                          np.array([1.0, 0.0, 0.0]), x)
+        solver = ClarabelSolver()
+        options = SolverOptions()
+        options.SetOption(solver.solver_id(), "time_limit",
+                          float(budget.remaining()))
+        if budget.max_iterations is not None:
+            options.SetOption(solver.solver_id(), "max_iter",
+                              int(budget.max_iterations))
+        result = solver.Solve(prog, None, options)
+        budget.check("its convex stage")
+        if not result.is_success():
+            return None
+        Y = result.GetSolution(y).reshape(2, -1)
+        return Y if slopes is None else (Y, result.GetSolution(delta))
 
 
 def _feasible(p, gains, layout, regions, faces, durations, start, goal,
               via, limits, samples, budget):
     """Solves at the phase durations (s), adding the faces the solution
     comes near (``faces`` grows) until it is inside all of them; returns
-    the phi'' knot values of both planes (deg/s^2) or None."""
-    h = durations[layout.segment_phase] / layout.counts[layout.segment_phase]
-    maps = FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]),
-                    samples)
+    (control points, FlatMaps) or None."""
+    maps = _maps(p, gains, layout, durations, samples)
     while True:
-        Y = _solve_fixed(maps, layout, regions, faces, start, goal, via,
-                         limits, budget)
+        Y = Rows(maps, layout, regions, faces, start, goal, via,
+                 limits).solve(budget)
         if Y is None:
             return None
         outside = False
@@ -156,7 +202,7 @@ def _feasible(p, gains, layout, regions, faces, durations, start, goal,
             faces[j] = np.union1d(faces[j], near)
             outside = outside or bool(near.size and depth[:, near].min() < 0)
         if not outside:
-            return (maps.knot_accel @ Y.T).T.ravel() / DEG
+            return Y, maps
 
 
 def _triangle_profile(u):
@@ -167,16 +213,85 @@ def _triangle_profile(u):
     return np.where(u <= 0.5, np.sqrt(u / 2), 1.0 - np.sqrt((1.0 - u) / 2))
 
 
+def _shortest(attempt, low, high, limit):
+    """attempt(scale) (None where infeasible) at the smallest feasible scale
+    above ``low`` to PRECISION, ``high`` doubled until feasible (None past
+    ``limit``)."""
+    best = attempt(high)
+    while best is None:
+        if high > limit:
+            return None
+        low, high = high, 2.0 * high
+        best = attempt(high)
+    while high - low > PRECISION * high:
+        middle = 0.5 * (low + high)
+        found = attempt(middle)
+        if found is None:
+            low = middle
+        else:
+            best, high = found, middle
+    return best
+
+
+def _maps(p, gains, layout, durations, samples):
+    h = durations[layout.segment_phase] / layout.counts[layout.segment_phase]
+    return FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]),
+                    samples)
+
+
+def _redistributed(p, gains, layout, regions, faces, start, goal, via,
+                   limits, samples, budget, durations, Y, tf_bounds):
+    """Sequential convex steps on the phase durations from a feasible
+    (durations, Y): the first-order change of every row in each duration
+    (finite differences of the Rows at the solution) joins the program,
+    the total time its cost, each change within a trust region; a step is
+    kept if the program at its durations is feasible, else the region
+    shrinks.  Returns the last feasible (durations, Y)."""
+    args = (layout, regions, faces, start, goal, via, limits)
+    trust = 0.1 * durations
+    for _ in range(STEPS):
+        rows = Rows(_maps(p, gains, layout, durations, samples), *args)
+        y = Y.ravel()
+        slopes = [[], [], []]
+        for j in range(layout.M):
+            step = 1e-6 * durations[j]
+            moved = Rows(_maps(p, gains, layout, durations
+                               + step * np.eye(layout.M)[j], samples), *args)
+            for k, name in enumerate("EGC"):
+                slopes[k].append((getattr(moved, name) - getattr(rows, name))
+                                 @ y / step)
+        slopes = [np.stack(s, axis=-1) for s in slopes]
+        trust = np.minimum(trust, durations - tf_bounds[0] / layout.M)
+        found = rows.solve(budget, slopes, trust)
+        if found is None or found[1].sum() > -PRECISION * 0.1 * \
+                durations.sum():
+            break
+        candidate = durations + found[1]
+        # At the boundary of the feasible set a first-order step leaves it
+        # by its second-order error: a uniform stretch of a quarter of the
+        # predicted gain brings it back.
+        for stretch in (1.0, 1.0 - 0.25 * found[1].sum() / candidate.sum()):
+            solution = _feasible(p, gains, layout, regions, faces,
+                                 stretch * candidate, start, goal, via,
+                                 limits, samples, budget)
+            if solution is not None:
+                durations, Y = stretch * candidate, solution[0]
+                trust = 0.2 * durations
+                break
+        else:
+            trust = 0.5 * trust
+    return durations, Y
+
+
 def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
               tf_bounds):
-    """The convex stage: the shortest common scale of the phase durations
-    (in proportion to the times a rest-to-rest move at constant
-    acceleration spends on the legs; at least tf_bounds[0] / M) for
-    which the linearized program is feasible, to PRECISION.  Returns (the
-    decision vector of corridor._Layout: phi'' knot values deg/s^2 and
-    durations s; the constrained faces of each region).  Raises
-    PlanningError if no scale up to tf_bounds[1] is feasible or the
-    budget is spent."""
+    """The convex stage: the shortest common scale (to PRECISION) of the
+    phase durations in the shares of a rest-to-rest move at constant
+    acceleration, then sequential convex steps redistributing them
+    (_redistributed).  Returns (the decision vector of CorridorLayout:
+    phi'' knot values deg/s^2 and durations s; the constrained faces of
+    each region).  Raises PlanningError if no scale up to tf_bounds[1] is
+    feasible or the budget is spent."""
     start, goal = waypoints[0], waypoints[-1]
     gains = linear_ball_acceleration(p)
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
@@ -188,27 +303,22 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
 
     def attempt(scale):
         durations = np.maximum(scale * share, tf_bounds[0] / layout.M)
-        knots = _feasible(p, gains, layout, regions, faces, durations,
+        found = _feasible(p, gains, layout, regions, faces, durations,
                           start, goal, via, limits, samples, budget)
-        return None if knots is None else np.concatenate([knots, durations])
+        return None if found is None else (durations, found[0])
 
     # A rest-to-rest straight move of length L under the lean bound takes
     # about 2 sqrt(L / (r gain max_lean)).
-    low, high = 0.0, 2.0 * np.sqrt(max(lengths.sum(), 1e-6) / (
-        p.r * abs(gains[0]) * limits.max_lean))
-    best = attempt(high)
-    while best is None:
-        if high > tf_bounds[1]:
-            raise PlanningError(
-                f"no move through the corridor of {layout.M} regions "
-                f"within {tf_bounds[1]:g} s for the upright linearization")
-        low, high = high, 2.0 * high
-        best = attempt(high)
-    while high - low > PRECISION * high:
-        middle = 0.5 * (low + high)
-        found = attempt(middle)
-        if found is None:
-            low = middle
-        else:
-            best, high = found, middle
-    return best, faces
+    best = _shortest(attempt, 0.0, 2.0 * np.sqrt(max(
+        lengths.sum(), 1e-6) / (p.r * abs(gains[0]) * limits.max_lean)),
+        tf_bounds[1])
+    if best is None:
+        raise PlanningError(
+            f"no move through the corridor of {layout.M} regions within "
+            f"{tf_bounds[1]:g} s for the upright linearization")
+    durations, Y = _redistributed(p, gains, layout, regions, faces, start,
+                                  goal, via, limits, samples, budget, *best,
+                                  tf_bounds)
+    maps = _maps(p, gains, layout, durations, samples)
+    return np.concatenate([(maps.knot_accel @ Y.T).T.ravel() / DEG,
+                           durations]), faces
