@@ -55,6 +55,10 @@ SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000
 
+#: The polish's optimality tolerance (its terminal equalities and bounds
+#: are met to 1e-10 whatever it is).
+OPTIMALITY = 1e-4
+
 
 @dataclasses.dataclass(frozen=True)
 class CorridorLimits(FreeformLimits):
@@ -332,8 +336,9 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     for _ in range(5):
         prog, z = _program(p, layout, regions, faces, margins, bounds, start,
                            goal, via, limits, friction, tf_bounds, budget)
-        result, _, status = solve(prog, method, guess, 1e-10, 1e-6, budget,
-                                  ipopt_tolerance=1e-8, ipopt_after="failure")
+        result, _, status = solve(prog, method, guess, 1e-10, OPTIMALITY,
+                                  budget, ipopt_tolerance=1e-8,
+                                  ipopt_after="failure")
         status = f"{method}: {status}"
         if not result.is_success():
             raise PlanningError(
