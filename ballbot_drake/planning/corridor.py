@@ -260,13 +260,28 @@ def _dense_check(plan, layout):
     path = plan.floor_path(t).T
     phase = np.clip(np.searchsorted(plan.phase_breaks, t, side="left"), 0,
                     layout.M - 1)
-    depths = []
-    for j, region in enumerate(plan.regions):
-        points = path[phase == j]
-        depths.append(np.min([np.min(region.b - chunk @ region.A.T, axis=0)
-                              for chunk in np.array_split(
-                                  points, 1 + points.size // 8000)], axis=0))
-    return (lean, rate, torque), depths
+    return (lean, rate, torque), [_face_depths(region, path[phase == j])
+                                  for j, region in enumerate(plan.regions)]
+
+
+def _face_depths(region, points):
+    """min over ``points`` (n, 2) of each face's b - A p (m): exact for
+    every face the points' bounding box comes within NEAR of, or that
+    could hold the least depth; for the others the depth of the box (a
+    lower bound, at least NEAR)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    box = np.array([low, [low[0], high[1]], [high[0], low[1]], high])
+    depth = np.min(region.b - box @ region.A.T, axis=0)
+    done = np.zeros(depth.size, dtype=bool)
+    done[np.argmin(depth)] = True
+    for limit in (NEAR, None):
+        if limit is None:
+            limit = depth[done].min()
+        done |= depth < limit
+        faces = np.flatnonzero(done)
+        depth[faces] = np.min(region.b[faces] - points @ region.A[faces].T,
+                              axis=0, initial=np.inf)
+    return depth
 
 
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
@@ -274,7 +289,7 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                        segments_per_metre=4.0, min_segments=4,
                        tf_bounds=(0.1, 300.0), method="snopt",
                        max_solve_time_s=DEFAULT_SOLVE_TIME_S,
-                       max_iterations=MAX_ITERATIONS):
+                       max_iterations=MAX_ITERATIONS, progress=None):
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
@@ -283,7 +298,9 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     pairs, the ball centre at the end of phase j.  Phase j has
     ceil(segments_per_metre * its leg's length) segments, at least
     min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
-    ``max_iterations`` (SNOPT's major, IPOPT's) bound all its solves.
+    ``max_iterations`` (SNOPT's major, IPOPT's, Clarabel's) bound all
+    its solves; ``progress`` is called with a line of text as each stage
+    ends.
     Returns a CorridorPlan; raises ValueError for bad input and
     PlanningError if no plan satisfies every bound on the dense grid or
     the budget is spent."""
@@ -308,7 +325,7 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     began = time.perf_counter()
     plan, peaks, excess, depth = _tightening_solves(
         p, layout, regions, waypoints, via, limits, friction, tf_bounds,
-        method, budget)
+        method, budget, progress or (lambda text: None))
     return dataclasses.replace(
         plan, worst_violation=dict(bound_violations(peaks, limits),
                                    region_m=float(np.max(excess))),
@@ -324,13 +341,15 @@ def _peak_dict(peaks):
 
 
 def _tightening_solves(p, layout, regions, waypoints, via, limits,
-                       friction, tf_bounds, method, budget):
+                       friction, tf_bounds, method, budget, progress):
     """Solves, checks on the dense grid and tightens (the bounds, the
     regions' margins) until every bound holds there, at most five times;
     returns (plan, dense peaks, region excess, min depth)."""
     start, goal = waypoints[0], waypoints[-1]
     guess, faces = flat_plan(p, layout, regions, waypoints, via, limits,
                              SAMPLES, budget, tf_bounds)
+    progress(f"convex stage: {guess[2 * layout.K + 2:].sum():.2f} s move, "
+             f"{budget.spent():.2f} s")
     bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
     margins = np.zeros(layout.M)
     for _ in range(5):
@@ -354,6 +373,7 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
             limits=limits, worst_violation={}, min_region_depth_m=0.0,
             peaks={}, solve_time_s=0.0, status=status)
         peaks, depths = _dense_check(plan, layout)
+        progress(f"polish: {plan.tf:.2f} s move, {budget.spent():.2f} s")
         excess = np.array([max(0.0, -float(d.min())) for d in depths])
         tighter = tightened_bounds(bounds, peaks, limits)
         if tighter is None and not np.any(excess > 1e-9):

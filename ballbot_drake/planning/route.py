@@ -20,12 +20,15 @@ import numpy as np
 
 from pydrake.geometry.optimization import GraphOfConvexSetsOptions, Point
 from pydrake.planning import GcsTrajectoryOptimization
+from pydrake.solvers import ClarabelSolver
 
 from ballbot_drake.planning.checks import PlanningError
-from ballbot_drake.planning.corridor import CorridorPlan, plan_corridor_move
+from ballbot_drake.planning.corridor import (
+    MAX_ITERATIONS, CorridorPlan, plan_corridor_move)
 from ballbot_drake.planning.maps import (
     MapError, connected_components, polygons_intersect)
-from ballbot_drake.planning.toolkit import DEFAULT_SOLVE_TIME_S, quiet
+from ballbot_drake.planning.toolkit import (
+    DEFAULT_SOLVE_TIME_S, SolveBudget, quiet)
 
 # Legs shorter than this (m) are dropped from the route.
 _MIN_LEG = 1e-9
@@ -68,17 +71,56 @@ def _check_reachable(free_map, start, goal):
             f"{free_map.clearance:g} m")
 
 
-def plan_route(free_map, start, goal):
+def _straight_route(free_map, start, goal):
+    """The segment start -> goal as a route if the shrunken regions cover
+    it (the shortest path of all), else None: along it, each next region
+    the one containing the current point that reaches furthest."""
+    step = goal - start
+    spans = []
+    for region in free_map.regions:
+        rate, slack = region.A @ step, region.b - region.A @ start
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = slack / rate
+        low = np.max(bound[rate < 0], initial=0.0)
+        high = np.min(bound[rate > 0], initial=1.0)
+        inside = np.all(slack[rate == 0] >= -_MIN_LEG)
+        spans.append((low, high) if inside and low <= high else None)
+    regions, points, t = [], [start], 0.0
+    while t < 1.0:
+        reach = [(span[1], i) for i, span in enumerate(spans)
+                 if span and span[0] <= t + _MIN_LEG and span[1] > t]
+        if not reach:
+            return None
+        t, i = max(reach)
+        regions.append(free_map.regions[i])
+        points.append(start + min(t, 1.0) * step)
+    points[-1] = goal
+    return regions, points
+
+
+def plan_route(free_map, start, goal, *,
+               max_solve_time_s=DEFAULT_SOLVE_TIME_S,
+               max_iterations=MAX_ITERATIONS):
     """The shortest route from start to goal (x, y in m) through the
-    shrunken regions of ``free_map`` (a maps.FreeSpaceMap), by GCS.
-    Raises MapError for an unusable start, goal or map, PlanningError if
-    the solver fails."""
+    shrunken regions of ``free_map`` (a maps.FreeSpaceMap): the straight
+    segment where the regions cover it, else GCS's (its convex relaxation
+    and rounding: the shortest of the rounded paths, not proven the
+    shortest of all).  The GCS solves stop after ``max_iterations``
+    (Clarabel's) and ``max_solve_time_s`` (s, wall clock).  Raises
+    MapError for an unusable start, goal or map, PlanningError if the
+    solver fails or the budget is spent."""
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     free_map.check_point("start", start)
     free_map.check_point("goal", goal)
-    _check_reachable(free_map, start, goal)
+    budget = SolveBudget(max_solve_time_s, max_iterations, what="the route")
     began = time.perf_counter()
+    straight = _straight_route(free_map, start, goal)
+    if straight is not None:
+        return Route(regions=tuple(straight[0]),
+                     waypoints=np.array(straight[1]),
+                     solve_time_s=time.perf_counter() - began)
+    _check_reachable(free_map, start, goal)
     gcs = GcsTrajectoryOptimization(2)
     free = gcs.AddRegions([r.hpolyhedron() for r in free_map.regions],
                           order=1, name="free")
@@ -87,10 +129,16 @@ def plan_route(free_map, start, goal):
     gcs.AddEdges(source, free)
     gcs.AddEdges(free, target)
     gcs.AddPathLengthCost()
+    options = GraphOfConvexSetsOptions()
+    options.solver = ClarabelSolver()
+    options.solver_options.SetOption(ClarabelSolver.id(), "time_limit",
+                                     float(budget.remaining()))
+    options.solver_options.SetOption(ClarabelSolver.id(), "max_iter",
+                                     int(budget.max_iterations))
     messages = []  # Drake's log of the rounding, folded into the error
     with quiet(messages):
-        trajectory, result = gcs.SolvePath(source, target,
-                                           GraphOfConvexSetsOptions())
+        trajectory, result = gcs.SolvePath(source, target, options)
+    budget.check(f"GCS on {len(free_map.regions)} regions")
     if not result.is_success():
         raise PlanningError(
             f"GCS found no route on {free_map.name}: "
@@ -150,23 +198,46 @@ class NavigationPlan:
                 **self.plan.to_dict()}
 
 
+def _min_wall_clearance(free_map, path):
+    """min of free_map.wall_clearance over the points of ``path`` (n, 2),
+    a short piece at a time against only the walls whose bounding boxes
+    come nearer the piece's than the least clearance found so far."""
+    best = float(np.min(free_map.wall_clearance(path[::100])))
+    low = np.min(free_map.walls, axis=1)
+    high = np.max(free_map.walls, axis=1)
+    for piece in np.array_split(path, 1 + len(path) // 256):
+        gap = np.maximum(0.0, np.maximum(low - piece.max(axis=0),
+                                         piece.min(axis=0) - high))
+        near = np.hypot(gap[:, 0], gap[:, 1]) <= best
+        if near.any():
+            best = min(best, float(np.min(dataclasses.replace(
+                free_map, walls=free_map.walls[near]).wall_clearance(
+                    piece))))
+    return best
+
+
 def plan_navigation(free_map, start, goal, *, limits=None,
                     friction="coulomb", parameters=None,
-                    max_solve_time_s=DEFAULT_SOLVE_TIME_S):
-    """Route (GCS over the map's shrunken regions) and minimum-time
+                    max_solve_time_s=DEFAULT_SOLVE_TIME_S, progress=None):
+    """Route (plan_route over the map's shrunken regions) and minimum-time
     corridor plan from start to goal (x, y in m) on ``free_map`` (a
-    maps.FreeSpaceMap), the corridor plan's solves within
-    ``max_solve_time_s`` (s).  Raises maps.MapError for an unusable map,
-    start or goal, PlanningError when no plan is found or the budget is
-    spent."""
+    maps.FreeSpaceMap), both within ``max_solve_time_s`` (s, wall clock).
+    ``progress``: called with a line of text as each stage ends.  Raises
+    maps.MapError for an unusable map, start or goal, PlanningError when
+    no plan is found or the budget is spent."""
     began = time.perf_counter()
-    route = plan_route(free_map, start, goal)
-    plan = plan_corridor_move(parameters, route.regions, route.waypoints,
-                              limits=limits, friction=friction,
-                              max_solve_time_s=max_solve_time_s)
+    route = plan_route(free_map, start, goal,
+                       max_solve_time_s=max_solve_time_s)
+    if progress:
+        progress(f"route through {len(route.regions)} regions "
+                 f"({route.length:.2f} m) in {route.solve_time_s:.2f} s")
+    plan = plan_corridor_move(
+        parameters, route.regions, route.waypoints, limits=limits,
+        friction=friction, progress=progress, max_solve_time_s=max(
+            1e-3, max_solve_time_s - (time.perf_counter() - began)))
     elapsed = time.perf_counter() - began
-    clearance = float(np.min(free_map.wall_clearance(
-        plan.floor_path(plan.dense_times()).T)))
+    clearance = _min_wall_clearance(free_map,
+                                    plan.floor_path(plan.dense_times()).T)
     return NavigationPlan(free_map=free_map, route=route, plan=plan,
                           min_wall_clearance_m=clearance,
                           planning_time_s=elapsed)
