@@ -129,7 +129,10 @@ def plan_route(free_map, start, goal, *,
     gcs.AddEdges(source, free)
     gcs.AddEdges(free, target)
     gcs.AddPathLengthCost()
+    # GCS's preprocessing (dropping edges no path can use) costs more than
+    # it saves on these maps.
     options = GraphOfConvexSetsOptions()
+    options.preprocessing = False
     options.solver = ClarabelSolver()
     options.solver_options.SetOption(ClarabelSolver.id(), "time_limit",
                                      float(budget.remaining()))
