@@ -6,6 +6,7 @@ is missed, 2 for bad input (one line on stderr)."""
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -85,10 +86,17 @@ def run_navigate(args):
         print(f"ballbot-drake navigate: error: --map: "
               f"{str(e).splitlines()[0]}", file=sys.stderr)
         return 2
+    began = time.perf_counter()
+
+    def progress(text):  # a plan longer than a second says where it is
+        if time.perf_counter() - began > 1.0:
+            print(f"ballbot-drake navigate: planning: {text}",
+                  file=sys.stderr, flush=True)
+
     try:
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
         plan = plan_navigation(free_map, args.start, args.goal,
-                               limits=limits)
+                               limits=limits, progress=progress)
     except (MapError, PlanningError, ValueError, RuntimeError,
             OSError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__

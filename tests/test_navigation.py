@@ -256,3 +256,63 @@ def test_hallway_closed_loop_keeps_clear_of_the_walls(hallway_plan):
     assert metrics["min_wall_clearance_m"] > 0.24
     assert metrics["reached_goal"] and metrics["goal_error_m"] < 0.01
     assert metrics["max_path_deviation_m"] < 0.01
+
+
+def test_the_convex_stage_linearizes_eq8_as_the_plant_does():
+    from ballbot_drake.control import upright_linearization
+    from ballbot_drake.model import BallbotParameters
+    from ballbot_drake.planning.flat import linear_ball_acceleration
+    p = BallbotParameters()
+    A, B = upright_linearization(p, "none")
+    # tau eliminated from the two rows: thetaddot = gain phi + coupling
+    # phiddot.
+    coupling = B[2, 0] / B[3, 0]
+    assert_allclose(linear_ball_acceleration(p),
+                    (A[2, 1] - coupling * A[3, 1], coupling), rtol=1e-12)
+
+
+@pytest.mark.parametrize("length", [50.0, 1e4])
+def test_a_short_move_in_a_long_room_plans(length):
+    """The corridor program is scaled by the move, not the room."""
+    room = make_map([[[0, 0], [length, 0], [length, 2], [0, 2]]], 0.25)
+    lines = []
+    plan = plan_navigation(room, (1.0, 1.0), (2.0, 1.0),
+                           progress=lines.append)
+    assert_allclose(plan.floor_path([0.0, plan.tf]).T,
+                    [[1.0, 1.0], [2.0, 1.0]], atol=1e-9)
+    assert plan.min_wall_clearance_m >= 0.25 - 1e-9
+    assert plan.plan.peaks["lean_deg"] <= 1.0 + 1e-6
+    assert any(line.startswith("route") for line in lines)
+    assert any(line.startswith("polish") for line in lines)
+
+
+def test_a_straight_segment_inside_the_regions_is_the_route():
+    # A 10 x 6 grid of 1 m squares 0.5 m apart: the straight segment lies
+    # in the shrunken squares' union (GCS's rounding need not find it).
+    squares = [[[x, y], [x + 1, y], [x + 1, y + 1], [x, y + 1]]
+               for x in np.arange(10) * 0.5 for y in np.arange(6) * 0.5]
+    free_map = make_map(squares, 0.1)
+    route = plan_route(free_map, (0.5, 0.5), (4.5, 2.5))
+    assert_allclose(route.length, np.hypot(4.0, 2.0), rtol=1e-12)
+    for k, region in enumerate(route.regions):
+        assert region.depth(route.waypoints[k:k + 2]).min() >= -1e-9
+
+
+def test_a_thousand_vertex_circle_plans_like_a_square():
+    angles = np.linspace(0.0, 2 * np.pi, 1000, endpoint=False)
+    circle = make_map([np.stack([2 + 2 * np.cos(angles),
+                                 2 + 2 * np.sin(angles)], 1)], 0.25)
+    square = make_map([[[0, 0], [4, 0], [4, 4], [0, 4]]], 0.25)
+    plans = [plan_navigation(m, (1.0, 2.0), (3.0, 2.0))
+             for m in (square, circle)]
+    # The same straight move: the circle's faces are far from it.
+    assert_allclose(plans[1].tf, plans[0].tf, rtol=1e-6)
+    assert plans[1].planning_time_s < 10.0
+
+
+def test_a_tiny_time_budget_stops_the_route_naming_it():
+    with pytest.raises(PlanningError, match=r"the route \(GCS on 4 regions"
+                       r"\) exceeded its time budget max_solve_time_s = "
+                       r"0.001 s"):
+        plan_route(load_map("two_routes"), (0.5, 1.6), (4.5, 1.6),
+                   max_solve_time_s=1e-3)

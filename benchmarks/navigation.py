@@ -1,0 +1,156 @@
+"""The navigation planner against a baseline commit's, side by side in one
+process.
+
+    python benchmarks/navigation.py --baseline f694aa9
+
+The baseline's planning/corridor.py and planning/route.py (f694aa9: the
+planner of 97c20a3 on the modules it now imports) are read with
+`git show` into temporary modules (on this checkout's other modules), so
+both planners run in the same interpreter, one after the other on each
+case (a slower minute of the machine hits both).  Cases: the bundled maps
+with docs/navigation.md's start and goal, the corridor arc, and generated
+maps -- a 50 m x 2 m room (a 1 m move), a 1000-vertex circle, and a 5 x 5
+grid of pillars (60 overlapping corridor pieces).  Each case's plan of
+this checkout then runs in closed loop (navigate's run).  Prints a
+Markdown table: planning time (s) then and now and their ratio, move time
+(s) then and now, the planned and the executed minimum wall clearance (m;
+for the arc the distance from the circle), the goal error (mm).  A
+baseline that fails or takes longer than --baseline-budget is shown as
+such.
+"""
+
+import argparse
+import importlib.util
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ballbot_drake.planning import corridor, route
+from ballbot_drake.planning.maps import load_map, make_map
+from ballbot_drake.simulation import run_arc_corridor, run_navigation
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def baseline_planners(revision, directory):
+    """(corridor, route) modules of ``revision``'s planner."""
+    modules = {}
+    for name in ("corridor", "route"):
+        text = subprocess.run(
+            ["git", "show", f"{revision}:ballbot_drake/planning/{name}.py"],
+            cwd=ROOT, check=True, capture_output=True, text=True).stdout
+        text = text.replace("from ballbot_drake.planning.corridor import",
+                            "from baseline_corridor import")
+        path = Path(directory) / f"baseline_{name}.py"
+        path.write_text(text)
+        spec = importlib.util.spec_from_file_location(f"baseline_{name}",
+                                                      path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+        modules[name] = module
+    return modules["corridor"], modules["route"]
+
+
+def pillars(columns=5, rows=5):
+    """A grid of 1 m pillars at a 2 m pitch: the corridor pieces between
+    them, each from one crossing to the next (overlapping there)."""
+    def box(x0, y0, x1, y1):
+        return [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+    return ([box(2 * i, 2 * j, 2 * i + 3, 2 * j + 1)
+             for j in range(rows + 1) for i in range(columns)]
+            + [box(2 * i, 2 * j, 2 * i + 1, 2 * j + 3)
+               for i in range(columns + 1) for j in range(rows)])
+
+
+def circle(vertices=1000, radius=2.0):
+    angles = np.linspace(0.0, 2 * np.pi, vertices, endpoint=False)
+    return [np.stack([2 + radius * np.cos(angles),
+                      2 + radius * np.sin(angles)], axis=1).tolist()]
+
+
+CASES = {
+    "hallway": (lambda: load_map("hallway"), (0.0, 0.0), (3.0, 2.0)),
+    "room_with_box": (lambda: load_map("room_with_box"), (0.5, 2.0),
+                      (3.5, 1.6)),
+    "two_routes": (lambda: load_map("two_routes"), (0.5, 1.6), (4.5, 1.6)),
+    "arc": None,
+    "room 50 m": (lambda: make_map([[[0, 0], [50, 0], [50, 2], [0, 2]]],
+                                   0.25, "room 50 m"), (1.0, 1.0),
+                  (2.0, 1.0)),
+    "circle 1000": (lambda: make_map(circle(), 0.25, "circle 1000"),
+                    (1.0, 2.0), (3.0, 2.0)),
+    "pillars 5 x 5": (lambda: make_map(pillars(), 0.25, "pillars"),
+                      (0.5, 0.5), (10.5, 10.5)),
+}
+
+
+def plan_case(name, corridor_module, route_module, budget):
+    """(planning time s, plan) of one case, or (the error, None)."""
+    start = time.perf_counter()
+    try:
+        if name == "arc":
+            plan = corridor_module.plan_arc_corridor()
+        else:
+            make, a, b = CASES[name]
+            plan = route_module.plan_navigation(make(), a, b,
+                                                max_solve_time_s=budget)
+    except Exception as e:  # noqa: BLE001 (a baseline's failure is data)
+        return f"{type(e).__name__}: {str(e).splitlines()[0][:60]}", None
+    return time.perf_counter() - start, plan
+
+
+def row(name, then, now):
+    (then_time, then_plan), (now_time, now_plan) = then, now
+    if name == "arc":
+        metrics, _ = run_arc_corridor(now_plan)
+        planned = metrics["planned_max_circle_deviation_m"]
+        executed = metrics["executed_max_circle_deviation_m"]
+        error = metrics["final_error_m"]
+    else:
+        metrics, _ = run_navigation(now_plan)
+        planned = now_plan.min_wall_clearance_m
+        executed = metrics["min_wall_clearance_m"]
+        error = metrics["goal_error_m"]
+    ok = then_plan is not None
+    return (f"| {name} | {then_time:.2f} | " if ok else
+            f"| {name} | {then_time} | ") + (
+        f"{now_time:.2f} | {now_time / then_time:.3f} | {then_plan.tf:.2f} "
+        if ok else f"{now_time:.2f} | - | - ") + (
+        f"| {now_plan.tf:.2f} | {planned:.4f} | {executed:.4f} | "
+        f"{1e3 * error:.1f} |")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--baseline", default="f694aa9",
+                        help="the commit planning 'then' (default "
+                        "%(default)s)")
+    parser.add_argument("--cases", nargs="+", default=list(CASES),
+                        choices=list(CASES), metavar="CASE",
+                        help=f"cases to run (default all: {list(CASES)})")
+    parser.add_argument("--baseline-budget", type=float, default=300.0,
+                        help="the baseline's planning budget per case, s "
+                        "(default %(default)g)")
+    args = parser.parse_args(argv)
+    print("| case | planning then (s) | planning now (s) | now / then | "
+          "move then (s) | move now (s) | planned clearance (m) | "
+          "executed clearance (m) | goal error (mm) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    with tempfile.TemporaryDirectory() as directory:
+        old = baseline_planners(args.baseline, directory)
+        for name in args.cases:
+            then = plan_case(name, *old, args.baseline_budget)
+            now = plan_case(name, corridor, route, 600.0)
+            if now[1] is None:
+                print(f"| {name} | ... | failed: {now[0]} |", flush=True)
+                continue
+            print(row(name, then, now), flush=True)
+
+
+if __name__ == "__main__":
+    main()
