@@ -15,8 +15,8 @@ this checkout then runs in closed loop (navigate's run).  Prints a
 Markdown table: planning time (s) then and now and their ratio, move time
 (s) then and now, the planned and the executed minimum wall clearance (m;
 for the arc the distance from the circle), the goal error (mm).  A
-baseline that fails or takes longer than --baseline-budget is shown as
-such.
+planner that fails or takes longer than its budget is shown as
+such (each planner has --budget s per case).
 """
 
 import argparse
@@ -133,8 +133,8 @@ def main(argv=None):
     parser.add_argument("--cases", nargs="+", default=list(CASES),
                         choices=list(CASES), metavar="CASE",
                         help=f"cases to run (default all: {list(CASES)})")
-    parser.add_argument("--baseline-budget", type=float, default=300.0,
-                        help="the baseline's planning budget per case, s "
+    parser.add_argument("--budget", type=float, default=120.0,
+                        help="each planner's planning budget per case, s "
                         "(default %(default)g)")
     args = parser.parse_args(argv)
     print("| case | planning then (s) | planning now (s) | now / then | "
@@ -144,8 +144,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as directory:
         old = baseline_planners(args.baseline, directory)
         for name in args.cases:
-            then = plan_case(name, *old, args.baseline_budget)
-            now = plan_case(name, corridor, route, 600.0)
+            then = plan_case(name, *old, args.budget)
+            now = plan_case(name, corridor, route, args.budget)
             if now[1] is None:
                 print(f"| {name} | ... | failed: {now[0]} |", flush=True)
                 continue

@@ -52,7 +52,11 @@ def _from_blocks(x, starts, value, slope):
 
 def sin_cos(x):
     """(sin x, cos x) for every type model.scalar takes; a complex-step
-    batch's are evaluated once per block."""
+    batch's (rows first, any trailing shape) are evaluated once per
+    block."""
+    if isinstance(x, np.ndarray) and x.ndim > 2:
+        s, c = sin_cos(x.reshape(x.shape[0], -1))
+        return s.reshape(x.shape), c.reshape(x.shape)
     starts = _block_starts(x)
     if starts is None:
         return scalar.sin_cos(x)
