@@ -40,8 +40,10 @@ NEAR = 0.02
 #: Relative precision of the bisection on the duration scale.
 PRECISION = 0.01
 
-#: The most sequential convex steps on the phase durations.
+#: The most sequential convex steps on the phase durations, and the
+#: least relative gain a step must promise.
 STEPS = 12
+GAIN = 1e-3
 
 
 def linear_ball_acceleration(p):
@@ -263,8 +265,7 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
         slopes = [np.stack(s, axis=-1) for s in slopes]
         trust = np.minimum(trust, durations - tf_bounds[0] / layout.M)
         found = rows.solve(budget, slopes, trust)
-        if found is None or found[1].sum() > -PRECISION * 0.1 * \
-                durations.sum():
+        if found is None or found[1].sum() > -GAIN * durations.sum():
             break
         candidate = durations + found[1]
         # At the boundary of the feasible set a first-order step leaves it
