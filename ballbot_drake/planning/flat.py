@@ -14,10 +14,12 @@ there.  With the durations fixed every condition is convex in the
 control points: the rest-to-rest ends and via points linear equalities,
 the region rows and the lean-acceleration box linear inequalities, the
 lean and lean-rate magnitudes second-order cones at the corridor
-program's sample points.  A bisection on a common scale of the
-durations (each in proportion to its leg's length) finds the shortest
-feasible one (Clarabel); its phi'' knots and durations start the exact
-program.
+program's sample points (Clarabel).  A bisection on a common scale of
+the durations (in the shares a rest-to-rest move at constant
+acceleration spends on the legs) finds the shortest feasible one, and
+sequential convex steps redistribute them (each row's first-order change
+in each duration joins the program, the total time its cost); the
+result's phi'' knots and durations start the exact program.
 
 Only the faces of a region the path comes near are constrained (a map's
 polygon may have a thousand): a face joins once a solution comes within
