@@ -144,12 +144,11 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
                (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
     if with_torque:
         blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
-    row = 0
-    for size, lower, upper in blocks:
-        if size:
-            prog.AddConstraint(function.view(slice(row, row + size)),
-                               np.full(size, lower), np.full(size, upper), z)
-        row += size
+    # One constraint for all rows: one evaluation per iterate.
+    prog.AddConstraint(function.view(slice(None)),
+                       np.concatenate([np.full(n, v) for n, v, _ in blocks]),
+                       np.concatenate([np.full(n, v) for n, _, v in blocks]),
+                       z)
     return prog, z
 
 
