@@ -155,6 +155,13 @@ def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
                               friction, velocity_scale, trig)
 
 
+@functools.lru_cache(maxsize=8)
+def _segment_antiderivatives(fractions):
+    """One 8-node panel's QuadratureGrid.antiderivatives at ``fractions``
+    (a tuple), computed once."""
+    return quadrature_grid(1, 8).antiderivatives(np.array(fractions))
+
+
 def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
     """Eq. 8 integrated along the lean whose phi'' is linear between the
     knot values a (..., K + 1) on segments of widths h (..., K), from
@@ -171,7 +178,7 @@ def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
     dtheta = thetadot[..., :-1] * h + h**2 * (f @ (rule.w
                                                    * (1 - rule.nodes)))
     theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
-    C1, C2 = rule.antiderivatives(fractions)
+    C1, C2 = _segment_antiderivatives(tuple(np.asarray(fractions, float)))
     theta_s = (theta[..., :-1, None] + thetadot[..., :-1, None] * fractions
                * H + H**2 * (f @ C2.T))
     thetadot_s = thetadot[..., :-1, None] + H * (f @ C1.T)
