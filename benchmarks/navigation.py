@@ -12,7 +12,8 @@ with docs/navigation.md's start and goal, the corridor arc, and generated
 maps -- a 50 m x 2 m room (a 1 m move), a 1000-vertex circle, and a 5 x 5
 grid of pillars (60 overlapping corridor pieces).  Each case's plan of
 this checkout then runs in closed loop (navigate's run).  Prints a
-Markdown table: planning time (s) then and now and their ratio, move time
+Markdown table: planning time (s) then and now, now's CPU time (what
+an idle machine's wall time would be near) and the ratio, move time
 (s) then and now, the planned and the executed minimum wall clearance (m;
 for the arc the distance from the circle), the goal error (mm).  A
 planner that fails or takes longer than its budget is shown as
@@ -90,8 +91,9 @@ CASES = {
 
 
 def plan_case(name, corridor_module, route_module, budget):
-    """(planning time s, plan) of one case, or (the error, None)."""
-    start = time.perf_counter()
+    """(planning time s, plan, its CPU time s) of one case, or (the error,
+    None, None)."""
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         if name == "arc":
             plan = corridor_module.plan_arc_corridor()
@@ -100,12 +102,13 @@ def plan_case(name, corridor_module, route_module, budget):
             plan = route_module.plan_navigation(make(), a, b,
                                                 max_solve_time_s=budget)
     except Exception as e:  # noqa: BLE001 (a baseline's failure is data)
-        return f"{type(e).__name__}: {str(e).splitlines()[0][:60]}", None
-    return time.perf_counter() - start, plan
+        return (f"{type(e).__name__}: {str(e).splitlines()[0][:60]}",
+                None, None)
+    return time.perf_counter() - start, plan, time.process_time() - cpu
 
 
 def row(name, then, now):
-    (then_time, then_plan), (now_time, now_plan) = then, now
+    (then_time, then_plan, _), (now_time, now_plan, now_cpu) = then, now
     if name == "arc":
         metrics, _ = run_arc_corridor(now_plan)
         planned = metrics["planned_max_circle_deviation_m"]
@@ -119,8 +122,9 @@ def row(name, then, now):
     ok = then_plan is not None
     return (f"| {name} | {then_time:.2f} | " if ok else
             f"| {name} | {then_time} | ") + (
-        f"{now_time:.2f} | {now_time / then_time:.3f} | {then_plan.tf:.2f} "
-        if ok else f"{now_time:.2f} | - | - ") + (
+        f"{now_time:.2f} | {now_cpu:.2f} | {now_time / then_time:.3f} | "
+        f"{then_plan.tf:.2f} " if ok else
+        f"{now_time:.2f} | {now_cpu:.2f} | - | - ") + (
         f"| {now_plan.tf:.2f} | {planned:.4f} | {executed:.4f} | "
         f"{1e3 * error:.1f} |")
 
@@ -137,10 +141,10 @@ def main(argv=None):
                         help="each planner's planning budget per case, s "
                         "(default %(default)g)")
     args = parser.parse_args(argv)
-    print("| case | planning then (s) | planning now (s) | now / then | "
-          "move then (s) | move now (s) | planned clearance (m) | "
-          "executed clearance (m) | goal error (mm) |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| case | planning then (s) | planning now (s) | now, CPU (s) | "
+          "now / then | move then (s) | move now (s) | planned clearance "
+          "(m) | executed clearance (m) | goal error (mm) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as directory:
         old = baseline_planners(args.baseline, directory)
         for name in args.cases:
