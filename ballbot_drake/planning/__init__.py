@@ -8,7 +8,8 @@ plan), plans (the plan types), toolkit (the programs' shared parts, the
 one solve, Eq. 10), nelder_mead (the paper's reference procedure),
 waypoints (Sec. V, Eq. 13), static (Sec. IV, and 3D), freeform (beyond
 the sech class) and freeform_3d, primitives (a library of free-form
-moves, composed), maps, corridor and route (navigation on a map).
+moves, composed), maps, flat (the corridor plan's convex stage),
+corridor and route (navigation on a map).
 """
 
 from ballbot_drake.planning.ball import (
