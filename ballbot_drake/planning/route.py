@@ -224,7 +224,7 @@ def plan_navigation(free_map, start, goal, *, limits=None,
                     max_solve_time_s=DEFAULT_SOLVE_TIME_S, progress=None):
     """Route (plan_route over the map's shrunken regions) and minimum-time
     corridor plan from start to goal (x, y in m) on ``free_map`` (a
-    maps.FreeSpaceMap), both within ``max_solve_time_s`` (s, wall clock).
+    maps.FreeSpaceMap), each within ``max_solve_time_s`` (s, wall clock).
     ``progress``: called with a line of text as each stage ends.  Raises
     maps.MapError for an unusable map, start or goal, PlanningError when
     no plan is found or the budget is spent."""
@@ -236,8 +236,8 @@ def plan_navigation(free_map, start, goal, *, limits=None,
                  f"({route.length:.2f} m) in {route.solve_time_s:.2f} s")
     plan = plan_corridor_move(
         parameters, route.regions, route.waypoints, limits=limits,
-        friction=friction, progress=progress, max_solve_time_s=max(
-            1e-3, max_solve_time_s - (time.perf_counter() - began)))
+        friction=friction, progress=progress,
+        max_solve_time_s=max_solve_time_s)
     elapsed = time.perf_counter() - began
     clearance = _min_wall_clearance(free_map,
                                     plan.floor_path(plan.dense_times()).T)
