@@ -14,11 +14,14 @@ r theta = goal are equalities.  Constraints: |phi''| <= max_lean_accel at
 the knots (hence everywhere), the lean and lean-rate magnitudes
 sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
 per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
-nodes, and the ball centre r (theta + phi) of phase j inside region j at
-four points per segment (a phase's end knot in both its regions).  After
-solving, every bound is checked on a dense grid; a bound exceeded there
-is tightened and the problem solved again from the plan, all within one
-time and iteration budget.
+nodes, and the ball centre r (theta + phi) of phase j inside the faces of
+region j the path comes near (planning.flat.NEAR) at four points per
+segment (a phase's end knot in both its regions).  The program starts
+from the convex stage's plan (planning.flat: the same knots on the
+upright linearization).  After solving, every bound and every face is
+checked on a dense grid; a bound exceeded there is tightened (a face
+crossed joins the program) and the problem solved again from the plan,
+all within one time and iteration budget.
 
 The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
 the quadrature ball.ball_on_segments, the Jacobians
@@ -292,9 +295,10 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
-    inner ones, where the route changes region, seed the initial guess
-    and set each phase's segment count).  ``via``: (phase j, (x, y))
-    pairs, the ball centre at the end of phase j.  Phase j has
+    inner ones, where the route changes region, set each phase's segment
+    count and the convex stage's first faces and duration shares).
+    ``via``: (phase j, (x, y)) pairs, the ball centre at the end of phase
+    j.  Phase j has
     ceil(segments_per_metre * its leg's length) segments, at least
     min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
     ``max_iterations`` (SNOPT's major, IPOPT's, Clarabel's) bound all
