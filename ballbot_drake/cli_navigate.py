@@ -104,9 +104,9 @@ def run_navigate(args):
         return 2
     try:
         limits = CorridorLimits(max_lean=np.radians(args.max_lean_deg))
-        with progress.status("planning the corridor"):
+        with progress.status("planning") as line:
             plan = plan_navigation(free_map, args.start, args.goal,
-                                   limits=limits)
+                                   limits=limits, progress=line.describe)
     except (MapError, PlanningError, ValueError, RuntimeError,
             OSError) as e:
         message = str(e).splitlines()[0] if str(e) else type(e).__name__

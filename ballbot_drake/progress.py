@@ -108,7 +108,8 @@ class status:
     """A context manager: while the block runs, "text: elapsed" on stderr
     (or ``stream``), redrawn by a daemon thread, cleared when it ends.
     Off a terminal the line is printed every ``period_s`` (default
-    PERIOD_S).  ``counter(text, unit)`` gives a callback ``(done,
+    PERIOD_S).  ``describe(text)`` names the stage the work is in;
+    ``counter(text, unit)`` gives a callback ``(done,
     total)`` that, once the length of the work is known, replaces the
     line with a bar."""
 
@@ -140,6 +141,13 @@ class status:
             self._thread.join()
             self._thread = None
         self._line.close()
+
+    def describe(self, text):
+        """From now on the line reads "<its text>: ``text``: elapsed" (a
+        stage of the work)."""
+        if self._bar is None:
+            self._line.set_description_str(f"{self._text}: {text}",
+                                           refresh=False)
 
     def counter(self, text, *, unit="it"):
         """A callback ``(done, total)``: at its first call the status

@@ -14,11 +14,14 @@ r theta = goal are equalities.  Constraints: |phi''| <= max_lean_accel at
 the knots (hence everywhere), the lean and lean-rate magnitudes
 sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
 per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
-nodes, and the ball centre r (theta + phi) of phase j inside region j at
-four points per segment (a phase's end knot in both its regions).  After
-solving, every bound is checked on a dense grid; a bound exceeded there
-is tightened and the problem solved again from the plan, all within one
-time and iteration budget.
+nodes, and the ball centre r (theta + phi) of phase j inside the faces of
+region j the path comes near (planning.flat.NEAR) at four points per
+segment (a phase's end knot in both its regions).  The program starts
+from the convex stage's plan (planning.flat: the same knots on the
+upright linearization).  After solving, every bound and every face is
+checked on a dense grid; a bound exceeded there is tightened (a face
+crossed joins the program) and the problem solved again from the plan,
+all within one time and iteration budget.
 
 The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
 the quadrature ball.ball_on_segments, the Jacobians
@@ -41,9 +44,9 @@ from ballbot_drake.planning.body import (
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
+from ballbot_drake.planning.flat import NEAR, CorridorLayout, flat_plan
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
-from ballbot_drake.planning.static import plan_static_move
 from ballbot_drake.planning.toolkit import (
     DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, solve,
     tightened_bounds)
@@ -55,6 +58,10 @@ SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000
 
+#: The polish's optimality tolerance (its terminal equalities and bounds
+#: are met to 1e-10 whatever it is).
+OPTIMALITY = 1e-4
+
 
 @dataclasses.dataclass(frozen=True)
 class CorridorLimits(FreeformLimits):
@@ -64,28 +71,8 @@ class CorridorLimits(FreeformLimits):
     max_lean: float = np.radians(1.0)
 
 
-class _Layout:
-    """The decision vector z = [a_x (K + 1), a_y (K + 1), T (M)] (knot
-    accelerations in deg/s^2, phase durations in s) and the rows of the
-    constraint function."""
-
-    def __init__(self, counts):
-        self.counts = np.asarray(counts, dtype=int)
-        self.M = self.counts.size
-        self.K = int(self.counts.sum())
-        self.segment_phase = np.repeat(np.arange(self.M), self.counts)
-        self.phase_end = np.cumsum(self.counts)  # knot index of each end
-        self.size = 2 * (self.K + 1) + self.M
-
-    def unpack(self, Z):
-        K = self.K
-        T = Z[:, 2 * K + 2:]
-        h = T[:, self.segment_phase] / self.counts[self.segment_phase]
-        return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
-
-
-def _constraint_function(p, layout, regions, margins, start, goal, via,
-                         with_torque, friction):
+def _constraint_function(p, layout, regions, faces, margins, start, goal,
+                         via, with_torque, friction):
     """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
     rate^2 (deg units), torque^2 (optional)] and the row counts."""
     r = p.r
@@ -123,8 +110,8 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
                 Z.shape[0], -1, 2)
             inside = np.concatenate([inside, Pk[:, layout.phase_end[j]][
                 :, None]], axis=1)
-            rows.append((inside @ region.A.T - region.b + margins[j])
-                        .reshape(Z.shape[0], -1))
+            rows.append((inside @ region.A[faces[j]].T - region.b[faces[j]]
+                         + margins[j]).reshape(Z.shape[0], -1))
         rows.append((lean[0]**2 + lean[1]**2).reshape(Z.shape[0], -1))
         rows.append((rate[0]**2 + rate[1]**2).reshape(Z.shape[0], -1))
         for tau in torque:
@@ -134,13 +121,14 @@ def _constraint_function(p, layout, regions, margins, start, goal, via,
     return F
 
 
-def _program(p, layout, regions, margins, bounds, start, goal, via,
+def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
              limits, friction, tf_bounds, budget):
-    """The MathematicalProgram of one solve; returns (prog, z); its
-    evaluations stop once ``budget`` is spent."""
+    """The MathematicalProgram of one solve (region j's rows: its faces
+    faces[j]); returns (prog, z); its evaluations stop once ``budget`` is
+    spent."""
     with_torque = limits.max_torque is not None
-    F = _constraint_function(p, layout, regions, margins, start, goal, via,
-                             with_torque, friction)
+    F = _constraint_function(p, layout, regions, faces, margins, start,
+                             goal, via, with_torque, friction)
     function = SmoothFunction(F, budget)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
@@ -151,20 +139,19 @@ def _program(p, layout, regions, margins, bounds, start, goal, via,
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
     blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
-    blocks += [((layout.counts[j] * SAMPLES.size + 1) * region.b.size,
-                -np.inf, 0.0) for j, region in enumerate(regions)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
+                -np.inf, 0.0) for j in range(M)]
     # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
     lean, rate, torque = bounds
     blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
                (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
     if with_torque:
         blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
-    row = 0
-    for size, lower, upper in blocks:
-        if size:
-            prog.AddConstraint(function.view(slice(row, row + size)),
-                               np.full(size, lower), np.full(size, upper), z)
-        row += size
+    # One constraint for all rows: one evaluation per iterate.
+    prog.AddConstraint(function.view(slice(None)),
+                       np.concatenate([np.full(n, v) for n, v, _ in blocks]),
+                       np.concatenate([np.full(n, v) for n, _, v in blocks]),
+                       z)
     return prog, z
 
 
@@ -264,9 +251,9 @@ def _build_plan(p, layout, z, start):
 
 
 def _dense_check(plan, layout):
-    """Peaks and region violations on a dense grid; returns (peaks (lean
-    rad, rate rad/s, torque N m), region excess per phase (m, > 0
-    outside), min depth (m))."""
+    """Peaks and region depths on a dense grid; returns (peaks (lean rad,
+    rate rad/s, torque N m), per phase the depth of its points inside each
+    face of its region (m, < 0 outside))."""
     t = plan.dense_times()
     phi = [plan.bodies[q].evaluate(t) for q in PLANES]
     lean = float(np.max(np.hypot(phi[0][0], phi[1][0])))
@@ -275,49 +262,28 @@ def _dense_check(plan, layout):
     path = plan.floor_path(t).T
     phase = np.clip(np.searchsorted(plan.phase_breaks, t, side="left"), 0,
                     layout.M - 1)
-    excess, depth = np.zeros(layout.M), np.inf
-    for j, region in enumerate(plan.regions):
-        d = region.depth(path[phase == j])
-        excess[j] = max(0.0, -float(np.min(d)))
-        depth = min(depth, float(np.min(d)))
-    return (lean, rate, torque), excess, depth
+    return (lean, rate, torque), [_face_depths(region, path[phase == j])
+                                  for j, region in enumerate(plan.regions)]
 
 
-def _leg_guess(p, length, count, limits, friction):
-    """Knot accelerations (rad/s^2, count + 1) and duration of a
-    rest-to-rest straight move of ``length`` m: the sech plan under the
-    same lean bound, its lean fitted by least squares on the knots."""
-    try:
-        sech = plan_static_move(p, 0.0, length / p.r,
-                                max_lean=limits.max_lean, friction=friction)
-    except (PlanningError, ValueError):
-        return np.zeros(count + 1), 1.0
-    T = sech.tf - sech.t0
-    h = np.full((count + 1, count), T / count)
-    fine = np.linspace(0.0, 1.0, 16, endpoint=False)
-    basis = lean_on_segments(np.eye(count + 1), h, fine)[0]
-    basis = basis.reshape(count + 1, -1).T
-    times = sech.t0 + (np.arange(count)[:, None] + fine) * T / count
-    target = sech.body.value(times.ravel())
-    a = np.linalg.lstsq(basis, target, rcond=None)[0]
-    return np.clip(a, -limits.max_lean_accel, limits.max_lean_accel), T
-
-
-def _initial_guess(p, layout, waypoints, limits, friction):
-    """Stop at every waypoint: each leg the sech move along its line."""
-    ax, ay = np.zeros(layout.K + 1), np.zeros(layout.K + 1)
-    T = np.zeros(layout.M)
-    first = 0
-    for j in range(layout.M):
-        step = waypoints[j + 1] - waypoints[j]
-        length = float(np.linalg.norm(step))
-        n = layout.counts[j]
-        a, T[j] = _leg_guess(p, length, n, limits, friction)
-        c, s = step / max(length, 1e-12)
-        ax[first:first + n + 1] += c * a
-        ay[first:first + n + 1] += s * a
-        first += n
-    return np.concatenate([ax / DEG, ay / DEG, T])
+def _face_depths(region, points):
+    """min over ``points`` (n, 2) of each face's b - A p (m): exact for
+    every face the points' bounding box comes within NEAR of, or that
+    could hold the least depth; for the others the depth of the box (a
+    lower bound, at least NEAR)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    box = np.array([low, [low[0], high[1]], [high[0], low[1]], high])
+    depth = np.min(region.b - box @ region.A.T, axis=0)
+    done = np.zeros(depth.size, dtype=bool)
+    done[np.argmin(depth)] = True
+    for limit in (NEAR, None):
+        if limit is None:
+            limit = depth[done].min()
+        done |= depth < limit
+        faces = np.flatnonzero(done)
+        depth[faces] = np.min(region.b[faces] - points @ region.A[faces].T,
+                              axis=0, initial=np.inf)
+    return depth
 
 
 def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
@@ -325,16 +291,19 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
                        segments_per_metre=4.0, min_segments=4,
                        tf_bounds=(0.1, 300.0), method="snopt",
                        max_solve_time_s=DEFAULT_SOLVE_TIME_S,
-                       max_iterations=MAX_ITERATIONS):
+                       max_iterations=MAX_ITERATIONS, progress=None):
     """The minimum-time rest-to-rest move through ``regions`` (objects
     with A, b, depth(); e.g. the maps.Region of a route), phase j inside
     regions[j], from waypoints[0] to waypoints[-1] ((M + 1, 2) m; the
-    inner ones, where the route changes region, seed the initial guess
-    and set each phase's segment count).  ``via``: (phase j, (x, y))
-    pairs, the ball centre at the end of phase j.  Phase j has
+    inner ones, where the route changes region, set each phase's segment
+    count and the convex stage's first faces and duration shares).
+    ``via``: (phase j, (x, y)) pairs, the ball centre at the end of phase
+    j.  Phase j has
     ceil(segments_per_metre * its leg's length) segments, at least
     min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
-    ``max_iterations`` (SNOPT's major, IPOPT's) bound all its solves.
+    ``max_iterations`` (SNOPT's major, IPOPT's, Clarabel's) bound all
+    its solves; ``progress`` is called with a line of text as each stage
+    ends.
     Returns a CorridorPlan; raises ValueError for bad input and
     PlanningError if no plan satisfies every bound on the dense grid or
     the budget is spent."""
@@ -354,12 +323,12 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
     counts = np.clip(np.ceil(segments_per_metre * lengths),
                      max(1, int(min_segments)), 16)
-    layout = _Layout(counts.astype(int))
+    layout = CorridorLayout(counts.astype(int))
     via = [(int(j), np.asarray(v, dtype=float)) for j, v in via]
     began = time.perf_counter()
     plan, peaks, excess, depth = _tightening_solves(
         p, layout, regions, waypoints, via, limits, friction, tf_bounds,
-        method, budget)
+        method, budget, progress or (lambda text: None))
     return dataclasses.replace(
         plan, worst_violation=dict(bound_violations(peaks, limits),
                                    region_m=float(np.max(excess))),
@@ -375,19 +344,23 @@ def _peak_dict(peaks):
 
 
 def _tightening_solves(p, layout, regions, waypoints, via, limits,
-                       friction, tf_bounds, method, budget):
+                       friction, tf_bounds, method, budget, progress):
     """Solves, checks on the dense grid and tightens (the bounds, the
     regions' margins) until every bound holds there, at most five times;
     returns (plan, dense peaks, region excess, min depth)."""
     start, goal = waypoints[0], waypoints[-1]
-    guess = _initial_guess(p, layout, waypoints, limits, friction)
+    guess, faces = flat_plan(p, layout, regions, waypoints, via, limits,
+                             SAMPLES, budget, tf_bounds)
+    progress(f"convex stage: {guess[2 * layout.K + 2:].sum():.2f} s move, "
+             f"{budget.spent():.2f} s")
     bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
     margins = np.zeros(layout.M)
     for _ in range(5):
-        prog, z = _program(p, layout, regions, margins, bounds, start, goal,
-                           via, limits, friction, tf_bounds, budget)
-        result, _, status = solve(prog, method, guess, 1e-10, 1e-6, budget,
-                                  ipopt_tolerance=1e-8, ipopt_after="failure")
+        prog, z = _program(p, layout, regions, faces, margins, bounds, start,
+                           goal, via, limits, friction, tf_bounds, budget)
+        result, _, status = solve(prog, method, guess, 1e-10, OPTIMALITY,
+                                  budget, ipopt_tolerance=1e-8,
+                                  ipopt_after="failure")
         status = f"{method}: {status}"
         if not result.is_success():
             raise PlanningError(
@@ -402,13 +375,18 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
             phase_breaks=ends, parameters=p, friction=friction,
             limits=limits, worst_violation={}, min_region_depth_m=0.0,
             peaks={}, solve_time_s=0.0, status=status)
-        peaks, excess, depth = _dense_check(plan, layout)
+        peaks, depths = _dense_check(plan, layout)
+        progress(f"polish: {plan.tf:.2f} s move, {budget.spent():.2f} s")
+        excess = np.array([max(0.0, -float(d.min())) for d in depths])
         tighter = tightened_bounds(bounds, peaks, limits)
-        outside = excess > 1e-9
-        if tighter is None and not outside.any():
-            return plan, peaks, excess, depth
+        if tighter is None and not np.any(excess > 1e-9):
+            return plan, peaks, excess, min(float(d.min()) for d in depths)
         bounds = tighter or bounds
-        margins = margins + np.where(outside, 1.5 * excess + 1e-9, 0.0)
+        for j, d in enumerate(depths):
+            near = np.setdiff1d(np.flatnonzero(d < NEAR), faces[j])
+            if excess[j] > 1e-9 and not np.any(d[near] < 0.0):
+                margins[j] += 1.5 * excess[j] + 1e-9
+            faces[j] = np.union1d(faces[j], near)
         budget.check("tightening its bounds")
     raise PlanningError(
         f"the corridor plan still exceeds a bound on the dense grid "

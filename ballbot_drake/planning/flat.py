@@ -1,0 +1,327 @@
+"""The corridor planner's convex stage: the minimum-time move through a
+corridor for the upright linearization of Eq. 8, the warm start of the
+exact program (planning.corridor).
+
+Near upright Eq. 8 is linear, thetaddot = gain phi + coupling phiddot
+(its derivatives at upright, the plant's upright linearization), and
+differentially flat: the flat output Y = r (theta - coupling phi) (m) has
+Y'' = r gain phi, so the lean, its rate and its acceleration are Y'',
+Y''' and Y'''' over r gain, and the ball centre r (theta + phi) =
+Y + (1 + coupling) Y'' / gain is linear in Y.  Y is a quintic B-spline
+on the corridor program's knots (CorridorLayout: phase j of duration
+T_j in n_j equal segments), so phi'' is linear between knots exactly as
+there.  With the durations fixed every condition is convex in the
+control points: the rest-to-rest ends and via points linear equalities,
+the region rows and the lean-acceleration box linear inequalities, the
+lean and lean-rate magnitudes second-order cones at the corridor
+program's sample points (Clarabel).  A bisection on a common scale of
+the durations (in the shares a rest-to-rest move at constant
+acceleration spends on the legs) finds the shortest feasible one, and
+sequential convex steps redistribute them (each row's first-order change
+in each duration joins the program, the total time its cost); the
+result's phi'' knots and durations start the exact program.
+
+Only the faces of a region the path comes near are constrained (a map's
+polygon may have a thousand): a face joins once a solution comes within
+NEAR of it, and a solution outside a face is solved again with it.
+"""
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+
+from ballbot_drake.model import dynamics
+from ballbot_drake.planning.checks import PlanningError
+
+DEG = np.pi / 180.0
+
+#: A face of a region is constrained once the path comes this close (m).
+NEAR = 0.02
+
+#: Relative precision of the bisection on the duration scale.
+PRECISION = 0.01
+
+#: The most sequential convex steps on the phase durations, and the
+#: least relative gain a step must promise.
+STEPS = 12
+GAIN = 1e-3
+
+
+def linear_ball_acceleration(p):
+    """(gain, coupling) of thetaddot = gain phi + coupling phiddot, Eq. 8
+    linearized at upright (1/s^2, 1): dynamics.ball_acceleration's
+    derivatives there, by the complex step (the plant's Linearize gives
+    the same, tests/test_navigation.py)."""
+    step = 1e-30
+    return tuple(float(dynamics.ball_acceleration(
+        p, *(1j * step * np.eye(3)[i])).imag / step) for i in (0, 2))
+
+
+class FlatMaps:
+    """One plane's flat output Y (m) as a quintic B-spline on the knots
+    ``breaks`` (K + 1, s): matrices (points, K + 5) from its control
+    points to the lean (rad) and its rate (rad/s) at the ``samples``
+    fractions of every segment, the ball centre (m) there and at the
+    knots, phi'' (rad/s^2) at the knots, and [Y, Y', Y'', Y'''] at the
+    start and at the end."""
+
+    def __init__(self, p, gains, breaks, samples):
+        gain, coupling = gains
+        h = np.diff(breaks)
+        times = (breaks[:-1, None] + samples * h[:, None]).ravel()
+        knots = np.concatenate([[breaks[0]] * 5, breaks, [breaks[-1]] * 5])
+        spline = BSpline(knots, np.eye(breaks.size + 4), 5)
+        scale, offset = 1.0 / (p.r * gain), (1.0 + coupling) / gain
+        self.lean = scale * spline(times, 2)
+        self.rate = scale * spline(times, 3)
+        self.position = spline(times) + offset * spline(times, 2)
+        self.knot_position = spline(breaks) + offset * spline(breaks, 2)
+        self.knot_accel = scale * spline(breaks, 4)
+        self.ends = np.vstack([spline(breaks[[i]], d) for i in (0, -1)
+                               for d in range(4)])
+
+
+class CorridorLayout:
+    """The corridor program's knots: phase j of duration T_j in counts[j]
+    equal segments; its decision vector z = [a_x (K + 1), a_y (K + 1),
+    T (M)] (phi'' knot values in deg/s^2, phase durations in s)."""
+
+    def __init__(self, counts):
+        self.counts = np.asarray(counts, dtype=int)
+        self.M = self.counts.size
+        self.K = int(self.counts.sum())
+        self.segment_phase = np.repeat(np.arange(self.M), self.counts)
+        self.phase_end = np.cumsum(self.counts)  # knot index of each end
+        self.size = 2 * (self.K + 1) + self.M
+
+    def unpack(self, Z):
+        K = self.K
+        T = Z[:, 2 * K + 2:]
+        h = T[:, self.segment_phase] / self.counts[self.segment_phase]
+        return Z[:, :K + 1] * DEG, Z[:, K + 1:2 * K + 2] * DEG, T, h
+
+
+def _phase_points(layout, maps, j):
+    """Phase j's ball-centre rows: its segments' samples and its end knot."""
+    S = maps.position.shape[0] // layout.K
+    rows = np.flatnonzero(np.repeat(layout.segment_phase == j, S))
+    return np.vstack([maps.position[rows],
+                      maps.knot_position[layout.phase_end[j]][None]])
+
+
+class Rows:
+    """The convex program at fixed durations over y = [Y_x, Y_y] (the
+    control points of both planes, m): E y = e (rest-to-rest ends, via
+    points), G y <= g (lean acceleration, the constrained faces) and
+    ||C_i y|| <= 1 (lean and lean rate over their bounds)."""
+
+    def __init__(self, maps, layout, regions, faces, start, goal, via,
+                 limits):
+        n = maps.lean.shape[1]
+        planes = (lambda B: np.hstack([B, 0 * B]),
+                  lambda B: np.hstack([0 * B, B]))
+        ends = np.vstack([maps.ends] + [
+            maps.knot_position[[layout.phase_end[j]]] for j, _ in via])
+        self.E = np.vstack([plane(ends) for plane in planes])
+        self.e = np.concatenate([
+            np.concatenate([[start[q], 0, 0, 0, goal[q], 0, 0, 0]]
+                           + [[point[q]] for _, point in via])
+            for q in range(2)])
+        G = [plane(sign * maps.knot_accel) for plane in planes
+             for sign in (1, -1)]
+        g = [np.full(4 * (layout.K + 1), limits.max_lean_accel)]
+        for j, region in enumerate(regions):
+            P = _phase_points(layout, maps, j)
+            A, b = region.A[faces[j]], region.b[faces[j]]
+            G.append(np.hstack([np.kron(A[:, [0]], P),
+                                np.kron(A[:, [1]], P)]))
+            g.append(np.repeat(b, P.shape[0]))
+        self.G, self.g = np.vstack(G), np.concatenate(g)
+        C = [np.stack([plane(matrix / bound) for plane in planes], axis=1)
+             for matrix, bound in ((maps.lean, limits.max_lean),
+                                   (maps.rate, limits.max_lean_rate))]
+        self.C = np.concatenate(C).reshape(-1, 2, 2 * n)
+
+    def solve(self, budget, slopes=None, trust=None):
+        """The control points (2, n) of a feasible point, or None.  With
+        ``slopes`` (the Rows' derivatives E, G, C times the current
+        solution per phase duration, dE (rows, M) ...) and ``trust`` (M,)
+        also the duration changes delta (|delta| <= trust) that shorten
+        the move most to first order; returns (y, delta)."""
+        prog = MathematicalProgram()
+        y = prog.NewContinuousVariables(self.E.shape[1], "y")
+        x = y
+        E, G, C = self.E, self.G, self.C
+        if slopes is not None:
+            delta = prog.NewContinuousVariables(trust.size, "delta")
+            prog.AddBoundingBoxConstraint(-trust, trust, delta)
+            prog.AddLinearCost(np.ones(trust.size), 0.0, delta)
+            x = np.concatenate([y, delta])
+            E = np.hstack([E, slopes[0]])
+            G = np.hstack([G, slopes[1]])
+            C = np.concatenate([C, slopes[2]], axis=2)
+        norm = np.linalg.norm(self.E, axis=1)
+        prog.AddLinearEqualityConstraint(E / norm[:, None], self.e / norm, x)
+        norm = np.linalg.norm(self.G, axis=1) + 1e-300
+        prog.AddLinearConstraint(G / norm[:, None],
+                                 np.full(G.shape[0], -np.inf),
+                                 self.g / norm, x)
+        first = np.zeros((1, x.size))
+        for cone in C:
+            prog.AddLorentzConeConstraint(np.vstack([first, cone]),
+                                          np.array([1.0, 0.0, 0.0]), x)
+        solver = ClarabelSolver()
+        options = SolverOptions()
+        options.SetOption(solver.solver_id(), "time_limit",
+                          float(budget.remaining()))
+        if budget.max_iterations is not None:
+            options.SetOption(solver.solver_id(), "max_iter",
+                              int(budget.max_iterations))
+        result = solver.Solve(prog, None, options)
+        budget.check("its convex stage")
+        if not result.is_success():
+            return None
+        Y = result.GetSolution(y).reshape(2, -1)
+        return Y if slopes is None else (Y, result.GetSolution(delta))
+
+
+def _feasible(p, gains, layout, regions, faces, durations, start, goal,
+              via, limits, samples, budget):
+    """Solves at the phase durations (s), adding the faces the solution
+    comes near (``faces`` grows) until it is inside all of them; returns
+    (control points, FlatMaps) or None."""
+    maps = _maps(p, gains, layout, durations, samples)
+    while True:
+        Y = Rows(maps, layout, regions, faces, start, goal, via,
+                 limits).solve(budget)
+        if Y is None:
+            return None
+        outside = False
+        for j, region in enumerate(regions):
+            depth = region.b - (_phase_points(layout, maps, j) @ Y.T) \
+                @ region.A.T
+            near = np.setdiff1d(np.flatnonzero(depth.min(axis=0) < NEAR),
+                                faces[j])
+            faces[j] = np.union1d(faces[j], near)
+            outside = outside or bool(near.size and depth[:, near].min() < 0)
+        if not outside:
+            return Y, maps
+
+
+def _triangle_profile(u):
+    """The time (fraction of the move) at which a rest-to-rest move at
+    constant acceleration, then deceleration, has covered the fraction u
+    of its length."""
+    u = np.clip(u, 0.0, 1.0)
+    return np.where(u <= 0.5, np.sqrt(u / 2), 1.0 - np.sqrt((1.0 - u) / 2))
+
+
+def _shortest(attempt, low, high, limit):
+    """attempt(scale) (None where infeasible) at the smallest feasible scale
+    above ``low`` to PRECISION, ``high`` doubled until feasible (None past
+    ``limit``)."""
+    best = attempt(high)
+    while best is None:
+        if high > limit:
+            return None
+        low, high = high, 2.0 * high
+        best = attempt(high)
+    while high - low > PRECISION * high:
+        middle = 0.5 * (low + high)
+        found = attempt(middle)
+        if found is None:
+            low = middle
+        else:
+            best, high = found, middle
+    return best
+
+
+def _maps(p, gains, layout, durations, samples):
+    h = durations[layout.segment_phase] / layout.counts[layout.segment_phase]
+    return FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]),
+                    samples)
+
+
+def _redistributed(p, gains, layout, regions, faces, start, goal, via,
+                   limits, samples, budget, durations, Y, tf_bounds):
+    """Sequential convex steps on the phase durations from a feasible
+    (durations, Y): the first-order change of every row in each duration
+    (finite differences of the Rows at the solution) joins the program,
+    the total time its cost, each change within a trust region; a step is
+    kept if the program at its durations is feasible, else the region
+    shrinks.  Returns the last feasible (durations, Y)."""
+    args = (layout, regions, faces, start, goal, via, limits)
+    trust = 0.1 * durations
+    for _ in range(STEPS):
+        rows = Rows(_maps(p, gains, layout, durations, samples), *args)
+        y = Y.ravel()
+        slopes = [[], [], []]
+        for j in range(layout.M):
+            step = 1e-6 * durations[j]
+            moved = Rows(_maps(p, gains, layout, durations
+                               + step * np.eye(layout.M)[j], samples), *args)
+            for k, name in enumerate("EGC"):
+                slopes[k].append((getattr(moved, name) - getattr(rows, name))
+                                 @ y / step)
+        slopes = [np.stack(s, axis=-1) for s in slopes]
+        trust = np.minimum(trust, durations - tf_bounds[0] / layout.M)
+        found = rows.solve(budget, slopes, trust)
+        if found is None or found[1].sum() > -GAIN * durations.sum():
+            break
+        candidate = durations + found[1]
+        # At the boundary of the feasible set a first-order step leaves it
+        # by its second-order error: a uniform stretch of a quarter of the
+        # predicted gain brings it back.
+        for stretch in (1.0, 1.0 - 0.25 * found[1].sum() / candidate.sum()):
+            solution = _feasible(p, gains, layout, regions, faces,
+                                 stretch * candidate, start, goal, via,
+                                 limits, samples, budget)
+            if solution is not None:
+                durations, Y = stretch * candidate, solution[0]
+                trust = 0.2 * durations
+                break
+        else:
+            trust = 0.5 * trust
+    return durations, Y
+
+
+def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
+              tf_bounds):
+    """The convex stage: the shortest common scale (to PRECISION) of the
+    phase durations in the shares of a rest-to-rest move at constant
+    acceleration, then sequential convex steps redistributing them
+    (_redistributed).  Returns (the decision vector of CorridorLayout:
+    phi'' knot values deg/s^2 and durations s; the constrained faces of
+    each region).  Raises PlanningError if no scale up to tf_bounds[1] is
+    feasible or the budget is spent."""
+    start, goal = waypoints[0], waypoints[-1]
+    gains = linear_ball_acceleration(p)
+    lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+    share = np.diff(_triangle_profile(np.cumsum(np.concatenate(
+        [[0.0], lengths])) / max(lengths.sum(), 1e-12)))
+    faces = [np.flatnonzero(np.min(r.b - waypoints[j:j + 2] @ r.A.T,
+                                   axis=0) < NEAR)
+             for j, r in enumerate(regions)]
+
+    def attempt(scale):
+        durations = np.maximum(scale * share, tf_bounds[0] / layout.M)
+        found = _feasible(p, gains, layout, regions, faces, durations,
+                          start, goal, via, limits, samples, budget)
+        return None if found is None else (durations, found[0])
+
+    # A rest-to-rest straight move of length L under the lean bound takes
+    # about 2 sqrt(L / (r gain max_lean)).
+    best = _shortest(attempt, 0.0, 2.0 * np.sqrt(max(
+        lengths.sum(), 1e-6) / (p.r * abs(gains[0]) * limits.max_lean)),
+        tf_bounds[1])
+    if best is None:
+        raise PlanningError(
+            f"no move through the corridor of {layout.M} regions within "
+            f"{tf_bounds[1]:g} s for the upright linearization")
+    durations, Y = _redistributed(p, gains, layout, regions, faces, start,
+                                  goal, via, limits, samples, budget, *best,
+                                  tf_bounds)
+    maps = _maps(p, gains, layout, durations, samples)
+    return np.concatenate([(maps.knot_accel @ Y.T).T.ravel() / DEG,
+                           durations]), faces
