@@ -15,6 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from ballbot_drake import BallbotParameters, BallbotPlant
+from ballbot_drake.views import pyplot, save_figure
 
 from _common import make_parser, number
 
@@ -57,12 +58,9 @@ def build_parser():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     t, phi, x = simulate_fall(initial_lean_deg=args.lean_deg,
                               t_final=args.t_final)
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
+    fig, axes = pyplot().subplots(2, 1, sharex=True, figsize=(6, 5))
     axes[0].plot(t, np.degrees(phi))
     axes[0].set_ylabel("body lean phi [deg]")
     axes[1].plot(t, x)
@@ -70,9 +68,8 @@ def main(argv=None):
     axes[1].set_xlabel("time [s]")
     fig.suptitle("Unactuated ballbot falling from a "
                  f"{args.lean_deg:g} deg lean")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=120)
-    print(f"final lean {np.degrees(phi[-1]):.1f} deg; wrote {args.out}")
+    path = save_figure(fig, args.out)
+    print(f"final lean {np.degrees(phi[-1]):.1f} deg; wrote {path}")
 
 
 if __name__ == "__main__":
