@@ -26,6 +26,16 @@ def one_metre(one_metre_plan):
     return sech, free, (rate, accel)
 
 
+@pytest.fixture(scope="module")
+def tilted():
+    """(3D free-form plan, planar free-form plan) of the (3, 3) m move
+    under a 3 deg lean limit."""
+    return (plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0),
+                                  max_lean=3 * DEG),
+            plan_freeform_move(P, 0.0, np.hypot(3.0, 3.0) / P.r,
+                               max_lean=3 * DEG))
+
+
 @pytest.mark.parametrize("breaks", [None, [1.0, 1.5, 3.2, 4.0]])
 def test_piecewise_cubic_body_is_exact(breaks):
     """Uniform knots (the free-form planner's) and non-uniform ones (the
@@ -89,12 +99,14 @@ def test_free_form_is_never_slower_than_sech(one_metre):
     assert free.tf < 0.6 * sech.tf
 
 
-def test_free_form_in_closed_loop():
-    plan = plan_freeform_move_3d(P, (0.0, 0.0), (1.0, 1.0))
+def test_free_form_in_closed_loop(tilted):
+    """The 3D free-form plan (the tilt test's, planned again under a
+    tightened limit) played in closed loop reaches its goal."""
+    plan, _ = tilted
     m = simulate(build_loop(plan)).metrics
     assert not m["fell"]
     for i in range(2):
-        assert abs(m["final_position"][i] - 1.0) < 0.01
+        assert abs(m["final_position"][i] - 3.0) < 0.01
 
 
 def test_free_form_bad_input():
@@ -156,14 +168,11 @@ def test_free_form_3d_is_exact_at_a_large_lean():
     assert abs(P.r * end - 3.0) > 1e-3
 
 
-def test_free_form_3d_tilt_holds_the_lean_limit():
+def test_free_form_3d_tilt_holds_the_lean_limit(tilted):
     """At 3 deg on the diagonal the per-plane correction leans past the
     limit; the planner plans again under a tightened limit, so the plan
     holds 3 deg and takes longer than the planar plan at 3 deg."""
-    plan = plan_freeform_move_3d(P, (0.0, 0.0), (3.0, 3.0),
-                                 max_lean=3 * DEG)
+    plan, planar = tilted
     assert plan.peak_lean <= 3 * DEG * (1 + 1e-9)
     assert plan.peak_lean > 3 * DEG * (1 - 1e-4)
-    planar = plan_freeform_move(P, 0.0, np.hypot(3.0, 3.0) / P.r,
-                                max_lean=3 * DEG)
     assert plan.tf - plan.t0 > (planar.tf - planar.t0) * (1 + 1e-6)

@@ -54,11 +54,19 @@ def test_stale_and_corrupted_libraries_are_rejected(library, tmp_path):
         PrimitiveLibrary.load(filename)
 
 
-def test_parallel_generation_matches_serial(library):
+@pytest.fixture(scope="module")
+def short_jobs():
+    """(generate_library's job set of two cheap primitives that differ,
+    its library planned in this process)."""
+    jobs = dict(distances=(0.1,), leans_deg=(1.0, 2.0))
+    return jobs, generate_library(**jobs)[0]
+
+
+def test_parallel_generation_matches_serial(short_jobs):
+    jobs, serial = short_jobs
     parallel, _ = generate_library(
-        distances=(2.0, 3.0), leans_deg=(1.0,),
-        map=functools.partial(ordered_map, workers=2))
-    assert parallel == library
+        **jobs, map=functools.partial(ordered_map, workers=2))
+    assert parallel == serial
 
 
 def test_a_failed_primitive_is_an_error_never_a_primitive(library):
@@ -124,16 +132,16 @@ def test_diagonal_leg_uses_the_rotated_primitive(library):
                                    library.lookup(2.0, 1.0 * DEG).duration)
 
 
-def test_dask_generation_matches_serial(library):
+def test_dask_generation_matches_serial(short_jobs):
+    jobs, serial = short_jobs
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
-                                  processes=True, dashboard_address=None
+                                  processes=True, dashboard_address=":0"
                                   ) as cluster:
         with distributed.Client(cluster) as client:
             remote, _ = generate_library(
-                distances=(2.0, 3.0), leans_deg=(1.0,),
-                map=functools.partial(ordered_map, scheduler=client))
-    assert remote == library
+                **jobs, map=functools.partial(ordered_map, scheduler=client))
+    assert remote == serial
 
 
 def test_through_primitives_pass_a_waypoint_without_stopping(library):
