@@ -112,7 +112,7 @@ def test_montecarlo_on_a_dask_local_cluster():
     local = montecarlo(samples=2, seed=5, workers=1, target=(0.3, 0.2),
                        spec=spec)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
-                                  processes=False, dashboard_address=None
+                                  processes=False, dashboard_address=":0"
                                   ) as cluster:
         with distributed.Client(cluster) as client:
             remote = montecarlo(samples=2, seed=5, target=(0.3, 0.2),
