@@ -56,9 +56,9 @@ def test_stale_and_corrupted_libraries_are_rejected(library, tmp_path):
 
 @pytest.fixture(scope="module")
 def short_jobs():
-    """(generate_library's job set of two cheap primitives that differ,
-    its library planned in this process)."""
-    jobs = dict(distances=(0.1,), leans_deg=(1.0, 2.0))
+    """(generate_library's job set of two short moves, so two different
+    primitives, its library planned in this process)."""
+    jobs = dict(distances=(0.05, 0.1), leans_deg=(1.0,))
     return jobs, generate_library(**jobs)[0]
 
 
