@@ -118,13 +118,13 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_target(command, what):
     command.add_argument("--x", type=bounded("target"), default=None
-                         if what == "simulate" else DEFAULT.target_x,
+                         if what == "simulate" else DEFAULT.target_x_m,
                          help=f"goal x, m, |x| <= 1000 (default "
-                         f"{DEFAULT.target_x:g})")
+                         f"{DEFAULT.target_x_m:g})")
     command.add_argument("--y", type=bounded("target"), default=None
-                         if what == "simulate" else DEFAULT.target_y,
+                         if what == "simulate" else DEFAULT.target_y_m,
                          help=f"goal y, m, |y| <= 1000 (default "
-                         f"{DEFAULT.target_y:g})")
+                         f"{DEFAULT.target_y_m:g})")
 
 
 def _add_plan_command(sub):
@@ -189,7 +189,7 @@ def _add_move_flags(sim):
                      f"(the paper's unlimited drive: the default gains' "
                      f"2 deg recovery then needs a floor friction of 4.4, "
                      f"9x a rubber ball's 0.5) (default "
-                     f"{_torque_limit_text(DEFAULT.torque_limit)})")
+                     f"{_torque_limit_text(DEFAULT.torque_limit_Nm)})")
     sim.add_argument("--settle", type=bounded("settle"),
                      help=f"s simulated after the plan ends, in (0, 600] "
                      f"(default {DEFAULT.settle_s:g})")

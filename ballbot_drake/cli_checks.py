@@ -14,10 +14,10 @@ from ballbot_drake.model.ranges import number
 
 #: The range-table entry (model.ranges.RANGES) of each bounded option.
 OPTION_RANGES = {
-    "target": "Scenario.target_x", "max_lean_deg": "Scenario.max_lean_deg",
+    "target": "Scenario.target_x_m", "max_lean_deg": "Scenario.max_lean_deg",
     "settle": "Scenario.settle_s",
     "floor_friction": "MultibodyParameters.floor_friction",
-    "log_period": "ClosedLoopConfig.log_period",
+    "log_period": "ClosedLoopConfig.log_period_s",
     **{name: f"simulate.{name}"
        for name in ("max_step", "accuracy", "fall_limit_deg")}}
 
@@ -33,7 +33,7 @@ def bounded(name):
 
 
 #: simulate's --torque-limit none: the paper's unlimited drive
-#: (ClosedLoopConfig.torque_limit None).
+#: (ClosedLoopConfig.torque_limit_Nm None).
 UNLIMITED_TORQUE = "none"
 
 

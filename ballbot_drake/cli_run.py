@@ -18,6 +18,7 @@ from ballbot_drake.cli_checks import (
 from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.model import (
     BallbotParameters, YamlInputError, strict_yaml_load)
+from ballbot_drake.model.yaml_io import renamed_key
 from ballbot_drake.simulation import (
     DEFAULT_SIMULATOR_CONFIG, FAST_SIMULATOR_CONFIG, GOAL_TOLERANCE,
     SPEED_TOLERANCE, Scenario, find_scenario, goal_verdict)
@@ -26,11 +27,11 @@ from ballbot_drake.simulation.runs import (
 
 #: flag (argparse dest) -> the Scenario field it overrides.
 SCENARIO_FLAGS = {
-    "x": "target_x", "y": "target_y", "controller": "controller",
+    "x": "target_x_m", "y": "target_y_m", "controller": "controller",
     "profile": "profile", "max_lean_deg": "max_lean_deg",
-    "settle": "settle_s", "torque_limit": "torque_limit",
+    "settle": "settle_s", "torque_limit": "torque_limit_Nm",
     "feedforward": "feedforward", "plant": "plant",
-    "floor_friction": "floor_friction", "log_period": "log_period"}
+    "floor_friction": "floor_friction", "log_period": "log_period_s"}
 
 #: The run options' defaults (argparse dest -> value; the flags default
 #: to None: then the --config's value, else this) and their "config" key.
@@ -113,9 +114,9 @@ def read_config(filename):
         suffix = Path(filename).suffix.lower()
         if suffix in FORMATS:
             data = load_run(filename).config
-            if "target_x" not in data:  # saved from Python, or navigate
+            if "target_x_m" not in data:  # saved from Python, or navigate
                 raise ValueError("not a run saved by simulate (its config "
-                                 "has no target_x)")
+                                 "has no target_x_m)")
         elif suffix == ".json":
             with open(filename, encoding="utf-8") as f:
                 data = json.load(f)
@@ -127,6 +128,8 @@ def read_config(filename):
                          "plant_parameters", "allow_unstable",
                          *FILE_KEYS.values(), *CONFIG_KEYS.values()}
         unknown = sorted(set(data) - known)
+        if renamed_key(Scenario, unknown):
+            raise ValueError(renamed_key(Scenario, unknown))
         if unknown:
             raise ValueError(f"unknown keys {unknown}")
         scenario = Scenario(**{
@@ -191,8 +194,8 @@ def resolve_scenario(args, base):
     given = {field: getattr(args, flag, None)
              for flag, field in SCENARIO_FLAGS.items()
              if getattr(args, flag, None) is not None}
-    if given.get("torque_limit") == UNLIMITED_TORQUE:
-        given["torque_limit"] = None  # the paper's unlimited drive
+    if given.get("torque_limit_Nm") == UNLIMITED_TORQUE:
+        given["torque_limit_Nm"] = None  # the paper's unlimited drive
     if args.no_tracking:
         given["tracking"] = False
     scenario = dataclasses.replace(scenario, **given)
@@ -336,7 +339,7 @@ def print_run(headline, name, scenario, plan, metrics):
               f"{metrics['peak_slip_speed_m_per_s']:.4f} m/s"
               f"{' (SLIPPED)' if metrics['slipped'] else ''}, peak yaw "
               f"{metrics['peak_yaw_deg']:.2e} deg")
-    period = metrics["config"]["log_period"]
+    period = metrics["config"]["log_period_s"]
     if metrics["max_sample_interval_s"] > COARSE_SAMPLES_S:
         print((f"note: logged every {period:g} s" if period else
                f"note: logged at the integrator's steps, up to "

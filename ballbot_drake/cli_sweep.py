@@ -60,7 +60,7 @@ def sweep_command(args):
 def title(names, run, rows):
     """What was swept, on which robot and controller, and how the rows
     ended."""
-    limit = run.scenario.torque_limit
+    limit = run.scenario.torque_limit_Nm
     files = "".join(f", {label} {run.files[dest]}" for dest, label in (
         ("gains", "gains"), ("params", "model"),
         ("plant_params", "robot")) if run.files[dest])

@@ -46,7 +46,7 @@ CASES = (
     ("multibody mu=0.5 (default)", dict(plant="multibody"), {}),
     ("multibody mu=1", dict(plant="multibody", floor_friction=1.0), {}),
     ("multibody mu=0.5, logs 10 ms", dict(plant="multibody",
-                                         log_period=0.01), {}),
+                                         log_period_s=0.01), {}),
     ("multibody mu=0.5, bare Simulator", dict(plant="multibody"), None),
     ("multibody, LQR (continuous), rk3", dict(
         plant="multibody", controller="lqr"),

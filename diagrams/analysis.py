@@ -108,7 +108,7 @@ def plant_summary():
             "plant_controllable": plant["controllable"]}
 
 
-def analyse(*, torque_limit=ClosedLoopConfig.torque_limit, grid=15,
+def analyse(*, torque_limit=ClosedLoopConfig.torque_limit_Nm, grid=15,
             samples=20000):
     """Returns the JSON-ready analysis summary and the figures."""
     summary, figures = plant_summary(), {}
@@ -124,7 +124,7 @@ def analyse(*, torque_limit=ClosedLoopConfig.torque_limit, grid=15,
 def build_parser():
     parser = make_parser(__doc__)
     parser.add_argument("--torque-limit", type=number(above=0.0),
-                        default=ClosedLoopConfig.torque_limit,
+                        default=ClosedLoopConfig.torque_limit_Nm,
                         metavar="N_M", help="motor torque limit of the "
                         "region-of-attraction runs, N m (default: "
                         "simulate's, %(default)g)")

@@ -4,7 +4,7 @@ peak lean, peak torque, floor friction demand) and writes two figures
 into --out (out/balance/).
 
 Coulomb friction on, the drive saturated at the default torque limit
-(ClosedLoopConfig.torque_limit, 25 N m; --torque-limit none: the paper's
+(ClosedLoopConfig.torque_limit_Nm, 25 N m; --torque-limit none: the paper's
 unlimited drive).  The settle time is when |phi| was last above 0.1 deg;
 the friction demand is the planar model's peak |F_t| / F_n.
 
@@ -56,7 +56,7 @@ def build_parser():
                         help="duration of the push, s (default: "
                         "%(default)g)")
     parser.add_argument("--torque-limit", type=_limit,
-                        default=ClosedLoopConfig.torque_limit,
+                        default=ClosedLoopConfig.torque_limit_Nm,
                         metavar="N_M",
                         help="drive torque limit, N m, or none: the "
                         "paper's unlimited drive (default: %(default)s)")

@@ -35,7 +35,7 @@ RUN_S = 30.0
 
 def plain_lqr(plane):
     """The LQR without its saturation-aware ball-term limit."""
-    return LqrController(None, None, ClosedLoopConfig.torque_limit,
+    return LqrController(None, None, ClosedLoopConfig.torque_limit_Nm,
                          position_limit=False)
 
 

@@ -188,7 +188,7 @@ def figure(rows, path, mu):
               for profile in ("sech", "free")]
     held = ("nowhere" if None in limits else
             f"up to a {min(limits):g} deg lean limit")
-    drive = ClosedLoopConfig.torque_limit
+    drive = ClosedLoopConfig.torque_limit_Nm
     fig.suptitle(f"The planar model is within {100 * THRESHOLD_M:g} cm of "
                  f"the 3D robot {held} (default gains, "
                  f"{'unlimited' if drive is None else f'{drive:g} N m'} "

@@ -158,7 +158,7 @@ def main(argv=None):
     wrote(path)
     print(json.dumps({"controller": args.controller, "objective": value,
                       "default_objective": start, "history": history,
-                      "torque_limit_Nm": ClosedLoopConfig.torque_limit,
+                      "torque_limit_Nm": ClosedLoopConfig.torque_limit_Nm,
                       "gains": gains.to_yaml_fields()}, indent=1))
 
 

@@ -82,7 +82,7 @@ def figure(policy, grid=13, t_final=20.0):
 def build_parser():
     parser = make_parser(__doc__)
     parser.add_argument("--torque-limit", type=number(above=0.0),
-                        default=ClosedLoopConfig.torque_limit,
+                        default=ClosedLoopConfig.torque_limit_Nm,
                         metavar="N_M", help="the drive limit, N m "
                         "(default: simulate's, %(default)g)")
     parser.add_argument("--policy", default=str(BUNDLED_POLICY),

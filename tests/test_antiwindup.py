@@ -23,7 +23,7 @@ from ballbot_drake.simulation import ClosedLoopConfig
 from ballbot_drake.simulation.scenarios import run_plan
 
 G = ControllerGains()
-LIMIT = ClosedLoopConfig.torque_limit
+LIMIT = ClosedLoopConfig.torque_limit_Nm
 
 
 def _fixed(system, context, **values):

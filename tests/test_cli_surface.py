@@ -42,7 +42,7 @@ def test_one_default_target_shown_in_help(command):
 
 
 def test_scenario_file_default_target_is_the_1m_move(tmp_path):
-    name = _scenario_file(tmp_path, "a:\n  target_x: 2.0\n")
+    name = _scenario_file(tmp_path, "a:\n  target_x_m: 2.0\n")
     assert load_scenarios(name)["a"].target == (2.0, 0.0)
 
 
@@ -65,7 +65,7 @@ def test_gains_and_plant_params_apply_on_top_of_the_scenario(
     plant = tmp_path / "plant.yaml"
     plant.write_text("m_body: 40.0\n")
     name = _scenario_file(
-        tmp_path, "s:\n  target_x: 0.3\n  settle_s: 3.0\n  plant_scale:\n"
+        tmp_path, "s:\n  target_x_m: 0.3\n  settle_s: 3.0\n  plant_scale:\n"
         "    m_body: 1.2\n  gains:\n    balance_kp: 8000.0\n")
     code, out, _ = _run(capsys, "simulate", "--scenario", f"{name}:s",
                         "--gains", str(gains), "--plant-params",
@@ -74,7 +74,7 @@ def test_gains_and_plant_params_apply_on_top_of_the_scenario(
     assert config["gains"]["balance_kp"] == 8000.0
     assert config["gains"]["balance_ki"] == 4000.0
     assert config["plant_parameters"]["m_body"] == pytest.approx(48.0)
-    assert (config["scenario"], config["target_x"]) == ("s", 0.3)
+    assert (config["scenario"], config["target_x_m"]) == ("s", 0.3)
     assert code == 0  # stabilizing gains: the 0.3 m move reaches its goal
 
 
@@ -88,7 +88,7 @@ def test_scenarios_command_lists_every_name(capsys):
 
 def test_missing_scenario_named_before_the_others_are_checked(
         tmp_path, capsys):
-    name = _scenario_file(tmp_path, "good:\n  target_x: 0.5\n"
+    name = _scenario_file(tmp_path, "good:\n  target_x_m: 0.5\n"
                           "bad:\n  controller: mpc\n")
     code, _, err = _run(capsys, "simulate", "--scenario",
                         f"{name}:nosuchname")

@@ -118,7 +118,7 @@ def test_friction_smoothing_converges():
     paths = {}
     for v_s in (0.02, 0.01, 0.005, 0.0025):
         result = simulate(build_loop(
-            plan, friction_velocity_scale=v_s), t_final=plan.tf,
+            plan, friction_velocity_scale_rad_per_s=v_s), t_final=plan.tf,
             simulator_config=SimulatorConfig(integration_scheme="radau3",
                                              accuracy=1e-5))
         x, _ = result.floor_position("x")
@@ -132,7 +132,7 @@ def test_friction_smoothing_converges():
 @pytest.mark.parametrize("kwargs, match", [
     (dict(controller="mpc"), "'mpc'"),
     (dict(controller="lqr", tracking=False), "tracking=False"),
-    (dict(torque_limit=-1.0), "torque_limit must be > 0"),
+    (dict(torque_limit_Nm=-1.0), "torque_limit_Nm must be > 0"),
     (dict(friction="dry"), "'dry'"),
     (dict(plant="c++"), "'c\\+\\+'"),
     (dict(controller="none"), "needs a plan"),
@@ -140,14 +140,14 @@ def test_friction_smoothing_converges():
      r"push duration must be > 0, got -0.1 \(accepted: \(0, 1000\] s\)"),
     (dict(push={"x": (1.0, 0.1)}), "push must be"),
     (dict(push={"x": (1.0, 0.1, 1e9)}), r"push force must be in"),
-    (dict(sensor_noise=[0.1, -1.0]), "sensor_noise must be >= 0"),
+    (dict(sensor_noise_rad=[0.1, -1.0]), "sensor_noise_rad must be >= 0"),
     (dict(planes=("z",)), "'z'"),
     (dict(break_loop="plant"), "unknown break_loop 'plant'"),
     (dict(break_loop="phi_compensation", tracking=False),
      "needs the pid controller with tracking"),
-    (dict(sensor_noise=[0.1]), "sensor_noise must be"),
-    (dict(control_period=0.0), "control_period must be > 0, got 0.0"),
-    (dict(log_period=-1.0), "log_period must be >= 0"),
+    (dict(sensor_noise_rad=[0.1]), "sensor_noise_rad must be"),
+    (dict(control_period_s=0.0), "control_period_s must be > 0, got 0.0"),
+    (dict(log_period_s=-1.0), "log_period_s must be >= 0"),
     (dict(controller="custom"), "needs make_controller"),
 ])
 def test_builder_rejects_bad_input(kwargs, match):
@@ -269,19 +269,19 @@ def test_config_from_yaml_builds_what_the_keywords_build(tmp_path):
     """A ClosedLoopConfig read with yaml_load_typed, given as config= (and
     overridden by a keyword), wires what the keywords alone wire."""
     filename = tmp_path / "loop.yaml"
-    filename.write_text("controller: lqr\ntorque_limit: 20.0\n"
+    filename.write_text("controller: lqr\ntorque_limit_Nm: 20.0\n"
                         "push:\n  x: [0.5, 0.1, 50.0]\n"
-                        "sensor_noise: [0.001, 0.002]\n")
+                        "sensor_noise_rad: [0.001, 0.002]\n")
     config = ClosedLoopConfig.load_yaml(filename)
     assert config == ClosedLoopConfig(
-        controller="lqr", torque_limit=20.0, push={"x": [0.5, 0.1, 50.0]},
-        sensor_noise=[0.001, 0.002])
-    from_config = build_closed_loop(None, config=config, log_period=0.01)
+        controller="lqr", torque_limit_Nm=20.0, push={"x": [0.5, 0.1, 50.0]},
+        sensor_noise_rad=[0.001, 0.002])
+    from_config = build_closed_loop(None, config=config, log_period_s=0.01)
     from_keywords = build_closed_loop(
-        None, controller="lqr", torque_limit=20.0, log_period=0.01,
-        push={"x": (0.5, 0.1, 50.0)}, sensor_noise=(0.001, 0.002))
-    assert from_config.config.log_period == 0.01
-    assert config.log_period == 0.0  # the given config is not changed
+        None, controller="lqr", torque_limit_Nm=20.0, log_period_s=0.01,
+        push={"x": (0.5, 0.1, 50.0)}, sensor_noise_rad=(0.001, 0.002))
+    assert from_config.config.log_period_s == 0.01
+    assert config.log_period_s == 0.0  # the given config is not changed
     runs = [simulate(loop, t_final=2.0, seed=3, initial_states={
         "x": [0.0, 0.01, 0.0, 0.0]}) for loop in (from_config,
                                                   from_keywords)]

@@ -35,9 +35,9 @@ def plan_3d():
 
 @pytest.mark.parametrize("options", [
     dict(),
-    dict(sensor_noise=[1e-3, 1e-4], torque_limit=20.0),
+    dict(sensor_noise_rad=[1e-3, 1e-4], torque_limit_Nm=20.0),
     dict(controller="lqr"),
-    dict(tracking=False, feedforward=True, torque_limit=None),
+    dict(tracking=False, feedforward=True, torque_limit_Nm=None),
     dict(push={"x": [1.0, 0.1, 5.0], "y": [0.5, 0.2, -3.0]}),
 ])
 def test_generated_derivatives_and_outputs_equal_the_separate_ones(
@@ -143,7 +143,7 @@ class _PythonController(LeafSystem):
 
 @pytest.mark.parametrize("options, reason", [
     (dict(plant="stick_slip"), "plant 'stick_slip'"),
-    (dict(control_period=0.01), "control_period"),
+    (dict(control_period_s=0.01), "control_period"),
     (dict(break_loop="torque"), "break_loop"),
     (dict(make_controller=lambda plane: _PythonController()),
      "do not convert to symbolic"),

@@ -205,7 +205,7 @@ def test_api_messages_name_the_value():
 
 def test_a_scenario_plant_scale_names_the_file_and_scenario(tmp_path):
     path = tmp_path / "scenarios.yaml"
-    path.write_text("heavy:\n  target_x: 1.0\n  plant_scale: {m_body: -1}\n")
+    path.write_text("heavy:\n  target_x_m: 1.0\n  plant_scale: {m_body: -1}\n")
     with pytest.raises(ValueError, match=rf"^{path}: heavy: plant_scale "
                        r"\{'m_body': -1.0\}: BallbotParameters.m_body must "
                        r"be > 0"):
@@ -245,7 +245,7 @@ def _record(args):
 def test_results_in_a_new_directory_are_written(tmp_path):
     path = tmp_path / "new dir" / "ü" / "r.jsonl"
     montecarlo(samples=1, results_file=path, sample_function=_record)
-    assert path.read_text().count("\n") == 1
+    assert path.read_text().count("\n") == 2  # the run record and a row
 
 
 def test_a_planted_link_is_not_followed(tmp_path):

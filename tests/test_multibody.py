@@ -190,11 +190,11 @@ def _balance(**options):
 
 
 def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
-    """With the paper's unlimited drive (torque_limit None), Kp x 2 deg =
+    """With the paper's unlimited drive (torque_limit_Nm None), Kp x 2 deg =
     288 N m needs several times the floor's mu N at mu = 0.5: the ball
     spins (fast at its contact point, for over half a second) and 3 s
     later the robot is over 0.1 m off."""
-    metrics = _balance(floor_friction=0.5, torque_limit=None)
+    metrics = _balance(floor_friction=0.5, torque_limit_Nm=None)
     assert metrics["slipped"] and metrics["peak_slip_speed_m_per_s"] > 5.0
     assert metrics["slip_time_s"] > 0.5
     assert abs(metrics["final_position_m"][0]) > 0.1
@@ -204,7 +204,7 @@ def test_default_gains_spin_the_ball_from_a_2_deg_tilt():
 def test_a_torque_limit_keeps_the_2_deg_recovery_on_mu_half():
     """With the drive capped at 25 N m (below mu m g r = 28 N m at
     mu = 0.5) the same gains recover without spinning."""
-    metrics = _balance(floor_friction=0.5, torque_limit=25.0)
+    metrics = _balance(floor_friction=0.5, torque_limit_Nm=25.0)
     assert not metrics["fell"] and metrics["peak_torque_Nm"] <= 25.0
     assert metrics["peak_friction_demand"] < 0.45
     assert not metrics["slipped"]

@@ -161,6 +161,6 @@ def test_strict_yaml_gains_and_scenarios(tmp_path):
     path.write_text("a:\n  target: [1.0, 0.0]\na:\n  target: [2.0, 0.0]\n")
     with pytest.raises(ValueError, match=r"s\.yaml:3:1: .*duplicate key 'a'"):
         load_scenarios(path)
-    path.write_text("a:\n  sensor_noise: [1.0, '0.5']\n")
-    with pytest.raises(ValueError, match=r"s\.yaml:2:23: .*'0.5' is a quoted"):
+    path.write_text("a:\n  sensor_noise_rad: [1.0, '0.5']\n")
+    with pytest.raises(ValueError, match=r"s\.yaml:2:27: .*'0.5' is a quoted"):
         load_scenarios(path)

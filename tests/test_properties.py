@@ -170,10 +170,10 @@ def test_a_map_file_is_read_or_refused_in_one_line(free, clearance, extra):
         assert np.all(np.isfinite(region.vertices))
 
 
-_SCENARIO_FIELDS = {"target_x": _NUMBER, "target_y": _NUMBER,
+_SCENARIO_FIELDS = {"target_x_m": _NUMBER, "target_y_m": _NUMBER,
                     "controller": st.sampled_from(["pid", "lqr", "x"]),
                     "max_lean_deg": _NUMBER, "settle_s": _NUMBER,
-                    "torque_limit": st.one_of(_NUMBER, st.none()),
+                    "torque_limit_Nm": st.one_of(_NUMBER, st.none()),
                     "plant": st.sampled_from(["python", "multibody", 3]),
                     "plant_scale": st.dictionaries(
                         st.sampled_from(["m_body", "l", "x"]), _NUMBER,
@@ -199,7 +199,7 @@ def test_a_scenario_file_is_read_or_refused_in_one_line(fields):
         return
     scenario = out["s"]
     for key, value in fields.items():
-        if key in ("target_x", "target_y", "max_lean_deg", "settle_s"):
+        if key in ("target_x_m", "target_y_m", "max_lean_deg", "settle_s"):
             assert getattr(scenario, key) == value
 
 

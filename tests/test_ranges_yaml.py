@@ -90,7 +90,7 @@ def test_numbers_read_one_way(text, value):
     ("tracking: yes\n", "'yes' reads differently"),
     ("tracking: 1\n", "tracking must be true or false, got 1"),
     ("controller: 3\n", "controller must be a string, got 3"),
-    ("torque_limit: null\ncontrol_period: 0.01\n", None),
+    ("torque_limit_Nm: null\ncontrol_period_s: 0.01\n", None),
     ("push: {y: [1.0, 0.5, 2.0]}\n", None),
 ])
 def test_closed_loop_config_types(tmp_path, text, message):
@@ -98,7 +98,7 @@ def test_closed_loop_config_types(tmp_path, text, message):
     path.write_text(text)
     if message is None:
         config = ClosedLoopConfig.load_yaml(path)
-        assert config.torque_limit is None or config.push == {
+        assert config.torque_limit_Nm is None or config.push == {
             "y": [1.0, 0.5, 2.0]}
         return
     with pytest.raises(YamlInputError, match=re.escape(message)):
@@ -241,9 +241,10 @@ def test_each_dataclass_range_refuses_outside_values_by_name(name):
 
 def test_scenario_ranges_name_the_scenario_and_the_value(tmp_path):
     path = tmp_path / "s.yaml"
-    path.write_text("far:\n  target_x: 5000.0\n")
+    path.write_text("far:\n  target_x_m: 5000.0\n")
     with pytest.raises(ValueError, match=re.escape(
-            f"{path}: far: target_x must be in [-1000, 1000] m, got 5000.0")):
+            f"{path}: far: target_x_m must be in [-1000, 1000] m, got "
+            f"5000.0")):
         load_scenarios(path)
     assert Scenario().check() == Scenario()
 
@@ -322,8 +323,8 @@ def test_map_errors_are_map_errors(tmp_path):
 
 def test_a_json_file_is_yaml(tmp_path):
     path = tmp_path / "s.yaml"
-    path.write_text(json.dumps({"a": {"target_x": 0.5}}) + "\n")
-    assert load_scenarios(path)["a"].target_x == 0.5
+    path.write_text(json.dumps({"a": {"target_x_m": 0.5}}) + "\n")
+    assert load_scenarios(path)["a"].target_x_m == 0.5
 
 
 @pytest.mark.parametrize("argv, text", [
@@ -356,3 +357,23 @@ def test_check_returns_a_value_inside_or_names_it(name, value):
         assert str(e).startswith(f"{name} must be ") and repr(value) in str(e)
         return
     assert result == value and entry.holds(value)
+
+
+
+@pytest.mark.parametrize("text, load, new", [
+    ("torque_limit: 20.0\n", ClosedLoopConfig.load_yaml, "torque_limit_Nm"),
+    ("a:\n  target_x: 0.5\n", load_scenarios, "target_x_m"),
+    ("a:\n  log_period: 0.1\n", load_scenarios, "log_period_s")])
+def test_a_key_without_its_unit_is_refused_naming_the_new_key(
+        tmp_path, text, load, new):
+    path = tmp_path / "old.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=rf"old\.yaml:\d+:\d+: .*is now "
+                                         rf"'{new}'"):
+        load(path)
+
+
+def test_an_option_without_its_unit_is_refused_naming_the_field():
+    with pytest.raises(TypeError, match="'sensor_noise' is now "
+                                        "'sensor_noise_rad'"):
+        ClosedLoopConfig().replace(sensor_noise=[0.1, 0.1])

@@ -74,8 +74,8 @@ def test_sample_and_hold_beyond_the_delay_margin_fails():
     plan = plan_static_move(p, 0.0, 0.3 / p.r, max_lean=PAPER_MAX_LEAN)
 
     def run(period, torque_limit):
-        return simulate(build_closed_loop(plan, control_period=period,
-                                          torque_limit=torque_limit),
+        return simulate(build_closed_loop(plan, control_period_s=period,
+                                          torque_limit_Nm=torque_limit),
                         simulator_config=SimulatorConfig(accuracy=1e-4))
     fast = run(0.005, None).metrics
     slow = run(0.04, None).metrics

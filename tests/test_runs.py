@@ -107,7 +107,7 @@ def test_settling_metrics_of_the_saved_run_are_recomputed(saved):
 def test_log_period_sets_the_sample_spacing(saved):
     stepped = load_run(saved["npz"][0]).times["x"]
     periodic = load_run(saved["csv"][0]).times["x"]
-    assert saved["csv"][1]["config"]["log_period"] == 0.05
+    assert saved["csv"][1]["config"]["log_period_s"] == 0.05
     # Every 0.05 s, and the run's last instant.
     np.testing.assert_allclose(np.diff(periodic)[:-1], 0.05, atol=1e-9)
     assert 0 < periodic[-1] - periodic[-2] <= 0.05 + 1e-9
@@ -133,8 +133,8 @@ def test_compare_overlays_and_tabulates(saved, tmp_path):
     lines = text.splitlines()
     assert lines[0].split()[:2] == ["run", "reached"]
     # Each run is labelled by what differs: the log period.
-    assert lines[1].startswith("log_period=0 ")
-    assert lines[2].startswith("log_period=0.05 ")
+    assert lines[1].startswith("log_period_s=0 ")
+    assert lines[2].startswith("log_period_s=0.05 ")
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["fig10_floor_path.png", "fig8_body_tracking.png",
                      "fig9_ball_tracking.png", "torque.png"]

@@ -18,7 +18,7 @@ def test_bundled_scenarios_load_and_validate():
 
 
 @pytest.mark.parametrize("text, match", [
-    ("a:\n  target_x: [\n", "cannot read scenarios"),
+    ("a:\n  target_x_m: [\n", "cannot read scenarios"),
     ("a:\n  target_z: 1.0\n", "target_z"),
     ("a:\n  controller: mpc\n", "'mpc'"),
     ("a:\n  plant_scale:\n    mass: 2.0\n", "mass"),
@@ -36,10 +36,10 @@ def test_bad_scenario_files(tmp_path, text, match):
 def test_find_by_name_and_file(tmp_path):
     assert find_scenario("lqr_1_1")[1].controller == "lqr"
     filename = tmp_path / "mine.yaml"
-    filename.write_text("one:\n  target_x: 0.3\n  target_y: 0.0\n"
-                        "two:\n  target_x: 0.4\n  target_y: 0.0\n")
+    filename.write_text("one:\n  target_x_m: 0.3\n  target_y_m: 0.0\n"
+                        "two:\n  target_x_m: 0.4\n  target_y_m: 0.0\n")
     assert find_scenario(str(filename))[0] == "one"
-    assert find_scenario(f"{filename}:two")[1].target_x == 0.4
+    assert find_scenario(f"{filename}:two")[1].target_x_m == 0.4
     with pytest.raises(ValueError, match="unknown scenario 'nope'"):
         find_scenario("nope")
     with pytest.raises(ValueError, match="no scenario 'three'"):
@@ -48,7 +48,7 @@ def test_find_by_name_and_file(tmp_path):
 
 def test_cli_runs_a_scenario_file(tmp_path, capsys):
     filename = tmp_path / "mine.yaml"
-    filename.write_text("short:\n  target_x: 0.3\n  target_y: 0.0\n"
+    filename.write_text("short:\n  target_x_m: 0.3\n  target_y_m: 0.0\n"
                         "  settle_s: 3.0\n  plant_scale:\n    D_c: 0.5\n")
     assert main(["simulate", "--scenario", f"{filename}:short",
                  "--json"]) == 0

@@ -29,7 +29,7 @@ def plan():
 def test_a_fall_ends_at_the_crossing_of_a_fine_run(path):
     """The fall time interpolated in the integrator's step against the
     crossing of a run whose steps are at most 1 ms."""
-    loop = build_loop(None, path=path, torque_limit=2.0)
+    loop = build_loop(None, path=path, torque_limit_Nm=2.0)
     run = simulate(loop, **FALL)
     fine = simulate(loop, simulator_config=SimulatorConfig(
         integration_scheme="runge_kutta3", accuracy=1e-6,
@@ -82,7 +82,7 @@ def test_simulate_names_the_path_it_ran(capsys, extra, path):
 def test_the_logs_end_at_the_run_end(plan, log_period):
     """A periodic log is published at t_final too, so the final metrics
     are the run's end, as with the per-step log."""
-    run = simulate(build_loop(plan, log_period=log_period), t_final=3.27)
+    run = simulate(build_loop(plan, log_period_s=log_period), t_final=3.27)
     assert run.times["x"][-1] == pytest.approx(3.27, abs=1e-12)
     if log_period:
         assert np.all(np.diff(run.times["x"][:-1]) > 0.29)

@@ -116,7 +116,7 @@ def test_closed_loop_agrees_with_the_smoothed_model(one_metre_plan):
     times = np.linspace(0.0, plan.tf, 200)
     paths = []
     for kwargs in (dict(plant="stick_slip"),
-                   dict(friction_velocity_scale=0.0025)):
+                   dict(friction_velocity_scale_rad_per_s=0.0025)):
         result = simulate(build_closed_loop(plan, **kwargs),
                           t_final=plan.tf, simulator_config=SimulatorConfig(
                               integration_scheme="radau3", accuracy=1e-6))
@@ -167,7 +167,7 @@ def test_stiction_breaks_when_the_torque_jumps_at_a_discrete_update():
 def test_closed_loop_with_sensor_noise_keeps_balance(one_metre_plan):
     result = simulate(build_closed_loop(
         one_metre_plan, plant="stick_slip",
-        sensor_noise=(1e-3, np.radians(0.005))),
+        sensor_noise_rad=(1e-3, np.radians(0.005))),
         seed=1, simulator_config=SimulatorConfig(accuracy=1e-3),
         initial_states={"x": [0.0, 0.01, 0.0, 0.0]})
     assert not result.metrics["fell"]

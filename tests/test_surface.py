@@ -172,10 +172,14 @@ def test_a_run_not_saved_by_simulate_is_refused_as_config(tmp_path,
 
 def test_a_bad_config_is_refused_naming_the_key(tmp_path, capsys):
     config = tmp_path / "c.json"
-    config.write_text(json.dumps({"target_x": 0.3, "gain": 1}))
+    config.write_text(json.dumps({"target_x_m": 0.3, "gain": 1}))
     assert main(["simulate", "--config", str(config)]) == 2
     err = capsys.readouterr().err
     assert "--config" in err and "'gain'" in err
+    config.write_text(json.dumps({"torque_limit": 20.0}))
+    assert main(["simulate", "--config", str(config)]) == 2
+    assert "'torque_limit' is now 'torque_limit_Nm'" in \
+        capsys.readouterr().err
 
 
 def test_montecarlo_takes_simulate_options(tmp_path, capsys):

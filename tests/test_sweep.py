@@ -16,7 +16,7 @@ from ballbot_drake.simulation import (
     FAST_SIMULATOR_CONFIG, Scenario, run_scenario, settling_metrics)
 
 #: A short move, fast integration: a row costs a fraction of a second.
-MOVE = Scenario(target_x=0.3, settle_s=2.0)
+MOVE = Scenario(target_x_m=0.3, settle_s=2.0)
 SHORT = ["--x", "0.3", "--settle", "2", "--fast"]
 DEFAULT_KP = ControllerGains().balance_kp
 

@@ -1,4 +1,4 @@
-"""The default drive is traction-feasible: ClosedLoopConfig.torque_limit
+"""The default drive is traction-feasible: ClosedLoopConfig.torque_limit_Nm
 (25 N m) keeps the 2 deg balance recovery within a floor friction of
 mu = 0.5 on the planar and the 3D model; torque_limit None is the paper's
 unlimited drive; the CLI's --torque-limit reads a limit or "none"."""
@@ -33,8 +33,8 @@ def _planar_recovery(**options):
 def test_the_default_limit_is_below_what_half_friction_carries():
     """25 N m over r asks 0.445 of the weight: below mu = 0.5 (28.1 N m)
     before the body's reaction helps."""
-    limit = ClosedLoopConfig().torque_limit
-    assert limit == 25.0 and Scenario().torque_limit == limit
+    limit = ClosedLoopConfig().torque_limit_Nm
+    assert limit == 25.0 and Scenario().torque_limit_Nm == limit
     weight = (P.m_ball + P.m_body) * P.g
     assert limit / P.r / weight == pytest.approx(0.4452, abs=1e-4)
     assert limit < 0.5 * weight * P.r
@@ -56,7 +56,7 @@ def test_the_default_planar_recovery_keeps_the_torque_and_the_demand():
 def test_the_unlimited_drive_needs_four_times_a_rubber_balls_friction():
     """torque_limit None, the paper's unlimited drive: Kp x 2 deg =
     288 N m and a friction demand of 4.36."""
-    result, demand = _planar_recovery(torque_limit=None)
+    result, demand = _planar_recovery(torque_limit_Nm=None)
     assert result.metrics["peak_torque_Nm"] == pytest.approx(288.17, abs=0.01)
     assert np.max(demand) == pytest.approx(4.362, abs=1e-3)
 
@@ -113,4 +113,4 @@ def test_simulate_runs_the_torque_limit_it_is_given(capsys, flags,
     code = main(["simulate", "--x", "0.3", "--settle", "1", "--json",
                  *flags])
     config = json.loads(capsys.readouterr().out)["config"]
-    assert code == 0 and config["torque_limit"] == expected
+    assert code == 0 and config["torque_limit_Nm"] == expected

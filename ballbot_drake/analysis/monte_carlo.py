@@ -124,8 +124,8 @@ def montecarlo(*, samples, seed=0, workers=1, target=None, spec=None,
                          "built for its parameters (use plant 'planar' or "
                          "'stick_slip')")
     if target is not None:
-        scenario = dataclasses.replace(scenario, target_x=float(target[0]),
-                                       target_y=float(target[1]))
+        scenario = dataclasses.replace(scenario, target_x_m=float(target[0]),
+                                       target_y_m=float(target[1]))
     parameters = parameters or BallbotParameters()
     study = Study.of(scenario, gains=gains or scenario.controller_gains(),
                      parameters=parameters, fall_limit_deg=fall_limit_deg,
@@ -205,7 +205,7 @@ def run_record(samples, seed, study, plant_parameters, spec):
     scenario = parts["scenario"]
     return json.loads(json.dumps({
         "samples": samples, "seed": seed,
-        "target_m": [scenario["target_x"], scenario["target_y"]],
+        "target_m": [scenario["target_x_m"], scenario["target_y_m"]],
         **flat, **dataclasses.asdict(spec), "version": version}))
 
 

@@ -17,13 +17,13 @@ from ballbot_drake.simulation import ClosedLoopConfig, build_loop, simulate
 
 
 def roa_grid(phi_deg, phidot_deg_s, *, controller="pid",
-             torque_limit=ClosedLoopConfig.torque_limit,
+             torque_limit=ClosedLoopConfig.torque_limit_Nm,
              t_final=6.0, gains=None, parameters=None, friction="coulomb",
              success_lean_deg=0.5):
     """Simulates pure balancing from every (phi0, phidot0) of the grid
     (deg, deg/s) with the torque saturated at +-torque_limit (N m;
     default simulate's,
-    ClosedLoopConfig.torque_limit).
+    ClosedLoopConfig.torque_limit_Nm).
     Returns a boolean array [i_phi, i_phidot]: recovered (never fell,
     |phi| < success_lean_deg at t_final).  One Diagram is built; each
     start is a fresh context."""
@@ -76,7 +76,7 @@ def _largest_level(ok):
 
 
 def lqr_lyapunov_certificate(*, parameters=None, gains=None,
-                             torque_limit=ClosedLoopConfig.torque_limit,
+                             torque_limit=ClosedLoopConfig.torque_limit_Nm,
                              samples=20000, margin=0.01, seed=0,
                              friction="viscous"):
     """An inner estimate of the LQR balancing loop's region of attraction:
@@ -85,7 +85,7 @@ def lqr_lyapunov_certificate(*, parameters=None, gains=None,
     ``samples`` states (drawn uniformly on ellipsoid shells) satisfies
     Vdot <= -margin V, Vdot the time derivatives of the plant and the
     LqrController saturated at torque_limit with its anti-windup (default
-    simulate's, ClosedLoopConfig.torque_limit; control.closed_loop, state
+    simulate's, ClosedLoopConfig.torque_limit_Nm; control.closed_loop, state
     [x, z]; Drake's BatchEvalTimeDerivatives).  Sampled, not proved: a
     dense-sampling certificate with a margin."""
     p = BallbotParameters() if parameters is None else parameters

@@ -46,7 +46,7 @@ def mismatch_study(*, fractions=(-0.2, 0.2), fields=MISMATCH_FIELDS,
 
 def max_push(*, during_move=False, duration=0.1, upper=2000.0,
              tolerance=1.0, controller="pid", parameters=None,
-             torque_limit=ClosedLoopConfig.torque_limit):
+             torque_limit=ClosedLoopConfig.torque_limit_Nm):
     """The largest push (N, held for ``duration`` s, so impulse = F
     duration N s) on the body that the loop survives, by bisection on the
     force: at rest (push at t = 1 s) or mid-move (the 1 m move, pushed
@@ -62,7 +62,7 @@ def max_push(*, during_move=False, duration=0.1, upper=2000.0,
 
     def survives(force):
         loop = build_loop(plan, controller=controller,
-                                 torque_limit=torque_limit,
+                                 torque_limit_Nm=torque_limit,
                                  push={"x": (t_push, duration, force)})
         m = simulate(loop, t_final=t_final, simulator_config=SimulatorConfig(
             integration_scheme="runge_kutta3", accuracy=1e-4)).metrics

@@ -81,7 +81,7 @@ class SampleRunner:
     def __init__(self, spec, study):
         if not isinstance(study, Study):
             x, y = study
-            study = Study.of(Scenario(target_x=x, target_y=y))
+            study = Study.of(Scenario(target_x_m=x, target_y_m=y))
         parts = study.parts()
         noise = (spec.sigma_theta, np.radians(spec.sigma_phi_deg)) \
             if spec.sensor_noise else None
@@ -91,7 +91,7 @@ class SampleRunner:
         self.fall_limit_deg = parts["fall_limit_deg"]
         self.loop = build_loop(
             nominal_plan(study), path=spec.path,
-            config=self.scenario.loop_config(), sensor_noise=noise,
+            config=self.scenario.loop_config(), sensor_noise_rad=noise,
             gains=parts["gains"], controller_parameters=parts["parameters"],
             plant_parameters=parts["parameters"],
             allow_unstable=parts["allow_unstable"])

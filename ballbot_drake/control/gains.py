@@ -35,7 +35,7 @@ class ControllerGains:
     has an amplitude ~ D_c over the position stiffness.  The balancing
     gains are stiff (a 2 deg lean asks Kp x 2 deg = 288 N m, ~4x what a
     rubber ball's floor friction carries); the closed loop's default
-    torque limit (ClosedLoopConfig.torque_limit, 25 N m) keeps them
+    torque limit (ClosedLoopConfig.torque_limit_Nm, 25 N m) keeps them
     traction-feasible (docs/control.md).
     """
     balance_kp: float = 8255.56

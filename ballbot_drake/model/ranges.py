@@ -91,24 +91,24 @@ RANGES = {
     "MultibodyParameters.body_radius": Range(
         0.01, 2.0, "m", "the body cylinder (geometry only)"),
     # Scenario (and the simulate command's flags).
-    "Scenario.target_x": Range(-1000.0, 1000.0, "m", _PLAN),
-    "Scenario.target_y": Range(-1000.0, 1000.0, "m", _PLAN),
+    "Scenario.target_x_m": Range(-1000.0, 1000.0, "m", _PLAN),
+    "Scenario.target_y_m": Range(-1000.0, 1000.0, "m", _PLAN),
     "Scenario.max_lean_deg": Range(
         0.0, 90.0, "deg", "past 90 deg the robot lies on the floor",
         low_open=True, high_open=True),
     "Scenario.settle_s": Range(0.0, 600.0, "s", "a run's wall-time budget",
                                low_open=True),
     # ClosedLoopConfig.
-    "ClosedLoopConfig.friction_velocity_scale": Range(
+    "ClosedLoopConfig.friction_velocity_scale_rad_per_s": Range(
         0.0, 1.0, "rad/s", "v_s of Eq. 5's smoothed sgn: above, not Coulomb "
         "friction", low_open=True),
-    "ClosedLoopConfig.torque_limit": Range(
+    "ClosedLoopConfig.torque_limit_Nm": Range(
         0.0, 1e5, "N m", "the drive's saturation", low_open=True),
-    "ClosedLoopConfig.control_period": Range(
+    "ClosedLoopConfig.control_period_s": Range(
         0.0, 10.0, "s", "the sample-and-hold period", low_open=True),
-    "ClosedLoopConfig.log_period": Range(
+    "ClosedLoopConfig.log_period_s": Range(
         0.0, 10.0, "s", "the loggers' period (0: every step)"),
-    "ClosedLoopConfig.sensor_noise": Range(
+    "ClosedLoopConfig.sensor_noise_rad": Range(
         0.0, 1.0, "rad", "a sensor's standard deviation"),
     "ClosedLoopConfig.push_start": Range(
         0.0, 1e5, "s", "a run's step budget"),

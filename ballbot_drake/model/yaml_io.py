@@ -18,7 +18,9 @@ explicit tag (``!!python/object``, ``!Custom``), aliases, a duplicate key,
 a number written as a quoted string ("51.6"), a plain scalar that
 YAML 1.1 reads as another value than YAML 1.2 (sexagesimal ``1:30``, hex
 ``0x33``, octal ``010``, ``1_000``, ``yes``/``no``/``on``/``off``), an
-unknown key, a value of the wrong type, and what the dataclass refuses.
+unknown key (a key the dataclass renamed, its RENAMED_KEYS {old: new},
+named with its new name: renamed_key), a value of the wrong type, and
+what the dataclass refuses.
 """
 
 import dataclasses
@@ -202,9 +204,18 @@ def _typed(node, hint, source, label):
                          f"{_kind(node)}")
 
 
-def _keys(node, source, fields, label):
+def renamed_key(schema, keys):
+    """"'OLD' is now 'NEW'" for the first of ``keys`` that the dataclass
+    ``schema`` renamed (its RENAMED_KEYS), "" if none."""
+    table = getattr(schema, "RENAMED_KEYS", {})
+    return next((f"{key!r} is now {table[key]!r}" for key in keys
+                 if key in table), "")
+
+
+def _keys(node, source, fields, label, schema=None):
     """The keys of a mapping node: names, no duplicate, each a field of
-    ``fields`` (None: any name)."""
+    ``fields`` (None: any name; a key ``schema`` renamed is refused
+    naming the new one)."""
     keys, seen = [], {}
     for key_node, _ in node.value:
         where = _where(source, key_node.start_mark)
@@ -217,6 +228,9 @@ def _keys(node, source, fields, label):
             raise YamlInputError(f"{where}: duplicate key {key!r} (first "
                                  f"at line {seen[key]})")
         seen[key] = key_node.start_mark.line + 1
+        if fields is not None and renamed_key(schema, [key]):
+            raise YamlInputError(f"{where}: in {label}, "
+                                 f"{renamed_key(schema, [key])}")
         if fields is not None and key not in fields:
             raise YamlInputError(f"{where}: unknown key {key!r} in {label}; "
                                  f"expected some of {', '.join(fields)}")
@@ -230,7 +244,7 @@ def _mapping(node, hint, source, label):
     if dataclasses.is_dataclass(hint):
         hints = typing.get_type_hints(hint)
         fields = {f.name: hints[f.name] for f in dataclasses.fields(hint)}
-    keys = _keys(node, source, fields, label or hint.__name__)
+    keys = _keys(node, source, fields, label or hint.__name__, hint)
     item = (typing.get_args(hint) or (None, typing.Any))[1]
     values = {key: _typed(value, fields[key] if fields else item, source,
                           key if fields or not label else f"{label}.{key}")

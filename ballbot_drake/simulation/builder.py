@@ -183,7 +183,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
         plan: a plan of ballbot_drake.planning (its plane_trajectories())
             or {plane: PlaneTrajectories}; None: balancing in place.
         config: a ClosedLoopConfig (default: its defaults); ``overrides``
-            are its field names (controller="lqr", torque_limit=50.0,
+            are its field names (controller="lqr", torque_limit_Nm=50.0,
             ...) replacing those of config; an unknown one is a TypeError.
         planes: the planes to build ("x",) or ("x", "y"); default from the
             plan (no plan: ("x",)).
@@ -216,12 +216,12 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                                  tracking=config.tracking)
     if config.controller == "lqr":
         def make_controller(plane):
-            return LqrController(design, gains, config.torque_limit)
+            return LqrController(design, gains, config.torque_limit_Nm)
     elif config.controller == "dp":
         policy = DpPolicy.load()
 
         def make_controller(plane):
-            return DpController(policy, config.torque_limit)
+            return DpController(policy, config.torque_limit_Nm)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller)
@@ -279,7 +279,7 @@ def input_pieces(config, planes):
             pieces.append((plane, "feedforward_torque", 1))
         if config.push.get(plane) is not None:
             pieces.append((plane, "push", 1))
-        if config.sensor_noise is not None:
+        if config.sensor_noise_rad is not None:
             pieces.append((plane, "noise", 2))
     return pieces
 
@@ -437,9 +437,9 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
     for port in _ports(core.get_output_port, loop.num_output_ports()):
         if port != loop_out:
             builder.ExportOutput(port, port.get_name())
-    if config.log_period:
+    if config.log_period_s:
         logger = LogVectorOutput(loop_out, builder,
-                                 publish_period=config.log_period)
+                                 publish_period=config.log_period_s)
     else:
         logger = LogVectorOutput(loop_out, builder)
     logger.set_name("logger")
@@ -471,7 +471,7 @@ def add_plants(builder, plane, planes, config, parameters):
     else:
         model = BallbotPlant(
             parameters=parameters, friction=config.friction,
-            friction_velocity_scale=config.friction_velocity_scale)
+            friction_velocity_scale=config.friction_velocity_scale_rad_per_s)
     plant = builder.AddNamedSystem(f"plant_{plane}", model)
     return {plane: PlantPorts(
         system=plant, torque=plant.GetInputPort("torque"),
@@ -535,10 +535,10 @@ def _wire_plane(builder, plane, plant, source, config, gains,
 def add_sensing(builder, plane, state, source, config):
     """The measured state: the true one plus sensor noise on [theta, phi]
     (the loop input "noise" of 2 unit normals scaled by
-    config.sensor_noise) and through a zero-order hold at
-    control_period, as configured.  Returns its OutputPort."""
-    if config.sensor_noise is not None:
-        sigma_theta, sigma_phi = config.sensor_noise
+    config.sensor_noise_rad) and through a zero-order hold at
+    control_period_s, as configured.  Returns its OutputPort."""
+    if config.sensor_noise_rad is not None:
+        sigma_theta, sigma_phi = config.sensor_noise_rad
         scale = builder.AddNamedSystem(f"sensor_noise_scale_{plane}",
                                        MatrixGain(np.array(
             [[sigma_theta, 0.0], [0.0, sigma_phi], [0.0, 0.0], [0.0, 0.0]])))
@@ -548,10 +548,10 @@ def add_sensing(builder, plane, state, source, config):
         builder.Connect(scale.get_output_port(), measured.get_input_port(0))
         builder.Connect(state, measured.get_input_port(1))
         state = measured.get_output_port()
-    if config.control_period is not None:
+    if config.control_period_s is not None:
         sampler = builder.AddNamedSystem(
             f"state_sample_hold_{plane}",
-            ZeroOrderHold(config.control_period, 4))
+            ZeroOrderHold(config.control_period_s, 4))
         builder.Connect(state, sampler.get_input_port())
         state = sampler.get_output_port()
     return state
@@ -575,7 +575,7 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
     opened = config.break_loop == "phi_compensation"
     cascade = builder.AddNamedSystem(f"pid_cascade_{plane}", PidCascade(
         gains, tracking=config.tracking, break_compensation=opened,
-        torque_limit=config.torque_limit))
+        torque_limit=config.torque_limit_Nm))
     part["pid_cascade"] = cascade
     builder.Connect(state, cascade.GetInputPort("state"))
     source.connect("phi_plan", cascade.GetInputPort("phi_plan"))
@@ -627,7 +627,7 @@ def add_controller(builder, plane, state, source, make_controller, part,
 def add_actuation(builder, plane, torque, source, config, saturate=True):
     """The motor torque command: the controller's torque (None: none) plus
     the plan's Eq. 14 torque (feedforward, or controller "none"), held at
-    control_period and saturated at torque_limit, as configured (not
+    control_period_s and saturated at torque_limit_Nm, as configured (not
     ``saturate``: the torque is saturated already)."""
     torques = [] if torque is None else [torque]
     if source.has("feedforward_torque"):
@@ -639,14 +639,14 @@ def add_actuation(builder, plane, torque, source, config, saturate=True):
         for i, port in enumerate(torques):
             builder.Connect(port, total.get_input_port(i))
         torque = total.get_output_port()
-    if config.control_period is not None:
+    if config.control_period_s is not None:
         hold = builder.AddNamedSystem(
             f"torque_sample_hold_{plane}",
-            ZeroOrderHold(config.control_period, 1))
+            ZeroOrderHold(config.control_period_s, 1))
         builder.Connect(torque, hold.get_input_port())
         torque = hold.get_output_port()
-    if config.torque_limit is not None and saturate:
-        limit = config.torque_limit
+    if config.torque_limit_Nm is not None and saturate:
+        limit = config.torque_limit_Nm
         saturation = builder.AddNamedSystem(
             f"torque_limit_{plane}", Saturation([-limit], [limit]))
         builder.Connect(torque, saturation.get_input_port())

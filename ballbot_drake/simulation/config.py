@@ -7,6 +7,7 @@ import typing
 from ballbot_drake.model import (
     PLANES, MultibodyParameters, dynamics, strict_yaml_load)
 from ballbot_drake.model.ranges import check
+from ballbot_drake.model.yaml_io import renamed_key
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
@@ -46,21 +47,21 @@ class ClosedLoopConfig:
         is digital: discrete-time at the plant's time_step
         (simulation/digital.py), a modelling change from the planar
         loops' continuous PIDs (a 1 kHz controller at the default 1 ms).
-    friction, friction_velocity_scale: the friction model and the v_s
-        (rad/s) of its smoothed sgn.
-    torque_limit: saturate the motor torque at +-torque_limit (N m).
+    friction, friction_velocity_scale_rad_per_s: the friction model and
+        the v_s (rad/s) of its smoothed sgn.
+    torque_limit_Nm: saturate the motor torque at +-torque_limit_Nm (N m).
         Default 25 N m, the traction-feasible drive: 25 N m / r is 0.445
         of the weight, below the mu = 0.5 of a rubber-coated ball on a
         hard floor (mu m g r = 28.1 N m).  None: the paper's unlimited
         drive (docs/control.md: the friction demand it asks).
-    control_period: the controllers see the state through a zero-order
+    control_period_s: the controllers see the state through a zero-order
         hold at this period (s) and their torque is held likewise.
-    sensor_noise: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
+    sensor_noise_rad: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
         resampled every 10 ms, added to the measured theta and phi (drawn
         from the context's random state).
     push: {plane: [start_s, duration_s, force_N]}, a horizontal push on
         the body's centre of mass.
-    log_period: the logger's period (s); 0 logs every integrator step.
+    log_period_s: the logger's period (s); 0 logs every integrator step.
     break_loop: "" (closed), "torque" (the plant's torque is the diagram
         input break_in_<plane>; the controller's torque command is the
         output break_out_<plane>) or "phi_compensation" (the tracking
@@ -68,21 +69,31 @@ class ClosedLoopConfig:
         phi_p + [break_in_<plane>, 0]): the loop opened for analysis.
     disturbance_input: add the diagram input torque_disturbance_<plane>
         to the torque the plant receives.
+
+    A field with a unit ends in it; RENAMED_KEYS maps the earlier names
+    to the fields (readers refuse an earlier name, naming the field).
     """
+    RENAMED_KEYS: typing.ClassVar[dict] = {
+        "friction_velocity_scale": "friction_velocity_scale_rad_per_s",
+        "torque_limit": "torque_limit_Nm", "control_period":
+        "control_period_s", "sensor_noise": "sensor_noise_rad",
+        "log_period": "log_period_s"}
+
     controller: str = "pid"
     tracking: bool = True
     feedforward: bool = False
     plant: str = "planar"
     friction: str = "coulomb"
-    friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
+    friction_velocity_scale_rad_per_s: float = \
+        dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
     floor_friction: float = 0.5
     multibody: dict[str, float] = dataclasses.field(default_factory=dict)
-    torque_limit: typing.Optional[float] = 25.0
-    control_period: typing.Optional[float] = None
-    sensor_noise: typing.Optional[list[float]] = None
+    torque_limit_Nm: typing.Optional[float] = 25.0
+    control_period_s: typing.Optional[float] = None
+    sensor_noise_rad: typing.Optional[list[float]] = None
     push: dict[str, list[float]] = dataclasses.field(
         default_factory=dict)
-    log_period: float = 0.0
+    log_period_s: float = 0.0
     break_loop: str = ""
     disturbance_input: bool = False
 
@@ -119,6 +130,9 @@ class ClosedLoopConfig:
         """A copy with fields replaced; TypeError naming an unknown one."""
         known = {f.name for f in dataclasses.fields(ClosedLoopConfig)}
         unknown = sorted(set(overrides) - known)
+        if renamed_key(ClosedLoopConfig, unknown):
+            raise TypeError(f"closed-loop option "
+                            f"{renamed_key(ClosedLoopConfig, unknown)}")
         if unknown:
             raise TypeError(f"unknown closed-loop option(s) {unknown}; "
                             f"expected ClosedLoopConfig fields "
@@ -150,17 +164,18 @@ class ClosedLoopConfig:
             raise ValueError("controller='none' plays the plan's "
                              "feedforward torque and needs a plan")
         self.multibody_parameters()
-        for name in ("friction_velocity_scale", "torque_limit",
-                     "control_period", "log_period"):
+        for name in ("friction_velocity_scale_rad_per_s", "torque_limit_Nm",
+                     "control_period_s", "log_period_s"):
             if getattr(self, name) is not None:
                 check(f"ClosedLoopConfig.{name}", getattr(self, name), name)
-        noise = self.sensor_noise
+        noise = self.sensor_noise_rad
         if noise is not None:
             if len(noise) != 2:
-                raise ValueError(f"sensor_noise must be (sigma_theta, "
+                raise ValueError(f"sensor_noise_rad must be (sigma_theta, "
                                  f"sigma_phi), got {noise!r}")
             for value in noise:
-                check("ClosedLoopConfig.sensor_noise", value, "sensor_noise")
+                check("ClosedLoopConfig.sensor_noise_rad", value,
+                      "sensor_noise_rad")
         for plane, value in self.push.items():
             if plane not in planes or len(value) != 3:
                 raise ValueError(f"push must be {{plane: (start, duration "

@@ -96,7 +96,7 @@ def folds_torque_limit(config):
     saturate again): the PID cascade or the LQR with a torque_limit and
     no feedforward added after it."""
     return (config.controller in ("pid", "lqr") and not config.feedforward
-            and config.torque_limit is not None)
+            and config.torque_limit_Nm is not None)
 
 
 def add_digital_cascade(builder, plane, state, source, config, gains,
@@ -112,7 +112,7 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
     / ["tracking_controller"] are that System.  Returns the torque
     port."""
     period = config.multibody_parameters().time_step
-    limit = config.torque_limit
+    limit = config.torque_limit_Nm
     if config.break_loop == "phi_compensation":
         cascade = builder.AddNamedSystem(
             f"digital_cascade_{plane}", cascade_diagram(

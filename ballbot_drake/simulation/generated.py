@@ -23,7 +23,7 @@ def generation_refusal(loop):
     one): its "loop" subsystem must have the ports "inputs" and "outputs"
     only, convert to symbolic and have continuous state only, no discrete
     or abstract state (the planar BallbotPlant and Drake's controller
-    systems; not the stick-slip or multibody plant, a control_period's
+    systems; not the stick-slip or multibody plant, a control_period_s's
     sample-and-hold, break_loop or disturbance_input ports, or a user's
     System without a symbolic conversion or with a sampled state)."""
     return _converted(loop)[1]
@@ -34,7 +34,7 @@ def _converted(loop):
     generated path: generation_refusal)."""
     config = loop.config
     refused = [(config.plant != "planar", f"plant {config.plant!r}"),
-               (bool(config.control_period), "control_period"),
+               (bool(config.control_period_s), "control_period_s"),
                (bool(config.break_loop), "break_loop"),
                (config.disturbance_input, "disturbance_input")]
     given = [name for wrong, name in refused if wrong]

@@ -28,7 +28,7 @@ def run_navigation(navigation_plan, *, settle_time=8.0, plant="planar",
     move_time_s (the plan's duration), planning_time_s and the route."""
     plan = navigation_plan
     free_map = plan.free_map
-    result = simulate(build_loop(plan, plant=plant, log_period=log_period),
+    result = simulate(build_loop(plan, plant=plant, log_period_s=log_period),
                       settle_time=settle_time,
                       initial_states=_at_rest(plan, plan.route.waypoints[0]))
     path = executed_path(result)

@@ -43,8 +43,8 @@ SPEED_TOLERANCE = 0.02
 
 @dataclasses.dataclass
 class Scenario(ClosedLoopConfig):
-    """One closed-loop move of the 3D robot from (0, 0) to (target_x,
-    target_y) m: the ClosedLoopConfig fields, the plan (profile "sech",
+    """One closed-loop move of the 3D robot from (0, 0) to (target_x_m,
+    target_y_m): the ClosedLoopConfig fields, the plan (profile "sech",
     Eq. 9, or "free"; lean limit max_lean_deg), the settle_s simulated
     after the plan, and the simulated robot's and the gains' changes
     (plant_scale: factors on BallbotParameters fields; gains:
@@ -52,8 +52,11 @@ class Scenario(ClosedLoopConfig):
     are the one default move everywhere (the CLI's too): the paper's 1 m
     move (Sec. VII-A) to (1, 0) under its 0.41 deg lean, 8 s settling.
     model.ranges.RANGES bounds every number a user gives (m, deg, s)."""
-    target_x: float = 1.0
-    target_y: float = 0.0
+    RENAMED_KEYS: typing.ClassVar[dict] = {
+        **ClosedLoopConfig.RENAMED_KEYS, "target_x": "target_x_m",
+        "target_y": "target_y_m"}
+    target_x_m: float = 1.0
+    target_y_m: float = 0.0
     profile: str = "sech"
     max_lean_deg: float = math.degrees(PAPER_MAX_LEAN)
     settle_s: float = 8.0
@@ -66,7 +69,7 @@ class Scenario(ClosedLoopConfig):
         ValueError naming the scenario and the bad value.  Returns
         self."""
         try:
-            for field in ("target_x", "target_y", "max_lean_deg",
+            for field in ("target_x_m", "target_y_m", "max_lean_deg",
                           "settle_s"):
                 check(f"Scenario.{field}", getattr(self, field), field)
         except ValueError as e:
@@ -100,7 +103,7 @@ class Scenario(ClosedLoopConfig):
 
     @property
     def target(self):
-        return (self.target_x, self.target_y)
+        return (self.target_x_m, self.target_y_m)
 
     def loop_config(self):
         """The ClosedLoopConfig part."""
@@ -125,7 +128,7 @@ class Scenario(ClosedLoopConfig):
             f", {label} {mapping}" for label, mapping in (
                 ("plant_scale", self.plant_scale), ("gains", self.gains))
             if mapping)
-        return (f"(0, 0) -> ({self.target_x:g}, {self.target_y:g}) m, "
+        return (f"(0, 0) -> ({self.target_x_m:g}, {self.target_y_m:g}) m, "
                 f"{loop}, {self.profile} plan under "
                 f"{self.max_lean_deg:.3g} deg, settle {self.settle_s:g} s"
                 f"{changes}")
@@ -254,7 +257,7 @@ def settle_time(times, phi, band_deg=0.1):
 def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
                 controller="pid", gains=None, parameters=None,
                 plant_parameters=None,
-                torque_limit=ClosedLoopConfig.torque_limit):
+                torque_limit=ClosedLoopConfig.torque_limit_Nm):
     """Pure balancing (phi_d = 0, station keeping at theta = 0) from an
     initial lean, optionally with a push (start_s, duration_s, force_N) on
     the body.  Adds settle_time_s (|phi| last above 0.1 deg).
@@ -263,7 +266,7 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
     unlimited drive."""
     p = parameters or BallbotParameters()
     config = ClosedLoopConfig(
-        controller=controller, torque_limit=torque_limit,
+        controller=controller, torque_limit_Nm=torque_limit,
         push={} if push is None else {"x": list(push)})
     loop = build_loop(None, config=config, gains=gains,
                       plant_parameters=plant_parameters or p,
@@ -279,7 +282,7 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
 def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
                 gains=None, parameters=None, plant_parameters=None,
                 distance=1.0, max_lean=PAPER_MAX_LEAN, settle=8.0,
-                torque_limit=ClosedLoopConfig.torque_limit):
+                torque_limit=ClosedLoopConfig.torque_limit_Nm):
     """The 1 m move of Sec. VII-A in one plane (shortest sech plan under
     the paper's 0.41 deg lean), planned on ``parameters`` and simulated on
     ``plant_parameters`` (default: the same)."""
@@ -287,7 +290,7 @@ def run_move_1m(*, tracking=True, feedforward=False, controller="pid",
     plan = plan_static_move(p, 0.0, distance / p.r, max_lean=max_lean)
     config = ClosedLoopConfig(controller=controller, tracking=tracking,
                               feedforward=feedforward,
-                              torque_limit=torque_limit)
+                              torque_limit_Nm=torque_limit)
     return run_plan(plan, (distance, 0.0), config=config, gains=gains,
                     parameters=p, plant_parameters=plant_parameters,
                     settle=settle)
@@ -297,7 +300,7 @@ def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
                 feedforward=False, gains=None, parameters=None,
                 plant_parameters=None, max_lean=PAPER_MAX_LEAN, settle=8.0,
                 approach="rotate",
-                torque_limit=ClosedLoopConfig.torque_limit):
+                torque_limit=ClosedLoopConfig.torque_limit_Nm):
     """The (0, 0) -> target move of the 3D robot (Fig. 7-10): both planes,
     one tf."""
     p = parameters or BallbotParameters()
@@ -305,7 +308,7 @@ def run_move_3d(*, target=(1.0, 1.0), controller="pid", tracking=True,
                                approach=approach, max_lean=max_lean)
     config = ClosedLoopConfig(controller=controller, tracking=tracking,
                               feedforward=feedforward,
-                              torque_limit=torque_limit)
+                              torque_limit_Nm=torque_limit)
     return run_plan(plan, tuple(target), config=config, gains=gains,
                     parameters=p, plant_parameters=plant_parameters,
                     settle=settle)

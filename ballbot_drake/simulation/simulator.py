@@ -57,7 +57,7 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
     stiff mode that holds explicit Runge-Kutta to millisecond steps
     whenever the ball is nearly stuck.
 
-    The loop's logger records every integrator step (or every log_period)
+    The loop's logger records every integrator step (or every log_period_s)
     in C++; the run ends at the first step past a fall, whose time is the
     crossing interpolated in that step (the logs end there; advance).
 
