@@ -51,7 +51,8 @@ def rows():
 
 def outcome(controller, gains, lean=0.0, impulse=0.0):
     """(survived, returned) of a run at rest from a lean or a push."""
-    push = {"x": [1.0, 0.1, impulse / 0.1]} if impulse else {}
+    push = {"x": {"start_s": 1.0, "duration_s": 0.1,
+                  "force_N": impulse / 0.1}} if impulse else {}
     loop = build_loop(None, controller=controller, gains=gains, push=push)
     m = simulate(loop, t_final=RUN_S, initial_states={
         "x": [0.0, np.radians(lean), 0.0, 0.0]}).metrics

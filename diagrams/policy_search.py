@@ -56,7 +56,8 @@ def run(gains, controller, challenge):
     """The cost of one challenge: the distance from home at the end (m,
     at most CAP), or for a fall FALL less what of the run it stood."""
     lean, impulse, t_final = challenge
-    push = {"x": [1.0, 0.1, impulse / 0.1]} if impulse else {}
+    push = {"x": {"start_s": 1.0, "duration_s": 0.1,
+                  "force_N": impulse / 0.1}} if impulse else {}
     loop = build_loop(None, controller=controller, gains=gains, push=push,
                       path="generated")
     m = simulate(loop, t_final=t_final, initial_states={

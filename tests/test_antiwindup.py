@@ -203,7 +203,8 @@ def test_station_keeping_recovers_a_push_in_place():
     plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (0.0, 0.0))
     metrics, _, _ = run_plan(
         plan, (0.0, 0.0), settle=10.0,
-        config=ClosedLoopConfig(push={"x": [1.0, 0.1, 150.0]}))
+        config=ClosedLoopConfig(push={"x": {
+            "start_s": 1.0, "duration_s": 0.1, "force_N": 150.0}}))
     assert metrics["peak_lean_deg"] > 2.0  # the push did lean it
     assert _reached(metrics)
 

@@ -136,10 +136,12 @@ def test_friction_smoothing_converges():
     (dict(friction="dry"), "'dry'"),
     (dict(plant="c++"), "'c\\+\\+'"),
     (dict(controller="none"), "needs a plan"),
-    (dict(push={"x": (1.0, -0.1, 5.0)}),
-     r"push duration must be > 0, got -0.1 \(accepted: \(0, 1000\] s\)"),
-    (dict(push={"x": (1.0, 0.1)}), "push must be"),
-    (dict(push={"x": (1.0, 0.1, 1e9)}), r"push force must be in"),
+    (dict(push={"x": {"start_s": 1.0, "duration_s": -0.1, "force_N": 5.0}}),
+     r"push duration_s must be > 0, got -0.1 \(accepted: \(0, 1000\] s\)"),
+    (dict(push={"x": {"start_s": 1.0, "duration_s": 0.1}}), "push must be"),
+    (dict(push={"x": (1.0, 0.1, 5.0)}), "push must be"),
+    (dict(push={"x": {"start_s": 1.0, "duration_s": 0.1, "force_N": 1e9}}),
+     r"push force_N must be in"),
     (dict(sensor_noise_rad=[0.1, -1.0]), "sensor_noise_rad must be >= 0"),
     (dict(planes=("z",)), "'z'"),
     (dict(break_loop="plant"), "unknown break_loop 'plant'"),
@@ -265,21 +267,25 @@ def test_unknown_option_is_a_type_error_naming_it():
         build_closed_loop(None, torque_limt=5.0)
 
 
+PUSH = {"start_s": 0.5, "duration_s": 0.1, "force_N": 50.0}
+
+
 def test_config_from_yaml_builds_what_the_keywords_build(tmp_path):
     """A ClosedLoopConfig read with yaml_load_typed, given as config= (and
     overridden by a keyword), wires what the keywords alone wire."""
     filename = tmp_path / "loop.yaml"
     filename.write_text("controller: lqr\ntorque_limit_Nm: 20.0\n"
-                        "push:\n  x: [0.5, 0.1, 50.0]\n"
+                        "push:\n  x: {start_s: 0.5, duration_s: 0.1, "
+                        "force_N: 50.0}\n"
                         "sensor_noise_rad: [0.001, 0.002]\n")
     config = ClosedLoopConfig.load_yaml(filename)
     assert config == ClosedLoopConfig(
-        controller="lqr", torque_limit_Nm=20.0, push={"x": [0.5, 0.1, 50.0]},
+        controller="lqr", torque_limit_Nm=20.0, push={"x": PUSH},
         sensor_noise_rad=[0.001, 0.002])
     from_config = build_closed_loop(None, config=config, log_period_s=0.01)
     from_keywords = build_closed_loop(
         None, controller="lqr", torque_limit_Nm=20.0, log_period_s=0.01,
-        push={"x": (0.5, 0.1, 50.0)}, sensor_noise_rad=(0.001, 0.002))
+        push={"x": PUSH}, sensor_noise_rad=(0.001, 0.002))
     assert from_config.config.log_period_s == 0.01
     assert config.log_period_s == 0.0  # the given config is not changed
     runs = [simulate(loop, t_final=2.0, seed=3, initial_states={

@@ -38,7 +38,8 @@ def plan_3d():
     dict(sensor_noise_rad=[1e-3, 1e-4], torque_limit_Nm=20.0),
     dict(controller="lqr"),
     dict(tracking=False, feedforward=True, torque_limit_Nm=None),
-    dict(push={"x": [1.0, 0.1, 5.0], "y": [0.5, 0.2, -3.0]}),
+    dict(push={"x": {"start_s": 1.0, "duration_s": 0.1, "force_N": 5.0},
+               "y": {"start_s": 0.5, "duration_s": 0.2, "force_N": -3.0}}),
 ])
 def test_generated_derivatives_and_outputs_equal_the_separate_ones(
         plan_3d, options):
@@ -101,7 +102,8 @@ def test_plant_parameters_live_in_the_generated_loops_context(plan_1m):
 
 
 def test_pushes_on_both_planes_run_as_the_separate_loop(plan_3d):
-    push = {"x": [1.0, 0.1, 5.0], "y": [1.5, 0.1, -5.0]}
+    push = {"x": {"start_s": 1.0, "duration_s": 0.1, "force_N": 5.0},
+            "y": {"start_s": 1.5, "duration_s": 0.1, "force_N": -5.0}}
     runs = [simulate(build_loop(plan_3d, path=path, push=push),
                      t_final=3.0, simulator_config=SAME
                      ).metrics["final_position_m"]

@@ -91,7 +91,8 @@ def test_numbers_read_one_way(text, value):
     ("tracking: 1\n", "tracking must be true or false, got 1"),
     ("controller: 3\n", "controller must be a string, got 3"),
     ("torque_limit_Nm: null\ncontrol_period_s: 0.01\n", None),
-    ("push: {y: [1.0, 0.5, 2.0]}\n", None),
+    ("push: {y: {start_s: 1.0, duration_s: 0.5, force_N: 2.0}}\n", None),
+    ("push: {y: [1.0, 0.5, 2.0]}\n", "push.y must be a mapping"),
 ])
 def test_closed_loop_config_types(tmp_path, text, message):
     path = tmp_path / "loop.yaml"
@@ -99,7 +100,7 @@ def test_closed_loop_config_types(tmp_path, text, message):
     if message is None:
         config = ClosedLoopConfig.load_yaml(path)
         assert config.torque_limit_Nm is None or config.push == {
-            "y": [1.0, 0.5, 2.0]}
+            "y": {"start_s": 1.0, "duration_s": 0.5, "force_N": 2.0}}
         return
     with pytest.raises(YamlInputError, match=re.escape(message)):
         ClosedLoopConfig.load_yaml(path)

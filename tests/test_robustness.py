@@ -43,7 +43,8 @@ def test_plant_parameters_per_context_equal_a_rebuilt_plant():
 def _recovers_from_push(force, duration=0.1):
     """Pure balancing pushed at t = 1 s: the lean never passes 30 deg and
     ends within 0.5 deg of upright (max_push's "survives")."""
-    loop = build_closed_loop(None, push={"x": (1.0, duration, force)})
+    loop = build_closed_loop(None, push={"x": {
+        "start_s": 1.0, "duration_s": duration, "force_N": force}})
     m = simulate(loop, t_final=10.0, fall_limit_deg=90.0,
                  simulator_config=SimulatorConfig(accuracy=1e-4)).metrics
     return m["peak_lean_deg"] < 30.0 and abs(m["final_lean_deg"][0]) < 0.5

@@ -63,7 +63,9 @@ def max_push(*, during_move=False, duration=0.1, upper=2000.0,
     def survives(force):
         loop = build_loop(plan, controller=controller,
                                  torque_limit_Nm=torque_limit,
-                                 push={"x": (t_push, duration, force)})
+                                 push={"x": {"start_s": t_push,
+                                             "duration_s": duration,
+                                             "force_N": force}})
         m = simulate(loop, t_final=t_final, simulator_config=SimulatorConfig(
             integration_scheme="runge_kutta3", accuracy=1e-4)).metrics
         return (not m["fell"]) and abs(m["final_lean_deg"][0]) < 0.5

@@ -110,11 +110,11 @@ RANGES = {
         0.0, 10.0, "s", "the loggers' period (0: every step)"),
     "ClosedLoopConfig.sensor_noise_rad": Range(
         0.0, 1.0, "rad", "a sensor's standard deviation"),
-    "ClosedLoopConfig.push_start": Range(
+    "ClosedLoopConfig.push.start_s": Range(
         0.0, 1e5, "s", "a run's step budget"),
-    "ClosedLoopConfig.push_duration": Range(
+    "ClosedLoopConfig.push.duration_s": Range(
         0.0, 1e3, "s", "a push, not a constant force", low_open=True),
-    "ClosedLoopConfig.push_force": Range(
+    "ClosedLoopConfig.push.force_N": Range(
         -1e5, 1e5, "N", _ROBOT),
     # simulate() (and the simulate command's flags).
     "simulate.t_final": Range(0.0, 1e5, "s", "a run's step budget",

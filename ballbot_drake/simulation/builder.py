@@ -28,7 +28,7 @@ from ballbot_drake.control.dp import DpController, DpPolicy
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
-from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.config import PUSH_KEYS, ClosedLoopConfig
 from ballbot_drake.simulation.digital import (
     add_digital_cascade, folds_torque_limit)
 from ballbot_drake.simulation.finite_torque import FiniteTorque
@@ -679,9 +679,9 @@ def connect_plant_torque(builder, plane, torque, plant, config):
 
 
 def _push_source(builder, plane, push):
-    """The body force of the push (start_s, duration_s, force_N) as a
+    """The body force of the push ({start_s, duration_s, force_N}) as a
     pulse; its OutputPort."""
-    t0, duration, force = push
+    t0, duration, force = (push[key] for key in PUSH_KEYS)
     pulse = PiecewisePolynomial.ZeroOrderHold(
         [0.0, t0, t0 + duration, t0 + duration + 1.0],
         [[0.0, force, 0.0, 0.0]])

@@ -15,6 +15,8 @@ CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
 PLANT_MODELS = ("planar", "stick_slip", "multibody")
 #: Where break_loop can cut the loop ("": closed).
 LOOP_BREAKS = ("", "torque", "phi_compensation")
+#: The keys of each of ClosedLoopConfig.push's pushes.
+PUSH_KEYS = ("start_s", "duration_s", "force_N")
 
 
 @dataclasses.dataclass
@@ -59,8 +61,8 @@ class ClosedLoopConfig:
     sensor_noise_rad: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
         resampled every 10 ms, added to the measured theta and phi (drawn
         from the context's random state).
-    push: {plane: [start_s, duration_s, force_N]}, a horizontal push on
-        the body's centre of mass.
+    push: {plane: {start_s, duration_s, force_N}} (PUSH_KEYS), a
+        horizontal push on the body's centre of mass.
     log_period_s: the logger's period (s); 0 logs every integrator step.
     break_loop: "" (closed), "torque" (the plant's torque is the diagram
         input break_in_<plane>; the controller's torque command is the
@@ -91,7 +93,7 @@ class ClosedLoopConfig:
     torque_limit_Nm: typing.Optional[float] = 25.0
     control_period_s: typing.Optional[float] = None
     sensor_noise_rad: typing.Optional[list[float]] = None
-    push: dict[str, list[float]] = dataclasses.field(
+    push: dict[str, dict[str, float]] = dataclasses.field(
         default_factory=dict)
     log_period_s: float = 0.0
     break_loop: str = ""
@@ -177,12 +179,14 @@ class ClosedLoopConfig:
                 check("ClosedLoopConfig.sensor_noise_rad", value,
                       "sensor_noise_rad")
         for plane, value in self.push.items():
-            if plane not in planes or len(value) != 3:
-                raise ValueError(f"push must be {{plane: (start, duration "
-                                 f"> 0, force)}} for a built plane, got "
-                                 f"{self.push!r}")
-            for part, v in zip(("start", "duration", "force"), value):
-                check(f"ClosedLoopConfig.push_{part}", v, f"push {part}")
+            if plane not in planes or not isinstance(value, dict) or set(
+                    value) != set(PUSH_KEYS):
+                raise ValueError(f"push must be {{plane: {{start_s, "
+                                 f"duration_s > 0, force_N}}}} for a built "
+                                 f"plane, got {self.push!r}")
+            for key in PUSH_KEYS:
+                check(f"ClosedLoopConfig.push.{key}", value[key],
+                      f"push {key}")
         return self
 
 

@@ -24,7 +24,7 @@ from ballbot_drake.model.ranges import check
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
     plan_static_move_3d, plan_waypoints)
-from ballbot_drake.simulation.config import ClosedLoopConfig
+from ballbot_drake.simulation.config import PUSH_KEYS, ClosedLoopConfig
 from ballbot_drake.simulation.generated import build_loop
 from ballbot_drake.simulation.simulator import simulate
 
@@ -267,7 +267,7 @@ def run_balance(*, initial_lean_deg=2.0, push=None, t_final=10.0,
     p = parameters or BallbotParameters()
     config = ClosedLoopConfig(
         controller=controller, torque_limit_Nm=torque_limit,
-        push={} if push is None else {"x": list(push)})
+        push={} if push is None else {"x": dict(zip(PUSH_KEYS, push))})
     loop = build_loop(None, config=config, gains=gains,
                       plant_parameters=plant_parameters or p,
                       controller_parameters=p)
