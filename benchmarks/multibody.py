@@ -114,11 +114,11 @@ def bare_multibody_plant(t_final=10.0):
     p, mp = BallbotParameters(), MultibodyParameters()
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
-        time_step=mp.time_step, contact_model="point",
+        time_step=mp.time_step_s, contact_model="point",
         discrete_contact_approximation="lagged"), builder)
-    add_contact_robot(plant, p, mp.body_yaw_inertia,
+    add_contact_robot(plant, p, mp.body_yaw_inertia_kg_m2,
                       p.r - (p.m_ball + p.m_body) * p.g
-                      / mp.contact_stiffness)
+                      / mp.contact_stiffness_N_per_m)
     register_geometry(plant, plant.GetBodyByName("ball"),
                       plant.GetBodyByName("body"), p, mp, contact=True)
     plant.Finalize()

@@ -397,7 +397,7 @@ def test_a_run_longer_than_its_step_budget_is_refused_up_front():
         simulate(loop, t_final=600.0, simulator_config=SimulatorConfig(
             max_step_size=1e-6))
     multibody = build_loop(None, path="separate", plant="multibody",
-                           multibody={"time_step": 1e-5})
+                           multibody={"time_step_s": 1e-5})
     with pytest.raises(ValueError, match=r"t_final = 600 s at the discrete "
                        r"update period 1e-05 s takes at least 6e\+07"):
         simulate(multibody, t_final=600.0)

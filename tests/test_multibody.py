@@ -261,10 +261,10 @@ def test_the_html_replay_draws_the_geometry_the_run_used(tmp_path):
     from ballbot_drake.views import write_multibody_html
     result = simulate(build_closed_loop(
         None, plant="multibody", floor_friction=0.8,
-        multibody={"body_radius": 0.15}), t_final=0.05,
+        multibody={"body_radius_m": 0.15}), t_final=0.05,
         simulator_config=RK3)
     used = result.metrics["multibody_parameters"]
-    assert used["body_radius"] == 0.15 and used["floor_friction"] == 0.8
+    assert used["body_radius_m"] == 0.15 and used["floor_friction"] == 0.8
 
     def page(name, multibody=None):
         return write_multibody_html(result, tmp_path / name,

@@ -169,14 +169,14 @@ def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
     integral) keeps its state."""
     path = tmp_path / "loop.yaml"
     path.write_text("plant: multibody\nfloor_friction: 0.8\nmultibody: "
-                    "{time_step: 0.0005, body_yaw_inertia: 2.0}\n")
+                    "{time_step_s: 0.0005, body_yaw_inertia_kg_m2: 2.0}\n")
     config = ClosedLoopConfig.load_yaml(path)
     loop = build_closed_loop(None, config=config)
     assert loop.diagram.CreateDefaultContext().num_continuous_states() == 0
     plant = loop.plant("x")
     assert plant.multibody_plant().time_step() == 5e-4
     assert plant.multibody_parameters == MultibodyParameters(
-        time_step=5e-4, body_yaw_inertia=2.0, floor_friction=0.8)
+        time_step_s=5e-4, body_yaw_inertia_kg_m2=2.0, floor_friction=0.8)
     for name in ("balancing_controller", "tracking_controller"):
         system = loop.planes["x"][name]
         assert system.GetUniquePeriodicDiscreteUpdateAttribute() \
@@ -186,7 +186,7 @@ def test_multibody_parameters_reach_the_plant_from_yaml(tmp_path):
 
 
 @pytest.mark.parametrize("multibody, match", [
-    ({"time_step": -1e-3}, "MultibodyParameters.time_step must be"),
+    ({"time_step_s": -1e-3}, "MultibodyParameters.time_step_s must be"),
     ({"contact_stiffnes": 1e6}, r"unknown multibody parameter\(s\) "
      r"\['contact_stiffnes'\]"),
     ({"floor_friction": 0.3}, "floor_friction is ClosedLoopConfig"),

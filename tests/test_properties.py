@@ -179,7 +179,7 @@ _SCENARIO_FIELDS = {"target_x_m": _NUMBER, "target_y_m": _NUMBER,
                         st.sampled_from(["m_body", "l", "x"]), _NUMBER,
                         max_size=2),
                     "multibody": st.dictionaries(
-                        st.sampled_from(["time_step", "floor_friction"]),
+                        st.sampled_from(["time_step_s", "floor_friction"]),
                         _NUMBER, max_size=2),
                     "bogus": _VALUE}
 

@@ -195,16 +195,21 @@ def test_a_loop_file_names_itself_in_its_refusal(tmp_path):
 
 
 @pytest.mark.parametrize("multibody, message", [
-    ("{time_step: 1e-9}", "MultibodyParameters.time_step must be in "
+    ("{time_step_s: 1e-9}", "MultibodyParameters.time_step_s must be in "
      "[1e-05, 0.002] s, got 1e-09"),
-    ("{time_step: 10}", "MultibodyParameters.time_step must be in "
+    ("{time_step_s: 10}", "MultibodyParameters.time_step_s must be in "
      "[1e-05, 0.002] s, got 10.0"),
-    ("{contact_stiffness: 10.0}", "MultibodyParameters.contact_stiffness "
-     "must be in [100000, 1e+10] N/m, got 10.0"),
-    ("{contact_dissipation: -1.0}", "contact_dissipation must be > 0, got "
-     "-1.0 (accepted: (0, 1000] s/m)"),
-    ("{body_radius: 5.0}", "body_radius must be in [0.01, 2] m, got 5.0"),
-    ("{body_yaw_inertia: .inf}", "body_yaw_inertia must be finite, got inf"),
+    ("{contact_stiffness_N_per_m: 10.0}",
+     "MultibodyParameters.contact_stiffness_N_per_m must be in "
+     "[100000, 1e+10] N/m, got 10.0"),
+    ("{contact_dissipation_s_per_m: -1.0}", "contact_dissipation_s_per_m "
+     "must be > 0, got -1.0 (accepted: (0, 1000] s/m)"),
+    ("{body_radius_m: 5.0}", "body_radius_m must be in [0.01, 2] m, got "
+     "5.0"),
+    ("{body_yaw_inertia_kg_m2: .inf}", "body_yaw_inertia_kg_m2 must be "
+     "finite, got inf"),
+    ("{time_step: 1e-3}", "multibody parameter 'time_step' is now "
+     "'time_step_s'"),
 ])
 def test_multibody_ranges_are_refused_by_name(tmp_path, multibody, message):
     path = tmp_path / "loop.yaml"

@@ -2,7 +2,8 @@
 # (or a YAML file of the same shape; `ballbot-drake scenarios` lists them).
 # Each is a Scenario (ballbot_drake.simulation.Scenario): a key left out
 # keeps its default, and an explicit command-line flag overrides the file.
-#   target_x_m, target_y_m: the goal, m (default 1.0, 0.0: the paper's 1 m move)
+#   target_x_m, target_y_m: the goal, m (default 1.0, 0.0: the paper's 1 m
+#     move)
 #   controller: pid | lqr;  tracking: true | false (false: balancing only,
 #     the body follows the planned lean open loop);  feedforward: bool
 #   profile: sech (Eq. 9) | free;  max_lean_deg: the plan's lean limit, deg

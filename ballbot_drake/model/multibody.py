@@ -45,6 +45,7 @@ cascade on this plant).
 
 import dataclasses
 import math
+import typing
 
 import numpy as np
 
@@ -71,42 +72,51 @@ VARIANTS = ("contact", "coupler")
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class MultibodyParameters:
-    """What the 3D model needs beyond Table I (SI units).
+    """What the 3D model needs beyond Table I (SI units, each field's in
+    its name; RENAMED_KEYS maps the earlier names to the fields).
 
-    - body_yaw_inertia = 1.0 kg m^2: the body's moment of inertia about its
-      own vertical axis, which the paper does not give; a uniform cylinder
+    - body_yaw_inertia_kg_m2 = 1.0: the body's moment of inertia about
+      its own vertical axis, which the paper does not give; a uniform cylinder
       of the body's 51.7 kg and a 0.2 m radius (the CMU ballbot is about
       0.4 m across) has m R^2 / 2 = 1.03.  It sets how fast the free yaw
       spins up under the D_v coupling to the ball.
     - floor_friction = 0.5: the Coulomb coefficient mu between ball and
       floor (both geometries carry it, so Drake's combination is mu): a
       rubber-coated ball on a hard floor (the prototype had 1.0).
-    - contact_stiffness = 1e7 N/m: the ball-floor point-contact stiffness;
-      the robot's 54.1 kg then sinks 53 um, far below any length of
+    - contact_stiffness_N_per_m = 1e7: the ball-floor point-contact
+      stiffness; the robot's 54.1 kg then sinks 53 um, far below any length of
       interest.
-    - contact_dissipation = 20 s/m: Hunt-Crossley dissipation; damps the
-      contact's 70 Hz bounce within a few periods.
-    - time_step = 1e-3 s: the discrete plant's step.  The ball-body
+    - contact_dissipation_s_per_m = 20: Hunt-Crossley dissipation; damps
+      the contact's 70 Hz bounce within a few periods.
+    - time_step_s = 1e-3: the discrete plant's step.  The ball-body
       Coulomb friction is applied from the state (explicit in time), as a
       stiff damper of slope D_c / v_s inside its band, so the step must
       stay below about 2 I_eff v_s / D_c ~ 1.8 ms: 1 ms holds stiction,
       10 ms loses it.
-    - friction_velocity_scale = 0.01 rad/s: v_s of the smoothed sgn of
-      Eq. 5, the planar plants' default.
-    - body_radius = 0.2 m: the body cylinder's radius (geometry only).
+    - friction_velocity_scale_rad_per_s = 0.01: v_s of the smoothed sgn
+      of Eq. 5, the planar plants' default.
+    - body_radius_m = 0.2: the body cylinder's radius (geometry only).
 
     Raises:
         ValueError: naming the field and the value, for a value that is
             not a finite number in its range (model.ranges.RANGES).
     """
 
-    body_yaw_inertia: float = 1.0
+    RENAMED_KEYS: typing.ClassVar[dict] = {
+        "body_yaw_inertia": "body_yaw_inertia_kg_m2",
+        "contact_stiffness": "contact_stiffness_N_per_m",
+        "contact_dissipation": "contact_dissipation_s_per_m",
+        "time_step": "time_step_s",
+        "friction_velocity_scale": "friction_velocity_scale_rad_per_s",
+        "body_radius": "body_radius_m"}
+
+    body_yaw_inertia_kg_m2: float = 1.0
     floor_friction: float = 0.5
-    contact_stiffness: float = 1e7
-    contact_dissipation: float = 20.0
-    time_step: float = 1e-3
-    friction_velocity_scale: float = 0.01
-    body_radius: float = 0.2
+    contact_stiffness_N_per_m: float = 1e7
+    contact_dissipation_s_per_m: float = 20.0
+    time_step_s: float = 1e-3
+    friction_velocity_scale_rad_per_s: float = 0.01
+    body_radius_m: float = 0.2
 
     def __post_init__(self):
         for field in dataclasses.fields(self):
@@ -138,14 +148,16 @@ def register_geometry(plant, ball, body, p, mp, contact):
             Cylinder(1.01 * p.r, 0.01 * p.r), f"ball_band_{k}",
             [0.1, 0.1, 0.1, 1.0])
     plant.RegisterVisualGeometry(
-        body, RigidTransform(), Cylinder(mp.body_radius, 2 * (p.l - p.r)),
-        "body", [0.3, 0.4, 0.8, 0.8])
+        body, RigidTransform(),
+        Cylinder(mp.body_radius_m, 2 * (p.l - p.r)), "body",
+        [0.3, 0.4, 0.8, 0.8])
     if not contact:
         return
     properties = ProximityProperties()
     # Drake combines two point stiffnesses in series, k1 k2 / (k1 + k2)
     # (and the dissipations weighted by them): both surfaces at 2 k give k.
-    AddContactMaterial(mp.contact_dissipation, 2 * mp.contact_stiffness,
+    AddContactMaterial(mp.contact_dissipation_s_per_m,
+                       2 * mp.contact_stiffness_N_per_m,
                        CoulombFriction(mp.floor_friction,
                                        mp.floor_friction), properties)
     plant.RegisterCollisionGeometry(ball, RigidTransform(), Sphere(p.r),
@@ -200,7 +212,7 @@ class BallbotMultibody(Diagram):
       multibody_signals.slip_velocity, after the run).
 
     Unlike the planar plants it is discrete-time (time step
-    MultibodyParameters.time_step): a Simulator's integrator advances only
+    MultibodyParameters.time_step_s): a Simulator's integrator advances only
     the controllers' continuous states between its updates.
 
     Args:
@@ -232,18 +244,18 @@ class BallbotMultibody(Diagram):
         self._dummy_state = not discrete_only
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
-            time_step=mp.time_step, contact_model="point",
+            time_step=mp.time_step_s, contact_model="point",
             discrete_contact_approximation="lagged"), builder)
         if variant == "contact":
-            self._joints = add_contact_robot(plant, p, mp.body_yaw_inertia,
-                                             p.r - self._sink())
+            self._joints = add_contact_robot(
+                plant, p, mp.body_yaw_inertia_kg_m2, p.r - self._sink())
             self._bodies = (plant.GetBodyByName("ball"),
                             plant.GetBodyByName("body"))
             register_geometry(plant, *self._bodies, p, mp, contact=True)
             _add_floor_visual(plant)
         else:
             self._chains = add_coupler_chains(plant, p,
-                                              mp.body_yaw_inertia)
+                                              mp.body_yaw_inertia_kg_m2)
             for plane in PLANES:
                 register_geometry(plant, *self._chains[plane][3:], p, mp,
                                    contact=False)
@@ -268,10 +280,10 @@ class BallbotMultibody(Diagram):
             f"body_force_{k}" for k in PLANES]
         for i, name in enumerate(names):
             builder.ExportInput(inputs.get_input_port(i), name)
-        v_s = mp.friction_velocity_scale
+        v_s = mp.friction_velocity_scale_rad_per_s
         if self._variant == "contact":
             self._encoder = wire_contact(
-                builder, plant, self._joints, p, mp.time_step, v_s,
+                builder, plant, self._joints, p, mp.time_step_s, v_s,
                 inputs.get_output_port(), self._dummy_state)
         else:
             wire_coupler(builder, plant, self._chains, p.l, v_s,
@@ -295,7 +307,7 @@ class BallbotMultibody(Diagram):
                 "contact_force").get_output_port(), floor.get_input_port(1))
             self._floor_log = LogVectorOutput(
                 floor.get_output_port(), builder,
-                publish_period=mp.time_step)
+                publish_period=mp.time_step_s)
             self._floor_log.set_name("log_floor")
 
     def run_samples(self, root_context):
@@ -361,7 +373,7 @@ class BallbotMultibody(Diagram):
     def _sink(self):
         """The ball centre's static sink into the floor, m g / k (m)."""
         p, mp = self._parameters, self._multibody
-        return (p.m_ball + p.m_body) * p.g / mp.contact_stiffness
+        return (p.m_ball + p.m_body) * p.g / mp.contact_stiffness_N_per_m
 
     def set_planar_states(self, context, states):
         """Sets the robot from each plane's [theta, phi, thetadot, phidot]
@@ -445,7 +457,8 @@ class BallbotMultibody(Diagram):
             b.SetSpatialInertiaInBodyFrame(
                 plant_context, ball_inertia(parameters)
                 if b.name().startswith("ball") else
-                body_inertia(parameters, self._multibody.body_yaw_inertia))
+                body_inertia(parameters,
+                             self._multibody.body_yaw_inertia_kg_m2))
         self._friction.get_mutable_source_value(
             self.GetMutableSubsystemContext(self._friction, context)
         ).SetFromVector([parameters.D_c, parameters.D_v])

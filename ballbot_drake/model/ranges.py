@@ -70,25 +70,25 @@ RANGES = {
         0.0, 90.0, "deg", "the tracking loop's lean command; past 90 deg "
         "the robot lies on the floor", low_open=True, high_open=True),
     # MultibodyParameters (the 3D robot).
-    "MultibodyParameters.body_yaw_inertia": Range(
+    "MultibodyParameters.body_yaw_inertia_kg_m2": Range(
         1e-4, 1e4, "kg m^2", _ROBOT),
     "MultibodyParameters.floor_friction": Range(
         0.0, 10.0, "", "a Coulomb coefficient: 0 is ice, rubber on "
         "concrete about 1", low_open=True),
-    "MultibodyParameters.contact_stiffness": Range(
+    "MultibodyParameters.contact_stiffness_N_per_m": Range(
         1e5, 1e10, "N/m", "below, the robot sinks > 5 mm into the floor; "
         "above, stiffer than steel on steel", ),
-    "MultibodyParameters.contact_dissipation": Range(
+    "MultibodyParameters.contact_dissipation_s_per_m": Range(
         0.0, 1e3, "s/m", "Hunt-Crossley dissipation: at 0 the ball bounces "
         "for ever, past 1e3 s/m the floor is glue", low_open=True),
-    "MultibodyParameters.time_step": Range(
+    "MultibodyParameters.time_step_s": Range(
         1e-5, 2e-3, "s", "the ball-body Coulomb friction is explicit in "
         "time: stiction is lost past about 1.8 ms; below 1e-5 s a run "
         "takes millions of steps"),
-    "MultibodyParameters.friction_velocity_scale": Range(
+    "MultibodyParameters.friction_velocity_scale_rad_per_s": Range(
         1e-5, 1.0, "rad/s", "v_s of Eq. 5's smoothed sgn: below, a jump the "
         "explicit step rings on; above, not Coulomb friction"),
-    "MultibodyParameters.body_radius": Range(
+    "MultibodyParameters.body_radius_m": Range(
         0.01, 2.0, "m", "the body cylinder (geometry only)"),
     # Scenario (and the simulate command's flags).
     "Scenario.target_x_m": Range(-1000.0, 1000.0, "m", _PLAN),

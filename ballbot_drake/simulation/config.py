@@ -43,10 +43,10 @@ class ClosedLoopConfig:
         (default 0.5, MultibodyParameters' default: a rubber-coated ball
         on a hard floor).
     multibody: the multibody plant's other MultibodyParameters fields by
-        name, e.g. {time_step: 5e-4, body_yaw_inertia: 2.0} (the rest
-        keep their defaults; floor_friction is the field above).  See
+        name, e.g. {time_step_s: 5e-4, body_yaw_inertia_kg_m2: 2.0} (the
+        rest keep their defaults; floor_friction is the field above).  See
         multibody_parameters().  With plant "multibody" the PID cascade
-        is digital: discrete-time at the plant's time_step
+        is digital: discrete-time at the plant's time_step_s
         (simulation/digital.py), a modelling change from the planar
         loops' continuous PIDs (a 1 kHz controller at the default 1 ms).
     friction, friction_velocity_scale_rad_per_s: the friction model and
@@ -107,6 +107,9 @@ class ClosedLoopConfig:
             raise ValueError(f"multibody must map MultibodyParameters field "
                              f"names to values, got {self.multibody!r}")
         unknown = sorted(set(self.multibody) - (fields - {"floor_friction"}))
+        if renamed_key(MultibodyParameters, unknown):
+            raise ValueError(f"multibody parameter "
+                             f"{renamed_key(MultibodyParameters, unknown)}")
         if unknown:
             raise ValueError(
                 f"unknown multibody parameter(s) {unknown}; expected "

@@ -111,7 +111,7 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
     phi_compensation) as the loop's signals.  part["balancing_controller"]
     / ["tracking_controller"] are that System.  Returns the torque
     port."""
-    period = config.multibody_parameters().time_step
+    period = config.multibody_parameters().time_step_s
     limit = config.torque_limit_Nm
     if config.break_loop == "phi_compensation":
         cascade = builder.AddNamedSystem(
