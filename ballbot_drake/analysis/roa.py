@@ -30,7 +30,7 @@ def roa_grid(phi_deg, phidot_deg_s, *, controller="pid",
     loop = build_loop(None, controller=controller, gains=gains,
                       plant_parameters=parameters,
                       controller_parameters=parameters,
-                      friction=friction, torque_limit=torque_limit)
+                      friction=friction, torque_limit_Nm=torque_limit)
     ok = np.zeros((len(phi_deg), len(phidot_deg_s)), dtype=bool)
     for i, phi in enumerate(phi_deg):
         for j, rate in enumerate(phidot_deg_s):
