@@ -7,6 +7,7 @@ import typing
 from ballbot_drake.model import (
     PLANES, MultibodyParameters, dynamics, strict_yaml_load)
 from ballbot_drake.model.ranges import check
+from ballbot_drake.model.yaml_io import renamed_key
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
@@ -14,6 +15,8 @@ CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
 PLANT_MODELS = ("planar", "stick_slip", "multibody")
 #: Where break_loop can cut the loop ("": closed).
 LOOP_BREAKS = ("", "torque", "phi_compensation")
+#: The keys of each of ClosedLoopConfig.push's pushes.
+PUSH_KEYS = ("start_s", "duration_s", "force_N")
 
 
 @dataclasses.dataclass
@@ -40,27 +43,27 @@ class ClosedLoopConfig:
         (default 0.5, MultibodyParameters' default: a rubber-coated ball
         on a hard floor).
     multibody: the multibody plant's other MultibodyParameters fields by
-        name, e.g. {time_step: 5e-4, body_yaw_inertia: 2.0} (the rest
-        keep their defaults; floor_friction is the field above).  See
+        name, e.g. {time_step_s: 5e-4, body_yaw_inertia_kg_m2: 2.0} (the
+        rest keep their defaults; floor_friction is the field above).  See
         multibody_parameters().  With plant "multibody" the PID cascade
-        is digital: discrete-time at the plant's time_step
+        is digital: discrete-time at the plant's time_step_s
         (simulation/digital.py), a modelling change from the planar
         loops' continuous PIDs (a 1 kHz controller at the default 1 ms).
-    friction, friction_velocity_scale: the friction model and the v_s
-        (rad/s) of its smoothed sgn.
-    torque_limit: saturate the motor torque at +-torque_limit (N m).
+    friction, friction_velocity_scale_rad_per_s: the friction model and
+        the v_s (rad/s) of its smoothed sgn.
+    torque_limit_Nm: saturate the motor torque at +-torque_limit_Nm (N m).
         Default 25 N m, the traction-feasible drive: 25 N m / r is 0.445
         of the weight, below the mu = 0.5 of a rubber-coated ball on a
         hard floor (mu m g r = 28.1 N m).  None: the paper's unlimited
         drive (docs/control.md: the friction demand it asks).
-    control_period: the controllers see the state through a zero-order
+    control_period_s: the controllers see the state through a zero-order
         hold at this period (s) and their torque is held likewise.
-    sensor_noise: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
+    sensor_noise_rad: [sigma_theta, sigma_phi] (rad) of white Gaussian noise,
         resampled every 10 ms, added to the measured theta and phi (drawn
         from the context's random state).
-    push: {plane: [start_s, duration_s, force_N]}, a horizontal push on
-        the body's centre of mass.
-    log_period: the logger's period (s); 0 logs every integrator step.
+    push: {plane: {start_s, duration_s, force_N}} (PUSH_KEYS), a
+        horizontal push on the body's centre of mass.
+    log_period_s: the logger's period (s); 0 logs every integrator step.
     break_loop: "" (closed), "torque" (the plant's torque is the diagram
         input break_in_<plane>; the controller's torque command is the
         output break_out_<plane>) or "phi_compensation" (the tracking
@@ -68,21 +71,31 @@ class ClosedLoopConfig:
         phi_p + [break_in_<plane>, 0]): the loop opened for analysis.
     disturbance_input: add the diagram input torque_disturbance_<plane>
         to the torque the plant receives.
+
+    A field with a unit ends in it; RENAMED_KEYS maps the earlier names
+    to the fields (readers refuse an earlier name, naming the field).
     """
+    RENAMED_KEYS: typing.ClassVar[dict] = {
+        "friction_velocity_scale": "friction_velocity_scale_rad_per_s",
+        "torque_limit": "torque_limit_Nm", "control_period":
+        "control_period_s", "sensor_noise": "sensor_noise_rad",
+        "log_period": "log_period_s"}
+
     controller: str = "pid"
     tracking: bool = True
     feedforward: bool = False
     plant: str = "planar"
     friction: str = "coulomb"
-    friction_velocity_scale: float = dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
+    friction_velocity_scale_rad_per_s: float = \
+        dynamics.DEFAULT_FRICTION_VELOCITY_SCALE
     floor_friction: float = 0.5
     multibody: dict[str, float] = dataclasses.field(default_factory=dict)
-    torque_limit: typing.Optional[float] = 25.0
-    control_period: typing.Optional[float] = None
-    sensor_noise: typing.Optional[list[float]] = None
-    push: dict[str, list[float]] = dataclasses.field(
+    torque_limit_Nm: typing.Optional[float] = 25.0
+    control_period_s: typing.Optional[float] = None
+    sensor_noise_rad: typing.Optional[list[float]] = None
+    push: dict[str, dict[str, float]] = dataclasses.field(
         default_factory=dict)
-    log_period: float = 0.0
+    log_period_s: float = 0.0
     break_loop: str = ""
     disturbance_input: bool = False
 
@@ -94,6 +107,9 @@ class ClosedLoopConfig:
             raise ValueError(f"multibody must map MultibodyParameters field "
                              f"names to values, got {self.multibody!r}")
         unknown = sorted(set(self.multibody) - (fields - {"floor_friction"}))
+        if renamed_key(MultibodyParameters, unknown):
+            raise ValueError(f"multibody parameter "
+                             f"{renamed_key(MultibodyParameters, unknown)}")
         if unknown:
             raise ValueError(
                 f"unknown multibody parameter(s) {unknown}; expected "
@@ -119,6 +135,9 @@ class ClosedLoopConfig:
         """A copy with fields replaced; TypeError naming an unknown one."""
         known = {f.name for f in dataclasses.fields(ClosedLoopConfig)}
         unknown = sorted(set(overrides) - known)
+        if renamed_key(ClosedLoopConfig, unknown):
+            raise TypeError(f"closed-loop option "
+                            f"{renamed_key(ClosedLoopConfig, unknown)}")
         if unknown:
             raise TypeError(f"unknown closed-loop option(s) {unknown}; "
                             f"expected ClosedLoopConfig fields "
@@ -150,24 +169,27 @@ class ClosedLoopConfig:
             raise ValueError("controller='none' plays the plan's "
                              "feedforward torque and needs a plan")
         self.multibody_parameters()
-        for name in ("friction_velocity_scale", "torque_limit",
-                     "control_period", "log_period"):
+        for name in ("friction_velocity_scale_rad_per_s", "torque_limit_Nm",
+                     "control_period_s", "log_period_s"):
             if getattr(self, name) is not None:
                 check(f"ClosedLoopConfig.{name}", getattr(self, name), name)
-        noise = self.sensor_noise
+        noise = self.sensor_noise_rad
         if noise is not None:
             if len(noise) != 2:
-                raise ValueError(f"sensor_noise must be (sigma_theta, "
+                raise ValueError(f"sensor_noise_rad must be (sigma_theta, "
                                  f"sigma_phi), got {noise!r}")
             for value in noise:
-                check("ClosedLoopConfig.sensor_noise", value, "sensor_noise")
+                check("ClosedLoopConfig.sensor_noise_rad", value,
+                      "sensor_noise_rad")
         for plane, value in self.push.items():
-            if plane not in planes or len(value) != 3:
-                raise ValueError(f"push must be {{plane: (start, duration "
-                                 f"> 0, force)}} for a built plane, got "
-                                 f"{self.push!r}")
-            for part, v in zip(("start", "duration", "force"), value):
-                check(f"ClosedLoopConfig.push_{part}", v, f"push {part}")
+            if plane not in planes or not isinstance(value, dict) or set(
+                    value) != set(PUSH_KEYS):
+                raise ValueError(f"push must be {{plane: {{start_s, "
+                                 f"duration_s > 0, force_N}}}} for a built "
+                                 f"plane, got {self.push!r}")
+            for key in PUSH_KEYS:
+                check(f"ClosedLoopConfig.push.{key}", value[key],
+                      f"push {key}")
         return self
 
 
