@@ -207,9 +207,12 @@ def test_api_messages_name_the_value():
 def test_a_scenario_plant_scale_names_the_file_and_scenario(tmp_path):
     path = tmp_path / "scenarios.yaml"
     path.write_text("heavy:\n  target_x_m: 1.0\n  plant_scale: {m_body: -1}\n")
-    with pytest.raises(ValueError, match=rf"^{path}: heavy: plant_scale "
-                       r"\{'m_body': -1.0\}: BallbotParameters.m_body must "
-                       r"be > 0"):
+    with pytest.raises(ValueError, match=rf"^{path}:3:3: heavy: "
+                       r"plant_scale \{'m_body': -1.0\}: BallbotParameters."
+                       r"m_body must be > 0"):
+        load_scenarios(path)
+    path.write_text("a:\n  target_x_m: 1.0\nb:\n  target_x_m: 1.0e6\n")
+    with pytest.raises(ValueError, match=rf"^{path}:4:3: b: .*target_x_m"):
         load_scenarios(path)
 
 

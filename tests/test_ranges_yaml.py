@@ -249,7 +249,7 @@ def test_scenario_ranges_name_the_scenario_and_the_value(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("far:\n  target_x_m: 5000.0\n")
     with pytest.raises(ValueError, match=re.escape(
-            f"{path}: far: target_x_m must be in [-1000, 1000] m, got "
+            f"{path}:2:3: far: target_x_m must be in [-1000, 1000] m, got "
             f"5000.0")):
         load_scenarios(path)
     assert Scenario().check() == Scenario()

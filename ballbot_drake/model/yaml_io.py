@@ -279,6 +279,22 @@ def _document(filename, data, source):
     return root, source
 
 
+def key_location(filename, *keys):
+    """'FILE:LINE:COLUMN' of the deepest of the mapping ``keys`` (from the
+    root down) that the YAML file ``filename`` has (its start if it has
+    none of them): where a value checked after reading is written."""
+    node = _compose(read_text(filename), str(filename))
+    mark = None if node is None else node.start_mark
+    for key in keys:
+        found = [(k, v) for k, v in (
+            node.value if isinstance(node, yaml.MappingNode) else ())
+            if k.value == key]
+        if not found:
+            break
+        mark, node = found[0][0].start_mark, found[0][1]
+    return _where(str(filename), mark)
+
+
 def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
                      what=None, source=None):
     """An instance of ``schema`` (a dataclass, or dict / dict[str, ...]:

@@ -12,6 +12,7 @@ these.
 
 import dataclasses
 import math
+import re
 import typing
 from pathlib import Path
 
@@ -19,7 +20,8 @@ import numpy as np
 
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import (
-    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, strict_yaml_load)
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, key_location,
+    strict_yaml_load)
 from ballbot_drake.model.ranges import check
 from ballbot_drake.planning import (
     circular_arc_waypoints, plan_freeform_move_3d, plan_static_move,
@@ -145,15 +147,24 @@ def load_scenarios(filename=None):
     """{name: Scenario} from a YAML mapping (default: the bundled file);
     every scenario validated.  Read with the strict reader
     (model.yaml_io); malformed YAML or bad values raise ValueError naming
-    the file (line and column where the YAML is at fault), the scenario
-    and the value."""
+    the file, the line and column (of the field at fault where the
+    message names one, else of the scenario), the scenario and the
+    value."""
     filename = BUNDLED if filename is None else Path(filename)
     loaded = strict_yaml_load(typing.Dict[str, Scenario], filename=filename,
                               what="cannot read scenarios")
     if not loaded:
         raise ValueError(f"{filename}: no scenarios in the file")
-    return {name: scenario.check(f"{filename}: {name}")
-            for name, scenario in loaded.items()}
+    scenarios = {}
+    for name, scenario in loaded.items():
+        try:
+            scenarios[name] = scenario.check(name)
+        except ValueError as e:  # at the field it names, where it can
+            named = [f.name for f in dataclasses.fields(Scenario)
+                     if re.search(rf"\b{f.name}\b", str(e))]
+            where = key_location(filename, name, *named[:1])
+            raise ValueError(f"{where}: {e}") from e
+    return scenarios
 
 
 def find_scenario(name_or_file):
