@@ -294,6 +294,7 @@ def test_config_from_yaml_builds_what_the_keywords_build(tmp_path):
     np.testing.assert_array_equal(runs[0].states["x"], runs[1].states["x"])
     assert runs[0].metrics["peak_torque_Nm"] <= 20.0
     bad = tmp_path / "bad.yaml"
-    bad.write_text("break_loop: plant\n")
-    with pytest.raises(ValueError, match="unknown break_loop 'plant'"):
+    bad.write_text("plant: planar\nbreak_loop: plant\n")
+    with pytest.raises(ValueError, match=rf"^{bad}:2:1: .*unknown "
+                       r"break_loop 'plant'"):
         ClosedLoopConfig.load_yaml(bad)

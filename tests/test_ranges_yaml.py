@@ -189,7 +189,7 @@ def test_results_rows_are_typed(tmp_path, line, message):
 def test_a_loop_file_names_itself_in_its_refusal(tmp_path):
     path = tmp_path / "loop.yaml"
     path.write_text("break_loop: plant\n")
-    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: "
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:1:1: "
                        r"unknown break_loop 'plant'"):
         ClosedLoopConfig.load_yaml(path)
 

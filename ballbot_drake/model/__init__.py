@@ -6,7 +6,8 @@ from ballbot_drake.model.parameters import (
     PARAMETER_NAMES, PLANES, inertia_coefficients)
 from ballbot_drake.model.ranges import RANGES, Range
 from ballbot_drake.model.yaml_io import (
-    YamlInputError, key_location, read_json_lines, read_text,
+    YamlInputError, error_location, key_location, read_json_lines,
+    read_text,
     strict_yaml_load)
 from ballbot_drake.model.interface import (
     BallbotState, DiagramPlantInterface, PlantInterface)
@@ -29,7 +30,8 @@ __all__ = [
     "CoefficientView", "coefficients_vector", "build_ballbot_3d",
     "BallbotPlantStickSlip", "PlantInterface", "DiagramPlantInterface",
     "RANGES", "Range", "YamlInputError", "read_json_lines", "read_text",
-    "strict_yaml_load", "key_location", "body_tilt", "BallbotMultibody",
+    "strict_yaml_load", "key_location", "error_location", "body_tilt",
+    "BallbotMultibody",
     "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
     "planar_floor_force", "planar_friction_demand", "traction_metrics",
 ]

@@ -295,6 +295,16 @@ def key_location(filename, *keys):
     return _where(str(filename), mark)
 
 
+def error_location(filename, error, schema, *keys):
+    """key_location of the field of the dataclass ``schema`` that the
+    message of ``error`` names first, under the mapping ``keys``: where
+    a value the schema's own checks refused after reading is written."""
+    named = sorted((match.start(), f.name) for f in dataclasses.fields(
+        schema) for match in [re.search(rf"\b{f.name}\b", str(error))]
+        if match)
+    return key_location(filename, *keys, *[name for _, name in named[:1]])
+
+
 def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,
                      what=None, source=None):
     """An instance of ``schema`` (a dataclass, or dict / dict[str, ...]:

@@ -7,7 +7,7 @@ import typing
 from ballbot_drake.model import (
     PLANES, MultibodyParameters, dynamics, strict_yaml_load)
 from ballbot_drake.model.ranges import check
-from ballbot_drake.model.yaml_io import renamed_key
+from ballbot_drake.model.yaml_io import error_location, renamed_key
 
 #: The controllers build_closed_loop wires ("custom": make_controller's).
 CONTROLLERS = ("pid", "lqr", "dp", "none", "custom")
@@ -123,13 +123,17 @@ class ClosedLoopConfig:
     def load_yaml(cls, filename, child_name=None):
         """A ClosedLoopConfig from a YAML file (a mapping of its fields,
         or the mapping under child_name) read with the strict reader
-        (model.yaml_io), validated (a ValueError naming the file)."""
+        (model.yaml_io), validated (a ValueError naming the file, and
+        the line and column of the field at fault where the message names
+        one)."""
         config = strict_yaml_load(cls, filename=filename,
                                   child_name=child_name)
         try:
             return config.validate()
         except ValueError as e:
-            raise ValueError(f"{filename}: {e}") from e
+            where = error_location(filename, e, cls,
+                                   *([child_name] if child_name else []))
+            raise ValueError(f"{where}: {e}") from e
 
     def replace(self, **overrides):
         """A copy with fields replaced; TypeError naming an unknown one."""

@@ -12,7 +12,6 @@ these.
 
 import dataclasses
 import math
-import re
 import typing
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.model import (
-    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, key_location,
+    PAPER_MAX_LEAN, PARAMETER_NAMES, BallbotParameters, error_location,
     strict_yaml_load)
 from ballbot_drake.model.ranges import check
 from ballbot_drake.planning import (
@@ -160,9 +159,7 @@ def load_scenarios(filename=None):
         try:
             scenarios[name] = scenario.check(name)
         except ValueError as e:  # at the field it names, where it can
-            named = [f.name for f in dataclasses.fields(Scenario)
-                     if re.search(rf"\b{f.name}\b", str(e))]
-            where = key_location(filename, name, *named[:1])
+            where = error_location(filename, e, Scenario, name)
             raise ValueError(f"{where}: {e}") from e
     return scenarios
 
