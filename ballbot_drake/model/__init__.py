@@ -7,8 +7,7 @@ from ballbot_drake.model.parameters import (
 from ballbot_drake.model.ranges import RANGES, Range
 from ballbot_drake.model.yaml_io import (
     YamlInputError, error_location, key_location, read_json_lines,
-    read_text,
-    strict_yaml_load)
+    read_text, strict_yaml_load)
 from ballbot_drake.model.interface import (
     BallbotState, DiagramPlantInterface, PlantInterface)
 from ballbot_drake.model.multibody import (
