@@ -184,6 +184,23 @@ def test_both_planes_return_after_a_large_lean(one_one_plan_3d):
     assert _reached(metrics)
 
 
+def test_the_3d_robot_keeps_station_after_a_large_lean():
+    """The multibody plant (its digital cascade) holding its place from
+    8 deg: the ball runs out, the tracking PID's output held at the
+    compensation limit; back within the goal tolerance, at rest, 7 s on
+    (without the back-calculation the loop swings past the start and
+    out again: docs/control.md)."""
+    plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (0.0, 0.0))
+    metrics, _, _ = run_plan(
+        plan, (0.0, 0.0), settle=6.5,
+        config=ClosedLoopConfig(plant="multibody"),
+        initial_states={"x": [0.0, np.radians(8.0), 0.0, 0.0]})
+    assert metrics["peak_compensation_deg"] == pytest.approx(
+        np.degrees(G.compensation_limit), rel=1e-9)
+    assert metrics["peak_torque_Nm"] <= LIMIT + 1e-9
+    assert _reached(metrics)
+
+
 def _reached(metrics):
     return (not metrics["fell"] and metrics["final_error_m"] < GOAL_TOLERANCE
             and np.hypot(*metrics["final_velocity_m_per_s"]) < SPEED_TOLERANCE)
