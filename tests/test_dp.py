@@ -8,6 +8,7 @@ import pytest
 from pydrake.math import BarycentricMesh
 
 from ballbot_drake import BallbotParameters
+from ballbot_drake.cli_run import GOAL_TOLERANCE
 from ballbot_drake.control.dp import (
     DpController, DpMesh, DpPolicy, push_state, recoverable_at,
     solve_recoverable)
@@ -39,20 +40,34 @@ def test_tiny_value_iteration(tiny, tmp_path):
     np.testing.assert_array_equal(loaded.J, tiny.J)
 
 
-def test_the_controller_is_the_policy_at_the_mesh_points(tiny):
-    """tau = pi(x - x_p): at a mesh point offset by the plan, the
-    policy's value there."""
+def test_the_controller_is_the_policy_about_the_tracking_lean(tiny):
+    """tau = pi([0, phi - phi_d, 0, phidot - phidot_d]): on the plan's
+    ball (no tracking error, phi_d = phi_p) the policy's value at a mesh
+    point offset by the plan; with a ball error, about phi_d = phi_p +
+    phi_c, phi_c the tracking law's (by hand)."""
     controller = DpController(tiny, torque_limit=25.0)
     context = controller.CreateDefaultContext()
-    points = BarycentricMesh(TINY.state_grid()).get_all_mesh_points()
+    mesh = BarycentricMesh(TINY.state_grid())
+    points = mesh.get_all_mesh_points()
     plan = np.array([0.4, 0.01, 0.2, 0.0])
-    for k in (0, 40, 74):
-        controller.GetInputPort("plan_state").FixValue(context, plan)
+    controller.GetInputPort("plan_state").FixValue(context, plan)
+    at_rest = np.flatnonzero(points[2] == 0.0)
+    for k in at_rest[[0, 7, -1]]:
         controller.GetInputPort("state").FixValue(context,
                                                   plan + points[:, k])
         np.testing.assert_allclose(
             controller.GetOutputPort("torque").Eval(context),
             [tiny.torque[k]], rtol=1e-9, atol=1e-9)
+    g = controller.gains
+    x = np.array([0.3, 0.2, 0.5, -0.3])  # 0.1 rad behind, 0.3 rad/s ahead
+    controller.GetInputPort("state").FixValue(context, x)
+    phi_c = np.clip(g.track_kp * 0.1 + g.track_kd * -0.3,
+                    -g.compensation_limit, g.compensation_limit)
+    expected = mesh.Eval(tiny.torque[None, :],
+                         [0.0, x[1] - plan[1] - phi_c, 0.0, x[3] - plan[3]])
+    np.testing.assert_allclose(
+        controller.GetOutputPort("torque").Eval(context), expected,
+        rtol=1e-9, atol=1e-9)
     with pytest.raises(ValueError, match="drive limit of 25 N m; got "
                                          "torque_limit = 50"):
         DpController(tiny, torque_limit=50.0)
@@ -75,14 +90,20 @@ def test_missing_policy_file_is_refused(tmp_path):
         DpPolicy.load(tmp_path / "none.npz")
 
 
-def test_the_bundled_policy_balances_from_a_lean():
-    """--controller dp: the bundled policy keeps the robot up from 8 deg
-    (it does not hold the position: docs/control.md)."""
+def test_the_bundled_policy_comes_home_from_a_lean():
+    """--controller dp holding its place from 8 deg: the ball runs out
+    and the tracking law brings it back; within the goal tolerance of
+    the start from 12 s on (the policy's torque steps leave a small
+    rocking about it: docs/control.md)."""
     loop = build_loop(None, controller="dp")
-    metrics = simulate(loop, t_final=3.0, initial_states={
-        "x": [0.0, np.radians(8.0), 0.0, 0.0]}).metrics
-    assert not metrics["fell"] and metrics["peak_torque_Nm"] <= 25.0 + 1e-9
-    assert abs(metrics["final_lean_deg"][0]) < 4.0
+    result = simulate(loop, t_final=15.0, initial_states={
+        "x": [0.0, np.radians(8.0), 0.0, 0.0]})
+    assert not result.metrics["fell"]
+    assert result.metrics["peak_torque_Nm"] <= 25.0 + 1e-9
+    x, _ = result.floor_position("x")
+    late = result.times["x"] >= 12.0
+    assert np.max(np.abs(x)) > 0.3  # the lean did send it away
+    assert np.max(np.abs(x[late])) < GOAL_TOLERANCE
 
 
 def test_a_tiny_policy_search_improves_its_objective():

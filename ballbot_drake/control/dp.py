@@ -32,9 +32,12 @@ from pydrake.systems.controllers import (
     DynamicProgrammingOptions, FittedValueIteration)
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    BarycentricMeshSystem, MatrixGain, Multiplexer)
+    BarycentricMeshSystem, MatrixGain, Multiplexer, PassThrough)
 
 from ballbot_drake.control.base import ControllerDiagram
+from ballbot_drake.control.gains import as_gains
+from ballbot_drake.control.pid import (
+    SELECT_PHI, SELECT_THETA, TrackingController)
 from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
 
 #: The bundled policy (python diagrams/recoverable_region.py writes it).
@@ -203,12 +206,20 @@ def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
 
 
 class DpController(ControllerDiagram):
-    """The DP policy as a controller, a Diagram named "dp_controller":
-    tau = pi(x - x_p), pi the policy's barycentric interpolation
-    (Drake's BarycentricMeshSystem; the ball-angle error is projected to
-    the mesh's theta = 0, see the module docstring: the policy recovers
-    the balance and stops the ball relative to the plan, it does not
-    steer the ball back to the plan's position).
+    """The DP policy as the balancing loop of the PID cascade's tracking
+    law, a Diagram named "dp_controller": the tracking law (pid.py's
+    TrackingController: phi_d = phi_p + phi_c, phi_c = sat(Kp_t e + Ki_t
+    int e dt + Kd_t edot), e = theta_p - theta) shifts the lean that the
+    policy balances about, and
+
+        tau = pi([0, phi - phi_d, 0, phidot - phidot_d])
+
+    with pi the policy's barycentric interpolation (Drake's
+    BarycentricMeshSystem) on its slice at rest, theta = thetadot = 0:
+    as the cascade's balancing PID, the policy rights the body about
+    phi_d, and the ball's position and rate are fed back once, by the
+    tracking law (the policy's own thetadot feedback would act on the
+    ball's rate a second time).
 
     .. pydrake_system::
 
@@ -222,9 +233,10 @@ class DpController(ControllerDiagram):
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
     state: the plant's x; torque: [tau] (N m), within the policy's
     torque_limit (a ValueError for another torque_limit than the
-    policy's; None: not checked)."""
+    policy's; None: not checked); gains: the tracking law's (None: the
+    defaults).  The one state is the tracking law's integral."""
 
-    def __init__(self, policy=None, torque_limit=None):
+    def __init__(self, policy=None, torque_limit=None, gains=None):
         super().__init__()
         policy = policy or DpPolicy.load()
         if torque_limit is not None and torque_limit != policy.torque_limit:
@@ -234,16 +246,33 @@ class DpController(ControllerDiagram):
                 f"{torque_limit:g} (python diagrams/recoverable_region.py "
                 f"--torque-limit N computes another)")
         self.policy = policy
+        gains = as_gains(gains)
         builder = DiagramBuilder()
-        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 4]))
+        plan = builder.AddNamedSystem("plan_state", PassThrough(4))
+        state = builder.AddNamedSystem("state", PassThrough(4))
+        track = builder.AddNamedSystem("tracking_controller",
+                                       TrackingController(gains))
+        for name, select in (("theta_plan", SELECT_THETA),
+                             ("phi_plan", SELECT_PHI)):
+            rows = builder.AddNamedSystem(f"dp_{name}", MatrixGain(select))
+            builder.Connect(plan.get_output_port(), rows.get_input_port())
+            builder.Connect(rows.get_output_port(),
+                            track.GetInputPort(name))
+        builder.Connect(state.get_output_port(),
+                        track.get_state_input_port())
+        # [phi, phidot] - [phi_d, phidot_d] into the mesh's phi, phidot.
+        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 2]))
+        builder.Connect(state.get_output_port(), inputs.get_input_port(0))
+        builder.Connect(track.get_phi_desired_output_port(),
+                        inputs.get_input_port(1))
         error = builder.AddNamedSystem("dp_error", MatrixGain(
-            np.hstack([-np.eye(4), np.eye(4)])))
+            np.hstack([SELECT_PHI.T @ SELECT_PHI, -SELECT_PHI.T])))
         law = builder.AddNamedSystem("dp_policy", BarycentricMeshSystem(
             BarycentricMesh(policy.mesh.state_grid()),
             policy.torque[None, :]))
         builder.Connect(inputs.get_output_port(), error.get_input_port())
         builder.Connect(error.get_output_port(), law.get_input_port())
-        builder.ExportInput(inputs.get_input_port(0), "plan_state")
-        builder.ExportInput(inputs.get_input_port(1), "state")
+        builder.ExportInput(plan.get_input_port(), "plan_state")
+        builder.ExportInput(state.get_input_port(), "state")
         builder.ExportOutput(law.get_output_port(), "torque")
-        self.finish(builder, "dp_controller", None)
+        self.finish(builder, "dp_controller", gains)

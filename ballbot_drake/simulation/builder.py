@@ -221,7 +221,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
         policy = DpPolicy.load()
 
         def make_controller(plane):
-            return DpController(policy, config.torque_limit)
+            return DpController(policy, config.torque_limit, gains)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller)
