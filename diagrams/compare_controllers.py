@@ -143,6 +143,9 @@ def table(results):
 def build_parser():
     parser = make_parser(__doc__)
     add_out_option(parser, __file__)
+    parser.add_argument("--rows", nargs="+", choices=list(rows()),
+                        metavar="ROW", help=f"measure only these rows "
+                        f"(default: all, and the DP bound): {list(rows())}")
     return parser
 
 
@@ -151,8 +154,10 @@ def main(argv=None):
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN)
     results = {name: measure(controller, gains, plan)
-               for name, (controller, gains) in rows().items()}
-    results["DP bound"] = bound()
+               for name, (controller, gains) in rows().items()
+               if args.rows is None or name in args.rows}
+    if args.rows is None:
+        results["DP bound"] = bound()
     path = out_dir(args.out) / "table.json"
     path.write_text(json.dumps(results, indent=1))
     wrote(path)
