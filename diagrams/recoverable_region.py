@@ -13,12 +13,17 @@ import json
 
 import numpy as np
 
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import PassThrough
+
 from ballbot_drake.analysis import roa_grid
 from ballbot_drake.control import ControllerGains
 from ballbot_drake.control.dp import (
     BUNDLED_POLICY, DpMesh, DpPolicy, push_state, recoverable_at,
     solve_recoverable)
-from ballbot_drake.simulation import ClosedLoopConfig
+from ballbot_drake.simulation import (
+    ClosedLoopConfig, build_closed_loop, simulate)
 from ballbot_drake.views import pyplot, save_figure
 
 from _common import add_out_option, make_parser, number, out_dir, wrote
@@ -79,6 +84,38 @@ def figure(policy, grid=13, t_final=20.0):
     return fig
 
 
+def policy_controller(policy):
+    """The value iteration's own policy as a controller (build_closed_loop's
+    make_controller contract): tau = pi(x), the plan_state unused (rest
+    upright is the goal)."""
+    builder = DiagramBuilder()
+    plan = builder.AddNamedSystem("plan_state", PassThrough(4))
+    law = builder.AddNamedSystem("dp_policy", policy.system())
+    builder.ExportInput(plan.get_input_port(), "plan_state")
+    builder.ExportInput(law.get_input_port(), "state")
+    builder.ExportOutput(law.get_output_port(), "torque")
+    return builder.Build()
+
+
+def friction_demand(policy, leans, t_final=10.0):
+    """{lean deg: the 3D robot's (plant "multibody", simulate's floor
+    friction) run of the policy from that lean at rest for t_final s:
+    fell, peak friction demand, slipped}, RK3 at 1 ms steps."""
+    out = {}
+    for lean in leans:
+        loop = build_closed_loop(None, plant="multibody",
+                                 controller=lambda plane: policy_controller(
+                                     policy))
+        m = simulate(loop, t_final=t_final, initial_states={
+            "x": [0.0, np.radians(lean), 0.0, 0.0]},
+            simulator_config=SimulatorConfig(
+                integration_scheme="runge_kutta3", accuracy=1e-3,
+                max_step_size=1e-3)).metrics
+        out[lean] = {k: m[k] for k in ("fell", "peak_friction_demand",
+                                       "slipped")}
+    return out
+
+
 def build_parser():
     parser = make_parser(__doc__)
     parser.add_argument("--torque-limit", type=number(above=0.0),
@@ -90,6 +127,11 @@ def build_parser():
                         "(.npz; default: the bundled one)")
     parser.add_argument("--load", action="store_true",
                         help="read --policy instead of computing it")
+    parser.add_argument("--friction-leans", nargs="+",
+                        type=number(minimum=0.0, maximum=90.0),
+                        metavar="DEG", help="also run the policy on the 3D "
+                        "robot (mu = 0.5) from these leans at rest and "
+                        "print its peak friction demand (default: none)")
     add_out_option(parser, __file__)
     return parser
 
@@ -107,6 +149,9 @@ def main(argv=None):
                "torque_levels": int(policy.mesh.torques),
                "time_step_s": policy.mesh.time_step,
                "solve_s": policy.solve_s, **extent(policy)}
+    if args.friction_leans:
+        summary["friction_demand_3d"] = friction_demand(
+            policy, args.friction_leans)
     wrote(save_figure(figure(policy), out_dir(args.out) / "region.png"))
     print(json.dumps(summary, indent=1))
 

@@ -110,6 +110,14 @@ class DpPolicy:
         order="F") indexes [i_phi, i_thetadot, i_phidot]."""
         return tuple(len(axis) for axis in self.mesh.axes())
 
+    def system(self):
+        """The policy pi(x) as Drake's BarycentricMeshSystem: input the
+        plant state [theta, phi, thetadot, phidot] (theta projected to
+        the mesh's 0), output [tau] (N m), the mesh's torques
+        interpolated."""
+        return BarycentricMeshSystem(BarycentricMesh(self.mesh.state_grid()),
+                                     self.torque[None, :])
+
     def save(self, filename):
         """Writes the policy as a numpy .npz (every field)."""
         fields = {f"mesh_{k}": np.asarray(v) for k, v in
@@ -267,9 +275,7 @@ class DpController(ControllerDiagram):
                         inputs.get_input_port(1))
         error = builder.AddNamedSystem("dp_error", MatrixGain(
             np.hstack([SELECT_PHI.T @ SELECT_PHI, -SELECT_PHI.T])))
-        law = builder.AddNamedSystem("dp_policy", BarycentricMeshSystem(
-            BarycentricMesh(policy.mesh.state_grid()),
-            policy.torque[None, :]))
+        law = builder.AddNamedSystem("dp_policy", policy.system())
         builder.Connect(inputs.get_output_port(), error.get_input_port())
         builder.Connect(error.get_output_port(), law.get_input_port())
         builder.ExportInput(plan.get_input_port(), "plan_state")
