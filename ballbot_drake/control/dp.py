@@ -32,7 +32,7 @@ from pydrake.systems.controllers import (
     DynamicProgrammingOptions, FittedValueIteration)
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
-    BarycentricMeshSystem, MatrixGain, Multiplexer, PassThrough)
+    BarycentricMeshSystem, MatrixGain, Multiplexer)
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import as_gains
@@ -256,21 +256,21 @@ class DpController(ControllerDiagram):
         self.policy = policy
         gains = as_gains(gains)
         builder = DiagramBuilder()
-        plan = builder.AddNamedSystem("plan_state", PassThrough(4))
-        state = builder.AddNamedSystem("state", PassThrough(4))
         track = builder.AddNamedSystem("tracking_controller",
                                        TrackingController(gains))
+        builder.ExportInput(track.get_state_input_port(), "state")
         for name, select in (("theta_plan", SELECT_THETA),
                              ("phi_plan", SELECT_PHI)):
             rows = builder.AddNamedSystem(f"dp_{name}", MatrixGain(select))
-            builder.Connect(plan.get_output_port(), rows.get_input_port())
             builder.Connect(rows.get_output_port(),
                             track.GetInputPort(name))
-        builder.Connect(state.get_output_port(),
-                        track.get_state_input_port())
+            if name == "theta_plan":
+                builder.ExportInput(rows.get_input_port(), "plan_state")
+            else:
+                builder.ConnectInput("plan_state", rows.get_input_port())
         # [phi, phidot] - [phi_d, phidot_d] into the mesh's phi, phidot.
         inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 2]))
-        builder.Connect(state.get_output_port(), inputs.get_input_port(0))
+        builder.ConnectInput("state", inputs.get_input_port(0))
         builder.Connect(track.get_phi_desired_output_port(),
                         inputs.get_input_port(1))
         error = builder.AddNamedSystem("dp_error", MatrixGain(
@@ -278,7 +278,5 @@ class DpController(ControllerDiagram):
         law = builder.AddNamedSystem("dp_policy", policy.system())
         builder.Connect(inputs.get_output_port(), error.get_input_port())
         builder.Connect(error.get_output_port(), law.get_input_port())
-        builder.ExportInput(plan.get_input_port(), "plan_state")
-        builder.ExportInput(state.get_input_port(), "state")
         builder.ExportOutput(law.get_output_port(), "torque")
         self.finish(builder, "dp_controller", gains)
