@@ -16,12 +16,13 @@ sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
 per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
 nodes, and the ball centre r (theta + phi) of phase j inside the faces of
 region j the path comes near (planning.flat.NEAR) at four points per
-segment (a phase's end knot in both its regions).  The program starts
-from the convex stage's plan (planning.flat: the same knots on the
-upright linearization).  After solving, every bound and every face is
-checked on a dense grid; a bound exceeded there is tightened (a face
-crossed joins the program) and the problem solved again from the plan,
-all within one time and iteration budget.
+segment (a phase's end knot in both its regions); of the lean, rate and
+torque rows only those above SLACK of their bounds at the start join a
+solve.  The program starts from the convex stage's plan (planning.flat:
+the same knots on the upright linearization).  After solving, every
+bound and every face is checked on a dense grid; a bound exceeded there
+is tightened (a face crossed joins the program) and the problem solved
+again from the plan, all within one time and iteration budget.
 
 The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
 the quadrature ball.ball_on_segments, the Jacobians
@@ -54,6 +55,10 @@ from ballbot_drake.planning.toolkit import (
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+
+#: A lean, rate or torque row joins a solve where its magnitude at the
+#: start exceeds this fraction of its bound.
+SLACK = 0.7
 
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000
@@ -122,10 +127,11 @@ def _constraint_function(p, layout, regions, faces, margins, start, goal,
 
 
 def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
-             limits, friction, tf_bounds, budget):
-    """The MathematicalProgram of one solve (region j's rows: its faces
-    faces[j]); returns (prog, z); its evaluations stop once ``budget`` is
-    spent."""
+             limits, friction, tf_bounds, budget, guess):
+    """The MathematicalProgram of one solve from ``guess`` (region j's
+    rows: its faces faces[j]; the lean, rate and torque rows: those above
+    SLACK of their bounds at ``guess``); returns (prog, z); its
+    evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
     F = _constraint_function(p, layout, regions, faces, margins, start,
                              goal, via, with_torque, friction)
@@ -147,11 +153,18 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
                (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
     if with_torque:
         blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
+    lower = np.concatenate([np.full(n, v) for n, v, _ in blocks])
+    upper = np.concatenate([np.full(n, v) for n, _, v in blocks])
+    # The lean, rate and torque rows only where the magnitude exceeds
+    # SLACK of its bound at the start (the others are checked on the dense
+    # grid after solving).
+    near = np.concatenate([np.full(n, np.inf) for n, _, _ in blocks[:2 + M]]
+                          + [np.full(n, (1 - SLACK**2) * v)
+                             for n, _, v in blocks[2 + M:]])
+    keep = np.flatnonzero(function.value_and_jacobian(guess)[0]
+                          >= upper - near)
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(slice(None)),
-                       np.concatenate([np.full(n, v) for n, v, _ in blocks]),
-                       np.concatenate([np.full(n, v) for n, _, v in blocks]),
-                       z)
+    prog.AddConstraint(function.view(keep), lower[keep], upper[keep], z)
     return prog, z
 
 
@@ -357,7 +370,8 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     margins = np.zeros(layout.M)
     for _ in range(5):
         prog, z = _program(p, layout, regions, faces, margins, bounds, start,
-                           goal, via, limits, friction, tf_bounds, budget)
+                           goal, via, limits, friction, tf_bounds, budget,
+                           guess)
         result, _, status = solve(prog, method, guess, 1e-10, OPTIMALITY,
                                   budget, ipopt_tolerance=1e-8,
                                   ipopt_after="failure")
