@@ -12,8 +12,9 @@ with docs/navigation.md's start and goal, the corridor arc, and generated
 maps -- a 50 m x 2 m room (a 1 m move), a 1000-vertex circle, and a 5 x 5
 grid of pillars (60 overlapping corridor pieces).  Each case's plan of
 this checkout then runs in closed loop (navigate's run).  Prints a
-Markdown table: planning time (s) then and now, now's CPU time (what
-an idle machine's wall time would be near) and the ratio, move time
+Markdown table: planning time (s) then and now, each with its CPU time
+(what an idle machine's wall time would be near), the ratio of the
+wall times, move time
 (s) then and now, the planned and the executed minimum wall clearance (m;
 for the arc the distance from the circle), the goal error (mm).  A
 planner that fails or takes longer than its budget is shown as
@@ -108,7 +109,8 @@ def plan_case(name, corridor_module, route_module, budget):
 
 
 def row(name, then, now):
-    (then_time, then_plan, _), (now_time, now_plan, now_cpu) = then, now
+    (then_time, then_plan, then_cpu), (now_time, now_plan, now_cpu) = \
+        then, now
     if name == "arc":
         metrics, _ = run_arc_corridor(now_plan)
         planned = metrics["planned_max_circle_deviation_m"]
@@ -120,8 +122,8 @@ def row(name, then, now):
         executed = metrics["min_wall_clearance_m"]
         error = metrics["goal_error_m"]
     ok = then_plan is not None
-    return (f"| {name} | {then_time:.2f} | " if ok else
-            f"| {name} | {then_time} | ") + (
+    return (f"| {name} | {then_time:.2f} | {then_cpu:.2f} | " if ok else
+            f"| {name} | {then_time} | - | ") + (
         f"{now_time:.2f} | {now_cpu:.2f} | {now_time / then_time:.3f} | "
         f"{then_plan.tf:.2f} " if ok else
         f"{now_time:.2f} | {now_cpu:.2f} | - | - ") + (
@@ -141,10 +143,11 @@ def main(argv=None):
                         help="each planner's planning budget per case, s "
                         "(default %(default)g)")
     args = parser.parse_args(argv)
-    print("| case | planning then (s) | planning now (s) | now, CPU (s) | "
-          "now / then | move then (s) | move now (s) | planned clearance "
-          "(m) | executed clearance (m) | goal error (mm) |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("| case | planning then (s) | then, CPU (s) | planning now (s) | "
+          "now, CPU (s) | now / then | move then (s) | move now (s) | "
+          "planned clearance (m) | executed clearance (m) | goal error "
+          "(mm) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as directory:
         old = baseline_planners(args.baseline, directory)
         for name in args.cases:
