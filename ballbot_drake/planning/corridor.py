@@ -16,8 +16,8 @@ sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
 per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
 nodes, and the ball centre r (theta + phi) of phase j inside the faces of
 region j the path comes near (planning.flat.NEAR) at four points per
-segment (a phase's end knot in both its regions); of the lean, rate and
-torque rows only those above SLACK of their bounds at the start join a
+segment (a phase's end knot in both its regions); of these inequality
+rows only those near their bounds at the start (SLACK, FACE_NEAR) join a
 solve.  The program starts from the convex stage's plan (planning.flat:
 the same knots on the upright linearization).  After solving, every
 bound and every face is checked on a dense grid; a bound exceeded there
@@ -57,8 +57,10 @@ DEG = np.pi / 180.0
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
 
 #: A lean, rate or torque row joins a solve where its magnitude at the
-#: start exceeds this fraction of its bound.
+#: start exceeds this fraction of its bound, a region row where the ball
+#: centre at the start is within FACE_NEAR (m) of its face.
 SLACK = 0.7
+FACE_NEAR = 0.1
 
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000
@@ -129,8 +131,8 @@ def _constraint_function(p, layout, regions, faces, margins, start, goal,
 def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
              limits, friction, tf_bounds, budget, guess):
     """The MathematicalProgram of one solve from ``guess`` (region j's
-    rows: its faces faces[j]; the lean, rate and torque rows: those above
-    SLACK of their bounds at ``guess``); returns (prog, z); its
+    rows: its faces faces[j]; of all inequality rows those near their
+    bounds at ``guess``, SLACK and FACE_NEAR); returns (prog, z); its
     evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
     F = _constraint_function(p, layout, regions, faces, margins, start,
@@ -155,10 +157,11 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
         blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
     lower = np.concatenate([np.full(n, v) for n, v, _ in blocks])
     upper = np.concatenate([np.full(n, v) for n, _, v in blocks])
-    # The lean, rate and torque rows only where the magnitude exceeds
-    # SLACK of its bound at the start (the others are checked on the dense
-    # grid after solving).
-    near = np.concatenate([np.full(n, np.inf) for n, _, _ in blocks[:2 + M]]
+    # The rows near their bounds at the start (SLACK, FACE_NEAR); the
+    # others are checked on the dense grid after solving.
+    near = np.concatenate([np.full(n, np.inf) for n, _, _ in blocks[:2]]
+                          + [np.full(n, FACE_NEAR) for n, _, _ in blocks[
+                              2:2 + M]]
                           + [np.full(n, (1 - SLACK**2) * v)
                              for n, _, v in blocks[2 + M:]])
     keep = np.flatnonzero(function.value_and_jacobian(guess)[0]
