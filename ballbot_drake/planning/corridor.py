@@ -146,26 +146,20 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
-    blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
-    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
-                -np.inf, 0.0) for j in range(M)]
+    # (rows, lower, upper, how far below upper a row at ``guess`` joins):
     # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
-    lean, rate, torque = bounds
-    blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
-               (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
-    if with_torque:
-        blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
-    lower = np.concatenate([np.full(n, v) for n, v, _ in blocks])
-    upper = np.concatenate([np.full(n, v) for n, _, v in blocks])
-    # The rows near their bounds at the start (SLACK, FACE_NEAR); the
-    # others are checked on the dense grid after solving.
-    near = np.concatenate([np.full(n, np.inf) for n, _, _ in blocks[:2]]
-                          + [np.full(n, FACE_NEAR) for n, _, _ in blocks[
-                              2:2 + M]]
-                          + [np.full(n, (1 - SLACK**2) * v)
-                             for n, _, v in blocks[2 + M:]])
+    blocks = [(8, 0.0, 0.0, np.inf), (2 * len(via), 0.0, 0.0, np.inf)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
+                -np.inf, 0.0, FACE_NEAR) for j in range(M)]
+    squares = [(bounds[0] / DEG)**2, (bounds[1] / DEG)**2]
+    squares += [bounds[2]**2] * 2 if with_torque else []
+    blocks += [(K * SAMPLES.size, -np.inf, v, (1 - SLACK**2) * v)
+               for v in squares]
+    lower, upper, reach = (np.concatenate([np.full(block[0], block[i])
+                                           for block in blocks])
+                           for i in (1, 2, 3))
     keep = np.flatnonzero(function.value_and_jacobian(guess)[0]
-                          >= upper - near)
+                          >= upper - reach)
     # One constraint for all rows: one evaluation per iterate.
     prog.AddConstraint(function.view(keep), lower[keep], upper[keep], z)
     return prog, z
