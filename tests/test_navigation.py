@@ -201,6 +201,23 @@ def test_bad_limits_are_refused():
                            limits=CorridorLimits(max_torque=-1.0))
 
 
+def test_a_torque_bound_holds_on_the_dense_grid():
+    """A torque bound below the unbounded plan's peak holds at every time
+    of the dense grid (its rows join the polish only where the start comes
+    near the bound) and lengthens the move."""
+    route = plan_route(make_map(HALLWAY, 0.25), (0.0, 0.0), (1.0, 0.0))
+    free = plan_corridor_move(None, route.regions, route.waypoints)
+    bound = 0.8 * free.peaks["torque_Nm"]
+    plan = plan_corridor_move(None, route.regions, route.waypoints,
+                              limits=CorridorLimits(max_torque=bound))
+    t = plan.dense_times()
+    assert max(np.abs(plan.torque(q, t)).max() for q in PLANES) \
+        <= bound * (1 + 1e-6)
+    assert plan.tf > free.tf
+    assert_allclose(plan.floor_path([plan.tf])[:, 0], route.waypoints[-1],
+                    atol=1e-6)
+
+
 def test_a_tiny_time_budget_stops_the_corridor_plan_naming_it():
     """The corridor plan's solves share one wall-time budget; spent, the
     plan stops with a PlanningError naming it."""
