@@ -16,12 +16,13 @@ sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
 per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
 nodes, and the ball centre r (theta + phi) of phase j inside the faces of
 region j the path comes near (planning.flat.NEAR) at four points per
-segment (a phase's end knot in both its regions).  The program starts
-from the convex stage's plan (planning.flat: the same knots on the
-upright linearization).  After solving, every bound and every face is
-checked on a dense grid; a bound exceeded there is tightened (a face
-crossed joins the program) and the problem solved again from the plan,
-all within one time and iteration budget.
+segment (a phase's end knot in both its regions); of these inequality
+rows only those near their bounds at the start (SLACK, FACE_NEAR) join a
+solve.  The program starts from the convex stage's plan (planning.flat:
+the same knots on the upright linearization).  After solving, every
+bound and every face is checked on a dense grid; a bound exceeded there
+is tightened (a face crossed joins the program) and the problem solved
+again from the plan, all within one time and iteration budget.
 
 The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
 the quadrature ball.ball_on_segments, the Jacobians
@@ -54,6 +55,12 @@ from ballbot_drake.planning.toolkit import (
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+
+#: A lean, rate or torque row joins a solve where its magnitude at the
+#: start exceeds this fraction of its bound, a region row where the ball
+#: centre at the start is within FACE_NEAR (m) of its face.
+SLACK = 0.7
+FACE_NEAR = 0.1
 
 #: The default iteration limit of each solve (SNOPT major, IPOPT).
 MAX_ITERATIONS = 3000
@@ -122,10 +129,11 @@ def _constraint_function(p, layout, regions, faces, margins, start, goal,
 
 
 def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
-             limits, friction, tf_bounds, budget):
-    """The MathematicalProgram of one solve (region j's rows: its faces
-    faces[j]); returns (prog, z); its evaluations stop once ``budget`` is
-    spent."""
+             limits, friction, tf_bounds, budget, guess):
+    """The MathematicalProgram of one solve from ``guess`` (region j's
+    rows: its faces faces[j]; of all inequality rows those near their
+    bounds at ``guess``, SLACK and FACE_NEAR); returns (prog, z); its
+    evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
     F = _constraint_function(p, layout, regions, faces, margins, start,
                              goal, via, with_torque, friction)
@@ -138,20 +146,22 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
-    blocks = [(8, 0.0, 0.0), (2 * len(via), 0.0, 0.0)]
-    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
-                -np.inf, 0.0) for j in range(M)]
+    # (rows, lower, upper, how far below upper a row at ``guess`` joins):
     # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
-    lean, rate, torque = bounds
-    blocks += [(K * SAMPLES.size, -np.inf, (lean / DEG)**2),
-               (K * SAMPLES.size, -np.inf, (rate / DEG)**2)]
-    if with_torque:
-        blocks += [(K * SAMPLES.size, -np.inf, torque**2)] * 2
+    blocks = [(8, 0.0, 0.0, np.inf), (2 * len(via), 0.0, 0.0, np.inf)]
+    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
+                -np.inf, 0.0, FACE_NEAR) for j in range(M)]
+    squares = [(bounds[0] / DEG)**2, (bounds[1] / DEG)**2]
+    squares += [bounds[2]**2] * 2 if with_torque else []
+    blocks += [(K * SAMPLES.size, -np.inf, v, (1 - SLACK**2) * v)
+               for v in squares]
+    lower, upper, reach = (np.concatenate([np.full(block[0], block[i])
+                                           for block in blocks])
+                           for i in (1, 2, 3))
+    keep = np.flatnonzero(function.value_and_jacobian(guess)[0]
+                          >= upper - reach)
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(slice(None)),
-                       np.concatenate([np.full(n, v) for n, v, _ in blocks]),
-                       np.concatenate([np.full(n, v) for n, _, v in blocks]),
-                       z)
+    prog.AddConstraint(function.view(keep), lower[keep], upper[keep], z)
     return prog, z
 
 
@@ -357,7 +367,8 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     margins = np.zeros(layout.M)
     for _ in range(5):
         prog, z = _program(p, layout, regions, faces, margins, bounds, start,
-                           goal, via, limits, friction, tf_bounds, budget)
+                           goal, via, limits, friction, tf_bounds, budget,
+                           guess)
         result, _, status = solve(prog, method, guess, 1e-10, OPTIMALITY,
                                   budget, ipopt_tolerance=1e-8,
                                   ipopt_after="failure")
