@@ -3,7 +3,7 @@ process.
 
     python benchmarks/navigation.py --baseline f694aa9
 
-The baseline's planning/corridor.py and planning/route.py (f694aa9: the
+The baseline's planning/corridor.py, route.py and maps.py (f694aa9: the
 planner of 97c20a3 on the modules it now imports) are read with
 `git show` into temporary modules (on this checkout's other modules), so
 both planners run in the same interpreter, one after the other on each
@@ -39,14 +39,18 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def baseline_planners(revision, directory):
-    """(corridor, route) modules of ``revision``'s planner."""
+    """(corridor, route) modules of ``revision``'s planner (with its maps
+    module's geometry functions: the maps themselves are this
+    checkout's)."""
     modules = {}
-    for name in ("corridor", "route"):
+    for name in ("maps", "corridor", "route"):
         text = subprocess.run(
             ["git", "show", f"{revision}:ballbot_drake/planning/{name}.py"],
             cwd=ROOT, check=True, capture_output=True, text=True).stdout
-        text = text.replace("from ballbot_drake.planning.corridor import",
-                            "from baseline_corridor import")
+        for module in ("corridor", "maps"):
+            text = text.replace(
+                f"from ballbot_drake.planning.{module} import",
+                f"from baseline_{module} import")
         path = Path(directory) / f"baseline_{name}.py"
         path.write_text(text)
         spec = importlib.util.spec_from_file_location(f"baseline_{name}",
