@@ -501,10 +501,15 @@ def run_supervised(args):
     sys.stdout.flush()
     sys.stderr.flush()
     parent = os.getpid()
+    watched = {signal.SIGINT, signal.SIGTERM, signal.SIGCHLD}
+    # Blocked before the fork, so that no signal meets the parent
+    # between the fork and its wait; the child unblocks them at once.
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, watched)
     child = os.fork()
     if child == 0:
         code = 1
         try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             _end_with(parent)
             code = _command(args)
         except BaseException:  # an unexpected error: its traceback, 1
@@ -514,8 +519,6 @@ def run_supervised(args):
                 sys.stdout.flush()
                 sys.stderr.flush()
             os._exit(code)  # no finalizer of this copy of the parent
-    watched = {signal.SIGINT, signal.SIGTERM, signal.SIGCHLD}
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, watched)
     try:
         return _wait_for(child, watched, args)
     finally:

@@ -25,8 +25,13 @@ def sweep_command(args):
     its goal, else 1."""
     from ballbot_drake.analysis import parse_vary, sweep
     check_output_directory("--plots", args.plots)
+    vary = {}
     try:
-        vary = dict(parse_vary(text) for text in args.vary)
+        for text in args.vary:
+            name, values = parse_vary(text)
+            if name in vary:
+                raise ValueError(f"{name} is varied twice; give it once")
+            vary[name] = values
     except ValueError as e:
         raise CommandError(f"--vary: {e}") from e
     run = resolve_run(args)

@@ -113,3 +113,14 @@ def test_result_rows_carry_the_drawn_parameters_and_leans(tmp_path):
         np.testing.assert_allclose(row["initial_lean_deg"],
                                    np.degrees(leans), rtol=1e-12)
         assert row["noise_seed"] == seed
+
+
+def test_the_library_runs_the_loops_the_command_line_runs():
+    """MonteCarloSpec's default path is the command line's ("auto"): a
+    stick-slip study, which has no generated path, builds its loop."""
+    from ballbot_drake.analysis import Study
+    from ballbot_drake.simulation import Scenario
+    assert MonteCarloSpec().path == "auto"
+    runner = SampleRunner(MonteCarloSpec(), Study.of(Scenario(
+        plant="stick_slip")))
+    assert not runner.loop.generated

@@ -215,6 +215,18 @@ def test_bad_files_are_refused_by_name(tmp_path):
     (tmp_path / "text.npz").write_text("not a zip")
     with pytest.raises(ValueError, match="text.npz: not a saved run"):
         load_run(tmp_path / "text.npz")
+    # A saved run whose metadata names no state signal.
+    saved = _constructed().save(tmp_path / "run.npz")
+    with np.load(saved) as data:
+        arrays = dict(data)
+    metadata = json.loads(str(arrays["metadata"]))
+    metadata["signals"] = {plane: ["torque"] for plane in
+                           metadata["signals"]}
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    np.savez(tmp_path / "stateless.npz", **arrays)
+    with pytest.raises(ValueError, match="stateless.npz: not a saved run: "
+                       "missing 'state'"):
+        load_run(tmp_path / "stateless.npz")
     code, _ = _cli(*MOVE, "--save", str(tmp_path / "run.txt"))
     assert code == 2
 

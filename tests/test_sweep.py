@@ -2,6 +2,7 @@
 sample runners; unstable gains are rows that say so; the CLI's table,
 JSON rows and figure."""
 
+import dataclasses
 import json
 import re
 
@@ -103,3 +104,20 @@ def test_cli_sweep_refuses_an_unknown_name(capsys):
 def test_robot_parameters_of_the_multibody_plant_are_refused():
     with pytest.raises(ValueError, match="multibody plant is built"):
         sweep({"m_body": [50.0]}, scenario=Scenario(plant="multibody"))
+
+
+def test_a_controller_without_a_linear_check_is_not_called_unstable():
+    """The DP policy has no linearized closed loop to check: its rows run
+    (build_closed_loop checks only the pid and lqr loops too)."""
+    row, = sweep({"track_kp": [0.02]}, scenario=dataclasses.replace(
+        MOVE, controller="dp", settle_s=1.0),
+        simulator_config=FAST_SIMULATOR_CONFIG)
+    assert row["stable"] and row["error"] is None
+    assert row["goal_error_m"] is not None
+
+
+def test_a_name_varied_twice_is_refused(capsys):
+    code = main(["sweep", "--vary", "balance_kp=8000:8000:1", "--vary",
+                 "balance_kp=9000:9000:1", "--quiet"])
+    assert code == 2
+    assert "--vary: balance_kp is varied twice" in capsys.readouterr().err

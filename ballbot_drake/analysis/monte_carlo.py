@@ -6,7 +6,6 @@ default) builds its loop once and runs each sample on it
 (analysis/sample_runner.py)."""
 
 import dataclasses
-import importlib.metadata
 import json
 import math
 import numbers
@@ -20,6 +19,7 @@ from ballbot_drake.model import (
 from ballbot_drake.parallel import ClusterLostError, Failed, ordered_map
 from ballbot_drake.analysis.sample_runner import Study, prepare, run_sample
 from ballbot_drake.simulation import GOAL_TOLERANCE, Scenario
+from ballbot_drake.simulation.runs import package_version
 
 
 __all__ = ["ClusterLostError", "MonteCarloSpec", "montecarlo",
@@ -43,9 +43,11 @@ class MonteCarloSpec:
     success_radius_m: float = GOAL_TOLERANCE
     #: False: no sensor noise (model mismatch, initial leans, pushes).
     sensor_noise: bool = True
-    #: The loop's path (simulation.build_loop): "generated" or "separate"
-    #: (the reference), the sample's parameters in its context.
-    path: str = "generated"
+    #: The loop's path (simulation.build_loop): "auto" (generated where
+    #: the loop has that path, as the command line runs it), "generated"
+    #: or "separate" (the reference), the sample's parameters in its
+    #: context.
+    path: str = "auto"
 
 
 #: The BallbotParameters fields a sample draws (each result row's
@@ -190,10 +192,7 @@ def run_record(samples, seed, study, plant_parameters, spec):
     simulator_config, fall_limit_deg, allow_unstable), the nominal
     plant_parameters.<field> the samples are drawn around, each
     MonteCarloSpec field and the package version."""
-    try:
-        version = importlib.metadata.version("ballbot_drake")
-    except importlib.metadata.PackageNotFoundError:
-        version = "unknown"
+    version = package_version()
     parts = json.loads(study.text)
     parts["plant_parameters"] = dataclasses.asdict(plant_parameters)
     flat = {}

@@ -14,7 +14,10 @@ import numpy as np
 from ballbot_drake.analysis.monte_carlo import MonteCarloSpec
 from ballbot_drake.analysis.sample_runner import (
     Study, nominal_plan, run_metrics)
-from ballbot_drake.control import ControllerGains, check_closed_loop_stable
+from ballbot_drake.control import (
+    ControllerGains, UnstableGainsError, check_closed_loop_stable)
+from ballbot_drake.control.stability import (
+    CONTROLLERS as STABILITY_CHECKED)
 from ballbot_drake.model import PARAMETER_NAMES, BallbotParameters
 from ballbot_drake.parallel import Failed, ordered_map
 from ballbot_drake.simulation import (
@@ -72,11 +75,15 @@ def _point(values, gains, plant):
 
 
 def _unstable(gains, parameters, scenario):
-    """The refusal of gains that do not stabilize the loop, or None."""
+    """The refusal of gains that do not stabilize the loop, or None (also
+    for a controller without a linear check: control.stability's
+    CONTROLLERS are checked, as build_closed_loop checks them)."""
+    if scenario.controller not in STABILITY_CHECKED:
+        return None
     try:
         check_closed_loop_stable(gains, parameters, scenario.controller,
                                  tracking=scenario.tracking)
-    except ValueError as e:
+    except UnstableGainsError as e:
         return str(e)
     return None
 

@@ -39,6 +39,7 @@ from ballbot_drake.control.gains import as_gains
 from ballbot_drake.control.pid import (
     SELECT_PHI, SELECT_THETA, TrackingController)
 from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
+from ballbot_drake.model.files import write_file
 
 #: The bundled policy (python diagrams/recoverable_region.py writes it).
 BUNDLED_POLICY = Path(__file__).resolve().parent.parent / "data" / \
@@ -119,12 +120,13 @@ class DpPolicy:
                                      self.torque[None, :])
 
     def save(self, filename):
-        """Writes the policy as a numpy .npz (every field)."""
+        """Writes the policy as a numpy .npz (every field), through the
+        one writer (model.files.write_file); returns the path."""
         fields = {f"mesh_{k}": np.asarray(v) for k, v in
                   dataclasses.asdict(self.mesh).items()}
-        np.savez_compressed(filename, torque_limit=self.torque_limit,
-                            J=self.J, torque=self.torque,
-                            solve_s=self.solve_s, **fields)
+        return write_file(filename, lambda f: np.savez_compressed(
+            f, torque_limit=self.torque_limit, J=self.J,
+            torque=self.torque, solve_s=self.solve_s, **fields))
 
     @classmethod
     def load(cls, filename=BUNDLED_POLICY):

@@ -25,6 +25,8 @@ from pydrake.trajectories import PiecewisePolynomial
 from ballbot_drake.control import (
     ControllerGains, LqrController, PidCascade, check_closed_loop_stable)
 from ballbot_drake.control.dp import DpController, DpPolicy
+from ballbot_drake.control.stability import (
+    CONTROLLERS as STABILITY_CHECKED)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
     BallbotPlantStickSlip, coefficients_vector)
@@ -211,7 +213,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
     gains = ControllerGains() if gains is None else gains
     parameters = plant_parameters or BallbotParameters()
     design = controller_parameters or BallbotParameters()
-    if config.controller in ("pid", "lqr") and not allow_unstable:
+    if config.controller in STABILITY_CHECKED and not allow_unstable:
         check_closed_loop_stable(gains, design, config.controller,
                                  tracking=config.tracking)
     if config.controller == "lqr":

@@ -118,9 +118,18 @@ class SimulationResult:
 
 
 def versions():
-    """The package's and Drake's versions."""
-    return {name: importlib.metadata.version(name)
-            for name in ("ballbot_drake", "drake")}
+    """The package's and Drake's versions ("unknown" for one that is not
+    installed, e.g. the package run from a source tree)."""
+    return {name: package_version(name) for name in ("ballbot_drake",
+                                                      "drake")}
+
+
+def package_version(name="ballbot_drake"):
+    """The installed version of ``name``, or "unknown"."""
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
 
 
 def run_arrays(result):
@@ -210,19 +219,19 @@ def load_run(filename):
             arrays[f"{plane}_{row}_{unit}"]
             for row, unit in LOGGED_ROWS[signal]])) for signal in signals}
             for plane, signals in metadata["signals"].items()}
-        parameters = BallbotParameters(**metadata["parameters"])
+        return SimulationResult(
+            times={plane: t for plane in logs},
+            states={plane: signals["state"][1] for plane, signals in
+                    logs.items()},
+            torques={plane: signals["torque"][1][0] for plane, signals in
+                     logs.items()},
+            logs=logs, metrics=metadata["metrics"],
+            parameters=BallbotParameters(**metadata["parameters"]),
+            config=metadata["config"], goal_m=metadata["goal_m"],
+            plan_end_s=metadata["plan_end_s"])
     except (KeyError, TypeError, ValueError, zipfile.BadZipFile) as e:
         what = f"missing {e}" if isinstance(e, KeyError) else str(e)
         raise ValueError(f"{filename}: not a saved run: {what}") from e
-    return SimulationResult(
-        times={plane: t for plane in logs},
-        states={plane: signals["state"][1] for plane, signals in
-                logs.items()},
-        torques={plane: signals["torque"][1][0] for plane, signals in
-                 logs.items()},
-        logs=logs, metrics=metadata["metrics"], parameters=parameters,
-        config=metadata["config"], goal_m=metadata["goal_m"],
-        plan_end_s=metadata["plan_end_s"])
 
 
 def goal_distance(result):
