@@ -123,8 +123,8 @@ def run_navigate(args):
             "fell", "final_position_m", "solver")
     if args.save:
         result.metrics = {key: metrics[key] for key in keys}
-        result.config.update(map=args.map, start=list(args.start),
-                             goal=list(args.goal),
+        result.config.update(map=args.map, start_m=list(args.start),
+                             goal_m=list(args.goal),
                              max_lean_deg=args.max_lean_deg)
         result.save(args.save)
     if args.json:

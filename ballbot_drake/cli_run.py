@@ -53,8 +53,7 @@ FILE_KEYS = {"params": "params", "plant_params": "plant_params",
              "gains": "gains_file"}
 
 #: Above this gap between logged samples (s) the text summary says the
-#: peaks are of coarse samples.  The defaults step at most 0.1 s, and
-#: their peaks agree with a 0.01 s RK3 run to 4 digits.
+#: peaks are of coarse samples (the defaults step at most 0.1 s).
 COARSE_SAMPLES_S = 0.11
 
 

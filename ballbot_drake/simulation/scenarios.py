@@ -35,8 +35,7 @@ BUNDLED = Path(__file__).parent.parent / "data" / "scenarios.yaml"
 PROFILES = ("sech", "free")
 #: A run reaches its goal ending within GOAL_TOLERANCE (m) of it, slower
 #: than SPEED_TOLERANCE (m/s), without falling.  Under Coulomb friction
-#: the verified runs end in a stick-slip cycle whose ball speed reaches
-#: about 0.012 m/s (the arc, and the 1 m move with feedforward); 0.02 m/s
+#: a run ends in a small stick-slip cycle of the ball; SPEED_TOLERANCE
 #: accepts that cycle and nothing faster.
 GOAL_TOLERANCE = 0.02
 SPEED_TOLERANCE = 0.02
