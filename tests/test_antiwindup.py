@@ -234,3 +234,9 @@ def test_simulate_keeps_station_from_a_lean(capsys):
     assert code == 0 and metrics["reached_goal"]
     assert metrics["target_m"] == [0.0, 0.0]
     assert metrics["peak_lean_deg"] == pytest.approx(8.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("limit", [0, 0.0, -1.0, float("nan")])
+def test_a_position_limit_that_is_not_positive_is_refused(limit):
+    with pytest.raises(ValueError, match="position_limit must be > 0"):
+        LqrController(None, G, torque_limit=LIMIT, position_limit=limit)

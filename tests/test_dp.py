@@ -121,3 +121,10 @@ def test_a_tiny_policy_search_improves_its_objective():
     assert len(history) == 2 and value < start
     assert policy_search.objective(
         best, "pid", None, None, ((15.0, 0.0, 6.0),)) == value
+
+
+def test_the_policy_refuses_an_unlimited_drive():
+    from ballbot_drake import build_closed_loop
+    with pytest.raises(ValueError, match=r"controller 'dp': its policy is "
+                       r"computed for a drive limit of 25 N m"):
+        build_closed_loop(None, controller="dp", torque_limit_Nm=None)

@@ -98,6 +98,10 @@ class LqrController(ControllerDiagram):
     def __init__(self, parameters=None, gains=None, torque_limit=None,
                  position_limit=None):
         super().__init__()
+        if position_limit is not None and position_limit is not False \
+                and not position_limit > 0:
+            raise ValueError(f"position_limit must be > 0 (N m), None or "
+                             f"False, got {position_limit!r}")
         K, _ = lqr_gain(parameters, gains)
         self._K = K
         builder = DiagramBuilder()
@@ -106,13 +110,14 @@ class LqrController(ControllerDiagram):
         k = -K[0]
         if position_limit is None and torque_limit is not None:
             position_limit = abs(k[1]) * as_gains(gains).compensation_limit
+        plain = position_limit is None or position_limit is False
         (plan, state), torque = add_integral_law(
             builder, "lqr", input_sizes=(4, 4),
             error=np.hstack([-np.eye(4), np.eye(4)]), gain=k[:4],
             integral_gain=k[4], integrand=INTEGRAND, limit=torque_limit,
             saturation_name="torque_limit",
             time_constant=tracking_time(k[0], k[4], k[2]),
-            inner=None if position_limit in (None, False) else (
+            inner=None if plain else (
                 [True, False, True, False], position_limit))
         builder.ExportInput(plan, "plan_state")
         builder.ExportInput(state, "state")

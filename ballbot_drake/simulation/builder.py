@@ -221,6 +221,11 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
             return LqrController(design, gains, config.torque_limit_Nm)
     elif config.controller == "dp":
         policy = DpPolicy.load()
+        if config.torque_limit_Nm is None:
+            raise ValueError(
+                f"controller 'dp': its policy is computed for a drive "
+                f"limit of {policy.torque_limit:g} N m; an unlimited drive "
+                f"(torque_limit_Nm None) cannot run it")
 
         def make_controller(plane):
             return DpController(policy, config.torque_limit_Nm, gains)
