@@ -104,12 +104,13 @@ def add_run_file_flags(parser):
 
 def check_save(flag, filename):
     """CommandError unless ``filename`` is a writable .npz or .csv."""
-    from ballbot_drake.simulation.runs import FORMATS
+    from ballbot_drake.simulation.runs import run_format
     check_output_file(flag, filename)
-    if filename is not None and Path(filename).suffix.lower() not in \
-            FORMATS:
-        raise CommandError(f"{flag}: {filename} must end in one of "
-                           f"{', '.join(FORMATS)}")
+    if filename is not None:
+        try:
+            run_format(filename)
+        except ValueError as e:
+            raise CommandError(f"{flag}: {e}") from e
 
 
 @contextlib.contextmanager

@@ -254,12 +254,19 @@ def _mapping(node, hint, source, label):
     try:
         return hint(**values)
     except (ValueError, TypeError) as e:  # located at the key it names
-        named = [(match.start(), key_node.start_mark)
-                 for key_node, _ in node.value for match in [re.search(
-                     rf"\b{re.escape(key_node.value)}\b", str(e))] if match]
-        mark = min(named, key=lambda pair: pair[0])[1] if named else \
-            node.start_mark
+        key = _first_named(e, [k.value for k, _ in node.value])
+        mark = next((k.start_mark for k, _ in node.value if k.value == key),
+                    node.start_mark)
         raise YamlInputError(f"{_where(source, mark)}: {e}") from e
+
+
+def _first_named(error, names):
+    """The one of ``names`` that the message of ``error`` names first (a
+    whole word), or None."""
+    found = [(match.start(), name) for name in names
+             for match in [re.search(rf"\b{re.escape(name)}\b", str(error))]
+             if match]
+    return min(found)[1] if found else None
 
 
 def _document(filename, data, source):
@@ -299,10 +306,8 @@ def error_location(filename, error, schema, *keys):
     """key_location of the field of the dataclass ``schema`` that the
     message of ``error`` names first, under the mapping ``keys``: where
     a value the schema's own checks refused after reading is written."""
-    named = sorted((match.start(), f.name) for f in dataclasses.fields(
-        schema) for match in [re.search(rf"\b{f.name}\b", str(error))]
-        if match)
-    return key_location(filename, *keys, *[name for _, name in named[:1]])
+    name = _first_named(error, [f.name for f in dataclasses.fields(schema)])
+    return key_location(filename, *keys, *([name] if name else []))
 
 
 def strict_yaml_load(schema, *, filename=None, data=None, child_name=None,

@@ -163,7 +163,9 @@ def run_metadata(result):
             "versions": versions()}
 
 
-def _suffix(filename):
+def run_format(filename):
+    """The format (".npz" or ".csv", FORMATS) a run is saved in by its
+    name's suffix; ValueError naming the file otherwise."""
     suffix = Path(filename).suffix.lower()
     if suffix not in FORMATS:
         raise ValueError(f"{filename}: a run is saved as one of {FORMATS}, "
@@ -174,7 +176,7 @@ def _suffix(filename):
 def save_run(result, filename):
     """Writes a SimulationResult to ``filename`` (.npz or .csv, the module
     docstring), atomically; returns the path."""
-    suffix = _suffix(filename)
+    suffix = run_format(filename)
     arrays = run_arrays(result)
     metadata = json.dumps(run_metadata(result))
     if suffix == ".npz":
@@ -189,7 +191,7 @@ def save_run(result, filename):
 
 def _read(filename):
     """(metadata dict, {name: array}) of a saved run."""
-    if _suffix(filename) == ".npz":
+    if run_format(filename) == ".npz":
         with np.load(filename, allow_pickle=False) as data:
             if "metadata" not in data:
                 raise ValueError("no 'metadata' entry")
