@@ -55,7 +55,7 @@ def mux(builder, name, ports):
 def add_integral_law(builder, name, *, input_sizes, error, gain,
                      integral_gain, integrand, time_period=None,
                      limit=None, saturation_name=None, time_constant=None,
-                     inner=None):
+                     inner=None, shape=None):
     """Adds the law of the module docstring as systems "<name>_*" (the
     Saturation named saturation_name): input pieces of input_sizes
     stacked into s, e = error @ s, u = gain @ e + integral_gain z, the
@@ -81,22 +81,27 @@ def add_integral_law(builder, name, *, input_sizes, error, gain,
     integral = builder.AddNamedSystem(f"{name}_integral", Integrator(1) if (
         time_period is None) else DiscreteTimeIntegrator(1, time_period))
     builder.Connect(inputs.get_output_port(), errors.get_input_port())
+    e = errors.get_output_port()
+    if shape is not None:
+        shaped = builder.AddNamedSystem(f"{name}_shape", shape)
+        builder.Connect(e, shaped.get_input_port())
+        e = shaped.get_output_port()
     back = 1.0 / (integral_gain * time_constant) if (
         integral_gain and time_constant) else 0.0
-    rows, row = [errors.get_output_port()], list(np.ravel(integrand))
+    rows, row = [e], list(np.ravel(integrand))
     gain = np.asarray(gain, dtype=float)
     integral_term = integral.get_output_port()
     if inner is not None:
         mask, inner_limit = np.asarray(inner[0], dtype=bool), inner[1]
         part, integral_term = _saturated_sum(
-            builder, f"{name}_inner", errors, integral_term,
+            builder, f"{name}_inner", e, integral_term,
             np.where(mask, gain, 0.0), integral_gain, inner_limit,
             f"{name}_inner_limit")
         gain, integral_gain = np.where(mask, 0.0, gain), 1.0
         rows += part
         row += [-back, back]
     output, saturated = _saturated_sum(
-        builder, f"{name}_law", errors, integral_term, gain, integral_gain,
+        builder, f"{name}_law", e, integral_term, gain, integral_gain,
         limit, saturation_name)
     if limit is not None:
         rows += output
@@ -110,14 +115,14 @@ def add_integral_law(builder, name, *, input_sizes, error, gain,
             saturated)
 
 
-def _saturated_sum(builder, name, errors, term, gain, term_gain, limit,
+def _saturated_sum(builder, name, e, term, gain, term_gain, limit,
                    saturation_name):
     """u = gain @ e + term_gain term (MatrixGain "<name>") and v = sat(u)
     at +-limit (None: v = u); returns ([u, v] OutputPorts, v)."""
     law = builder.AddNamedSystem(name, MatrixGain(
         np.append(gain, term_gain)[None, :]))
-    builder.Connect(mux(builder, f"{name}_inputs", [
-        errors.get_output_port(), term]), law.get_input_port())
+    builder.Connect(mux(builder, f"{name}_inputs", [e, term]),
+                    law.get_input_port())
     u = law.get_output_port()
     if limit is None:
         return [u, u], u

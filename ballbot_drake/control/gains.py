@@ -23,7 +23,9 @@ class ControllerGains:
     Balancing PID on phi (Kp N m/rad, Ki N m/(rad s), Kd N m s/rad), in the
     sign convention tau = Kp (phi - phi_d) + ...; tracking PID on theta
     (Kp_t rad/rad, Ki_t rad/(rad s), Kd_t rad s/rad) with output saturation
-    compensation_limit_deg (deg; compensation_limit in rad); LQR weights
+    compensation_limit_deg (deg; compensation_limit in rad) and its
+    braking curve's braking_share (pid.TrackingController; 0: the paper's
+    linear law); LQR weights
     (diagonal Q on [theta, phi, thetadot, phidot, int(theta_p - theta)],
     scalar R).
 
@@ -45,6 +47,7 @@ class ControllerGains:
     track_ki: float = 0.00903725
     track_kd: float = 0.0194287
     compensation_limit_deg: float = 2.0
+    braking_share: float = 0.5
     lqr_q: tuple = (1000.0, 1000.0, 1.0, 10.0, 10.0)
     lqr_r: float = 1e-2
 
@@ -100,6 +103,7 @@ class _GainsYaml:
     track_ki: float = ControllerGains.track_ki
     track_kd: float = ControllerGains.track_kd
     compensation_limit_deg: float = ControllerGains.compensation_limit_deg
+    braking_share: float = ControllerGains.braking_share
     lqr_q: list[float] = dataclasses.field(
         default_factory=lambda: list(ControllerGains.lqr_q))
     lqr_r: float = ControllerGains.lqr_r

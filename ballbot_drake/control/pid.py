@@ -15,11 +15,15 @@ Tracking controller (Sec. VI-B, Fig. 5): a PID on the ball-angle error,
     phi_c = sat(Kp_t e + Ki_t int e dt + Kd_t edot),  e = theta_p - theta,
 saturated at +-compensation_limit and added to the planned body angle:
 phi_d = phi_p + phi_c (Eq. 15).  Here the signs are the paper's
-(kp = Kp_t, ...).
+(kp = Kp_t, ...).  With gains.braking_share > 0 (the default) its error
+passes through a BrakingCurve first: e to third order near 0 (the same
+linearization), so that far from the plan the loop brakes in time under
+the compensation limit, and integrated only near the plan.
 
-Each integral is back-calculated from its own saturation (the drive
-limit, the compensation limit) with T_t = sqrt(T_i T_d)
-(antiwindup.tracking_time): inside the limits the plain PIDs.
+The balancing PID's integral is back-calculated from the drive limit
+with T_t = sqrt(T_i T_d) (antiwindup.tracking_time); so is the tracking
+PID's from the compensation limit when it has no braking curve.  Inside
+the limits and near the plan: the plain PIDs.
 
 PidCascade wires the two (Fig. 5).  Each takes time_period: None (the
 default) keeps the integral continuous; h > 0 samples it, a digital
@@ -32,13 +36,17 @@ rad/s, torques N m.
 
 import numpy as np
 
-from pydrake.systems.framework import DiagramBuilder
+import pydrake.math as drake_math
+from pydrake.systems.framework import DiagramBuilder, LeafSystem_
 from pydrake.systems.primitives import Adder, MatrixGain, PassThrough
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ballbot_drake.control.antiwindup import (
     add_integral_law, tracking_time)
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import ControllerGains, as_gains
+from ballbot_drake.model import BallbotParameters
+from ballbot_drake.model.dynamics import ball_acceleration
 
 # Rows of the plant state x = [theta, phi, thetadot, phidot] each PID
 # feeds back as its [q, qdot].
@@ -46,19 +54,98 @@ SELECT_PHI = np.array([[0.0, 1, 0, 0], [0, 0, 0, 1]])
 SELECT_THETA = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0]])
 
 
+@TemplateSystem.define("BrakingCurve_")
+def BrakingCurve_(T):
+
+    class Impl(LeafSystem_[T]):
+        """The tracking PID's error shaping: [e, edot] -> [g(e), edot,
+        h(e)] with
+
+            g(e) = e / (1 + (e / (4 e_l))^2)^(1/4),
+            h(e) = e / (1 + (e / e_l)^2),         e_l = a / (2 k^2),
+
+        for the PD kp g(e) + kd edot, kp / kd = k ("slope", 1/s), and a
+        deceleration a > 0 ("acceleration", in e's units per s^2) that the
+        saturated loop holds.  g is e to third order near 0 (the PD's
+        linearization is unchanged) and sqrt(2 a |e|) / k far from it,
+        and k g(e) <= sqrt(2 a |e|) everywhere: the PD switches to braking
+        inside the curve edot^2 = 2 a |e| along which the deceleration a
+        comes to rest at e = 0 (the plain PD's line edot = -k e brakes too
+        late from any speed above 2 a / k).  h, the integrand, is e near 0
+        and vanishes far from it (conditional integration, smooth): the
+        integral acts on the errors near the plan only, so it does not
+        wind up while the robot is far from it.  Scalar-generic (float,
+        AutoDiffXd, Expression).
+
+        .. pydrake_system::
+
+            name: BrakingCurve
+            input_ports:
+            - error
+            output_ports:
+            - shaped_error
+        """
+
+        def _construct(self, slope, acceleration, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            if not (slope > 0 and acceleration > 0):
+                raise ValueError(
+                    f"the braking curve needs a slope > 0 and an "
+                    f"acceleration > 0, got slope {slope!r} and "
+                    f"acceleration {acceleration!r}")
+            self._slope, self._acceleration = slope, acceleration
+            self._near = acceleration / (2 * slope**2)
+            self.DeclareVectorInputPort("error", 2)
+            self.DeclareVectorOutputPort("shaped_error", 3, self._calc)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._slope, other._acceleration,
+                            converter=converter)
+
+        def _calc(self, context, output):
+            e, edot = self.get_input_port().Eval(context)
+            s = e / self._near
+            output.SetAtIndex(0, e / drake_math.sqrt(drake_math.sqrt(
+                1 + s * s / 16)))
+            output.SetAtIndex(1, edot)
+            output.SetAtIndex(2, e / (1 + s * s))
+
+    return Impl
+
+
+BrakingCurve = BrakingCurve_[None]
+
+
+def braking_acceleration(gains, parameters=None):
+    """The tracking loop's braking deceleration a (rad/s^2 of theta):
+    gains.braking_share of the ball acceleration that a lean at the
+    compensation limit holds on the robot ``parameters`` (Eq. 8 at rest;
+    None: Table I's)."""
+    g = as_gains(gains)
+    p = BallbotParameters() if parameters is None else parameters
+    return g.braking_share * abs(float(ball_acceleration(
+        p, g.compensation_limit, 0.0, 0.0)))
+
+
 def _add_pid(builder, name, time_period, select, kp, ki, kd, limit,
-             saturation_name):
+             saturation_name, shape=None):
     """One PID in Drake's sign convention, u = kp e + ki z + kd edot with
     e = q_d - q, edot = qdot_d - qdot, [q, qdot] = select x, its output
     saturated at +-limit with back-calculation (antiwindup.py; limit
-    None: none).  Returns the (desired [q_d, qdot_d], state x)
-    InputPorts and the OutputPort of the (saturated) output."""
+    None: none).  With ``shape`` (a BrakingCurve) u = kp g(e) + ki z +
+    kd edot, z' = h(e), not back-calculated.  Returns the (desired [q_d,
+    qdot_d], state x) InputPorts and the OutputPort of the (saturated)
+    output."""
+    plain = shape is None
     (desired, state), output = add_integral_law(
         builder, name, input_sizes=(2, 4),
-        error=np.hstack([np.eye(2), -select]), gain=[kp, kd],
-        integral_gain=ki, integrand=[1.0, 0.0], time_period=time_period,
-        limit=limit, saturation_name=saturation_name,
-        time_constant=tracking_time(kp, ki, kd) if ki else 0.0)
+        error=np.hstack([np.eye(2), -select]),
+        gain=[kp, kd] if plain else [kp, kd, 0.0], integral_gain=ki,
+        integrand=[1.0, 0.0] if plain else [0.0, 0.0, 1.0],
+        time_period=time_period, limit=limit,
+        saturation_name=saturation_name,
+        time_constant=tracking_time(kp, ki, kd) if ki and plain else 0.0,
+        shape=shape)
     return desired, state, output
 
 
@@ -117,8 +204,12 @@ class TrackingController(ControllerDiagram):
         phi_d = phi_p + phi_c                                   (Eq. 15)
 
     with Kp_t, Ki_t, Kd_t = gains.track_kp, track_ki, track_kd and sat the
-    clip to +-gains.compensation_limit, the integral back-calculated from
-    it.
+    clip to +-gains.compensation_limit.  With gains.braking_share > 0 the
+    error goes through a BrakingCurve of slope Kp_t / Kd_t and the
+    deceleration braking_acceleration(gains, parameters) (the robot the
+    loop is designed for; None: Table I's): e in the P term is g(e), the
+    integrand h(e); with braking_share 0, the paper's law, the integral
+    back-calculated from the clip.
 
     .. pydrake_system::
 
@@ -142,14 +233,16 @@ class TrackingController(ControllerDiagram):
     """
 
     def __init__(self, gains: ControllerGains, time_period=None,
-                 break_compensation=False):
+                 break_compensation=False, parameters=None):
         super().__init__()
         g = as_gains(gains)
         builder = DiagramBuilder()
+        shape = BrakingCurve(g.track_kp / g.track_kd, braking_acceleration(
+            g, parameters)) if g.braking_share and g.track_kd else None
         plan, state, compensation = _add_pid(
             builder, "theta_pid", time_period, SELECT_THETA, g.track_kp,
             g.track_ki, g.track_kd, g.compensation_limit,
-            "compensation_saturation")
+            "compensation_saturation", shape)
         # [phi_c] -> [phi_c, 0]: the compensation's rate is not fed forward.
         lift = builder.AddNamedSystem(
             "compensation_lift", MatrixGain(np.array([[1.0], [0.0]])))
@@ -205,7 +298,7 @@ class PidCascade(ControllerDiagram):
 
     def __init__(self, gains: ControllerGains, tracking=True,
                  time_period=None, break_compensation=False,
-                 torque_limit=None):
+                 torque_limit=None, parameters=None):
         super().__init__()
         g = as_gains(gains)
         if break_compensation and not tracking:
@@ -218,7 +311,8 @@ class PidCascade(ControllerDiagram):
         if tracking:
             track = builder.AddNamedSystem(
                 "tracking_controller",
-                TrackingController(g, time_period, break_compensation))
+                TrackingController(g, time_period, break_compensation,
+                                   parameters))
             builder.ExportInput(track.get_theta_plan_input_port(),
                                 "theta_plan")
             builder.ExportInput(track.get_phi_plan_input_port(), "phi_plan")

@@ -69,6 +69,9 @@ RANGES = {
     "ControllerGains.compensation_limit_deg": Range(
         0.0, 90.0, "deg", "the tracking loop's lean command; past 90 deg "
         "the robot lies on the floor", low_open=True, high_open=True),
+    "ControllerGains.braking_share": Range(
+        0.0, 1.0, "", "the share of the compensation limit's deceleration "
+        "the tracking loop brakes with; 0: no braking curve"),
     # MultibodyParameters (the 3D robot).
     "MultibodyParameters.body_yaw_inertia_kg_m2": Range(
         1e-4, 1e4, "kg m^2", _ROBOT),

@@ -231,7 +231,7 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
             return DpController(policy, config.torque_limit_Nm, gains)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
-                                        parameters, make_controller)
+                                        parameters, make_controller, design)
     return assemble(loop, planes=planes, parts=parts, layout=layout,
                     inputs=inputs, plans=plans, config=config,
                     parameters=parameters, gains=gains)
@@ -354,10 +354,11 @@ class Signals:
 
 
 def _loop_diagram(config, planes, pieces, gains, parameters,
-                  make_controller):
+                  make_controller, design=None):
     """The "loop" Diagram: its input "inputs" (``pieces``), per plane the
     plant, sensing, controller, actuation and push, its output "outputs"
-    (each plane's signals stacked); and the parts and layout."""
+    (each plane's signals stacked); and the parts and layout.  design:
+    the robot the PID cascade's braking curve is designed for."""
     builder = DiagramBuilder()
     inputs = LoopInputs(builder, pieces)
     plants, parts, signals = {}, {}, {}
@@ -368,7 +369,7 @@ def _loop_diagram(config, planes, pieces, gains, parameters,
         signals[plane] = Signals()
         parts[plane] = _wire_plane(builder, plane, plants[plane],
                                    inputs.plane(plane), config, gains,
-                                   make_controller, signals[plane])
+                                   make_controller, signals[plane], design)
     ports = [port for plane in planes
              for port in signals[plane].ports.values()]
     mux = builder.AddNamedSystem("outputs_mux", Multiplexer(
@@ -509,7 +510,7 @@ def _add_multibody(builder, planes, config, parameters):
 
 
 def _wire_plane(builder, plane, plant, source, config, gains,
-                make_controller, log):
+                make_controller, log, design=None):
     """Everything of one plane around its plant (source: its loop
     inputs, log: its Signals); its parts."""
     part = {"plant": plant.system}
@@ -517,7 +518,7 @@ def _wire_plane(builder, plane, plant, source, config, gains,
     measured = add_sensing(builder, plane, plant.state, source, config)
     if config.controller == "pid":
         torque = add_pid_cascade(builder, plane, measured, source, config,
-                                 gains, part, log)
+                                 gains, part, log, design)
     elif config.controller == "none":
         torque = None
     else:
@@ -565,7 +566,7 @@ def add_sensing(builder, plane, state, source, config):
 
 
 def add_pid_cascade(builder, plane, state, source, config, gains, part,
-                    log):
+                    log, design=None):
     """The paper's PID cascade (Sec. VI, Fig. 5), the control.PidCascade
     "pid_cascade_<plane>" (part["pid_cascade"]): the tracking PID on
     theta gives phi_d = phi_p + [phi_c, 0] (Eq. 15; tracking=False:
@@ -575,14 +576,16 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
     OutputPort.
 
     With plant "multibody" (discrete-time) the cascade is digital, at the
-    plant's time step (simulation/digital.py)."""
+    plant's time step (simulation/digital.py).  design: the robot its
+    braking curve is designed for (TrackingController; None: Table
+    I's)."""
     if config.plant == "multibody":
         return add_digital_cascade(builder, plane, state, source, config,
-                                   gains, part, log)
+                                   gains, part, log, design)
     opened = config.break_loop == "phi_compensation"
     cascade = builder.AddNamedSystem(f"pid_cascade_{plane}", PidCascade(
         gains, tracking=config.tracking, break_compensation=opened,
-        torque_limit=config.torque_limit_Nm))
+        torque_limit=config.torque_limit_Nm, parameters=design))
     part["pid_cascade"] = cascade
     builder.Connect(state, cascade.GetInputPort("state"))
     source.connect("phi_plan", cascade.GetInputPort("phi_plan"))

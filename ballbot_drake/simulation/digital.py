@@ -37,7 +37,7 @@ CASCADE_ROWS = {"torque": slice(0, 1), "phi_desired": slice(1, 3),
 
 
 def cascade_diagram(gains, period, tracking=True, torque_limit=None,
-                    break_compensation=False):
+                    break_compensation=False, design=None):
     """One plane's digital cascade (PidCascade of period ``period``; None:
     the continuous cascade), its torque saturated at +-torque_limit
     (None: not), as a Diagram with the input "inputs" [theta, phi,
@@ -45,11 +45,13 @@ def cascade_diagram(gains, period, tracking=True, torque_limit=None,
     and the plan [phi_p, phidot_p, theta_p, thetadot_p]), with
     break_compensation also
     "phi_compensation_in" [phi_c], and the output "outputs" [tau, phi_d,
-    phidot_d(, phi_c with tracking)] (CASCADE_ROWS)."""
+    phidot_d(, phi_c with tracking)] (CASCADE_ROWS); design: the robot
+    its braking curve is designed for (None: Table I's)."""
     builder = DiagramBuilder()
     inputs = builder.AddNamedSystem("inputs", Demultiplexer([4, 2, 2]))
     cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
-        gains, tracking, period, break_compensation, torque_limit))
+        gains, tracking, period, break_compensation, torque_limit,
+        design))
     names = ("state", "phi_plan", "theta_plan")[:3 if tracking else 2]
     for i, name in enumerate(names):
         builder.Connect(inputs.get_output_port(i),
@@ -65,14 +67,14 @@ def cascade_diagram(gains, period, tracking=True, torque_limit=None,
 
 
 def digital_cascade_system(gains, period, tracking=True,
-                           torque_limit=None):
+                           torque_limit=None, design=None):
     """cascade_diagram as ONE discrete-time SymbolicVectorSystem of
     period ``period`` (the same input and output; its state the
     integrals [z_b, z_t], or [z_b] without tracking): its update and
     output are the Diagram's own, evaluated on symbolic inputs and
     state (ToSymbolic), so the same laws in one System."""
-    diagram = cascade_diagram(gains, period, tracking,
-                              torque_limit).ToSymbolic()
+    diagram = cascade_diagram(gains, period, tracking, torque_limit,
+                              design=design).ToSymbolic()
     context = diagram.CreateDefaultContext()
     u = MakeVectorVariable(8, "u")
     z = MakeVectorVariable(
@@ -100,7 +102,7 @@ def folds_torque_limit(config):
 
 
 def add_digital_cascade(builder, plane, state, source, config, gains,
-                        part, log):
+                        part, log, design=None):
     """add_pid_cascade's digital cascade (the same ports, logs and loop
     break) on the measured ``state`` and ``source`` (the loop's inputs:
     its "plan"), as ONE SymbolicVectorSystem "digital_cascade_<plane>"
@@ -117,7 +119,7 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
         cascade = builder.AddNamedSystem(
             f"digital_cascade_{plane}", cascade_diagram(
                 gains, period, config.tracking, limit,
-                break_compensation=True))
+                break_compensation=True, design=design))
         inputs = cascade.GetInputPort("inputs")
         outputs = cascade.GetOutputPort("outputs")
         builder.ExportInput(cascade.GetInputPort("phi_compensation_in"),
@@ -128,7 +130,7 @@ def add_digital_cascade(builder, plane, state, source, config, gains,
     else:
         cascade = builder.AddNamedSystem(
             f"digital_cascade_{plane}", digital_cascade_system(
-                gains, period, config.tracking, limit))
+                gains, period, config.tracking, limit, design))
         inputs, outputs = cascade.get_input_port(), cascade.get_output_port()
     builder.Connect(_mux(builder, f"digital_cascade_inputs_{plane}", [
         state, source.port("plan")]), inputs)
