@@ -18,8 +18,10 @@ from ballbot_drake.control import (
     BalancingController, ControllerGains, LqrController, TrackingController,
     lqr_gain)
 from ballbot_drake.control.antiwindup import tracking_time
+from ballbot_drake.control.pid import BrakingCurve, braking_acceleration
+from ballbot_drake.model.dynamics import ball_acceleration
 from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import ClosedLoopConfig
+from ballbot_drake.simulation import ClosedLoopConfig, build_loop, simulate
 from ballbot_drake.simulation.scenarios import run_plan
 
 G = ControllerGains()
@@ -80,9 +82,10 @@ def test_sampled_integral_sums_the_same_integrand():
 
 
 def test_tracking_integral_is_back_calculated_from_the_compensation():
-    """A 5 rad ball error saturates phi_c at the compensation limit: z'
-    = e + (phi_c - u) / (Ki_t T_t)."""
-    controller = TrackingController(G)
+    """The paper's linear tracking law (braking_share 0): a 5 rad ball
+    error saturates phi_c at the compensation limit: z' = e + (phi_c -
+    u) / (Ki_t T_t)."""
+    controller = TrackingController(ControllerGains(braking_share=0.0))
     context = controller.CreateDefaultContext()
     _fixed(controller, context, theta_plan=[5.0, 0.0],
            phi_plan=[0.0, 0.0], state=[0.0, 0.0, 0.0, 0.0])
@@ -93,6 +96,65 @@ def test_tracking_integral_is_back_calculated_from_the_compensation():
         controller.EvalTimeDerivatives(context).CopyToVector(),
         [5.0 + (G.compensation_limit - u) / (G.track_ki * t_t)],
         rtol=1e-12)
+
+
+def _braking_curve_by_hand(e, a):
+    """g(e) and h(e) of BrakingCurve (slope Kp_t / Kd_t, deceleration
+    a) by hand."""
+    near = a / (2 * (G.track_kp / G.track_kd) ** 2)
+    return (e / (1 + (e / (4 * near)) ** 2) ** 0.25,
+            e / (1 + (e / near) ** 2))
+
+
+@pytest.mark.parametrize("e", [1e-3, 0.3, 5.0, -40.0])
+def test_tracking_law_with_its_braking_curve(e):
+    """With the default braking curve: phi_c = sat(Kp_t g(e) + Ki_t z +
+    Kd_t edot), z' = h(e) (not back-calculated), a from Eq. 8 at the
+    compensation limit on Table I's robot."""
+    a = braking_acceleration(G)
+    np.testing.assert_allclose(a, G.braking_share * abs(ball_acceleration(
+        BallbotParameters(), G.compensation_limit, 0.0, 0.0)), rtol=1e-15)
+    controller = TrackingController(G)
+    context = controller.CreateDefaultContext()
+    _fixed(controller, context, theta_plan=[e, 0.5],
+           phi_plan=[0.0, 0.0], state=[0.0, 0.0, 0.0, 0.0])
+    context.SetContinuousState([0.1])
+    g, h = _braking_curve_by_hand(e, a)
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(), [h],
+        rtol=1e-12)
+    u = G.track_kp * g + G.track_ki * 0.1 + G.track_kd * 0.5
+    np.testing.assert_allclose(
+        controller.get_phi_compensation_output_port().Eval(context),
+        [np.clip(u, -G.compensation_limit, G.compensation_limit)],
+        rtol=1e-12)
+
+
+def test_braking_curve_is_the_linear_law_near_zero_and_inside_the_parabola():
+    """g(e) = e + O(e^3), h(e) = e + O(e^3) (the linearization is the
+    PD's), and k g(e) <= sqrt(2 a |e|) for every e (the PD brakes on or
+    before the constant-deceleration curve)."""
+    a = braking_acceleration(G)
+    k = G.track_kp / G.track_kd
+    e = np.geomspace(1e-4, 1e4, 200)
+    g, h = _braking_curve_by_hand(e, a)
+    assert np.all(k * g <= np.sqrt(2 * a * e) * (1 + 1e-12))
+    near = a / (2 * k ** 2)
+    small = e[e < 1e-2]
+    g, h = _braking_curve_by_hand(small, a)
+    # The leading terms: g = e - e^3 / (64 near^2), h = e - e^3 / near^2.
+    assert np.all(np.abs(g - small) <= 1.01 * small ** 3 / (64 * near ** 2))
+    assert np.all(np.abs(h - small) <= 1.01 * small ** 3 / near ** 2)
+    curve = BrakingCurve(k, a)
+    context = curve.CreateDefaultContext()
+    for x in (1e-3, 0.7, -30.0):
+        curve.get_input_port().FixValue(context, [x, 2.0])
+        np.testing.assert_allclose(
+            curve.get_output_port().Eval(context),
+            [*_braking_curve_by_hand(x, a)[:1], 2.0,
+             _braking_curve_by_hand(x, a)[1]], rtol=1e-12)
+    with pytest.raises(ValueError, match="slope > 0.*got slope 0"):
+        BrakingCurve(0.0, a)
 
 
 def test_lqr_integral_is_back_calculated():
@@ -174,6 +236,30 @@ def test_the_robot_returns_to_its_goal_after_a_large_lean(one_metre_plan,
         "x": [0.0, np.radians(lean_deg), 0.0, 0.0]})
     assert metrics["peak_torque_Nm"] <= LIMIT + 1e-9
     assert _reached(metrics)
+
+
+def _home_at_rest(gains, lean_deg=0.0, impulse_Ns=0.0, t_final=90.0):
+    """Whether the robot, at rest at the origin from a lean or a push
+    (N s over 0.1 s at t = 1 s), is back within the goal tolerance and
+    slower than the speed tolerance at t_final (and never fell)."""
+    push = {"x": {"start_s": 1.0, "duration_s": 0.1,
+                  "force_N": impulse_Ns / 0.1}} if impulse_Ns else {}
+    loop = build_loop(None, gains=gains, push=push)
+    m = simulate(loop, t_final=t_final, initial_states={
+        "x": [0.0, np.radians(lean_deg), 0.0, 0.0]}).metrics
+    return (not m["fell"]
+            and abs(m["final_position_m"][0]) < GOAL_TOLERANCE
+            and abs(m["final_velocity_m_per_s"][0]) < SPEED_TOLERANCE)
+
+
+@pytest.mark.parametrize("start", [{"lean_deg": 20.5}, {"impulse_Ns": 400.0}])
+def test_the_braking_curve_brings_the_robot_home_from_far(start):
+    """From a 20.5 deg lean (the ball runs about 30 m out) or a 400 N s
+    push (6 m/s) the default tracking law is home and at rest within
+    90 s; the paper's linear law (braking_share 0) brakes too late,
+    overshoots and is still swinging then."""
+    assert _home_at_rest(G, **start)
+    assert not _home_at_rest(ControllerGains(braking_share=0.0), **start)
 
 
 def test_both_planes_return_after_a_large_lean(one_one_plan_3d):

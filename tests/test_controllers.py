@@ -273,7 +273,9 @@ def test_balancing_controller_known_output():
 
 
 def test_tracking_controller_eq15_and_saturation():
-    controller = TrackingController(G)
+    """The paper's linear law (braking_share 0; test_antiwindup.py
+    checks the braking curve's)."""
+    controller = TrackingController(ControllerGains(braking_share=0.0))
     context = controller.CreateDefaultContext()
     controller.get_theta_plan_input_port().FixValue(context, [1.0, 0.5])
     controller.get_phi_plan_input_port().FixValue(context, [0.003, 0.001])

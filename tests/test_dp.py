@@ -9,6 +9,7 @@ from pydrake.math import BarycentricMesh
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.cli_run import GOAL_TOLERANCE
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.control.dp import (
     DpController, DpMesh, DpPolicy, push_state, recoverable_at,
     solve_recoverable)
@@ -44,8 +45,9 @@ def test_the_controller_is_the_policy_about_the_tracking_lean(tiny):
     """tau = pi([0, phi - phi_d, 0, phidot - phidot_d]): on the plan's
     ball (no tracking error, phi_d = phi_p) the policy's value at a mesh
     point offset by the plan; with a ball error, about phi_d = phi_p +
-    phi_c, phi_c the tracking law's (by hand)."""
-    controller = DpController(tiny, torque_limit=25.0)
+    phi_c, phi_c the paper's linear tracking law's (by hand)."""
+    controller = DpController(tiny, torque_limit=25.0,
+                              gains=ControllerGains(braking_share=0.0))
     context = controller.CreateDefaultContext()
     mesh = BarycentricMesh(TINY.state_grid())
     points = mesh.get_all_mesh_points()

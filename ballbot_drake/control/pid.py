@@ -238,7 +238,8 @@ class TrackingController(ControllerDiagram):
         g = as_gains(gains)
         builder = DiagramBuilder()
         shape = BrakingCurve(g.track_kp / g.track_kd, braking_acceleration(
-            g, parameters)) if g.braking_share and g.track_kd else None
+            g, parameters)) if (g.braking_share and g.track_kp > 0
+                                and g.track_kd > 0) else None
         plan, state, compensation = _add_pid(
             builder, "theta_pid", time_period, SELECT_THETA, g.track_kp,
             g.track_ki, g.track_kd, g.compensation_limit,
