@@ -5,15 +5,18 @@ the saturation-aware LQR, the DP policy (--controller dp) and the DP
 bound (control/dp.py).  For each: the largest initial lean at rest and
 the largest push at rest (N s over 0.1 s) that it survives (never past
 30 deg) and that it returns from (back within the goal tolerance, at
-rest, 30 s later), by bisection; the 1 m move's final error, settle
+rest, 90 s later), by bisection; the 1 m move's final error, settle
 time (from when the ball stays within the goal tolerance) and peak
 torque; and the 3D robot's peak friction demand recovering from an
 8 deg lean (mu = 0.5).  Prints the Markdown table of docs/control.md
-and writes it as JSON (--out: table.json)."""
+and writes it as JSON (--out: table.json), and the figure of each
+controller's recovery from a FIGURE_LEAN_DEG lean at rest
+(recovery.png)."""
 
 import json
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
 from pydrake.systems.analysis import SimulatorConfig
@@ -30,7 +33,9 @@ from _common import add_out_option, make_parser, out_dir, wrote
 from recoverable_region import extent
 
 DATA = Path(__file__).resolve().parent.parent / "ballbot_drake" / "data"
-RUN_S = 30.0
+RUN_S = 90.0
+FIGURE_LEAN_DEG = 20.0
+LEAN_TOP_DEG, PUSH_TOP_NS = 30.0, 400.0  # the bisections' tops
 
 
 def plain_lqr(plane):
@@ -43,6 +48,8 @@ def rows():
     """{row: (controller, gains)}."""
     searched = ControllerGains.load_yaml(DATA / "searched_gains_pid.yaml")
     return {"PID (default gains)": ("pid", None),
+            "PID (the paper's linear tracking law)": (
+                "pid", ControllerGains(braking_share=0.0)),
             "PID (searched)": ("pid", searched),
             "LQR (plain)": (plain_lqr, None),
             "LQR (saturation-aware, the default)": ("lqr", None),
@@ -99,11 +106,11 @@ def measure(controller, gains, plan):
     row = {}
     for key, index in (("survives", 0), ("returns", 1)):
         row[f"lean_{key}_deg"] = largest(
-            lambda a, k=index: outcome(controller, gains, lean=a)[k], 30.0,
-            0.25)
+            lambda a, k=index: outcome(controller, gains, lean=a)[k],
+            LEAN_TOP_DEG, 0.25)
         row[f"push_{key}_Ns"] = largest(
             lambda i, k=index: outcome(controller, gains, impulse=i)[k],
-            400.0, 2.0)
+            PUSH_TOP_NS, 2.0)
     row.update(move(controller, gains, plan))
     row["demand_3d_8deg"] = demand_3d(controller, gains)
     return row
@@ -116,8 +123,11 @@ def bound():
             "push_returns_Ns": region["largest_push_at_rest_Ns"]}
 
 
-def cell(value, digits=1):
-    return "-" if value is None else f"{value:.{digits}f}"
+def cell(value, digits=1, top=None):
+    """value to digits; ">= top" at a bisection's top (never failed)."""
+    if value is None:
+        return "-"
+    return f"{'>= ' if value == top else ''}{value:.{digits}f}"
 
 
 def table(results):
@@ -132,13 +142,58 @@ def table(results):
                          f" (the mesh's edge) | - | - |")
             continue
         lines.append(
-            f"| {name} | {cell(r['lean_survives_deg'])} / "
-            f"{cell(r['lean_returns_deg'])} | {cell(r['push_survives_Ns'], 0)}"
-            f" / {cell(r['push_returns_Ns'], 0)} | "
+            f"| {name} | {cell(r['lean_survives_deg'], 1, LEAN_TOP_DEG)} / "
+            f"{cell(r['lean_returns_deg'], 1, LEAN_TOP_DEG)} | "
+            f"{cell(r['push_survives_Ns'], 0, PUSH_TOP_NS)}"
+            f" / {cell(r['push_returns_Ns'], 0, PUSH_TOP_NS)} | "
             f"{cell(r['final_error_mm'])}, {cell(r['settled_at_s'])}, "
             f"{cell(r['peak_torque_Nm'])} | "
             f"{cell(r['demand_3d_8deg'], 3)} |")
     return "\n".join(lines)
+
+
+def recovery_figure(names, path):
+    """recovery.png: the ball and the lean of each row's controller from
+    a FIGURE_LEAN_DEG lean at rest over RUN_S; the title says which are
+    home at rest at the end."""
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax_x, ax_phi) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    home = []
+    for name, (controller, gains) in rows().items():
+        if name not in names:
+            continue
+        loop = build_loop(None, controller=controller, gains=gains)
+        result = simulate(loop, t_final=RUN_S, initial_states={
+            "x": [0.0, np.radians(FIGURE_LEAN_DEG), 0.0, 0.0]})
+        x, v = result.floor_position("x")[:2]
+        t = result.times["x"]
+        m = result.metrics
+        away = (np.abs(x) > GOAL_TOLERANCE) | (np.abs(v) > SPEED_TOLERANCE)
+        if m["fell"]:
+            label = f"{name}: falls at {m['fell_at_s']:.2f} s"
+        elif away[-1]:
+            label = f"{name}: not home at {RUN_S:g} s"
+        else:
+            label = f"{name}: home at {t[away][-1] if away.any() else 0:.0f} s"
+            home.append(name)
+        ax_x.plot(t, x, label=label)
+        ax_phi.plot(t, np.degrees(result.states["x"][1]))
+    ax_x.set_ylabel("ball x [m]")
+    ax_phi.set_ylabel("body lean phi [deg]")
+    ax_phi.set_xlabel("t [s]")
+    ax_phi.set_ylim(-5, FIGURE_LEAN_DEG + 1)
+    for ax in (ax_x, ax_phi):
+        ax.grid(True)
+    ax_x.legend(fontsize=8)
+    ax_x.set_title(
+        f"Recovery from a {FIGURE_LEAN_DEG:g} deg lean at rest under the "
+        f"{ClosedLoopConfig.torque_limit_Nm:g} N m drive: {len(home)} of "
+        f"{len(names)} controllers home at rest within {RUN_S:g} s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    wrote(path)
 
 
 def build_parser():
@@ -162,6 +217,8 @@ def main(argv=None):
     path = out_dir(args.out) / "table.json"
     path.write_text(json.dumps(results, indent=1))
     wrote(path)
+    recovery_figure([n for n in results if n != "DP bound"],
+                    path.with_name("recovery.png"))
     print(table(results))
 
 
