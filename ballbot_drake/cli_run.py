@@ -167,7 +167,10 @@ def resolve_run(args):
         if args.params else base.parameters
     name, scenario = resolve_scenario(args, base)
     plant = base.plant_parameters
-    if plant is None or args.plant_params or args.scenario:
+    # --params is the default simulated robot too: a config's plant
+    # follows it unless that plant came from a --plant-params file.
+    follows = args.params and not base.files.get("plant_params")
+    if plant is None or args.plant_params or args.scenario or follows:
         start = load_parameters("--plant-params", args.plant_params) \
             if args.plant_params else parameters
         try:

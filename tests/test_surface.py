@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from ballbot_drake import build_closed_loop, load_run, progress, simulate
+from ballbot_drake import (
+    BallbotParameters, build_closed_loop, load_run, progress, simulate)
 from ballbot_drake.analysis import montecarlo
 from ballbot_drake.cli import main
 from ballbot_drake.control import ControllerGains, UnstableGainsError
@@ -129,6 +130,30 @@ def test_config_given_back_reproduces_the_run_to_the_bit(tmp_path, capsys):
                            "--settle", "1", "--json")
     assert changed["config"]["settle_s"] == 1.0
     assert changed["sim_time_s"] < first["sim_time_s"]
+
+
+def test_params_with_a_config_change_the_simulated_robot(tmp_path, capsys):
+    """--params is the design and the default simulated robot: given with
+    --config it changes both, as without it; a --plant-params robot of
+    the config stays."""
+    _, first = _json_run(capsys, "simulate", *SHORT, "--json")
+    config = tmp_path / "config.json"
+    config.write_text(json.dumps(first["config"]))
+    heavy = tmp_path / "heavy.yaml"
+    BallbotParameters(m_body=60.0).save_yaml(heavy)
+    _, again = _json_run(capsys, "simulate", "--config", str(config),
+                         "--params", str(heavy), "--json")
+    for key in ("parameters", "plant_parameters"):
+        assert again["config"][key]["m_body"] == 60.0
+    _, plant_given = _json_run(capsys, "simulate", *SHORT, "--plant-params",
+                               str(heavy), "--json")
+    config.write_text(json.dumps(plant_given["config"]))
+    light = tmp_path / "light.yaml"
+    BallbotParameters(m_body=55.0).save_yaml(light)
+    _, kept = _json_run(capsys, "simulate", "--config", str(config),
+                        "--params", str(light), "--json")
+    assert kept["config"]["parameters"]["m_body"] == 55.0
+    assert kept["config"]["plant_parameters"]["m_body"] == 60.0
 
 
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])
