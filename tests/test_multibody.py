@@ -12,10 +12,10 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant3D,
-    MultibodyParameters, PlanarChain, dynamics, planar_friction_demand,
-    traction_metrics)
+    MultibodyParameters, PlanarChain, dynamics, planar_friction_demand)
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, simulate
+from ballbot_drake.simulation.runs import traction_metrics
 
 P = BallbotParameters()
 #: Explicit third-order Runge-Kutta at accuracy 1e-3, steps <= 0.1 s.

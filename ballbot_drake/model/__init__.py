@@ -14,8 +14,7 @@ from ballbot_drake.model.multibody import (
     BallbotMultibody, MultibodyParameters)
 from ballbot_drake.model.multibody_chain import PlanarChain
 from ballbot_drake.model.multibody_signals import (
-    SLIP_THRESHOLD, planar_floor_force, planar_friction_demand,
-    traction_metrics)
+    planar_floor_force, planar_friction_demand)
 from ballbot_drake.model.plant import (
     BallbotPlant, BallbotPlant_, CoefficientView, coefficients_vector)
 from ballbot_drake.model.plant3d import (
@@ -31,6 +30,6 @@ __all__ = [
     "RANGES", "Range", "YamlInputError", "read_json_lines", "read_text",
     "strict_yaml_load", "key_location", "error_location", "body_tilt",
     "BallbotMultibody",
-    "MultibodyParameters", "PlanarChain", "SLIP_THRESHOLD",
-    "planar_floor_force", "planar_friction_demand", "traction_metrics",
+    "MultibodyParameters", "PlanarChain",
+    "planar_floor_force", "planar_friction_demand",
 ]

@@ -111,17 +111,11 @@ class PlantInterface:
                              f"for {sorted(states)}")
         self.set_state(context, next(iter(states.values())))
 
-    def run_samples(self, root_context):
-        """Samples of a run (in the Simulator's root context) from this
-        plant's own logs, {name: (times, data)} (none for the planar
-        plants)."""
-        return {}
-
-    def run_metrics(self, root_context):
-        """Metrics of a run (in the Simulator's root context) that this
-        plant's own logs add to simulate()'s (none for the planar
-        plants)."""
-        return {}
+    def floor_record(self, root_context):
+        """What this plant logged on the floor during a run (in the
+        Simulator's root context): None for the planar plants (see
+        BallbotMultibody.floor_record)."""
+        return None
 
     def kinetic_energy(self, context):
         """dynamics.kinetic_energy at the context's state [J]."""

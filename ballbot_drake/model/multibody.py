@@ -63,7 +63,7 @@ from pydrake.systems.primitives import (
 from ballbot_drake.model.multibody_chain import (
     add_contact_robot, add_coupler_chains, ball_inertia, body_inertia)
 from ballbot_drake.model.multibody_signals import (
-    floor_signals, traction_metrics, wire_contact, wire_coupler)
+    floor_signals, wire_contact, wire_coupler)
 from ballbot_drake.model.parameters import BallbotParameters, PLANES
 from ballbot_drake.model.ranges import check
 
@@ -208,7 +208,7 @@ class BallbotMultibody(Diagram):
     - ``yaw``: [body yaw, yaw rate] (rad, rad/s); ``contact_force``: the
       floor's force on the ball in world [N] (of the last step).  The
       contact variant logs its state and contact force every step;
-      run_metrics reads them (the slip from
+      floor_record reads them (the slip from
       multibody_signals.slip_velocity, after the run).
 
     Unlike the planar plants it is discrete-time (time step
@@ -310,48 +310,22 @@ class BallbotMultibody(Diagram):
                 publish_period=mp.time_step_s)
             self._floor_log.set_name("log_floor")
 
-    def run_samples(self, root_context):
-        """The contact variant's logged samples of the run in
-        ``root_context`` (the Simulator's): {"multibody_state": (times,
-        plant states), "ball_centre": (times, [x, y, xdot, ydot])}; {} for
-        the coupler."""
+    def floor_record(self, root_context):
+        """What the contact variant logged on the floor during the run in
+        ``root_context`` (the Simulator's), or None (the coupler): {"t_s":
+        the sample times (n,), "multibody_state": the plant's states,
+        "contact_force": the floor's force on the ball (3, n) [N], and
+        floor_signals of the states ("position" [x, y, xdot, ydot], "yaw",
+        "slip_velocity")}."""
         if self._floor_log is None:
-            return {}
-        log = self._floor_log.FindLog(root_context)
-        n = self._plant.num_multibody_states()
-        states = log.data()[:n]
-        floor = floor_signals(self._plant, self._joints, self._parameters.r,
-                              states)
-        return {"multibody_state": (log.sample_times(), states),
-                "ball_centre": (log.sample_times(), floor["position"])}
-
-    def run_metrics(self, root_context):
-        """What the run in ``root_context`` did on the floor (contact
-        variant; {} for the coupler): the true final ball position [x, y]
-        and velocity (the planar metrics read the encoder, which counts
-        slip as motion), final and peak |yaw| (deg), and traction_metrics
-        (peak friction demand, slip); "multibody_parameters": the
-        MultibodyParameters it ran with (a dict), so a replay draws the
-        same geometry."""
-        if self._floor_log is None:
-            return {}
+            return None
         log = self._floor_log.FindLog(root_context)
         data = log.data()
         n = self._plant.num_multibody_states()
-        floor = floor_signals(self._plant, self._joints,
-                              self._parameters.r, data[:n])
-        position = floor["position"]
-        yaw = np.degrees(floor["yaw"][0])
-        metrics = {
-            "final_position_m": position[:2, -1].tolist(),
-            "final_velocity_m_per_s": position[2:, -1].tolist(),
-            "final_yaw_deg": float(yaw[-1]),
-            "peak_yaw_deg": float(np.max(np.abs(yaw))),
-            "floor_friction": self._multibody.floor_friction,
-            "multibody_parameters": dataclasses.asdict(self._multibody)}
-        metrics.update(traction_metrics(
-            data[n:], floor["slip_velocity"], log.sample_times()))
-        return metrics
+        return {"t_s": log.sample_times(), "multibody_state": data[:n],
+                "contact_force": data[n:], **floor_signals(
+                    self._plant, self._joints, self._parameters.r,
+                    data[:n])}
 
     # ---- accessors ------------------------------------------------------
     @property

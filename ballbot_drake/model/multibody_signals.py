@@ -245,41 +245,6 @@ def wire_coupler(builder, plant, chains, l, v_s, drive, dummy_state=True):
         + [nq + j.velocity_start() for j in slides])), export=True)
 
 
-#: The slip speed (m/s) above which a run is flagged as slipping: SAP's
-#: regularized friction lets a rolling ball creep at well under 1 mm/s.
-SLIP_THRESHOLD = 0.01
-
-
-def traction_metrics(contact_force, slip_velocity, times=None, *,
-                     slip_threshold=SLIP_THRESHOLD):
-    """The traction a run needed, from the logged "contact_force" (3, n)
-    [N] and "slip_velocity" (2, n) [m/s] outputs of the contact variant:
-
-    - peak_friction_demand: max |tangential| / normal force over the
-      samples in contact (the floor friction coefficient the run needs);
-    - peak_slip_speed_m_per_s, slipped (peak above slip_threshold) and,
-      with ``times``, slip_time_s, the time spent above it.
-    """
-    force = np.asarray(contact_force, dtype=float)
-    slip = np.asarray(slip_velocity, dtype=float)
-    if force.ndim != 2 or force.shape[0] != 3 or slip.ndim != 2 or \
-            slip.shape[0] != 2:
-        raise ValueError(f"expected contact_force (3, n) and slip_velocity "
-                         f"(2, n), got {force.shape} and {slip.shape}")
-    in_contact = force[2] > 0.0
-    demand = np.hypot(force[0, in_contact], force[1, in_contact]) \
-        / force[2, in_contact]
-    speed = np.hypot(slip[0], slip[1])
-    metrics = {
-        "peak_friction_demand": float(np.max(demand, initial=0.0)),
-        "peak_slip_speed_m_per_s": float(np.max(speed, initial=0.0)),
-        "slipped": bool(np.any(speed > slip_threshold))}
-    if times is not None:
-        dt = np.diff(np.asarray(times, dtype=float), append=times[-1])
-        metrics["slip_time_s"] = float(np.sum(dt[speed > slip_threshold]))
-    return metrics
-
-
 def planar_floor_force(p, states, torques, friction="coulomb"):
     """(F_t, F_n - m g) [N] along a planar run (exact rolling): the floor's
     tangential force and its normal force's excess over the weight, per

@@ -275,6 +275,73 @@ def settling_metrics(result, tolerance_m):
     return {"settle_rms_error_m": float(rms), "settled_at_s": settled}
 
 
+#: The slip speed (m/s) above which a run is flagged as slipping: SAP's
+#: regularized friction lets a rolling ball creep at well under 1 mm/s.
+SLIP_THRESHOLD = 0.01
+
+
+def traction_metrics(contact_force, slip_velocity, times=None, *,
+                     slip_threshold=SLIP_THRESHOLD):
+    """The traction a run needed, from the logged "contact_force" (3, n)
+    [N] and "slip_velocity" (2, n) [m/s] outputs of the contact variant:
+
+    - peak_friction_demand: max |tangential| / normal force over the
+      samples in contact (the floor friction coefficient the run needs);
+    - peak_slip_speed_m_per_s, slipped (peak above slip_threshold) and,
+      with ``times``, slip_time_s, the time spent above it.
+    """
+    force = np.asarray(contact_force, dtype=float)
+    slip = np.asarray(slip_velocity, dtype=float)
+    if force.ndim != 2 or force.shape[0] != 3 or slip.ndim != 2 or \
+            slip.shape[0] != 2:
+        raise ValueError(f"expected contact_force (3, n) and slip_velocity "
+                         f"(2, n), got {force.shape} and {slip.shape}")
+    in_contact = force[2] > 0.0
+    demand = np.hypot(force[0, in_contact], force[1, in_contact]) \
+        / force[2, in_contact]
+    speed = np.hypot(slip[0], slip[1])
+    metrics = {
+        "peak_friction_demand": float(np.max(demand, initial=0.0)),
+        "peak_slip_speed_m_per_s": float(np.max(speed, initial=0.0)),
+        "slipped": bool(np.any(speed > slip_threshold))}
+    if times is not None:
+        dt = np.diff(np.asarray(times, dtype=float), append=times[-1])
+        metrics["slip_time_s"] = float(np.sum(dt[speed > slip_threshold]))
+    return metrics
+
+
+def floor_metrics(plant, record):
+    """What a run did on the floor, from a plant's floor_record (None:
+    {}): the true final ball position [x, y] and velocity (the planar
+    metrics read the encoder, which counts slip as motion), final and
+    peak |yaw| (deg), traction_metrics, the floor friction and
+    "multibody_parameters", the plant's MultibodyParameters (a dict, so
+    a replay draws the same geometry)."""
+    if record is None:
+        return {}
+    position = record["position"]
+    yaw = np.degrees(record["yaw"][0])
+    multibody = plant.multibody_parameters
+    return {"final_position_m": position[:2, -1].tolist(),
+            "final_velocity_m_per_s": position[2:, -1].tolist(),
+            "final_yaw_deg": float(yaw[-1]),
+            "peak_yaw_deg": float(np.max(np.abs(yaw))),
+            "floor_friction": multibody.floor_friction,
+            "multibody_parameters": dataclasses.asdict(multibody),
+            **traction_metrics(record["contact_force"],
+                               record["slip_velocity"], record["t_s"])}
+
+
+def floor_samples(record):
+    """A floor_record's samples for SimulationResult.plant_samples:
+    {"multibody_state": (times, states), "ball_centre": (times, [x, y,
+    xdot, ydot])} ({} for None)."""
+    if record is None:
+        return {}
+    return {"multibody_state": (record["t_s"], record["multibody_state"]),
+            "ball_centre": (record["t_s"], record["position"])}
+
+
 def _flatten(config, prefix=""):
     """{key path: leaf value} of a nested config (lists are leaves, empty
     mappings nothing)."""

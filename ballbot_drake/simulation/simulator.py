@@ -16,7 +16,8 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from ballbot_drake.model import (
     PLANES, BallbotPlantStickSlip, body_tilt)
 from ballbot_drake.model.ranges import RANGES, check
-from ballbot_drake.simulation.runs import SimulationResult
+from ballbot_drake.simulation.runs import (
+    SimulationResult, floor_metrics, floor_samples)
 
 
 def _config(integration_scheme, accuracy):
@@ -150,8 +151,9 @@ def simulate(closed_loop, *, t_final=None, settle_time=8.0,
                                        run["fell_at"] or np.inf),
                                    run["steps"]))
     for plant in closed_loop.plants():
-        result.metrics.update(plant.run_metrics(context))
-        result.plant_samples.update(plant.run_samples(context))
+        record = plant.floor_record(context)
+        result.metrics.update(floor_metrics(plant, record))
+        result.plant_samples.update(floor_samples(record))
     return result
 
 
