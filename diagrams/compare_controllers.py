@@ -5,7 +5,8 @@ the saturation-aware LQR, the DP policy (--controller dp) and the DP
 bound (control/dp.py).  For each: the largest initial lean at rest and
 the largest push at rest (N s over 0.1 s) that it survives (never past
 30 deg) and that it returns from (back within the goal tolerance, at
-rest, 90 s later), by bisection; the 1 m move's final error, settle
+rest, 90 s later), by bisection (the PID also on the 3D robot,
+plant "multibody", mu = 0.5); the 1 m move's final error, settle
 time (from when the ball stays within the goal tolerance) and peak
 torque; and the 3D robot's peak friction demand recovering from an
 8 deg lean (mu = 0.5).  Prints the Markdown table of docs/control.md
@@ -45,22 +46,24 @@ def plain_lqr(plane):
 
 
 def rows():
-    """{row: (controller, gains)}."""
+    """{row: (controller, gains, plant)}."""
     searched = ControllerGains.load_yaml(DATA / "searched_gains_pid.yaml")
-    return {"PID (default gains)": ("pid", None),
+    return {"PID (default gains)": ("pid", None, "planar"),
+            "PID (default gains), 3D robot": ("pid", None, "multibody"),
             "PID (the paper's linear tracking law)": (
-                "pid", ControllerGains(braking_share=0.0)),
-            "PID (searched)": ("pid", searched),
-            "LQR (plain)": (plain_lqr, None),
-            "LQR (saturation-aware, the default)": ("lqr", None),
-            "DP policy": ("dp", None)}
+                "pid", ControllerGains(braking_share=0.0), "planar"),
+            "PID (searched)": ("pid", searched, "planar"),
+            "LQR (plain)": (plain_lqr, None, "planar"),
+            "LQR (saturation-aware, the default)": ("lqr", None, "planar"),
+            "DP policy": ("dp", None, "planar")}
 
 
-def outcome(controller, gains, lean=0.0, impulse=0.0):
+def outcome(controller, gains, plant, lean=0.0, impulse=0.0):
     """(survived, returned) of a run at rest from a lean or a push."""
     push = {"x": {"start_s": 1.0, "duration_s": 0.1,
                   "force_N": impulse / 0.1}} if impulse else {}
-    loop = build_loop(None, controller=controller, gains=gains, push=push)
+    loop = build_loop(None, controller=controller, gains=gains, push=push,
+                      plant=plant)
     m = simulate(loop, t_final=RUN_S, initial_states={
         "x": [0.0, np.radians(lean), 0.0, 0.0]}).metrics
     back = (abs(m["final_position_m"][0]) < GOAL_TOLERANCE
@@ -102,16 +105,20 @@ def demand_3d(controller, gains):
     return None if m["fell"] else m["peak_friction_demand"]
 
 
-def measure(controller, gains, plan):
+def measure(controller, gains, plant, plan):
+    """A row of the table; the 1 m move on the planar plant only."""
     row = {}
     for key, index in (("survives", 0), ("returns", 1)):
         row[f"lean_{key}_deg"] = largest(
-            lambda a, k=index: outcome(controller, gains, lean=a)[k],
+            lambda a, k=index: outcome(controller, gains, plant, lean=a)[k],
             LEAN_TOP_DEG, 0.25)
         row[f"push_{key}_Ns"] = largest(
-            lambda i, k=index: outcome(controller, gains, impulse=i)[k],
+            lambda i, k=index: outcome(controller, gains, plant,
+                                       impulse=i)[k],
             PUSH_TOP_NS, 2.0)
-    row.update(move(controller, gains, plan))
+    row.update(move(controller, gains, plan) if plant == "planar" else {
+        "final_error_mm": None, "settled_at_s": None,
+        "peak_torque_Nm": None})
     row["demand_3d_8deg"] = demand_3d(controller, gains)
     return row
 
@@ -153,14 +160,17 @@ def table(results):
 
 
 def recovery_figure(names, path):
-    """recovery.png: the ball and the lean of each row's controller from
-    a FIGURE_LEAN_DEG lean at rest over RUN_S; the title says which are
-    home at rest at the end."""
+    """recovery.png: the ball and the lean of each planar row's
+    controller from a FIGURE_LEAN_DEG lean at rest over RUN_S (none:
+    no figure); the title says how many are home at rest at the end."""
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax_x, ax_phi) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
     home = []
-    for name, (controller, gains) in rows().items():
+    names = [name for name in names if rows()[name][2] == "planar"]
+    if not names:
+        return
+    for name, (controller, gains, _) in rows().items():
         if name not in names:
             continue
         loop = build_loop(None, controller=controller, gains=gains)
@@ -209,8 +219,8 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     p = BallbotParameters()
     plan = plan_static_move(p, 0.0, 1 / p.r, max_lean=PAPER_MAX_LEAN)
-    results = {name: measure(controller, gains, plan)
-               for name, (controller, gains) in rows().items()
+    results = {name: measure(controller, gains, plant, plan)
+               for name, (controller, gains, plant) in rows().items()
                if args.rows is None or name in args.rows}
     if args.rows is None:
         results["DP bound"] = bound()
