@@ -55,9 +55,14 @@ class QuadratureGrid:
         self.nodes = (x + 1) / 2
         self.s = (starts[:, None] + self.nodes[None, :] * h).ravel()
         self.w = np.tile(w / 2 * h, num_panels)
-        # Lagrange basis l_g on the nodes: columns of Legendre coefficients.
-        self._lagrange = np.linalg.inv(np.polynomial.legendre.legvander(
-            x, nodes_per_panel - 1))
+        # Lagrange basis l_g on the nodes (columns of Legendre
+        # coefficients), its single and double integrals from -1 as
+        # Legendre series, side by side.
+        legendre = np.polynomial.legendre
+        lagrange = np.linalg.inv(legendre.legvander(x, nodes_per_panel - 1))
+        self._integrals = np.hstack([np.pad(legendre.legint(
+            lagrange, m, lbnd=-1) / 2**m, ((0, 2 - m), (0, 0)))
+            for m in (1, 2)])
         self._local = self.antiderivatives(self.nodes)[0] * h
 
     def antiderivatives(self, fractions):
@@ -66,10 +71,10 @@ class QuadratureGrid:
         l_g(v) dv for the Lagrange basis l_g on its nodes, so that for f at
         the nodes f @ C1.T and f @ C2.T are its single and double integrals
         from the panel's start."""
-        legendre = np.polynomial.legendre
         x = 2 * np.asarray(fractions, dtype=float) - 1
-        return tuple(legendre.legval(x, legendre.legint(
-            self._lagrange, m, lbnd=-1)).T / 2**m for m in (1, 2))
+        both = np.polynomial.legendre.legvander(
+            x, self._integrals.shape[0] - 1) @ self._integrals
+        return both[:, :self.nodes_per_panel], both[:, self.nodes_per_panel:]
 
     def integral(self, f):
         """int_0^1 f ds for f sampled at the nodes (last axis)."""
@@ -155,34 +160,44 @@ def torque_on_grid(p, grid, phi, phidot, phiddot, trig, f, T, thetadot0,
                               friction, velocity_scale, trig)
 
 
-@functools.lru_cache(maxsize=8)
-def _segment_antiderivatives(fractions):
-    """One 8-node panel's QuadratureGrid.antiderivatives at ``fractions``
-    (a tuple), computed once."""
-    return quadrature_grid(1, 8).antiderivatives(np.array(fractions))
-
-
-def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
+def ball_at_knots(p, a, h, theta0, thetadot0=0.0):
     """Eq. 8 integrated along the lean whose phi'' is linear between the
     knot values a (..., K + 1) on segments of widths h (..., K), from
     upright rest (body.lean_on_segments), by Gauss-Legendre quadrature on
-    each segment: theta and thetadot at the knots (..., K + 1) and at the
-    ``fractions`` (S,) of every segment (..., K, S)."""
+    each segment: theta and thetadot at the knots (..., K + 1) and Eq. 8's
+    thetaddot at each segment's nodes (..., K, 8)."""
     rule = quadrature_grid(1, 8)
     phi, dphi, ddphi = lean_on_segments(a, h, rule.nodes)
     f = dynamics.ball_acceleration(p, phi, dphi, ddphi, sin_cos(phi))
-    H = h[..., None]
     zero = np.zeros(a.shape[:-1] + (1,), dtype=f.dtype)
     thetadot = thetadot0 + np.concatenate(
         [zero, np.cumsum(h * (f @ rule.w), -1)], -1)
     dtheta = thetadot[..., :-1] * h + h**2 * (f @ (rule.w
                                                    * (1 - rule.nodes)))
     theta = theta0 + np.concatenate([zero, np.cumsum(dtheta, -1)], -1)
-    C1, C2 = _segment_antiderivatives(tuple(np.asarray(fractions, float)))
-    theta_s = (theta[..., :-1, None] + thetadot[..., :-1, None] * fractions
-               * H + H**2 * (f @ C2.T))
-    thetadot_s = thetadot[..., :-1, None] + H * (f @ C1.T)
-    return theta, thetadot, theta_s, thetadot_s
+    return theta, thetadot, f
+
+
+def ball_at(knots, h, segment, fractions):
+    """theta and thetadot (..., P) at the ``fractions`` (P,) of the
+    segments ``segment`` (P,) from ball_at_knots' (theta, thetadot, f)."""
+    theta, thetadot, f = knots
+    C1, C2 = quadrature_grid(1, 8).antiderivatives(fractions)
+    H, fs = h[..., segment], f[..., segment, :]
+    return (theta[..., segment] + thetadot[..., segment] * fractions * H
+            + H**2 * np.einsum("...pg,pg->...p", fs, C2),
+            thetadot[..., segment] + H * np.einsum("...pg,pg->...p", fs, C1))
+
+
+def ball_on_segments(p, a, h, theta0, fractions, thetadot0=0.0):
+    """ball_at_knots' theta and thetadot at the knots (..., K + 1) and
+    theirs at the ``fractions`` (S,) of every segment (..., K, S)."""
+    knots = ball_at_knots(p, a, h, theta0, thetadot0)
+    K, S = h.shape[-1], len(fractions)
+    theta_s, thetadot_s = ball_at(knots, h, np.repeat(np.arange(K), S),
+                                  np.tile(fractions, K))
+    return (knots[0], knots[1], theta_s.reshape(h.shape + (S,)),
+            thetadot_s.reshape(h.shape + (S,)))
 
 
 def quintic_ball_trajectory(times, theta, thetadot, thetaddot):

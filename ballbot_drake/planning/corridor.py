@@ -39,9 +39,10 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics
 from ballbot_drake.planning.ball import (
-    ball_on_segments, planned_torque, quintic_ball_trajectory)
+    ball_at, ball_at_knots, ball_on_segments, planned_torque,
+    quintic_ball_trajectory)
 from ballbot_drake.planning.body import (
-    FreeformBodyTrajectory, knot_states, lean_on_segments)
+    FreeformBodyTrajectory, knot_states, lean_at, lean_on_segments)
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
@@ -55,6 +56,8 @@ from ballbot_drake.planning.toolkit import (
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
 SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+#: Points per stretch between samples on which a row's peak is sought.
+FINE = 16
 
 #: A lean, rate or torque row joins a solve where its magnitude at the
 #: start exceeds this fraction of its bound, a region row where the ball
@@ -78,52 +81,191 @@ class CorridorLimits(FreeformLimits):
     max_lean: float = np.radians(1.0)
 
 
-def _constraint_function(p, layout, regions, faces, margins, start, goal,
-                         via, with_torque, friction):
-    """F(Z) -> rows [terminal (8), via (2 per point), region, lean^2,
-    rate^2 (deg units), torque^2 (optional)] and the row counts."""
-    r = p.r
+class _Rows:
+    """The inequality rows of the corridor program, in its order: per
+    region its faces' rows (face-major, then segment and stretch), then
+    the lean, the lean-rate and each plane's torque rows (segment and
+    stretch).  A lean, rate or region row is the largest value of its
+    function on its stretch, the quarter of its segment after the sample
+    SAMPLES[stretch]; a torque row its value at that sample."""
+
+    def __init__(self, layout, regions, faces, margins):
+        K, S = layout.K, SAMPLES.size
+        cells, normal, offset = [], [], []
+        for j, region in enumerate(regions):
+            phase = np.flatnonzero(np.repeat(layout.segment_phase == j, S))
+            for f in faces[j]:
+                cells.append(phase)
+                normal.append(np.tile(region.A[f], (phase.size, 1)))
+                offset.append(np.full(phase.size, region.b[f] - margins[j]))
+        self.regions = sum(c.size for c in cells)
+        cells = np.concatenate(cells + [np.arange(K * S)] * 4).astype(int)
+        self.segment, self.stretch = cells // S, cells % S
+        self.normal = np.vstack(normal + [np.zeros((0, 2))])
+        self.offset = np.concatenate(offset + [np.zeros(0)])
+        self.size = cells.size
+        self._edges = self.regions + np.arange(5) * K * S
+
+    def kinds(self, wanted):
+        """Of the rows ``wanted`` (sorted indices): the slices of the
+        region, lean, rate, torque-x and torque-y rows."""
+        cut = np.searchsorted(wanted, np.r_[0, self._edges])
+        return [slice(cut[i], cut[i + 1]) for i in range(5)]
+
+
+def _peak_fractions(dense, stretch):
+    """The fractions of their segments at which rows sampled at FINE + 1
+    points of their stretch (dense (P, FINE + 1)) are largest."""
+    return (FINE * stretch + np.argmax(dense, axis=1)) / (FINE
+                                                          * SAMPLES.size)
+
+
+def _refined(slopes, segment, stretch, fraction, h, steps=3):
+    """Newton steps on the fractions (P,) of the segments (P,) towards
+    the maximum, within their stretches, of the rows whose first and
+    second time derivatives slopes(segment, fraction) gives; a step is
+    taken only where a row is concave."""
+    low = stretch / SAMPLES.size
+    for _ in range(steps):
+        first, second = slopes(segment, fraction)
+        step = np.where(second < 0, -first / np.where(second < 0, second,
+                                                       -1.0), 0.0)
+        fraction = np.clip(fraction + step / h[segment], low,
+                           low + 1.0 / SAMPLES.size)
+    return fraction
+
+
+def _row_fractions(p, layout, rows, wanted, start, z):
+    """The fractions of their segments at which the inequality rows
+    ``wanted`` of the solution z are evaluated (the peaks of the region,
+    lean and rate rows on their stretches, the samples for torque)."""
+    ax, ay, _, h = layout.unpack(z[None])
+    a, h, hh = np.vstack([ax, ay]), h[0], np.vstack([h[0], h[0]])
+    K = layout.K
+    dense = np.linspace(0.0, 1.0, SAMPLES.size * FINE + 1)
+    window = np.arange(FINE + 1)
+    lean = lean_on_segments(a, h, dense)
+    knots = ball_at_knots(p, a, hh, start[:, None] / p.r)
+    jerk = np.diff(a, axis=1) / h
+    segment, stretch = rows.segment[wanted], rows.stretch[wanted]
+    region, lean_rows, rate_rows, *torque = rows.kinds(wanted)
+    fraction = np.tile(SAMPLES, K)[segment * SAMPLES.size + stretch]
+
+    def leaning(segment, fraction):
+        return lean_at(a, h, segment, fraction * h[segment])
+
+    def lean_slopes(segment, fraction):
+        phi, dphi, ddphi = leaning(segment, fraction)
+        return (2 * np.sum(phi * dphi, axis=0),
+                2 * np.sum(dphi**2 + phi * ddphi, axis=0))
+
+    def rate_slopes(segment, fraction):
+        _, dphi, ddphi = leaning(segment, fraction)
+        return (2 * np.sum(dphi * ddphi, axis=0),
+                2 * np.sum(ddphi**2 + dphi * jerk[:, segment], axis=0))
+
+    for d, block, slopes in ((0, lean_rows, lean_slopes),
+                             (1, rate_rows, rate_slopes)):
+        k, i = segment[block], stretch[block]
+        values = np.sum(lean[d]**2, axis=0)[k[:, None],
+                                            FINE * i[:, None] + window]
+        fraction[block] = _refined(slopes, k, i, _peak_fractions(values, i),
+                                   h)
+    k, i = segment[region], stretch[region]
+    normal = rows.normal[wanted[region]].T
+    if k.size:
+        ball = ball_at(knots, hh, np.repeat(np.arange(K), dense.size),
+                       np.tile(dense, K))[0].reshape(2, K, -1)
+        index = (k[:, None], FINE * i[:, None] + window)
+        values = p.r * np.einsum("qp,qpd->pd", normal,
+                                 ball[:, index[0], index[1]]
+                                 + lean[0][:, index[0], index[1]])
+
+        def face_slopes(segment, fraction):
+            phi, dphi, ddphi = leaning(segment, fraction)
+            thetadot = ball_at(knots, hh, segment, fraction)[1]
+            f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
+            return (p.r * np.sum(normal * (thetadot + dphi), axis=0),
+                    p.r * np.sum(normal * (f + ddphi), axis=0))
+
+        fraction[region] = _refined(face_slopes, k, i,
+                                    _peak_fractions(values, i), h)
+    return fraction
+
+
+def _constraint_function(p, layout, rows, start, goal, via, with_torque,
+                         friction, wanted=None):
+    """F(Z) -> rows [terminal (8), via (2 per point), then the inequality
+    rows ``wanted`` of ``rows`` (default all): region (m), lean^2, rate^2
+    (deg units), torque^2].  Z is a complex-step batch (its rows share
+    their real part): the rows are evaluated at the points
+    _row_fractions chooses for its real part (their peaks between
+    samples), fixed across the batch, so that by the envelope theorem its
+    imaginary parts are the peaks' derivatives."""
+    r, K, M = p.r, layout.K, layout.M
+    wanted = np.arange(rows.size) if wanted is None else np.asarray(wanted)
+    segment = rows.segment[wanted]
+    region, lean_rows, rate_rows, *torque_rows = rows.kinds(wanted)
+    index = np.arange(segment.size)
+    normal = rows.normal[wanted[region]]
+    offset = rows.offset[wanted[region]]
+    ends = [layout.phase_end[j] for j, _ in via]
+    points = np.array([v for _, v in via]).reshape(-1, 2)
+    durations = np.arange(2 * K + 2, 2 * K + 2 + M)
+    columns = [np.r_[np.arange(K + 1), durations],
+               np.r_[np.arange(K + 1, 2 * K + 2), durations]]
+
+    def plane(Z, q, fraction):
+        """Plane q's values on the rows of Z that perturb its variables,
+        spread over the batch (row 0's for the others): [terminal (4),
+        via positions, lean (deg), rate (deg/s), the ball centre at the
+        region rows' points, its torque at its torque rows' points]."""
+        batch = np.union1d([0], np.flatnonzero(
+            np.any(Z[:, columns[q]].imag != 0, axis=1)))
+        unpacked = layout.unpack(Z[batch])
+        a, h = unpacked[q], unpacked[3]
+        knots = ball_at_knots(p, a, h, start[q] / r)
+        theta, thetadot = knots[:2]
+        phi_k, dphi_k = knot_states(a, h)
+        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[:, segment])
+        at = np.r_[index[region], index[torque_rows[q]]]
+        theta_p, thetadot_p = ball_at(knots, h, segment[at], fraction[at])
+        n = normal.shape[0]
+        parts = [phi_k[:, -1:], dphi_k[:, -1:], r * theta[:, -1:] - goal[q],
+                 thetadot[:, -1:], r * (theta + phi_k)[:, ends]
+                 - points[:, q], phi / DEG, dphi / DEG,
+                 r * (theta_p[:, :n] + phi[:, at[:n]])]
+        if with_torque:
+            t = at[n:]
+            trig = sin_cos(phi[:, t])
+            f = dynamics.ball_acceleration(p, phi[:, t], dphi[:, t],
+                                           ddphi[:, t], trig)
+            parts.append(feedforward_torque(
+                p, phi[:, t], dphi[:, t], ddphi[:, t], thetadot_p[:, n:], f,
+                friction, dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
+        values = np.concatenate(parts, axis=1)
+        out = np.repeat(values[:1], Z.shape[0], axis=0)
+        out[batch] = values
+        return out
+
+    sizes = np.cumsum([1, 1, 1, 1, len(via), segment.size, segment.size,
+                       normal.shape[0]])
 
     def F(Z):
-        ax, ay, T, h = layout.unpack(Z)
-        terminal, positions, knots, lean, rate, torque = [], [], [], [], \
-            [], []
-        for a, x0, xf in ((ax, start[0], goal[0]), (ay, start[1], goal[1])):
-            theta, thetadot, theta_s, thetadot_s = ball_on_segments(
-                p, a, h, x0 / r, SAMPLES)
-            phi_k, dphi_k = knot_states(a, h)
-            phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
-            terminal += [phi_k[:, -1], dphi_k[:, -1],
-                         r * theta[:, -1] - xf, thetadot[:, -1]]
-            positions.append(r * (theta_s + phi))
-            knots.append(r * (theta + phi_k))
-            lean.append(phi / DEG)
-            rate.append(dphi / DEG)
-            if with_torque:
-                trig = sin_cos(phi)
-                f = dynamics.ball_acceleration(p, phi, dphi, ddphi, trig)
-                torque.append(feedforward_torque(
-                    p, phi, dphi, ddphi, thetadot_s, f, friction,
-                    dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
-        rows = [np.stack(terminal, axis=1)]
-        for j, point in via:
-            e = layout.phase_end[j]
-            rows.append(np.stack([knots[0][:, e] - point[0],
-                                  knots[1][:, e] - point[1]], axis=1))
-        P = np.stack(positions, axis=-1)      # (m, K, S, 2)
-        Pk = np.stack(knots, axis=-1)         # (m, K + 1, 2)
-        for j, region in enumerate(regions):
-            inside = P[:, layout.segment_phase == j].reshape(
-                Z.shape[0], -1, 2)
-            inside = np.concatenate([inside, Pk[:, layout.phase_end[j]][
-                :, None]], axis=1)
-            rows.append((inside @ region.A[faces[j]].T - region.b[faces[j]]
-                         + margins[j]).reshape(Z.shape[0], -1))
-        rows.append((lean[0]**2 + lean[1]**2).reshape(Z.shape[0], -1))
-        rows.append((rate[0]**2 + rate[1]**2).reshape(Z.shape[0], -1))
-        for tau in torque:
-            rows.append((tau**2).reshape(Z.shape[0], -1))
-        return np.concatenate(rows, axis=1)
+        if np.any(Z.real != Z[:1].real):
+            raise ValueError("the corridor rows take a complex-step batch")
+        fraction = _row_fractions(p, layout, rows, wanted, start,
+                                  Z[0].real)
+        x, y = (np.split(plane(Z, q, fraction), sizes, axis=1)
+                for q in range(2))
+        out = [*x[:4], *y[:4],
+               np.stack([x[4], y[4]], axis=2).reshape(Z.shape[0], -1),
+               x[7] * normal[:, 0] + y[7] * normal[:, 1] - offset,
+               (x[5]**2 + y[5]**2)[:, lean_rows],
+               (x[6]**2 + y[6]**2)[:, rate_rows]]
+        if with_torque:
+            out += [x[8]**2, y[8]**2]
+        return np.concatenate(out, axis=1)
 
     return F
 
@@ -135,9 +277,7 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
     bounds at ``guess``, SLACK and FACE_NEAR); returns (prog, z); its
     evaluations stop once ``budget`` is spent."""
     with_torque = limits.max_torque is not None
-    F = _constraint_function(p, layout, regions, faces, margins, start,
-                             goal, via, with_torque, friction)
-    function = SmoothFunction(F, budget)
+    rows = _Rows(layout, regions, faces, margins)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
     K, M = layout.K, layout.M
@@ -146,22 +286,27 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
     prog.AddBoundingBoxConstraint(-accel, accel, z[:2 * K + 2])
-    # (rows, lower, upper, how far below upper a row at ``guess`` joins):
-    # lean^2 and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
-    blocks = [(8, 0.0, 0.0, np.inf), (2 * len(via), 0.0, 0.0, np.inf)]
-    blocks += [((layout.counts[j] * SAMPLES.size + 1) * faces[j].size,
-                -np.inf, 0.0, FACE_NEAR) for j in range(M)]
+    # (rows, upper, how far below upper a row at ``guess`` joins): lean^2
+    # and rate^2 rows in deg^2, each plane's torque^2 in (N m)^2.
     squares = [(bounds[0] / DEG)**2, (bounds[1] / DEG)**2]
     squares += [bounds[2]**2] * 2 if with_torque else []
-    blocks += [(K * SAMPLES.size, -np.inf, v, (1 - SLACK**2) * v)
-               for v in squares]
-    lower, upper, reach = (np.concatenate([np.full(block[0], block[i])
-                                           for block in blocks])
-                           for i in (1, 2, 3))
-    keep = np.flatnonzero(function.value_and_jacobian(guess)[0]
-                          >= upper - reach)
+    blocks = [(rows.regions, 0.0, FACE_NEAR)] + [
+        (K * SAMPLES.size, v, (1 - SLACK**2) * v) for v in squares]
+    upper, reach = (np.concatenate([np.full(block[0], block[i])
+                                    for block in blocks]) for i in (1, 2))
+    every = np.arange(upper.size)
+    F = _constraint_function(p, layout, rows, start, goal, via, with_torque,
+                             friction, every)
+    equalities = 8 + 2 * len(via)
+    values = SmoothFunction(F, budget).value_and_jacobian(guess)[0]
+    wanted = np.flatnonzero(values[equalities:] >= upper - reach)
+    function = SmoothFunction(_constraint_function(
+        p, layout, rows, start, goal, via, with_torque, friction, wanted),
+        budget)
+    lower = np.r_[np.zeros(equalities), np.full(wanted.size, -np.inf)]
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(keep), lower[keep], upper[keep], z)
+    prog.AddConstraint(function.view(slice(None)), lower,
+                       np.r_[np.zeros(equalities), upper[wanted]], z)
     return prog, z
 
 
