@@ -193,11 +193,11 @@ def knot_states(a, h, phi0=0.0, phidot0=0.0):
     return phi, phidot
 
 
-def lean_at(a, h, segment, tau, phi0=0.0, phidot0=0.0):
-    """(phi, phidot, phiddot) of that lean (knot_states) at the times tau
-    (..., P) after the starts of the segments ``segment`` (P,): an exact
-    cubic on each segment."""
-    phi_k, dphi_k = knot_states(a, h, phi0, phidot0)
+def lean_at(a, h, segment, tau, phi0=0.0, phidot0=0.0, knots=None):
+    """(phi, phidot, phiddot) of that lean (knot_states, or ``knots`` if
+    given) at the times tau (..., P) after the starts of the segments
+    ``segment`` (P,): an exact cubic on each segment."""
+    phi_k, dphi_k = knots or knot_states(a, h, phi0, phidot0)
     a0 = a[..., segment]
     slope = (a[..., segment + 1] - a0) / h[..., segment]
     return (phi_k[..., segment] + dphi_k[..., segment] * tau

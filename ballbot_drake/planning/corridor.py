@@ -55,9 +55,14 @@ from ballbot_drake.planning.toolkit import (
 
 DEG = np.pi / 180.0
 # Sample fractions of each segment for the region, lean and rate rows.
-SAMPLES = np.array([0.0, 0.25, 0.5, 0.75])
+SAMPLES = np.array([0.0, 0.5])
+#: The fractions of each segment at which the ball's quintic interpolant
+#: matches theta, thetadot and thetaddot.
+BALL_POINTS = np.array([0.0, 0.25, 0.5, 0.75])
 #: Points per stretch between samples on which a row's peak is sought.
 FINE = 16
+NEWTON_STEPS = 2
+
 
 #: A lean, rate or torque row joins a solve where its magnitude at the
 #: start exceeds this fraction of its bound, a region row where the ball
@@ -120,13 +125,13 @@ def _peak_fractions(dense, stretch):
                                                           * SAMPLES.size)
 
 
-def _refined(slopes, segment, stretch, fraction, h, steps=3):
+def _refined(slopes, segment, stretch, fraction, h, steps=None):
     """Newton steps on the fractions (P,) of the segments (P,) towards
     the maximum, within their stretches, of the rows whose first and
     second time derivatives slopes(segment, fraction) gives; a step is
     taken only where a row is concave."""
     low = stretch / SAMPLES.size
-    for _ in range(steps):
+    for _ in range(NEWTON_STEPS if steps is None else steps):
         first, second = slopes(segment, fraction)
         step = np.where(second < 0, -first / np.where(second < 0, second,
                                                        -1.0), 0.0)
@@ -151,8 +156,10 @@ def _row_fractions(p, layout, rows, wanted, start, z):
     region, lean_rows, rate_rows, *torque = rows.kinds(wanted)
     fraction = np.tile(SAMPLES, K)[segment * SAMPLES.size + stretch]
 
+    states = knot_states(a, h)
+
     def leaning(segment, fraction):
-        return lean_at(a, h, segment, fraction * h[segment])
+        return lean_at(a, h, segment, fraction * h[segment], knots=states)
 
     def lean_slopes(segment, fraction):
         phi, dphi, ddphi = leaning(segment, fraction)
@@ -227,7 +234,8 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
         knots = ball_at_knots(p, a, h, start[q] / r)
         theta, thetadot = knots[:2]
         phi_k, dphi_k = knot_states(a, h)
-        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[:, segment])
+        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[:, segment],
+                                   knots=(phi_k, dphi_k))
         at = np.r_[index[region], index[torque_rows[q]]]
         theta_p, thetadot_p = ball_at(knots, h, segment[at], fraction[at])
         n = normal.shape[0]
@@ -305,8 +313,17 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
         budget)
     lower = np.r_[np.zeros(equalities), np.full(wanted.size, -np.inf)]
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(slice(None)), lower,
-                       np.r_[np.zeros(equalities), upper[wanted]], z)
+    binding = prog.AddConstraint(function.view(slice(None)), lower,
+                                 np.r_[np.zeros(equalities), upper[wanted]],
+                                 z)
+    # A row of segment k depends on the knots up to k + 1 and the
+    # durations of the phases up to k's; the equalities on all.
+    last = np.r_[np.full(equalities, K - 1), rows.segment[wanted]]
+    pattern = [(i, c) for i, k in enumerate(last)
+               for c in np.r_[np.arange(k + 2), K + 1 + np.arange(k + 2),
+                              2 * K + 2 + np.arange(
+                                  layout.segment_phase[k] + 1)]]
+    binding.evaluator().SetGradientSparsityPattern(pattern)
     return prog, z
 
 
@@ -389,14 +406,14 @@ def _build_plan(p, layout, z, start):
     bodies, balls = {}, {}
     for plane, a, x0 in (("x", ax, start[0]), ("y", ay, start[1])):
         theta, thetadot, theta_s, thetadot_s = ball_on_segments(
-            p, a, h, x0 / p.r, SAMPLES)
-        phi, dphi, ddphi = lean_on_segments(a, h, SAMPLES)
+            p, a, h, x0 / p.r, BALL_POINTS)
+        phi, dphi, ddphi = lean_on_segments(a, h, BALL_POINTS)
         f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
         bodies[plane] = FreeformBodyTrajectory(a[0], breaks[-1],
                                                breaks=breaks)
         fk = dynamics.ball_acceleration(
             p, *bodies[plane].evaluate(breaks[-1:]))
-        times = (breaks[:-1, None] + SAMPLES * h[0][:, None]).ravel()
+        times = (breaks[:-1, None] + BALL_POINTS * h[0][:, None]).ravel()
         times = np.concatenate([times, [breaks[-1]]])
         balls[plane] = quintic_ball_trajectory(
             times, np.append(theta_s[0].ravel(), theta[0, -1]),

@@ -307,6 +307,9 @@ def _solver_with_options(method, feasibility_tolerance,
         # complex-step Jacobians are tested against central differences).
         options.SetOption(sid, "Verify level", -1)
         options.SetOption(sid, "Time limit", float(time_limit))
+        # The minor (QP) iterations are bounded by the time limit only: on
+        # a long corridor SNOPT's default stops a converging solve (info 31).
+        options.SetOption(sid, "Iterations limit", 2**31 - 1)
         if max_iterations is not None:
             options.SetOption(sid, "Major iterations limit",
                               int(max_iterations))
