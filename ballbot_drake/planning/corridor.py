@@ -11,21 +11,25 @@ phidot(0) = 0.  The ball of each plane is Eq. 8 integrated by
 Gauss-Legendre quadrature aligned with the knots (exact to round-off on
 every segment), so the terminal conditions phi = phidot = thetadot = 0,
 r theta = goal are equalities.  Constraints: |phi''| <= max_lean_accel at
-the knots (hence everywhere), the lean and lean-rate magnitudes
-sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) at four points
-per segment, optionally |tau| (Eq. 14, per plane) at the quadrature
-nodes, and the ball centre r (theta + phi) of phase j inside the faces of
-region j the path comes near (planning.flat.NEAR) at four points per
-segment (a phase's end knot in both its regions); of these inequality
-rows only those near their bounds at the start (SLACK, FACE_NEAR) join a
-solve.  The program starts from the convex stage's plan (planning.flat:
-the same knots on the upright linearization).  After solving, every
-bound and every face is checked on a dense grid; a bound exceeded there
-is tightened (a face crossed joins the program) and the problem solved
-again from the plan, all within one time and iteration budget.
+the knots (hence everywhere); the lean and lean-rate magnitudes
+sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) and, for each
+face of region j the path comes near (planning.flat.NEAR), the ball
+centre r (theta + phi) of phase j against that face, each as its largest
+value on each half of each segment (a stretch between SAMPLES): the
+stretch's peak, found for the real part of an evaluation (of FINE + 1
+points, refined by Newton steps) and held fixed across its complex-step
+batch, so that by the envelope theorem the batch gives the peak's
+derivative; optionally |tau| (Eq. 14, per plane) at SAMPLES.  Of these
+inequality rows only those near their bounds at the start (SLACK,
+FACE_NEAR) join a solve.  The program starts from the convex stage's plan
+(planning.flat: the same knots on the upright linearization).  After
+solving, every bound and every face is checked on a dense grid; a bound
+exceeded there (a peak the rows missed: two maxima on a stretch, a row
+left out) is tightened (a face crossed joins the program) and the problem
+solved again from the plan, all within one time and iteration budget.
 
 The lean profiles are body.FreeformBodyTrajectory's (body.lean_on_segments),
-the quadrature ball.ball_on_segments, the Jacobians
+the quadrature ball.ball_at_knots and ball.ball_at, the Jacobians
 complex_step.SmoothFunction's and the solve toolkit.solve.
 """
 
@@ -54,15 +58,17 @@ from ballbot_drake.planning.toolkit import (
     tightened_bounds)
 
 DEG = np.pi / 180.0
-# Sample fractions of each segment for the region, lean and rate rows.
+#: The stretches of each segment (their starts, as fractions), each with
+#: its own peak rows; the torque rows and the convex stage's first rows are
+#: at these fractions.
 SAMPLES = np.array([0.0, 0.5])
 #: The fractions of each segment at which the ball's quintic interpolant
 #: matches theta, thetadot and thetaddot.
 BALL_POINTS = np.array([0.0, 0.25, 0.5, 0.75])
-#: Points per stretch between samples on which a row's peak is sought.
+#: Points per stretch on which a row's peak is sought, and the Newton
+#: steps refining it.
 FINE = 16
 NEWTON_STEPS = 2
-
 
 #: A lean, rate or torque row joins a solve where its magnitude at the
 #: start exceeds this fraction of its bound, a region row where the ball
@@ -91,8 +97,8 @@ class _Rows:
     region its faces' rows (face-major, then segment and stretch), then
     the lean, the lean-rate and each plane's torque rows (segment and
     stretch).  A lean, rate or region row is the largest value of its
-    function on its stretch, the quarter of its segment after the sample
-    SAMPLES[stretch]; a torque row its value at that sample."""
+    function on its stretch, the part of its segment from the sample
+    SAMPLES[stretch] to the next; a torque row its value at that sample."""
 
     def __init__(self, layout, regions, faces, margins):
         K, S = layout.K, SAMPLES.size
@@ -125,13 +131,13 @@ def _peak_fractions(dense, stretch):
                                                           * SAMPLES.size)
 
 
-def _refined(slopes, segment, stretch, fraction, h, steps=None):
+def _refined(slopes, segment, stretch, fraction, h):
     """Newton steps on the fractions (P,) of the segments (P,) towards
     the maximum, within their stretches, of the rows whose first and
     second time derivatives slopes(segment, fraction) gives; a step is
     taken only where a row is concave."""
     low = stretch / SAMPLES.size
-    for _ in range(NEWTON_STEPS if steps is None else steps):
+    for _ in range(NEWTON_STEPS):
         first, second = slopes(segment, fraction)
         step = np.where(second < 0, -first / np.where(second < 0, second,
                                                        -1.0), 0.0)

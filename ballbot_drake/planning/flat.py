@@ -18,8 +18,12 @@ program's sample points (Clarabel).  A bisection on a common scale of
 the durations (in the shares a rest-to-rest move at constant
 acceleration spends on the legs) finds the shortest feasible one, and
 sequential convex steps redistribute them (each row's first-order change
-in each duration joins the program, the total time its cost); the
-result's phi'' knots and durations start the exact program.
+in each duration joins the program, the total time its cost).  The rows
+then move to the peaks of that plan (on each quarter of each segment,
+where the lean, the rate and each constrained face's row are largest, as
+the exact program's rows are), the durations stretch until the program
+there is feasible and the sequential steps run again, to a finer gain;
+the result's phi'' knots and durations start the exact program.
 
 Only the faces of a region the path comes near are constrained (a map's
 polygon may have a thousand): a face joins once a solution comes within
@@ -43,9 +47,17 @@ NEAR = 0.02
 PRECISION = 0.01
 
 #: The most sequential convex steps on the phase durations, and the
-#: least relative gain a step must promise.
-STEPS = 12
+#: least relative gain a step must promise (at the samples, at the peaks).
+STEPS = 30
 GAIN = 1e-3
+PEAK_GAIN = 1e-5
+
+#: Rounds of the convex stage's rows moved to the peaks of its plan, the
+#: stretches of a segment each with its own peak rows, and the points per
+#: stretch on which a peak is sought.
+PEAK_ROUNDS = 1
+STRETCHES = 4
+FINE = 16
 
 
 def linear_ball_acceleration(p):
@@ -61,25 +73,33 @@ def linear_ball_acceleration(p):
 class FlatMaps:
     """One plane's flat output Y (m) as a quintic B-spline on the knots
     ``breaks`` (K + 1, s): matrices (points, K + 5) from its control
-    points to the lean (rad) and its rate (rad/s) at the ``samples``
-    fractions of every segment, the ball centre (m) there and at the
-    knots, phi'' (rad/s^2) at the knots, and [Y, Y', Y'', Y'''] at the
-    start and at the end."""
+    points to the lean (rad), its rate (rad/s) and the ball centre (m) at
+    its ``points`` (three (segment, fraction) pairs of arrays, one for
+    each; ``segment``: each ball-centre row's segment), the ball centre
+    and phi'' (rad/s^2) at the knots, and [Y, Y', Y'', Y'''] at the start
+    and at the end."""
 
-    def __init__(self, p, gains, breaks, samples):
+    def __init__(self, p, gains, breaks, points):
         gain, coupling = gains
         h = np.diff(breaks)
-        times = (breaks[:-1, None] + samples * h[:, None]).ravel()
+        times = [breaks[k] + f * h[k] for k, f in points]
         knots = np.concatenate([[breaks[0]] * 5, breaks, [breaks[-1]] * 5])
         spline = BSpline(knots, np.eye(breaks.size + 4), 5)
         scale, offset = 1.0 / (p.r * gain), (1.0 + coupling) / gain
-        self.lean = scale * spline(times, 2)
-        self.rate = scale * spline(times, 3)
-        self.position = spline(times) + offset * spline(times, 2)
+        self.lean = scale * spline(times[0], 2)
+        self.rate = scale * spline(times[1], 3)
+        self.position = spline(times[2]) + offset * spline(times[2], 2)
+        self.segment = points[2][0]
         self.knot_position = spline(breaks) + offset * spline(breaks, 2)
         self.knot_accel = scale * spline(breaks, 4)
         self.ends = np.vstack([spline(breaks[[i]], d) for i in (0, -1)
                                for d in range(4)])
+
+
+def _every(K, fractions):
+    """FlatMaps' points: the fractions of every one of K segments."""
+    return ((np.repeat(np.arange(K), len(fractions)),
+             np.tile(fractions, K)),) * 3
 
 
 class CorridorLayout:
@@ -103,9 +123,8 @@ class CorridorLayout:
 
 
 def _phase_points(layout, maps, j):
-    """Phase j's ball-centre rows: its segments' samples and its end knot."""
-    S = maps.position.shape[0] // layout.K
-    rows = np.flatnonzero(np.repeat(layout.segment_phase == j, S))
+    """Phase j's ball-centre rows: its segments' points and its end knot."""
+    rows = np.flatnonzero(layout.segment_phase[maps.segment] == j)
     return np.vstack([maps.position[rows],
                       maps.knot_position[layout.phase_end[j]][None]])
 
@@ -187,11 +206,11 @@ class Rows:
 
 
 def _feasible(p, gains, layout, regions, faces, durations, start, goal,
-              via, limits, samples, budget):
+              via, limits, points, budget):
     """Solves at the phase durations (s), adding the faces the solution
     comes near (``faces`` grows) until it is inside all of them; returns
     (control points, FlatMaps) or None."""
-    maps = _maps(p, gains, layout, durations, samples)
+    maps = _maps(p, gains, layout, durations, points)
     while True:
         Y = Rows(maps, layout, regions, faces, start, goal, via,
                  limits).solve(budget)
@@ -237,14 +256,46 @@ def _shortest(attempt, low, high, limit):
     return best
 
 
-def _maps(p, gains, layout, durations, samples):
+def _maps(p, gains, layout, durations, points):
     h = durations[layout.segment_phase] / layout.counts[layout.segment_phase]
-    return FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]),
-                    samples)
+    return FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]), points)
+
+
+def _peak_points(p, gains, layout, regions, faces, durations, Y):
+    """FlatMaps' points at the peaks of the plan (durations, Y): on each
+    of the STRETCHES equal stretches of each segment, where the lean and
+    the rate magnitudes and each constrained face's row are largest (of
+    FINE points); the region rows' points, shared by their phase's faces,
+    also at the stretches' starts."""
+    S, K = STRETCHES, layout.K
+    dense = np.linspace(0.0, 1.0, S * FINE + 1)
+    maps = _maps(p, gains, layout, durations, _every(K, dense))
+    window = FINE * np.arange(S)[:, None] + np.arange(FINE + 1)
+
+    def peaks(values):            # (..., K, dense) -> fractions (..., K, S)
+        return (FINE * np.arange(S) + np.argmax(values[..., window],
+                                                axis=-1)) / (FINE * S)
+
+    segments = np.repeat(np.arange(K), S)
+    lean, rate = ((np.sum((matrix @ Y.T)**2, axis=1).reshape(K, -1))
+                  for matrix in (maps.lean, maps.rate))
+    points = [(segments, peaks(lean).ravel()), (segments, peaks(rate).ravel())]
+    position = (maps.position @ Y.T).reshape(K, -1, 2)
+    pairs = []
+    for j, region in enumerate(regions):
+        phase = np.flatnonzero(layout.segment_phase == j)
+        found = np.concatenate([peaks(np.einsum(
+            "kdq,fq->fkd", position[phase], region.A[faces[j]])),
+            np.broadcast_to(np.arange(S) / S, (1, phase.size, S))])
+        pairs.append(np.unique(np.stack(np.broadcast_arrays(
+            phase[:, None], found), axis=-1).reshape(-1, 2), axis=0))
+    pairs = np.vstack(pairs)
+    points.append((pairs[:, 0].astype(int), pairs[:, 1]))
+    return points
 
 
 def _redistributed(p, gains, layout, regions, faces, start, goal, via,
-                   limits, samples, budget, durations, Y, tf_bounds):
+                   limits, points, budget, durations, Y, tf_bounds, gain):
     """Sequential convex steps on the phase durations from a feasible
     (durations, Y): the first-order change of every row in each duration
     (finite differences of the Rows at the solution) joins the program,
@@ -254,20 +305,20 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
     args = (layout, regions, faces, start, goal, via, limits)
     trust = 0.1 * durations
     for _ in range(STEPS):
-        rows = Rows(_maps(p, gains, layout, durations, samples), *args)
+        rows = Rows(_maps(p, gains, layout, durations, points), *args)
         y = Y.ravel()
         slopes = [[], [], []]
         for j in range(layout.M):
             step = 1e-6 * durations[j]
             moved = Rows(_maps(p, gains, layout, durations
-                               + step * np.eye(layout.M)[j], samples), *args)
+                               + step * np.eye(layout.M)[j], points), *args)
             for k, name in enumerate("EGC"):
                 slopes[k].append((getattr(moved, name) - getattr(rows, name))
                                  @ y / step)
         slopes = [np.stack(s, axis=-1) for s in slopes]
         trust = np.minimum(trust, durations - tf_bounds[0] / layout.M)
         found = rows.solve(budget, slopes, trust)
-        if found is None or found[1].sum() > -GAIN * durations.sum():
+        if found is None or found[1].sum() > -gain * durations.sum():
             break
         candidate = durations + found[1]
         # At the boundary of the feasible set a first-order step leaves it
@@ -276,7 +327,7 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
         for stretch in (1.0, 1.0 - 0.25 * found[1].sum() / candidate.sum()):
             solution = _feasible(p, gains, layout, regions, faces,
                                  stretch * candidate, start, goal, via,
-                                 limits, samples, budget)
+                                 limits, points, budget)
             if solution is not None:
                 durations, Y = stretch * candidate, solution[0]
                 trust = 0.2 * durations
@@ -304,10 +355,12 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
                                    axis=0) < NEAR)
              for j, r in enumerate(regions)]
 
+    every = _every(layout.K, samples)
+
     def attempt(scale):
         durations = np.maximum(scale * share, tf_bounds[0] / layout.M)
         found = _feasible(p, gains, layout, regions, faces, durations,
-                          start, goal, via, limits, samples, budget)
+                          start, goal, via, limits, every, budget)
         return None if found is None else (durations, found[0])
 
     # A rest-to-rest straight move of length L under the lean bound takes
@@ -319,9 +372,20 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
         raise PlanningError(
             f"no move through the corridor of {layout.M} regions within "
             f"{tf_bounds[1]:g} s for the upright linearization")
-    durations, Y = _redistributed(p, gains, layout, regions, faces, start,
-                                  goal, via, limits, samples, budget, *best,
-                                  tf_bounds)
-    maps = _maps(p, gains, layout, durations, samples)
+    args = (p, gains, layout, regions, faces, start, goal, via, limits)
+    durations, Y = _redistributed(*args, every, budget, *best, tf_bounds,
+                                  GAIN)
+    for _ in range(PEAK_ROUNDS):
+        points = _peak_points(p, gains, layout, regions, faces, durations,
+                              Y)
+        for stretch in 1.0 + np.array([0.0, 1e-3, 4e-3, 1.6e-2, 6.4e-2]):
+            found = _feasible(*args[:5], stretch * durations, *args[5:],
+                              points, budget)
+            if found is not None:
+                durations, Y = _redistributed(
+                    *args, points, budget, stretch * durations, found[0],
+                    tf_bounds, PEAK_GAIN)
+                break
+    maps = _maps(p, gains, layout, durations, every)
     return np.concatenate([(maps.knot_accel @ Y.T).T.ravel() / DEG,
                            durations]), faces
