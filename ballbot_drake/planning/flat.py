@@ -58,6 +58,9 @@ PEAK_GAIN = 1e-5
 PEAK_ROUNDS = 1
 STRETCHES = 4
 FINE = 16
+#: The peak rows of the lean and the rate above this fraction of their
+#: bounds join the convex stage's later steps.
+PEAK_SLACK = 0.5
 
 
 def linear_ball_acceleration(p):
@@ -261,12 +264,13 @@ def _maps(p, gains, layout, durations, points):
     return FlatMaps(p, gains, np.concatenate([[0.0], np.cumsum(h)]), points)
 
 
-def _peak_points(p, gains, layout, regions, faces, durations, Y):
+def _peak_points(p, gains, layout, regions, faces, limits, durations, Y):
     """FlatMaps' points at the peaks of the plan (durations, Y): on each
     of the STRETCHES equal stretches of each segment, where the lean and
     the rate magnitudes and each constrained face's row are largest (of
-    FINE points); the region rows' points, shared by their phase's faces,
-    also at the stretches' starts."""
+    FINE points; the lean and rate peaks above PEAK_SLACK of their bounds
+    only); the region rows' points, shared by their phase's faces, also at
+    the stretches' starts."""
     S, K = STRETCHES, layout.K
     dense = np.linspace(0.0, 1.0, S * FINE + 1)
     maps = _maps(p, gains, layout, durations, _every(K, dense))
@@ -277,9 +281,13 @@ def _peak_points(p, gains, layout, regions, faces, durations, Y):
                                                 axis=-1)) / (FINE * S)
 
     segments = np.repeat(np.arange(K), S)
-    lean, rate = ((np.sum((matrix @ Y.T)**2, axis=1).reshape(K, -1))
-                  for matrix in (maps.lean, maps.rate))
-    points = [(segments, peaks(lean).ravel()), (segments, peaks(rate).ravel())]
+    points = []
+    for matrix, bound in ((maps.lean, limits.max_lean),
+                          (maps.rate, limits.max_lean_rate)):
+        values = np.sum((matrix @ Y.T)**2, axis=1).reshape(K, -1)
+        near = values[:, window].max(axis=-1).ravel() > (PEAK_SLACK
+                                                         * bound)**2
+        points.append((segments[near], peaks(values).ravel()[near]))
     position = (maps.position @ Y.T).reshape(K, -1, 2)
     pairs = []
     for j, region in enumerate(regions):
@@ -376,8 +384,8 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
     durations, Y = _redistributed(*args, every, budget, *best, tf_bounds,
                                   GAIN)
     for _ in range(PEAK_ROUNDS):
-        points = _peak_points(p, gains, layout, regions, faces, durations,
-                              Y)
+        points = _peak_points(p, gains, layout, regions, faces, limits,
+                              durations, Y)
         for stretch in 1.0 + np.array([0.0, 1e-3, 4e-3, 1.6e-2, 6.4e-2]):
             found = _feasible(*args[:5], stretch * durations, *args[5:],
                               points, budget)
