@@ -19,8 +19,8 @@ value on each half of each segment (a stretch between SAMPLES): the
 stretch's peak, found for the real part of an evaluation (of FINE + 1
 points, refined by Newton steps) and held fixed across its complex-step
 batch, so that by the envelope theorem the batch gives the peak's
-derivative; optionally |tau| (Eq. 14, per plane) at SAMPLES.  Of these
-inequality rows only those near their bounds at the start (SLACK,
+derivative; optionally |tau| (Eq. 14, per plane) at TORQUE_POINTS.  Of
+these inequality rows only those near their bounds at the start (SLACK,
 FACE_NEAR) join a solve.  The program starts from the convex stage's plan
 (planning.flat: the same knots on the upright linearization).  After
 solving, every bound and every face is checked on a dense grid; a bound
@@ -59,12 +59,12 @@ from ballbot_drake.planning.toolkit import (
 
 DEG = np.pi / 180.0
 #: The stretches of each segment (their starts, as fractions), each with
-#: its own peak rows; the torque rows and the convex stage's first rows are
-#: at these fractions.
+#: its own peak rows; the convex stage's first rows are at these
+#: fractions.
 SAMPLES = np.array([0.0, 0.5])
 #: The fractions of each segment at which the ball's quintic interpolant
-#: matches theta, thetadot and thetaddot.
-BALL_POINTS = np.array([0.0, 0.25, 0.5, 0.75])
+#: matches theta, thetadot and thetaddot, and the torque rows are.
+BALL_POINTS = TORQUE_POINTS = np.array([0.0, 0.25, 0.5, 0.75])
 #: Points per stretch on which a row's peak is sought, and the Newton
 #: steps refining it.
 FINE = 16
@@ -98,7 +98,8 @@ class _Rows:
     the lean, the lean-rate and each plane's torque rows (segment and
     stretch).  A lean, rate or region row is the largest value of its
     function on its stretch, the part of its segment from the sample
-    SAMPLES[stretch] to the next; a torque row its value at that sample."""
+    SAMPLES[stretch] to the next; a torque row its value at the fraction
+    TORQUE_POINTS[stretch] of its segment."""
 
     def __init__(self, layout, regions, faces, margins):
         K, S = layout.K, SAMPLES.size
@@ -110,12 +111,15 @@ class _Rows:
                 normal.append(np.tile(region.A[f], (phase.size, 1)))
                 offset.append(np.full(phase.size, region.b[f] - margins[j]))
         self.regions = sum(c.size for c in cells)
-        cells = np.concatenate(cells + [np.arange(K * S)] * 4).astype(int)
-        self.segment, self.stretch = cells // S, cells % S
+        B = TORQUE_POINTS.size
+        cells = np.concatenate(cells + [np.arange(K * S)] * 2).astype(int)
+        self.segment = np.r_[cells // S, np.tile(np.arange(K * B) // B, 2)]
+        self.stretch = np.r_[cells % S, np.tile(np.arange(K * B) % B, 2)]
         self.normal = np.vstack(normal + [np.zeros((0, 2))])
         self.offset = np.concatenate(offset + [np.zeros(0)])
-        self.size = cells.size
-        self._edges = self.regions + np.arange(5) * K * S
+        self.size = self.segment.size
+        self._edges = self.regions + np.cumsum([0, K * S, K * S, K * B,
+                                                K * B])
 
     def kinds(self, wanted):
         """Of the rows ``wanted`` (sorted indices): the slices of the
@@ -160,7 +164,8 @@ def _row_fractions(p, layout, rows, wanted, start, z):
     jerk = np.diff(a, axis=1) / h
     segment, stretch = rows.segment[wanted], rows.stretch[wanted]
     region, lean_rows, rate_rows, *torque = rows.kinds(wanted)
-    fraction = np.tile(SAMPLES, K)[segment * SAMPLES.size + stretch]
+    fraction = np.r_[SAMPLES, TORQUE_POINTS][stretch + np.where(
+        np.arange(segment.size) >= torque[0].start, SAMPLES.size, 0)]
 
     states = knot_states(a, h)
 
@@ -305,7 +310,8 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
     squares = [(bounds[0] / DEG)**2, (bounds[1] / DEG)**2]
     squares += [bounds[2]**2] * 2 if with_torque else []
     blocks = [(rows.regions, 0.0, FACE_NEAR)] + [
-        (K * SAMPLES.size, v, (1 - SLACK**2) * v) for v in squares]
+        (K * n, v, (1 - SLACK**2) * v) for n, v in zip(
+            [SAMPLES.size] * 2 + [TORQUE_POINTS.size] * 2, squares)]
     upper, reach = (np.concatenate([np.full(block[0], block[i])
                                     for block in blocks]) for i in (1, 2))
     every = np.arange(upper.size)
