@@ -18,7 +18,8 @@ wall times, move time
 (s) then and now, the planned and the executed minimum wall clearance (m;
 for the arc the distance from the circle), the goal error (mm).  A
 planner that fails or takes longer than its budget is shown as
-such (each planner has --budget s per case).
+such (each planner has --budget s per case); --baseline none runs this
+checkout's planner only.
 """
 
 import argparse
@@ -139,7 +140,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--baseline", default="f694aa9",
                         help="the commit planning 'then' (default "
-                        "%(default)s)")
+                        "%(default)s; 'none': this planner only)")
     parser.add_argument("--cases", nargs="+", default=list(CASES),
                         choices=list(CASES), metavar="CASE",
                         help=f"cases to run (default all: {list(CASES)})")
@@ -153,9 +154,11 @@ def main(argv=None):
           "(mm) |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory() as directory:
-        old = baseline_planners(args.baseline, directory)
+        old = (None if args.baseline == "none"
+               else baseline_planners(args.baseline, directory))
         for name in args.cases:
-            then = plan_case(name, *old, args.budget)
+            then = (("not run", None, None) if old is None
+                    else plan_case(name, *old, args.budget))
             now = plan_case(name, corridor, route, args.budget)
             if now[1] is None:
                 print(f"| {name} | ... | failed: {now[0]} |", flush=True)
