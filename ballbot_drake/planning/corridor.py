@@ -314,28 +314,18 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
             [SAMPLES.size] * 2 + [TORQUE_POINTS.size] * 2, squares)]
     upper, reach = (np.concatenate([np.full(block[0], block[i])
                                     for block in blocks]) for i in (1, 2))
-    every = np.arange(upper.size)
     F = _constraint_function(p, layout, rows, start, goal, via, with_torque,
-                             friction, every)
+                             friction)
     equalities = 8 + 2 * len(via)
-    values = SmoothFunction(F, budget).value_and_jacobian(guess)[0]
+    values = F(guess[None].astype(complex))[0].real
     wanted = np.flatnonzero(values[equalities:] >= upper - reach)
     function = SmoothFunction(_constraint_function(
         p, layout, rows, start, goal, via, with_torque, friction, wanted),
         budget)
     lower = np.r_[np.zeros(equalities), np.full(wanted.size, -np.inf)]
     # One constraint for all rows: one evaluation per iterate.
-    binding = prog.AddConstraint(function.view(slice(None)), lower,
-                                 np.r_[np.zeros(equalities), upper[wanted]],
-                                 z)
-    # A row of segment k depends on the knots up to k + 1 and the
-    # durations of the phases up to k's; the equalities on all.
-    last = np.r_[np.full(equalities, K - 1), rows.segment[wanted]]
-    pattern = [(i, c) for i, k in enumerate(last)
-               for c in np.r_[np.arange(k + 2), K + 1 + np.arange(k + 2),
-                              2 * K + 2 + np.arange(
-                                  layout.segment_phase[k] + 1)]]
-    binding.evaluator().SetGradientSparsityPattern(pattern)
+    prog.AddConstraint(function.view(slice(None)), lower,
+                       np.r_[np.zeros(equalities), upper[wanted]], z)
     return prog, z
 
 
