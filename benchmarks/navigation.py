@@ -41,14 +41,19 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def baseline_planners(revision, directory):
     """(corridor, route) modules of ``revision``'s planner (with its maps
-    module's geometry functions: the maps themselves are this
-    checkout's)."""
+    module's geometry functions: the maps themselves are this checkout's;
+    and its convex stage, flat.py, where it has one)."""
     modules = {}
-    for name in ("maps", "corridor", "route"):
+    names = ["maps", "corridor", "route"]
+    if subprocess.run(["git", "cat-file", "-e",
+                       f"{revision}:ballbot_drake/planning/flat.py"],
+                      cwd=ROOT).returncode == 0:
+        names.insert(1, "flat")
+    for name in names:
         text = subprocess.run(
             ["git", "show", f"{revision}:ballbot_drake/planning/{name}.py"],
             cwd=ROOT, check=True, capture_output=True, text=True).stdout
-        for module in ("corridor", "maps"):
+        for module in names:
             text = text.replace(
                 f"from ballbot_drake.planning.{module} import",
                 f"from baseline_{module} import")
