@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from pydrake.math import BarycentricMesh
+from pydrake.symbolic import Variable
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.cli_run import GOAL_TOLERANCE
+from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
 from ballbot_drake.control.dp import (
-    DpController, DpMesh, DpPolicy, push_state, recoverable_at,
-    solve_recoverable)
+    HANDOVER_SCALE, DpController, DpMesh, DpPolicy, handover_weight,
+    push_state, recoverable_at, solve_recoverable)
+from ballbot_drake.control.pid import PidCascade
 from ballbot_drake.simulation import build_loop, simulate
 
 TINY = DpMesh(phi_deg=(10.0, 30.0), thetadot=(20.0,),
@@ -40,34 +42,53 @@ def test_tiny_value_iteration(tiny, tmp_path):
     np.testing.assert_array_equal(loaded.J, tiny.J)
 
 
-def test_the_controller_is_the_policy_about_the_tracking_lean(tiny):
-    """tau = pi([0, phi - phi_d, 0, phidot - phidot_d]): on the plan's
-    ball (no tracking error, phi_d = phi_p) the policy's value at a mesh
-    point offset by the plan; with a ball error, about phi_d = phi_p +
-    phi_c, phi_c the tracking law's (by hand)."""
+def test_the_handover_weight():
+    """w = 1 within the scale's unit ellipse, 0 beyond twice it, linear in
+    the radius between; the same expression on symbolic inputs."""
+    a, b = HANDOVER_SCALE
+    for error, w in (([0.0, 0.0], 1.0), ([a, 0.0], 1.0), ([0.0, -b], 1.0),
+                     ([1.5 * a, 0.0], 0.5), ([0.6 * a, -0.8 * b], 1.0),
+                     ([-1.2 * a, 1.6 * b], 0.0), ([0.0, 3 * b], 0.0)):
+        assert handover_weight(error) == pytest.approx(w, abs=1e-12)
+    e = [Variable("e"), Variable("edot")]
+    expression = handover_weight(e)
+    assert expression.Evaluate({e[0]: 1.5 * a, e[1]: 0.0}) == \
+        pytest.approx(0.5, abs=1e-12)
+
+
+def test_the_controller_hands_the_policy_over_to_the_cascade(tiny):
+    """tau = w tau_pid + (1 - w) pi([0, phi - phi_p, thetadot - thetadot_p,
+    phidot - phidot_p]): far from the plan the policy's value at a mesh
+    point offset by the plan, near it the PID cascade's torque, between
+    the blend (the ball on its plan: phi_d = phi_p)."""
     controller = DpController(tiny, torque_limit=25.0)
     context = controller.CreateDefaultContext()
+    cascade = PidCascade(controller.gains, torque_limit=25.0)
+    at = cascade.CreateDefaultContext()
     mesh = BarycentricMesh(TINY.state_grid())
-    points = mesh.get_all_mesh_points()
     plan = np.array([0.4, 0.01, 0.2, 0.0])
     controller.GetInputPort("plan_state").FixValue(context, plan)
-    at_rest = np.flatnonzero(points[2] == 0.0)
-    for k in at_rest[[0, 7, -1]]:
-        controller.GetInputPort("state").FixValue(context,
-                                                  plan + points[:, k])
-        np.testing.assert_allclose(
-            controller.GetOutputPort("torque").Eval(context),
-            [tiny.torque[k]], rtol=1e-9, atol=1e-9)
-    g = controller.gains
-    x = np.array([0.3, 0.2, 0.5, -0.3])  # 0.1 rad behind, 0.3 rad/s ahead
-    controller.GetInputPort("state").FixValue(context, x)
-    phi_c = np.clip(g.track_kp * 0.1 + g.track_kd * -0.3,
-                    -g.compensation_limit, g.compensation_limit)
-    expected = mesh.Eval(tiny.torque[None, :],
-                         [0.0, x[1] - plan[1] - phi_c, 0.0, x[3] - plan[3]])
-    np.testing.assert_allclose(
-        controller.GetOutputPort("torque").Eval(context), expected,
-        rtol=1e-9, atol=1e-9)
+    cascade.GetInputPort("theta_plan").FixValue(at, plan[[0, 2]])
+    cascade.GetInputPort("phi_plan").FixValue(at, plan[[1, 3]])
+    a, b = HANDOVER_SCALE
+
+    def torques(offset):
+        controller.GetInputPort("state").FixValue(context, plan + offset)
+        cascade.GetInputPort("state").FixValue(at, plan + offset)
+        policy = mesh.Eval(tiny.torque[None, :], [0.0, *offset[1:]])[0]
+        return (controller.GetOutputPort("torque").Eval(context)[0],
+                cascade.GetOutputPort("torque").Eval(at)[0], policy)
+
+    points = mesh.get_all_mesh_points()
+    k = np.flatnonzero((points[1] != 0.0) & (points[2] != 0.0))[0]
+    tau, _, policy = torques(points[:, k])  # 10 deg or more off: w = 0
+    assert tau == pytest.approx(tiny.torque[k], abs=1e-9)
+    assert policy == pytest.approx(tiny.torque[k], abs=1e-9)
+    tau, pid, _ = torques(np.array([0.0, 0.5 * a, 0.0, 0.5 * b]))
+    assert tau == pytest.approx(pid, abs=1e-9)
+    tau, pid, policy = torques(np.array([0.0, 1.5 * a, 0.0, 0.0]))
+    assert pid != pytest.approx(policy, abs=1.0)
+    assert tau == pytest.approx(0.5 * (pid + policy), abs=1e-9)
     with pytest.raises(ValueError, match="drive limit of 25 N m; got "
                                          "torque_limit = 50"):
         DpController(tiny, torque_limit=50.0)
@@ -90,20 +111,21 @@ def test_missing_policy_file_is_refused(tmp_path):
         DpPolicy.load(tmp_path / "none.npz")
 
 
-def test_the_bundled_policy_comes_home_from_a_lean():
-    """--controller dp holding its place from 8 deg: the ball runs out
-    and the tracking law brings it back; within the goal tolerance of
-    the start from 12 s on (the policy's torque steps leave a small
-    rocking about it: docs/control.md)."""
+def test_the_bundled_policy_comes_home_to_rest_from_a_lean():
+    """--controller dp holding its place from 12 deg: the ball runs out,
+    the policy rights the body and the cascade brings the ball back and
+    holds it there: within the goal tolerance and at rest (slower than
+    the goal's speed tolerance) for the run's last 2 s."""
     loop = build_loop(None, controller="dp")
-    result = simulate(loop, t_final=15.0, initial_states={
-        "x": [0.0, np.radians(8.0), 0.0, 0.0]})
+    result = simulate(loop, t_final=12.0, initial_states={
+        "x": [0.0, np.radians(12.0), 0.0, 0.0]})
     assert not result.metrics["fell"]
     assert result.metrics["peak_torque_Nm"] <= 25.0 + 1e-9
-    x, _ = result.floor_position("x")
-    late = result.times["x"] >= 12.0
-    assert np.max(np.abs(x)) > 0.3  # the lean did send it away
+    x, v = result.floor_position("x")
+    late = result.times["x"] >= 10.0
+    assert np.max(np.abs(x)) > 1.0  # the lean did send it away
     assert np.max(np.abs(x[late])) < GOAL_TOLERANCE
+    assert np.max(np.abs(v[late])) < SPEED_TOLERANCE
 
 
 def test_a_tiny_policy_search_improves_its_objective():

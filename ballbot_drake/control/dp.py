@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pydrake import math as drake_math
 from pydrake.math import BarycentricMesh
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import (
@@ -36,10 +37,10 @@ from pydrake.systems.primitives import (
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import as_gains
-from ballbot_drake.control.pid import (
-    SELECT_PHI, SELECT_THETA, TrackingController)
+from ballbot_drake.control.pid import SELECT_PHI, SELECT_THETA, PidCascade
 from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
 from ballbot_drake.model.files import write_file
+from ballbot_drake.model.multibody_signals import add_symbolic
 
 #: The bundled policy (python diagrams/recoverable_region.py writes it).
 BUNDLED_POLICY = Path(__file__).resolve().parent.parent / "data" / \
@@ -215,21 +216,40 @@ def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
     return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent)
 
 
-class DpController(ControllerDiagram):
-    """The DP policy as the balancing loop of the PID cascade's tracking
-    law, a Diagram named "dp_controller": the tracking law (pid.py's
-    TrackingController: phi_d = phi_p + phi_c, phi_c = sat(Kp_t e + Ki_t
-    int e dt + Kd_t edot), e = theta_p - theta) shifts the lean that the
-    policy balances about, and
+#: The hand-over's scale [phi - phi_d (rad), phidot - phidot_d (rad/s)]:
+#: the balancing PID's error at which the hand-over starts (radius 1,
+#: the cascade alone inside) and, at twice it, ends (the policy alone).
+HANDOVER_SCALE = (np.radians(1.0), np.radians(5.0))
 
-        tau = pi([0, phi - phi_d, 0, phidot - phidot_d])
+
+def handover_weight(error, scale=HANDOVER_SCALE):
+    """The balancing PID's share w of the torque, for its error [phi -
+    phi_d, phidot - phidot_d] (rad, rad/s): with r = |error / scale|, w =
+    1 for r <= 1, 0 for r >= 2, 2 - r between (continuous in the state).
+    Scalar-generic (float, AutoDiffXd, symbolic Expression)."""
+    r = drake_math.sqrt((error[0] / scale[0])**2
+                        + (error[1] / scale[1])**2)
+    return drake_math.min(1.0, drake_math.max(0.0, 2.0 - r))
+
+
+class DpController(ControllerDiagram):
+    """The DP policy, handed over to the PID cascade near rest, a Diagram
+    named "dp_controller":
+
+        tau = w tau_pid + (1 - w) pi([0, phi - phi_p, thetadot -
+              thetadot_p, phidot - phidot_p]),
+        w = handover_weight([phi - phi_d, phidot - phidot_d]),
 
     with pi the policy's barycentric interpolation (Drake's
-    BarycentricMeshSystem) on its slice at rest, theta = thetadot = 0:
-    as the cascade's balancing PID, the policy rights the body about
-    phi_d, and the ball's position and rate are fed back once, by the
-    tracking law (the policy's own thetadot feedback would act on the
-    ball's rate a second time).
+    BarycentricMeshSystem), tau_pid the cascade's balancing PID
+    (pid.py's BalancingController, at the policy's torque_limit) about
+    phi_d = phi_p + phi_c, phi_c the cascade's tracking law
+    (TrackingController).  Far from rest the policy brings the robot's
+    state relative to the plan to rest (its problem: the ball's position
+    is not part of it); once the balancing PID's error is within
+    HANDOVER_SCALE the cascade alone brings the ball home and holds it
+    there (the policy's few torque levels act as a relay near rest; the
+    PID's continuous torque comes to rest); between, a continuous blend.
 
     .. pydrake_system::
 
@@ -243,8 +263,9 @@ class DpController(ControllerDiagram):
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
     state: the plant's x; torque: [tau] (N m), within the policy's
     torque_limit (a ValueError for another torque_limit than the
-    policy's; None: not checked); gains: the tracking law's (None: the
-    defaults).  The one state is the tracking law's integral."""
+    policy's; None: not checked); gains: the cascade's (None: the
+    defaults).  The states: the two PIDs' integrals (continuous) and the
+    blend's one constant state (model.multibody_signals.add_symbolic)."""
 
     def __init__(self, policy=None, torque_limit=None, gains=None):
         super().__init__()
@@ -258,27 +279,34 @@ class DpController(ControllerDiagram):
         self.policy = policy
         gains = as_gains(gains)
         builder = DiagramBuilder()
-        track = builder.AddNamedSystem("tracking_controller",
-                                       TrackingController(gains))
-        builder.ExportInput(track.get_state_input_port(), "state")
+        cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
+            gains, torque_limit=policy.torque_limit))
+        builder.ExportInput(cascade.get_state_input_port(), "state")
         for name, select in (("theta_plan", SELECT_THETA),
                              ("phi_plan", SELECT_PHI)):
             rows = builder.AddNamedSystem(f"dp_{name}", MatrixGain(select))
-            builder.Connect(rows.get_output_port(),
-                            track.GetInputPort(name))
+            builder.Connect(rows.get_output_port(), cascade.GetInputPort(name))
             if name == "theta_plan":
                 builder.ExportInput(rows.get_input_port(), "plan_state")
             else:
                 builder.ConnectInput("plan_state", rows.get_input_port())
-        # [phi, phidot] - [phi_d, phidot_d] into the mesh's phi, phidot.
-        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 2]))
+        # [0, phi - phi_p, thetadot - thetadot_p, phidot - phidot_p].
+        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 4]))
         builder.ConnectInput("state", inputs.get_input_port(0))
-        builder.Connect(track.get_phi_desired_output_port(),
-                        inputs.get_input_port(1))
+        builder.ConnectInput("plan_state", inputs.get_input_port(1))
+        relative = np.diag([0.0, 1.0, 1.0, 1.0])
         error = builder.AddNamedSystem("dp_error", MatrixGain(
-            np.hstack([SELECT_PHI.T @ SELECT_PHI, -SELECT_PHI.T])))
+            np.hstack([relative, -relative])))
         law = builder.AddNamedSystem("dp_policy", policy.system())
         builder.Connect(inputs.get_output_port(), error.get_input_port())
         builder.Connect(error.get_output_port(), law.get_input_port())
-        builder.ExportOutput(law.get_output_port(), "torque")
+
+        def blend(u):
+            # u = [x (4), x_p (4), phi_d, phidot_d, tau_dp, tau_pid].
+            w = handover_weight([u[1] - u[8], u[3] - u[9]])
+            return [w * u[11] + (1.0 - w) * u[10]]
+        torque = add_symbolic(builder, "dp_handover", [
+            inputs.get_output_port(), cascade.GetOutputPort("phi_desired"),
+            law.get_output_port(), cascade.GetOutputPort("torque")], blend)
+        builder.ExportOutput(torque, "torque")
         self.finish(builder, "dp_controller", gains)
