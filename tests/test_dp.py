@@ -2,6 +2,8 @@
 value iteration, its file, the policy as a controller, the push's
 state against angular momentum, and the bundled policy."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -9,10 +11,12 @@ from pydrake.math import BarycentricMesh
 from pydrake.symbolic import Variable
 
 from ballbot_drake import BallbotParameters
+from ballbot_drake.model import planar_friction_demand
 from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
 from ballbot_drake.control.dp import (
-    HANDOVER_SCALE, DpController, DpMesh, DpPolicy, handover_weight,
-    push_state, recoverable_at, solve_recoverable)
+    HANDOVER_SCALE, DpController, DpMesh, DpPolicy, FrictionLimitedTorque,
+    friction_limits, handover_weight, push_state, recoverable_at,
+    solve_recoverable)
 from ballbot_drake.control.pid import PidCascade
 from ballbot_drake.simulation import build_loop, simulate
 
@@ -39,6 +43,7 @@ def test_tiny_value_iteration(tiny, tmp_path):
     tiny.save(tmp_path / "p.npz")
     loaded = DpPolicy.load(tmp_path / "p.npz")
     assert loaded.mesh == tiny.mesh and loaded.torque_limit == 25.0
+    assert loaded.friction is None
     np.testing.assert_array_equal(loaded.J, tiny.J)
 
 
@@ -150,3 +155,39 @@ def test_the_policy_refuses_an_unlimited_drive():
     with pytest.raises(ValueError, match=r"controller 'dp': its policy is "
                        r"computed for a drive limit of 25 N m"):
         build_closed_loop(None, controller="dp", torque_limit_Nm=None)
+
+
+def test_the_friction_limits_are_where_the_demand_reaches_mu():
+    """At lo and hi the no-slip robot's friction demand is mu (the floor
+    carries them exactly), between it is less; FrictionLimitedTorque
+    clips a command to them and to the drive limit."""
+    p = BallbotParameters()
+    states = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.35, 0.0, 0.0],
+                       [0.0, 0.35, 5.0, -1.0], [0.0, -0.35, -5.0, 1.7]]).T
+    lo, hi = friction_limits(p, 0.5, states)
+    for tau in (lo, hi):
+        np.testing.assert_allclose(planar_friction_demand(p, states, tau),
+                                   0.5, rtol=1e-12)
+    assert np.all(planar_friction_demand(p, states, (lo + hi) / 2) < 0.5)
+    limit = FrictionLimitedTorque(p, 0.5, 25.0)
+    context = limit.CreateDefaultContext()
+    for k in range(states.shape[1]):
+        limit.GetInputPort("state").FixValue(context, states[:, k])
+        for command in (-40.0, -20.0, 0.0, 20.0, 40.0):
+            limit.GetInputPort("torque_command").FixValue(context, [command])
+            expected = np.clip(np.clip(command, lo[k], hi[k]), -25, 25)
+            assert limit.GetOutputPort("torque").Eval(context)[0] == \
+                pytest.approx(expected, abs=1e-12)
+    with pytest.raises(ValueError, match="mu must be > 0, got 0"):
+        FrictionLimitedTorque(p, 0.0, 25.0)
+
+
+def test_a_tiny_friction_limited_value_iteration(tmp_path):
+    """With the floor friction the value iteration runs the plant behind
+    the friction limit: upright rest stays recoverable, and the policy's
+    file keeps its mu."""
+    mesh = dataclasses.replace(TINY, phi_deg=(30.0,), phidot_deg_s=(150.0,))
+    policy = solve_recoverable(25.0, mesh, friction=0.5)
+    assert recoverable_at(policy, [[0.0, 0.0, 0.0, 0.0]])[0]
+    assert DpPolicy.load(policy.save(tmp_path / "mu.npz")).friction == 0.5
+    assert DpPolicy.load(tmp_path / "mu.npz").torque_limit == 25.0

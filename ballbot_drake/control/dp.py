@@ -31,16 +31,17 @@ from pydrake.math import BarycentricMesh
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import (
     DynamicProgrammingOptions, FittedValueIteration)
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import (
-    BarycentricMeshSystem, MatrixGain, Multiplexer)
+    BarycentricMeshSystem, ConstantVectorSource, MatrixGain, Multiplexer)
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import as_gains
 from ballbot_drake.control.pid import SELECT_PHI, SELECT_THETA, PidCascade
 from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
 from ballbot_drake.model.files import write_file
-from ballbot_drake.model.multibody_signals import add_symbolic
+from ballbot_drake.model.multibody_signals import (
+    add_symbolic, planar_floor_force)
 
 #: The bundled policy (python diagrams/recoverable_region.py writes it).
 BUNDLED_POLICY = Path(__file__).resolve().parent.parent / "data" / \
@@ -91,13 +92,15 @@ class DpMesh:
 class DpPolicy:
     """A value iteration's result: the mesh, the torque limit, the cost-
     to-go J and the policy's torque at every mesh point (in the order of
-    BarycentricMesh(mesh.state_grid()).get_all_mesh_points()), and what
-    it cost (solve_s, s of wall clock)."""
+    BarycentricMesh(mesh.state_grid()).get_all_mesh_points()), what it
+    cost (solve_s, s of wall clock) and the floor friction mu its torques
+    were limited by (friction; None: the drive limit alone)."""
     mesh: DpMesh
     torque_limit: float
     J: np.ndarray
     torque: np.ndarray
     solve_s: float = 0.0
+    friction: float = None
 
     @property
     def J_max(self):
@@ -127,7 +130,9 @@ class DpPolicy:
                   dataclasses.asdict(self.mesh).items()}
         return write_file(filename, lambda f: np.savez_compressed(
             f, torque_limit=self.torque_limit, J=self.J,
-            torque=self.torque, solve_s=self.solve_s, **fields))
+            torque=self.torque, solve_s=self.solve_s,
+            friction=np.nan if self.friction is None else self.friction,
+            **fields))
 
     @classmethod
     def load(cls, filename=BUNDLED_POLICY):
@@ -138,9 +143,12 @@ class DpPolicy:
                 mesh = DpMesh(**{
                     f.name: _field(data[f"mesh_{f.name}"])
                     for f in dataclasses.fields(DpMesh)})
+                friction = float(data["friction"]) if (
+                    "friction" in data) else np.nan
                 policy = cls(mesh, float(data["torque_limit"]),
                              data["J"].copy(), data["torque"].copy(),
-                             float(data["solve_s"]))
+                             float(data["solve_s"]),
+                             None if np.isnan(friction) else friction)
         except (OSError, KeyError, ValueError) as e:
             raise ValueError(f"cannot read a DP policy from {filename}: "
                              f"{e}") from e
@@ -183,16 +191,111 @@ def _field(value):
     return tuple(value) if isinstance(value, list) else value
 
 
-def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
+def friction_limits(parameters, mu, states):
+    """The torques (N m) that keep the floor's friction demand of the
+    no-slip planar robot within mu at each of ``states`` (4, n): (lo,
+    hi) arrays with lo <= tau <= hi exactly where |F_t| <= mu F_n
+    (model.planar_floor_force, which is affine in tau).  Where no torque
+    rolls (lo > hi) both are the torque of least demand, F_t = 0."""
+    x = np.repeat(np.asarray(states, dtype=float), 2, axis=1)
+    tau = np.tile([0.0, 1.0], x.shape[1] // 2)
+    tangential, excess = planar_floor_force(parameters, x, tau)
+    normal = (parameters.m_ball + parameters.m_body) * parameters.g + excess
+    f0, f1 = tangential[0::2], tangential[1::2] - tangential[0::2]
+    n0, n1 = normal[0::2], normal[1::2] - normal[0::2]
+    # f0 + f1 tau <= mu (n0 + n1 tau) and -(f0 + f1 tau) <= mu (n0 + n1
+    # tau): a tau <= b for (a, b) = (f1 - mu n1, mu n0 - f0), (-f1 - mu
+    # n1, mu n0 + f0).
+    lo, hi = np.full(f0.shape, -np.inf), np.full(f0.shape, np.inf)
+    for a, b in ((f1 - mu * n1, mu * n0 - f0), (-f1 - mu * n1, mu * n0 + f0)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = b / a
+        hi = np.where(a > 0, np.minimum(hi, bound), hi)
+        lo = np.where(a < 0, np.maximum(lo, bound), lo)
+        lo = np.where((a == 0) & (b < 0), np.inf, lo)
+    rolling = -f0 / f1
+    return np.where(lo <= hi, lo, rolling), np.where(lo <= hi, hi, rolling)
+
+
+class FrictionLimitedTorque(LeafSystem):
+    """The drive torque within what the floor's friction carries: tau =
+    clip(u, lo(x), hi(x)) with (lo, hi) the no-slip planar robot's
+    friction_limits at the floor friction mu, then within
+    +-torque_limit (N m).
+
+    .. pydrake_system::
+
+        name: friction_limited_torque
+        input_ports:
+        - torque_command
+        - state
+        output_ports:
+        - torque
+
+    torque_command: [u] (N m); state: [theta, phi, thetadot, phidot];
+    torque: [tau] (N m)."""
+
+    def __init__(self, parameters, mu, torque_limit):
+        super().__init__()
+        if not mu > 0:
+            raise ValueError(f"the floor friction mu must be > 0, got {mu!r}")
+        self._parameters, self._mu = parameters, float(mu)
+        self._limit = float(torque_limit)
+        self._command = self.DeclareVectorInputPort("torque_command", 1)
+        self._state = self.DeclareVectorInputPort("state", 4)
+        self.DeclareVectorOutputPort("torque", 1, self._calc)
+        self.set_name("friction_limited_torque")
+
+    def _calc(self, context, output):
+        x = self._state.Eval(context)
+        lo, hi = friction_limits(self._parameters, self._mu, x[:, None])
+        tau = min(hi[0], max(lo[0], self._command.Eval(context)[0]))
+        output.SetAtIndex(0, min(self._limit, max(-self._limit, tau)))
+
+
+def friction_limited_plant(parameters, mu, torque_limit):
+    """The planar plant (BallbotPlant, body_force 0) behind a
+    FrictionLimitedTorque: a Diagram with the input port "torque_command"
+    and the plant's state as its state and output "state"."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", BallbotPlant(
+        parameters=parameters))
+    limit = builder.AddSystem(FrictionLimitedTorque(parameters, mu,
+                                                    torque_limit))
+    zero = builder.AddNamedSystem("no_body_force", ConstantVectorSource(
+        [0.0]))
+    builder.Connect(zero.get_output_port(),
+                    plant.GetInputPort("body_force"))
+    builder.Connect(limit.GetOutputPort("torque"),
+                    plant.GetInputPort("torque"))
+    builder.Connect(plant.GetOutputPort("state"), limit.GetInputPort("state"))
+    builder.ExportInput(limit.GetInputPort("torque_command"),
+                        "torque_command")
+    builder.ExportOutput(plant.GetOutputPort("state"), "state")
+    return builder.Build()
+
+
+def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None,
+                      friction=None):
     """Value iteration (Drake's FittedValueIteration) for the planar
     plant (BallbotPlant: Coulomb friction through its smoothed sgn) on
-    ``mesh`` with torques within +-torque_limit (N m): a DpPolicy."""
-    plant = BallbotPlant(parameters=parameters or BallbotParameters())
+    ``mesh`` with torques within +-torque_limit (N m): a DpPolicy.  With
+    a floor friction mu = ``friction`` the plant runs behind a
+    FrictionLimitedTorque (friction_limited_plant): the commanded torque
+    is clipped to what the floor carries without slipping."""
+    parameters = parameters or BallbotParameters()
+    if friction is None:
+        plant = BallbotPlant(parameters=parameters)
+        port = plant.GetInputPort("torque")
+    else:
+        plant = friction_limited_plant(parameters, friction, torque_limit)
+        port = plant.GetInputPort("torque_command")
     simulator = Simulator(plant)
     context = simulator.get_mutable_context()
-    plant.GetInputPort("body_force").FixValue(context, [0.0])
+    if friction is None:
+        plant.GetInputPort("body_force").FixValue(context, [0.0])
     options = DynamicProgrammingOptions()
-    options.input_port_index = plant.GetInputPort("torque").get_index()
+    options.input_port_index = port.get_index()
     options.discount_factor = mesh.discount
     options.convergence_tol = 1e-4
     scale = mesh.scale()
@@ -213,7 +316,8 @@ def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
     for k, x in enumerate(points.T):
         policy.get_input_port().FixValue(at, x)
         torque[k] = policy.get_output_port().Eval(at)[0]
-    return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent)
+    return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent,
+                    friction)
 
 
 #: The hand-over's scale [phi - phi_d (rad), phidot - phidot_d (rad/s)]:
