@@ -18,6 +18,18 @@ from which the robot cannot recover (it stays at the mesh's lean edge,
 fallen) costs J_max = h / (1 - gamma), and one that rests after T
 seconds about J_max (1 - gamma^(T / h)).  The region is {J < RECOVERED
 J_max}: recovered within about 23 s at the default gamma.
+
+The floor's friction (the 3D robot on a floor of friction mu).  A
+recovery in one plane of the 3D robot is the plane's as long as the
+ball rolls; the floor then carries a tangential force of at most mu
+times its normal force, both affine in the drive torque at a given
+state (model.planar_floor_force).  With friction=mu the value iteration
+runs the no-slip plane with the commanded torque clipped to the
+interval the floor carries (FrictionLimitedTorque): its region is that
+of the torque histories that keep the ball rolling.
+
+As a controller (DpController) the policy recovers far from rest and
+hands over to the PID cascade near it.
 """
 
 import dataclasses
