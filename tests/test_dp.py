@@ -186,7 +186,8 @@ def test_a_tiny_friction_limited_value_iteration(tmp_path):
     """With the floor friction the value iteration runs the plant behind
     the friction limit: upright rest stays recoverable, and the policy's
     file keeps its mu."""
-    mesh = dataclasses.replace(TINY, phi_deg=(30.0,), phidot_deg_s=(150.0,))
+    mesh = dataclasses.replace(TINY, phi_deg=(30.0,), phidot_deg_s=(150.0,),
+                               time_step=0.02)
     policy = solve_recoverable(25.0, mesh, friction=0.5)
     assert recoverable_at(policy, [[0.0, 0.0, 0.0, 0.0]])[0]
     assert DpPolicy.load(policy.save(tmp_path / "mu.npz")).friction == 0.5
