@@ -10,7 +10,7 @@ the figure of the region at thetadot = 0 (--out: region.png) with the
 PID's (default and searched gains) and the LQR's simulated regions
 (analysis.roa_grid) on a (lean, lean rate) grid; --handover checks
 --controller dp's hand-over to the PID cascade.  Minutes: the
-mesh (DpMesh) is 29 x 23 x 25 points, 7 torque levels."""
+mesh (DpMesh) is 35 x 27 x 25 points, 7 torque levels."""
 
 import json
 

@@ -66,13 +66,14 @@ RECOVERED = 0.9
 class DpMesh:
     """The mesh and the value iteration's settings.  Each axis is 0 and
     +- its positive nodes, graded (dense near upright rest, where the
-    policy regulates; coarse far out, where it only has to recover):
+    policy regulates, and at the lean where the region ends; coarse
+    elsewhere, where it only has to recover):
     phi (deg), thetadot (rad/s), phidot (deg/s); torques: the number of
     levels in [-limit, limit]; time_step (s), discount per step,
     cost_scale [phi deg, thetadot rad/s, phidot deg/s]."""
-    phi_deg: tuple = (0.5, 1, 2, 3, 4.5, 6.5, 9, 12, 15, 18, 21, 24, 27,
-                      30)
-    thetadot: tuple = (0.5, 1, 2, 3.5, 5.5, 8, 11, 15, 20, 25, 30)
+    phi_deg: tuple = (0.5, 1, 2, 3, 4.5, 6.5, 9, 12, 15, 18, 19.5, 21, 22,
+                      23, 24, 27, 30)
+    thetadot: tuple = (0.5, 1, 2, 3.5, 5.5, 8, 11, 15, 20, 25, 30, 35, 40)
     phidot_deg_s: tuple = (3, 6, 10, 15, 22, 30, 40, 55, 75, 100, 125,
                            150)
     torques: int = 7
