@@ -360,9 +360,9 @@ class DpController(ControllerDiagram):
     with pi the policy's barycentric interpolation (Drake's
     BarycentricMeshSystem), tau_pid the PID cascade's torque (pid.py's
     PidCascade at the policy's torque_limit: its balancing PID about phi_d
-    = phi_p + phi_c, phi_c its tracking law's).  Far from rest the policy brings the robot's
-    state relative to the plan to rest (its problem: the ball's position
-    is not part of it); once the balancing PID's error is within
+    = phi_p + phi_c, phi_c its tracking law's).  Far from rest the policy
+    brings the robot's state relative to the plan to rest (its problem:
+    the ball's position is not part of it); once the balancing PID's error is within
     HANDOVER_SCALE the cascade alone brings the ball home and holds it
     there (the policy's few torque levels act as a relay near rest; the
     PID's continuous torque comes to rest); between, a continuous blend.
