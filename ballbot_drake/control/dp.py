@@ -362,10 +362,11 @@ class DpController(ControllerDiagram):
     PidCascade at the policy's torque_limit: its balancing PID about phi_d
     = phi_p + phi_c, phi_c its tracking law's).  Far from rest the policy
     brings the robot's state relative to the plan to rest (its problem:
-    the ball's position is not part of it); once the balancing PID's error is within
-    HANDOVER_SCALE the cascade alone brings the ball home and holds it
-    there (the policy's few torque levels act as a relay near rest; the
-    PID's continuous torque comes to rest); between, a continuous blend.
+    the ball's position is not part of it); once the balancing PID's
+    error is within HANDOVER_SCALE the cascade alone brings the ball home
+    and holds it there (the policy's few torque levels act as a relay
+    near rest; the PID's continuous torque comes to rest); between, a
+    continuous blend.
 
     .. pydrake_system::
 
