@@ -156,8 +156,7 @@ class DpPolicy:
                 mesh = DpMesh(**{
                     f.name: _field(data[f"mesh_{f.name}"])
                     for f in dataclasses.fields(DpMesh)})
-                friction = float(data["friction"]) if (
-                    "friction" in data) else np.nan
+                friction = float(data["friction"])
                 policy = cls(mesh, float(data["torque_limit"]),
                              data["J"].copy(), data["torque"].copy(),
                              float(data["solve_s"]),
