@@ -180,6 +180,8 @@ def test_the_friction_limits_are_where_the_demand_reaches_mu():
                 pytest.approx(expected, abs=1e-12)
     with pytest.raises(ValueError, match="mu must be > 0, got 0"):
         FrictionLimitedTorque(p, 0.0, 25.0)
+    with pytest.raises(ValueError, match="no friction limit for mu = 10"):
+        friction_limits(p, 10.0, states)
 
 
 def test_a_tiny_friction_limited_value_iteration(tmp_path):

@@ -206,27 +206,26 @@ def _field(value):
 def friction_limits(parameters, mu, states):
     """The torques (N m) that keep the floor's friction demand of the
     no-slip planar robot within mu at each of ``states`` (4, n): (lo,
-    hi) arrays with lo <= tau <= hi exactly where |F_t| <= mu F_n
-    (model.planar_floor_force, which is affine in tau).  Where no torque
-    rolls (lo > hi) both are the torque of least demand, F_t = 0."""
+    hi) arrays with lo <= tau <= hi exactly where |F_t| <= mu F_n.  Both
+    forces are affine in tau (model.planar_floor_force), F_t = f0 + f1
+    tau, F_n = n0 + n1 tau, with f1 > mu |n1| (a ValueError naming mu
+    where not: the torque would unload the floor faster than it pushes).
+    Where no torque rolls (lo > hi) both are the torque of least demand,
+    F_t = 0."""
     x = np.repeat(np.asarray(states, dtype=float), 2, axis=1)
-    tau = np.tile([0.0, 1.0], x.shape[1] // 2)
-    tangential, excess = planar_floor_force(parameters, x, tau)
+    tangential, excess = planar_floor_force(
+        parameters, x, np.tile([0.0, 1.0], x.shape[1] // 2))
     normal = (parameters.m_ball + parameters.m_body) * parameters.g + excess
     f0, f1 = tangential[0::2], tangential[1::2] - tangential[0::2]
     n0, n1 = normal[0::2], normal[1::2] - normal[0::2]
-    # f0 + f1 tau <= mu (n0 + n1 tau) and -(f0 + f1 tau) <= mu (n0 + n1
-    # tau): a tau <= b for (a, b) = (f1 - mu n1, mu n0 - f0), (-f1 - mu
-    # n1, mu n0 + f0).
-    lo, hi = np.full(f0.shape, -np.inf), np.full(f0.shape, np.inf)
-    for a, b in ((f1 - mu * n1, mu * n0 - f0), (-f1 - mu * n1, mu * n0 + f0)):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = b / a
-        hi = np.where(a > 0, np.minimum(hi, bound), hi)
-        lo = np.where(a < 0, np.maximum(lo, bound), lo)
-        lo = np.where((a == 0) & (b < 0), np.inf, lo)
-    rolling = -f0 / f1
-    return np.where(lo <= hi, lo, rolling), np.where(lo <= hi, hi, rolling)
+    if not np.all(f1 > mu * np.abs(n1)):
+        raise ValueError(f"no friction limit for mu = {mu:g}: the drive "
+                         f"torque changes the normal force by more than "
+                         f"1 / mu times the tangential one")
+    lo = -(mu * n0 + f0) / (f1 + mu * n1)
+    hi = (mu * n0 - f0) / (f1 - mu * n1)
+    rolls = lo <= hi
+    return np.where(rolls, lo, -f0 / f1), np.where(rolls, hi, -f0 / f1)
 
 
 class FrictionLimitedTorque(LeafSystem):
