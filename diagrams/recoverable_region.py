@@ -122,21 +122,20 @@ def handover_check(directions=8, rates=(-3.0, -1.0, 0.0, 1.0, 3.0),
     --controller dp, each back within the goal tolerance and at rest at
     t_final; and the largest r that the cascade's runs reach."""
     counts = {"starts": 0, "cascade_rests": 0, "dp_rests": 0}
+    names = {"pid": "cascade_rests", "dp": "dp_rests"}
     reach = 0.0
     for a in np.linspace(0.0, 2 * np.pi, directions, endpoint=False):
         error = np.multiply(HANDOVER_SCALE, [np.cos(a), np.sin(a)])
         for rate in rates:
             counts["starts"] += 1
-            for controller in ("pid", "dp"):
+            for controller, name in names.items():
                 result = simulate(build_loop(None, controller=controller),
                                   t_final=t_final, initial_states={
                                       "x": [0.0, error[0], rate, error[1]]})
                 m = result.metrics
-                rests = not m["fell"] and abs(m["final_position_m"][0]) < \
-                    GOAL_TOLERANCE and abs(m["final_velocity_m_per_s"][
-                        0]) < SPEED_TOLERANCE
-                counts[f"{'cascade' if controller == 'pid' else 'dp'}"
-                       f"_rests"] += int(rests)
+                counts[name] += int(not m["fell"] and abs(
+                    m["final_position_m"][0]) < GOAL_TOLERANCE and abs(
+                        m["final_velocity_m_per_s"][0]) < SPEED_TOLERANCE)
                 if controller == "pid":
                     t, desired = result.logs["x"]["phi_desired"]
                     x = result.states["x"]
