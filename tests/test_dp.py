@@ -1,6 +1,8 @@
 """The dynamic-programming region and policy (control/dp.py): a tiny
-value iteration, its file, the policy as a controller, the push's
-state against angular momentum, and the bundled policy."""
+value iteration (with and without the floor's friction limit), its
+file, the policy handed over to the PID cascade as a controller, the
+push's state against angular momentum, the friction limits, and the
+bundled policy."""
 
 import dataclasses
 
