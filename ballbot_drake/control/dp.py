@@ -18,6 +18,18 @@ from which the robot cannot recover (it stays at the mesh's lean edge,
 fallen) costs J_max = h / (1 - gamma), and one that rests after T
 seconds about J_max (1 - gamma^(T / h)).  The region is {J < RECOVERED
 J_max}: recovered within about 23 s at the default gamma.
+
+The floor's friction (the 3D robot on a floor of friction mu).  A
+recovery in one plane of the 3D robot is the plane's as long as the
+ball rolls; the floor then carries a tangential force of at most mu
+times its normal force, both affine in the drive torque at a given
+state (model.planar_floor_force).  With friction=mu the value iteration
+runs the no-slip plane with the commanded torque clipped to the
+interval the floor carries (FrictionLimitedTorque): its region is that
+of the torque histories that keep the ball rolling.
+
+As a controller (DpController) the policy recovers far from rest and
+hands over to the PID cascade near it.
 """
 
 import dataclasses
@@ -26,20 +38,22 @@ from pathlib import Path
 
 import numpy as np
 
+from pydrake import math as drake_math
 from pydrake.math import BarycentricMesh
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import (
     DynamicProgrammingOptions, FittedValueIteration)
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import (
-    BarycentricMeshSystem, MatrixGain, Multiplexer)
+    BarycentricMeshSystem, ConstantVectorSource, MatrixGain, Multiplexer)
 
 from ballbot_drake.control.base import ControllerDiagram
 from ballbot_drake.control.gains import as_gains
-from ballbot_drake.control.pid import (
-    SELECT_PHI, SELECT_THETA, TrackingController)
+from ballbot_drake.control.pid import SELECT_PHI, SELECT_THETA, PidCascade
 from ballbot_drake.model import BallbotParameters, BallbotPlant, dynamics
 from ballbot_drake.model.files import write_file
+from ballbot_drake.model.multibody_signals import (
+    add_symbolic, planar_floor_force)
 
 #: The bundled policy (python diagrams/recoverable_region.py writes it).
 BUNDLED_POLICY = Path(__file__).resolve().parent.parent / "data" / \
@@ -52,13 +66,14 @@ RECOVERED = 0.9
 class DpMesh:
     """The mesh and the value iteration's settings.  Each axis is 0 and
     +- its positive nodes, graded (dense near upright rest, where the
-    policy regulates; coarse far out, where it only has to recover):
+    policy regulates, and at the lean where the region ends; coarse
+    elsewhere, where it only has to recover):
     phi (deg), thetadot (rad/s), phidot (deg/s); torques: the number of
     levels in [-limit, limit]; time_step (s), discount per step,
     cost_scale [phi deg, thetadot rad/s, phidot deg/s]."""
-    phi_deg: tuple = (0.5, 1, 2, 3, 4.5, 6.5, 9, 12, 15, 18, 21, 24, 27,
-                      30)
-    thetadot: tuple = (0.5, 1, 2, 3.5, 5.5, 8, 11, 15, 20, 25, 30)
+    phi_deg: tuple = (0.5, 1, 2, 3, 4.5, 6.5, 9, 12, 15, 18, 19.5, 21, 22,
+                      23, 24, 27, 30)
+    thetadot: tuple = (0.5, 1, 2, 3.5, 5.5, 8, 11, 15, 20, 25, 30, 35, 40)
     phidot_deg_s: tuple = (3, 6, 10, 15, 22, 30, 40, 55, 75, 100, 125,
                            150)
     torques: int = 7
@@ -90,13 +105,15 @@ class DpMesh:
 class DpPolicy:
     """A value iteration's result: the mesh, the torque limit, the cost-
     to-go J and the policy's torque at every mesh point (in the order of
-    BarycentricMesh(mesh.state_grid()).get_all_mesh_points()), and what
-    it cost (solve_s, s of wall clock)."""
+    BarycentricMesh(mesh.state_grid()).get_all_mesh_points()), what it
+    cost (solve_s, s of wall clock) and the floor friction mu its torques
+    were limited by (friction; None: the drive limit alone)."""
     mesh: DpMesh
     torque_limit: float
     J: np.ndarray
     torque: np.ndarray
     solve_s: float = 0.0
+    friction: float = None
 
     @property
     def J_max(self):
@@ -126,7 +143,9 @@ class DpPolicy:
                   dataclasses.asdict(self.mesh).items()}
         return write_file(filename, lambda f: np.savez_compressed(
             f, torque_limit=self.torque_limit, J=self.J,
-            torque=self.torque, solve_s=self.solve_s, **fields))
+            torque=self.torque, solve_s=self.solve_s,
+            friction=np.nan if self.friction is None else self.friction,
+            **fields))
 
     @classmethod
     def load(cls, filename=BUNDLED_POLICY):
@@ -137,9 +156,11 @@ class DpPolicy:
                 mesh = DpMesh(**{
                     f.name: _field(data[f"mesh_{f.name}"])
                     for f in dataclasses.fields(DpMesh)})
+                friction = float(data["friction"])
                 policy = cls(mesh, float(data["torque_limit"]),
                              data["J"].copy(), data["torque"].copy(),
-                             float(data["solve_s"]))
+                             float(data["solve_s"]),
+                             None if np.isnan(friction) else friction)
         except (OSError, KeyError, ValueError) as e:
             raise ValueError(f"cannot read a DP policy from {filename}: "
                              f"{e}") from e
@@ -182,16 +203,110 @@ def _field(value):
     return tuple(value) if isinstance(value, list) else value
 
 
-def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
+def friction_limits(parameters, mu, states):
+    """The torques (N m) that keep the floor's friction demand of the
+    no-slip planar robot within mu at each of ``states`` (4, n): (lo,
+    hi) arrays with lo <= tau <= hi exactly where |F_t| <= mu F_n.  Both
+    forces are affine in tau (model.planar_floor_force), F_t = f0 + f1
+    tau, F_n = n0 + n1 tau, with f1 > mu |n1| (a ValueError naming mu
+    where not: the torque would unload the floor faster than it pushes).
+    Where no torque rolls (lo > hi) both are the torque of least demand,
+    F_t = 0."""
+    x = np.repeat(np.asarray(states, dtype=float), 2, axis=1)
+    tangential, excess = planar_floor_force(
+        parameters, x, np.tile([0.0, 1.0], x.shape[1] // 2))
+    normal = (parameters.m_ball + parameters.m_body) * parameters.g + excess
+    f0, f1 = tangential[0::2], tangential[1::2] - tangential[0::2]
+    n0, n1 = normal[0::2], normal[1::2] - normal[0::2]
+    if not np.all(f1 > mu * np.abs(n1)):
+        raise ValueError(f"no friction limit for mu = {mu:g}: the drive "
+                         f"torque changes the normal force by more than "
+                         f"1 / mu times the tangential one")
+    lo = -(mu * n0 + f0) / (f1 + mu * n1)
+    hi = (mu * n0 - f0) / (f1 - mu * n1)
+    rolls = lo <= hi
+    return np.where(rolls, lo, -f0 / f1), np.where(rolls, hi, -f0 / f1)
+
+
+class FrictionLimitedTorque(LeafSystem):
+    """The drive torque within what the floor's friction carries: tau =
+    clip(u, lo(x), hi(x)) with (lo, hi) the no-slip planar robot's
+    friction_limits at the floor friction mu, then within
+    +-torque_limit (N m).
+
+    .. pydrake_system::
+
+        name: friction_limited_torque
+        input_ports:
+        - torque_command
+        - state
+        output_ports:
+        - torque
+
+    torque_command: [u] (N m); state: [theta, phi, thetadot, phidot];
+    torque: [tau] (N m)."""
+
+    def __init__(self, parameters, mu, torque_limit):
+        super().__init__()
+        if not mu > 0:
+            raise ValueError(f"the floor friction mu must be > 0, got {mu!r}")
+        self._parameters, self._mu = parameters, float(mu)
+        self._limit = float(torque_limit)
+        self._command = self.DeclareVectorInputPort("torque_command", 1)
+        self._state = self.DeclareVectorInputPort("state", 4)
+        self.DeclareVectorOutputPort("torque", 1, self._calc)
+        self.set_name("friction_limited_torque")
+
+    def _calc(self, context, output):
+        x = self._state.Eval(context)
+        lo, hi = friction_limits(self._parameters, self._mu, x[:, None])
+        tau = min(hi[0], max(lo[0], self._command.Eval(context)[0]))
+        output.SetAtIndex(0, min(self._limit, max(-self._limit, tau)))
+
+
+def friction_limited_plant(parameters, mu, torque_limit):
+    """The planar plant (BallbotPlant, body_force 0) behind a
+    FrictionLimitedTorque: a Diagram with the input port "torque_command"
+    and the plant's state as its state and output "state"."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", BallbotPlant(
+        parameters=parameters))
+    limit = builder.AddSystem(FrictionLimitedTorque(parameters, mu,
+                                                    torque_limit))
+    zero = builder.AddNamedSystem("no_body_force", ConstantVectorSource(
+        [0.0]))
+    builder.Connect(zero.get_output_port(),
+                    plant.GetInputPort("body_force"))
+    builder.Connect(limit.GetOutputPort("torque"),
+                    plant.GetInputPort("torque"))
+    builder.Connect(plant.GetOutputPort("state"), limit.GetInputPort("state"))
+    builder.ExportInput(limit.GetInputPort("torque_command"),
+                        "torque_command")
+    builder.ExportOutput(plant.GetOutputPort("state"), "state")
+    return builder.Build()
+
+
+def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None,
+                      friction=None):
     """Value iteration (Drake's FittedValueIteration) for the planar
     plant (BallbotPlant: Coulomb friction through its smoothed sgn) on
-    ``mesh`` with torques within +-torque_limit (N m): a DpPolicy."""
-    plant = BallbotPlant(parameters=parameters or BallbotParameters())
+    ``mesh`` with torques within +-torque_limit (N m): a DpPolicy.  With
+    a floor friction mu = ``friction`` the plant runs behind a
+    FrictionLimitedTorque (friction_limited_plant): the commanded torque
+    is clipped to what the floor carries without slipping."""
+    parameters = parameters or BallbotParameters()
+    if friction is None:
+        plant = BallbotPlant(parameters=parameters)
+        port = plant.GetInputPort("torque")
+    else:
+        plant = friction_limited_plant(parameters, friction, torque_limit)
+        port = plant.GetInputPort("torque_command")
     simulator = Simulator(plant)
     context = simulator.get_mutable_context()
-    plant.GetInputPort("body_force").FixValue(context, [0.0])
+    if friction is None:
+        plant.GetInputPort("body_force").FixValue(context, [0.0])
     options = DynamicProgrammingOptions()
-    options.input_port_index = plant.GetInputPort("torque").get_index()
+    options.input_port_index = port.get_index()
     options.discount_factor = mesh.discount
     options.convergence_tol = 1e-4
     scale = mesh.scale()
@@ -212,24 +327,44 @@ def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None):
     for k, x in enumerate(points.T):
         policy.get_input_port().FixValue(at, x)
         torque[k] = policy.get_output_port().Eval(at)[0]
-    return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent)
+    return DpPolicy(mesh, float(torque_limit), np.ravel(J), torque, spent,
+                    friction)
+
+
+#: The hand-over's scale [phi - phi_d (rad), phidot - phidot_d (rad/s)]:
+#: the balancing PID's error at which the hand-over starts (radius 1,
+#: the cascade alone inside) and, at twice it, ends (the policy alone).
+HANDOVER_SCALE = (np.radians(1.0), np.radians(5.0))
+
+
+def handover_weight(error, scale=HANDOVER_SCALE):
+    """The balancing PID's share w of the torque, for its error [phi -
+    phi_d, phidot - phidot_d] (rad, rad/s): with r = |error / scale|, w =
+    1 for r <= 1, 0 for r >= 2, 2 - r between (continuous in the state).
+    Scalar-generic (float, AutoDiffXd, symbolic Expression)."""
+    r = drake_math.sqrt((error[0] / scale[0])**2
+                        + (error[1] / scale[1])**2)
+    return drake_math.min(1.0, drake_math.max(0.0, 2.0 - r))
 
 
 class DpController(ControllerDiagram):
-    """The DP policy as the balancing loop of the PID cascade's tracking
-    law, a Diagram named "dp_controller": the tracking law (pid.py's
-    TrackingController: phi_d = phi_p + phi_c, phi_c = sat(Kp_t e + Ki_t
-    int e dt + Kd_t edot), e = theta_p - theta) shifts the lean that the
-    policy balances about, and
+    """The DP policy, handed over to the PID cascade near rest, a Diagram
+    named "dp_controller":
 
-        tau = pi([0, phi - phi_d, 0, phidot - phidot_d])
+        tau = w tau_pid + (1 - w) pi([0, phi - phi_p, thetadot -
+              thetadot_p, phidot - phidot_p]),
+        w = handover_weight([phi - phi_d, phidot - phidot_d]),
 
     with pi the policy's barycentric interpolation (Drake's
-    BarycentricMeshSystem) on its slice at rest, theta = thetadot = 0:
-    as the cascade's balancing PID, the policy rights the body about
-    phi_d, and the ball's position and rate are fed back once, by the
-    tracking law (the policy's own thetadot feedback would act on the
-    ball's rate a second time).
+    BarycentricMeshSystem), tau_pid the PID cascade's torque (pid.py's
+    PidCascade at the policy's torque_limit: its balancing PID about phi_d
+    = phi_p + phi_c, phi_c its tracking law's).  Far from rest the policy
+    brings the robot's state relative to the plan to rest (its problem:
+    the ball's position is not part of it); once the balancing PID's
+    error is within HANDOVER_SCALE the cascade alone brings the ball home
+    and holds it there (the policy's few torque levels act as a relay
+    near rest; the PID's continuous torque comes to rest); between, a
+    continuous blend.
 
     .. pydrake_system::
 
@@ -243,8 +378,9 @@ class DpController(ControllerDiagram):
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
     state: the plant's x; torque: [tau] (N m), within the policy's
     torque_limit (a ValueError for another torque_limit than the
-    policy's; None: not checked); gains: the tracking law's (None: the
-    defaults).  The one state is the tracking law's integral."""
+    policy's; None: not checked); gains: the cascade's (None: the
+    defaults).  The states: the two PIDs' integrals (continuous) and the
+    blend's one constant state (model.multibody_signals.add_symbolic)."""
 
     def __init__(self, policy=None, torque_limit=None, gains=None):
         super().__init__()
@@ -258,27 +394,34 @@ class DpController(ControllerDiagram):
         self.policy = policy
         gains = as_gains(gains)
         builder = DiagramBuilder()
-        track = builder.AddNamedSystem("tracking_controller",
-                                       TrackingController(gains))
-        builder.ExportInput(track.get_state_input_port(), "state")
+        cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
+            gains, torque_limit=policy.torque_limit))
+        builder.ExportInput(cascade.get_state_input_port(), "state")
         for name, select in (("theta_plan", SELECT_THETA),
                              ("phi_plan", SELECT_PHI)):
             rows = builder.AddNamedSystem(f"dp_{name}", MatrixGain(select))
-            builder.Connect(rows.get_output_port(),
-                            track.GetInputPort(name))
+            builder.Connect(rows.get_output_port(), cascade.GetInputPort(name))
             if name == "theta_plan":
                 builder.ExportInput(rows.get_input_port(), "plan_state")
             else:
                 builder.ConnectInput("plan_state", rows.get_input_port())
-        # [phi, phidot] - [phi_d, phidot_d] into the mesh's phi, phidot.
-        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 2]))
+        # [0, phi - phi_p, thetadot - thetadot_p, phidot - phidot_p].
+        inputs = builder.AddNamedSystem("dp_inputs", Multiplexer([4, 4]))
         builder.ConnectInput("state", inputs.get_input_port(0))
-        builder.Connect(track.get_phi_desired_output_port(),
-                        inputs.get_input_port(1))
+        builder.ConnectInput("plan_state", inputs.get_input_port(1))
+        relative = np.diag([0.0, 1.0, 1.0, 1.0])
         error = builder.AddNamedSystem("dp_error", MatrixGain(
-            np.hstack([SELECT_PHI.T @ SELECT_PHI, -SELECT_PHI.T])))
+            np.hstack([relative, -relative])))
         law = builder.AddNamedSystem("dp_policy", policy.system())
         builder.Connect(inputs.get_output_port(), error.get_input_port())
         builder.Connect(error.get_output_port(), law.get_input_port())
-        builder.ExportOutput(law.get_output_port(), "torque")
+
+        def blend(u):
+            # u = [x (4), x_p (4), phi_d, phidot_d, tau_dp, tau_pid].
+            w = handover_weight([u[1] - u[8], u[3] - u[9]])
+            return [w * u[11] + (1.0 - w) * u[10]]
+        torque = add_symbolic(builder, "dp_handover", [
+            inputs.get_output_port(), cascade.GetOutputPort("phi_desired"),
+            law.get_output_port(), cascade.GetOutputPort("torque")], blend)
+        builder.ExportOutput(torque, "torque")
         self.finish(builder, "dp_controller", gains)
