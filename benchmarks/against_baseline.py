@@ -13,7 +13,12 @@ prints a table of medians and the ratio now / baseline:
 - "Monte Carlo, noise" / "Monte Carlo, no noise": analysis.montecarlo of
   the (1, 1) m move on 2 thread workers, samples per second over
   --samples samples after a warm-up sample (the loops built, the plan
-  made).
+  made);
+- "generated loop, one evaluation": CPU time of one derivative
+  evaluation (the run's over the integrator's evaluations) in the 31.2 s
+  Runge-Kutta 3 1e-4 run of the generated (1, 1) m loop (the baseline's
+  fused one), a Monte Carlo sample's integration without its monitor
+  (lower is faster).
 """
 
 import argparse
@@ -47,6 +52,29 @@ montecarlo(samples=samples, workers=2, target=(1.0, 1.0), spec=spec)
 print(json.dumps(samples / (time.perf_counter() - start)))
 """
 
+EVALUATION = """
+import json, time
+from pydrake.systems.analysis import (
+    ApplySimulatorConfig, Simulator, SimulatorConfig)
+from ballbot_drake import BallbotParameters
+from ballbot_drake.planning import plan_static_move_3d
+plan = plan_static_move_3d(BallbotParameters(), (0.0, 0.0), (1.0, 1.0))
+try:
+    from ballbot_drake.simulation import build_loop
+    loop = build_loop(plan, path="generated")
+except ImportError:  # the baseline's fused path
+    from ballbot_drake.simulation import build_fused_closed_loop
+    loop = build_fused_closed_loop(plan)
+simulator = Simulator(loop.diagram)
+ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3",
+                                     accuracy=1e-4, max_step_size=0.1),
+                     simulator)
+start = time.process_time()
+simulator.AdvanceTo(loop.end_time + 8.0)
+evaluations = simulator.get_integrator().get_num_derivative_evaluations()
+print(json.dumps(1e6 * (time.process_time() - start) / evaluations))
+"""
+
 
 def run(tree, code, *args):
     """The number a case prints, run with ``tree``'s ballbot_drake."""
@@ -70,7 +98,8 @@ def main():
              ("Monte Carlo, noise, samples/s", MONTECARLO,
               ("noise", str(args.samples))),
              ("Monte Carlo, no noise, samples/s", MONTECARLO,
-              ("quiet", str(args.samples)))]
+              ("quiet", str(args.samples))),
+             ("generated loop, one evaluation, us", EVALUATION, ())]
     with tempfile.TemporaryDirectory() as tmp:
         baseline = Path(tmp) / "baseline"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add",
