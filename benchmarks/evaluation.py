@@ -82,12 +82,13 @@ def constant_coefficients(loop, parameters):
 
 def census(trees, coefficients):
     """{"nodes", "reads", "coefficient reads", "coefficient-only
-    subtrees", "distinct" (of those subtrees)} of the expression
-    ``trees`` walked as trees."""
+    subtrees", "distinct" (of those subtrees), "distinct_nodes",
+    "variables" (distinct)} of the expression ``trees`` walked as
+    trees."""
     ids = {v.get_id() for v in coefficients}
     count = dict.fromkeys(("nodes", "reads", "coefficient reads",
                            "coefficient-only subtrees"), 0)
-    distinct = set()
+    distinct, nodes, variables = set(), set(), set()
 
     def leaf(e):
         return isinstance(e, float) or (
@@ -99,10 +100,12 @@ def census(trees, coefficients):
             return True
         if isinstance(e, Expression) and e.get_kind() == LEAVES[1]:
             count["reads"] += 1
+            variables.add(e.to_string())
             mine = next(iter(e.GetVariables())).get_id() in ids
             count["coefficient reads"] += mine
             return mine
         count["nodes"] += 1
+        nodes.add(e.to_string())
         args = e.Unapply()[1]
         only = [walk(a) for a in args]
         if all(only):
@@ -127,7 +130,8 @@ def census(trees, coefficients):
         if walk(e) and not leaf(e):
             distinct.add(e.to_string())
             count["coefficient-only subtrees"] += 1
-    count["distinct"] = len(distinct)
+    count.update(distinct=len(distinct), distinct_nodes=len(nodes),
+                 variables=len(variables))
     return count
 
 
@@ -180,7 +184,8 @@ def main():
            for name in rows}
     for name, (_, trees) in rows.items():
         n = census(trees, c)
-        print(f"| {name} | {n['nodes']} | {n['reads']} | "
+        print(f"| {name} | {n['nodes']} ({n['distinct_nodes']} distinct) | "
+              f"{n['reads']} ({n['variables']} variables) | "
               f"{n['coefficient reads']} | {n['coefficient-only subtrees']}"
               f" ({n['distinct']} distinct) | {1e6 * per[name]:.1f} | "
               f"{per[name] / per['coefficients as constants']:.2f} | "
