@@ -1,83 +1,67 @@
 """What the generated loop's model coefficients in the context cost, and
 where a Monte Carlo sample's time goes.
 
-The 3D (1, 1) m loop's generated SymbolicVectorSystem (the coefficients
-its last input, from a source whose value is in the context, as
-simulation.generate makes it) against the same expressions with the
-coefficients substituted as constants (built here only, for this
-comparison):
+The 3D (1, 1) m loop's generated SymbolicVectorSystem (simulation.
+generate: the coefficients, and the derived ones its products divide by,
+its last input, from a source whose value is in the context) against
+the loop's expressions as they come (the coefficients in the context,
+the products by them as products) and with the coefficients substituted
+as constants (both built here only, for this comparison):
 
 - the expression trees of its time derivatives and outputs, as Drake's
   evaluator walks them (it shares no subtree): nodes, variable reads
-  (each a look-up in its Environment), coefficient reads, and the
-  maximal coefficient-only subtrees (the coefficient-only terms of a sum
-  or factors of a product counted together): what evaluating the
-  coefficient-only parts once per parameter set could fold;
-- the 31.2 s run (Runge-Kutta 3 at 1e-4, a Monte Carlo sample's
-  integration) and one derivative evaluation in it (the run's CPU time
-  over the integrator's evaluations: Drake's C++ throughout).
+  (each a look-up in its Environment), coefficient reads (derived ones
+  included), and the maximal coefficient-only subtrees (the
+  coefficient-only terms of a sum or factors of a product counted
+  together): what evaluating the coefficient-only parts once per
+  parameter set could fold further;
+- one derivative evaluation: each system alone, fed constant inputs, in
+  a 31.2 s run from a lean (Runge-Kutta 3 at 1e-4, a Monte Carlo
+  sample's integration), the run's CPU time over the integrator's
+  evaluations (Drake's C++ throughout).
 
 Then a sample's 31.2 s run on the generated loop: simulate() (its
 per-step monitor, the logs of every signal at every step, the metrics)
 against AdvanceTo alone, and with the logger publishing every 10 s.
-CPU time, medians of interleaved repeats.
+CPU time, the least of interleaved repeats (the machine's other work
+only adds to it).
 
     python benchmarks/evaluation.py [--repeats N]
 """
 
 import argparse
-import statistics
 import time
 
 import numpy as np
 
-from pydrake.symbolic import Expression, ExpressionKind, MakeVectorVariable
+from pydrake.symbolic import Expression, ExpressionKind
 from pydrake.systems.analysis import (
     ApplySimulatorConfig, Simulator, SimulatorConfig)
-from pydrake.systems.primitives import SymbolicVectorSystem
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource, SymbolicVectorSystem)
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import coefficients_vector
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, generate, simulate
-from ballbot_drake.simulation.builder import assemble
+from ballbot_drake.simulation.generated import loop_expressions, quotients
 
 RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
                       max_step_size=0.1)
 LEAVES = (ExpressionKind.Constant, ExpressionKind.Var)
 
 
-def expressions(loop):
-    """(time derivatives, outputs, coefficient variables) of the generated
-    ``loop``'s system, evaluated on fresh variables."""
-    symbolic = loop.loop.ToSymbolic()
-    context = symbolic.CreateDefaultContext()
-    x = MakeVectorVariable(context.num_continuous_states(), "x")
-    n = len(coefficients_vector(loop.parameters))
-    u = MakeVectorVariable(symbolic.get_input_port().size() - n, "u")
-    c = MakeVectorVariable(n, "c")
-    context.SetContinuousState([Expression(v) for v in x])
-    symbolic.get_input_port().FixValue(
-        context, [Expression(v) for v in np.concatenate([u, c])])
-    return (x, u, symbolic.EvalTimeDerivatives(context).CopyToVector(),
-            symbolic.get_output_port().Eval(context), c)
-
-
-def constant_coefficients(loop, parameters):
-    """The generated ``loop`` with its coefficient inputs substituted by
-    ``parameters``' values (and no coefficient input), and its
-    expressions."""
-    x, u, xdot, y, c = expressions(loop)
-    values = {v: Expression(k) for v, k in
-              zip(c, coefficients_vector(parameters))}
-    xdot = [e.Substitute(values) for e in xdot]
-    y = [e.Substitute(values) for e in y]
-    return assemble(
-        SymbolicVectorSystem(state=x, input=u, dynamics=xdot, output=y),
-        planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
-        layout=loop.layout, inputs=loop.inputs[:-1], plans=loop.plan,
-        config=loop.config, parameters=parameters,
-        state_rows=loop.state_rows), xdot + y
+def constant_coefficients(e, values):
+    """(system, its input, its trees): the loop's expressions ``e``
+    (loop_expressions) with the coefficients substituted by ``values``
+    (no coefficient input)."""
+    given = {v: Expression(k) for v, k in zip(e["c"], values)}
+    trees = [t.Substitute(given) for t in list(e["xdot"]) + list(e["y"])]
+    n = len(e["x"])
+    return (SymbolicVectorSystem(state=e["x"], input=e["u"],
+                                 dynamics=trees[:n], output=trees[n:]),
+            np.zeros(len(e["u"])), trees)
 
 
 def census(trees, coefficients):
@@ -135,15 +119,34 @@ def census(trees, coefficients):
     return count
 
 
+def alone(system, inputs, rows):
+    """(CPU s per derivative evaluation, evaluations) of ``system``
+    alone, fed ``inputs``, in the 31.2 s run from a 0.05 rad lean of each
+    plane (its phi rows ``rows``)."""
+    builder = DiagramBuilder()
+    builder.Connect(builder.AddSystem(ConstantVectorSource(
+        inputs)).get_output_port(),
+        builder.AddSystem(system.Clone()).get_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    x = np.zeros(context.num_continuous_states())
+    x[rows] = 0.05
+    context.SetContinuousState(x)
+    simulator = Simulator(diagram, context)
+    ApplySimulatorConfig(RUN, simulator)
+    start = time.process_time()
+    simulator.AdvanceTo(31.2, interruptible=False)
+    evaluations = simulator.get_integrator().get_num_derivative_evaluations()
+    return (time.process_time() - start) / evaluations, evaluations
+
+
 def run(loop):
-    """(CPU s, derivative evaluations) of the 31.2 s run, AdvanceTo
-    alone."""
+    """CPU s of the 31.2 s run, AdvanceTo alone."""
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(RUN, simulator)
     start = time.process_time()
     simulator.AdvanceTo(loop.end_time + 8.0, interruptible=False)
-    return (time.process_time() - start,
-            simulator.get_integrator().get_num_derivative_evaluations())
+    return time.process_time() - start
 
 
 def simulated(loop):
@@ -154,46 +157,67 @@ def simulated(loop):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--only", type=int, choices=(0, 1, 2),
+        help="run only this row's system alone, once, and print its "
+        "derivative evaluations (for an instruction count: valgrind "
+        "--tool=callgrind --collect-atstart=no "
+        "--toggle-collect='*Simulator*AdvanceTo*')")
     args = parser.parse_args()
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
-    generated = generate(build_closed_loop(plan))
-    constant, baked = constant_coefficients(generated, p)
-    _, _, xdot, y, c = expressions(generated)
-    rows = {"coefficients in the context": (generated, list(xdot) + list(y)),
-            "coefficients as constants": (constant, baked)}
+    separate = build_closed_loop(plan)
+    generated = generate(separate)
+    e = loop_expressions(separate)
+    values = coefficients_vector(p)
+    c, zero = e["c"], np.zeros(len(e["u"]))
+    trees, d, _ = quotients(list(e["xdot"]) + list(e["y"]), c)
+    rows = {
+        "generated: coefficients in the context, products by them as "
+        "quotients": (generated.loop, np.concatenate(
+            [zero, generated.coefficient_input(p)]), trees, list(c) + d),
+        "coefficients in the context, products as they come": (
+            SymbolicVectorSystem(
+                state=e["x"], input=np.concatenate([e["u"], c]),
+                dynamics=e["xdot"], output=e["y"]),
+            np.concatenate([zero, values]), list(e["xdot"]) + list(e["y"]),
+            c),
+        "coefficients as constants": constant_coefficients(e, values)
+        + (c,)}
+    phi = [int(r[1]) for r in generated.state_rows.values()]
+    if args.only is not None:
+        system, inputs, _, _ = list(rows.values())[args.only]
+        print(alone(system, inputs, phi)[1])
+        return
     sparse = generate(build_closed_loop(plan, log_period_s=10.0))
     cases = {"simulate() (monitor, logs every step, metrics)":
              lambda: simulated(generated),
-             "AdvanceTo alone (logs every step)":
-             lambda: run(generated)[0],
-             "AdvanceTo alone, logs every 10 s": lambda: run(sparse)[0]}
-    runs = {name: [] for name in rows}
+             "AdvanceTo alone (logs every step)": lambda: run(generated),
+             "AdvanceTo alone, logs every 10 s": lambda: run(sparse)}
+    per = {name: [] for name in rows}
     sample = {name: [] for name in cases}
     for _ in range(args.repeats):
-        for name, (loop, _) in rows.items():
-            runs[name].append(run(loop))
+        for name, (system, inputs, _, _) in rows.items():
+            per[name].append(alone(system, inputs, phi)[0])
         for name, case in cases.items():
             sample[name].append(case())
-    print(f"median of {args.repeats} interleaved repeats, CPU time")
+    print(f"least of {args.repeats} interleaved repeats, CPU time")
     print("| generated system | tree nodes | variable reads | coefficient "
           "reads | coefficient-only subtrees | one evaluation [us] | "
-          "ratio | 31.2 s run [s] |\n|---|---|---|---|---|---|---|---|")
-    per = {name: statistics.median(s / n for s, n in runs[name])
-           for name in rows}
-    for name, (_, trees) in rows.items():
-        n = census(trees, c)
+          "ratio |\n|---|---|---|---|---|---|---|")
+    least = {name: min(per[name]) for name in rows}
+    for name, (_, _, trees, coefficients) in rows.items():
+        n = census(trees, coefficients)
         print(f"| {name} | {n['nodes']} ({n['distinct_nodes']} distinct) | "
               f"{n['reads']} ({n['variables']} variables) | "
               f"{n['coefficient reads']} | {n['coefficient-only subtrees']}"
-              f" ({n['distinct']} distinct) | {1e6 * per[name]:.1f} | "
-              f"{per[name] / per['coefficients as constants']:.2f} | "
-              f"{statistics.median(s for s, _ in runs[name]):.3f} |")
-    base = statistics.median(sample[next(iter(cases))])
+              f" ({n['distinct']} distinct) | {1e6 * least[name]:.1f} | "
+              f"{least[name] / least['coefficients as constants']:.2f} |")
+    base = min(sample[next(iter(cases))])
     print("\n| a sample's 31.2 s run | CPU [s] | share |\n|---|---|---|")
     for name in cases:
-        s = statistics.median(sample[name])
+        s = min(sample[name])
         print(f"| {name} | {s:.3f} | {s / base:.2f} |")
 
 
