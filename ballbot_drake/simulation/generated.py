@@ -11,7 +11,7 @@ loop to rounding (tests/test_generated.py)."""
 import numpy as np
 
 from pydrake.symbolic import (
-    Expression, ExpressionKind, MakeVectorVariable, Variable, Variables)
+    Expression, ExpressionKind, MakeVectorVariable, Variable)
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ballbot_drake.model import COEFFICIENT_NAMES, coefficients_vector
@@ -61,7 +61,7 @@ def generate(loop):
     with its "loop" subsystem replaced by a SymbolicVectorSystem of the
     same input, output and continuous state (in the same order), its
     products by model coefficients rewritten as quotients (quotients);
-    the coefficients its trees read (the plants': every plane's plant has
+    the plants' model coefficients (one vector: every plane's plant has
     the same robot) and the derived ones are its last input, from the
     ConstantVectorSource builder.COEFFICIENTS (a new context holds the
     loop's parameters; ClosedLoop.set_parameters writes others, and the
@@ -106,28 +106,18 @@ def _generated(loop, symbolic, reason):
     e = loop_expressions(loop, symbolic)
     x, c, n = e["x"], e["c"], len(e["x"])
     trees, d, products = quotients(list(e["xdot"]) + list(e["y"]), c)
-    read = Variables()
-    for tree in trees:
-        read.insert(tree.GetVariables())
-    kept = [k for k, v in enumerate(c) if read.include(v)]
-
-    def coefficient_input(parameters):
-        values = coefficients_vector(parameters)
-        return np.concatenate([values[kept],
-                               reciprocals(products, c, values)])
-    # Only the variables the trees read: the evaluator copies its
-    # Environment of every variable for each evaluation.
     system = SymbolicVectorSystem(
-        time=e["t"] if read.include(e["t"]) else None, state=x,
-        input=np.concatenate([e["u"], c[kept], d]), dynamics=trees[:n],
-        output=trees[n:])
+        time=e["t"], state=x, input=np.concatenate([e["u"], c, d]),
+        dynamics=trees[:n], output=trees[n:])
     system.set_name("loop")
     return assemble(
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, plans=loop.plan, config=loop.config,
-        inputs=loop.inputs + [(None, COEFFICIENTS, len(kept) + len(d))],
+        inputs=loop.inputs + [(None, COEFFICIENTS, len(c) + len(d))],
         parameters=loop.parameters, state_rows=e["rows"], gains=loop.gains,
-        coefficient_input=coefficient_input)
+        coefficient_input=lambda parameters: np.concatenate(
+            [coefficients_vector(parameters),
+             reciprocals(products, c, coefficients_vector(parameters))]))
 
 
 def quotients(trees, c):
