@@ -159,11 +159,11 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument(
-        "--only", type=int, choices=(0, 1, 2),
-        help="run only this row's system alone, once, and print its "
-        "derivative evaluations (for an instruction count: valgrind "
-        "--tool=callgrind --collect-atstart=no "
-        "--toggle-collect='*Simulator*AdvanceTo*')")
+        "--only", type=int, choices=range(6),
+        help="run only this row, once (0-2 the systems alone, printing "
+        "their derivative evaluations, 3-5 the sample's runs), for an "
+        "instruction count: valgrind --tool=callgrind "
+        "--collect-atstart=no --toggle-collect='*Simulator*AdvanceTo*'")
     args = parser.parse_args()
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
@@ -186,15 +186,18 @@ def main():
         "coefficients as constants": constant_coefficients(e, values)
         + (c,)}
     phi = [int(r[1]) for r in generated.state_rows.values()]
-    if args.only is not None:
-        system, inputs, _, _ = list(rows.values())[args.only]
-        print(alone(system, inputs, phi)[1])
-        return
     sparse = generate(build_closed_loop(plan, log_period_s=10.0))
     cases = {"simulate() (monitor, logs every step, metrics)":
              lambda: simulated(generated),
              "AdvanceTo alone (logs every step)": lambda: run(generated),
              "AdvanceTo alone, logs every 10 s": lambda: run(sparse)}
+    if args.only is not None and args.only < len(rows):
+        system, inputs, _, _ = list(rows.values())[args.only]
+        print(alone(system, inputs, phi)[1])
+        return
+    if args.only is not None:
+        list(cases.values())[args.only - len(rows)]()
+        return
     per = {name: [] for name in rows}
     sample = {name: [] for name in cases}
     for _ in range(args.repeats):
