@@ -2,11 +2,11 @@
 where a Monte Carlo sample's time goes.
 
 The 3D (1, 1) m loop's generated SymbolicVectorSystem (simulation.
-generate: the coefficients, and the derived ones its products divide by,
-its last input, from a source whose value is in the context) against
-the loop's expressions as they come (the coefficients in the context,
-the products by them as products) and with the coefficients substituted
-as constants (both built here only, for this comparison):
+generate: the coefficients its last input, from a source whose value is
+in the context) against the same expressions with every product by
+coefficients a quotient by a derived coefficient (an experiment) and
+with the coefficients substituted as constants (both built here only,
+for this comparison):
 
 - the expression trees of its time derivatives and outputs, as Drake's
   evaluator walks them (it shares no subtree): nodes, variable reads
@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from pydrake.symbolic import Expression, ExpressionKind
+from pydrake.symbolic import Expression, ExpressionKind, Variable
 from pydrake.systems.analysis import (
     ApplySimulatorConfig, Simulator, SimulatorConfig)
 from pydrake.systems.framework import DiagramBuilder
@@ -45,7 +45,7 @@ from ballbot_drake import BallbotParameters
 from ballbot_drake.model import coefficients_vector
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, generate, simulate
-from ballbot_drake.simulation.generated import loop_expressions, quotients
+from ballbot_drake.simulation.generated import loop_expressions
 
 RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
                       max_step_size=0.1)
@@ -62,6 +62,49 @@ def constant_coefficients(e, values):
     return (SymbolicVectorSystem(state=e["x"], input=e["u"],
                                  dynamics=trees[:n], output=trees[n:]),
             np.zeros(len(e["u"])), trees)
+
+
+def quotients(e, values):
+    """(system, its input, its trees, its coefficient variables): the
+    loop's expressions ``e`` with every product of coefficient factors
+    and other factors, k c1 c2 f g, a quotient of the other factors by a
+    derived coefficient, (f g) / d with d = 1 / (k c1 c2), one more
+    input computed from ``values`` (Drake's evaluator raises every factor
+    of a product with std::pow; a quotient is one division)."""
+    ids = {v.get_id() for v in e["c"]}
+    derived = {}  # product text -> (variable, product)
+
+    def only_c(a):
+        return all(v.get_id() in ids for v in a.GetVariables())
+
+    def rewrite(a):
+        if isinstance(a, float) or (isinstance(a, Expression)
+                                    and a.get_kind() in LEAVES):
+            return a
+        apply, args = a.Unapply()
+        if not (isinstance(a, Expression)
+                and a.get_kind() == ExpressionKind.Mul):
+            return apply(*[rewrite(b) for b in args])
+        mine = [b for b in args[1:] if only_c(b)]
+        rest = [rewrite(b) for b in args[1:] if not only_c(b)]
+        if not mine or not rest:
+            return apply(args[0], *mine, *rest)
+        product = apply(args[0], *mine)
+        key = product.to_string()
+        if key not in derived:
+            derived[key] = (Variable(f"d{len(derived)}"), product)
+        return apply(1.0, *rest) / derived[key][0]
+
+    trees = [rewrite(t) for t in list(e["xdot"]) + list(e["y"])]
+    d = [v for v, _ in derived.values()]
+    given = dict(zip(e["c"], values))
+    n = len(e["x"])
+    return (SymbolicVectorSystem(
+        state=e["x"], input=np.concatenate([e["u"], e["c"], d]),
+        dynamics=trees[:n], output=trees[n:]),
+        np.concatenate([np.zeros(len(e["u"])), values,
+                        [1.0 / p.Evaluate(given) for _, p in
+                         derived.values()]]), trees, list(e["c"]) + d)
 
 
 def census(trees, coefficients):
@@ -172,17 +215,12 @@ def main():
     e = loop_expressions(separate)
     values = coefficients_vector(p)
     c, zero = e["c"], np.zeros(len(e["u"]))
-    trees, d, _ = quotients(list(e["xdot"]) + list(e["y"]), c)
     rows = {
-        "generated: coefficients in the context, products by them as "
-        "quotients": (generated.loop, np.concatenate(
-            [zero, generated.coefficient_input(p)]), trees, list(c) + d),
-        "coefficients in the context, products as they come": (
-            SymbolicVectorSystem(
-                state=e["x"], input=np.concatenate([e["u"], c]),
-                dynamics=e["xdot"], output=e["y"]),
-            np.concatenate([zero, values]), list(e["xdot"]) + list(e["y"]),
-            c),
+        "generated: coefficients in the context": (
+            generated.loop, np.concatenate([zero, values]),
+            list(e["xdot"]) + list(e["y"]), c),
+        "the same, products by coefficients as quotients": quotients(
+            e, values),
         "coefficients as constants": constant_coefficients(e, values)
         + (c,)}
     phi = [int(r[1]) for r in generated.state_rows.values()]

@@ -29,7 +29,7 @@ from ballbot_drake.control.stability import (
     CONTROLLERS as STABILITY_CHECKED)
 from ballbot_drake.model import (
     PLANES, BallbotMultibody, BallbotParameters, BallbotPlant,
-    BallbotPlantStickSlip)
+    BallbotPlantStickSlip, coefficients_vector)
 from ballbot_drake.simulation.config import PUSH_KEYS, ClosedLoopConfig
 from ballbot_drake.simulation.digital import (
     add_digital_cascade, folds_torque_limit)
@@ -65,9 +65,7 @@ class ClosedLoop:
     inputs: [(plane, piece, size)] of the loop's input, in order.
     state_rows: {plane: the rows of its plant state in the loop's
     continuous state} of a generated loop (None: separate systems).
-    gains: the ControllerGains it was built with.  coefficient_input:
-    f(BallbotParameters) -> the COEFFICIENTS source's value (its
-    coefficients input), of a generated loop.
+    gains: the ControllerGains it was built with.
     """
     diagram: object
     loop: object
@@ -81,7 +79,6 @@ class ClosedLoop:
     plan: dict
     state_rows: dict = None
     gains: ControllerGains = None
-    coefficient_input: object = None
 
     @property
     def generated(self):
@@ -123,7 +120,7 @@ class ClosedLoop:
             source = self.diagram.GetSubsystemByName(COEFFICIENTS)
             source.get_mutable_source_value(
                 source.GetMyMutableContextFromRoot(root_context)
-            ).SetFromVector(self.coefficient_input(parameters))
+            ).SetFromVector(coefficients_vector(parameters))
             return
         for plant in self.plants():
             plant.set_ballbot_parameters(
@@ -391,13 +388,13 @@ def _loop_diagram(config, planes, pieces, gains, parameters,
 
 
 def assemble(loop, *, planes, parts, layout, inputs, plans, config,
-    parameters, state_rows=None, gains=None, coefficient_input=None):
+    parameters, state_rows=None, gains=None):
     """The closed loop around ``loop`` (the separate systems' Diagram, or
     with ``state_rows`` its generated system: the same input and
-    output): the plan source, the push and noise sources (and for a
-    generated loop the COEFFICIENTS source of
-    coefficient_input(parameters)) into its input, one logger of its
-    output, state_<plane> exported; and the loop's other ports (break_loop,
+    output): the plan
+    source, the push and noise sources (and for a generated loop the
+    COEFFICIENTS source) into its input, one logger of its output,
+    state_<plane> exported; and the loop's other ports (break_loop,
     disturbance_input) exported under their names."""
     builder = DiagramBuilder()
     core = builder.AddNamedSystem("loop", loop)
@@ -426,7 +423,7 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
                     RandomDistribution.kGaussian, 2, 0.01)).get_output_port()
         elif name == COEFFICIENTS:
             port = builder.AddNamedSystem(COEFFICIENTS, ConstantVectorSource(
-                coefficient_input(parameters))).get_output_port()
+                coefficients_vector(parameters))).get_output_port()
         else:
             port = sources[plane, name]
         builder.Connect(port, feed)
@@ -460,8 +457,7 @@ def assemble(loop, *, planes, parts, layout, inputs, plans, config,
         logger=logger, inputs=inputs,
         end_time=max((p.end_time for p in plans.values()), default=0.0),
         parameters=parameters, config=config, plan=plans,
-        state_rows=state_rows, gains=gains,
-        coefficient_input=coefficient_input)
+        state_rows=state_rows, gains=gains)
 
 
 def _ports(get, count):

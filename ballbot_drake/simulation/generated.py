@@ -2,19 +2,18 @@
 separate systems: plants, sensing, controllers, actuation) converted with
 ToSymbolic() and evaluated once on symbolic state, input and model
 coefficients, handed to ONE SymbolicVectorSystem with the same input and
-output and the plants' model coefficients (and coefficients derived from
-them: quotients) as one more input, fed by a ConstantVectorSource whose
-value is a parameter of the context: one built loop serves every set of
-plant parameters.  Nothing of it is written by hand: it is the separate
-loop to rounding (tests/test_generated.py)."""
+output and the plants' model coefficients as one more input, fed by a
+ConstantVectorSource whose value is a parameter of the context: one
+built loop serves every set of plant parameters.  Nothing of it is
+written by hand: it is the separate loop to rounding
+(tests/test_generated.py)."""
 
 import numpy as np
 
-from pydrake.symbolic import (
-    Expression, ExpressionKind, MakeVectorVariable, Variable)
+from pydrake.symbolic import Expression, MakeVectorVariable, Variable
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from ballbot_drake.model import COEFFICIENT_NAMES, coefficients_vector
+from ballbot_drake.model import COEFFICIENT_NAMES
 from ballbot_drake.simulation.builder import (
     COEFFICIENTS, assemble, build_closed_loop)
 
@@ -59,13 +58,11 @@ def generate(loop):
     """The generated path of the built ClosedLoop ``loop`` (ValueError
     with generation_refusal's reason if it has none): the same diagram
     with its "loop" subsystem replaced by a SymbolicVectorSystem of the
-    same input, output and continuous state (in the same order), its
-    products by model coefficients rewritten as quotients (quotients);
-    the plants' model coefficients (one vector: every plane's plant has
-    the same robot) and the derived ones are its last input, from the
-    ConstantVectorSource builder.COEFFICIENTS (a new context holds the
-    loop's parameters; ClosedLoop.set_parameters writes others, and the
-    generated loop's coefficient_input(parameters) is that input)."""
+    same input, output and continuous state (in the same order), and the
+    model coefficients of the plants (one vector: every plane's plant has
+    the same robot) its last input, from the ConstantVectorSource
+    builder.COEFFICIENTS (a new context holds the loop's parameters;
+    ClosedLoop.set_parameters writes others)."""
     return _generated(loop, *_converted(loop))
 
 
@@ -104,68 +101,15 @@ def _generated(loop, symbolic, reason):
     if reason:
         raise ValueError(f"this loop has no generated path: {reason}")
     e = loop_expressions(loop, symbolic)
-    x, c, n = e["x"], e["c"], len(e["x"])
-    trees, d, products = quotients(list(e["xdot"]) + list(e["y"]), c)
     system = SymbolicVectorSystem(
-        time=e["t"], state=x, input=np.concatenate([e["u"], c, d]),
-        dynamics=trees[:n], output=trees[n:])
+        time=e["t"], state=e["x"], input=np.concatenate([e["u"], e["c"]]),
+        dynamics=e["xdot"], output=e["y"])
     system.set_name("loop")
     return assemble(
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, plans=loop.plan, config=loop.config,
-        inputs=loop.inputs + [(None, COEFFICIENTS, len(c) + len(d))],
-        parameters=loop.parameters, state_rows=e["rows"], gains=loop.gains,
-        coefficient_input=lambda parameters: np.concatenate(
-            [coefficients_vector(parameters),
-             reciprocals(products, c, coefficients_vector(parameters))]))
-
-
-def quotients(trees, c):
-    """(``trees`` with every product of factors of the coefficients ``c``
-    only and other factors, k c1 c2 f g, a quotient of the other factors
-    by a derived coefficient, (f g) / d with d = 1 / (k c1 c2); the
-    derived coefficients' variables; their reciprocals' expressions, k c1
-    c2): Drake's evaluator raises every factor of a product with
-    std::pow and reads each coefficient a constant would have folded
-    into the product's number; a quotient is one division.  Equal to the
-    products to rounding; reciprocals gives the derived values."""
-    ids = {v.get_id() for v in c}
-    derived = {}  # product text -> (variable, product)
-
-    def only_c(e):
-        return all(v.get_id() in ids for v in e.GetVariables())
-
-    def rewrite(e):
-        if isinstance(e, float) or (isinstance(e, Expression) and (
-                e.get_kind() in (ExpressionKind.Constant,
-                                 ExpressionKind.Var))):
-            return e
-        apply, args = e.Unapply()
-        if not (isinstance(e, Expression)
-                and e.get_kind() == ExpressionKind.Mul):
-            return apply(*[rewrite(a) for a in args])
-        mine = [a for a in args[1:] if only_c(a)]
-        rest = [rewrite(a) for a in args[1:] if not only_c(a)]
-        if not mine or not rest:
-            return apply(args[0], *mine, *rest)
-        product = apply(args[0], *mine)
-        key = product.to_string()
-        if key not in derived:
-            derived[key] = (Variable(f"d{len(derived)}"), product)
-        return apply(1.0, *rest) / derived[key][0]
-
-    trees = [rewrite(e) for e in trees]
-    return (trees, [v for v, _ in derived.values()],
-            [p for _, p in derived.values()])
-
-
-def reciprocals(products, c, values):
-    """1 / each of quotients' ``products`` at the coefficients ``c`` =
-    ``values`` (inf where a product is 0: the quotient is then 0, as the
-    product was)."""
-    given = dict(zip(c, values))
-    with np.errstate(divide="ignore"):
-        return np.divide(1.0, [p.Evaluate(given) for p in products])
+        inputs=loop.inputs + [(None, COEFFICIENTS, len(e["c"]))],
+        parameters=loop.parameters, state_rows=e["rows"], gains=loop.gains)
 
 
 def _rows(x, symbolic, plant_name, context):
