@@ -1,80 +1,190 @@
-"""What the generated loop's model coefficients in the context cost: one
-time-derivative evaluation of the 3D (1, 1) m loop's generated
-SymbolicVectorSystem (the coefficients its last input, from a source
-whose value is in the context, as simulation.generate makes it) against
-the same expressions with the coefficients substituted as constants
-(built here only, for this comparison), and the whole 31.2 s run
-(Runge-Kutta 3 at 1e-4, a Monte Carlo sample's integration) of each, CPU
-time, interleaved.
+"""What the generated loop's model coefficients in the context cost, and
+where a Monte Carlo sample's time goes.
+
+The 3D (1, 1) m loop's generated SymbolicVectorSystem (simulation.
+generate: the coefficients its last input, from a source whose value is
+in the context) against the same expressions with every product by
+coefficients a quotient by a derived coefficient (an experiment) and
+with the coefficients substituted as constants (both built here only,
+for this comparison):
+
+- the expression trees of its time derivatives and outputs, as Drake's
+  evaluator walks them (it shares no subtree): nodes, variable reads
+  (each a look-up in its Environment), coefficient reads (derived ones
+  included), and the maximal coefficient-only subtrees (the
+  coefficient-only terms of a sum or factors of a product counted
+  together): what evaluating the coefficient-only parts once per
+  parameter set could fold further;
+- one derivative evaluation: each system alone, fed constant inputs, in
+  a 31.2 s run from a lean (Runge-Kutta 3 at 1e-4, a Monte Carlo
+  sample's integration), the run's CPU time over the integrator's
+  evaluations (Drake's C++ throughout).
+
+Then a sample's 31.2 s run on the generated loop: simulate() (its
+per-step monitor, the logs of every signal at every step, the metrics)
+against AdvanceTo alone, and with the logger publishing every 10 s.
+CPU time, the least of interleaved repeats (the machine's other work
+only adds to it).
 
     python benchmarks/evaluation.py [--repeats N]
 """
 
 import argparse
-import statistics
 import time
 
 import numpy as np
 
-from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.symbolic import Expression, ExpressionKind, Variable
 from pydrake.systems.analysis import (
     ApplySimulatorConfig, Simulator, SimulatorConfig)
-from pydrake.systems.primitives import SymbolicVectorSystem
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource, SymbolicVectorSystem)
 
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import coefficients_vector
 from ballbot_drake.planning import plan_static_move_3d
-from ballbot_drake.simulation import build_closed_loop, generate
-from ballbot_drake.simulation.builder import assemble
+from ballbot_drake.simulation import build_closed_loop, generate, simulate
+from ballbot_drake.simulation.generated import loop_expressions
 
 RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
                       max_step_size=0.1)
+LEAVES = (ExpressionKind.Constant, ExpressionKind.Var)
 
 
-def constant_coefficients(loop, parameters):
-    """The generated ``loop`` with its coefficient inputs substituted by
-    ``parameters``' values (and no coefficient input)."""
-    symbolic = loop.loop.ToSymbolic()
-    context = symbolic.CreateDefaultContext()
-    x = MakeVectorVariable(context.num_continuous_states(), "x")
-    n = len(coefficients_vector(parameters))
-    u = MakeVectorVariable(symbolic.get_input_port().size() - n, "u")
-    c = MakeVectorVariable(n, "c")
-    context.SetContinuousState([Expression(v) for v in x])
-    symbolic.get_input_port().FixValue(
-        context, [Expression(v) for v in np.concatenate([u, c])])
-    values = {v: Expression(k) for v, k in
-              zip(c, coefficients_vector(parameters))}
-    xdot = [e.Substitute(values) for e in
-            symbolic.EvalTimeDerivatives(context).CopyToVector()]
-    y = [e.Substitute(values)
-         for e in symbolic.get_output_port().Eval(context)]
-    return assemble(
-        SymbolicVectorSystem(state=x, input=u, dynamics=xdot, output=y),
-        planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
-        layout=loop.layout, inputs=loop.inputs[:-1], plans=loop.plan,
-        config=loop.config, parameters=parameters,
-        state_rows=loop.state_rows)
+def constant_coefficients(e, values):
+    """(system, its input, its trees): the loop's expressions ``e``
+    (loop_expressions) with the coefficients substituted by ``values``
+    (no coefficient input)."""
+    given = {v: Expression(k) for v, k in zip(e["c"], values)}
+    trees = [t.Substitute(given) for t in list(e["xdot"]) + list(e["y"])]
+    n = len(e["x"])
+    return (SymbolicVectorSystem(state=e["x"], input=e["u"],
+                                 dynamics=trees[:n], output=trees[n:]),
+            np.zeros(len(e["u"])), trees)
 
 
-def per_evaluation(system, coefficients, count=20000):
-    """CPU s of one EvalTimeDerivatives at changing states (the
-    coefficients appended to the input, where given)."""
-    context = system.CreateDefaultContext()
-    u = np.full(system.get_input_port().size()
-                - (0 if coefficients is None else len(coefficients)), 0.01)
-    if coefficients is not None:
-        u = np.concatenate([u, coefficients])
-    system.get_input_port().FixValue(context, u)
-    n = context.num_continuous_states()
+def quotients(e, values):
+    """(system, its input, its trees, its coefficient variables): the
+    loop's expressions ``e`` with every product of coefficient factors
+    and other factors, k c1 c2 f g, a quotient of the other factors by a
+    derived coefficient, (f g) / d with d = 1 / (k c1 c2), one more
+    input computed from ``values`` (Drake's evaluator raises every factor
+    of a product with std::pow; a quotient is one division)."""
+    ids = {v.get_id() for v in e["c"]}
+    derived = {}  # product text -> (variable, product)
+
+    def only_c(a):
+        return all(v.get_id() in ids for v in a.GetVariables())
+
+    def rewrite(a):
+        if isinstance(a, float) or (isinstance(a, Expression)
+                                    and a.get_kind() in LEAVES):
+            return a
+        apply, args = a.Unapply()
+        if not (isinstance(a, Expression)
+                and a.get_kind() == ExpressionKind.Mul):
+            return apply(*[rewrite(b) for b in args])
+        mine = [b for b in args[1:] if only_c(b)]
+        rest = [rewrite(b) for b in args[1:] if not only_c(b)]
+        if not mine or not rest:
+            return apply(args[0], *mine, *rest)
+        product = apply(args[0], *mine)
+        key = product.to_string()
+        if key not in derived:
+            derived[key] = (Variable(f"d{len(derived)}"), product)
+        return apply(1.0, *rest) / derived[key][0]
+
+    trees = [rewrite(t) for t in list(e["xdot"]) + list(e["y"])]
+    d = [v for v, _ in derived.values()]
+    given = dict(zip(e["c"], values))
+    n = len(e["x"])
+    return (SymbolicVectorSystem(
+        state=e["x"], input=np.concatenate([e["u"], e["c"], d]),
+        dynamics=trees[:n], output=trees[n:]),
+        np.concatenate([np.zeros(len(e["u"])), values,
+                        [1.0 / p.Evaluate(given) for _, p in
+                         derived.values()]]), trees, list(e["c"]) + d)
+
+
+def census(trees, coefficients):
+    """{"nodes", "reads", "coefficient reads", "coefficient-only
+    subtrees", "distinct" (of those subtrees), "distinct_nodes",
+    "variables" (distinct)} of the expression ``trees`` walked as
+    trees."""
+    ids = {v.get_id() for v in coefficients}
+    count = dict.fromkeys(("nodes", "reads", "coefficient reads",
+                           "coefficient-only subtrees"), 0)
+    distinct, nodes, variables = set(), set(), set()
+
+    def leaf(e):
+        return isinstance(e, float) or (
+            isinstance(e, Expression) and e.get_kind() in LEAVES)
+
+    def walk(e):  # whether e is coefficient-only
+        if isinstance(e, float) or (isinstance(e, Expression)
+                                    and e.get_kind() == LEAVES[0]):
+            return True
+        if isinstance(e, Expression) and e.get_kind() == LEAVES[1]:
+            count["reads"] += 1
+            variables.add(e.to_string())
+            mine = next(iter(e.GetVariables())).get_id() in ids
+            count["coefficient reads"] += mine
+            return mine
+        count["nodes"] += 1
+        nodes.add(e.to_string())
+        args = e.Unapply()[1]
+        only = [walk(a) for a in args]
+        if all(only):
+            return True
+        folded = [a for a, o in zip(args, only) if o and not (
+            isinstance(a, float) or a.get_kind() == LEAVES[0])]
+        if isinstance(e, Expression) and e.get_kind() in (
+                ExpressionKind.Add, ExpressionKind.Mul):
+            if len(folded) > 1 or (len(folded) == 1
+                                   and not leaf(folded[0])):
+                distinct.add(" ".join(sorted(a.to_string()
+                                             for a in folded)))
+                count["coefficient-only subtrees"] += 1
+        else:
+            for a in folded:
+                if not leaf(a):
+                    distinct.add(a.to_string())
+                    count["coefficient-only subtrees"] += 1
+        return False
+
+    for e in trees:
+        if walk(e) and not leaf(e):
+            distinct.add(e.to_string())
+            count["coefficient-only subtrees"] += 1
+    count.update(distinct=len(distinct), distinct_nodes=len(nodes),
+                 variables=len(variables))
+    return count
+
+
+def alone(system, inputs, rows):
+    """(CPU s per derivative evaluation, evaluations) of ``system``
+    alone, fed ``inputs``, in the 31.2 s run from a 0.05 rad lean of each
+    plane (its phi rows ``rows``)."""
+    builder = DiagramBuilder()
+    builder.Connect(builder.AddSystem(ConstantVectorSource(
+        inputs)).get_output_port(),
+        builder.AddSystem(system.Clone()).get_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    x = np.zeros(context.num_continuous_states())
+    x[rows] = 0.05
+    context.SetContinuousState(x)
+    simulator = Simulator(diagram, context)
+    ApplySimulatorConfig(RUN, simulator)
     start = time.process_time()
-    for k in range(count):
-        context.SetContinuousState(np.full(n, 1e-3 * (k % 7)))
-        system.EvalTimeDerivatives(context)
-    return (time.process_time() - start) / count
+    simulator.AdvanceTo(31.2, interruptible=False)
+    evaluations = simulator.get_integrator().get_num_derivative_evaluations()
+    return (time.process_time() - start) / evaluations, evaluations
 
 
-def run(loop, parameters):
+def run(loop):
+    """CPU s of the 31.2 s run, AdvanceTo alone."""
     simulator = Simulator(loop.diagram)
     ApplySimulatorConfig(RUN, simulator)
     start = time.process_time()
@@ -82,32 +192,74 @@ def run(loop, parameters):
     return time.process_time() - start
 
 
+def simulated(loop):
+    start = time.process_time()
+    simulate(loop, simulator_config=RUN, settle_time=8.0)
+    return time.process_time() - start
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--only", type=int, choices=range(6),
+        help="run only this row, once (0-2 the systems alone, printing "
+        "their derivative evaluations, 3-5 the sample's runs), for an "
+        "instruction count: valgrind --tool=callgrind "
+        "--collect-atstart=no --toggle-collect='*Simulator*AdvanceTo*'")
     args = parser.parse_args()
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
-    generated = generate(build_closed_loop(plan))
-    constant = constant_coefficients(generated, p)
-    rows = {"coefficients in the context": (generated, True),
-            "coefficients as constants": (constant, False)}
-    evals = {name: [] for name in rows}
-    runs = {name: [] for name in rows}
+    separate = build_closed_loop(plan)
+    generated = generate(separate)
+    e = loop_expressions(separate)
+    values = coefficients_vector(p)
+    c, zero = e["c"], np.zeros(len(e["u"]))
+    rows = {
+        "generated: coefficients in the context": (
+            generated.loop, np.concatenate([zero, values]),
+            list(e["xdot"]) + list(e["y"]), c),
+        "the same, products by coefficients as quotients": quotients(
+            e, values),
+        "coefficients as constants": constant_coefficients(e, values)
+        + (c,)}
+    phi = [int(r[1]) for r in generated.state_rows.values()]
+    sparse = generate(build_closed_loop(plan, log_period_s=10.0))
+    cases = {"simulate() (monitor, logs every step, metrics)":
+             lambda: simulated(generated),
+             "AdvanceTo alone (logs every step)": lambda: run(generated),
+             "AdvanceTo alone, logs every 10 s": lambda: run(sparse)}
+    if args.only is not None and args.only < len(rows):
+        system, inputs, _, _ = list(rows.values())[args.only]
+        print(alone(system, inputs, phi)[1])
+        return
+    if args.only is not None:
+        list(cases.values())[args.only - len(rows)]()
+        return
+    per = {name: [] for name in rows}
+    sample = {name: [] for name in cases}
     for _ in range(args.repeats):
-        for name, (loop, with_parameter) in rows.items():
-            evals[name].append(per_evaluation(
-                loop.loop, coefficients_vector(p) if with_parameter
-                else None))
-            runs[name].append(run(loop, p))
-    base = statistics.median(evals["coefficients as constants"])
-    print(f"median of {args.repeats} interleaved repeats, CPU time")
-    print("| generated system | one evaluation [us] | ratio | 31.2 s run "
-          "[s] |\n|---|---|---|---|")
-    for name in rows:
-        e = statistics.median(evals[name])
-        print(f"| {name} | {1e6 * e:.1f} | {e / base:.2f} | "
-              f"{statistics.median(runs[name]):.3f} |")
+        for name, (system, inputs, _, _) in rows.items():
+            per[name].append(alone(system, inputs, phi)[0])
+        for name, case in cases.items():
+            sample[name].append(case())
+    print(f"least of {args.repeats} interleaved repeats, CPU time")
+    print("| generated system | tree nodes | variable reads | coefficient "
+          "reads | coefficient-only subtrees | one evaluation [us] | "
+          "ratio |\n|---|---|---|---|---|---|---|")
+    least = {name: min(per[name]) for name in rows}
+    for name, (_, _, trees, coefficients) in rows.items():
+        n = census(trees, coefficients)
+        print(f"| {name} | {n['nodes']} ({n['distinct_nodes']} distinct) | "
+              f"{n['reads']} ({n['variables']} variables) | "
+              f"{n['coefficient reads']} | {n['coefficient-only subtrees']}"
+              f" ({n['distinct']} distinct) | {1e6 * least[name]:.1f} | "
+              f"{least[name] / least['coefficients as constants']:.2f} |")
+    base = min(sample[next(iter(cases))])
+    print("\n| a sample's 31.2 s run | CPU [s] | share |\n|---|---|---|")
+    for name in cases:
+        s = min(sample[name])
+        print(f"| {name} | {s:.3f} | {s / base:.2f} |")
 
 
 if __name__ == "__main__":

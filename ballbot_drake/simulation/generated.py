@@ -66,11 +66,13 @@ def generate(loop):
     return _generated(loop, *_converted(loop))
 
 
-def _generated(loop, symbolic, reason):
-    """generate's loop from _converted's (symbolic conversion of
-    loop.loop, reason it has none)."""
-    if reason:
-        raise ValueError(f"this loop has no generated path: {reason}")
+def loop_expressions(loop, symbolic=None):
+    """The built ClosedLoop ``loop``'s "loop" subsystem evaluated on fresh
+    variables (``symbolic``: its symbolic conversion, made here if None):
+    {"t", "x", "u", "c" (the plants' model coefficients), "xdot", "y" (its
+    output), "rows" (the plants' state rows in x)}."""
+    if symbolic is None:
+        symbolic = loop.loop.ToSymbolic()
     context = symbolic.CreateDefaultContext()
     t = Variable("t")
     context.SetTime(Expression(t))
@@ -85,19 +87,29 @@ def _generated(loop, symbolic, reason):
     port = symbolic.GetInputPort("inputs")
     u = MakeVectorVariable(port.size(), "u")
     port.FixValue(context, [Expression(v) for v in u])
-    xdot = symbolic.EvalTimeDerivatives(context).CopyToVector()
-    y = symbolic.GetOutputPort("outputs").Eval(context)
-    rows = {plane: _rows(x, symbolic, part["plant"].get_name(), context)
-            for plane, part in loop.planes.items()}
+    return {"t": t, "x": x, "u": u, "c": c,
+            "xdot": symbolic.EvalTimeDerivatives(context).CopyToVector(),
+            "y": symbolic.GetOutputPort("outputs").Eval(context),
+            "rows": {plane: _rows(x, symbolic, part["plant"].get_name(),
+                                  context)
+                     for plane, part in loop.planes.items()}}
+
+
+def _generated(loop, symbolic, reason):
+    """generate's loop from _converted's (symbolic conversion of
+    loop.loop, reason it has none)."""
+    if reason:
+        raise ValueError(f"this loop has no generated path: {reason}")
+    e = loop_expressions(loop, symbolic)
     system = SymbolicVectorSystem(
-        time=t, state=x, input=np.concatenate([u, c]), dynamics=xdot,
-        output=y)
+        time=e["t"], state=e["x"], input=np.concatenate([e["u"], e["c"]]),
+        dynamics=e["xdot"], output=e["y"])
     system.set_name("loop")
     return assemble(
         system, planes=tuple(loop.layout), parts={p: {} for p in loop.layout},
         layout=loop.layout, plans=loop.plan, config=loop.config,
-        inputs=loop.inputs + [(None, COEFFICIENTS, len(c))],
-        parameters=loop.parameters, state_rows=rows, gains=loop.gains)
+        inputs=loop.inputs + [(None, COEFFICIENTS, len(e["c"]))],
+        parameters=loop.parameters, state_rows=e["rows"], gains=loop.gains)
 
 
 def _rows(x, symbolic, plant_name, context):
