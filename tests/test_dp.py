@@ -96,6 +96,12 @@ def test_the_controller_hands_the_policy_over_to_the_cascade(tiny):
     tau, pid, policy = torques(np.array([0.0, 1.5 * a, 0.0, 0.0]))
     assert pid != pytest.approx(policy, abs=1.0)
     assert tau == pytest.approx(0.5 * (pid + policy), abs=1e-9)
+    # Upright and still, the ball 3 m behind its plan: the tracking law's
+    # phi_d is at its compensation limit (the balancing error alone
+    # would give w = 0) but the body is at the policy's rest: the cascade.
+    tau, pid, _ = torques(np.array([-30.0, 0.0, 0.0, 0.0]))
+    assert abs(pid) > 1.0
+    assert tau == pytest.approx(pid, abs=1e-9)
     with pytest.raises(ValueError, match="drive limit of 25 N m; got "
                                          "torque_limit = 50"):
         DpController(tiny, torque_limit=50.0)
@@ -111,6 +117,18 @@ def test_push_state_carries_the_impulse_moment():
     momentum = (p.I_ball + p.m_ball * p.r**2) * ball + p.I_body * phd \
         + p.m_body * (p.r + p.l) * (p.r * ball + p.l * phd)
     assert momentum == pytest.approx(10.0 * (p.r + p.l), rel=1e-12)
+
+
+def test_the_dp_controller_comes_home_from_a_position_offset_at_rest():
+    """At rest and upright 2 m from the plan's rest point (the policy's
+    own rest: it gives no torque there), the hand-over gives the cascade
+    the robot and it comes home."""
+    loop = build_loop(None, controller="dp")
+    result = simulate(loop, t_final=30.0, initial_states={
+        "x": [2.0 / BallbotParameters().r, 0.0, 0.0, 0.0]})
+    x, v = result.floor_position("x")
+    assert not result.metrics["fell"]
+    assert abs(x[-1]) < GOAL_TOLERANCE and abs(v[-1]) < SPEED_TOLERANCE
 
 
 def test_missing_policy_file_is_refused(tmp_path):

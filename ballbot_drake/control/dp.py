@@ -353,7 +353,8 @@ class DpController(ControllerDiagram):
 
         tau = w tau_pid + (1 - w) pi([0, phi - phi_p, thetadot -
               thetadot_p, phidot - phidot_p]),
-        w = handover_weight([phi - phi_d, phidot - phidot_d]),
+        w = max(handover_weight([phi - phi_d, phidot - phidot_d]),
+                handover_weight([phi - phi_p, phidot - phidot_p])),
 
     with pi the policy's barycentric interpolation (Drake's
     BarycentricMeshSystem), tau_pid the PID cascade's torque (pid.py's
@@ -361,7 +362,10 @@ class DpController(ControllerDiagram):
     = phi_p + phi_c, phi_c its tracking law's).  Far from rest the policy
     brings the robot's state relative to the plan to rest (its problem:
     the ball's position is not part of it); once the balancing PID's
-    error is within HANDOVER_SCALE the cascade alone brings the ball home
+    error, or the body's lean and rate relative to the plan (the policy's
+    own rest: upright far from the plan, where the cascade's phi_d is
+    held at its compensation limit), is within HANDOVER_SCALE the
+    cascade alone brings the ball home
     and holds it there (the policy's few torque levels act as a relay
     near rest; the PID's continuous torque comes to rest); between, a
     continuous blend.
@@ -379,10 +383,12 @@ class DpController(ControllerDiagram):
     state: the plant's x; torque: [tau] (N m), within the policy's
     torque_limit (a ValueError for another torque_limit than the
     policy's; None: not checked); gains: the cascade's (None: the
-    defaults).  The states: the two PIDs' integrals (continuous) and the
+    defaults); parameters: the robot its braking curve is designed for
+    (PidCascade; None: Table I's).  The states: the two PIDs' integrals (continuous) and the
     blend's one constant state (model.multibody_signals.add_symbolic)."""
 
-    def __init__(self, policy=None, torque_limit=None, gains=None):
+    def __init__(self, policy=None, torque_limit=None, gains=None,
+                 parameters=None):
         super().__init__()
         policy = policy or DpPolicy.load()
         if torque_limit is not None and torque_limit != policy.torque_limit:
@@ -395,7 +401,7 @@ class DpController(ControllerDiagram):
         gains = as_gains(gains)
         builder = DiagramBuilder()
         cascade = builder.AddNamedSystem("pid_cascade", PidCascade(
-            gains, torque_limit=policy.torque_limit))
+            gains, torque_limit=policy.torque_limit, parameters=parameters))
         builder.ExportInput(cascade.get_state_input_port(), "state")
         for name, select in (("theta_plan", SELECT_THETA),
                              ("phi_plan", SELECT_PHI)):
@@ -418,7 +424,9 @@ class DpController(ControllerDiagram):
 
         def blend(u):
             # u = [x (4), x_p (4), phi_d, phidot_d, tau_dp, tau_pid].
-            w = handover_weight([u[1] - u[8], u[3] - u[9]])
+            w = drake_math.max(
+                handover_weight([u[1] - u[8], u[3] - u[9]]),
+                handover_weight([u[1] - u[5], u[3] - u[7]]))
             return [w * u[11] + (1.0 - w) * u[10]]
         torque = add_symbolic(builder, "dp_handover", [
             inputs.get_output_port(), cascade.GetOutputPort("phi_desired"),

@@ -228,7 +228,8 @@ def build_closed_loop(plan=None, *, config=None, planes=None, gains=None,
                 f"(torque_limit_Nm None) cannot run it")
 
         def make_controller(plane):
-            return DpController(policy, config.torque_limit_Nm, gains)
+            return DpController(policy, config.torque_limit_Nm, gains,
+                                design)
     inputs = input_pieces(config, planes)
     loop, parts, layout = _loop_diagram(config, planes, inputs, gains,
                                         parameters, make_controller, design)
