@@ -134,8 +134,10 @@ def read_config(filename):
         scenario = Scenario(**{
             **{key: data[key] for key in names - {"gains"} if key in data},
             "gains": data.get("gain_changes", {})})
-        gains = ControllerGains(**data.get(
-            "gains", scenario.controller_gains().to_yaml_fields()))
+        # A config's gains are a run's whole set: one written before the
+        # tracking loop had its braking curve ran the linear law.
+        gains = ControllerGains(**{"braking_share": 0.0, **data[
+            "gains"]}) if "gains" in data else scenario.controller_gains()
         parameters = BallbotParameters(**data.get("parameters", {}))
         options = {dest: data.get(key, RUN_DEFAULTS[dest])
                    for dest, key in CONFIG_KEYS.items()}

@@ -132,6 +132,29 @@ def test_config_given_back_reproduces_the_run_to_the_bit(tmp_path, capsys):
     assert changed["sim_time_s"] < first["sim_time_s"]
 
 
+def test_a_config_without_braking_share_re_runs_the_linear_law(tmp_path,
+                                                               capsys):
+    """A config written before the tracking loop had its braking curve
+    (its gains without braking_share) re-runs the law it ran: the
+    paper's linear tracking law, braking_share 0."""
+    _, first = _json_run(capsys, "simulate", *SHORT, "--initial-lean-deg",
+                         "3", "--json")
+    old = dict(first["config"])
+    old["gains"] = {k: v for k, v in old["gains"].items()
+                    if k != "braking_share"}
+    config = tmp_path / "old.json"
+    config.write_text(json.dumps(old))
+    _, again = _json_run(capsys, "simulate", "--config", str(config),
+                         "--json")
+    assert again["config"]["gains"]["braking_share"] == 0.0
+    linear = tmp_path / "linear.yaml"
+    linear.write_text("braking_share: 0.0\n")
+    _, by_flag = _json_run(capsys, "simulate", *SHORT, "--initial-lean-deg",
+                           "3", "--gains", str(linear), "--json")
+    assert again["final_position_m"] == by_flag["final_position_m"]
+    assert again["final_position_m"] != first["final_position_m"]
+
+
 def test_params_with_a_config_change_the_simulated_robot(tmp_path, capsys):
     """--params is the design and the default simulated robot: given with
     --config it changes both, as without it; a --plant-params robot of
@@ -145,6 +168,7 @@ def test_params_with_a_config_change_the_simulated_robot(tmp_path, capsys):
                          "--params", str(heavy), "--json")
     for key in ("parameters", "plant_parameters"):
         assert again["config"][key]["m_body"] == 60.0
+    assert again["final_position_m"] != first["final_position_m"]
     _, plant_given = _json_run(capsys, "simulate", *SHORT, "--plant-params",
                                str(heavy), "--json")
     config.write_text(json.dumps(plant_given["config"]))
