@@ -131,30 +131,32 @@ def test_tracking_law_with_its_braking_curve(e):
 
 
 def test_braking_curve_is_the_linear_law_near_zero_and_inside_the_parabola():
-    """g(e) = e + O(e^3), h(e) = e + O(e^3) (the linearization is the
-    PD's), and k g(e) <= sqrt(2 a |e|) for every e (the PD brakes on or
-    before the constant-deceleration curve)."""
+    """The BrakingCurve System, on errors of both signs from 1e-4 to 1e4:
+    g and h as by hand, odd, g(e) = e + O(e^3) and h(e) = e + O(e^3)
+    (the linearization is the PD's), and k |g(e)| <= sqrt(2 a |e|) (the
+    PD brakes on or before the constant-deceleration curve); edot passes
+    through."""
     a = braking_acceleration(G)
     k = G.track_kp / G.track_kd
-    e = np.geomspace(1e-4, 1e4, 200)
-    g, h = _braking_curve_by_hand(e, a)
-    assert np.all(k * g <= np.sqrt(2 * a * e) * (1 + 1e-12))
     near = a / (2 * k ** 2)
-    small = e[e < 1e-2]
-    g, h = _braking_curve_by_hand(small, a)
-    # The leading terms: g = e - e^3 / (64 near^2), h = e - e^3 / near^2.
-    assert np.all(np.abs(g - small) <= 1.01 * small ** 3 / (64 * near ** 2))
-    assert np.all(np.abs(h - small) <= 1.01 * small ** 3 / near ** 2)
     curve = BrakingCurve(k, a)
     context = curve.CreateDefaultContext()
-    for x in (1e-3, 0.7, -30.0):
-        curve.get_input_port().FixValue(context, [x, 2.0])
-        np.testing.assert_allclose(
-            curve.get_output_port().Eval(context),
-            [*_braking_curve_by_hand(x, a)[:1], 2.0,
-             _braking_curve_by_hand(x, a)[1]], rtol=1e-12)
-    with pytest.raises(ValueError, match="slope > 0.*got slope 0"):
-        BrakingCurve(0.0, a)
+    magnitudes = np.geomspace(1e-4, 1e4, 60)
+    for e in np.concatenate([magnitudes, -magnitudes]):
+        curve.get_input_port().FixValue(context, [e, 2.0])
+        g, edot, h = curve.get_output_port().Eval(context)
+        np.testing.assert_allclose([g, h], _braking_curve_by_hand(e, a),
+                                   rtol=1e-12)
+        assert edot == 2.0 and np.sign(g) == np.sign(h) == np.sign(e)
+        assert k * abs(g) <= np.sqrt(2 * a * abs(e)) * (1 + 1e-12)
+        if abs(e) < 1e-2:
+            # The leading terms: g = e - e^3 / (64 near^2), h = e - e^3 /
+            # near^2.
+            assert abs(g - e) <= 1.01 * abs(e) ** 3 / (64 * near ** 2)
+            assert abs(h - e) <= 1.01 * abs(e) ** 3 / near ** 2
+    for slope, acceleration in ((0.0, a), (k, np.inf)):
+        with pytest.raises(ValueError, match="finite slope > 0"):
+            BrakingCurve(slope, acceleration)
 
 
 def test_lqr_integral_is_back_calculated():

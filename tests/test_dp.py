@@ -198,10 +198,24 @@ def test_the_friction_limits_are_where_the_demand_reaches_mu():
             expected = np.clip(np.clip(command, lo[k], hi[k]), -25, 25)
             assert limit.GetOutputPort("torque").Eval(context)[0] == \
                 pytest.approx(expected, abs=1e-12)
-    with pytest.raises(ValueError, match="mu must be > 0, got 0"):
+    with pytest.raises(ValueError, match="mu must be > 0 and finite, got 0"):
         FrictionLimitedTorque(p, 0.0, 25.0)
-    with pytest.raises(ValueError, match="no friction limit for mu = 10"):
-        friction_limits(p, 10.0, states)
+    with pytest.raises(ValueError, match="finite, got inf"):
+        FrictionLimitedTorque(p, np.inf, 25.0)
+    with pytest.raises(ValueError, match="torque_limit must be > 0 N m and "
+                                         "finite, got -1"):
+        FrictionLimitedTorque(p, 0.5, -1.0)
+    # More friction carries more torque, never less; on a floor of mu = 10
+    # one side stops bounding it where the torque loads the floor faster
+    # than it pushes.
+    wide_lo, wide_hi = friction_limits(p, 10.0, states)
+    assert np.all(wide_lo <= lo) and np.all(wide_hi >= hi)
+    inside = np.clip(np.zeros(states.shape[1]), wide_lo, wide_hi)
+    assert np.all(planar_friction_demand(p, states, inside) <= 10.0)
+    for tau in (wide_lo, wide_hi):
+        finite = np.isfinite(tau)
+        np.testing.assert_allclose(planar_friction_demand(
+            p, states[:, finite], tau[finite]), 10.0, rtol=1e-9)
 
 
 def test_a_tiny_friction_limited_value_iteration(tmp_path):

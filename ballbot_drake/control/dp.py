@@ -156,7 +156,8 @@ class DpPolicy:
                 mesh = DpMesh(**{
                     f.name: _field(data[f"mesh_{f.name}"])
                     for f in dataclasses.fields(DpMesh)})
-                friction = float(data["friction"])
+                friction = float(data["friction"]) if (
+                    "friction" in data.files) else np.nan  # saved before
                 policy = cls(mesh, float(data["torque_limit"]),
                              data["J"].copy(), data["torque"].copy(),
                              float(data["solve_s"]),
@@ -208,22 +209,29 @@ def friction_limits(parameters, mu, states):
     no-slip planar robot within mu at each of ``states`` (4, n): (lo,
     hi) arrays with lo <= tau <= hi exactly where |F_t| <= mu F_n.  Both
     forces are affine in tau (model.planar_floor_force), F_t = f0 + f1
-    tau, F_n = n0 + n1 tau, with f1 > mu |n1| (a ValueError naming mu
-    where not: the torque would unload the floor faster than it pushes).
-    Where no torque rolls (lo > hi) both are the torque of least demand,
-    F_t = 0."""
+    tau, F_n = n0 + n1 tau, so each side of |F_t| <= mu F_n bounds tau
+    from one side, or from the other where its coefficient f1 -+ mu n1
+    is negative (a large mu: the torque loads the floor faster than it
+    pushes), or not at all (+-inf).  Where no torque rolls (lo > hi)
+    both are the torque of least demand, F_t = 0."""
     x = np.repeat(np.asarray(states, dtype=float), 2, axis=1)
     tangential, excess = planar_floor_force(
         parameters, x, np.tile([0.0, 1.0], x.shape[1] // 2))
     normal = (parameters.m_ball + parameters.m_body) * parameters.g + excess
     f0, f1 = tangential[0::2], tangential[1::2] - tangential[0::2]
     n0, n1 = normal[0::2], normal[1::2] - normal[0::2]
-    if not np.all(f1 > mu * np.abs(n1)):
-        raise ValueError(f"no friction limit for mu = {mu:g}: the drive "
-                         f"torque changes the normal force by more than "
-                         f"1 / mu times the tangential one")
-    lo = -(mu * n0 + f0) / (f1 + mu * n1)
-    hi = (mu * n0 - f0) / (f1 - mu * n1)
+    lo = np.full(f0.shape, -np.inf)
+    hi = np.full(f0.shape, np.inf)
+    # F_t <= mu F_n: (f1 - mu n1) tau <= mu n0 - f0; -F_t <= mu F_n:
+    # -(f1 + mu n1) tau <= mu n0 + f0.
+    for c, b in ((f1 - mu * n1, mu * n0 - f0),
+                 (-(f1 + mu * n1), mu * n0 + f0)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = b / c
+        hi = np.where(c > 0, np.minimum(hi, bound), hi)
+        lo = np.where(c < 0, np.maximum(lo, bound), lo)
+        never = (c == 0) & (b < 0)
+        lo, hi = np.where(never, np.inf, lo), np.where(never, -np.inf, hi)
     rolls = lo <= hi
     return np.where(rolls, lo, -f0 / f1), np.where(rolls, hi, -f0 / f1)
 
@@ -248,8 +256,12 @@ class FrictionLimitedTorque(LeafSystem):
 
     def __init__(self, parameters, mu, torque_limit):
         super().__init__()
-        if not mu > 0:
-            raise ValueError(f"the floor friction mu must be > 0, got {mu!r}")
+        if not 0 < mu < np.inf:
+            raise ValueError(f"the floor friction mu must be > 0 and "
+                             f"finite, got {mu!r}")
+        if not 0 < torque_limit < np.inf:
+            raise ValueError(f"torque_limit must be > 0 N m and finite, got "
+                             f"{torque_limit!r}")
         self._parameters, self._mu = parameters, float(mu)
         self._limit = float(torque_limit)
         self._command = self.DeclareVectorInputPort("torque_command", 1)
@@ -384,8 +396,9 @@ class DpController(ControllerDiagram):
     torque_limit (a ValueError for another torque_limit than the
     policy's; None: not checked); gains: the cascade's (None: the
     defaults); parameters: the robot its braking curve is designed for
-    (PidCascade; None: Table I's).  The states: the two PIDs' integrals (continuous) and the
-    blend's one constant state (model.multibody_signals.add_symbolic)."""
+    (PidCascade; None: Table I's).  The states: the two PIDs' integrals
+    (continuous) and the blend's one constant state
+    (model.multibody_signals.add_symbolic)."""
 
     def __init__(self, policy=None, torque_limit=None, gains=None,
                  parameters=None):

@@ -24,8 +24,9 @@ class ControllerGains:
     sign convention tau = Kp (phi - phi_d) + ...; tracking PID on theta
     (Kp_t rad/rad, Ki_t rad/(rad s), Kd_t rad s/rad) with output saturation
     compensation_limit_deg (deg; compensation_limit in rad) and its
-    braking curve's braking_share (pid.TrackingController; 0: the paper's
-    linear law); LQR weights
+    braking curve's braking_share (pid.TrackingController; 0, or a
+    tracking PID without its P or D gain, which has no braking curve:
+    the paper's linear law); LQR weights
     (diagonal Q on [theta, phi, thetadot, phidot, int(theta_p - theta)],
     scalar R).
 

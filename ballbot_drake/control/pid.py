@@ -16,7 +16,7 @@ Tracking controller (Sec. VI-B, Fig. 5): a PID on the ball-angle error,
 saturated at +-compensation_limit and added to the planned body angle:
 phi_d = phi_p + phi_c (Eq. 15).  Here the signs are the paper's
 (kp = Kp_t, ...).  With gains.braking_share > 0 (the default) its error
-passes through a BrakingCurve first: e to third order near 0 (the same
+passes through a BrakingCurve first: g(e) = e + O(e^3) near 0 (the same
 linearization), so that far from the plan the loop brakes in time under
 the compensation limit, and integrated only near the plan.
 
@@ -66,7 +66,7 @@ def BrakingCurve_(T):
 
         for the PD kp g(e) + kd edot, kp / kd = k ("slope", 1/s), and a
         deceleration a > 0 ("acceleration", in e's units per s^2) that the
-        saturated loop holds.  g is e to third order near 0 (the PD's
+        saturated loop holds.  g(e) = e + O(e^3) near 0 (the PD's
         linearization is unchanged) and sqrt(2 a |e|) / k far from it,
         and k g(e) <= sqrt(2 a |e|) everywhere: the PD switches to braking
         inside the curve edot^2 = 2 a |e| along which the deceleration a
@@ -88,10 +88,10 @@ def BrakingCurve_(T):
 
         def _construct(self, slope, acceleration, converter=None):
             LeafSystem_[T].__init__(self, converter=converter)
-            if not (slope > 0 and acceleration > 0):
+            if not (0 < slope < np.inf and 0 < acceleration < np.inf):
                 raise ValueError(
-                    f"the braking curve needs a slope > 0 and an "
-                    f"acceleration > 0, got slope {slope!r} and "
+                    f"the braking curve needs a finite slope > 0 and a "
+                    f"finite acceleration > 0, got slope {slope!r} and "
                     f"acceleration {acceleration!r}")
             self._slope, self._acceleration = slope, acceleration
             self._near = acceleration / (2 * slope**2)

@@ -77,7 +77,7 @@ class SimulationResult:
     loop, plant and integrator settings; the CLI's full "config"); goal_m:
     [x, y] the plan's end on the floor (m); plan_end_s: the plan's end
     (s), where the settle window starts; plant_samples: name -> (times,
-    data) from the plants' own logs (run_samples; not saved by save()).
+    data) from the plants' own logs (floor_samples; not saved by save()).
     floor_position(plane) gives (position m, velocity m/s) = r (theta +
     phi), r (thetadot + phidot).  save(path) writes the run as .npz or
     .csv (simulation.runs.save_run; load_run reads it back).
