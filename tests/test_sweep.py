@@ -12,9 +12,10 @@ import pytest
 from ballbot_drake import sweep
 from ballbot_drake.analysis import SWEEP_NAMES, parse_vary
 from ballbot_drake.cli import main
-from ballbot_drake.control import ControllerGains
+from ballbot_drake.control import ControllerGains, UnstableGainsError
 from ballbot_drake.simulation import (
-    FAST_SIMULATOR_CONFIG, Scenario, run_scenario, settling_metrics)
+    FAST_SIMULATOR_CONFIG, Scenario, build_closed_loop, run_scenario,
+    settling_metrics)
 
 #: A short move, fast integration: a row costs a fraction of a second.
 MOVE = Scenario(target_x_m=0.3, settle_s=2.0)
@@ -106,14 +107,20 @@ def test_robot_parameters_of_the_multibody_plant_are_refused():
         sweep({"m_body": [50.0]}, scenario=Scenario(plant="multibody"))
 
 
-def test_a_controller_without_a_linear_check_is_not_called_unstable():
-    """The DP policy has no linearized closed loop to check: its rows run
-    (build_closed_loop checks only the pid and lqr loops too)."""
-    row, = sweep({"track_kp": [0.02]}, scenario=dataclasses.replace(
-        MOVE, controller="dp", settle_s=1.0),
-        simulator_config=FAST_SIMULATOR_CONFIG)
-    assert row["stable"] and row["error"] is None
-    assert row["goal_error_m"] is not None
+def test_the_dp_controller_is_checked_as_its_cascade():
+    """Near rest the DP controller is its PID cascade: a sweep's dp rows
+    run where the cascade's gains are stable and are refused where not,
+    as build_closed_loop refuses them."""
+    stable, unstable = sweep({"balance_kp": [8255.56, 1.0]},
+                             scenario=dataclasses.replace(
+                                 MOVE, controller="dp", settle_s=1.0),
+                             simulator_config=FAST_SIMULATOR_CONFIG)
+    assert stable["stable"] and stable["error"] is None
+    assert stable["goal_error_m"] is not None
+    assert not unstable["stable"]
+    with pytest.raises(UnstableGainsError):
+        build_closed_loop(None, controller="dp",
+                          gains=ControllerGains(balance_kp=1.0))
 
 
 def test_a_name_varied_twice_is_refused(capsys):

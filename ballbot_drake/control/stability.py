@@ -11,7 +11,7 @@ from ballbot_drake.control.gains import as_gains
 from ballbot_drake.control.lqr import LqrController
 from ballbot_drake.model import BallbotParameters
 
-CONTROLLERS = ("pid", "lqr")
+CONTROLLERS = ("pid", "lqr", "dp")
 
 
 class UnstableGainsError(ValueError):
@@ -40,9 +40,9 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
     every eigenvalue with real part < 0.  "pid": the cascade of Sec. VI
     (without the tracking loop when not ``tracking`` or all its gains are
     0: then the two zero eigenvalues of the free ball angle and rate are
-    allowed); "lqr":
-    the LqrController of the gains' weights (lqr_gain checks its
-    design).  Returns the eigenvalues (1/s)."""
+    allowed); "dp": the same cascade (the DpController hands over to it
+    near rest); "lqr": the LqrController of the gains' weights (lqr_gain
+    checks its design).  Returns the eigenvalues (1/s)."""
     g = as_gains(gains)
     p = BallbotParameters() if parameters is None else parameters
     where = f"{source}: " if source is not None else ""
@@ -52,9 +52,11 @@ def check_closed_loop_stable(gains, parameters=None, controller="pid",
         except ValueError as e:
             raise UnstableGainsError(f"{where}{e}") from e
         return np.linalg.eigvals(closed_loop_matrix(lqr, p))
-    if controller != "pid":
+    if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; expected one "
                          f"of {CONTROLLERS}")
+    # Near rest the DP controller is its PID cascade (control.dp): the
+    # same linearization.
     tracking = tracking and any(getattr(g, name) != 0
                                 for name in _PID_GAINS[3:])
     eigenvalues = np.linalg.eigvals(pid_closed_loop_matrix(g, p, tracking))
