@@ -16,7 +16,7 @@ sqrt(phi_x^2 + phi_y^2) and sqrt(phidot_x^2 + phidot_y^2) and, for each
 face of region j the path comes near (planning.flat.NEAR), the ball
 centre r (theta + phi) of phase j against that face, each as its largest
 value on each half of each segment (a stretch between SAMPLES): the
-stretch's peak, found for the real part of an evaluation (of FINE + 1
+stretch's peak, found for the real part of an evaluation (of PEAK_POINTS + 1
 points, refined by Newton steps) and held fixed across its complex-step
 batch, so that by the envelope theorem the batch gives the peak's
 derivative; optionally |tau| (Eq. 14, per plane) at TORQUE_POINTS.  Of
@@ -54,20 +54,19 @@ from ballbot_drake.planning.flat import NEAR, CorridorLayout, flat_plan
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.toolkit import (
-    DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, solve,
-    tightened_bounds)
+    DEFAULT_SOLVE_TIME_S, SolveBudget, bound_violations, peak_fractions,
+    solve, stretch_grid, tightened_bounds)
 
 DEG = np.pi / 180.0
 #: The stretches of each segment (their starts, as fractions), each with
 #: its own peak rows; the convex stage's first rows are at these
 #: fractions.
-SAMPLES = np.array([0.0, 0.5])
+SAMPLES = np.arange(2) / 2  # equal stretches: toolkit.stretch_grid's
 #: The fractions of each segment at which the ball's quintic interpolant
 #: matches theta, thetadot and thetaddot, and the torque rows are.
 BALL_POINTS = TORQUE_POINTS = np.array([0.0, 0.25, 0.5, 0.75])
-#: Points per stretch on which a row's peak is sought, and the Newton
-#: steps refining it.
-FINE = 16
+#: The Newton steps refining a row's peak (sought on toolkit.PEAK_POINTS
+#: points of its stretch).
 NEWTON_STEPS = 2
 
 #: A lean, rate or torque row joins a solve where its magnitude at the
@@ -128,13 +127,6 @@ class _Rows:
         return [slice(cut[i], cut[i + 1]) for i in range(5)]
 
 
-def _peak_fractions(dense, stretch):
-    """The fractions of their segments at which rows sampled at FINE + 1
-    points of their stretch (dense (P, FINE + 1)) are largest."""
-    return (FINE * stretch + np.argmax(dense, axis=1)) / (FINE
-                                                          * SAMPLES.size)
-
-
 def _refined(slopes, segment, stretch, fraction, h):
     """Newton steps on the fractions (P,) of the segments (P,) towards
     the maximum, within their stretches, of the rows whose first and
@@ -157,8 +149,7 @@ def _row_fractions(p, layout, rows, wanted, start, z):
     ax, ay, _, h = layout.unpack(z[None])
     a, h, hh = np.vstack([ax, ay]), h[0], np.vstack([h[0], h[0]])
     K = layout.K
-    dense = np.linspace(0.0, 1.0, SAMPLES.size * FINE + 1)
-    window = np.arange(FINE + 1)
+    dense, windows = stretch_grid(SAMPLES.size)
     lean = lean_on_segments(a, h, dense)
     knots = ball_at_knots(p, a, hh, start[:, None] / p.r)
     jerk = np.diff(a, axis=1) / h
@@ -185,16 +176,15 @@ def _row_fractions(p, layout, rows, wanted, start, z):
     for d, block, slopes in ((0, lean_rows, lean_slopes),
                              (1, rate_rows, rate_slopes)):
         k, i = segment[block], stretch[block]
-        values = np.sum(lean[d]**2, axis=0)[k[:, None],
-                                            FINE * i[:, None] + window]
-        fraction[block] = _refined(slopes, k, i, _peak_fractions(values, i),
-                                   h)
+        values = np.sum(lean[d]**2, axis=0)[k[:, None], windows[i]]
+        fraction[block] = _refined(slopes, k, i, peak_fractions(
+            values, i, SAMPLES.size), h)
     k, i = segment[region], stretch[region]
     normal = rows.normal[wanted[region]].T
     if k.size:
         ball = ball_at(knots, hh, np.repeat(np.arange(K), dense.size),
                        np.tile(dense, K))[0].reshape(2, K, -1)
-        index = (k[:, None], FINE * i[:, None] + window)
+        index = (k[:, None], windows[i])
         values = p.r * np.einsum("qp,qpd->pd", normal,
                                  ball[:, index[0], index[1]]
                                  + lean[0][:, index[0], index[1]])
@@ -206,8 +196,8 @@ def _row_fractions(p, layout, rows, wanted, start, z):
             return (p.r * np.sum(normal * (thetadot + dphi), axis=0),
                     p.r * np.sum(normal * (f + ddphi), axis=0))
 
-        fraction[region] = _refined(face_slopes, k, i,
-                                    _peak_fractions(values, i), h)
+        fraction[region] = _refined(face_slopes, k, i, peak_fractions(
+            values, i, SAMPLES.size), h)
     return fraction
 
 

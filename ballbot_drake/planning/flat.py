@@ -37,6 +37,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from ballbot_drake.model import dynamics
 from ballbot_drake.planning.checks import PlanningError
+from ballbot_drake.planning.toolkit import peak_fractions, stretch_grid
 
 DEG = np.pi / 180.0
 
@@ -52,12 +53,11 @@ STEPS = 30
 GAIN = 1e-3
 PEAK_GAIN = 1e-5
 
-#: Rounds of the convex stage's rows moved to the peaks of its plan, the
-#: stretches of a segment each with its own peak rows, and the points per
-#: stretch on which a peak is sought.
+#: Rounds of the convex stage's rows moved to the peaks of its plan, and
+#: the stretches of a segment each with its own peak rows (on
+#: toolkit.PEAK_POINTS points each).
 PEAK_ROUNDS = 1
 STRETCHES = 4
-FINE = 16
 #: The peak rows of the lean and the rate above this fraction of their
 #: bounds join the convex stage's later steps.
 PEAK_SLACK = 0.5
@@ -268,17 +268,15 @@ def _peak_points(p, gains, layout, regions, faces, limits, durations, Y):
     """FlatMaps' points at the peaks of the plan (durations, Y): on each
     of the STRETCHES equal stretches of each segment, where the lean and
     the rate magnitudes and each constrained face's row are largest (of
-    FINE points; the lean and rate peaks above PEAK_SLACK of their bounds
+    PEAK_POINTS; the lean and rate peaks above PEAK_SLACK of their bounds
     only); the region rows' points, shared by their phase's faces, also at
     the stretches' starts."""
     S, K = STRETCHES, layout.K
-    dense = np.linspace(0.0, 1.0, S * FINE + 1)
+    dense, window = stretch_grid(S)
     maps = _maps(p, gains, layout, durations, _every(K, dense))
-    window = FINE * np.arange(S)[:, None] + np.arange(FINE + 1)
 
     def peaks(values):            # (..., K, dense) -> fractions (..., K, S)
-        return (FINE * np.arange(S) + np.argmax(values[..., window],
-                                                axis=-1)) / (FINE * S)
+        return peak_fractions(values[..., window], np.arange(S), S)
 
     segments = np.repeat(np.arange(K), S)
     points = []

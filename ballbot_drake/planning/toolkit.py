@@ -194,6 +194,29 @@ class PlaneModel:
         return out
 
 
+#: Points per stretch (one of a segment's equal parts) on which a row's
+#: peak is sought.
+PEAK_POINTS = 16
+
+
+def stretch_grid(stretches):
+    """The fractions of a segment on which the peaks of its ``stretches``
+    equal stretches are sought (PEAK_POINTS + 1 points each, the ends
+    shared), and each stretch's indices into them (stretches,
+    PEAK_POINTS + 1)."""
+    dense = np.linspace(0.0, 1.0, stretches * PEAK_POINTS + 1)
+    return dense, (PEAK_POINTS * np.arange(stretches)[:, None]
+                   + np.arange(PEAK_POINTS + 1))
+
+
+def peak_fractions(values, stretch, stretches):
+    """The fractions of their segments at which rows with ``values``
+    (..., PEAK_POINTS + 1) on their stretch (index ``stretch`` of the
+    ``stretches`` of stretch_grid) are largest."""
+    return (PEAK_POINTS * stretch + np.argmax(values, axis=-1)) / (
+        PEAK_POINTS * stretches)
+
+
 def peak_rows(values, count):
     """Smooth stand-ins for max over a dense grid: the parabola-refined
     values at the ``count`` largest local maxima of each row of ``values``
