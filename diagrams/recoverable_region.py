@@ -115,12 +115,14 @@ def policy_controller(policy):
 
 def handover_check(directions=8, rates=(-3.0, -1.0, 0.0, 1.0, 3.0),
                    t_final=30.0):
-    """Runs from the hand-over's inner boundary (dp.handover_weight's r =
-    1: the balancing error HANDOVER_SCALE (cos a, sin a) for ``directions``
+    """Runs from the hand-over's inner boundary (w = 1 just: the body's
+    lean and rate relative to the plan at HANDOVER_SCALE (cos a, sin a),
+    r = 1 of DpController's second handover_weight, for ``directions``
     angles a, each with the ball rates ``rates`` rad/s, at rest on the
     spot otherwise): the PID cascade alone (the law that acts inside) and
     --controller dp, each back within the goal tolerance and at rest at
-    t_final; and the largest r that the cascade's runs reach."""
+    t_final; and the largest r of the balancing error (the first
+    handover_weight's) that the cascade's runs reach."""
     counts = {"starts": 0, "cascade_rests": 0, "dp_rests": 0}
     names = {"pid": "cascade_rests", "dp": "dp_rests"}
     reach = 0.0
