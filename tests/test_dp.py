@@ -15,6 +15,7 @@ from pydrake.symbolic import Variable
 from ballbot_drake import BallbotParameters
 from ballbot_drake.model import planar_friction_demand
 from ballbot_drake.cli_run import GOAL_TOLERANCE, SPEED_TOLERANCE
+from ballbot_drake.control import ControllerGains
 from ballbot_drake.control.dp import (
     HANDOVER_SCALE, DpController, DpMesh, DpPolicy, FrictionLimitedTorque,
     friction_limits, handover_weight, push_state, recoverable_at,
@@ -146,6 +147,9 @@ def test_the_bundled_policy_comes_home_to_rest_from_a_lean():
         "x": [0.0, np.radians(12.0), 0.0, 0.0]})
     assert not result.metrics["fell"]
     assert result.metrics["peak_torque_Nm"] <= 25.0 + 1e-9
+    # The cascade's tracking law is logged: at its limit while far out.
+    assert result.metrics["peak_compensation_deg"] == pytest.approx(
+        ControllerGains().compensation_limit_deg, rel=1e-9)
     x, v = result.floor_position("x")
     late = result.times["x"] >= 10.0
     assert np.max(np.abs(x)) > 1.0  # the lean did send it away

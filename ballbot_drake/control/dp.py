@@ -390,9 +390,11 @@ class DpController(ControllerDiagram):
         - state
         output_ports:
         - torque
+        - phi_compensation
 
     plan_state: the planned x_p = [theta_p, phi_p, thetadot_p, phidot_p];
-    state: the plant's x; torque: [tau] (N m), within the policy's
+    state: the plant's x; phi_compensation: [phi_c] of the cascade's
+    tracking law (rad); torque: [tau] (N m), within the policy's
     torque_limit (a ValueError for another torque_limit than the
     policy's; None: not checked); gains: the cascade's (None: the
     defaults); parameters: the robot its braking curve is designed for
@@ -445,4 +447,6 @@ class DpController(ControllerDiagram):
             inputs.get_output_port(), cascade.GetOutputPort("phi_desired"),
             law.get_output_port(), cascade.GetOutputPort("torque")], blend)
         builder.ExportOutput(torque, "torque")
+        builder.ExportOutput(cascade.GetOutputPort("phi_compensation"),
+                             "phi_compensation")
         self.finish(builder, "dp_controller", gains)

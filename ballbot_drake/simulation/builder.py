@@ -525,7 +525,7 @@ def _wire_plane(builder, plane, plant, source, config, gains,
     else:
         torque = add_controller(builder, plane, measured, source,
                                 make_controller, part,
-                                config.controller == "lqr")
+                                config.controller == "lqr", log)
     torque = add_actuation(builder, plane, torque, source, config,
                            saturate=not folds_torque_limit(config))
     log.add("torque", torque)
@@ -604,10 +604,12 @@ def add_pid_cascade(builder, plane, state, source, config, gains, part,
 
 
 def add_controller(builder, plane, state, source, make_controller, part,
-                   lqr=False):
+                   lqr=False, log=None):
     """make_controller(plane)'s System, fed the measured state and the
     plan_state; named "lqr_controller_<plane>" (lqr) or
-    "controller_<plane>".  Returns its torque OutputPort."""
+    "controller_<plane>"; its "phi_compensation" output, where it has
+    one (the DpController's cascade), logged in ``log``.  Returns its
+    torque OutputPort."""
     system = make_controller(plane)
     if not all(hasattr(system, name) for name in (
             "HasInputPort", "HasOutputPort")):
@@ -626,6 +628,9 @@ def add_controller(builder, plane, state, source, make_controller, part,
     part[key] = controller
     source.connect("plan_state", controller.GetInputPort("plan_state"))
     builder.Connect(state, controller.GetInputPort("state"))
+    if log is not None and controller.HasOutputPort("phi_compensation"):
+        log.add("phi_compensation",
+                controller.GetOutputPort("phi_compensation"))
     torque = controller.GetOutputPort(CONTROLLER_OUTPUT)
     if lqr:
         return torque
