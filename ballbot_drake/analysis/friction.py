@@ -1,6 +1,6 @@
 """Coulomb friction at upright: the describing function of the relay
 D_c sgn(thetadot) closed around the linear loop, its predicted stick-slip
-limit cycle, and the cycle measured in a simulation."""
+limit cycle, and the cycle as a simulation gives it."""
 
 import dataclasses
 

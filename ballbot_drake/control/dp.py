@@ -343,17 +343,19 @@ def solve_recoverable(torque_limit, mesh=DpMesh(), parameters=None,
                     friction)
 
 
-#: The hand-over's scale [phi - phi_d (rad), phidot - phidot_d (rad/s)]:
-#: the balancing PID's error at which the hand-over starts (radius 1,
-#: the cascade alone inside) and, at twice it, ends (the policy alone).
+#: The hand-over's scale [lean (rad), lean rate (rad/s)] of an error
+#: (the balancing PID's, or the body's relative to the plan) at which
+#: the hand-over starts (radius 1, the cascade alone inside) and, at
+#: twice it, ends (the policy alone).
 HANDOVER_SCALE = (np.radians(1.0), np.radians(5.0))
 
 
 def handover_weight(error, scale=HANDOVER_SCALE):
-    """The balancing PID's share w of the torque, for its error [phi -
-    phi_d, phidot - phidot_d] (rad, rad/s): with r = |error / scale|, w =
-    1 for r <= 1, 0 for r >= 2, 2 - r between (continuous in the state).
-    Scalar-generic (float, AutoDiffXd, symbolic Expression)."""
+    """The PID cascade's share w of the torque for a lean error [lean,
+    rate] (rad, rad/s; DpController takes the larger of the balancing
+    PID's and the body's relative to the plan): with r = |error / scale|,
+    w = 1 for r <= 1, 0 for r >= 2, 2 - r between (continuous in the
+    state).  Scalar-generic (float, AutoDiffXd, symbolic Expression)."""
     r = drake_math.sqrt((error[0] / scale[0])**2
                         + (error[1] / scale[1])**2)
     return drake_math.min(1.0, drake_math.max(0.0, 2.0 - r))

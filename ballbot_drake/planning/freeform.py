@@ -41,7 +41,7 @@ _DEG = np.pi / 180.0
 @dataclasses.dataclass(frozen=True)
 class FreeformPlan(PlaneResult):
     """A free-form move in one plane: its PlanarPlan, the limits asked for
-    and the worst violations measured on a dense grid after solving."""
+    and the worst violations on a dense grid after solving."""
     plane: PlanarPlan
     tf: float
     t0: float

@@ -307,7 +307,7 @@ def plan_waypoints(parameters=None, waypoints=(), *, start=None,
             fix theta(tf) + phi(tf) and its rate at the end of its segment
             (the ball centre is x = r (theta + phi)).
         objective: "eq13": Eq. 13 summed over segments, J = terminal terms +
-            int (w3 t + tau^T W4 tau) dt with tau of Eq. 14 and t measured
+            int (w3 t + tau^T W4 tau) dt with tau of Eq. 14 and t counted
             from each segment's start; or "min_time": the total duration.
         terminal: "exact" (equality constraints; W1, W2 unused) or
             "penalty" (Eq. 13's W1, W2 terms).

@@ -1,6 +1,6 @@
 """Navigation among walls in closed loop: a map's corridor plan played by
 the paper's controllers on the 3D robot (both planes, Coulomb friction),
-and the executed path measured against the walls."""
+and the executed path's distance from the walls."""
 
 import numpy as np
 
