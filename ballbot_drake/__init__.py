@@ -5,26 +5,50 @@ Importing it runs numpy's BLAS (OpenBLAS) on one thread, unless the
 environment sets OPENBLAS_NUM_THREADS: the package multiplies small
 matrices, for which OpenBLAS's worker threads cost far more than they
 give, above all on a small machine whose cores Drake, the Monte Carlo
-pool or other processes keep busy (docs/benchmarks.md)."""
+pool or other processes keep busy (docs/benchmarks.md).
 
+The names below load their subpackage (and Drake) on first use, so that
+``import ballbot_drake.parallel`` (a process pool's worker, a command's
+``--help``) does not load Drake."""
+
+import importlib
 import os
 
+import numpy  # noqa: F401  (loads OpenBLAS, so that the limit below holds)
 import threadpoolctl
 
-from ballbot_drake.model import (
-    PAPER_MAX_LEAN, BallbotParameters, BallbotPlant, BallbotPlant3D,
-    BallbotPlant_, BallbotState, PARAMETER_NAMES, build_ballbot_3d)
-from ballbot_drake.planning import SechBodyTrajectory
-from ballbot_drake.simulation import (
-    build_closed_loop, build_loop, generate, load_run, simulate)
-from ballbot_drake.analysis import sweep
-
-if "OPENBLAS_NUM_THREADS" not in os.environ:  # numpy is loaded by now
+if "OPENBLAS_NUM_THREADS" not in os.environ:
     threadpoolctl.threadpool_limits(1, user_api="blas")
 
-__all__ = [
-    "PAPER_MAX_LEAN", "BallbotParameters", "PARAMETER_NAMES", "BallbotPlant",
-    "BallbotPlant_", "BallbotPlant3D", "BallbotState", "build_ballbot_3d",
-    "SechBodyTrajectory", "build_closed_loop", "build_loop", "generate",
-    "simulate", "load_run", "sweep",
-]
+#: Each exported name -> the subpackage that defines it.
+_HOMES = {
+    "PAPER_MAX_LEAN": "model", "BallbotParameters": "model",
+    "BallbotPlant": "model", "BallbotPlant3D": "model",
+    "BallbotPlant_": "model", "BallbotState": "model",
+    "PARAMETER_NAMES": "model", "build_ballbot_3d": "model",
+    "SechBodyTrajectory": "planning",
+    "build_closed_loop": "simulation", "build_loop": "simulation",
+    "generate": "simulation", "load_run": "simulation",
+    "simulate": "simulation", "sweep": "analysis",
+}
+
+__all__ = list(_HOMES)
+
+
+def __getattr__(name):
+    if name in _HOMES:
+        module = importlib.import_module(f"{__name__}.{_HOMES[name]}")
+        value = getattr(module, name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f"{__name__}.{name}")
+    except ModuleNotFoundError as error:
+        if error.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(
+            f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_HOMES))

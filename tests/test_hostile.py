@@ -12,19 +12,9 @@ import pytest
 from ballbot_drake.analysis import ClusterLostError, MonteCarloSpec, montecarlo
 from ballbot_drake.parallel import Failed, ordered_map
 from ballbot_drake.control import ControllerGains
-
-
-def _square_or_hang(x):
-    """Test-only item function: hangs (for an hour) on 3, fails on 4."""
-    if x == 3:
-        time.sleep(3600)
-    if x == 4:
-        raise RuntimeError("bad sample")
-    return x * x
-
-
-def _pid(_):
-    return os.getpid()
+from pool_items import (
+    SlowToLoad, pid, record_sample, slow_record_sample, slow_square,
+    square_or_hang)
 
 
 def test_hanging_item_times_out_is_retried_once_and_reported():
@@ -34,7 +24,7 @@ def test_hanging_item_times_out_is_retried_once_and_reported():
     timeout = 1.0
     start = time.monotonic()
     calls = []
-    results = ordered_map(_square_or_hang, [1, 2, 3, 4], workers=2,
+    results = ordered_map(square_or_hang, [1, 2, 3, 4], workers=2,
                           timeout=timeout, on_result=lambda i, r:
                           calls.append(i))
     assert results[:2] == [1, 4]
@@ -44,36 +34,15 @@ def test_hanging_item_times_out_is_retried_once_and_reported():
     assert time.monotonic() - start >= 2 * timeout  # two attempts
 
 
-_LOADED = []
-
-
-def _load_slowly():
-    if not _LOADED:  # once per process, as a module's import is
-        time.sleep(2.0)
-        _LOADED.append(True)
-    return _SlowToLoad()
-
-
-class _SlowToLoad:
-    """An item function whose first unpickling in a worker takes 2 s, as
-    a heavy import does."""
-
-    def __reduce__(self):
-        return _load_slowly, ()
-
-    def __call__(self, x):
-        return x
-
-
 def test_a_timeout_counts_the_items_run_not_the_workers_start():
     """Workers that take 2 s to load the function do not time out the
     instant items under a 1 s timeout."""
-    assert ordered_map(_SlowToLoad(), [1, 2, 3], workers=2,
+    assert ordered_map(SlowToLoad(), [1, 2, 3], workers=2,
                        timeout=1.0) == [1, 2, 3]
 
 
 def test_never_more_workers_than_items():
-    pids = ordered_map(_pid, [0, 1], workers=50)
+    pids = ordered_map(pid, [0, 1], workers=50)
     assert len(set(pids)) <= 2 and os.getpid() not in pids
 
 
@@ -98,15 +67,10 @@ def test_unreachable_scheduler_fails_within_connect_timeout():
     assert time.monotonic() - start < 10
 
 
-def _record_sample(args):
-    plant, leans, seed, key = args
-    return float(abs(leans[0])), bool(seed % 2)
-
-
 def test_results_file_and_resume(tmp_path):
     path = tmp_path / "results.jsonl"
     first = montecarlo(samples=3, seed=7, results_file=path,
-                       sample_function=_record_sample)
+                       sample_function=record_sample)
     lines = path.read_text().splitlines()
     assert [json.loads(line).get("index") for line in lines] == [
         None, 0, 1, 2]  # the run record, then the rows
@@ -116,7 +80,7 @@ def test_results_file_and_resume(tmp_path):
 
     def counting(args):
         ran.append(args[2])
-        return _record_sample(args)
+        return record_sample(args)
 
     second = montecarlo(samples=3, seed=7, results_file=path, resume=True,
                         sample_function=counting)
@@ -127,12 +91,12 @@ def test_results_file_and_resume(tmp_path):
     assert len(path.read_text().splitlines()) == 4
     path.write_text(lines[0] + "\n")  # interrupted before any sample
     third = montecarlo(samples=3, seed=7, results_file=path, resume=True,
-                       sample_function=_record_sample)
+                       sample_function=record_sample)
     np.testing.assert_array_equal(first["errors"], third["errors"])
     assert path.read_text().splitlines() == lines
     with pytest.raises(ValueError, match="exists: resume it"):
         montecarlo(samples=3, seed=7, results_file=path,
-                   sample_function=_record_sample)
+                   sample_function=record_sample)
 
 
 @pytest.mark.parametrize("change, message", [
@@ -148,7 +112,7 @@ def test_results_file_and_resume(tmp_path):
 ])
 def test_resume_refuses_a_file_of_another_run(tmp_path, change, message):
     path = tmp_path / "r.jsonl"
-    run = dict(samples=3, seed=7, sample_function=_record_sample)
+    run = dict(samples=3, seed=7, sample_function=record_sample)
     montecarlo(results_file=path, **run)
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:1: "
                        rf"written by a run with {message}; resume with the "
@@ -180,31 +144,31 @@ def test_resume_refuses_a_bad_row_naming_line_and_field(
         tmp_path, edit, message):
     path = tmp_path / "r.jsonl"
     montecarlo(samples=3, seed=7, results_file=path,
-               sample_function=_record_sample)
+               sample_function=record_sample)
     lines = path.read_text().splitlines()
     row = {**json.loads(lines[1]), **edit}
     path.write_text("\n".join([lines[0], json.dumps(row)] + lines[2:]))
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:2(:1)?"
                        rf": .*{message}"):
         montecarlo(samples=3, seed=7, results_file=path, resume=True,
-                   sample_function=_record_sample)
+                   sample_function=record_sample)
 
 
 def test_resume_refuses_a_repeated_row_or_no_run_record(tmp_path):
     path = tmp_path / "r.jsonl"
     montecarlo(samples=3, seed=7, results_file=path,
-               sample_function=_record_sample)
+               sample_function=record_sample)
     lines = path.read_text().splitlines()
     path.write_text("\n".join(lines[:2] + lines[1:2]))
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:3: "
                        "index 0 appears twice"):
         montecarlo(samples=3, seed=7, results_file=path, resume=True,
-                   sample_function=_record_sample)
+                   sample_function=record_sample)
     path.write_text("\n".join(lines[1:]))
     with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}:1: the "
                        "first line must be the run record"):
         montecarlo(samples=3, seed=7, results_file=path, resume=True,
-                   sample_function=_record_sample)
+                   sample_function=record_sample)
 
 
 def test_failed_samples_are_reported_not_missing(tmp_path):
@@ -218,16 +182,6 @@ def test_failed_samples_are_reported_not_missing(tmp_path):
     assert out["success_rate"] == 0.0 and np.all(np.isnan(out["errors"]))
 
 
-def _slow_record_sample(args):
-    time.sleep(0.3)
-    return _record_sample(args)
-
-
-def _slow_square(x):
-    time.sleep(0.3)
-    return x * x
-
-
 def test_interrupt_leaves_no_worker_and_keeps_finished_results(tmp_path):
     import multiprocessing
     path = tmp_path / "results.jsonl"
@@ -238,7 +192,7 @@ def test_interrupt_leaves_no_worker_and_keeps_finished_results(tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         montecarlo(samples=12, workers=2, seed=3, results_file=path,
-                   sample_function=_slow_record_sample, progress=interrupt)
+                   sample_function=slow_record_sample, progress=interrupt)
     assert multiprocessing.active_children() == []
     lines = [json.loads(line) for line in path.read_text().splitlines()]
     assert "run" in lines[0]
@@ -261,7 +215,7 @@ def test_lost_dask_scheduler_raises_cluster_lost_with_completed():
                 threading.Thread(target=cluster.close).start()
 
         with pytest.raises(ClusterLostError, match="cluster was lost") as e:
-            ordered_map(_slow_square, list(range(40)), scheduler=client,
+            ordered_map(slow_square, list(range(40)), scheduler=client,
                         on_result=close_after_two)
         assert len(e.value.completed) >= 2
         assert all(e.value.completed[i] == i * i for i in e.value.completed)

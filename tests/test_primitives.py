@@ -135,7 +135,9 @@ def test_diagonal_leg_uses_the_rotated_primitive(library):
 def test_dask_generation_matches_serial(short_jobs):
     jobs, serial = short_jobs
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+    # One worker process: the jobs cross a process boundary as on a
+    # cluster, at the cost of one spawned interpreter.
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1,
                                   processes=True, dashboard_address=":0"
                                   ) as cluster:
         with distributed.Client(cluster) as client:
