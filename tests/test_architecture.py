@@ -3,6 +3,7 @@ layer order only, no private name used across modules of different
 subpackages, short functions and modules.  Read from the source with ast."""
 
 import ast
+import functools
 import pathlib
 
 import pytest
@@ -22,6 +23,13 @@ def _modules():
     for path in sorted(PACKAGE.rglob("*.py")):
         parts = path.relative_to(PACKAGE).with_suffix("").parts
         yield path, parts
+
+
+@functools.lru_cache(maxsize=None)
+def _tree(path):
+    """The module at ``path`` parsed once per test process (the tests
+    only read the trees)."""
+    return ast.parse(path.read_text())
 
 
 def _layer(parts):
@@ -66,7 +74,7 @@ def test_imports_point_down_the_layers(path, parts):
     layer = _layer(parts)
     if layer is None:
         return
-    tree = ast.parse(path.read_text())
+    tree = _tree(path)
     for module, names, line in _imports(tree):
         for name in names or [""]:
             target = _target_layer(module, name)
@@ -84,7 +92,7 @@ def test_imports_point_down_the_layers(path, parts):
                          else "")
 def test_no_private_name_crosses_a_subpackage(path, parts):
     layer = _layer(parts)
-    tree = ast.parse(path.read_text())
+    tree = _tree(path)
     for module, names, line in _imports(tree):
         target_parts = module.split(".")[1:]
         same = layer is not None and target_parts and \
@@ -127,9 +135,8 @@ def _code_lines(node, source_lines, skip_classes=False):
                          ids=lambda v: "/".join(v) if isinstance(v, tuple)
                          else "")
 def test_functions_and_modules_are_short(path, parts):
-    source = path.read_text()
-    lines = source.splitlines()
-    tree = ast.parse(source)
+    lines = path.read_text().splitlines()
+    tree = _tree(path)
     module_lines = _code_lines(tree, lines)
     assert module_lines <= MAX_MODULE_LINES, (
         f"{'/'.join(parts)}.py has {module_lines} lines of code")
@@ -162,7 +169,7 @@ def _module_graph():
     graph = {}
     for name, path in modules.items():
         edges = set()
-        for module, names, _ in _imports(ast.parse(path.read_text())):
+        for module, names, _ in _imports(_tree(path)):
             target = module.split(".", 1)[1] if "." in module else ""
             for imported in names or [""]:
                 for candidate in (f"{target}.{imported}".strip("."),

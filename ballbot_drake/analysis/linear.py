@@ -32,10 +32,11 @@ class LinearModel:
 
     def frequency_response(self, omega):
         """G(j omega) for each omega, shape (len(omega), outputs, inputs)."""
-        n = self.A.shape[0]
-        return np.array([self.C @ np.linalg.solve(1j * w * np.eye(n) - self.A,
-                                                  self.B) + self.D
-                         for w in np.atleast_1d(omega)])
+        w = np.atleast_1d(omega)[:, None, None]
+        resolvent = 1j * w * np.eye(self.A.shape[0]) - self.A
+        return self.C @ np.linalg.solve(
+            resolvent, np.broadcast_to(self.B, (w.size, *self.B.shape))
+        ) + self.D
 
 
 def linearize(system, context, **ports):
