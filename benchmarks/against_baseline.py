@@ -19,9 +19,22 @@ prints a table of medians and the ratio now / baseline:
   Runge-Kutta 3 1e-4 run of the generated (1, 1) m loop (the baseline's
   fused one), a Monte Carlo sample's integration without its monitor
   (lower is faster).
+
+Then, for one `simulate --x 1 --y 1 --fast` run of each, the counts of
+the integrator that simulate() ran (its Simulator recorded as it is
+made): steps taken, derivative evaluations, step shrinkages from error
+control and from substep (Newton) failures, and the run's wall time
+(simulate's wall_time_s) per derivative evaluation (the median of the
+repeats): whether a slower run takes more steps or dearer ones; and
+what one evaluation walks: the nodes of the generated system's time
+derivatives as Drake's evaluator walks them (a sum's terms carry their
+coefficients: no product node), its variable reads (each a look-up in
+its Environment) and its std::pow calls (one per factor of a product,
+and per pow).
 """
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -75,6 +88,88 @@ evaluations = simulator.get_integrator().get_num_derivative_evaluations()
 print(json.dumps(1e6 * (time.process_time() - start) / evaluations))
 """
 
+COUNTS = """
+import contextlib, io, json
+import ballbot_drake.simulation.simulator as module
+from pydrake.systems.analysis import Simulator
+made = []
+def recorded(*args):
+    made.append(Simulator(*args))
+    return made[-1]
+module.Simulator = recorded
+from ballbot_drake.cli import main
+out = io.StringIO()
+with contextlib.redirect_stdout(out):
+    main(["simulate", "--x", "1", "--y", "1", "--json", "--fast"])
+i = made[-1].get_integrator()
+n = i.get_num_derivative_evaluations()
+print(json.dumps([i.get_num_steps_taken(), n,
+                  i.get_num_step_shrinkages_from_error_control(),
+                  i.get_num_step_shrinkages_from_substep_failures(),
+                  1e6 * json.loads(out.getvalue())["wall_time_s"] / n]))
+"""
+CENSUS = """
+import json
+from pydrake.symbolic import ExpressionKind as K
+from ballbot_drake import BallbotParameters
+try:
+    from ballbot_drake.planning import plan_static_move_3d
+    from ballbot_drake.simulation import build_closed_loop
+    from ballbot_drake.simulation.generated import loop_expressions
+    loop = build_closed_loop(plan_static_move_3d(
+        BallbotParameters(), (0.0, 0.0), (1.0, 1.0)))
+    trees = list(loop_expressions(loop)["xdot"])
+except ImportError:  # the baseline's fused path, its coefficients baked
+    from ballbot_drake.control import ControllerGains
+    from ballbot_drake.simulation.config import ClosedLoopConfig
+    from ballbot_drake.simulation.fused import fused_plane_expressions
+    trees = [t for plane in ("x", "y") for t in fused_plane_expressions(
+        ClosedLoopConfig(), ControllerGains(), BallbotParameters(),
+        plane)[2]]
+count = [0, 0, 0]  # nodes, variable reads, std::pow calls
+def walk(e):
+    count[0] += 1
+    if isinstance(e, float) or e.get_kind() == K.Constant:
+        return
+    if e.get_kind() == K.Var:
+        count[1] += 1
+        return
+    args = e.Unapply()[1]
+    if e.get_kind() == K.Add:  # c0 + sum c_i t_i: no product per term
+        for term in args[1:]:
+            factors = term.Unapply()[1][1:] if (
+                term.get_kind() == K.Mul) else [term]
+            if len(factors) == 1:
+                walk(factors[0])
+            else:
+                count[0] += 1
+                for f in factors:
+                    factor(f)
+    elif e.get_kind() == K.Mul:
+        for f in args[1:]:
+            factor(f)
+    else:
+        count[2] += e.get_kind() == K.Pow
+        for a in args:
+            walk(a)
+def factor(f):  # one std::pow per factor (base^exponent)
+    count[2] += 1
+    if not isinstance(f, float) and f.get_kind() == K.Pow:
+        count[0] += 1
+        walk(f.Unapply()[1][0])
+    else:
+        walk(f)
+for t in trees:
+    walk(t)
+print(json.dumps(count))
+"""
+CENSUS_ROWS = ("time derivatives: nodes walked", "variable reads",
+               "std::pow calls")
+COUNT_ROWS = ("integrator steps", "derivative evaluations",
+              "step shrinkages from error control",
+              "step shrinkages from substep failures",
+              "wall time per evaluation, us")
+
 
 def run(tree, code, *args):
     """The number a case prints, run with ``tree``'s ballbot_drake."""
@@ -82,7 +177,7 @@ def run(tree, code, *args):
     out = subprocess.run([sys.executable, "-c", code, *args], cwd=tree,
                          env=env, check=True, capture_output=True,
                          text=True).stdout
-    return float(out.strip().splitlines()[-1])
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def main():
@@ -91,6 +186,8 @@ def main():
                         help="the baseline commit (default %(default)s)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--samples", type=int, default=16)
+    parser.add_argument("--counts-only", action="store_true",
+                        help="only the --fast run's integrator counts")
     args = parser.parse_args()
     cases = [("simulate (1, 1) m, x real time", SIMULATE, ()),
              ("simulate (1, 1) m --fast, x real time", SIMULATE,
@@ -106,9 +203,10 @@ def main():
                         "--detach", str(baseline), args.baseline],
                        check=True, capture_output=True)
         try:
-            print(f"| case | baseline {args.baseline} | now | now / "
-                  f"baseline |\n|---|---|---|---|")
-            for name, code, case_args in cases:
+            if not args.counts_only:
+                print(f"| case | baseline {args.baseline} | now | now / "
+                      f"baseline |\n|---|---|---|---|")
+            for name, code, case_args in [] if args.counts_only else cases:
                 values = {"baseline": [], "now": []}
                 for _ in range(args.repeats):
                     values["baseline"].append(run(baseline, code,
@@ -118,6 +216,23 @@ def main():
                             for k in ("baseline", "now"))
                 print(f"| {name} | {old:.4g} | {new:.4g} | "
                       f"{new / old:.2f} |", flush=True)
+            counts = {"baseline": [], "now": []}
+            for _ in range(args.repeats):
+                counts["baseline"].append(run(baseline, COUNTS))
+                counts["now"].append(run(ROOT, COUNTS))
+            print(f"\n| simulate (1, 1) m --fast | baseline {args.baseline} "
+                  f"| now | now / baseline |\n|---|---|---|---|")
+            for k, name in enumerate(COUNT_ROWS):
+                old, new = (statistics.median(row[k] for row in counts[key])
+                            for key in ("baseline", "now"))
+                ratio = f"{new / old:.2f}" if old else "-"
+                print(f"| {name} | {old:.4g} | {new:.4g} | {ratio} |",
+                      flush=True)
+            census = {"baseline": run(baseline, CENSUS), "now": run(ROOT,
+                                                                     CENSUS)}
+            for k, name in enumerate(CENSUS_ROWS):
+                old, new = census["baseline"][k], census["now"][k]
+                print(f"| {name} | {old} | {new} | {new / old:.2f} |")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove",
                             "--force", str(baseline)], check=True)
