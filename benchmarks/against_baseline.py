@@ -109,8 +109,7 @@ print(json.dumps([i.get_num_steps_taken(), n,
                   1e6 * json.loads(out.getvalue())["wall_time_s"] / n]))
 """
 CENSUS = """
-import json
-from pydrake.symbolic import ExpressionKind as K
+import json, sys
 from ballbot_drake import BallbotParameters
 try:
     from ballbot_drake.planning import plan_static_move_3d
@@ -126,42 +125,9 @@ except ImportError:  # the baseline's fused path, its coefficients baked
     trees = [t for plane in ("x", "y") for t in fused_plane_expressions(
         ClosedLoopConfig(), ControllerGains(), BallbotParameters(),
         plane)[2]]
-count = [0, 0, 0]  # nodes, variable reads, std::pow calls
-def walk(e):
-    count[0] += 1
-    if isinstance(e, float) or e.get_kind() == K.Constant:
-        return
-    if e.get_kind() == K.Var:
-        count[1] += 1
-        return
-    args = e.Unapply()[1]
-    if e.get_kind() == K.Add:  # c0 + sum c_i t_i: no product per term
-        for term in args[1:]:
-            factors = term.Unapply()[1][1:] if (
-                term.get_kind() == K.Mul) else [term]
-            if len(factors) == 1:
-                walk(factors[0])
-            else:
-                count[0] += 1
-                for f in factors:
-                    factor(f)
-    elif e.get_kind() == K.Mul:
-        for f in args[1:]:
-            factor(f)
-    else:
-        count[2] += e.get_kind() == K.Pow
-        for a in args:
-            walk(a)
-def factor(f):  # one std::pow per factor (base^exponent)
-    count[2] += 1
-    if not isinstance(f, float) and f.get_kind() == K.Pow:
-        count[0] += 1
-        walk(f.Unapply()[1][0])
-    else:
-        walk(f)
-for t in trees:
-    walk(t)
-print(json.dumps(count))
+sys.path.insert(0, sys.argv[1])
+from _walk import walked
+print(json.dumps(walked(trees)))
 """
 CENSUS_ROWS = ("time derivatives: nodes walked", "variable reads",
                "std::pow calls")
@@ -228,8 +194,9 @@ def main():
                 ratio = f"{new / old:.2f}" if old else "-"
                 print(f"| {name} | {old:.4g} | {new:.4g} | {ratio} |",
                       flush=True)
-            census = {"baseline": run(baseline, CENSUS), "now": run(ROOT,
-                                                                     CENSUS)}
+            census = {key: run(tree, CENSUS, str(ROOT / "benchmarks"))
+                      for key, tree in (("baseline", baseline),
+                                        ("now", ROOT))}
             for k, name in enumerate(CENSUS_ROWS):
                 old, new = census["baseline"][k], census["now"][k]
                 print(f"| {name} | {old} | {new} | {new / old:.2f} |")

@@ -4,9 +4,11 @@ where a Monte Carlo sample's time goes.
 The 3D (1, 1) m loop's generated SymbolicVectorSystem (simulation.
 generate: the coefficients its last input, from a source whose value is
 in the context) against the same expressions with every product by
-coefficients a quotient by a derived coefficient (an experiment) and
-with the coefficients substituted as constants (both built here only,
-for this comparison):
+coefficients a quotient by a derived coefficient, expanded where that
+reads fewer variables (expanded), that with the products' positive
+coefficients as divisions (reciprocals: experiments), and with the
+coefficients substituted as constants (all built here only, for this
+comparison):
 
 - the expression trees of its time derivatives and outputs, as Drake's
   evaluator walks them (it shares no subtree): nodes, variable reads
@@ -14,7 +16,9 @@ for this comparison):
   included), and the maximal coefficient-only subtrees (the
   coefficient-only terms of a sum or factors of a product counted
   together): what evaluating the coefficient-only parts once per
-  parameter set could fold further;
+  parameter set could fold further; and the time derivatives' nodes,
+  reads and std::pow calls as _walk.walked counts them (a sum's terms
+  no product nodes);
 - one derivative evaluation: each system alone, fed constant inputs, in
   a 31.2 s run from a lean (Runge-Kutta 3 at 1e-4, a Monte Carlo
   sample's integration), the run's CPU time over the integrator's
@@ -42,10 +46,12 @@ from pydrake.systems.primitives import (
     ConstantVectorSource, SymbolicVectorSystem)
 
 from ballbot_drake import BallbotParameters
-from ballbot_drake.model import coefficients_vector
+from ballbot_drake.model import COEFFICIENT_NAMES, coefficients_vector
 from ballbot_drake.planning import plan_static_move_3d
 from ballbot_drake.simulation import build_closed_loop, generate, simulate
 from ballbot_drake.simulation.generated import loop_expressions
+
+from _walk import walked
 
 RUN = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4,
                       max_step_size=0.1)
@@ -105,6 +111,113 @@ def quotients(e, values):
         np.concatenate([np.zeros(len(e["u"])), values,
                         [1.0 / p.Evaluate(given) for _, p in
                          derived.values()]]), trees, list(e["c"]) + d)
+
+
+#: The model coefficients every valid BallbotParameters makes > 0 (the
+#: inertia coefficients, g, r, l; D_c and D_v may be 0).
+POSITIVE = ("alpha", "beta", "gamma", "g", "r", "l")
+
+
+def _system(e, trees, values):
+    """(system, its input, its trees, its coefficient variables) of the
+    loop's expressions ``e`` rewritten as ``trees``."""
+    n = len(e["x"])
+    return (SymbolicVectorSystem(
+        state=e["x"], input=np.concatenate([e["u"], e["c"]]),
+        dynamics=trees[:n], output=trees[n:]),
+        np.concatenate([np.zeros(len(e["u"])), values]), trees,
+        list(e["c"]))
+
+
+def _bottom_up(rewrite, t):
+    """t with ``rewrite`` applied to every subtree, leaves first."""
+    if isinstance(t, float) or t.get_kind() in LEAVES:
+        return t
+    apply, args = t.Unapply()
+    return rewrite(apply(*[_bottom_up(rewrite, a) for a in args]))
+
+
+def _fewer_reads(t, x):
+    """x where it reads fewer variables than t and calls pow no more
+    often, else t."""
+    (_, r0, p0), (_, r1, p1) = walked([t]), walked([x])
+    return x if r1 < r0 and p1 <= p0 else t
+
+
+def _expanded_sum(t):
+    """t's polynomial shell expanded (Expand) with its other subtrees
+    (min, max, sqrt, sin, a pow of a non-constant exponent...) held
+    whole, where that reads fewer variables (_fewer_reads): the
+    anti-windup integrand's repeated compensation angle added up once."""
+    if t.get_kind() not in (ExpressionKind.Add, ExpressionKind.Mul):
+        return t
+    held = {}
+
+    def hold(s):
+        if isinstance(s, float) or s.get_kind() in LEAVES:
+            return s
+        kind = s.get_kind()
+        if kind in (ExpressionKind.Add, ExpressionKind.Mul) or (
+                kind == ExpressionKind.Pow
+                and s.Unapply()[1][1].get_kind() == LEAVES[0]):
+            apply, args = s.Unapply()
+            return apply(*[hold(a) for a in args])
+        key = s.to_string()
+        if key not in held:
+            held[key] = (Variable(f"h{len(held)}"), s)
+        return Expression(held[key][0])
+
+    whole = hold(t).Expand().Substitute({v: s for v, s in held.values()})
+    return _fewer_reads(t, _fewer_reads(t, t.Expand()) if whole.EqualTo(
+        t) else whole)
+
+
+def expanded(e, values):
+    """The loop's expressions ``e`` with every subtree expanded where
+    that reads fewer variables and calls pow no more often (whole, or
+    its polynomial shell: _expanded_sum)."""
+    def rewrite(t):
+        return _expanded_sum(_fewer_reads(t, t.Expand()))
+    return _system(e, [_bottom_up(rewrite, t)
+                       for t in list(e["xdot"]) + list(e["y"])], values)
+
+
+def reciprocals(e, values):
+    """expanded's expressions with each product's factors that are
+    positive coefficients (POSITIVE) divisions by their reciprocals,
+    f c = f / (1 / c) (Drake's evaluator raises every factor of a product
+    with std::pow; a division is one operation; c > 0 for every valid
+    robot): the products with one other factor no products at all."""
+    positive = {v.get_id() for v, name in zip(e["c"], COEFFICIENT_NAMES)
+                if name in POSITIVE}
+
+    def rewrite(t):
+        if t.get_kind() != ExpressionKind.Mul:
+            return t
+        k, *factors = t.Unapply()[1]
+        mine, rest = [], []
+        for f in factors:
+            base, n = f.Unapply()[1] if f.get_kind() == ExpressionKind.Pow \
+                else (f, Expression(1.0))
+            if (base.get_kind() == LEAVES[1] and n.get_kind() == LEAVES[0]
+                    and n.Evaluate() in (1.0, 2.0) and next(iter(
+                        base.GetVariables())).get_id() in positive):
+                mine += [base] * int(n.Evaluate())
+            else:
+                rest.append(f)
+        if not mine:
+            return t
+        if not rest:
+            out, mine = Expression(k) * mine[0], mine[1:]
+        elif len(rest) == 1:
+            out = rest[0] if k == 1.0 else rest[0] / (1.0 / k)
+        else:
+            out = t.Unapply()[0](k, *rest)
+        for c in mine:
+            out = out / (1.0 / c)
+        return out
+    system, inputs, trees, c = expanded(e, values)
+    return _system(e, [_bottom_up(rewrite, t) for t in trees], values)
 
 
 def census(trees, coefficients):
@@ -202,9 +315,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument(
-        "--only", type=int, choices=range(6),
-        help="run only this row, once (0-2 the systems alone, printing "
-        "their derivative evaluations, 3-5 the sample's runs), for an "
+        "--only", type=int, choices=range(8),
+        help="run only this row, once (0-4 the systems alone, printing "
+        "their derivative evaluations, 5-7 the sample's runs), for an "
         "instruction count: valgrind --tool=callgrind "
         "--collect-atstart=no --toggle-collect='*Simulator*AdvanceTo*'")
     args = parser.parse_args()
@@ -221,6 +334,10 @@ def main():
             list(e["xdot"]) + list(e["y"]), c),
         "the same, products by coefficients as quotients": quotients(
             e, values),
+        "the same, expanded where that reads fewer variables": expanded(
+            e, values),
+        "expanded, products by positive coefficients as divisions":
+        reciprocals(e, values),
         "coefficients as constants": constant_coefficients(e, values)
         + (c,)}
     phi = [int(r[1]) for r in generated.state_rows.values()]
@@ -245,15 +362,18 @@ def main():
             sample[name].append(case())
     print(f"least of {args.repeats} interleaved repeats, CPU time")
     print("| generated system | tree nodes | variable reads | coefficient "
-          "reads | coefficient-only subtrees | one evaluation [us] | "
-          "ratio |\n|---|---|---|---|---|---|---|")
+          "reads | coefficient-only subtrees | time derivatives walked: "
+          "nodes, reads, std::pow calls | one evaluation [us] | "
+          "ratio |\n|---|---|---|---|---|---|---|---|")
     least = {name: min(per[name]) for name in rows}
     for name, (_, _, trees, coefficients) in rows.items():
         n = census(trees, coefficients)
         print(f"| {name} | {n['nodes']} ({n['distinct_nodes']} distinct) | "
               f"{n['reads']} ({n['variables']} variables) | "
               f"{n['coefficient reads']} | {n['coefficient-only subtrees']}"
-              f" ({n['distinct']} distinct) | {1e6 * least[name]:.1f} | "
+              f" ({n['distinct']} distinct) | "
+              f"{', '.join(map(str, walked(trees[:len(e['x'])])))} | "
+              f"{1e6 * least[name]:.1f} | "
               f"{least[name] / least['coefficients as constants']:.2f} |")
     base = min(sample[next(iter(cases))])
     print("\n| a sample's 31.2 s run | CPU [s] | share |\n|---|---|---|")
