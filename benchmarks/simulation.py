@@ -15,7 +15,10 @@ error during the planned move against a reference (the generated path
 at Radau3 1e-9, max step 0.01 s), and the speed ratio against
 "separate" at 1e-5.
 
-    python benchmarks/simulation.py [--repeats N]
+    python benchmarks/simulation.py [--repeats N] [--also SETTING ...]
+
+--also adds settings, each scheme:accuracy:max_step (Drake's scheme
+names, e.g. implicit_euler:1e-2:0.1).
 """
 
 import argparse
@@ -81,7 +84,14 @@ def path_error(result, reference, tf):
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--also", nargs="*", default=[],
+                        help="more settings, scheme:accuracy:max_step")
     args = parser.parse_args()
+    for setting in args.also:
+        scheme, accuracy, step = setting.split(":")
+        SETTINGS[setting] = SimulatorConfig(
+            integration_scheme=scheme, accuracy=float(accuracy),
+            max_step_size=float(step))
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
     loops = paths(plan)
