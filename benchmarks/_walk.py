@@ -1,5 +1,6 @@
-"""What Drake's evaluator walks in symbolic expressions (for the
-benchmark scripts; runs with any version of ballbot_drake)."""
+"""What Drake's evaluator walks in symbolic expressions, for the
+benchmark scripts (pydrake only: a baseline checkout's run imports it
+too)."""
 
 from pydrake.symbolic import ExpressionKind
 
