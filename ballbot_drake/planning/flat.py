@@ -44,6 +44,12 @@ DEG = np.pi / 180.0
 #: A face of a region is constrained once the path comes this close (m).
 NEAR = 0.02
 
+#: Clarabel's iterations in a convex solve: one not solved by then counts
+#: as infeasible (a solved one takes a few tens; near the feasible set's
+#: boundary Clarabel may otherwise iterate hundreds of times to say it
+#: is infeasible).
+ITERATIONS = 100
+
 #: Relative precision of the bisection on the duration scale.
 PRECISION = 0.01
 
@@ -189,17 +195,22 @@ class Rows:
         prog.AddLinearConstraint(G / norm[:, None],
                                  np.full(G.shape[0], -np.inf),
                                  self.g / norm, x)
-        first = np.zeros((1, x.size))
-        for cone in C:
-            prog.AddLorentzConeConstraint(np.vstack([first, cone]),
-                                          np.array([1.0, 0.0, 0.0]), x)
+        # Each cone on the columns it touches (the B-spline's support and
+        # the durations): the program Clarabel gets is the same, the
+        # variables passed to Drake are fewer.
+        one = np.array([1.0, 0.0, 0.0])
+        touched = np.any(C != 0, axis=1)
+        for cone, columns in zip(C, touched):
+            columns = np.flatnonzero(columns)
+            prog.AddLorentzConeConstraint(
+                np.vstack([np.zeros(columns.size), cone[:, columns]]), one,
+                x[columns])
         solver = ClarabelSolver()
         options = SolverOptions()
         options.SetOption(solver.solver_id(), "time_limit",
                           float(budget.remaining()))
-        if budget.max_iterations is not None:
-            options.SetOption(solver.solver_id(), "max_iter",
-                              int(budget.max_iterations))
+        options.SetOption(solver.solver_id(), "max_iter", int(min(
+            ITERATIONS, budget.max_iterations or ITERATIONS)))
         result = solver.Solve(prog, None, options)
         budget.check("its convex stage")
         if not result.is_success():
