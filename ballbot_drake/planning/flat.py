@@ -337,20 +337,18 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
         found = rows.solve(budget, slopes, trust)
         if found is None or found[1].sum() > -gain * durations.sum():
             break
-        candidate = durations + found[1]
         # At the boundary of the feasible set a first-order step leaves it
         # by its second-order error: a uniform stretch of a quarter of the
         # predicted gain brings it back.
-        for stretch in (1.0, 1.0 - 0.25 * found[1].sum() / candidate.sum()):
-            solution = _feasible(p, gains, layout, regions, faces,
-                                 stretch * candidate, start, goal, via,
-                                 limits, points, budget)
-            if solution is not None:
-                durations, Y = stretch * candidate, solution[0]
-                trust = 0.2 * durations
-                break
-        else:
+        candidate = (durations + found[1]) * (
+            1.0 - 0.25 * found[1].sum() / (durations + found[1]).sum())
+        solution = _feasible(p, gains, layout, regions, faces, candidate,
+                             start, goal, via, limits, points, budget)
+        if solution is None:
             trust = 0.5 * trust
+        else:
+            durations, Y = candidate, solution[0]
+            trust = 0.2 * durations
     return durations, Y
 
 
