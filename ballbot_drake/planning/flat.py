@@ -317,22 +317,25 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
     (durations, Y): the first-order change of every row in each duration
     (finite differences of the Rows at the solution) joins the program,
     the total time its cost, each change within a trust region; a step is
-    kept if the program at its durations is feasible, else the region
-    shrinks.  Returns the last feasible (durations, Y)."""
+    kept if the program at its durations is feasible (the region then a
+    fifth of each duration), else the region halves (the program at the
+    same durations reused).  Returns the last feasible (durations, Y)."""
     args = (layout, regions, faces, start, goal, via, limits)
     trust = 0.1 * durations
+    rows = None
     for _ in range(STEPS):
-        rows = Rows(_maps(p, gains, layout, durations, points), *args)
-        y = Y.ravel()
-        slopes = [[], [], []]
-        for j in range(layout.M):
-            step = 1e-6 * durations[j]
-            moved = Rows(_maps(p, gains, layout, durations
-                               + step * np.eye(layout.M)[j], points), *args)
-            for k, name in enumerate("EGC"):
-                slopes[k].append((getattr(moved, name) - getattr(rows, name))
-                                 @ y / step)
-        slopes = [np.stack(s, axis=-1) for s in slopes]
+        if rows is None:
+            rows = Rows(_maps(p, gains, layout, durations, points), *args)
+            y = Y.ravel()
+            slopes = [[], [], []]
+            for j in range(layout.M):
+                step = 1e-6 * durations[j]
+                moved = Rows(_maps(p, gains, layout, durations + step
+                                   * np.eye(layout.M)[j], points), *args)
+                for k, name in enumerate("EGC"):
+                    slopes[k].append((getattr(moved, name)
+                                      - getattr(rows, name)) @ y / step)
+            slopes = [np.stack(s, axis=-1) for s in slopes]
         trust = np.minimum(trust, durations - tf_bounds[0] / layout.M)
         found = rows.solve(budget, slopes, trust)
         if found is None or found[1].sum() > -gain * durations.sum():
@@ -342,13 +345,17 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
         # predicted gain brings it back.
         candidate = (durations + found[1]) * (
             1.0 - 0.25 * found[1].sum() / (durations + found[1]).sum())
+        constrained = sum(f.size for f in faces)
         solution = _feasible(p, gains, layout, regions, faces, candidate,
                              start, goal, via, limits, points, budget)
         if solution is None:
             trust = 0.5 * trust
+            if sum(f.size for f in faces) != constrained:
+                rows = None
         else:
             durations, Y = candidate, solution[0]
             trust = 0.2 * durations
+            rows = None
     return durations, Y
 
 
