@@ -223,38 +223,46 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
     columns = [np.r_[np.arange(K + 1), durations],
                np.r_[np.arange(K + 1, 2 * K + 2), durations]]
 
-    def plane(Z, q, fraction):
-        """Plane q's values on the rows of Z that perturb its variables,
+    def planes(Z, fraction):
+        """Each plane's values on the rows of Z that perturb its variables,
         spread over the batch (row 0's for the others): [terminal (4),
         via positions, lean (deg), rate (deg/s), the ball centre at the
-        region rows' points, its torque at its torque rows' points]."""
-        batch = np.union1d([0], np.flatnonzero(
-            np.any(Z[:, columns[q]].imag != 0, axis=1)))
-        unpacked = layout.unpack(Z[batch])
-        a, h = unpacked[q], unpacked[3]
-        knots = ball_at_knots(p, a, h, start[q] / r)
+        region rows' points, its torque at its torque rows' points]; both
+        planes evaluated together (axis 1)."""
+        batches = [np.union1d([0], np.flatnonzero(
+            np.any(Z[:, columns[q]].imag != 0, axis=1))) for q in range(2)]
+        size = max(b.size for b in batches)
+        # Padded with row 0 (unperturbed: its values again).
+        batches = [np.pad(b, (0, size - b.size)) for b in batches]
+        unpacked = [layout.unpack(Z[b]) for b in batches]
+        a = np.stack([unpacked[q][q] for q in range(2)], axis=1)
+        h = np.stack([unpacked[q][3] for q in range(2)], axis=1)
+        knots = ball_at_knots(p, a, h, start[:, None] / r)
         theta, thetadot = knots[:2]
         phi_k, dphi_k = knot_states(a, h)
-        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[:, segment],
+        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[..., segment],
                                    knots=(phi_k, dphi_k))
-        at = np.r_[index[region], index[torque_rows[q]]]
-        theta_p, thetadot_p = ball_at(knots, h, segment[at], fraction[at])
-        n = normal.shape[0]
-        parts = [phi_k[:, -1:], dphi_k[:, -1:], r * theta[:, -1:] - goal[q],
-                 thetadot[:, -1:], r * (theta + phi_k)[:, ends]
-                 - points[:, q], phi / DEG, dphi / DEG,
-                 r * (theta_p[:, :n] + phi[:, at[:n]])]
-        if with_torque:
-            t = at[n:]
-            trig = sin_cos(phi[:, t])
-            f = dynamics.ball_acceleration(p, phi[:, t], dphi[:, t],
-                                           ddphi[:, t], trig)
-            parts.append(feedforward_torque(
-                p, phi[:, t], dphi[:, t], ddphi[:, t], thetadot_p[:, n:], f,
-                friction, dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
-        values = np.concatenate(parts, axis=1)
-        out = np.repeat(values[:1], Z.shape[0], axis=0)
-        out[batch] = values
+        at = index[region]
+        theta_p = ball_at(knots, h, segment[at], fraction[at])[0]
+        parts = [phi_k[..., -1:], dphi_k[..., -1:],
+                 r * theta[..., -1:] - goal[:, None], thetadot[..., -1:],
+                 r * (theta + phi_k)[..., ends] - points.T, phi / DEG,
+                 dphi / DEG, r * (theta_p + phi[..., at])]
+        out = []
+        for q in range(2):
+            values = [part[:, q] for part in parts]
+            if with_torque:
+                t = index[torque_rows[q]]
+                lean = phi[:, q, t], dphi[:, q, t], ddphi[:, q, t]
+                trig = sin_cos(lean[0])
+                f = dynamics.ball_acceleration(p, *lean, trig)
+                values.append(feedforward_torque(
+                    p, *lean, ball_at([k[:, q] for k in knots], h[:, q],
+                                      segment[t], fraction[t])[1], f,
+                    friction, dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
+            values = np.concatenate(values, axis=1)
+            out.append(np.repeat(values[:1], Z.shape[0], axis=0))
+            out[q][batches[q]] = values
         return out
 
     sizes = np.cumsum([1, 1, 1, 1, len(via), segment.size, segment.size,
@@ -265,8 +273,7 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
             raise ValueError("the corridor rows take a complex-step batch")
         fraction = _row_fractions(p, layout, rows, wanted, start,
                                   Z[0].real)
-        x, y = (np.split(plane(Z, q, fraction), sizes, axis=1)
-                for q in range(2))
+        x, y = (np.split(v, sizes, axis=1) for v in planes(Z, fraction))
         out = [*x[:4], *y[:4],
                np.stack([x[4], y[4]], axis=2).reshape(Z.shape[0], -1),
                x[7] * normal[:, 0] + y[7] * normal[:, 1] - offset,
