@@ -142,62 +142,59 @@ def _refined(slopes, segment, stretch, fraction, h):
     return fraction
 
 
-def _row_fractions(p, layout, rows, wanted, start, z):
+def _row_fractions(p, rows, wanted, a, h, knots, states):
     """The fractions of their segments at which the inequality rows
-    ``wanted`` of the solution z are evaluated (the peaks of the region,
-    lean and rate rows on their stretches, the samples for torque)."""
-    ax, ay, _, h = layout.unpack(z[None])
-    a, h, hh = np.vstack([ax, ay]), h[0], np.vstack([h[0], h[0]])
-    K = layout.K
+    ``wanted`` of a solution are evaluated (the peaks of the region, lean
+    and rate rows on their stretches, the samples for torque), from its
+    phi'' knots a (2, K + 1), its segment widths h (2, K) and its
+    ball_at_knots and knot_states."""
+    K = h.shape[1]
     dense, windows = stretch_grid(SAMPLES.size)
     lean = lean_on_segments(a, h, dense)
-    knots = ball_at_knots(p, a, hh, start[:, None] / p.r)
     jerk = np.diff(a, axis=1) / h
     segment, stretch = rows.segment[wanted], rows.stretch[wanted]
     region, lean_rows, rate_rows, *torque = rows.kinds(wanted)
     fraction = np.r_[SAMPLES, TORQUE_POINTS][stretch + np.where(
         np.arange(segment.size) >= torque[0].start, SAMPLES.size, 0)]
-
-    states = knot_states(a, h)
-
-    def leaning(segment, fraction):
-        return lean_at(a, h, segment, fraction * h[segment], knots=states)
-
-    def lean_slopes(segment, fraction):
-        phi, dphi, ddphi = leaning(segment, fraction)
-        return (2 * np.sum(phi * dphi, axis=0),
-                2 * np.sum(dphi**2 + phi * ddphi, axis=0))
-
-    def rate_slopes(segment, fraction):
-        _, dphi, ddphi = leaning(segment, fraction)
-        return (2 * np.sum(dphi * ddphi, axis=0),
-                2 * np.sum(ddphi**2 + dphi * jerk[:, segment], axis=0))
-
-    for d, block, slopes in ((0, lean_rows, lean_slopes),
-                             (1, rate_rows, rate_slopes)):
+    for d, block in ((0, lean_rows), (1, rate_rows)):
         k, i = segment[block], stretch[block]
         values = np.sum(lean[d]**2, axis=0)[k[:, None], windows[i]]
-        fraction[block] = _refined(slopes, k, i, peak_fractions(
-            values, i, SAMPLES.size), h)
+        fraction[block] = peak_fractions(values, i, SAMPLES.size)
     k, i = segment[region], stretch[region]
     normal = rows.normal[wanted[region]].T
     if k.size:
-        ball = ball_at(knots, hh, np.repeat(np.arange(K), dense.size),
+        ball = ball_at(knots, h, np.repeat(np.arange(K), dense.size),
                        np.tile(dense, K))[0].reshape(2, K, -1)
         index = (k[:, None], windows[i])
         values = p.r * np.einsum("qp,qpd->pd", normal,
                                  ball[:, index[0], index[1]]
                                  + lean[0][:, index[0], index[1]])
+        fraction[region] = peak_fractions(values, i, SAMPLES.size)
+    # The rows refined (region, lean and rate: the ones before torque's).
+    refined = slice(0, torque[0].start)
+    faces = region.stop
 
-        def face_slopes(segment, fraction):
-            phi, dphi, ddphi = leaning(segment, fraction)
-            thetadot = ball_at(knots, hh, segment, fraction)[1]
-            f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
-            return (p.r * np.sum(normal * (thetadot + dphi), axis=0),
-                    p.r * np.sum(normal * (f + ddphi), axis=0))
+    def slopes(segment, fraction):
+        phi, dphi, ddphi = lean_at(a, h[0], segment, fraction * h[0, segment],
+                                   knots=states)
+        lean = (2 * np.sum(phi * dphi, axis=0),
+                2 * np.sum(dphi**2 + phi * ddphi, axis=0))
+        rate = (2 * np.sum(dphi * ddphi, axis=0),
+                2 * np.sum(ddphi**2 + dphi * jerk[:, segment], axis=0))
+        out = [np.where(np.arange(segment.size) < lean_rows.stop, *pair)
+               for pair in zip(lean, rate)]
+        if faces:
+            mine = slice(0, faces)
+            thetadot = ball_at(knots, h, segment[mine], fraction[mine])[1]
+            f = dynamics.ball_acceleration(p, phi[:, mine], dphi[:, mine],
+                                           ddphi[:, mine])
+            out = [np.r_[p.r * np.sum(normal * face, axis=0), rest[faces:]]
+                   for face, rest in ((thetadot + dphi[:, mine], out[0]),
+                                      (f + ddphi[:, mine], out[1]))]
+        return out
 
-        fraction[region] = _refined(face_slopes, k, i, peak_fractions(
-            values, i, SAMPLES.size), h)
+    fraction[refined] = _refined(slopes, segment[refined], stretch[refined],
+                                 fraction[refined], h[0])
     return fraction
 
 
@@ -223,12 +220,13 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
     columns = [np.r_[np.arange(K + 1), durations],
                np.r_[np.arange(K + 1, 2 * K + 2), durations]]
 
-    def planes(Z, fraction):
+    def planes(Z):
         """Each plane's values on the rows of Z that perturb its variables,
         spread over the batch (row 0's for the others): [terminal (4),
         via positions, lean (deg), rate (deg/s), the ball centre at the
         region rows' points, its torque at its torque rows' points]; both
-        planes evaluated together (axis 1)."""
+        planes evaluated together (axis 1), at the rows' points for the
+        real part (_row_fractions)."""
         batches = [np.union1d([0], np.flatnonzero(
             np.any(Z[:, columns[q]].imag != 0, axis=1))) for q in range(2)]
         size = max(b.size for b in batches)
@@ -240,6 +238,9 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
         knots = ball_at_knots(p, a, h, start[:, None] / r)
         theta, thetadot = knots[:2]
         phi_k, dphi_k = knot_states(a, h)
+        fraction = _row_fractions(
+            p, rows, wanted, a[0].real, h[0].real,
+            [k[0].real for k in knots], (phi_k[0].real, dphi_k[0].real))
         phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[..., segment],
                                    knots=(phi_k, dphi_k))
         at = index[region]
@@ -271,9 +272,7 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
     def F(Z):
         if np.any(Z.real != Z[:1].real):
             raise ValueError("the corridor rows take a complex-step batch")
-        fraction = _row_fractions(p, layout, rows, wanted, start,
-                                  Z[0].real)
-        x, y = (np.split(v, sizes, axis=1) for v in planes(Z, fraction))
+        x, y = (np.split(v, sizes, axis=1) for v in planes(Z))
         out = [*x[:4], *y[:4],
                np.stack([x[4], y[4]], axis=2).reshape(Z.shape[0], -1),
                x[7] * normal[:, 0] + y[7] * normal[:, 1] - offset,
