@@ -22,7 +22,9 @@ batch, so that by the envelope theorem the batch gives the peak's
 derivative; optionally |tau| (Eq. 14, per plane) at TORQUE_POINTS.  Of
 these inequality rows only those near their bounds at the start (SLACK,
 FACE_NEAR) join a solve.  The program starts from the convex stage's plan
-(planning.flat: the same knots on the upright linearization).  After
+(planning.flat: the same knots on the upright linearization), slowed
+uniformly until its torque holds where a torque bound is set (the convex
+stage has none).  After
 solving, every bound and every face is checked on a dense grid; a bound
 exceeded there (a peak the rows missed: two maxima on a stretch, a row
 left out) is tightened (a face crossed joins the program) and the problem
@@ -506,6 +508,39 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
         solve_time_s=time.perf_counter() - began)
 
 
+def _stretched(layout, z, factor):
+    """The move z slowed uniformly by ``factor``: durations times it, the
+    phi'' knots over its fourth power (the flat output's path at the time
+    t / factor, so the same rest-to-rest ends)."""
+    K = layout.K
+    return np.r_[z[:2 * K + 2] / factor**4, z[2 * K + 2:] * factor]
+
+
+def _torque_stretched(p, layout, regions, faces, start, goal, via,
+                      max_torque, friction, z):
+    """The convex stage's plan z (which has no torque rows) slowed
+    uniformly (_stretched) until its torque at the torque rows is within
+    max_torque, to 1 % (z itself where it is; at most 16 times slower)."""
+    rows = _Rows(layout, regions, faces, np.zeros(layout.M))
+    F = _constraint_function(p, layout, rows, start, goal, via, True,
+                             friction, np.arange(rows.kinds(np.arange(
+                                 rows.size))[3].start, rows.size))
+
+    def holds(factor):
+        values = F(_stretched(layout, z, factor)[None].astype(complex))
+        return values[0, 8 + 2 * len(via):].real.max() <= max_torque**2
+
+    low, high = 1.0, 1.0
+    while not holds(high):
+        if high >= 16.0:
+            return z
+        low, high = high, 2.0 * high
+    while high - low > 0.01 * high:
+        middle = 0.5 * (low + high)
+        low, high = (low, middle) if holds(middle) else (middle, high)
+    return _stretched(layout, z, high)
+
+
 def _peak_dict(peaks):
     lean, rate, torque = peaks
     return {"lean_deg": float(np.degrees(lean)),
@@ -525,6 +560,9 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
              f"{budget.spent():.2f} s")
     bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
     margins = np.zeros(layout.M)
+    if limits.max_torque is not None:
+        guess = _torque_stretched(p, layout, regions, faces, start, goal, via,
+                                  limits.max_torque, friction, guess)
     for _ in range(5):
         prog, z = _program(p, layout, regions, faces, margins, bounds, start,
                            goal, via, limits, friction, tf_bounds, budget,

@@ -49,9 +49,6 @@ NEAR = 0.02
 #: boundary Clarabel may otherwise iterate hundreds of times to say it
 #: is infeasible).
 ITERATIONS = 100
-#: ... and in the test of a sequential step's unstretched durations (on
-#: the boundary of the feasible set, rarely feasible there).
-QUICK_ITERATIONS = 25
 
 #: Relative precision of the bisection on the duration scale.
 PRECISION = 0.01
@@ -174,7 +171,7 @@ class Rows:
                                    (maps.rate, limits.max_lean_rate))]
         self.C = np.concatenate(C).reshape(-1, 2, 2 * n)
 
-    def solve(self, budget, slopes=None, trust=None, iterations=ITERATIONS):
+    def solve(self, budget, slopes=None, trust=None):
         """The control points (2, n) of a feasible point, or None.  With
         ``slopes`` (the Rows' derivatives E, G, C times the current
         solution per phase duration, dE (rows, M) ...) and ``trust`` (M,)
@@ -213,7 +210,7 @@ class Rows:
         options.SetOption(solver.solver_id(), "time_limit",
                           float(budget.remaining()))
         options.SetOption(solver.solver_id(), "max_iter", int(min(
-            iterations, budget.max_iterations or iterations)))
+            ITERATIONS, budget.max_iterations or ITERATIONS)))
         result = solver.Solve(prog, None, options)
         budget.check("its convex stage")
         if not result.is_success():
@@ -223,14 +220,14 @@ class Rows:
 
 
 def _feasible(p, gains, layout, regions, faces, durations, start, goal,
-              via, limits, points, budget, iterations=ITERATIONS):
+              via, limits, points, budget):
     """Solves at the phase durations (s), adding the faces the solution
-    comes near (``faces`` grows) until it is inside all of them, each solve
-    within ``iterations``; returns (control points, FlatMaps) or None."""
+    comes near (``faces`` grows) until it is inside all of them; returns
+    (control points, FlatMaps) or None."""
     maps = _maps(p, gains, layout, durations, points)
     while True:
         Y = Rows(maps, layout, regions, faces, start, goal, via,
-                 limits).solve(budget, iterations=iterations)
+                 limits).solve(budget)
         if Y is None:
             return None
         outside = False
@@ -343,26 +340,22 @@ def _redistributed(p, gains, layout, regions, faces, start, goal, via,
         found = rows.solve(budget, slopes, trust)
         if found is None or found[1].sum() > -gain * durations.sum():
             break
-        candidate = durations + found[1]
         # At the boundary of the feasible set a first-order step leaves it
         # by its second-order error: a uniform stretch of a quarter of the
         # predicted gain brings it back.
+        candidate = (durations + found[1]) * (
+            1.0 - 0.25 * found[1].sum() / (durations + found[1]).sum())
         constrained = sum(f.size for f in faces)
-        for stretch, iterations in (
-                (1.0, QUICK_ITERATIONS),
-                (1.0 - 0.25 * found[1].sum() / candidate.sum(), ITERATIONS)):
-            solution = _feasible(p, gains, layout, regions, faces,
-                                 stretch * candidate, start, goal, via,
-                                 limits, points, budget, iterations)
-            if solution is not None:
-                durations, Y = stretch * candidate, solution[0]
-                trust = 0.2 * durations
-                rows = None
-                break
-        else:
+        solution = _feasible(p, gains, layout, regions, faces, candidate,
+                             start, goal, via, limits, points, budget)
+        if solution is None:
             trust = 0.5 * trust
             if sum(f.size for f in faces) != constrained:
                 rows = None
+        else:
+            durations, Y = candidate, solution[0]
+            trust = 0.2 * durations
+            rows = None
     return durations, Y
 
 
