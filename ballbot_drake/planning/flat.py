@@ -400,7 +400,17 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
     for _ in range(PEAK_ROUNDS):
         points = _peak_points(p, gains, layout, regions, faces, limits,
                               durations, Y)
-        for stretch in 1.0 + np.array([0.0, 1e-3, 4e-3, 1.6e-2, 6.4e-2]):
+        # Stretched uniformly by s, the plan's lean falls as 1 / s^2 and its
+        # rate as 1 / s^3 at the same fractions of the segments: the first
+        # stretch tried brings both within their bounds at the peaks.
+        maps = _maps(p, gains, layout, durations, points)
+        least = max([1.0] + [
+            (np.linalg.norm(matrix @ Y.T, axis=1).max() / bound)**(1 / power)
+            for matrix, bound, power in (
+                (maps.lean, limits.max_lean, 2),
+                (maps.rate, limits.max_lean_rate, 3)) if matrix.size])
+        for stretch in least * (1.0 + np.array([0.0, 1e-3, 4e-3, 1.6e-2,
+                                                 6.4e-2])):
             found = _feasible(*args[:5], stretch * durations, *args[5:],
                               points, budget)
             if found is not None:
