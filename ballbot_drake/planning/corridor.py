@@ -52,7 +52,8 @@ from ballbot_drake.planning.body import (
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
-from ballbot_drake.planning.flat import NEAR, CorridorLayout, flat_plan
+from ballbot_drake.planning.flat import (
+    NEAR, CorridorLayout, flat_plan, shortest)
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.toolkit import (
@@ -508,37 +509,27 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
         solve_time_s=time.perf_counter() - began)
 
 
-def _stretched(layout, z, factor):
-    """The move z slowed uniformly by ``factor``: durations times it, the
-    phi'' knots over its fourth power (the flat output's path at the time
-    t / factor, so the same rest-to-rest ends)."""
-    K = layout.K
-    return np.r_[z[:2 * K + 2] / factor**4, z[2 * K + 2:] * factor]
-
-
 def _torque_stretched(p, layout, regions, faces, start, goal, via,
                       max_torque, friction, z):
     """The convex stage's plan z (which has no torque rows) slowed
-    uniformly (_stretched) until its torque at the torque rows is within
-    max_torque, to 1 % (z itself where it is; at most 16 times slower)."""
+    uniformly until its torque at the torque rows is within max_torque
+    (flat.shortest; z itself where it is, or where 16 times slower is
+    not enough): its durations times a factor, its phi'' knots over the
+    factor's fourth power (the flat output's path at the time t / factor,
+    so the same rest-to-rest ends)."""
     rows = _Rows(layout, regions, faces, np.zeros(layout.M))
+    torque = np.arange(rows.kinds(np.arange(rows.size))[3].start, rows.size)
     F = _constraint_function(p, layout, rows, start, goal, via, True,
-                             friction, np.arange(rows.kinds(np.arange(
-                                 rows.size))[3].start, rows.size))
+                             friction, torque)
+    knots = 2 * layout.K + 2
 
-    def holds(factor):
-        values = F(_stretched(layout, z, factor)[None].astype(complex))
-        return values[0, 8 + 2 * len(via):].real.max() <= max_torque**2
+    def slowed(factor):
+        y = np.r_[z[:knots] / factor**4, z[knots:] * factor]
+        values = F(y[None].astype(complex))[0, 8 + 2 * len(via):].real
+        return y if values.max() <= max_torque**2 else None
 
-    low, high = 1.0, 1.0
-    while not holds(high):
-        if high >= 16.0:
-            return z
-        low, high = high, 2.0 * high
-    while high - low > 0.01 * high:
-        middle = 0.5 * (low + high)
-        low, high = (low, middle) if holds(middle) else (middle, high)
-    return _stretched(layout, z, high)
+    found = shortest(slowed, 1.0, 1.0, 16.0)
+    return z if found is None else found
 
 
 def _peak_dict(peaks):

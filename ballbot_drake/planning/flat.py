@@ -250,7 +250,7 @@ def _triangle_profile(u):
     return np.where(u <= 0.5, np.sqrt(u / 2), 1.0 - np.sqrt((1.0 - u) / 2))
 
 
-def _shortest(attempt, low, high, limit):
+def shortest(attempt, low, high, limit):
     """attempt(scale) (None where infeasible) at the smallest feasible scale
     above ``low`` to PRECISION, ``high`` doubled until feasible (None past
     ``limit``)."""
@@ -387,7 +387,7 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
 
     # A rest-to-rest straight move of length L under the lean bound takes
     # about 2 sqrt(L / (r gain max_lean)).
-    best = _shortest(attempt, 0.0, 2.0 * np.sqrt(max(
+    best = shortest(attempt, 0.0, 2.0 * np.sqrt(max(
         lengths.sum(), 1e-6) / (p.r * abs(gains[0]) * limits.max_lean)),
         tf_bounds[1])
     if best is None:
