@@ -14,9 +14,10 @@ there.  With the durations fixed every condition is convex in the
 control points: the rest-to-rest ends and via points linear equalities,
 the region rows and the lean-acceleration box linear inequalities, the
 lean and lean-rate magnitudes second-order cones at the corridor
-program's sample points (Clarabel).  A bisection on a common scale of
+program's sample points (Clarabel).  Secant steps on a common scale of
 the durations (in the shares a rest-to-rest move at constant
-acceleration spends on the legs) finds the shortest feasible one, and
+acceleration spends on the legs), each solving for the least factor of
+the bounds feasible there, find the shortest feasible one, and
 sequential convex steps redistribute them (each row's first-order change
 in each duration joins the program, the total time its cost).  The rows
 then move to the peaks of that plan (on each quarter of each segment,
@@ -50,7 +51,7 @@ NEAR = 0.02
 #: is infeasible).
 ITERATIONS = 100
 
-#: Relative precision of the bisection on the duration scale.
+#: Relative precision of the search on the duration scale.
 PRECISION = 0.01
 
 #: The most sequential convex steps on the phase durations, and the
@@ -166,44 +167,55 @@ class Rows:
                                 np.kron(A[:, [1]], P)]))
             g.append(np.repeat(b, P.shape[0]))
         self.G, self.g = np.vstack(G), np.concatenate(g)
+        self.bounded = np.arange(self.g.size) < 4 * (layout.K + 1)
         C = [np.stack([plane(matrix / bound) for plane in planes], axis=1)
              for matrix, bound in ((maps.lean, limits.max_lean),
                                    (maps.rate, limits.max_lean_rate))]
         self.C = np.concatenate(C).reshape(-1, 2, 2 * n)
 
-    def solve(self, budget, slopes=None, trust=None):
+    def solve(self, budget, slopes=None, trust=None, least=False):
         """The control points (2, n) of a feasible point, or None.  With
         ``slopes`` (the Rows' derivatives E, G, C times the current
         solution per phase duration, dE (rows, M) ...) and ``trust`` (M,)
         also the duration changes delta (|delta| <= trust) that shorten
-        the move most to first order; returns (y, delta)."""
+        the move most to first order; returns (y, delta).  With ``least``
+        the smallest common factor rho of the lean, rate and
+        lean-acceleration bounds for which the program is feasible (the
+        regions and the equalities as they are); returns (y, rho)."""
         prog = MathematicalProgram()
         y = prog.NewContinuousVariables(self.E.shape[1], "y")
         x = y
-        E, G, C = self.E, self.G, self.C
+        E, G, C, g = self.E, self.G, self.C, self.g
+        if slopes is not None or least:
+            extra = prog.NewContinuousVariables(
+                1 if least else trust.size, "rho" if least else "delta")
+            x = np.concatenate([y, extra])
+            prog.AddLinearCost(np.ones(extra.size), 0.0, extra)
         if slopes is not None:
-            delta = prog.NewContinuousVariables(trust.size, "delta")
-            prog.AddBoundingBoxConstraint(-trust, trust, delta)
-            prog.AddLinearCost(np.ones(trust.size), 0.0, delta)
-            x = np.concatenate([y, delta])
+            prog.AddBoundingBoxConstraint(-trust, trust, extra)
             E = np.hstack([E, slopes[0]])
             G = np.hstack([G, slopes[1]])
             C = np.concatenate([C, slopes[2]], axis=2)
+        lead, offset = np.zeros(x.size), np.array([1.0, 0.0, 0.0])
+        if least:
+            E = np.hstack([E, np.zeros((E.shape[0], 1))])
+            G = np.hstack([G, -np.where(self.bounded, g, 0.0)[:, None]])
+            g = np.where(self.bounded, 0.0, g)
+            C = np.concatenate([C, np.zeros(C.shape[:2] + (1,))], axis=2)
+            lead[-1], offset = 1.0, np.zeros(3)
         norm = np.linalg.norm(self.E, axis=1)
         prog.AddLinearEqualityConstraint(E / norm[:, None], self.e / norm, x)
         norm = np.linalg.norm(self.G, axis=1) + 1e-300
         prog.AddLinearConstraint(G / norm[:, None],
-                                 np.full(G.shape[0], -np.inf),
-                                 self.g / norm, x)
+                                 np.full(G.shape[0], -np.inf), g / norm, x)
         # Each cone on the columns it touches (the B-spline's support and
         # the durations): the program Clarabel gets is the same, the
         # variables passed to Drake are fewer.
-        one = np.array([1.0, 0.0, 0.0])
-        touched = np.any(C != 0, axis=1)
+        touched = np.any(C != 0, axis=1) | (lead != 0)
         for cone, columns in zip(C, touched):
             columns = np.flatnonzero(columns)
             prog.AddLorentzConeConstraint(
-                np.vstack([np.zeros(columns.size), cone[:, columns]]), one,
+                np.vstack([lead[columns], cone[:, columns]]), offset,
                 x[columns])
         solver = ClarabelSolver()
         options = SolverOptions()
@@ -216,20 +228,25 @@ class Rows:
         if not result.is_success():
             return None
         Y = result.GetSolution(y).reshape(2, -1)
-        return Y if slopes is None else (Y, result.GetSolution(delta))
+        if slopes is None and not least:
+            return Y
+        return Y, result.GetSolution(extra) if slopes is not None else \
+            float(result.GetSolution(extra)[0])
 
 
 def _feasible(p, gains, layout, regions, faces, durations, start, goal,
-              via, limits, points, budget):
+              via, limits, points, budget, least=False):
     """Solves at the phase durations (s), adding the faces the solution
     comes near (``faces`` grows) until it is inside all of them; returns
-    (control points, FlatMaps) or None."""
+    (control points, FlatMaps) or None; with ``least`` (Rows.solve's)
+    (control points, FlatMaps, rho)."""
     maps = _maps(p, gains, layout, durations, points)
     while True:
-        Y = Rows(maps, layout, regions, faces, start, goal, via,
-                 limits).solve(budget)
-        if Y is None:
+        found = Rows(maps, layout, regions, faces, start, goal, via,
+                     limits).solve(budget, least=least)
+        if found is None:
             return None
+        Y = found[0] if least else found
         outside = False
         for j, region in enumerate(regions):
             depth = region.b - (_phase_points(layout, maps, j) @ Y.T) \
@@ -239,7 +256,7 @@ def _feasible(p, gains, layout, regions, faces, durations, start, goal,
             faces[j] = np.union1d(faces[j], near)
             outside = outside or bool(near.size and depth[:, near].min() < 0)
         if not outside:
-            return Y, maps
+            return (Y, maps, found[1]) if least else (Y, maps)
 
 
 def _triangle_profile(u):
@@ -267,6 +284,36 @@ def shortest(attempt, low, high, limit):
             low = middle
         else:
             best, high = found, middle
+    return best
+
+
+def _least_scale(least, scale, limit):
+    """The smallest common scale (to PRECISION) of the phase durations at
+    which the bounds hold, from least(scale) = (durations, control points,
+    rho) (rho: the least factor of the bounds feasible there) or None (no
+    plan inside the regions there: the scale doubles): secant steps on
+    log rho against log scale (rho falls as scale^-2 where the lean bound
+    holds the move, faster where its rate or acceleration does).  Returns
+    (durations, control points) at rho <= 1, or None past ``limit``."""
+    best, seen = None, []
+    for _ in range(3 * STEPS):
+        found = least(scale)
+        if found is None:
+            if scale > limit:
+                return best
+            scale *= 2.0
+            continue
+        rho = max(found[2], 1e-12)
+        if rho <= 1.0:
+            best = found[:2]
+            if rho >= 1.0 - 2.0 * PRECISION:
+                return best
+        seen.append((np.log(scale), np.log(rho)))
+        power = 2.0
+        if len(seen) > 1 and seen[-1][0] != seen[-2][0]:
+            power = np.clip((seen[-2][1] - seen[-1][1])
+                            / (seen[-1][0] - seen[-2][0]), 2.0, 4.0)
+        scale *= max(0.5, rho**(1.0 / power)) * (1.0 + 0.5 * PRECISION)
     return best
 
 
@@ -363,8 +410,8 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
               tf_bounds):
     """The convex stage: the shortest common scale (to PRECISION) of the
     phase durations in the shares of a rest-to-rest move at constant
-    acceleration, then sequential convex steps redistributing them
-    (_redistributed).  Returns (the decision vector of CorridorLayout:
+    acceleration (_least_scale), then sequential convex steps
+    redistributing them (_redistributed).  Returns (the decision vector of CorridorLayout:
     phi'' knot values deg/s^2 and durations s; the constrained faces of
     each region).  Raises PlanningError if no scale up to tf_bounds[1] is
     feasible or the budget is spent."""
@@ -379,15 +426,15 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
 
     every = _every(layout.K, samples)
 
-    def attempt(scale):
+    def least(scale):
         durations = np.maximum(scale * share, tf_bounds[0] / layout.M)
         found = _feasible(p, gains, layout, regions, faces, durations,
-                          start, goal, via, limits, every, budget)
-        return None if found is None else (durations, found[0])
+                          start, goal, via, limits, every, budget, True)
+        return None if found is None else (durations, found[0], found[2])
 
     # A rest-to-rest straight move of length L under the lean bound takes
     # about 2 sqrt(L / (r gain max_lean)).
-    best = shortest(attempt, 0.0, 2.0 * np.sqrt(max(
+    best = _least_scale(least, 2.0 * np.sqrt(max(
         lengths.sum(), 1e-6) / (p.r * abs(gains[0]) * limits.max_lean)),
         tf_bounds[1])
     if best is None:
