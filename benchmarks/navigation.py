@@ -12,7 +12,8 @@ with docs/navigation.md's start and goal, the corridor arc, and generated
 maps -- a 50 m x 2 m room (a 1 m move), a 1000-vertex circle, and a 5 x 5
 grid of pillars (60 overlapping corridor pieces).  Each case's plan of
 this checkout then runs in closed loop (navigate's run).  Prints a
-Markdown table: planning time (s) then and now, each with its CPU time
+Markdown table: planning time (s) then and now (with --repeat N the
+fastest of N plans), each with its CPU time
 (what an idle machine's wall time would be near), the ratio of the
 wall times, move time
 (s) then and now, the planned and the executed minimum wall clearance (m;
@@ -101,21 +102,27 @@ CASES = {
 }
 
 
-def plan_case(name, corridor_module, route_module, budget):
-    """(planning time s, plan, its CPU time s) of one case, or (the error,
-    None, None)."""
-    start, cpu = time.perf_counter(), time.process_time()
-    try:
-        if name == "arc":
-            plan = corridor_module.plan_arc_corridor()
-        else:
-            make, a, b = CASES[name]
-            plan = route_module.plan_navigation(make(), a, b,
-                                                max_solve_time_s=budget)
-    except Exception as e:  # noqa: BLE001 (a baseline's failure is data)
-        return (f"{type(e).__name__}: {str(e).splitlines()[0][:60]}",
-                None, None)
-    return time.perf_counter() - start, plan, time.process_time() - cpu
+def plan_case(name, corridor_module, route_module, budget, repeat=1):
+    """(planning time s, plan, its CPU time s) of one case, the fastest of
+    ``repeat`` plans, or (the error, None, None)."""
+    fastest = None
+    for _ in range(repeat):
+        start, cpu = time.perf_counter(), time.process_time()
+        try:
+            if name == "arc":
+                plan = corridor_module.plan_arc_corridor()
+            else:
+                make, a, b = CASES[name]
+                plan = route_module.plan_navigation(make(), a, b,
+                                                    max_solve_time_s=budget)
+        except Exception as e:  # noqa: BLE001 (a baseline's failure is data)
+            return (f"{type(e).__name__}: {str(e).splitlines()[0][:60]}",
+                    None, None)
+        timing = (time.perf_counter() - start, plan,
+                  time.process_time() - cpu)
+        if fastest is None or timing[0] < fastest[0]:
+            fastest = timing
+    return fastest
 
 
 def row(name, then, now):
@@ -152,7 +159,12 @@ def main(argv=None):
     parser.add_argument("--budget", type=float, default=120.0,
                         help="each planner's planning budget per case, s "
                         "(default %(default)g)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="plans per case and planner, the fastest "
+                        "reported (default %(default)d)")
     args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error(f"--repeat must be >= 1, got {args.repeat}")
     print("| case | planning then (s) | then, CPU (s) | planning now (s) | "
           "now, CPU (s) | now / then | move then (s) | move now (s) | "
           "planned clearance (m) | executed clearance (m) | goal error "
@@ -163,8 +175,8 @@ def main(argv=None):
                else baseline_planners(args.baseline, directory))
         for name in args.cases:
             then = (("not run", None, None) if old is None
-                    else plan_case(name, *old, args.budget))
-            now = plan_case(name, corridor, route, args.budget)
+                    else plan_case(name, *old, args.budget, args.repeat))
+            now = plan_case(name, corridor, route, args.budget, args.repeat)
             if now[1] is None:
                 print(f"| {name} | ... | failed: {now[0]} |", flush=True)
                 continue
