@@ -325,3 +325,45 @@ def test_a_thousand_vertex_circle_plans_like_a_square():
     # The same straight move: the circle's faces are far from it.
     assert_allclose(plans[1].tf, plans[0].tf, rtol=1e-6)
     assert plans[1].planning_time_s < 10.0
+
+
+def test_the_convex_stages_least_bound_factor_is_the_tightest_feasible():
+    """The convex program at fixed durations with ``least`` returns the
+    smallest common factor of the lean, rate and lean-acceleration bounds
+    for which it is feasible: its solution reaches that factor on one of
+    them, and the plain program is feasible with the bounds times 1.001 of
+    it, not with 0.999 of it."""
+    import dataclasses
+    from ballbot_drake.model import BallbotParameters
+    from ballbot_drake.planning.flat import (
+        CorridorLayout, FlatMaps, Rows, linear_ball_acceleration)
+    from ballbot_drake.planning.toolkit import SolveBudget
+    p = BallbotParameters()
+    route = plan_route(make_map(HALLWAY, 0.25), (0.0, 0.0), (3.0, 2.0))
+    layout = CorridorLayout([8, 6])
+    # 11 s in all, shorter than the 14 s move under the bounds.
+    h = np.repeat(np.array([6.0, 5.0]) / layout.counts, layout.counts)
+    samples = (np.repeat(np.arange(layout.K), 2), np.tile([0.0, 0.5],
+                                                          layout.K))
+    maps = FlatMaps(p, linear_ball_acceleration(p),
+                    np.r_[0.0, np.cumsum(h)], (samples,) * 3)
+    faces = [np.arange(region.b.size) for region in route.regions]
+    limits = CorridorLimits()
+    budget = SolveBudget(60.0)
+
+    def rows(factor):
+        return Rows(maps, layout, route.regions, faces, route.waypoints[0],
+                    route.waypoints[-1], [], dataclasses.replace(
+                        limits, max_lean=factor * limits.max_lean,
+                        max_lean_rate=factor * limits.max_lean_rate,
+                        max_lean_accel=factor * limits.max_lean_accel))
+
+    unit = rows(1.0)
+    Y, factor = unit.solve(budget, least=True)
+    assert factor > 1.0
+    y = Y.ravel()
+    reached = max(np.linalg.norm(unit.C @ y, axis=1).max(),
+                  (unit.G @ y)[unit.bounded].max() / limits.max_lean_accel)
+    assert_allclose(reached, factor, rtol=1e-5)
+    assert rows(1.001 * factor).solve(budget) is not None
+    assert rows(0.999 * factor).solve(budget) is None

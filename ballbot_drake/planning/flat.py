@@ -411,10 +411,10 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
     """The convex stage: the shortest common scale (to PRECISION) of the
     phase durations in the shares of a rest-to-rest move at constant
     acceleration (_least_scale), then sequential convex steps
-    redistributing them (_redistributed).  Returns (the decision vector of CorridorLayout:
-    phi'' knot values deg/s^2 and durations s; the constrained faces of
-    each region).  Raises PlanningError if no scale up to tf_bounds[1] is
-    feasible or the budget is spent."""
+    redistributing them (_redistributed).  Returns (the decision vector
+    of CorridorLayout: phi'' knot values deg/s^2 and durations s; the
+    constrained faces of each region).  Raises PlanningError if no scale
+    up to tf_bounds[1] is feasible or the budget is spent."""
     start, goal = waypoints[0], waypoints[-1]
     gains = linear_ball_acceleration(p)
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
