@@ -293,14 +293,15 @@ def _least_scale(least, scale, limit):
     rho) (rho: the least factor of the bounds feasible there) or None (no
     plan inside the regions there: the scale doubles): secant steps on
     log rho against log scale (rho falls as scale^-2 where the lean bound
-    holds the move, faster where its rate or acceleration does).  Returns
-    (durations, control points) at rho <= 1, or None past ``limit``."""
+    holds the move, faster where its rate or acceleration does), at most
+    STEPS.  Returns (durations, control points) at rho <= 1, or None (no
+    such scale up to ``limit`` found)."""
     best, seen = None, []
-    for _ in range(3 * STEPS):
+    for _ in range(STEPS):
+        if scale > limit:
+            return best
         found = least(scale)
         if found is None:
-            if scale > limit:
-                return best
             scale *= 2.0
             continue
         rho = max(found[2], 1e-12)
