@@ -323,8 +323,26 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
         budget)
     lower = np.r_[np.zeros(equalities), np.full(wanted.size, -np.inf)]
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(slice(None)), lower,
-                       np.r_[np.zeros(equalities), upper[wanted]], z)
+    binding = prog.AddConstraint(function.view(slice(None)), lower,
+                                 np.r_[np.zeros(equalities), upper[wanted]],
+                                 z)
+    # A row of segment k depends on both planes' knots up to k + 1 and the
+    # durations up to its phase (the terminal rows on everything, a via
+    # point's on its phase's end).
+    last = np.r_[np.full(8, K - 1), [layout.phase_end[j] - 1 for j, _ in via
+                                     for _ in range(2)],
+                 rows.segment[wanted]].astype(int)
+    knot = np.arange(K + 1)
+    pattern = np.hstack([knot <= last[:, None] + 1, knot <= last[:, None] + 1,
+                         np.arange(M) <= layout.segment_phase[last][:, None]])
+    # Checked on the start's Jacobian (cached: the solve's first evaluation).
+    outside = np.argwhere(~pattern & (function.value_and_jacobian(guess)[1]
+                                      != 0))
+    if outside.size:
+        raise RuntimeError(f"corridor row {outside[0, 0]} depends on "
+                           f"variable {outside[0, 1]} outside its pattern")
+    binding.evaluator().SetGradientSparsityPattern(
+        list(zip(*(index.tolist() for index in np.nonzero(pattern)))))
     return prog, z
 
 
