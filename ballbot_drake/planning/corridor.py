@@ -22,7 +22,9 @@ batch, so that by the envelope theorem the batch gives the peak's
 derivative; optionally |tau| (Eq. 14, per plane) at TORQUE_POINTS.  Of
 these inequality rows only those near their bounds at the start (SLACK,
 FACE_NEAR) join a solve.  The program starts from the convex stage's plan
-(planning.flat: the same knots on the upright linearization).  After
+(planning.flat: the same knots on the upright linearization), slowed
+uniformly until its torque holds where a torque bound is set (the convex
+stage has none).  After
 solving, every bound and every face is checked on a dense grid; a bound
 exceeded there (a peak the rows missed: two maxima on a stretch, a row
 left out) is tightened (a face crossed joins the program) and the problem
@@ -50,7 +52,8 @@ from ballbot_drake.planning.body import (
 from ballbot_drake.planning.checks import PlanningError
 from ballbot_drake.planning.complex_step import (
     SmoothFunction, feedforward_torque, sin_cos)
-from ballbot_drake.planning.flat import NEAR, CorridorLayout, flat_plan
+from ballbot_drake.planning.flat import (
+    NEAR, CorridorLayout, flat_plan, shortest)
 from ballbot_drake.planning.freeform import FreeformLimits
 from ballbot_drake.planning.plans import PlaneTrajectories
 from ballbot_drake.planning.toolkit import (
@@ -142,62 +145,59 @@ def _refined(slopes, segment, stretch, fraction, h):
     return fraction
 
 
-def _row_fractions(p, layout, rows, wanted, start, z):
+def _row_fractions(p, rows, wanted, a, h, knots, states):
     """The fractions of their segments at which the inequality rows
-    ``wanted`` of the solution z are evaluated (the peaks of the region,
-    lean and rate rows on their stretches, the samples for torque)."""
-    ax, ay, _, h = layout.unpack(z[None])
-    a, h, hh = np.vstack([ax, ay]), h[0], np.vstack([h[0], h[0]])
-    K = layout.K
+    ``wanted`` of a solution are evaluated (the peaks of the region, lean
+    and rate rows on their stretches, the samples for torque), from its
+    phi'' knots a (2, K + 1), its segment widths h (2, K) and its
+    ball_at_knots and knot_states."""
+    K = h.shape[1]
     dense, windows = stretch_grid(SAMPLES.size)
     lean = lean_on_segments(a, h, dense)
-    knots = ball_at_knots(p, a, hh, start[:, None] / p.r)
     jerk = np.diff(a, axis=1) / h
     segment, stretch = rows.segment[wanted], rows.stretch[wanted]
     region, lean_rows, rate_rows, *torque = rows.kinds(wanted)
     fraction = np.r_[SAMPLES, TORQUE_POINTS][stretch + np.where(
         np.arange(segment.size) >= torque[0].start, SAMPLES.size, 0)]
-
-    states = knot_states(a, h)
-
-    def leaning(segment, fraction):
-        return lean_at(a, h, segment, fraction * h[segment], knots=states)
-
-    def lean_slopes(segment, fraction):
-        phi, dphi, ddphi = leaning(segment, fraction)
-        return (2 * np.sum(phi * dphi, axis=0),
-                2 * np.sum(dphi**2 + phi * ddphi, axis=0))
-
-    def rate_slopes(segment, fraction):
-        _, dphi, ddphi = leaning(segment, fraction)
-        return (2 * np.sum(dphi * ddphi, axis=0),
-                2 * np.sum(ddphi**2 + dphi * jerk[:, segment], axis=0))
-
-    for d, block, slopes in ((0, lean_rows, lean_slopes),
-                             (1, rate_rows, rate_slopes)):
+    for d, block in ((0, lean_rows), (1, rate_rows)):
         k, i = segment[block], stretch[block]
         values = np.sum(lean[d]**2, axis=0)[k[:, None], windows[i]]
-        fraction[block] = _refined(slopes, k, i, peak_fractions(
-            values, i, SAMPLES.size), h)
+        fraction[block] = peak_fractions(values, i, SAMPLES.size)
     k, i = segment[region], stretch[region]
     normal = rows.normal[wanted[region]].T
     if k.size:
-        ball = ball_at(knots, hh, np.repeat(np.arange(K), dense.size),
+        ball = ball_at(knots, h, np.repeat(np.arange(K), dense.size),
                        np.tile(dense, K))[0].reshape(2, K, -1)
         index = (k[:, None], windows[i])
         values = p.r * np.einsum("qp,qpd->pd", normal,
                                  ball[:, index[0], index[1]]
                                  + lean[0][:, index[0], index[1]])
+        fraction[region] = peak_fractions(values, i, SAMPLES.size)
+    # The rows refined (region, lean and rate: the ones before torque's).
+    refined = slice(0, torque[0].start)
+    faces = region.stop
 
-        def face_slopes(segment, fraction):
-            phi, dphi, ddphi = leaning(segment, fraction)
-            thetadot = ball_at(knots, hh, segment, fraction)[1]
-            f = dynamics.ball_acceleration(p, phi, dphi, ddphi)
-            return (p.r * np.sum(normal * (thetadot + dphi), axis=0),
-                    p.r * np.sum(normal * (f + ddphi), axis=0))
+    def slopes(segment, fraction):
+        phi, dphi, ddphi = lean_at(a, h[0], segment, fraction * h[0, segment],
+                                   knots=states)
+        lean = (2 * np.sum(phi * dphi, axis=0),
+                2 * np.sum(dphi**2 + phi * ddphi, axis=0))
+        rate = (2 * np.sum(dphi * ddphi, axis=0),
+                2 * np.sum(ddphi**2 + dphi * jerk[:, segment], axis=0))
+        out = [np.where(np.arange(segment.size) < lean_rows.stop, *pair)
+               for pair in zip(lean, rate)]
+        if faces:
+            mine = slice(0, faces)
+            thetadot = ball_at(knots, h, segment[mine], fraction[mine])[1]
+            f = dynamics.ball_acceleration(p, phi[:, mine], dphi[:, mine],
+                                           ddphi[:, mine])
+            out = [np.r_[p.r * np.sum(normal * face, axis=0), rest[faces:]]
+                   for face, rest in ((thetadot + dphi[:, mine], out[0]),
+                                      (f + ddphi[:, mine], out[1]))]
+        return out
 
-        fraction[region] = _refined(face_slopes, k, i, peak_fractions(
-            values, i, SAMPLES.size), h)
+    fraction[refined] = _refined(slopes, segment[refined], stretch[refined],
+                                 fraction[refined], h[0])
     return fraction
 
 
@@ -223,38 +223,50 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
     columns = [np.r_[np.arange(K + 1), durations],
                np.r_[np.arange(K + 1, 2 * K + 2), durations]]
 
-    def plane(Z, q, fraction):
-        """Plane q's values on the rows of Z that perturb its variables,
+    def planes(Z):
+        """Each plane's values on the rows of Z that perturb its variables,
         spread over the batch (row 0's for the others): [terminal (4),
         via positions, lean (deg), rate (deg/s), the ball centre at the
-        region rows' points, its torque at its torque rows' points]."""
-        batch = np.union1d([0], np.flatnonzero(
-            np.any(Z[:, columns[q]].imag != 0, axis=1)))
-        unpacked = layout.unpack(Z[batch])
-        a, h = unpacked[q], unpacked[3]
-        knots = ball_at_knots(p, a, h, start[q] / r)
+        region rows' points, its torque at its torque rows' points]; both
+        planes evaluated together (axis 1), at the rows' points for the
+        real part (_row_fractions)."""
+        batches = [np.union1d([0], np.flatnonzero(
+            np.any(Z[:, columns[q]].imag != 0, axis=1))) for q in range(2)]
+        size = max(b.size for b in batches)
+        # Padded with row 0 (unperturbed: its values again).
+        batches = [np.pad(b, (0, size - b.size)) for b in batches]
+        unpacked = [layout.unpack(Z[b]) for b in batches]
+        a = np.stack([unpacked[q][q] for q in range(2)], axis=1)
+        h = np.stack([unpacked[q][3] for q in range(2)], axis=1)
+        knots = ball_at_knots(p, a, h, start[:, None] / r)
         theta, thetadot = knots[:2]
         phi_k, dphi_k = knot_states(a, h)
-        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[:, segment],
+        fraction = _row_fractions(
+            p, rows, wanted, a[0].real, h[0].real,
+            [k[0].real for k in knots], (phi_k[0].real, dphi_k[0].real))
+        phi, dphi, ddphi = lean_at(a, h, segment, fraction * h[..., segment],
                                    knots=(phi_k, dphi_k))
-        at = np.r_[index[region], index[torque_rows[q]]]
-        theta_p, thetadot_p = ball_at(knots, h, segment[at], fraction[at])
-        n = normal.shape[0]
-        parts = [phi_k[:, -1:], dphi_k[:, -1:], r * theta[:, -1:] - goal[q],
-                 thetadot[:, -1:], r * (theta + phi_k)[:, ends]
-                 - points[:, q], phi / DEG, dphi / DEG,
-                 r * (theta_p[:, :n] + phi[:, at[:n]])]
-        if with_torque:
-            t = at[n:]
-            trig = sin_cos(phi[:, t])
-            f = dynamics.ball_acceleration(p, phi[:, t], dphi[:, t],
-                                           ddphi[:, t], trig)
-            parts.append(feedforward_torque(
-                p, phi[:, t], dphi[:, t], ddphi[:, t], thetadot_p[:, n:], f,
-                friction, dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
-        values = np.concatenate(parts, axis=1)
-        out = np.repeat(values[:1], Z.shape[0], axis=0)
-        out[batch] = values
+        at = index[region]
+        theta_p = ball_at(knots, h, segment[at], fraction[at])[0]
+        parts = [phi_k[..., -1:], dphi_k[..., -1:],
+                 r * theta[..., -1:] - goal[:, None], thetadot[..., -1:],
+                 r * (theta + phi_k)[..., ends] - points.T, phi / DEG,
+                 dphi / DEG, r * (theta_p + phi[..., at])]
+        out = []
+        for q in range(2):
+            values = [part[:, q] for part in parts]
+            if with_torque:
+                t = index[torque_rows[q]]
+                lean = phi[:, q, t], dphi[:, q, t], ddphi[:, q, t]
+                trig = sin_cos(lean[0])
+                f = dynamics.ball_acceleration(p, *lean, trig)
+                values.append(feedforward_torque(
+                    p, *lean, ball_at([k[:, q] for k in knots], h[:, q],
+                                      segment[t], fraction[t])[1], f,
+                    friction, dynamics.DEFAULT_FRICTION_VELOCITY_SCALE, trig))
+            values = np.concatenate(values, axis=1)
+            out.append(np.repeat(values[:1], Z.shape[0], axis=0))
+            out[q][batches[q]] = values
         return out
 
     sizes = np.cumsum([1, 1, 1, 1, len(via), segment.size, segment.size,
@@ -263,10 +275,7 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
     def F(Z):
         if np.any(Z.real != Z[:1].real):
             raise ValueError("the corridor rows take a complex-step batch")
-        fraction = _row_fractions(p, layout, rows, wanted, start,
-                                  Z[0].real)
-        x, y = (np.split(plane(Z, q, fraction), sizes, axis=1)
-                for q in range(2))
+        x, y = (np.split(v, sizes, axis=1) for v in planes(Z))
         out = [*x[:4], *y[:4],
                np.stack([x[4], y[4]], axis=2).reshape(Z.shape[0], -1),
                x[7] * normal[:, 0] + y[7] * normal[:, 1] - offset,
@@ -314,8 +323,26 @@ def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
         budget)
     lower = np.r_[np.zeros(equalities), np.full(wanted.size, -np.inf)]
     # One constraint for all rows: one evaluation per iterate.
-    prog.AddConstraint(function.view(slice(None)), lower,
-                       np.r_[np.zeros(equalities), upper[wanted]], z)
+    binding = prog.AddConstraint(function.view(slice(None)), lower,
+                                 np.r_[np.zeros(equalities), upper[wanted]],
+                                 z)
+    # A row of segment k depends on both planes' knots up to k + 1 and the
+    # durations up to its phase (the terminal rows on everything, a via
+    # point's on its phase's end).
+    last = np.r_[np.full(8, K - 1), [layout.phase_end[j] - 1 for j, _ in via
+                                     for _ in range(2)],
+                 rows.segment[wanted]].astype(int)
+    knot = np.arange(K + 1)
+    pattern = np.hstack([knot <= last[:, None] + 1, knot <= last[:, None] + 1,
+                         np.arange(M) <= layout.segment_phase[last][:, None]])
+    # Checked on the start's Jacobian (cached: the solve's first evaluation).
+    outside = np.argwhere(~pattern & (function.value_and_jacobian(guess)[1]
+                                      != 0))
+    if outside.size:
+        raise RuntimeError(f"corridor row {outside[0, 0]} depends on "
+                           f"variable {outside[0, 1]} outside its pattern")
+    binding.evaluator().SetGradientSparsityPattern(
+        list(zip(*(index.tolist() for index in np.nonzero(pattern)))))
     return prog, z
 
 
@@ -500,6 +527,29 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
         solve_time_s=time.perf_counter() - began)
 
 
+def _torque_stretched(p, layout, regions, faces, start, goal, via,
+                      max_torque, friction, z):
+    """The convex stage's plan z (which has no torque rows) slowed
+    uniformly until its torque at the torque rows is within max_torque
+    (flat.shortest; z itself where it is, or where 16 times slower is
+    not enough): its durations times a factor, its phi'' knots over the
+    factor's fourth power (the flat output's path at the time t / factor,
+    so the same rest-to-rest ends)."""
+    rows = _Rows(layout, regions, faces, np.zeros(layout.M))
+    torque = np.arange(rows.kinds(np.arange(rows.size))[3].start, rows.size)
+    F = _constraint_function(p, layout, rows, start, goal, via, True,
+                             friction, torque)
+    knots = 2 * layout.K + 2
+
+    def slowed(factor):
+        y = np.r_[z[:knots] / factor**4, z[knots:] * factor]
+        values = F(y[None].astype(complex))[0, 8 + 2 * len(via):].real
+        return y if values.max() <= max_torque**2 else None
+
+    found = shortest(slowed, 1.0, 1.0, 16.0)
+    return z if found is None else found
+
+
 def _peak_dict(peaks):
     lean, rate, torque = peaks
     return {"lean_deg": float(np.degrees(lean)),
@@ -519,6 +569,9 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
              f"{budget.spent():.2f} s")
     bounds = [limits.max_lean, limits.max_lean_rate, limits.max_torque]
     margins = np.zeros(layout.M)
+    if limits.max_torque is not None:
+        guess = _torque_stretched(p, layout, regions, faces, start, goal, via,
+                                  limits.max_torque, friction, guess)
     for _ in range(5):
         prog, z = _program(p, layout, regions, faces, margins, bounds, start,
                            goal, via, limits, friction, tf_bounds, budget,
