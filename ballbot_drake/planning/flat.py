@@ -32,7 +32,6 @@ NEAR of it, and a solution outside a face is solved again with it.
 """
 
 import numpy as np
-from scipy.interpolate import BSpline
 
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
@@ -90,6 +89,9 @@ class FlatMaps:
     and at the end."""
 
     def __init__(self, p, gains, breaks, points):
+        # Imported here: scipy.interpolate is slow to import, and only
+        # navigation plans need it.
+        from scipy.interpolate import BSpline
         gain, coupling = gains
         h = np.diff(breaks)
         times = [breaks[k] + f * h[k] for k, f in points]
