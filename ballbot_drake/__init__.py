@@ -1,11 +1,14 @@
 """ballbot_drake: the CMU ballbot of Nagarajan, Kantor and Hollis (2009) in
 Drake's systems framework.
 
-Importing it runs numpy's BLAS (OpenBLAS) on one thread, unless the
-environment sets OPENBLAS_NUM_THREADS: the package multiplies small
-matrices, for which OpenBLAS's worker threads cost far more than they
-give, above all on a small machine whose cores Drake, the Monte Carlo
-pool or other processes keep busy (docs/benchmarks.md).
+Importing it runs BLAS (OpenBLAS) on one thread, unless the environment
+sets OPENBLAS_NUM_THREADS: the package multiplies small matrices, for
+which OpenBLAS's worker threads cost far more than they give, above all
+on a small machine whose cores Drake, the Monte Carlo pool or other
+processes keep busy (docs/benchmarks.md).  numpy's OpenBLAS, loaded by
+now, is limited to one thread; OPENBLAS_NUM_THREADS=1 is set in the
+environment, so that an OpenBLAS loaded later (scipy's own) and the
+processes started from here on start on one thread too.
 
 The names below load their subpackage (and Drake) on first use, so that
 ``import ballbot_drake.parallel`` (a process pool's worker, a command's
@@ -14,10 +17,10 @@ The names below load their subpackage (and Drake) on first use, so that
 import importlib
 import os
 
-import numpy  # noqa: F401  (loads OpenBLAS, so that the limit below holds)
-import threadpoolctl
-
 if "OPENBLAS_NUM_THREADS" not in os.environ:
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    import numpy  # noqa: F401  (its OpenBLAS, if it was loaded before)
+    import threadpoolctl
     threadpoolctl.threadpool_limits(1, user_api="blas")
 
 #: Each exported name -> the subpackage that defines it.
@@ -50,5 +53,10 @@ def __getattr__(name):
             f"module {__name__!r} has no attribute {name!r}") from None
 
 
+#: The subpackages, which load on first use as attributes too.
+_SUBPACKAGES = ("model", "planning", "control", "simulation", "analysis",
+               "views")
+
+
 def __dir__():
-    return sorted(set(globals()) | set(_HOMES))
+    return sorted(set(globals()) | set(_HOMES) | set(_SUBPACKAGES))

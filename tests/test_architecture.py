@@ -218,8 +218,9 @@ def test_no_import_cycles():
 
 @pytest.mark.parametrize("environment", [{}, {"OPENBLAS_NUM_THREADS": "2"}])
 def test_numpy_blas_runs_on_one_thread_unless_the_user_says(environment):
-    """Importing ballbot_drake sets numpy's BLAS to one thread; with
-    OPENBLAS_NUM_THREADS set it keeps what numpy started with."""
+    """Importing ballbot_drake sets numpy's BLAS to one thread, and the
+    OpenBLAS that scipy loads after it starts on one; with
+    OPENBLAS_NUM_THREADS set both keep what they start with."""
     import os
     import subprocess
     import sys
@@ -231,9 +232,41 @@ def test_numpy_blas_runs_on_one_thread_unless_the_user_says(environment):
             "threadpool_info() if i['user_api'] == 'blas'})\n"
             "before = blas()\n"
             "import ballbot_drake\n"
+            "import scipy.linalg\n"
             "print(before, blas(), sep=';')")
     out = subprocess.run([sys.executable, "-c", code],
                          env={**env, **environment}, capture_output=True,
                          text=True, check=True).stdout
     before, after = out.strip().split(";")
     assert after == (before if environment else "[1]")
+
+
+def test_the_package_loads_drake_only_when_a_name_is_used():
+    """``import ballbot_drake.parallel`` (a pool worker's start) loads no
+    Drake; every name in ``__all__`` and every subpackage then resolves
+    from the package, and dir() lists them."""
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "import ballbot_drake.parallel\n"
+            "assert 'pydrake' not in sys.modules, 'pydrake loaded'\n"
+            "import ballbot_drake as b\n"
+            "packages = ('model', 'planning', 'control', 'simulation',"
+            " 'analysis', 'views')\n"
+            "names = set(dir(b))\n"
+            "for package in packages:\n"
+            "    assert package in names and getattr(b, package).__name__"
+            " == 'ballbot_drake.' + package, package\n"
+            "for name in b.__all__:\n"
+            "    assert name in names and any(getattr(getattr(b, package),"
+            " name, None) is getattr(b, name) for package in packages), "
+            "name\n"
+            "try:\n"
+            "    b.no_such_name\n"
+            "except AttributeError as e:\n"
+            "    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == (
+        "module 'ballbot_drake' has no attribute 'no_such_name'")
