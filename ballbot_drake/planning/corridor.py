@@ -493,8 +493,9 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     ceil(segments_per_metre * its leg's length) segments, at least
     min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
     ``max_iterations`` (SNOPT's major, IPOPT's, Clarabel's) bound all
-    its solves; ``progress`` is called with a line of text as each stage
-    ends.
+    its solves (the convex stage's feasibility solves stop at
+    flat.ITERATIONS at most); ``progress`` is called with a line of text
+    as each stage ends.
     Returns a CorridorPlan; raises ValueError for bad input and
     PlanningError if no plan satisfies every bound on the dense grid or
     the budget is spent."""
@@ -531,10 +532,10 @@ def _torque_stretched(p, layout, regions, faces, start, goal, via,
                       max_torque, friction, z):
     """The convex stage's plan z (which has no torque rows) slowed
     uniformly until its torque at the torque rows is within max_torque
-    (flat.shortest; z itself where it is, or where 16 times slower is
-    not enough): its durations times a factor, its phi'' knots over the
-    factor's fourth power (the flat output's path at the time t / factor,
-    so the same rest-to-rest ends)."""
+    (flat.shortest from 1, doubling up to 32; z itself where it is, or
+    where 32 times slower is not enough): its durations times a factor,
+    its phi'' knots over the factor's fourth power (the flat output's path
+    at the time t / factor, so the same rest-to-rest ends)."""
     rows = _Rows(layout, regions, faces, np.zeros(layout.M))
     torque = np.arange(rows.kinds(np.arange(rows.size))[3].start, rows.size)
     F = _constraint_function(p, layout, rows, start, goal, via, True,

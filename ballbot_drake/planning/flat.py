@@ -44,10 +44,11 @@ DEG = np.pi / 180.0
 #: A face of a region is constrained once the path comes this close (m).
 NEAR = 0.02
 
-#: Clarabel's iterations in a convex solve: one not solved by then counts
-#: as infeasible (a solved one takes a few tens; near the feasible set's
-#: boundary Clarabel may otherwise iterate hundreds of times to say it
-#: is infeasible).
+#: Clarabel's iterations in a feasibility solve (fixed durations, or
+#: with duration steps): one not solved by then counts as infeasible (near
+#: the feasible set's boundary Clarabel can iterate long to prove
+#: infeasibility).  The least-factor solve (Rows.solve's ``least``),
+#: feasible wherever the regions admit a path, is not cut.
 ITERATIONS = 100
 
 #: Relative precision of the search on the duration scale.
@@ -223,8 +224,10 @@ class Rows:
         options = SolverOptions()
         options.SetOption(solver.solver_id(), "time_limit",
                           float(budget.remaining()))
-        options.SetOption(solver.solver_id(), "max_iter", int(min(
-            ITERATIONS, budget.max_iterations or ITERATIONS)))
+        cap = None if least else ITERATIONS
+        limit = min(filter(None, (cap, budget.max_iterations)), default=None)
+        if limit is not None:
+            options.SetOption(solver.solver_id(), "max_iter", int(limit))
         result = solver.Solve(prog, None, options)
         budget.check("its convex stage")
         if not result.is_success():
@@ -297,8 +300,9 @@ def _least_scale(least, scale, limit):
     log rho against log scale (rho falls as scale^-2 where the lean bound
     holds the move, faster where its rate or acceleration does), at most
     STEPS.  Returns (durations, control points) at rho <= 1, or None (no
-    such scale up to ``limit`` found)."""
-    best, seen = None, []
+    such scale up to ``limit``); PlanningError if STEPS steps end below
+    ``limit`` with no scale at rho <= 1."""
+    best, seen, rho = None, [], None
     for _ in range(STEPS):
         if scale > limit:
             return best
@@ -317,6 +321,11 @@ def _least_scale(least, scale, limit):
             power = np.clip((seen[-2][1] - seen[-1][1])
                             / (seen[-1][0] - seen[-2][0]), 2.0, 4.0)
         scale *= max(0.5, rho**(1.0 / power)) * (1.0 + 0.5 * PRECISION)
+    if best is None:
+        raise PlanningError(
+            f"the convex stage's search on the duration scale found no "
+            f"scale within the bounds in {STEPS} steps (the last at "
+            f"{scale:g}, its least bound factor {rho})")
     return best
 
 
