@@ -10,15 +10,16 @@ coefficients as divisions (reciprocals: experiments), and with the
 coefficients substituted as constants (all built here only, for this
 comparison):
 
-- the expression trees of its time derivatives and outputs, as Drake's
-  evaluator walks them (it shares no subtree): nodes, variable reads
+- the expression trees of its time derivatives and outputs as
+  ``Unapply`` shows them (a sum's coefficients as product nodes; no
+  subtree shared): nodes, variable reads
   (each a look-up in its Environment), coefficient reads (derived ones
   included), and the maximal coefficient-only subtrees (the
   coefficient-only terms of a sum or factors of a product counted
   together): what evaluating the coefficient-only parts once per
   parameter set could fold further; and the time derivatives' nodes,
-  reads and std::pow calls as _walk.walked counts them (a sum's terms
-  no product nodes);
+  reads and std::pow calls as Drake's evaluator walks them
+  (_walk.walked: a sum's terms no product nodes);
 - one derivative evaluation: each system alone, fed constant inputs, in
   a 31.2 s run from a lean (Runge-Kutta 3 at 1e-4, a Monte Carlo
   sample's integration), the run's CPU time over the integrator's

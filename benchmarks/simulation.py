@@ -88,10 +88,15 @@ def main():
                         help="more settings, scheme:accuracy:max_step")
     args = parser.parse_args()
     for setting in args.also:
-        scheme, accuracy, step = setting.split(":")
-        SETTINGS[setting] = SimulatorConfig(
-            integration_scheme=scheme, accuracy=float(accuracy),
-            max_step_size=float(step))
+        try:
+            scheme, accuracy, step = setting.split(":")
+            SETTINGS[setting] = SimulatorConfig(
+                integration_scheme=scheme, accuracy=float(accuracy),
+                max_step_size=float(step))
+        except ValueError:
+            parser.error(f"--also {setting!r}: expected "
+                         f"scheme:accuracy:max_step, e.g. "
+                         f"runge_kutta3:1e-3:0.1")
     p = BallbotParameters()
     plan = plan_static_move_3d(p, (0.0, 0.0), (1.0, 1.0))
     loops = paths(plan)
