@@ -33,7 +33,11 @@ NEAR of it, and a solution outside a face is solved again with it.
 
 import numpy as np
 
-from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
+from pydrake.math import BsplineBasis
+from pydrake.solvers import (
+    ClarabelSolver, LinearConstraint, LinearEqualityConstraint,
+    MathematicalProgram, SolverOptions)
+from pydrake.trajectories import BsplineTrajectory
 
 from ballbot_drake.model import dynamics
 from ballbot_drake.planning.checks import PlanningError
@@ -90,14 +94,19 @@ class FlatMaps:
     and at the end."""
 
     def __init__(self, p, gains, breaks, points):
-        # Imported here: scipy.interpolate is slow to import, and only
-        # navigation plans need it.
-        from scipy.interpolate import BSpline
         gain, coupling = gains
         h = np.diff(breaks)
         times = [breaks[k] + f * h[k] for k, f in points]
         knots = np.concatenate([[breaks[0]] * 5, breaks, [breaks[-1]] * 5])
-        spline = BSpline(knots, np.eye(breaks.size + 4), 5)
+        # Drake's B-spline of the identity's columns as control points:
+        # its value (or derivative) at t is every basis function's there.
+        basis = BsplineTrajectory(BsplineBasis(6, knots), list(
+            np.eye(breaks.size + 4)[:, :, None]))
+        derivatives = [basis] + [basis.MakeDerivative(d) for d in (1, 2, 3, 4)]
+
+        def spline(t, d=0):
+            return derivatives[d].vector_values(np.asarray(t, float)).T
+
         scale, offset = 1.0 / (p.r * gain), (1.0 + coupling) / gain
         self.lean = scale * spline(times[0], 2)
         self.rate = scale * spline(times[1], 3)
@@ -206,11 +215,14 @@ class Rows:
             g = np.where(self.bounded, 0.0, g)
             C = np.concatenate([C, np.zeros(C.shape[:2] + (1,))], axis=2)
             lead[-1], offset = 1.0, np.zeros(3)
+        # Dense constraint objects: pydrake's AddLinear*Constraint would try
+        # its sparse-matrix overload first, importing scipy.sparse.
         norm = np.linalg.norm(self.E, axis=1)
-        prog.AddLinearEqualityConstraint(E / norm[:, None], self.e / norm, x)
+        prog.AddConstraint(LinearEqualityConstraint(
+            E / norm[:, None], self.e / norm), x)
         norm = np.linalg.norm(self.G, axis=1) + 1e-300
-        prog.AddLinearConstraint(G / norm[:, None],
-                                 np.full(G.shape[0], -np.inf), g / norm, x)
+        prog.AddConstraint(LinearConstraint(
+            G / norm[:, None], np.full(G.shape[0], -np.inf), g / norm), x)
         # Each cone on the columns it touches (the B-spline's support and
         # the durations): the program Clarabel gets is the same, the
         # variables passed to Drake are fewer.
