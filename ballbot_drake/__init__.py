@@ -5,14 +5,14 @@ Importing it runs BLAS (OpenBLAS) on one thread, unless the environment
 sets OPENBLAS_NUM_THREADS: the package multiplies small matrices, for
 which OpenBLAS's worker threads cost far more than they give, above all
 on a small machine whose cores Drake, the Monte Carlo pool or other
-processes keep busy (docs/benchmarks.md).  numpy's OpenBLAS, loaded by
-now, is limited to one thread; OPENBLAS_NUM_THREADS=1 is set in the
-environment, so that an OpenBLAS loaded later (scipy's own) and the
-processes started from here on start on one thread too.
+processes keep busy (docs/benchmarks.md).  Where that variable is unset,
+the import sets it to 1, so that an OpenBLAS loaded later (scipy's own)
+and the processes started from here on start on one thread, and limits
+numpy's OpenBLAS, if it was loaded before, to one thread.
 
 The names below load their subpackage (and Drake) on first use, so that
-``import ballbot_drake.parallel`` (a process pool's worker, a command's
-``--help``) does not load Drake."""
+``import ballbot_drake.parallel`` (what a process pool's worker imports
+first) does not load Drake."""
 
 import importlib
 import os
