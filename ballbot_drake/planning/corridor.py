@@ -24,7 +24,14 @@ these inequality rows only those near their bounds at the start (SLACK,
 FACE_NEAR) join a solve.  The program starts from the convex stage's plan
 (planning.flat: the same knots on the upright linearization), slowed
 uniformly until its torque holds where a torque bound is set (the convex
-stage has none).  After
+stage has none).  SNOPT solves it to a loose feasibility (FEASIBILITY),
+each QP subproblem to its end, in at most POLISH_MAJORS major iterations
+(past them it gains little: the peak rows switch between maxima on the
+lean bound's flat arcs); the solution, or its last iterate, is then
+settled: the same rows without the cost solved from it to EXACT (a
+nearby feasible point, in a few evaluations), or where that fails the
+program solved again to EXACT, so the terminal conditions and every row
+hold to EXACT whatever the loose solve reached.  After
 solving, every bound and every face is checked on a dense grid; a bound
 exceeded there (a peak the rows missed: two maxima on a stretch, a row
 left out) is tightened (a face crossed joins the program) and the problem
@@ -82,8 +89,21 @@ FACE_NEAR = 0.1
 MAX_ITERATIONS = 3000
 
 #: The polish's optimality tolerance (its terminal equalities and bounds
-#: are met to 1e-10 whatever it is).
+#: are met to EXACT whatever it is).
 OPTIMALITY = 1e-4
+
+#: The polish's feasibility tolerance (SNOPT's, relative to the size of the
+#: solution) and its major iterations at most; its solution, or where
+#: SNOPT stops at that limit its last iterate, is then settled to EXACT:
+#: the feasibility problem (the same rows, no cost) solved from it, or
+#: where that fails the polish solved again to EXACT.
+FEASIBILITY = 1e-6
+POLISH_MAJORS = 25
+EXACT = 1e-10
+#: SNOPT's minor iterations per QP subproblem of the polish: unbounded
+#: (the time budget bounds them), since a QP cut at its default 500 can
+#: send a long corridor's iterate far from the convex stage's plan.
+QP_ITERATIONS = 2**31 - 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -289,17 +309,19 @@ def _constraint_function(p, layout, rows, start, goal, via, with_torque,
 
 
 def _program(p, layout, regions, faces, margins, bounds, start, goal, via,
-             limits, friction, tf_bounds, budget, guess):
+             limits, friction, tf_bounds, budget, guess, cost=True):
     """The MathematicalProgram of one solve from ``guess`` (region j's
     rows: its faces faces[j]; of all inequality rows those near their
     bounds at ``guess``, SLACK and FACE_NEAR); returns (prog, z); its
-    evaluations stop once ``budget`` is spent."""
+    evaluations stop once ``budget`` is spent.  Its cost is the move time,
+    or with ``cost`` False none (a feasibility problem)."""
     with_torque = limits.max_torque is not None
     rows = _Rows(layout, regions, faces, margins)
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(layout.size, "z")
     K, M = layout.K, layout.M
-    prog.AddLinearCost(np.ones(M), 0.0, z[2 * K + 2:])
+    if cost:
+        prog.AddLinearCost(np.ones(M), 0.0, z[2 * K + 2:])
     prog.AddBoundingBoxConstraint(tf_bounds[0] / M, tf_bounds[1],
                                   z[2 * K + 2:])
     accel = limits.max_lean_accel / DEG
@@ -574,13 +596,34 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
         guess = _torque_stretched(p, layout, regions, faces, start, goal, via,
                                   limits.max_torque, friction, guess)
     for _ in range(5):
-        prog, z = _program(p, layout, regions, faces, margins, bounds, start,
-                           goal, via, limits, friction, tf_bounds, budget,
-                           guess)
-        result, _, status = solve(prog, method, guess, 1e-10, OPTIMALITY,
-                                  budget, ipopt_tolerance=1e-8,
-                                  ipopt_after="failure")
+        args = (p, layout, regions, faces, margins, bounds, start, goal,
+                via, limits, friction, tf_bounds, budget)
+        prog, z = _program(*args, guess)
+        result, _, status = solve(prog, method, guess, FEASIBILITY,
+                                  OPTIMALITY, budget, ipopt_tolerance=1e-8,
+                                  ipopt_after="failure",
+                                  qp_iterations=QP_ITERATIONS,
+                                  derivative_linesearch=True,
+                                  major_iterations=POLISH_MAJORS)
         status = f"{method}: {status}"
+        if result.is_success() or (method == "snopt" and (
+                result.get_solver_details().info == 32)):
+            # Settled: the nearest point that meets the rows to EXACT (a
+            # feasibility solve from the solution), else solved again.
+            loose = result.GetSolution(z)
+            settle, z = _program(*args, loose, cost=False)
+            result, _, settled = solve(settle, method, loose, EXACT,
+                                       OPTIMALITY, budget,
+                                       qp_iterations=QP_ITERATIONS)
+            status += f"; settled: {settled}"
+            if not result.is_success():
+                prog, z = _program(*args, loose)
+                result, _, again = solve(prog, method, loose, EXACT,
+                                         OPTIMALITY, budget,
+                                         ipopt_tolerance=1e-8,
+                                         ipopt_after="failure",
+                                         qp_iterations=QP_ITERATIONS)
+                status += f"; solved again: {again}"
         if not result.is_success():
             raise PlanningError(
                 f"no corridor plan through {layout.M} regions from "

@@ -61,13 +61,16 @@ PRECISION = 0.01
 #: The most sequential convex steps on the phase durations, and the
 #: least relative gain a step must promise (at the samples, at the peaks).
 STEPS = 30
-GAIN = 1e-3
-PEAK_GAIN = 1e-5
+GAIN = 1e-2
+PEAK_GAIN = 3e-4
 
-#: Rounds of the convex stage's rows moved to the peaks of its plan, and
-#: the stretches of a segment each with its own peak rows (on
-#: toolkit.PEAK_POINTS points each).
-PEAK_ROUNDS = 1
+#: Rounds of the convex stage's rows moved to the peaks of its plan at
+#: most (they end once the plan needs a stretch of at most PEAK_STRETCH to
+#: hold the lean and rate bounds at its own peaks), and the stretches of a
+#: segment each with its own peak rows (on toolkit.PEAK_POINTS points
+#: each).
+PEAK_ROUNDS = 4
+PEAK_STRETCH = 1e-3
 STRETCHES = 4
 #: The peak rows of the lean and the rate above this fraction of their
 #: bounds join the convex stage's later steps.
@@ -480,6 +483,8 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
             for matrix, bound, power in (
                 (maps.lean, limits.max_lean, 2),
                 (maps.rate, limits.max_lean_rate, 3)) if matrix.size])
+        if least <= 1.0 + PEAK_STRETCH:
+            break
         for stretch in least * (1.0 + np.array([0.0, 1e-3, 4e-3, 1.6e-2,
                                                  6.4e-2])):
             found = _feasible(*args[:5], stretch * durations, *args[5:],

@@ -309,10 +309,18 @@ class SolveBudget:
 
 
 def _solver_with_options(method, feasibility_tolerance,
-                         optimality_tolerance, ipopt_tolerance, budget):
+                         optimality_tolerance, ipopt_tolerance, budget,
+                         qp_iterations=None, derivative_linesearch=False,
+                         major_iterations=None):
     """The solver and its options, bounded by ``budget``'s remaining time
-    and its iteration limit (None: the solver's default)."""
+    and its iteration limit (None: the solver's default); SNOPT's major
+    iterations at most ``major_iterations`` too, its minor iterations per
+    QP subproblem at most ``qp_iterations`` (None: its default, 500), its
+    line search the derivative one where ``derivative_linesearch``."""
     time_limit, max_iterations = budget.remaining(), budget.max_iterations
+    if method == "snopt" and major_iterations is not None:
+        max_iterations = min(filter(None, (max_iterations,
+                                           major_iterations)))
     if method == "snopt":
         solver = SnoptSolver()
         options = SolverOptions()
@@ -325,7 +333,8 @@ def _solver_with_options(method, feasibility_tolerance,
                           feasibility_tolerance)
         # SNOPT's derivative line search stalls (info 41) once the
         # terminal residual is at round-off; the non-derivative one does not.
-        options.SetOption(sid, "Nonderivative linesearch", 0)
+        options.SetOption(sid, "Derivative linesearch" if derivative_linesearch
+                          else "Nonderivative linesearch", 0)
         # No gradient check at the start (it costs an evaluation; the
         # complex-step Jacobians are tested against central differences).
         options.SetOption(sid, "Verify level", -1)
@@ -333,6 +342,9 @@ def _solver_with_options(method, feasibility_tolerance,
         # The minor (QP) iterations are bounded by the time limit only: on
         # a long corridor SNOPT's default stops a converging solve (info 31).
         options.SetOption(sid, "Iterations limit", 2**31 - 1)
+        if qp_iterations is not None:
+            options.SetOption(sid, "Minor iterations limit",
+                              int(qp_iterations))
         if max_iterations is not None:
             options.SetOption(sid, "Major iterations limit",
                               int(max_iterations))
@@ -429,21 +441,27 @@ def _run(solver, method, prog, guess, options, budget):
 
 def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
           optimality_tolerance=1e-6, budget=None, *, ipopt_tolerance=1e-10,
-          ipopt_after="stall"):
+          ipopt_after="stall", qp_iterations=None,
+          derivative_linesearch=False, major_iterations=None):
     """Solves ``prog`` from ``guess`` with "snopt" or "ipopt", silenced
     (thread-safe) and within ``budget`` (a SolveBudget; default
     DEFAULT_SOLVE_TIME_S, the solvers' iteration limits): its time is the
     solver's time limit, and a solve that ends once it is spent raises
     PlanningError naming it.  Returns (result, wall time s, status text).
     IPOPT finishes from where SNOPT stopped when SNOPT stalls (info 41;
-    ``ipopt_after="failure"``: whenever SNOPT fails); the status says
-    so."""
+    ``ipopt_after="failure"``: whenever SNOPT fails short of its iteration
+    limit, info 32, whose last iterate is returned); the status says
+    so.  SNOPT's options: ``major_iterations``, its major iterations at
+    most (and the budget's limit); ``qp_iterations``, its minor iterations
+    per QP subproblem at most (None: its default);
+    ``derivative_linesearch``, its line search uses the gradients (every
+    evaluation computes them) rather than values only."""
     budget = budget or SolveBudget(DEFAULT_SOLVE_TIME_S,
                                    name="DEFAULT_SOLVE_TIME_S",
                                    what="the solve")
     solver, options = _solver_with_options(
         method, feasibility_tolerance, optimality_tolerance, ipopt_tolerance,
-        budget)
+        budget, qp_iterations, derivative_linesearch, major_iterations)
     start = time.perf_counter()
     result, messages = _run(solver, method, prog, guess, options, budget)
     details = result.get_solver_details()
@@ -454,7 +472,8 @@ def solve(prog, method, guess, feasibility_tolerance=FEASIBILITY_TOLERANCE,
     if not result.is_success():
         budget.check(f"{method}: {status}")
     if method == "snopt" and not result.is_success() and (
-            details.info == 41 or ipopt_after == "failure"):
+            details.info == 41 or (ipopt_after == "failure"
+                                   and details.info != 32)):
         # "Current point cannot be improved": SNOPT's line search stalls
         # near round-off or where the lean-peak rows switch; IPOPT, started
         # where SNOPT stopped, finishes the solve (the plan says so).
