@@ -367,3 +367,39 @@ def test_the_convex_stages_least_bound_factor_is_the_tightest_feasible():
     assert_allclose(reached, factor, rtol=1e-5)
     assert rows(1.001 * factor).solve(budget) is not None
     assert rows(0.999 * factor).solve(budget) is None
+
+
+@pytest.mark.parametrize("name, start, goal", [
+    ("room_with_box", (0.5, 2.0), (3.5, 1.6)),
+    ("two_routes", (0.5, 1.6), (4.5, 1.6))])
+def test_the_convex_stage_ends_holding_its_bounds_at_its_own_peaks(
+        name, start, goal):
+    """The convex stage moves its rows to the peaks of its plan until the
+    plan needs a stretch of at most flat.PEAK_STRETCH to hold the lean and
+    rate bounds there (lean falls as the stretch squared, rate as its
+    cube), so the polish starts next to the exact program's feasible set:
+    on a dense grid its lean and rate exceed their bounds by at most that
+    (one round leaves these two routes 0.7% over the lean bound)."""
+    from ballbot_drake.model import BallbotParameters
+    from ballbot_drake.planning import flat
+    from ballbot_drake.planning.body import FreeformBodyTrajectory
+    from ballbot_drake.planning.corridor import SAMPLES
+    from ballbot_drake.planning.toolkit import SolveBudget
+    route = plan_route(load_map(name), start, goal)
+    lengths = np.linalg.norm(np.diff(route.waypoints, axis=0), axis=1)
+    layout = flat.CorridorLayout(np.clip(np.ceil(4 * lengths), 4, 16))
+    limits = CorridorLimits()
+    z, _ = flat.flat_plan(BallbotParameters(), layout, route.regions,
+                          route.waypoints, [], limits, SAMPLES,
+                          SolveBudget(60.0), (0.1, 300.0))
+    ax, ay, _, h = layout.unpack(z[None])
+    breaks = np.r_[0.0, np.cumsum(h[0])]
+    t = np.linspace(0.0, breaks[-1], 20001)
+    lean, rate = (np.hypot(*q) for q in zip(*(
+        FreeformBodyTrajectory(a[0], breaks[-1], breaks=breaks).evaluate(t)
+        [:2] for a in (ax, ay))))
+    # 1e-4: the peaks are the largest of toolkit.PEAK_POINTS points, not
+    # of the 20 001 here.
+    assert lean.max() / limits.max_lean <= (1 + flat.PEAK_STRETCH)**2 + 1e-4
+    assert rate.max() / limits.max_lean_rate <= (
+        1 + flat.PEAK_STRETCH)**3 + 1e-4

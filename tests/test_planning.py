@@ -552,6 +552,36 @@ def test_a_spent_budget_stops_the_solve_naming_it(method):
         toolkit.solve(prog, method, np.zeros(2), budget=budget)
 
 
+def _rosenbrock():
+    from pydrake.solvers import MathematicalProgram
+    function = complex_step.SmoothFunction(
+        lambda Z: (1.0 - Z[:, :1])**2 + 100.0 * (Z[:, 1:] - Z[:, :1]**2)**2)
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(2, "z")
+    prog.AddCost(lambda zz: function.view(slice(0, 1))(zz)[0], z)
+    return prog
+
+
+def test_snopt_major_iteration_cap_returns_its_last_iterate():
+    """major_iterations caps SNOPT's majors below the budget's limit: the
+    capped solve (info 32) returns its last iterate, not IPOPT's solve
+    from it, even with ipopt_after="failure"; with the derivative line
+    search and unbounded QP iterations (options SNOPT would refuse by
+    name if misspelt) the uncapped solve reaches the minimum (1, 1)."""
+    start = np.array([-1.2, 1.0])
+    capped, _, status = toolkit.solve(
+        _rosenbrock(), "snopt", start, major_iterations=3,
+        ipopt_after="failure")
+    assert capped.get_solver_details().info == 32
+    assert "ipopt" not in status
+    assert np.any(capped.GetSolution() != start)
+    full, _, status = toolkit.solve(
+        _rosenbrock(), "snopt", start, ipopt_after="failure",
+        qp_iterations=2**31 - 1, derivative_linesearch=True)
+    assert full.is_success(), status
+    np.testing.assert_allclose(full.GetSolution(), [1.0, 1.0], atol=1e-4)
+
+
 def test_planning_imports_no_process_pools_and_no_cycles():
     """planning/ is below the process pools (a caller passes its map) and
     freeform_3d builds on freeform, not the other way round (function-
