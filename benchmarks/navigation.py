@@ -43,12 +43,13 @@ ROOT = Path(__file__).resolve().parent.parent
 def baseline_planners(revision, directory):
     """(corridor, route) modules of ``revision``'s planner (with its maps
     module's geometry functions: the maps themselves are this checkout's;
-    and its convex stage, flat.py, where it has one)."""
+    and its convex stage, flat.py, where it has one; the solve itself,
+    toolkit.py, is this checkout's)."""
     modules = {}
     names = ["maps", "corridor", "route"]
     if subprocess.run(["git", "cat-file", "-e",
                        f"{revision}:ballbot_drake/planning/flat.py"],
-                      cwd=ROOT).returncode == 0:
+                      cwd=ROOT, stderr=subprocess.DEVNULL).returncode == 0:
         names.insert(1, "flat")
     for name in names:
         text = subprocess.run(

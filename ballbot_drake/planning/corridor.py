@@ -98,7 +98,7 @@ OPTIMALITY = 1e-4
 #: the feasibility problem (the same rows, no cost) solved from it, or
 #: where that fails the polish solved again to EXACT.
 FEASIBILITY = 1e-6
-POLISH_MAJORS = 25
+POLISH_MAJORS = 15
 EXACT = 1e-10
 #: SNOPT's minor iterations per QP subproblem of the polish: unbounded
 #: (the time budget bounds them), since a QP cut at its default 500 can
