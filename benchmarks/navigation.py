@@ -10,7 +10,8 @@ both planners run in the same interpreter, one after the other on each
 case (a slower minute of the machine hits both).  Cases: the bundled maps
 with docs/navigation.md's start and goal, the corridor arc, and generated
 maps -- a 50 m x 2 m room (a 1 m move), a 1000-vertex circle, and a 5 x 5
-grid of pillars (60 overlapping corridor pieces).  Each case's plan of
+grid of pillars (60 overlapping corridor pieces), and with --random N
+that many random start/goal pairs on the pillar grid.  Each case's plan of
 this checkout then runs in closed loop (navigate's run).  Prints a
 Markdown table: planning time (s) then and now (with --repeat N the
 fastest of N plans), each with its CPU time
@@ -103,6 +104,24 @@ CASES = {
 }
 
 
+def random_pillar_cases(count, seed):
+    """``count`` start/goal pairs on the 5 x 5 pillar grid, uniform over
+    its bounding box (to the centimetre) where both lie in a shrunken
+    corridor piece and at least 1 m apart, as CASES entries."""
+    free_map = make_map(pillars(), 0.25, "pillars")
+    corners = np.vstack([np.asarray(p) for p in free_map.polygons])
+    rng = np.random.default_rng(seed)
+    cases = {}
+    while len(cases) < count:
+        a, b = np.round(rng.uniform(corners.min(0), corners.max(0),
+                                    (2, 2)), 2)
+        if (np.linalg.norm(a - b) >= 1.0 and free_map.region_containing(a)
+                and free_map.region_containing(b)):
+            cases[f"pillars ({a[0]:g}, {a[1]:g}) -> ({b[0]:g}, {b[1]:g})"] \
+                = (CASES["pillars 5 x 5"][0], tuple(a), tuple(b))
+    return cases
+
+
 def plan_case(name, corridor_module, route_module, budget, repeat=1):
     """(planning time s, plan, its CPU time s) of one case, the fastest of
     ``repeat`` plans, or (the error, None, None)."""
@@ -160,12 +179,22 @@ def main(argv=None):
     parser.add_argument("--budget", type=float, default=120.0,
                         help="each planner's planning budget per case, s "
                         "(default %(default)g)")
+    parser.add_argument("--random", type=int, default=0, metavar="N",
+                        help="also N random start/goal pairs on the 5 x 5 "
+                        "pillar grid (in its corridors, at least 1 m apart; "
+                        "default %(default)d)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="the random pairs' seed (default %(default)d)")
     parser.add_argument("--repeat", type=int, default=1,
                         help="plans per case and planner, the fastest "
                         "reported (default %(default)d)")
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1, got {args.repeat}")
+    if args.random < 0:
+        parser.error(f"--random must be >= 0, got {args.random}")
+    extra = random_pillar_cases(args.random, args.seed)
+    CASES.update(extra)
     print("| case | planning then (s) | then, CPU (s) | planning now (s) | "
           "now, CPU (s) | now / then | move then (s) | move now (s) | "
           "planned clearance (m) | executed clearance (m) | goal error "
@@ -174,7 +203,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as directory:
         old = (None if args.baseline == "none"
                else baseline_planners(args.baseline, directory))
-        for name in args.cases:
+        for name in args.cases + list(extra):
             then = (("not run", None, None) if old is None
                     else plan_case(name, *old, args.budget, args.repeat))
             now = plan_case(name, corridor, route, args.budget, args.repeat)

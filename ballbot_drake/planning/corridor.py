@@ -605,9 +605,11 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
                                   qp_iterations=QP_ITERATIONS,
                                   derivative_linesearch=True,
                                   major_iterations=POLISH_MAJORS)
-        status = f"{method}: {status}"
-        if result.is_success() or (method == "snopt" and (
-                result.get_solver_details().info == 32)):
+        capped = method == "snopt" and not result.is_success() and (
+            result.get_solver_details().info == 32)
+        status = f"{method}: {status}" + (
+            f" (its {POLISH_MAJORS} major iterations)" if capped else "")
+        if result.is_success() or capped:
             # Settled: the nearest point that meets the rows to EXACT (a
             # feasibility solve from the solution), else solved again.
             loose = result.GetSolution(z)
