@@ -403,3 +403,23 @@ def test_the_convex_stage_ends_holding_its_bounds_at_its_own_peaks(
     assert lean.max() / limits.max_lean <= (1 + flat.PEAK_STRETCH)**2 + 1e-4
     assert rate.max() / limits.max_lean_rate <= (
         1 + flat.PEAK_STRETCH)**3 + 1e-4
+
+
+def test_a_route_through_a_region_at_a_point_drops_that_region():
+    """GCS's path on a grid of pillars passes some regions at a single
+    point (a leg of round-off length): the route keeps no leg shorter than
+    a micrometre, and each waypoint between two phases lies in both of
+    their regions, so consecutive regions still meet."""
+    def box(x0, y0, x1, y1):
+        return [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+    pillars = ([box(2 * i, 2 * j, 2 * i + 3, 2 * j + 1)
+                for j in range(6) for i in range(5)]
+               + [box(2 * i, 2 * j, 2 * i + 1, 2 * j + 3)
+                  for i in range(6) for j in range(5)])
+    route = plan_route(make_map(pillars, 0.25), (0.5, 0.5), (10.5, 10.5))
+    legs = np.linalg.norm(np.diff(route.waypoints, axis=0), axis=1)
+    assert legs.min() >= 1e-6
+    for k in range(1, len(route.regions)):
+        point = route.waypoints[k][None]
+        assert route.regions[k - 1].depth(point)[0] >= -1e-6
+        assert route.regions[k].depth(point)[0] >= -1e-6

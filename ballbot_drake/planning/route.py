@@ -30,8 +30,11 @@ from ballbot_drake.planning.maps import (
 from ballbot_drake.planning.toolkit import (
     DEFAULT_SOLVE_TIME_S, SolveBudget, quiet)
 
-# Legs shorter than this (m) are dropped from the route.
-_MIN_LEG = 1e-9
+# Legs shorter than this (m) are dropped from the route, with their
+# region: GCS's path can pass through a region at a point (a leg of
+# round-off length, whose neighbours' regions meet there), and such a
+# phase of nearly zero duration makes the convex stage ill-conditioned.
+_MIN_LEG = 1e-6
 
 
 @dataclasses.dataclass(frozen=True)
