@@ -379,7 +379,7 @@ def test_the_convex_stage_ends_holding_its_bounds_at_its_own_peaks(
     rate bounds there (lean falls as the stretch squared, rate as its
     cube), so the polish starts next to the exact program's feasible set:
     on a dense grid its lean and rate exceed their bounds by at most that
-    (one round leaves these two routes 0.7% over the lean bound)."""
+    (a single round leaves both routes further over the lean bound)."""
     from ballbot_drake.model import BallbotParameters
     from ballbot_drake.planning import flat
     from ballbot_drake.planning.body import FreeformBodyTrajectory
@@ -409,7 +409,8 @@ def test_a_route_through_a_region_at_a_point_drops_that_region():
     """GCS's path on a grid of pillars passes some regions at a single
     point (a leg of round-off length): the route keeps no leg shorter than
     a micrometre, and each waypoint between two phases lies in both of
-    their regions, so consecutive regions still meet."""
+    their regions (to the route's 1e-9 m), so consecutive regions still
+    meet."""
     def box(x0, y0, x1, y1):
         return [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
     pillars = ([box(2 * i, 2 * j, 2 * i + 3, 2 * j + 1)
@@ -421,5 +422,5 @@ def test_a_route_through_a_region_at_a_point_drops_that_region():
     assert legs.min() >= 1e-6
     for k in range(1, len(route.regions)):
         point = route.waypoints[k][None]
-        assert route.regions[k - 1].depth(point)[0] >= -1e-6
-        assert route.regions[k].depth(point)[0] >= -1e-6
+        assert route.regions[k - 1].depth(point)[0] >= -1e-9
+        assert route.regions[k].depth(point)[0] >= -1e-9

@@ -29,9 +29,11 @@ each QP subproblem to its end, in at most POLISH_MAJORS major iterations
 (past them it gains little: the peak rows switch between maxima on the
 lean bound's flat arcs); the solution, or its last iterate, is then
 settled: the same rows without the cost solved from it to EXACT (a
-nearby feasible point, in a few evaluations), or where that fails the
-program solved again to EXACT, so the terminal conditions and every row
-hold to EXACT whatever the loose solve reached.  After
+feasible point next to it), or where that fails or lengthens the move by
+more than OPTIMALITY the program solved again to EXACT, so the terminal
+conditions and every row hold to SNOPT's tolerance EXACT whatever the
+loose solve reached; the terminal conditions are then checked to
+TERMINAL.  After
 solving, every bound and every face is checked on a dense grid; a bound
 exceeded there (a peak the rows missed: two maxima on a stretch, a row
 left out) is tightened (a face crossed joins the program) and the problem
@@ -47,7 +49,7 @@ import time
 
 import numpy as np
 
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, SnoptSolver
 from pydrake.trajectories import PiecewisePolynomial
 
 from ballbot_drake.model import BallbotParameters, PLANES, dynamics
@@ -100,6 +102,9 @@ OPTIMALITY = 1e-4
 FEASIBILITY = 1e-6
 POLISH_MAJORS = 15
 EXACT = 1e-10
+#: A solved plan whose terminal conditions or via points are further than
+#: this (m, rad, rad/s) from exact is refused (PlanningError).
+TERMINAL = 1e-8
 #: SNOPT's minor iterations per QP subproblem of the polish: unbounded
 #: (the time budget bounds them), since a QP cut at its default 500 can
 #: send a long corridor's iterate far from the convex stage's plan.
@@ -438,6 +443,17 @@ class CorridorPlan:
                 "solver": self.status}
 
 
+def _terminal_residual(p, layout, regions, start, goal, via, friction,
+                       z):
+    """The largest |row| of z's terminal conditions (phi, phidot, thetadot
+    zero, r theta at the goal) and via points (m, rad, rad/s)."""
+    rows = _Rows(layout, regions, [np.zeros(0, int)] * layout.M,
+                 np.zeros(layout.M))
+    F = _constraint_function(p, layout, rows, start, goal, via, False,
+                             friction, np.zeros(0, int))
+    return float(np.max(np.abs(F(np.asarray(z, complex)[None])[0].real)))
+
+
 def _build_plan(p, layout, z, start):
     """Trajectories of a solution z: the exact cubic bodies and the balls
     as quintic Hermite interpolants of theta, thetadot, thetaddot at the
@@ -580,6 +596,49 @@ def _peak_dict(peaks):
             "torque_Nm": float(torque)}
 
 
+def _polish(args, guess, method, budget):
+    """One polish from ``guess`` (``args``: _program's up to its guess):
+    the loose solve, then its settling or a solve again (the module's
+    docstring); returns (result, the program's variables, status)."""
+    layout = args[1]
+    prog, z = _program(*args, guess)
+    result, _, status = solve(prog, method, guess, FEASIBILITY,
+                              OPTIMALITY, budget, ipopt_tolerance=1e-8,
+                              ipopt_after="failure",
+                              qp_iterations=QP_ITERATIONS,
+                              derivative_linesearch=True,
+                              major_iterations=POLISH_MAJORS)
+    cap = min(filter(None, (POLISH_MAJORS, budget.max_iterations)))
+    capped = (not result.is_success()
+              and result.get_solver_id() == SnoptSolver.id()
+              and result.get_solver_details().info == 32)
+    status = f"{method}: " + (
+        f"stopped at its cap of {cap} major iterations (info 32)"
+        if capped else status)
+    if result.is_success() or capped:
+        # Settled: a feasible point next to the loose one (the rows
+        # without the cost, solved from it to EXACT); solved again
+        # where that fails or lengthens the move by more than
+        # OPTIMALITY.
+        loose = result.GetSolution(z)
+        settle, z = _program(*args, loose, cost=False)
+        result, _, settled = solve(settle, method, loose, EXACT,
+                                   OPTIMALITY, budget,
+                                   qp_iterations=QP_ITERATIONS)
+        status += f"; settled: {settled}"
+        longer = (result.GetSolution(z)[2 * layout.K + 2:].sum()
+                  > (1 + OPTIMALITY) * loose[2 * layout.K + 2:].sum())
+        if not result.is_success() or longer:
+            prog, z = _program(*args, loose)
+            result, _, again = solve(prog, method, loose, EXACT,
+                                     OPTIMALITY, budget,
+                                     ipopt_tolerance=1e-8,
+                                     ipopt_after="failure",
+                                     qp_iterations=QP_ITERATIONS)
+            status += f"; solved again: {again}"
+    return result, z, status
+
+
 def _tightening_solves(p, layout, regions, waypoints, via, limits,
                        friction, tf_bounds, method, budget, progress):
     """Solves, checks on the dense grid and tightens (the bounds, the
@@ -598,34 +657,7 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     for _ in range(5):
         args = (p, layout, regions, faces, margins, bounds, start, goal,
                 via, limits, friction, tf_bounds, budget)
-        prog, z = _program(*args, guess)
-        result, _, status = solve(prog, method, guess, FEASIBILITY,
-                                  OPTIMALITY, budget, ipopt_tolerance=1e-8,
-                                  ipopt_after="failure",
-                                  qp_iterations=QP_ITERATIONS,
-                                  derivative_linesearch=True,
-                                  major_iterations=POLISH_MAJORS)
-        capped = method == "snopt" and not result.is_success() and (
-            result.get_solver_details().info == 32)
-        status = f"{method}: {status}" + (
-            f" (its {POLISH_MAJORS} major iterations)" if capped else "")
-        if result.is_success() or capped:
-            # Settled: the nearest point that meets the rows to EXACT (a
-            # feasibility solve from the solution), else solved again.
-            loose = result.GetSolution(z)
-            settle, z = _program(*args, loose, cost=False)
-            result, _, settled = solve(settle, method, loose, EXACT,
-                                       OPTIMALITY, budget,
-                                       qp_iterations=QP_ITERATIONS)
-            status += f"; settled: {settled}"
-            if not result.is_success():
-                prog, z = _program(*args, loose)
-                result, _, again = solve(prog, method, loose, EXACT,
-                                         OPTIMALITY, budget,
-                                         ipopt_tolerance=1e-8,
-                                         ipopt_after="failure",
-                                         qp_iterations=QP_ITERATIONS)
-                status += f"; solved again: {again}"
+        result, z, status = _polish(args, guess, method, budget)
         if not result.is_success():
             raise PlanningError(
                 f"no corridor plan through {layout.M} regions from "
@@ -633,6 +665,13 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
                 f"{goal[1]:g}) m with max_lean = "
                 f"{np.degrees(limits.max_lean):.3g} deg: {status}")
         guess = result.GetSolution(z)
+        residual = _terminal_residual(p, layout, regions, start, goal, via,
+                                      friction, guess)
+        if residual > TERMINAL:
+            raise PlanningError(
+                f"the corridor plan's solve ({status}) ends {residual:.3g} "
+                f"(m, rad, rad/s) from its rest-to-rest terminal conditions "
+                f"and via points, more than {TERMINAL:g}")
         bodies, balls, ends = _build_plan(p, layout, guess, start)
         plan = CorridorPlan(
             bodies=bodies, balls=balls, regions=tuple(regions),

@@ -494,6 +494,8 @@ def flat_plan(p, layout, regions, waypoints, via, limits, samples, budget,
                     *args, points, budget, stretch * durations, found[0],
                     tf_bounds, PEAK_GAIN)
                 break
+        else:
+            break  # no stretch tried is feasible: the plan stays as it is
     maps = _maps(p, gains, layout, durations, every)
     return np.concatenate([(maps.knot_accel @ Y.T).T.ravel() / DEG,
                            durations]), faces

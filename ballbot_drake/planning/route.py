@@ -30,11 +30,15 @@ from ballbot_drake.planning.maps import (
 from ballbot_drake.planning.toolkit import (
     DEFAULT_SOLVE_TIME_S, SolveBudget, quiet)
 
-# Legs shorter than this (m) are dropped from the route, with their
-# region: GCS's path can pass through a region at a point (a leg of
-# round-off length, whose neighbours' regions meet there), and such a
-# phase of nearly zero duration makes the convex stage ill-conditioned.
-_MIN_LEG = 1e-6
+# Legs shorter than this (m) are dropped from the route.
+_MIN_LEG = 1e-9
+
+# A leg of a GCS route shorter than this (m) is dropped with its region
+# where the neighbouring regions meet at its start: GCS's path can pass
+# through a region at a point (a leg of its solver's round-off length),
+# and a phase of nearly zero duration makes the convex stage
+# ill-conditioned.
+_ROUND_OFF_LEG = 1e-6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,6 +176,7 @@ def plan_route(free_map, start, goal, *,
         regions.append(free_map.regions[visited[0]])
         points.append(goal)
     points[-1] = goal
+    regions, points = _without_round_off_legs(regions, points)
     return Route(regions=tuple(regions), waypoints=np.array(points),
                  solve_time_s=time.perf_counter() - began)
 
@@ -209,6 +214,22 @@ class NavigationPlan:
                 "planned_min_wall_clearance_m": self.min_wall_clearance_m,
                 "planning_time_s": self.planning_time_s,
                 **self.plan.to_dict()}
+
+
+def _without_round_off_legs(regions, points):
+    """The route (regions, points: one more point) without its inner legs
+    shorter than _ROUND_OFF_LEG whose start lies in the next region too
+    (it ends the previous leg, so it lies in the previous region): such a
+    region is passed at a point, and its neighbours meet there."""
+    regions, points = list(regions), list(points)
+    j = 1
+    while j < len(regions) - 1:
+        short = np.linalg.norm(points[j + 1] - points[j]) < _ROUND_OFF_LEG
+        if short and regions[j + 1].depth(points[j][None])[0] >= -_MIN_LEG:
+            del regions[j], points[j + 1]
+        else:
+            j += 1
+    return regions, points
 
 
 def _min_wall_clearance(free_map, path):
