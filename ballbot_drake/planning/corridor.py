@@ -98,7 +98,8 @@ OPTIMALITY = 1e-4
 #: solution) and its major iterations at most; its solution, or where
 #: SNOPT stops at that limit its last iterate, is then settled to EXACT:
 #: the feasibility problem (the same rows, no cost) solved from it, or
-#: where that fails the polish solved again to EXACT.
+#: where that fails or lengthens the move by more than OPTIMALITY the
+#: polish solved again to EXACT.
 FEASIBILITY = 1e-6
 POLISH_MAJORS = 15
 EXACT = 1e-10
@@ -532,8 +533,8 @@ def plan_corridor_move(parameters=None, regions=(), waypoints=(), *,
     min_segments and at most 16.  ``max_solve_time_s`` (s, wall clock) and
     ``max_iterations`` (SNOPT's major, IPOPT's, Clarabel's) bound all
     its solves (the convex stage's feasibility solves stop at
-    flat.ITERATIONS at most); ``progress`` is called with a line of text
-    as each stage ends.
+    flat.ITERATIONS at most, the polish's loose solve at POLISH_MAJORS);
+    ``progress`` is called with a line of text as each stage ends.
     Returns a CorridorPlan; raises ValueError for bad input and
     PlanningError if no plan satisfies every bound on the dense grid or
     the budget is spent."""
