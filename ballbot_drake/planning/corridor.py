@@ -597,18 +597,22 @@ def _peak_dict(peaks):
             "torque_Nm": float(torque)}
 
 
-def _polish(args, guess, method, budget):
-    """One polish from ``guess`` (``args``: _program's up to its guess):
-    the loose solve, then its settling or a solve again (the module's
-    docstring); returns (result, the program's variables, status)."""
-    layout = args[1]
+def _polish(args, guess, method):
+    """One polish from ``guess`` (``args``: _program's up to its guess,
+    the budget last): the loose solve, then its settling or a solve again
+    (the module's docstring); returns (result, the program's variables,
+    status)."""
+    layout, budget = args[1], args[-1]
+
+    def run(program, start, tolerance, **options):
+        return solve(program, method, start, tolerance, OPTIMALITY, budget,
+                     qp_iterations=QP_ITERATIONS, **options)
+
     prog, z = _program(*args, guess)
-    result, _, status = solve(prog, method, guess, FEASIBILITY,
-                              OPTIMALITY, budget, ipopt_tolerance=1e-8,
-                              ipopt_after="failure",
-                              qp_iterations=QP_ITERATIONS,
-                              derivative_linesearch=True,
-                              major_iterations=POLISH_MAJORS)
+    result, _, status = run(prog, guess, FEASIBILITY, ipopt_tolerance=1e-8,
+                            ipopt_after="failure",
+                            derivative_linesearch=True,
+                            major_iterations=POLISH_MAJORS)
     cap = min(filter(None, (POLISH_MAJORS, budget.max_iterations)))
     capped = (not result.is_success()
               and result.get_solver_id() == SnoptSolver.id()
@@ -623,19 +627,14 @@ def _polish(args, guess, method, budget):
         # OPTIMALITY.
         loose = result.GetSolution(z)
         settle, z = _program(*args, loose, cost=False)
-        result, _, settled = solve(settle, method, loose, EXACT,
-                                   OPTIMALITY, budget,
-                                   qp_iterations=QP_ITERATIONS)
+        result, _, settled = run(settle, loose, EXACT)
         status += f"; settled: {settled}"
-        longer = (result.GetSolution(z)[2 * layout.K + 2:].sum()
-                  > (1 + OPTIMALITY) * loose[2 * layout.K + 2:].sum())
-        if not result.is_success() or longer:
+        move = [layout.unpack(x[None])[2].sum() for x in (
+            result.GetSolution(z), loose)]
+        if not result.is_success() or move[0] > (1 + OPTIMALITY) * move[1]:
             prog, z = _program(*args, loose)
-            result, _, again = solve(prog, method, loose, EXACT,
-                                     OPTIMALITY, budget,
-                                     ipopt_tolerance=1e-8,
-                                     ipopt_after="failure",
-                                     qp_iterations=QP_ITERATIONS)
+            result, _, again = run(prog, loose, EXACT, ipopt_tolerance=1e-8,
+                                   ipopt_after="failure")
             status += f"; solved again: {again}"
     return result, z, status
 
@@ -658,7 +657,7 @@ def _tightening_solves(p, layout, regions, waypoints, via, limits,
     for _ in range(5):
         args = (p, layout, regions, faces, margins, bounds, start, goal,
                 via, limits, friction, tf_bounds, budget)
-        result, z, status = _polish(args, guess, method, budget)
+        result, z, status = _polish(args, guess, method)
         if not result.is_success():
             raise PlanningError(
                 f"no corridor plan through {layout.M} regions from "

@@ -318,10 +318,9 @@ def _solver_with_options(method, feasibility_tolerance,
     QP subproblem at most ``qp_iterations`` (None: its default, 500), its
     line search the derivative one where ``derivative_linesearch``."""
     time_limit, max_iterations = budget.remaining(), budget.max_iterations
-    if method == "snopt" and major_iterations is not None:
-        max_iterations = min(filter(None, (max_iterations,
-                                           major_iterations)))
     if method == "snopt":
+        max_iterations = min(filter(None, (max_iterations,
+                                           major_iterations)), default=None)
         solver = SnoptSolver()
         options = SolverOptions()
         sid = solver.solver_id()
